@@ -1,0 +1,39 @@
+cmake_minimum_required(VERSION 3.25)
+project(facerig VERSION 0.1.0 LANGUAGES C CXX)
+
+if(CMAKE_SOURCE_DIR STREQUAL CMAKE_BINARY_DIR)
+  message(FATAL_ERROR "facerig: in-source builds are refused; use `make` or `cmake -B build`.")
+endif()
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+option(FACERIG_BUILD_TESTS "Build the GoogleTest suite" ${PROJECT_IS_TOP_LEVEL})
+option(FACERIG_BUILD_BENCH "Build the benchmarks in bench/" ${PROJECT_IS_TOP_LEVEL})
+
+# Warnings for our own targets only; library headers come in as SYSTEM.
+add_library(facerig_warnings INTERFACE)
+target_compile_options(facerig_warnings INTERFACE -Wall -Wextra -Wpedantic -Wno-unused-parameter
+  -Wno-restrict)  # GCC 12 false positives in std::string concatenation (GCC bug 105329)
+
+set(FACERIG_ASSET_DIR "${CMAKE_CURRENT_SOURCE_DIR}/assets")
+set(FACERIG_SHADER_DIR "${CMAKE_CURRENT_SOURCE_DIR}/shaders")
+
+add_subdirectory(third_party)
+add_subdirectory(core)
+add_subdirectory(ui)
+add_subdirectory(app)
+
+if(FACERIG_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(FACERIG_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

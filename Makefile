@@ -1,0 +1,33 @@
+# The two set-up commands of the README:
+#   make run    installs what is missing, builds, and opens the editor on the sample person
+#   make test   installs what is missing, builds, and runs the whole test suite (ctest)
+BUILD ?= build
+JOBS ?= $(shell nproc)
+
+.PHONY: deps configure build run test bench assets clean
+
+deps:
+	@./scripts/install-deps.sh
+
+configure: deps
+	@cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release >/dev/null
+
+build: configure
+	@cmake --build $(BUILD) -j $(JOBS)
+
+run: build
+	@./scripts/run-editor.sh $(BUILD)/bin/facerig
+
+test: build
+	@./scripts/run-tests.sh $(BUILD)
+
+bench: build
+	@./scripts/run-bench.sh $(BUILD)
+
+# Rebuilds the shipped sample face and layout from the original ICT-FaceKit files.
+ICT ?= ../shared/data/ict-face
+assets: build
+	@$(BUILD)/bin/facerig make-sample --ict $(ICT) --out assets
+
+clean:
+	rm -rf $(BUILD)

@@ -1,0 +1,22 @@
+# facerig_core: algorithms and file formats. Never links GL, GLFW or ImGui.
+add_library(facerig_core STATIC
+  error.cpp
+  mesh.cpp
+  geom/closest.cpp
+  io/file_util.cpp
+  io/mesh_io.cpp
+  io/ply.cpp
+  io/obj.cpp
+  io/gltf.cpp
+  io/layout.cpp
+  io/session.cpp
+  io/info.cpp
+  io/image.cpp
+  face/face_model.cpp
+  face/default_layout.cpp
+)
+target_include_directories(facerig_core PUBLIC ${PROJECT_SOURCE_DIR})
+target_compile_definitions(facerig_core PRIVATE FACERIG_SOURCE_ASSET_DIR="${FACERIG_ASSET_DIR}")
+target_link_libraries(facerig_core
+  PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads
+  PRIVATE facerig_warnings facerig::opencv facerig::tinygltf facerig::openmesh nanoflann::nanoflann)

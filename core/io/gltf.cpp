@@ -1,0 +1,262 @@
+// glTF 2.0 through tinygltf (Debian's libtinygltf): .glb and .gltf in, .glb out.
+#include <cmath>
+#include <cstring>
+#include <sstream>
+#include <tiny_gltf.h>
+
+#include "core/error.h"
+#include "core/io/mesh_io.h"
+
+namespace facerig {
+namespace {
+
+// Images are never needed: skip decoding them.
+bool ignore_image(tinygltf::Image*, const int, std::string*, std::string*, int, int, const unsigned char*, int, void*) {
+  return true;
+}
+
+double read_component(const unsigned char* p, int type, bool normalized) {
+  switch (type) {
+    case TINYGLTF_COMPONENT_TYPE_FLOAT: { float v; std::memcpy(&v, p, 4); return v; }
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT: { uint32_t v; std::memcpy(&v, p, 4); return v; }
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: { uint16_t v; std::memcpy(&v, p, 2); return normalized ? v / 65535.0 : v; }
+    case TINYGLTF_COMPONENT_TYPE_SHORT: { int16_t v; std::memcpy(&v, p, 2); return normalized ? std::max(v / 32767.0, -1.0) : v; }
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: return normalized ? p[0] / 255.0 : p[0];
+    case TINYGLTF_COMPONENT_TYPE_BYTE: { int8_t v; std::memcpy(&v, p, 1); return normalized ? std::max(v / 127.0, -1.0) : v; }
+  }
+  return 0;
+}
+
+// Reads `count` elements of `ncomp` components starting in a buffer view, with bounds checks.
+void read_view(const tinygltf::Model& m, int view_index, size_t offset, size_t count, int ncomp, int ctype,
+               bool normalized, size_t stride_hint, double* out, const std::string& file, const std::string& where) {
+  if (view_index < 0 || view_index >= static_cast<int>(m.bufferViews.size()))
+    throw Error(file, where, "refers to a missing bufferView");
+  const auto& view = m.bufferViews[view_index];
+  if (view.buffer < 0 || view.buffer >= static_cast<int>(m.buffers.size())) throw Error(file, where, "bufferView refers to a missing buffer");
+  const auto& buf = m.buffers[view.buffer].data;
+  const size_t csize = tinygltf::GetComponentSizeInBytes(ctype);
+  if (csize == 0 || csize > 8) throw Error(file, where, "unknown component type " + std::to_string(ctype));
+  const size_t elem = csize * ncomp;
+  const size_t stride = view.byteStride ? view.byteStride : (stride_hint ? stride_hint : elem);
+  if (view.byteOffset + view.byteLength > buf.size()) throw Error(file, where, "bufferView runs past the end of its buffer (truncated?)");
+  if (count > 0 && offset + (count - 1) * stride + elem > view.byteLength)
+    throw Error(file, where, "accessor runs past the end of its bufferView (counts disagree with the data)");
+  const unsigned char* base = buf.data() + view.byteOffset + offset;
+  for (size_t i = 0; i < count; ++i)
+    for (int c = 0; c < ncomp; ++c) out[i * ncomp + c] = read_component(base + i * stride + c * csize, ctype, normalized);
+}
+
+// An accessor as doubles, #count by #components, sparse substitution included.
+std::vector<double> read_accessor(const tinygltf::Model& m, int index, int want_components, const std::string& file,
+                                  const std::string& where) {
+  if (index < 0 || index >= static_cast<int>(m.accessors.size())) throw Error(file, where, "refers to a missing accessor");
+  const auto& a = m.accessors[index];
+  const int ncomp = tinygltf::GetNumComponentsInType(a.type);
+  if (want_components > 0 && ncomp != want_components)
+    throw Error(file, where, "accessor has " + std::to_string(ncomp) + " components, expected " + std::to_string(want_components));
+  std::vector<double> out(a.count * ncomp, 0.0);
+  if (a.bufferView >= 0) read_view(m, a.bufferView, a.byteOffset, a.count, ncomp, a.componentType, a.normalized, 0, out.data(), file, where);
+  if (a.sparse.isSparse) {
+    const size_t n = a.sparse.count;
+    std::vector<double> idx(n), val(n * ncomp);
+    read_view(m, a.sparse.indices.bufferView, a.sparse.indices.byteOffset, n, 1, a.sparse.indices.componentType, false,
+              0, idx.data(), file, where + " sparse indices");
+    read_view(m, a.sparse.values.bufferView, a.sparse.values.byteOffset, n, ncomp, a.componentType, a.normalized, 0,
+              val.data(), file, where + " sparse values");
+    for (size_t k = 0; k < n; ++k) {
+      if (idx[k] < 0 || idx[k] >= a.count) throw Error(file, where, "sparse index out of range");
+      for (int c = 0; c < ncomp; ++c) out[static_cast<size_t>(idx[k]) * ncomp + c] = val[k * ncomp + c];
+    }
+  }
+  return out;
+}
+
+std::vector<std::string> target_names(const tinygltf::Mesh& mesh) {
+  std::vector<std::string> names;
+  if (mesh.extras.IsObject() && mesh.extras.Has("targetNames")) {
+    const auto& arr = mesh.extras.Get("targetNames");
+    if (arr.IsArray())
+      for (size_t i = 0; i < arr.ArrayLen(); ++i) names.push_back(arr.Get(static_cast<int>(i)).IsString() ? arr.Get(static_cast<int>(i)).Get<std::string>() : "");
+  }
+  return names;
+}
+
+}  // namespace
+
+Mesh read_gltf(const std::filesystem::path& path) {
+  const std::string file = path.string();
+  const std::string data = read_file_bytes(path);
+  const bool binary = data.size() >= 4 && data.compare(0, 4, "glTF") == 0;
+  if (mesh_format_from_path(path) == MeshFormat::Glb && !binary) throw Error(file, "header", "not a GLB file (missing 'glTF' magic)");
+  tinygltf::TinyGLTF loader;
+  loader.SetImageLoader(ignore_image, nullptr);
+  tinygltf::Model model;
+  std::string err, warn;
+  const std::string base_dir = path.has_parent_path() ? path.parent_path().string() : ".";
+  const bool ok = binary ? loader.LoadBinaryFromMemory(&model, &err, &warn, reinterpret_cast<const unsigned char*>(data.data()),
+                                                       static_cast<unsigned>(data.size()), base_dir)
+                         : loader.LoadASCIIFromString(&model, &err, &warn, data.data(), static_cast<unsigned>(data.size()), base_dir);
+  if (!ok) {
+    while (!err.empty() && (err.back() == '\n' || err.back() == ' ')) err.pop_back();
+    throw Error(file, "", "invalid glTF: " + (err.empty() ? std::string("unreadable") : err));
+  }
+  if (model.meshes.empty()) throw Error(file, "meshes", "the file holds no mesh");
+  const auto& gm = model.meshes[0];
+  Mesh mesh;
+  std::vector<double> V, N;
+  std::vector<int> F;
+  std::vector<std::vector<double>> T;
+  bool normals = true;
+  size_t ntargets = 0;
+  for (size_t pi = 0; pi < gm.primitives.size(); ++pi) {
+    const auto& prim = gm.primitives[pi];
+    const std::string where = "meshes[0].primitives[" + std::to_string(pi) + "]";
+    if (prim.mode != TINYGLTF_MODE_TRIANGLES && prim.mode != TINYGLTF_MODE_POINTS && prim.mode != -1) continue;
+    auto pos_it = prim.attributes.find("POSITION");
+    if (pos_it == prim.attributes.end()) throw Error(file, where, "no POSITION attribute");
+    const size_t offset = V.size() / 3;
+    const auto p = read_accessor(model, pos_it->second, 3, file, where + ".POSITION");
+    V.insert(V.end(), p.begin(), p.end());
+    auto n_it = prim.attributes.find("NORMAL");
+    if (n_it != prim.attributes.end() && normals) {
+      const auto n = read_accessor(model, n_it->second, 3, file, where + ".NORMAL");
+      if (n.size() != p.size()) throw Error(file, where + ".NORMAL", "count differs from POSITION");
+      N.insert(N.end(), n.begin(), n.end());
+    } else {
+      normals = false;
+    }
+    if (prim.mode != TINYGLTF_MODE_POINTS) {
+      if (prim.indices >= 0) {
+        const auto idx = read_accessor(model, prim.indices, 1, file, where + ".indices");
+        if (idx.size() % 3) throw Error(file, where + ".indices", "count is not a multiple of 3");
+        for (double i : idx) F.push_back(static_cast<int>(i) + static_cast<int>(offset));
+        for (double i : idx)
+          if (i >= p.size() / 3) throw Error(file, where + ".indices", "index " + std::to_string(static_cast<long>(i)) + " out of range (" + std::to_string(p.size() / 3) + " vertices)");
+      } else {
+        for (size_t i = 0; i < p.size() / 3; ++i) F.push_back(static_cast<int>(offset + i));
+      }
+    }
+    if (pi == 0) {
+      ntargets = prim.targets.size();
+      T.assign(ntargets, {});
+    } else if (prim.targets.size() != ntargets) {
+      throw Error(file, where + ".targets", "primitives disagree on the number of morph targets");
+    }
+    for (size_t t = 0; t < ntargets; ++t) {
+      auto it = prim.targets[t].find("POSITION");
+      std::vector<double> d = it == prim.targets[t].end() ? std::vector<double>(p.size(), 0.0)
+                                                          : read_accessor(model, it->second, 3, file, where + ".targets[" + std::to_string(t) + "]");
+      if (d.size() != p.size()) throw Error(file, where + ".targets[" + std::to_string(t) + "]", "count differs from POSITION");
+      T[t].insert(T[t].end(), d.begin(), d.end());
+    }
+  }
+  if (V.empty()) throw Error(file, "meshes[0]", "no triangle or point primitive with vertices");
+  mesh.V = Eigen::Map<const MatX3>(V.data(), V.size() / 3, 3);
+  mesh.F = Eigen::Map<const MatX3i>(F.data(), F.size() / 3, 3);
+  if (normals && N.size() == V.size()) mesh.N = Eigen::Map<const MatX3>(N.data(), N.size() / 3, 3);
+  const auto names = target_names(gm);
+  for (size_t t = 0; t < ntargets; ++t)
+    mesh.targets.push_back({t < names.size() ? names[t] : "target" + std::to_string(t), Eigen::Map<const MatX3>(T[t].data(), V.size() / 3, 3)});
+  validate_mesh(mesh, path);
+  return mesh;
+}
+
+void write_glb(const std::filesystem::path& path, const Mesh& mesh, const MeshWriteOptions& opts) {
+  tinygltf::Model model;
+  model.asset.version = "2.0";
+  model.asset.generator = "facerig";
+  model.asset.copyright = opts.copyright;
+  model.buffers.emplace_back();
+  auto& buf = model.buffers[0].data;
+
+  auto add_view = [&](const void* data, size_t bytes, int target) {
+    while (buf.size() % 4) buf.push_back(0);
+    tinygltf::BufferView v;
+    v.buffer = 0;
+    v.byteOffset = buf.size();
+    v.byteLength = bytes;
+    v.target = target;
+    const auto* p = static_cast<const unsigned char*>(data);
+    buf.insert(buf.end(), p, p + bytes);
+    model.bufferViews.push_back(v);
+    return static_cast<int>(model.bufferViews.size() - 1);
+  };
+  auto add_vec3 = [&](const MatX3& M, bool minmax, int target) {
+    std::vector<float> f(M.size());
+    for (Eigen::Index i = 0; i < M.rows(); ++i)
+      for (int c = 0; c < 3; ++c) f[i * 3 + c] = static_cast<float>(M(i, c));
+    tinygltf::Accessor a;
+    a.bufferView = add_view(f.data(), f.size() * 4, target);
+    a.byteOffset = 0;
+    a.componentType = TINYGLTF_COMPONENT_TYPE_FLOAT;
+    a.count = M.rows();
+    a.type = TINYGLTF_TYPE_VEC3;
+    if (minmax && M.rows() > 0) {
+      a.minValues = {1e300, 1e300, 1e300};
+      a.maxValues = {-1e300, -1e300, -1e300};
+      for (size_t i = 0; i < f.size(); ++i) {
+        a.minValues[i % 3] = std::min<double>(a.minValues[i % 3], f[i]);
+        a.maxValues[i % 3] = std::max<double>(a.maxValues[i % 3], f[i]);
+      }
+    }
+    model.accessors.push_back(a);
+    return static_cast<int>(model.accessors.size() - 1);
+  };
+
+  tinygltf::Primitive prim;
+  prim.mode = mesh.is_point_cloud() ? TINYGLTF_MODE_POINTS : TINYGLTF_MODE_TRIANGLES;
+  prim.attributes["POSITION"] = add_vec3(mesh.V, true, TINYGLTF_TARGET_ARRAY_BUFFER);
+  const bool normals = opts.write_normals && (mesh.N.rows() == mesh.V.rows() || !mesh.is_point_cloud());
+  if (normals) {
+    MatX3 N = mesh.N.rows() == mesh.V.rows() ? mesh.N : vertex_normals(mesh.V, mesh.F);
+    for (Eigen::Index i = 0; i < N.rows(); ++i) {  // glTF requires unit normals everywhere
+      const double len = N.row(i).norm();
+      if (len > 1e-12) N.row(i) /= len;
+      else N.row(i) << 0, 0, 1;
+    }
+    prim.attributes["NORMAL"] = add_vec3(N, false, TINYGLTF_TARGET_ARRAY_BUFFER);
+  }
+  if (!mesh.is_point_cloud()) {
+    std::vector<uint32_t> idx(mesh.F.size());
+    for (Eigen::Index f = 0; f < mesh.F.rows(); ++f)
+      for (int c = 0; c < 3; ++c) idx[f * 3 + c] = static_cast<uint32_t>(mesh.F(f, c));
+    tinygltf::Accessor a;
+    a.bufferView = add_view(idx.data(), idx.size() * 4, TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER);
+    a.componentType = TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT;
+    a.count = idx.size();
+    a.type = TINYGLTF_TYPE_SCALAR;
+    model.accessors.push_back(a);
+    prim.indices = static_cast<int>(model.accessors.size() - 1);
+  }
+  tinygltf::Mesh gm;
+  gm.name = "face";
+  if (!mesh.targets.empty()) {
+    tinygltf::Value::Array names;
+    for (const auto& t : mesh.targets) {
+      prim.targets.push_back({{"POSITION", add_vec3(t.delta, true, TINYGLTF_TARGET_ARRAY_BUFFER)}});
+      names.emplace_back(t.name);
+      gm.weights.push_back(0.0);
+    }
+    tinygltf::Value::Object extras;
+    extras["targetNames"] = tinygltf::Value(names);
+    gm.extras = tinygltf::Value(extras);
+  }
+  gm.primitives.push_back(prim);
+  model.meshes.push_back(gm);
+  tinygltf::Node node;
+  node.mesh = 0;
+  node.name = "face";
+  model.nodes.push_back(node);
+  tinygltf::Scene scene;
+  scene.nodes = {0};
+  model.scenes.push_back(scene);
+  model.defaultScene = 0;
+
+  std::ostringstream ss;
+  tinygltf::TinyGLTF writer;
+  if (!writer.WriteGltfSceneToStream(&model, ss, false, true)) throw Error(path.string(), "", "glTF serialisation failed");
+  write_file_atomically(path, ss.str());
+}
+
+}  // namespace facerig

@@ -1,0 +1,45 @@
+// Reading and writing triangle meshes and point clouds: PLY (ascii, binary little and big
+// endian), OBJ and glTF (.glb binary, .gltf text). Readers never assume a topology or a
+// vertex order; every malformed file raises facerig::Error naming the file and the problem.
+#pragma once
+#include <filesystem>
+#include <string>
+
+#include "core/mesh.h"
+
+namespace facerig {
+
+enum class MeshFormat { Ply, Obj, Glb, Gltf };
+
+// Format from the file extension (.ply, .obj, .glb, .gltf; case-insensitive).
+MeshFormat mesh_format_from_path(const std::filesystem::path& path);
+
+struct MeshWriteOptions {
+  bool binary = true;            // PLY: binary little endian (true) or ascii (false)
+  bool double_precision = false; // PLY: write positions as double instead of float
+  bool write_normals = true;     // write normals (computed from faces when the mesh has none)
+  std::string copyright;         // glTF asset.copyright ("" = none)
+};
+
+// Reads any supported format, chosen by extension. Positions in the file's own units.
+Mesh read_mesh(const std::filesystem::path& path);
+void write_mesh(const std::filesystem::path& path, const Mesh& mesh, const MeshWriteOptions& opts = {});
+
+Mesh read_ply(const std::filesystem::path& path);
+void write_ply(const std::filesystem::path& path, const Mesh& mesh, const MeshWriteOptions& opts = {});
+Mesh read_obj(const std::filesystem::path& path);
+void write_obj(const std::filesystem::path& path, const Mesh& mesh, const MeshWriteOptions& opts = {});
+// glTF: all triangle and point primitives of the first mesh, concatenated; POSITION morph
+// targets with names from mesh.extras.targetNames. Node transforms are not applied.
+Mesh read_gltf(const std::filesystem::path& path);
+void write_glb(const std::filesystem::path& path, const Mesh& mesh, const MeshWriteOptions& opts = {});
+
+// Checks that indices are in range and coordinates finite; throws Error naming `path`.
+void validate_mesh(const Mesh& mesh, const std::filesystem::path& path);
+
+// Writes through a temporary file in the same folder and renames it into place, so that a
+// crash never leaves a half-written file under the final name.
+void write_file_atomically(const std::filesystem::path& path, const std::string& bytes);
+std::string read_file_bytes(const std::filesystem::path& path);
+
+}  // namespace facerig

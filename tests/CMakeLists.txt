@@ -1,0 +1,28 @@
+include(GoogleTest)
+
+add_executable(facerig_tests
+  test_mesh_io.cpp
+  test_session_io.cpp
+  test_assets.cpp
+  test_gui.cpp
+)
+target_link_libraries(facerig_tests PRIVATE facerig_core facerig_warnings GTest::gtest GTest::gtest_main)
+target_include_directories(facerig_tests PRIVATE ${PROJECT_SOURCE_DIR})
+target_compile_definitions(facerig_tests PRIVATE
+  FACERIG_TEST_ASSET_DIR="${FACERIG_ASSET_DIR}"
+  FACERIG_TEST_EXE="$<TARGET_FILE:facerig>")
+add_dependencies(facerig_tests facerig)
+gtest_discover_tests(facerig_tests DISCOVERY_TIMEOUT 60)
+
+# The command line, end to end.
+add_test(NAME cli.help COMMAND facerig --help)
+set_tests_properties(cli.help PROPERTIES PASS_REGULAR_EXPRESSION "verbs:.*info.*make-sample")
+add_test(NAME cli.info_layout COMMAND facerig info ${FACERIG_ASSET_DIR}/layout.json)
+set_tests_properties(cli.info_layout PROPERTIES PASS_REGULAR_EXPRESSION "29 candidates in 9 groups, 3 reference, 171 dense")
+add_test(NAME cli.info_face COMMAND facerig info ${FACERIG_ASSET_DIR}/ict-face/face.glb)
+set_tests_properties(cli.info_face PROPERTIES PASS_REGULAR_EXPRESSION "vertices:  11248.*triangles: 22288.*morph targets: 83")
+add_test(NAME cli.info_missing_file COMMAND facerig info /nonexistent/scan.ply)
+set_tests_properties(cli.info_missing_file PROPERTIES WILL_FAIL TRUE)
+add_test(NAME cli.unknown_verb COMMAND facerig frobnicate)
+set_tests_properties(cli.unknown_verb PROPERTIES WILL_FAIL TRUE)
+

@@ -1,0 +1,224 @@
+#include <bit>
+#include <cmath>
+#include <cstring>
+
+#include "core/io/mesh_io.h"
+#include "test_util.h"
+
+using namespace facerig;
+using namespace facerig::test;
+
+namespace {
+
+Mesh with_targets(Mesh m) {
+  MatX3 d = MatX3::Zero(m.V.rows(), 3);
+  d.col(2).setLinSpaced(m.V.rows(), 0.0, 4.0);
+  m.targets.push_back({"jawOpen", d});
+  m.targets.push_back({"browInnerUp_L", -0.5 * d});
+  return m;
+}
+
+// A hand-written big-endian PLY: PLY has no writer-side choice here, so build the bytes.
+std::string big_endian_ply(const Mesh& m) {
+  std::string s = "ply\nformat binary_big_endian 1.0\nelement vertex " + std::to_string(m.V.rows()) +
+                  "\nproperty float x\nproperty float y\nproperty float z\nelement face " + std::to_string(m.F.rows()) +
+                  "\nproperty list uchar int vertex_indices\nend_header\n";
+  auto put_be = [&s](const void* p, size_t n) {
+    const char* c = static_cast<const char*>(p);
+    for (size_t i = 0; i < n; ++i) s += c[n - 1 - i];
+  };
+  for (Eigen::Index i = 0; i < m.V.rows(); ++i)
+    for (int c = 0; c < 3; ++c) { float f = static_cast<float>(m.V(i, c)); put_be(&f, 4); }
+  for (Eigen::Index f = 0; f < m.F.rows(); ++f) {
+    s += char(3);
+    for (int c = 0; c < 3; ++c) { int32_t v = m.F(f, c); put_be(&v, 4); }
+  }
+  return s;
+}
+
+}  // namespace
+
+TEST(MeshIO, PlyBinaryRoundTrip) {
+  TempDir t;
+  const Mesh m = grid_mesh();
+  write_mesh(t / "a.ply", m);
+  const Mesh r = read_mesh(t / "a.ply");
+  EXPECT_TRUE(assert_near(r.V, m.V, 1e-5));
+  EXPECT_EQ(r.F, m.F);
+  EXPECT_EQ(r.N.rows(), m.V.rows());  // normals written by default
+}
+
+TEST(MeshIO, PlyAsciiAndDoubleRoundTrip) {
+  TempDir t;
+  Mesh m = grid_mesh();
+  m.V.array() += 1000.0;  // far from the origin, where float would lose 1e-5 mm
+  MeshWriteOptions o;
+  o.binary = false;
+  o.double_precision = true;
+  write_mesh(t / "a.ply", m, o);
+  EXPECT_NE(read_text(t / "a.ply").find("format ascii 1.0"), std::string::npos);
+  const Mesh r = read_mesh(t / "a.ply");
+  EXPECT_TRUE(assert_near(r.V, m.V, 1e-9));
+  EXPECT_EQ(r.F, m.F);
+}
+
+TEST(MeshIO, PlyBigEndianReads) {
+  TempDir t;
+  const Mesh m = grid_mesh();
+  write_text(t / "be.ply", big_endian_ply(m));
+  const Mesh r = read_mesh(t / "be.ply");
+  EXPECT_TRUE(assert_near(r.V, m.V, 1e-5));
+  EXPECT_EQ(r.F, m.F);
+}
+
+TEST(MeshIO, PlyPolygonsAreFannedAndExtraElementsSkipped) {
+  TempDir t;
+  write_text(t / "q.ply",
+             "ply\nformat ascii 1.0\ncomment quad\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
+             "property uchar red\nelement face 1\nproperty list uchar int vertex_index\nelement edge 1\nproperty int vertex1\n"
+             "property int vertex2\nend_header\n0 0 0 255\n1 0 0 0\n1 1 0 0\n0 1 0 0\n4 0 1 2 3\n0 1\n");
+  const Mesh r = read_mesh(t / "q.ply");
+  ASSERT_EQ(r.num_faces(), 2);
+  EXPECT_EQ(r.F.row(1), Eigen::RowVector3i(0, 2, 3));
+}
+
+TEST(MeshIO, PointCloudRoundTripsInEveryFormat) {
+  TempDir t;
+  Mesh pc;
+  pc.V = grid_mesh().V;
+  for (const char* name : {"p.ply", "p.obj", "p.glb"}) {
+    write_mesh(t / name, pc);
+    const Mesh r = read_mesh(t / name);
+    EXPECT_TRUE(r.is_point_cloud()) << name;
+    EXPECT_TRUE(assert_near(r.V, pc.V, 1e-5)) << name;
+  }
+}
+
+TEST(MeshIO, ObjRoundTrip) {
+  TempDir t;
+  const Mesh m = grid_mesh();
+  write_mesh(t / "a.obj", m);
+  const Mesh r = read_mesh(t / "a.obj");
+  EXPECT_TRUE(assert_near(r.V, m.V, 1e-5));
+  EXPECT_EQ(r.F, m.F);
+  ASSERT_EQ(r.N.rows(), m.V.rows());
+  EXPECT_TRUE(assert_near(r.N, vertex_normals(m.V, m.F), 1e-6));
+}
+
+TEST(MeshIO, ObjNegativeIndicesAndSlashForms) {
+  TempDir t;
+  write_text(t / "n.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvn 0 0 1\nf -3/1 -2/1 -1/1\nf 1//1 2//1 3//1\n");
+  const Mesh r = read_mesh(t / "n.obj");
+  ASSERT_EQ(r.num_faces(), 2);
+  EXPECT_EQ(r.F.row(0), Eigen::RowVector3i(0, 1, 2));
+}
+
+TEST(MeshIO, GlbRoundTripKeepsMorphTargetNames) {
+  TempDir t;
+  const Mesh m = with_targets(grid_mesh());
+  write_mesh(t / "a.glb", m);
+  const Mesh r = read_mesh(t / "a.glb");
+  EXPECT_TRUE(assert_near(r.V, m.V, 1e-5));
+  EXPECT_EQ(r.F, m.F);
+  ASSERT_EQ(r.targets.size(), 2u);
+  EXPECT_EQ(r.targets[0].name, "jawOpen");
+  EXPECT_EQ(r.targets[1].name, "browInnerUp_L");
+  EXPECT_TRUE(assert_near(r.targets[1].delta, m.targets[1].delta, 1e-6));
+  ASSERT_EQ(r.N.rows(), m.V.rows());
+  EXPECT_NEAR(r.N.rowwise().norm().minCoeff(), 1.0, 1e-5);  // unit normals, as glTF requires
+}
+
+TEST(MeshIO, ReadersDoNotAssumeVertexOrder) {
+  TempDir t;
+  Mesh m = grid_mesh();
+  // Reverse the vertex order and remap faces: the readers must give back exactly this.
+  const int n = m.num_vertices();
+  Mesh p;
+  p.V = m.V.colwise().reverse();
+  p.F = (n - 1) - m.F.array();
+  write_mesh(t / "r.ply", p);
+  const Mesh r = read_mesh(t / "r.ply");
+  EXPECT_TRUE(assert_near(r.V, p.V, 1e-5));
+  EXPECT_EQ(r.F, p.F);
+}
+
+// ===== bad input: one clear message naming the file and the problem, never a crash
+
+class BadMesh : public ::testing::Test {
+protected:
+  TempDir t;
+  std::string good_binary() {
+    write_mesh(t / "good.ply", grid_mesh());
+    return read_text(t / "good.ply");
+  }
+};
+
+TEST_F(BadMesh, TruncatedBinaryPly) {
+  const std::string s = good_binary();
+  write_text(t / "cut.ply", s.substr(0, s.size() - 30));
+  EXPECT_TRUE(throws_error([&] { read_mesh(t / "cut.ply"); }, {(t / "cut.ply").string(), "truncated"}));
+}
+
+TEST_F(BadMesh, TruncatedHeader) {
+  write_text(t / "h.ply", "ply\nformat ascii 1.0\nelement vertex 3\n");
+  EXPECT_TRUE(throws_error([&] { read_mesh(t / "h.ply"); }, {"h.ply", "no end_header"}));
+}
+
+TEST_F(BadMesh, WrongMagic) {
+  write_text(t / "m.ply", "PLX\nformat ascii 1.0\nend_header\n");
+  EXPECT_TRUE(throws_error([&] { read_mesh(t / "m.ply"); }, {"m.ply", "magic"}));
+  write_text(t / "m.glb", "gLTF0000garbage");
+  EXPECT_TRUE(throws_error([&] { read_mesh(t / "m.glb"); }, {"m.glb", "magic"}));
+}
+
+TEST_F(BadMesh, CountsDisagreeWithBody) {
+  std::string s = good_binary();
+  write_text(t / "extra.ply", s + std::string(12, '\0'));
+  EXPECT_TRUE(throws_error([&] { read_mesh(t / "extra.ply"); }, {"extra.ply", "disagree"}));
+  write_text(t / "few.ply", "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n1 1 1\n");
+  EXPECT_TRUE(throws_error([&] { read_mesh(t / "few.ply"); }, {"few.ply", "truncated"}));
+  write_text(t / "huge.ply", "ply\nformat binary_little_endian 1.0\nelement vertex 99999999999\nproperty float x\nproperty float y\nproperty float z\nend_header\n");
+  EXPECT_TRUE(throws_error([&] { read_mesh(t / "huge.ply"); }, {"huge.ply", "too short"}));
+}
+
+TEST_F(BadMesh, FaceIndexOutOfRange) {
+  write_text(t / "f.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                          "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n");
+  EXPECT_TRUE(throws_error([&] { read_mesh(t / "f.ply"); }, {"f.ply", "face 0", "out of range"}));
+  write_text(t / "f.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n");
+  EXPECT_TRUE(throws_error([&] { read_mesh(t / "f.obj"); }, {"f.obj", "line 4", "vertex 9", "only 3"}));
+  write_text(t / "g.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1//1 2//1 3//1\nvn 0 0 1\n");
+  EXPECT_TRUE(throws_error([&] { read_mesh(t / "g.obj"); }, {"g.obj", "line 4", "normal 1"}));
+}
+
+TEST_F(BadMesh, NanAndInfCoordinates) {
+  write_text(t / "n.ply", "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n1 nan 0\n");
+  EXPECT_TRUE(throws_error([&] { read_mesh(t / "n.ply"); }, {"n.ply", "vertex 1", "non-finite"}));
+  Mesh m = grid_mesh();
+  std::string s = good_binary();
+  const size_t body = s.find("end_header\n") + 11;
+  const float inf = INFINITY;
+  std::memcpy(&s[body + 4], &inf, 4);  // vertex 0, y
+  write_text(t / "i.ply", s);
+  EXPECT_TRUE(throws_error([&] { read_mesh(t / "i.ply"); }, {"i.ply", "vertex 0", "non-finite"}));
+  write_text(t / "n.obj", "v 0 0 0\nv inf 0 0\n");
+  EXPECT_TRUE(throws_error([&] { read_mesh(t / "n.obj"); }, {"n.obj", "line 2", "non-finite"}));
+}
+
+TEST_F(BadMesh, TruncatedGlb) {
+  write_mesh(t / "g.glb", with_targets(grid_mesh()));
+  const std::string s = read_text(t / "g.glb");
+  write_text(t / "cut.glb", s.substr(0, s.size() / 2));
+  EXPECT_TRUE(throws_error([&] { read_mesh(t / "cut.glb"); }, {"cut.glb", "glTF"}));
+}
+
+TEST_F(BadMesh, UnknownExtensionAndMissingFile) {
+  write_text(t / "a.stl", "solid");
+  EXPECT_TRUE(throws_error([&] { read_mesh(t / "a.stl"); }, {"a.stl", "unknown mesh format"}));
+  EXPECT_TRUE(throws_error([&] { read_mesh(t / "none.ply"); }, {"none.ply", "does not exist"}));
+}
+
+TEST_F(BadMesh, NotANumber) {
+  write_text(t / "x.obj", "v 0 zero 0\n");
+  EXPECT_TRUE(throws_error([&] { read_mesh(t / "x.obj"); }, {"x.obj", "line 1", "'zero' is not a number"}));
+}

@@ -1,0 +1,97 @@
+// Shared helpers for facerig's GoogleTest suite.
+#pragma once
+#include <gtest/gtest.h>
+
+#include <Eigen/Core>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <string>
+
+#include "core/error.h"
+#include "core/mesh.h"
+
+namespace facerig::test {
+
+inline std::filesystem::path asset_dir() { return FACERIG_TEST_ASSET_DIR; }
+inline std::filesystem::path facerig_exe() { return FACERIG_TEST_EXE; }
+
+// A fresh empty folder per test, removed afterwards.
+class TempDir {
+public:
+  TempDir() {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    std::string name = info ? std::string(info->test_suite_name()) + "_" + info->name() : "facerig";
+    for (auto& c : name) if (c == '/') c = '_';
+    static int counter = 0;
+    path_ = std::filesystem::temp_directory_path() /
+            ("facerig_test_" + name + "_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
+    std::filesystem::remove_all(path_);
+    std::filesystem::create_directories(path_);
+  }
+  ~TempDir() { std::filesystem::remove_all(path_); }
+  const std::filesystem::path& path() const { return path_; }
+  std::filesystem::path operator/(const std::string& s) const { return path_ / s; }
+
+private:
+  std::filesystem::path path_;
+};
+
+inline void write_text(const std::filesystem::path& p, const std::string& s) {
+  std::filesystem::create_directories(p.parent_path());
+  std::ofstream(p, std::ios::binary) << s;
+}
+
+inline std::string read_text(const std::filesystem::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+// Fails with the first index where A and B differ by more than tol.
+template <typename A, typename B>
+::testing::AssertionResult assert_near(const Eigen::MatrixBase<A>& a, const Eigen::MatrixBase<B>& b, double tol) {
+  if (a.rows() != b.rows() || a.cols() != b.cols())
+    return ::testing::AssertionFailure() << "shape " << a.rows() << "x" << a.cols() << " vs " << b.rows() << "x" << b.cols();
+  for (Eigen::Index i = 0; i < a.rows(); ++i)
+    for (Eigen::Index j = 0; j < a.cols(); ++j)
+      if (!(std::abs(double(a(i, j)) - double(b(i, j))) <= tol))
+        return ::testing::AssertionFailure() << "at (" << i << "," << j << "): " << a(i, j) << " vs " << b(i, j) << " (tol " << tol << ")";
+  return ::testing::AssertionSuccess();
+}
+
+// Expects `fn` to throw facerig::Error whose message contains every one of `parts`.
+template <typename Fn>
+::testing::AssertionResult throws_error(Fn&& fn, std::initializer_list<std::string> parts) {
+  try {
+    fn();
+  } catch (const Error& e) {
+    const std::string msg = e.what();
+    for (const auto& p : parts)
+      if (msg.find(p) == std::string::npos) return ::testing::AssertionFailure() << "message '" << msg << "' lacks '" << p << "'";
+    return ::testing::AssertionSuccess();
+  } catch (const std::exception& e) {
+    return ::testing::AssertionFailure() << "threw a non-facerig exception: " << e.what();
+  }
+  return ::testing::AssertionFailure() << "did not throw";
+}
+
+// A small closed-ish triangle mesh: a bumpy grid of n by n vertices, in mm.
+inline Mesh grid_mesh(int n = 6, double spacing = 7.5, unsigned seed = 1) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(-1, 1);
+  Mesh m;
+  m.V.resize(n * n, 3);
+  for (int y = 0; y < n; ++y)
+    for (int x = 0; x < n; ++x) m.V.row(y * n + x) << x * spacing - 20.123456, y * spacing + 3.5, 80 + 3 * u(rng);
+  m.F.resize(2 * (n - 1) * (n - 1), 3);
+  int f = 0;
+  for (int y = 0; y + 1 < n; ++y)
+    for (int x = 0; x + 1 < n; ++x) {
+      const int a = y * n + x;
+      m.F.row(f++) << a, a + 1, a + n + 1;
+      m.F.row(f++) << a, a + n + 1, a + n;
+    }
+  return m;
+}
+
+}  // namespace facerig::test

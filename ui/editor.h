@@ -1,0 +1,18 @@
+// The editor window: GLFW + OpenGL 3.3 core + Dear ImGui over core/.
+#pragma once
+#include <string>
+
+namespace facerig::ui {
+
+struct EditorOptions {
+  std::string model_path;  // "" = the bundled sample person; a mesh file is shown as is
+  int width = 1280;        // window size, pixels
+  int height = 800;
+  std::string screenshot;  // write a PNG of the window after max_frames frames ("" = none)
+  int max_frames = 0;      // quit after this many frames (0 = run until closed)
+};
+
+// Runs the editor until the window closes. Returns the process exit status.
+int run_editor(const EditorOptions& opts);
+
+}  // namespace facerig::ui
