@@ -5,7 +5,12 @@
 #include "core/error.h"
 #include "core/face/face_model.h"
 #include "core/io/info.h"
+#include "core/synth/expressions.h"
+#include "core/synth/synth.h"
+#include "core/io/image.h"
+#include "core/io/mesh_io.h"
 #include "ui/editor.h"
+#include "ui/scene.h"
 
 namespace facerig::cli {
 
@@ -24,6 +29,138 @@ int run_make_sample(const Args& a) {
   SampleAssetOptions o;
   o.identity_modes = static_cast<int>(a.get_int("identity-modes", o.identity_modes));
   build_sample_assets(a.get("ict"), a.get("out", "assets"), o, [](const std::string& s) { std::fprintf(stderr, "%s\n", s.c_str()); });
+  return 0;
+}
+
+std::vector<std::string> split_list(const std::string& s) {
+  std::vector<std::string> out;
+  size_t pos = 0;
+  while (pos <= s.size()) {
+    const size_t c = s.find(',', pos);
+    const std::string item = s.substr(pos, c == std::string::npos ? std::string::npos : c - pos);
+    if (!item.empty()) out.push_back(item);
+    if (c == std::string::npos) break;
+    pos = c + 1;
+  }
+  return out;
+}
+
+int run_synth(const Args& a) {
+  a.allow_only({"out", "seed", "sequences", "frames", "fps", "identity-scale", "head-rotation", "head-translation",
+                "marker-noise", "miss-rate", "spacing", "noise", "holes", "outliers", "distance", "max-angle",
+                "grid-mesh", "no-truth", "labels", "layout", "layout-markers"});
+  if (!a.has("out")) throw Error("", "--out", "required: the session folder to write");
+  SynthOptions o;
+  o.seed = static_cast<uint64_t>(a.get_int("seed", static_cast<long>(o.seed)));
+  o.sequences = static_cast<int>(a.get_int("sequences", o.sequences));
+  o.frames = static_cast<int>(a.get_int("frames", o.frames));
+  o.fps = a.get_double("fps", o.fps);
+  o.identity_scale = a.get_double("identity-scale", o.identity_scale);
+  o.head_rotation_deg = a.get_double("head-rotation", o.head_rotation_deg);
+  o.head_translation_mm = a.get_double("head-translation", o.head_translation_mm);
+  o.marker_noise_mm = a.get_double("marker-noise", o.marker_noise_mm);
+  o.marker_miss_rate = a.get_double("miss-rate", o.marker_miss_rate);
+  o.scanner.spacing_mm = a.get_double("spacing", o.scanner.spacing_mm);
+  o.scanner.noise_mm = a.get_double("noise", o.scanner.noise_mm);
+  o.scanner.holes_per_frame = a.get_double("holes", o.scanner.holes_per_frame);
+  o.scanner.outlier_fraction = a.get_double("outliers", o.scanner.outlier_fraction);
+  o.scanner.distance_mm = a.get_double("distance", o.scanner.distance_mm);
+  o.scanner.max_angle_deg = a.get_double("max-angle", o.scanner.max_angle_deg);
+  o.scanner.grid_mesh = a.has("grid-mesh");
+  o.truth = !a.has("no-truth");
+  if (a.has("labels")) o.labels = split_list(a.get("labels"));
+  for (const auto& l : o.labels) expression_preset(l);  // unknown labels fail before any work
+
+  const auto assets = find_asset_dir();
+  const FaceModel model = load_face_model(assets / "ict-face");
+  const Layout layout = read_layout(a.get("layout", (assets / "layout.json").string()));
+  const MarkerFrame markers = read_markers(a.get("layout-markers", (assets / "sample_markers.csv").string()), layout);
+  const SynthReport r = synthesize_session(model, layout, markers, a.get("out"), o,
+                                           [](int done, int total) { progress("synth frames", done, total); });
+  std::fprintf(stderr, "wrote %s: %d frames, %.0f points a frame on average, %d missed candidate markers\n",
+               a.get("out").c_str(), r.frames, double(r.points) / std::max(1, r.frames), r.missed_markers);
+  return 0;
+}
+
+// ===== render
+
+int parse_size(const Args& a, int& w, int& h) {
+  if (a.has("size") && (std::sscanf(a.get("size").c_str(), "%dx%d", &w, &h) != 2 || w <= 0 || h <= 0))
+    throw Error("", "--size", "expected WIDTHxHEIGHT, e.g. 800x800");
+  return 0;
+}
+
+int run_render(const Args& a) {
+  a.allow_only({"out", "view", "size", "heatmap", "handles", "scan", "sequence", "frame", "heat-max", "wireframe", "flat"});
+  if (!a.has("out")) throw Error("", "--out", "required: the PNG file to write");
+  int w = 800, h = 800;
+  parse_size(a, w, h);
+  ui::Scene scene;
+  ui::RenderOptions ro;
+  ro.wireframe = a.has("wireframe");
+  ro.flat = a.has("flat");
+  ro.heat_max_mm = static_cast<float>(a.get_double("heat-max", ro.heat_max_mm));
+  const std::string heat = a.get("heatmap");
+  if (!heat.empty() && heat != "displacement" && heat != "error")
+    throw Error("", "--heatmap", "'" + heat + "' is not a heatmap (displacement or error)");
+  std::optional<MatX3> base_V;
+  std::optional<Layout> layout;
+  std::optional<MarkerFrame> markers;
+  const std::string input = a.positional().empty() ? "" : a.positional()[0];
+  std::error_code ec;
+  if (input.empty()) {
+    const auto assets = find_asset_dir();
+    const FaceModel face = load_face_model(assets / "ict-face");
+    scene.V = face.head.V.topRows(face.face_vertices);
+    scene.F = face.face_faces();
+    layout = read_layout(assets / "layout.json");
+    markers = read_markers(assets / "sample_markers.csv", *layout);
+  } else if (std::filesystem::is_directory(input, ec) || std::filesystem::path(input).filename() == "session.json") {
+    const Session s = read_session(input);
+    const int si = s.sequence_index(a.get("sequence"));
+    if (si < 0) throw Error(s.path("session.json").string(), "--sequence", "no sequence named '" + a.get("sequence") + "'");
+    const long k = a.get_int("frame", 0);
+    if (k < 0 || k >= static_cast<long>(s.sequences[si].frames.size()))
+      throw Error(s.path("session.json").string(), "--frame", "frame " + std::to_string(k) + " is out of range");
+    const Frame& f = s.sequences[si].frames[k];
+    const Mesh base = load_base_mesh(s);
+    base_V = base.V;
+    const Mesh shown = f.truth.empty() ? base : load_truth(s, f);
+    scene.V = shown.V;
+    scene.F = base.F;
+    layout = s.layout;
+    markers = load_markers(s, f);
+    if (f.rigid) {  // into the base frame with the recorded head motion
+      const Eigen::Matrix3d R = f.rigid->leftCols<3>();
+      const Vec3 T = f.rigid->col(3);
+      for (Eigen::Index i = 0; i < markers->P.rows(); ++i)
+        if (markers->seen[i]) markers->P.row(i) = (R.transpose() * (Vec3(markers->P.row(i)) - T)).transpose();
+    }
+    if (a.has("scan")) {
+      MatX3 P = load_scan(s, f).V;
+      if (f.rigid) {
+        const Eigen::Matrix3d R = f.rigid->leftCols<3>();
+        P = (P.rowwise() - f.rigid->col(3).transpose()) * R;
+      }
+      scene.points = P;
+    }
+  } else {
+    const Mesh m = read_mesh(input);
+    if (m.is_point_cloud()) scene.points = m.V;
+    scene.V = m.V;
+    scene.F = m.F;
+  }
+  if (heat == "displacement") {
+    if (!base_V) throw Error(input, "--heatmap", "displacement needs a session frame (or a model pose)");
+    scene.scalar = (scene.V - *base_V).rowwise().norm();
+    ro.heatmap = true;
+  } else if (heat == "error") {
+    throw Error(input, "--heatmap", "error heatmaps need a registered frame or an evaluation (not available yet)");
+  }
+  if (a.has("handles") && layout && markers) scene.spheres = ui::marker_spheres(*layout, *markers);
+  const Image img = ui::render_offscreen(scene, w, h, a.get("view", "front"), ro);
+  write_png(a.get("out"), img);
+  std::fprintf(stderr, "wrote %s (%dx%d)\n", a.get("out").c_str(), w, h);
   return 0;
 }
 
@@ -50,6 +187,46 @@ const std::vector<Verb>& verbs() {
        "  --screenshot FILE   save the window as PNG after --frames frames, then quit (tests, docs)\n"
        "  --frames N          frames to draw before quitting (default: run until closed)\n",
        run_edit, {}},
+      {"synth", "write a synthetic capture session of a virtual person (known truth)",
+       "usage: facerig synth --out DIR [options]\n\n"
+       "Writes a capture session (docs/capture-format.md) of a new person sampled from the\n"
+       "bundled face's identity modes, performing the paper's expressions (raise brows, knit\n"
+       "brows, raise cheeks, open mouth wide, pucker, eyes wide/shut, smile, mixtures) with\n"
+       "smooth onsets and releases, small head motion, and scans as a frontal structured-light\n"
+       "camera/projector pair sees them. Truth meshes (base vertex order, rigid motion removed)\n"
+       "and the rigid motion itself are written for evaluation. Same seed, same bytes.\n\n"
+       "  --out DIR             session folder to create (must be empty or absent)\n"
+       "  --seed N              random seed (default 1)\n"
+       "  --sequences N         sequences (default 4)      --frames N  frames each (default 100)\n"
+       "  --fps F               capture rate (default 7.5)\n"
+       "  --labels A,B,...      expressions to cycle through instead of the default plan\n"
+       "  --identity-scale S    sigma of the identity weights (default 0.8)\n"
+       "  --head-rotation DEG   head rotation amplitude (default 3)\n"
+       "  --head-translation MM head translation amplitude (default 3)\n"
+       "  --marker-noise MM     marker position sigma (default 0.15)\n"
+       "  --miss-rate P         chance a candidate marker is missed in a frame (default 0.01)\n"
+       "  --distance MM         scanner to face (default 600)\n"
+       "  --spacing MM          scan sample spacing (default 1.0)\n"
+       "  --noise MM            scan noise sigma along the viewing ray (default 0.3)\n"
+       "  --max-angle DEG       grazing limit (default 75)\n"
+       "  --holes N             mean random holes a frame (default 3)\n"
+       "  --outliers F          outlier fraction (default 0.002)\n"
+       "  --grid-mesh           also write the scanner grid's triangles (default: bare point clouds)\n"
+       "  --no-truth            leave out truth meshes and rigid motion\n"
+       "  --layout F --layout-markers F   another layout and its positions on the sample face\n",
+       run_synth, {"grid-mesh", "no-truth"}},
+      {"render", "render a face, mesh, or session frame to PNG off-screen (OSMesa)",
+       "usage: facerig render [MESH | SESSION --sequence SEQ --frame K] --out FILE.png [options]\n\n"
+       "Renders without a display through OSMesa, with the same renderer and shaders as the\n"
+       "editor. Without an input it renders the bundled sample face.\n\n"
+       "  --view V            front (default), left, right, three-quarter\n"
+       "  --size WxH          image size (default 800x800)\n"
+       "  --handles           draw the layout's markers (candidates by group, references white)\n"
+       "  --scan              draw the frame's scan points over its mesh\n"
+       "  --heatmap displacement   colour by distance from the base mesh (mm)\n"
+       "  --heat-max MM       top of the colour scale (default 5)\n"
+       "  --wireframe, --flat shading options\n",
+       run_render, {"handles", "scan", "wireframe", "flat"}},
       {"info", "summarise a mesh, point cloud, capture session or layout file",
        "usage: facerig info FILE...\n\n"
        "Prints what each file holds: for meshes and point clouds (PLY, OBJ, GLB/glTF) the counts,\n"

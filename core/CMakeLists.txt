@@ -3,6 +3,7 @@ add_library(facerig_core STATIC
   error.cpp
   mesh.cpp
   geom/closest.cpp
+  geom/kdtree.cpp
   io/file_util.cpp
   io/mesh_io.cpp
   io/ply.cpp
@@ -14,6 +15,9 @@ add_library(facerig_core STATIC
   io/image.cpp
   face/face_model.cpp
   face/default_layout.cpp
+  synth/expressions.cpp
+  synth/scanner.cpp
+  synth/synth.cpp
 )
 target_include_directories(facerig_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_definitions(facerig_core PRIVATE FACERIG_SOURCE_ASSET_DIR="${FACERIG_ASSET_DIR}")

@@ -8,6 +8,7 @@ uniform mat4 u_view;
 uniform mat4 u_proj;
 uniform vec3 u_offset;   // sphere centre (0 for the mesh)
 uniform float u_scale;   // sphere radius (1 for the mesh)
+uniform float u_point_size;  // pixels, for scan points
 
 out vec3 v_pos;
 out vec3 v_normal;
@@ -19,4 +20,5 @@ void main() {
   v_normal = mat3(u_view) * a_normal;  // the view matrix is a rigid motion
   v_scalar = a_scalar;
   gl_Position = u_proj * p;
+  gl_PointSize = u_point_size;
 }

@@ -5,6 +5,7 @@ add_executable(facerig_tests
   test_session_io.cpp
   test_assets.cpp
   test_gui.cpp
+  test_synth.cpp
 )
 target_link_libraries(facerig_tests PRIVATE facerig_core facerig_warnings GTest::gtest GTest::gtest_main)
 target_include_directories(facerig_tests PRIVATE ${PROJECT_SOURCE_DIR})

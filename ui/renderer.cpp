@@ -155,15 +155,17 @@ Renderer::Renderer(const fs::path& shader_dir) {
   gl::BindBuffer(GL_ELEMENT_ARRAY_BUFFER, sphere_ebo_);
   gl::BufferData(GL_ELEMENT_ARRAY_BUFFER, si.size() * 4, si.data(), GL_STATIC_DRAW);
   gl::BindVertexArray(0);
+  gl::GenVertexArrays(1, &points_vao_);
+  gl::GenBuffers(1, &points_vbo_);
 }
 
 Renderer::~Renderer() {
   if (!gl::DeleteProgram) return;
   gl::DeleteProgram(program_);
-  const unsigned bufs[] = {vbo_pos_, vbo_nrm_, vbo_scalar_, ebo_, sphere_vbo_, sphere_ebo_};
-  gl::DeleteBuffers(6, bufs);
-  const unsigned vaos[] = {vao_, sphere_vao_};
-  gl::DeleteVertexArrays(2, vaos);
+  const unsigned bufs[] = {vbo_pos_, vbo_nrm_, vbo_scalar_, ebo_, sphere_vbo_, sphere_ebo_, points_vbo_};
+  gl::DeleteBuffers(7, bufs);
+  const unsigned vaos[] = {vao_, sphere_vao_, points_vao_};
+  gl::DeleteVertexArrays(3, vaos);
 }
 
 static std::vector<float> to_float(const MatX3& M) {
@@ -216,6 +218,17 @@ void Renderer::set_scalar(const Eigen::VectorXd& s) {
   gl::BufferSubData(GL_ARRAY_BUFFER, 0, f.size() * 4, f.data());
 }
 
+void Renderer::set_points(const MatX3& P) {
+  point_count_ = static_cast<int>(P.rows());
+  const auto p = to_float(P);
+  gl::BindVertexArray(points_vao_);
+  gl::BindBuffer(GL_ARRAY_BUFFER, points_vbo_);
+  gl::BufferData(GL_ARRAY_BUFFER, p.size() * 4, p.data(), GL_DYNAMIC_DRAW);
+  gl::VertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, 0, nullptr);
+  gl::EnableVertexAttribArray(0);
+  gl::BindVertexArray(0);
+}
+
 void Renderer::draw(const Camera& cam, int width, int height, const RenderOptions& o, const std::vector<Sphere>& spheres) {
   gl::Viewport(0, 0, width, height);
   gl::ClearColor(o.background.x(), o.background.y(), o.background.z(), 1.0f);
@@ -236,6 +249,7 @@ void Renderer::draw(const Camera& cam, int width, int height, const RenderOption
   gl::Uniform1i(loc_heat, o.heatmap ? 1 : 0);
   gl::Uniform1f(gl::GetUniformLocation(program_, "u_heat_max"), o.heat_max_mm);
   gl::Uniform1i(loc_unlit, 0);
+  gl::Uniform1f(gl::GetUniformLocation(program_, "u_point_size"), o.point_size_px);
   const float color[4] = {o.color.x(), o.color.y(), o.color.z(), 1.0f};
   gl::Uniform4fv(loc_color, 1, color);
 
@@ -254,6 +268,16 @@ void Renderer::draw(const Camera& cam, int width, int height, const RenderOption
       gl::PolygonMode(GL_FRONT_AND_BACK, GL_FILL);
       gl::Uniform1i(loc_unlit, 0);
     }
+  }
+  if (point_count_ > 0) {
+    gl::Enable(GL_PROGRAM_POINT_SIZE);
+    gl::BindVertexArray(points_vao_);
+    gl::Uniform1i(loc_unlit, 1);
+    const float pc[4] = {o.point_color.x(), o.point_color.y(), o.point_color.z(), 1.0f};
+    gl::Uniform4fv(loc_color, 1, pc);
+    gl::DrawArrays(GL_POINTS, 0, point_count_);
+    gl::Uniform1i(loc_unlit, 0);
+    gl::Disable(GL_PROGRAM_POINT_SIZE);
   }
   if (!spheres.empty()) {
     gl::BindVertexArray(sphere_vao_);

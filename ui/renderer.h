@@ -35,6 +35,8 @@ struct RenderOptions {
   bool wireframe = false;
   bool heatmap = false;     // needs set_scalar
   float heat_max_mm = 5.0f;
+  float point_size_px = 2.0f;                        // scan points
+  Eigen::Vector3f point_color{0.20f, 0.55f, 0.95f};
 };
 
 struct Sphere {
@@ -59,6 +61,8 @@ public:
   void update_positions(const MatX3& V);
   // One value per vertex, shown when RenderOptions::heatmap is on.
   void set_scalar(const Eigen::VectorXd& s);
+  // A point cloud drawn over the mesh (scan points); empty to clear.
+  void set_points(const MatX3& P);
 
   void draw(const Camera& cam, int width, int height, const RenderOptions& opts,
             const std::vector<Sphere>& spheres = {});
@@ -66,7 +70,8 @@ public:
 private:
   unsigned program_ = 0, vao_ = 0, vbo_pos_ = 0, vbo_nrm_ = 0, vbo_scalar_ = 0, ebo_ = 0;
   unsigned sphere_vao_ = 0, sphere_vbo_ = 0, sphere_ebo_ = 0;
-  int index_count_ = 0, sphere_index_count_ = 0, vertex_count_ = 0;
+  unsigned points_vao_ = 0, points_vbo_ = 0;
+  int index_count_ = 0, sphere_index_count_ = 0, vertex_count_ = 0, point_count_ = 0;
   MatX3i F_;
 };
 

@@ -103,9 +103,15 @@ DefaultLayout make_default_layout(const FaceModel& model, int dense) {
 
   // Dense markers: farthest-point sampling over the front of the narrow face area,
   // seeded at the nose tip, which spreads them evenly and deterministically.
+  // The face proper: from just below the chin to a hand's width above the brows, between
+  // the ends of the jaw line (no scalp, no ears).
+  const double top = std::max(pl.lm(19).y(), pl.lm(24).y()) + 40, bottom = pl.lm(8).y() - 5;
+  const double half_width = 0.5 * (pl.lm(16).x() - pl.lm(0).x());
   std::vector<int> pool;
-  for (int v = 0; v < model.narrow_face_vertices; ++v)
-    if (pl.N(v, 2) > 0.2) pool.push_back(v);
+  for (int v = 0; v < model.narrow_face_vertices; ++v) {
+    const Vec3 p = model.head.V.row(v);
+    if (pl.N(v, 2) > 0.2 && p.y() < top && p.y() > bottom && std::abs(p.x()) < half_width) pool.push_back(v);
+  }
   std::vector<double> dist(pool.size(), std::numeric_limits<double>::infinity());
   int current = model.landmarks[30];
   for (int k = 0; k < dense; ++k) {

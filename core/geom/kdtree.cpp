@@ -1,0 +1,84 @@
+#include "core/geom/kdtree.h"
+
+#include <nanoflann.hpp>
+
+#include "core/geom/closest.h"
+
+namespace facerig {
+
+namespace {
+struct Cloud {
+  MatX3 P;
+  size_t kdtree_get_point_count() const { return static_cast<size_t>(P.rows()); }
+  double kdtree_get_pt(size_t i, size_t d) const { return P(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(d)); }
+  template <class B> bool kdtree_get_bbox(B&) const { return false; }
+};
+using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, Cloud>, Cloud, 3, uint32_t>;
+}  // namespace
+
+struct KdTree::Impl {
+  Cloud cloud;
+  std::unique_ptr<Tree> tree;
+};
+
+KdTree::KdTree(const MatX3& P) : impl_(std::make_unique<Impl>()) {
+  impl_->cloud.P = P;
+  impl_->tree = std::make_unique<Tree>(3, impl_->cloud, nanoflann::KDTreeSingleIndexAdaptorParams(12));
+}
+KdTree::~KdTree() = default;
+KdTree::KdTree(KdTree&&) noexcept = default;
+KdTree& KdTree::operator=(KdTree&&) noexcept = default;
+
+const MatX3& KdTree::points() const { return impl_->cloud.P; }
+int KdTree::size() const { return static_cast<int>(impl_->cloud.P.rows()); }
+
+int KdTree::nearest(const Vec3& q, double* dist2) const {
+  if (size() == 0) return -1;
+  uint32_t i = 0;
+  double d = 0;
+  impl_->tree->knnSearch(q.data(), 1, &i, &d);
+  if (dist2) *dist2 = d;
+  return static_cast<int>(i);
+}
+
+void KdTree::knn(const Vec3& q, int k, std::vector<int>& idx, std::vector<double>& dist2) const {
+  k = std::min(k, size());
+  std::vector<uint32_t> ii(k);
+  dist2.resize(k);
+  const size_t n = k > 0 ? impl_->tree->knnSearch(q.data(), k, ii.data(), dist2.data()) : 0;
+  idx.assign(ii.begin(), ii.begin() + n);
+  dist2.resize(n);
+}
+
+void KdTree::radius(const Vec3& q, double r, std::vector<int>& idx) const {
+  std::vector<std::pair<uint32_t, double>> hits;
+  nanoflann::SearchParams params;
+  params.sorted = false;
+  impl_->tree->radiusSearch(q.data(), r * r, hits, params);  // nanoflann's L2 radius is squared
+  idx.clear();
+  for (auto& h : hits) idx.push_back(static_cast<int>(h.first));
+}
+
+MeshDistance::MeshDistance(const MatX3& V, const MatX3i& F, int k) : V_(V), F_(F), k_(k), tree_(V), vertex_faces_(V.rows()) {
+  for (Eigen::Index f = 0; f < F.rows(); ++f)
+    for (int c = 0; c < 3; ++c) vertex_faces_[F(f, c)].push_back(static_cast<int>(f));
+}
+
+MeshDistance::Hit MeshDistance::closest(const Vec3& q) const {
+  std::vector<int> idx;
+  std::vector<double> d2;
+  tree_.knn(q, k_, idx, d2);
+  Hit best;
+  best.distance = std::numeric_limits<double>::infinity();
+  for (int v : idx)
+    for (int f : vertex_faces_[v]) {
+      Vec3 bary;
+      const Vec3 p = closest_point_on_triangle(q, V_.row(F_(f, 0)), V_.row(F_(f, 1)), V_.row(F_(f, 2)), &bary);
+      const double d = (p - q).norm();
+      if (d < best.distance) best = {p, f, bary, d};
+    }
+  if (best.face < 0 && !idx.empty()) best = {V_.row(idx[0]), -1, Vec3::Zero(), std::sqrt(d2[0])};  // isolated vertex
+  return best;
+}
+
+}  // namespace facerig

@@ -1,0 +1,221 @@
+#include "core/synth/synth.h"
+
+#include <cmath>
+#include <random>
+
+#include "core/error.h"
+#include "core/geom/closest.h"
+#include "core/io/mesh_io.h"
+#include "core/synth/expressions.h"
+
+namespace facerig {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+uint64_t splitmix(uint64_t x) {
+  x += 0x9E3779B97F4A7C15ull;
+  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
+  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
+  return x ^ (x >> 31);
+}
+uint64_t mix(uint64_t a, uint64_t b, uint64_t c = 0) { return splitmix(splitmix(splitmix(a) ^ b) ^ c); }
+
+double smoothstep(double x) {
+  x = std::clamp(x, 0.0, 1.0);
+  return x * x * (3 - 2 * x);
+}
+
+struct PlannedFrame {
+  std::string label;
+  ShapeWeights weights;
+};
+
+// Rest, onset, hold, release, in turn, for each expression of the sequence (cycled).
+std::vector<PlannedFrame> plan_sequence(const std::vector<std::string>& labels, int frames, const ShapeWeights& base,
+                                        std::mt19937_64& rng) {
+  std::uniform_int_distribution<int> rest(1, 3), ramp(4, 6), hold(3, 7);
+  std::uniform_real_distribution<double> intensity(0.7, 1.0);
+  std::vector<PlannedFrame> out;
+  size_t next = 0;
+  while (static_cast<int>(out.size()) < frames) {
+    for (int r = rest(rng); r > 0; --r) out.push_back({"neutral", base});
+    const ExpressionPreset& e = expression_preset(labels[next++ % labels.size()]);
+    const double k = intensity(rng);
+    const int on = ramp(rng), hd = hold(rng), off = ramp(rng);
+    const int n = on + hd + off;
+    for (int f = 0; f < n; ++f) {
+      const double env = f < on ? smoothstep((f + 1.0) / (on + 1)) : f < on + hd ? 1.0 : smoothstep((n - f) / (off + 1.0));
+      ShapeWeights w = base;
+      for (const auto& [name, v] : e.weights) w[name] = std::min(1.0, w[name] + env * k * v);
+      out.push_back({e.label, w});
+    }
+  }
+  out.resize(frames);
+  return out;
+}
+
+// Smooth head motion: a sum of two slow sinusoids per axis with random phases.
+struct HeadMotion {
+  double phase[6][2];
+  double freq[2] = {0.07, 0.19};  // Hz
+  explicit HeadMotion(uint64_t seed) {
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> u(0, 2 * M_PI);
+    for (auto& p : phase) { p[0] = u(rng); p[1] = u(rng); }
+  }
+  double wave(int axis, double t) const {
+    return 0.65 * std::sin(2 * M_PI * freq[0] * t + phase[axis][0]) + 0.35 * std::sin(2 * M_PI * freq[1] * t + phase[axis][1]);
+  }
+};
+
+const char* kSequenceNames[] = {"brows_eyes", "cheeks_nose", "mouth", "mixed"};
+
+}  // namespace
+
+std::vector<std::vector<std::string>> default_sequence_plan(int sequences) {
+  const std::vector<std::vector<std::string>> base = {
+      {"raise both brows", "raise left brow", "raise right brow", "knit brows", "open eyes wide", "shut eyes tight"},
+      {"raise left cheek", "raise right cheek", "raise both cheeks", "smile", "wrinkle nose"},
+      {"open mouth wide", "pucker", "smile with open mouth", "frown"},
+      {"surprise", "pucker", "raise left cheek", "shut eyes tight", "open mouth wide", "smile", "raise both brows"},
+  };
+  std::vector<std::vector<std::string>> plan;
+  for (int s = 0; s < sequences; ++s) {
+    if (s < 4) { plan.push_back(base[s]); continue; }
+    std::vector<std::string> all;
+    for (const auto& e : expression_catalogue()) all.push_back(e.label);
+    std::mt19937_64 rng(static_cast<uint64_t>(s));
+    std::shuffle(all.begin(), all.end(), rng);
+    plan.push_back(all);
+  }
+  return plan;
+}
+
+SynthReport synthesize_session(const FaceModel& model, const Layout& layout, const MarkerFrame& layout_markers,
+                               const fs::path& out, const SynthOptions& o, const std::function<void(int, int)>& progress) {
+  std::error_code ec;
+  if (fs::exists(out, ec) && !fs::is_empty(out, ec))
+    throw Error(out.string(), "--out", "folder is not empty; synth writes a new session (choose another folder)");
+  if (o.sequences < 1 || o.frames < 1) throw Error("", "--sequences/--frames", "need at least one sequence of one frame");
+  if (o.fps <= 0) throw Error("", "--fps", "must be positive");
+  fs::create_directories(out);
+
+  // ---- the person
+  std::mt19937_64 rng_id(mix(o.seed, 1));
+  std::normal_distribution<double> gauss(0, 1);
+  std::vector<double> idw(std::min<int>(o.identity_modes, static_cast<int>(model.identities.size())));
+  for (auto& w : idw) w = o.identity_scale * gauss(rng_id);
+  const PosedFace face(model, model.identity_shape(idw));
+  const ShapeWeights base_w = {{"jawOpen", o.base_jaw}, {"eyeWide_L", o.base_eyes}, {"eyeWide_R", o.base_eyes}};
+  const int nf = model.face_vertices;
+  const MatX3i faceF = model.face_faces();
+
+  // Markers are bound to the face surface once, by position on the sample face.
+  const std::vector<SurfacePoint> binding = bind_to_surface(model.head.V.topRows(nf), faceF, layout_markers.P);
+
+  Session s;
+  s.dir = out;
+  s.units = "mm";
+  s.subject = "synthetic-" + std::to_string(o.seed);
+  s.layout = layout;
+  s.extra["generator"] = {{"tool", "facerig synth"}, {"seed", o.seed}, {"fps", o.fps}};
+  MeshWriteOptions exact;
+  exact.double_precision = true;  // base and truth meshes keep full precision
+  {
+    Mesh base;
+    base.V = face.shape(base_w).topRows(nf);
+    base.F = faceF;
+    write_mesh(out / s.base_mesh, base, exact);
+    MarkerFrame bm = MarkerFrame::unseen(static_cast<int>(layout.markers.size()));
+    bm.P = surface_positions(base.V, faceF, binding);
+    bm.seen.assign(layout.markers.size(), 1);
+    write_markers(out / s.base_markers, layout, bm);
+  }
+
+  const auto plan = default_sequence_plan(o.sequences);
+  const HeadMotion motion(mix(o.seed, 2));
+  // The head faces the scanner with its nose tip distance_mm straight ahead.
+  const Vec3 nose = face.identity().row(model.landmarks[30]);
+  const Vec3 T0 = Vec3(0, 0, -o.scanner.distance_mm) - nose;
+  const auto candidates = layout.with_role(MarkerRole::Candidate);
+
+  SynthReport report;
+  const int total = o.sequences * o.frames;
+  int global = 0;
+  for (int si = 0; si < o.sequences; ++si) {
+    Sequence seq;
+    seq.name = si < 4 ? kSequenceNames[si] : "mixed_" + std::to_string(si + 1);
+    seq.extra["fps"] = o.fps;
+    std::mt19937_64 rng_plan(mix(o.seed, 3, si));
+    const auto frames = plan_sequence(o.labels.empty() ? plan[si] : o.labels, o.frames, base_w, rng_plan);
+    fs::create_directories(out / seq.name);
+    for (int fi = 0; fi < o.frames; ++fi, ++global) {
+      const double t = global / o.fps;
+      const double deg = M_PI / 180 * o.head_rotation_deg;
+      const Eigen::Matrix3d R = (Eigen::AngleAxisd(deg * motion.wave(0, t), Vec3::UnitY()) *
+                                 Eigen::AngleAxisd(deg * motion.wave(1, t), Vec3::UnitX()) *
+                                 Eigen::AngleAxisd(0.5 * deg * motion.wave(2, t), Vec3::UnitZ()))
+                                    .toRotationMatrix();
+      const Vec3 T = T0 + o.head_translation_mm * Vec3(motion.wave(3, t), motion.wave(4, t), motion.wave(5, t));
+
+      const MatX3 full = face.shape(frames[fi].weights);
+      MatX3 scanner_V = (full * R.transpose()).rowwise() + T.transpose();
+      const uint64_t fseed = mix(o.seed, 4, static_cast<uint64_t>(global));
+      ScanStats st;
+      const Mesh scan = simulate_scan(scanner_V, model.head.F, o.scanner, fseed, &st);
+
+      // Markers: the bound surface points, moved rigidly, plus tracking noise; now and
+      // then a candidate is missed.
+      std::mt19937_64 rng_mk(mix(fseed, 5));
+      std::normal_distribution<double> mk_noise(0, o.marker_noise_mm);
+      std::uniform_real_distribution<double> u01(0, 1);
+      const MatX3 truth_face = full.topRows(nf);
+      MarkerFrame mf = MarkerFrame::unseen(static_cast<int>(layout.markers.size()));
+      const MatX3 P = surface_positions(truth_face, faceF, binding);
+      for (Eigen::Index i = 0; i < P.rows(); ++i) {
+        const Vec3 q = R * Vec3(P.row(i)) + T;
+        mf.P.row(i) = (q + Vec3(mk_noise(rng_mk), mk_noise(rng_mk), mk_noise(rng_mk))).transpose();
+        mf.seen[i] = 1;
+      }
+      for (int c : candidates)
+        if (u01(rng_mk) < o.marker_miss_rate) {
+          mf.seen[c] = 0;
+          mf.P.row(c).setConstant(std::nan(""));
+          ++report.missed_markers;
+        }
+
+      char stem[32];
+      std::snprintf(stem, sizeof stem, "%04d", fi);
+      Frame fr;
+      fr.scan = seq.name + "/" + stem + ".ply";
+      fr.markers = seq.name + "/" + stem + ".csv";
+      fr.label = frames[fi].label;
+      write_mesh(out / fr.scan, scan);
+      write_markers(out / fr.markers, layout, mf);
+      if (o.truth) {
+        fr.truth = seq.name + "/" + stem + "_truth.ply";
+        Mesh tm;
+        tm.V = truth_face;
+        tm.F = faceF;
+        write_mesh(out / fr.truth, tm, exact);
+        Rigid rg;
+        rg.leftCols<3>() = R;
+        rg.col(3) = T;
+        fr.rigid = rg;
+      }
+      fr.extra["synth"] = {{"points", st.points}, {"holes", st.holes}, {"outliers", st.outliers}};
+      seq.frames.push_back(std::move(fr));
+      report.points += st.points;
+      ++report.frames;
+      if (progress) progress(global + 1, total);
+    }
+    s.sequences.push_back(std::move(seq));
+  }
+  // session.json last: an interrupted run leaves no session that claims missing frames.
+  write_session(s);
+  return report;
+}
+
+}  // namespace facerig

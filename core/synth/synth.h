@@ -1,0 +1,50 @@
+// `facerig synth`: a synthetic capture session of a virtual person built from the
+// bundled face, recorded the way the paper's rig records one (section 5, Table 1).
+#pragma once
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "core/face/face_model.h"
+#include "core/io/session.h"
+#include "core/synth/scanner.h"
+
+namespace facerig {
+
+struct SynthOptions {
+  uint64_t seed = 1;               // identity, expressions, head motion and scans all follow it
+  int sequences = 4;               // sequences (the paper's evaluation: 4)
+  int frames = 100;                // frames per sequence (~13 s at 7.5 fps)
+  double fps = 7.5;                // capture rate
+  int identity_modes = 30;         // identity modes sampled (at most what assets hold)
+  double identity_scale = 0.8;     // σ of the identity weights
+  double base_jaw = 0.1;           // base pose: mouth slightly open (jawOpen weight)
+  double base_eyes = 0.15;         // base pose: eyes slightly wide (eyeWide weight)
+  double head_rotation_deg = 3;    // amplitude of the smooth head rotation
+  double head_translation_mm = 3;  // amplitude of the smooth head translation
+  double marker_noise_mm = 0.15;   // σ of the marker positions
+  double marker_miss_rate = 0.01;  // chance that a candidate marker is missed in a frame
+  bool truth = true;               // write truth meshes and rigid motion (evaluation only)
+  ScannerOptions scanner;          // the scanner (spacing, noise, holes, outliers, grid mesh)
+  std::vector<std::string> labels; // expressions to cycle through ("" = the default plan)
+};
+
+struct SynthReport {
+  int frames = 0;
+  long points = 0;
+  int missed_markers = 0;
+};
+
+// Writes a complete session into `out` (created; must be empty or absent). The result is
+// byte-identical for the same model, layout and options. progress(done, total) is called
+// after each frame.
+SynthReport synthesize_session(const FaceModel& model, const Layout& layout, const MarkerFrame& layout_markers,
+                               const std::filesystem::path& out, const SynthOptions& opts = {},
+                               const std::function<void(int, int)>& progress = {});
+
+// The expression plan: for each sequence, the labels it cycles through.
+std::vector<std::vector<std::string>> default_sequence_plan(int sequences);
+
+}  // namespace facerig
