@@ -4,7 +4,7 @@
 BUILD ?= build
 JOBS ?= $(shell nproc)
 
-.PHONY: deps configure build run test bench assets clean
+.PHONY: deps configure build run test bench assets goldens clean
 
 deps:
 	@./scripts/install-deps.sh
@@ -28,6 +28,10 @@ bench: build
 ICT ?= ../shared/data/ict-face
 assets: build
 	@$(BUILD)/bin/facerig make-sample --ict $(ICT) --out assets
+
+# Rewrites the golden PNGs of the screenshot tests (tests/golden/) on purpose.
+goldens: build
+	@FACERIG_UPDATE_GOLDENS=1 $(BUILD)/tests/facerig_tests --gtest_filter='Render.*'
 
 clean:
 	rm -rf $(BUILD)

@@ -95,7 +95,6 @@ int run_render(const Args& a) {
   if (!a.has("out")) throw Error("", "--out", "required: the PNG file to write");
   int w = 800, h = 800;
   parse_size(a, w, h);
-  ui::Scene scene;
   ui::RenderOptions ro;
   ro.wireframe = a.has("wireframe");
   ro.flat = a.has("flat");
@@ -103,61 +102,26 @@ int run_render(const Args& a) {
   const std::string heat = a.get("heatmap");
   if (!heat.empty() && heat != "displacement" && heat != "error")
     throw Error("", "--heatmap", "'" + heat + "' is not a heatmap (displacement or error)");
-  std::optional<MatX3> base_V;
-  std::optional<Layout> layout;
-  std::optional<MarkerFrame> markers;
+  if (heat == "error") throw Error("", "--heatmap", "error heatmaps need an evaluation (not available yet)");
+  ui::SceneOptions so;
+  so.handles = a.has("handles");
+  so.scan = a.has("scan");
+  so.displacement = heat == "displacement";
+  ro.heatmap = so.displacement;
   const std::string input = a.positional().empty() ? "" : a.positional()[0];
   std::error_code ec;
+  ui::Scene scene;
   if (input.empty()) {
-    const auto assets = find_asset_dir();
-    const FaceModel face = load_face_model(assets / "ict-face");
-    scene.V = face.head.V.topRows(face.face_vertices);
-    scene.F = face.face_faces();
-    layout = read_layout(assets / "layout.json");
-    markers = read_markers(assets / "sample_markers.csv", *layout);
+    scene = ui::sample_face_scene(so);
   } else if (std::filesystem::is_directory(input, ec) || std::filesystem::path(input).filename() == "session.json") {
     const Session s = read_session(input);
     const int si = s.sequence_index(a.get("sequence"));
     if (si < 0) throw Error(s.path("session.json").string(), "--sequence", "no sequence named '" + a.get("sequence") + "'");
-    const long k = a.get_int("frame", 0);
-    if (k < 0 || k >= static_cast<long>(s.sequences[si].frames.size()))
-      throw Error(s.path("session.json").string(), "--frame", "frame " + std::to_string(k) + " is out of range");
-    const Frame& f = s.sequences[si].frames[k];
-    const Mesh base = load_base_mesh(s);
-    base_V = base.V;
-    const Mesh shown = f.truth.empty() ? base : load_truth(s, f);
-    scene.V = shown.V;
-    scene.F = base.F;
-    layout = s.layout;
-    markers = load_markers(s, f);
-    if (f.rigid) {  // into the base frame with the recorded head motion
-      const Eigen::Matrix3d R = f.rigid->leftCols<3>();
-      const Vec3 T = f.rigid->col(3);
-      for (Eigen::Index i = 0; i < markers->P.rows(); ++i)
-        if (markers->seen[i]) markers->P.row(i) = (R.transpose() * (Vec3(markers->P.row(i)) - T)).transpose();
-    }
-    if (a.has("scan")) {
-      MatX3 P = load_scan(s, f).V;
-      if (f.rigid) {
-        const Eigen::Matrix3d R = f.rigid->leftCols<3>();
-        P = (P.rowwise() - f.rigid->col(3).transpose()) * R;
-      }
-      scene.points = P;
-    }
+    scene = ui::session_frame_scene(s, si, static_cast<int>(a.get_int("frame", 0)), so);
   } else {
-    const Mesh m = read_mesh(input);
-    if (m.is_point_cloud()) scene.points = m.V;
-    scene.V = m.V;
-    scene.F = m.F;
+    if (so.displacement) throw Error(input, "--heatmap", "displacement needs a session frame (or a model pose)");
+    scene = ui::mesh_scene(read_mesh(input));
   }
-  if (heat == "displacement") {
-    if (!base_V) throw Error(input, "--heatmap", "displacement needs a session frame (or a model pose)");
-    scene.scalar = (scene.V - *base_V).rowwise().norm();
-    ro.heatmap = true;
-  } else if (heat == "error") {
-    throw Error(input, "--heatmap", "error heatmaps need a registered frame or an evaluation (not available yet)");
-  }
-  if (a.has("handles") && layout && markers) scene.spheres = ui::marker_spheres(*layout, *markers);
   const Image img = ui::render_offscreen(scene, w, h, a.get("view", "front"), ro);
   write_png(a.get("out"), img);
   std::fprintf(stderr, "wrote %s (%dx%d)\n", a.get("out").c_str(), w, h);

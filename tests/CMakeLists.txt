@@ -6,12 +6,16 @@ add_executable(facerig_tests
   test_assets.cpp
   test_gui.cpp
   test_synth.cpp
+  test_render.cpp
 )
-target_link_libraries(facerig_tests PRIVATE facerig_core facerig_warnings GTest::gtest GTest::gtest_main)
+target_link_libraries(facerig_tests PRIVATE facerig_core facerig_ui facerig_warnings GTest::gtest GTest::gtest_main)
 target_include_directories(facerig_tests PRIVATE ${PROJECT_SOURCE_DIR})
 target_compile_definitions(facerig_tests PRIVATE
   FACERIG_TEST_ASSET_DIR="${FACERIG_ASSET_DIR}"
-  FACERIG_TEST_EXE="$<TARGET_FILE:facerig>")
+  FACERIG_TEST_EXE="$<TARGET_FILE:facerig>"
+  FACERIG_TEST_GOLDEN_DIR="${CMAKE_CURRENT_SOURCE_DIR}/golden"
+  FACERIG_TEST_SHADER_DIR="${FACERIG_SHADER_DIR}"
+  FACERIG_TEST_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}/render_out")
 add_dependencies(facerig_tests facerig)
 gtest_discover_tests(facerig_tests DISCOVERY_TIMEOUT 60)
 

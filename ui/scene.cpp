@@ -1,5 +1,7 @@
 #include "ui/scene.h"
 
+#include "core/error.h"
+#include "core/face/face_model.h"
 #include "ui/offscreen.h"
 
 namespace facerig::ui {
@@ -26,6 +28,53 @@ std::vector<Sphere> marker_spheres(const Layout& layout, const MarkerFrame& mark
     }
   }
   return out;
+}
+
+Scene sample_face_scene(const SceneOptions& o) {
+  const auto assets = find_asset_dir();
+  const FaceModel face = load_face_model(assets / "ict-face");
+  Scene scene;
+  scene.V = face.head.V.topRows(face.face_vertices);
+  scene.F = face.face_faces();
+  if (o.handles) {
+    const Layout layout = read_layout(assets / "layout.json");
+    scene.spheres = marker_spheres(layout, read_markers(assets / "sample_markers.csv", layout));
+  }
+  return scene;
+}
+
+Scene session_frame_scene(const Session& s, int si, int fi, const SceneOptions& o) {
+  const std::string file = s.path("session.json").string();
+  if (si < 0 || si >= static_cast<int>(s.sequences.size())) throw Error(file, "sequence", "no such sequence");
+  if (fi < 0 || fi >= static_cast<int>(s.sequences[si].frames.size()))
+    throw Error(file, "frame", "frame " + std::to_string(fi) + " is out of range (" +
+                                   std::to_string(s.sequences[si].frames.size()) + " frames)");
+  const Frame& f = s.sequences[si].frames[fi];
+  const Mesh base = load_base_mesh(s);
+  Scene scene;
+  scene.V = f.truth.empty() ? base.V : load_truth(s, f).V;
+  scene.F = base.F;
+  auto to_base = [&](MatX3 P) {
+    if (!f.rigid) return P;
+    const Eigen::Matrix3d R = f.rigid->leftCols<3>();
+    return MatX3((P.rowwise() - f.rigid->col(3).transpose()) * R);
+  };
+  if (o.handles) {
+    MarkerFrame m = load_markers(s, f);
+    m.P = to_base(m.P);
+    scene.spheres = marker_spheres(s.layout, m);
+  }
+  if (o.scan) scene.points = to_base(load_scan(s, f).V);
+  if (o.displacement) scene.scalar = (scene.V - base.V).rowwise().norm();
+  return scene;
+}
+
+Scene mesh_scene(const Mesh& m) {
+  Scene scene;
+  scene.V = m.V;
+  scene.F = m.F;
+  if (m.is_point_cloud()) scene.points = m.V;
+  return scene;
 }
 
 Image render_offscreen(const Scene& scene, int width, int height, const std::string& view, const RenderOptions& opts) {

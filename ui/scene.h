@@ -18,6 +18,20 @@ struct Scene {
   std::vector<Sphere> spheres;             // markers and handles
 };
 
+// Scenes the CLI, the tests and the editor all show.
+struct SceneOptions {
+  bool handles = false;       // the layout's markers as spheres
+  bool scan = false;          // the frame's scan points (moved into the base frame)
+  bool displacement = false;  // heatmap of the distance from the base mesh
+};
+// The bundled sample face (face area of the neutral head).
+Scene sample_face_scene(const SceneOptions& o = {});
+// One frame of a session: its truth mesh where it has one, else the base mesh; markers
+// and scan moved into the base frame by the frame's recorded rigid motion when present.
+Scene session_frame_scene(const Session& s, int sequence, int frame, const SceneOptions& o = {});
+// A mesh or point cloud file as it is.
+Scene mesh_scene(const Mesh& m);
+
 // Spheres for a layout's markers: candidates coloured by group, references white,
 // dense markers small and grey. radius_mm sizes the candidates.
 std::vector<Sphere> marker_spheres(const Layout& layout, const MarkerFrame& markers, double radius_mm = 2.2,

@@ -32,4 +32,37 @@ Image read_png(const std::filesystem::path& path) {
   return img;
 }
 
+static int pixel_difference(const Image& a, const Image& b, size_t p) {
+  int d = 0;
+  for (int c = 0; c < 3; ++c) d = std::max(d, std::abs(int(a.rgba[p * 4 + c]) - int(b.rgba[p * 4 + c])));
+  return d;
+}
+
+ImageDiff compare_images(const Image& a, const Image& b, int threshold) {
+  ImageDiff r;
+  r.same_size = a.width == b.width && a.height == b.height && a.rgba.size() == b.rgba.size();
+  if (!r.same_size || a.rgba.empty()) return r;
+  const size_t n = a.rgba.size() / 4;
+  size_t differing = 0;
+  r.max_difference = 0;
+  for (size_t p = 0; p < n; ++p) {
+    const int d = pixel_difference(a, b, p);
+    r.max_difference = std::max(r.max_difference, d);
+    differing += d > threshold;
+  }
+  r.differing_fraction = double(differing) / n;
+  return r;
+}
+
+Image diff_image(const Image& a, const Image& b, int threshold) {
+  Image out = a;
+  if (a.rgba.size() != b.rgba.size()) return out;
+  for (size_t p = 0; p < a.rgba.size() / 4; ++p) {
+    const bool bad = pixel_difference(a, b, p) > threshold;
+    for (int c = 0; c < 3; ++c) out.rgba[p * 4 + c] = bad ? (c == 0 ? 255 : 0) : static_cast<unsigned char>(a.rgba[p * 4 + c] / 3 + 150);
+    out.rgba[p * 4 + 3] = 255;
+  }
+  return out;
+}
+
 }  // namespace facerig
