@@ -5,6 +5,7 @@
 #include "core/error.h"
 #include "core/face/face_model.h"
 #include "core/io/info.h"
+#include "core/register/session_register.h"
 #include "core/synth/expressions.h"
 #include "core/synth/synth.h"
 #include "core/io/image.h"
@@ -82,6 +83,57 @@ int run_synth(const Args& a) {
   return 0;
 }
 
+// ===== register
+
+SessionRegisterOptions register_options(const Args& a) {
+  SessionRegisterOptions o;
+  o.jobs = static_cast<int>(a.get_int("jobs", 0));
+  if (a.has("sequences")) o.sequences = split_list(a.get("sequences"));
+  o.frames = a.get("frames");
+  const std::string mode = a.get("align", "robust");
+  if (mode == "references") o.align.mode = AlignMode::References;
+  else if (mode != "robust") throw Error("", "--align", "'" + mode + "' is not an alignment mode (robust or references)");
+  return o;
+}
+
+int run_register(const Args& a) {
+  a.allow_only({"jobs", "sequences", "frames", "align"});
+  if (a.positional().empty()) throw Error("", "SESSION", "name the session folder (see 'facerig register --help')");
+  const Session s = read_session(a.positional()[0]);
+  const SessionRegisterReport r = register_session(s, register_options(a), [](int d, int t) { progress("register frames", d, t); });
+  for (const auto& f : r.frames)
+    if (f.status == "failed") std::fprintf(stderr, "  %s frame %d: %s\n", f.sequence.c_str(), f.frame, f.error.c_str());
+  std::fprintf(stderr, "registered %d frame(s), kept %d finished earlier, %d failed; report: %s\n", r.done, r.kept, r.failed,
+               (s.dir / "registered" / "report.csv").string().c_str());
+  if (!r.trusted_markers.empty()) std::fprintf(stderr, "alignment trusted %zu rigid markers\n", r.trusted_markers.size());
+  return r.failed > 0 && r.done + r.kept == 0 ? 1 : 0;
+}
+
+int run_register_eval(const Args& a) {
+  a.allow_only({"sequences", "frames", "out"});
+  if (a.positional().empty()) throw Error("", "SESSION", "name the session folder");
+  const Session s = read_session(a.positional()[0]);
+  const RegistrationEval ev = evaluate_registration(s, register_options(a));
+  if (ev.frames.empty()) throw Error(s.dir.string(), "", "no registered frame with truth to compare (run facerig register first)");
+  std::printf("frames compared: %zu\n", ev.frames.size());
+  std::printf("alignment error (mean over base vertices): robust mean %.3f mm, worst %.3f mm\n", ev.align_mean_mm, ev.align_worst_mm);
+  std::printf("                        paper's 3 reference markers: mean %.3f mm, worst %.3f mm\n", ev.refs_mean_mm, ev.refs_worst_mm);
+  std::printf("vertex error, covered by the scan (true head frame): mean %.3f mm, p95 %.3f mm\n", ev.covered_mean_mm, ev.covered_p95_mm);
+  std::printf("vertex error, all base vertices: mean %.3f mm (unseen only: %.3f mm)\n", ev.all_mean_mm, ev.unseen_mean_mm);
+  std::printf("flipped triangles: %d\n", ev.flipped_triangles);
+  if (a.has("out")) {
+    std::string csv = "sequence,frame,label,align_mm,align_refs_mm,covered_mean_mm,covered_p95_mm,all_mean_mm,unseen_mean_mm,flipped\n";
+    for (const auto& f : ev.frames) {
+      char buf[256];
+      std::snprintf(buf, sizeof buf, ",%d,\"%s\",%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%d\n", f.frame, f.label.c_str(), f.align_error_mm,
+                    f.align_error_refs_mm, f.covered_mean_mm, f.covered_p95_mm, f.all_mean_mm, f.unseen_mean_mm, f.flipped_triangles);
+      csv += f.sequence + buf;
+    }
+    write_file_atomically(a.get("out"), csv);
+  }
+  return 0;
+}
+
 // ===== render
 
 int parse_size(const Args& a, int& w, int& h) {
@@ -102,12 +154,12 @@ int run_render(const Args& a) {
   const std::string heat = a.get("heatmap");
   if (!heat.empty() && heat != "displacement" && heat != "error")
     throw Error("", "--heatmap", "'" + heat + "' is not a heatmap (displacement or error)");
-  if (heat == "error") throw Error("", "--heatmap", "error heatmaps need an evaluation (not available yet)");
   ui::SceneOptions so;
   so.handles = a.has("handles");
   so.scan = a.has("scan");
   so.displacement = heat == "displacement";
-  ro.heatmap = so.displacement;
+  so.error = heat == "error";
+  ro.heatmap = so.displacement || so.error;
   const std::string input = a.positional().empty() ? "" : a.positional()[0];
   std::error_code ec;
   ui::Scene scene;
@@ -119,7 +171,7 @@ int run_render(const Args& a) {
     if (si < 0) throw Error(s.path("session.json").string(), "--sequence", "no sequence named '" + a.get("sequence") + "'");
     scene = ui::session_frame_scene(s, si, static_cast<int>(a.get_int("frame", 0)), so);
   } else {
-    if (so.displacement) throw Error(input, "--heatmap", "displacement needs a session frame (or a model pose)");
+    if (ro.heatmap) throw Error(input, "--heatmap", "heatmaps need a session frame (or a model pose)");
     scene = ui::mesh_scene(read_mesh(input));
   }
   const Image img = ui::render_offscreen(scene, w, h, a.get("view", "front"), ro);
@@ -179,6 +231,25 @@ const std::vector<Verb>& verbs() {
        "  --no-truth            leave out truth meshes and rigid motion\n"
        "  --layout F --layout-markers F   another layout and its positions on the sample face\n",
        run_synth, {"grid-mesh", "no-truth"}},
+      {"register", "align every frame rigidly and deform the base mesh onto its scan",
+       "usage: facerig register SESSION [--jobs N] [--sequences A,B] [--frames 0-9,20] [--align robust|references]\n\n"
+       "For each frame: removes the head's rigid motion (default: a robust fit over every marker\n"
+       "seen, with the rigid markers learned from the session; --align references is the paper's\n"
+       "three-marker fit), then deforms the base mesh onto the scan (closest-plane data term with\n"
+       "rejection of outliers, boundaries and normal disagreement; markers as constraints; a\n"
+       "membrane regulariser relaxed coarse to fine). Writes SESSION/registered/SEQ/NNNN.ply (base\n"
+       "vertex order, base frame) and NNNN.json (rigid motion, trusted markers, residuals), and\n"
+       "SESSION/registered/report.csv. Finished frames are kept: an interrupted run resumes.\n"
+       "A frame that cannot be aligned or registered is reported; the others complete.\n\n"
+       "  --jobs N        frames in parallel (default: all cores)\n",
+       run_register, {}},
+      {"register-eval", "compare registered frames with a synthetic session's truth",
+       "usage: facerig register-eval SESSION [--sequences ...] [--frames ...] [--out FILE.csv]\n\n"
+       "Alignment error (mean distance of base vertices between the found and the true rigid\n"
+       "motion) for the default alignment and the paper's three-marker alignment; vertex error\n"
+       "to truth in the true head frame (no re-fit) over the vertices the scan covers (mean,\n"
+       "95th percentile), over all vertices and over the unseen ones; flipped triangles.\n",
+       run_register_eval, {}},
       {"render", "render a face, mesh, or session frame to PNG off-screen (OSMesa)",
        "usage: facerig render [MESH | SESSION --sequence SEQ --frame K] --out FILE.png [options]\n\n"
        "Renders without a display through OSMesa, with the same renderer and shaders as the\n"
@@ -188,6 +259,7 @@ const std::vector<Verb>& verbs() {
        "  --handles           draw the layout's markers (candidates by group, references white)\n"
        "  --scan              draw the frame's scan points over its mesh\n"
        "  --heatmap displacement   colour by distance from the base mesh (mm)\n"
+       "  --heatmap error     colour a registered frame by its distance to the truth (mm)\n"
        "  --heat-max MM       top of the colour scale (default 5)\n"
        "  --wireframe, --flat shading options\n",
        run_render, {"handles", "scan", "wireframe", "flat"}},

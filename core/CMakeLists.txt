@@ -15,6 +15,9 @@ add_library(facerig_core STATIC
   io/image.cpp
   face/face_model.cpp
   face/default_layout.cpp
+  align/rigid.cpp
+  register/template_fit.cpp
+  register/session_register.cpp
   synth/expressions.cpp
   synth/scanner.cpp
   synth/synth.cpp

@@ -2,6 +2,7 @@
 
 #include "core/error.h"
 #include "core/face/face_model.h"
+#include "core/register/session_register.h"
 #include "ui/offscreen.h"
 
 namespace facerig::ui {
@@ -52,20 +53,32 @@ Scene session_frame_scene(const Session& s, int si, int fi, const SceneOptions& 
   const Frame& f = s.sequences[si].frames[fi];
   const Mesh base = load_base_mesh(s);
   Scene scene;
-  scene.V = f.truth.empty() ? base.V : load_truth(s, f).V;
   scene.F = base.F;
-  auto to_base = [&](MatX3 P) {
-    if (!f.rigid) return P;
-    const Eigen::Matrix3d R = f.rigid->leftCols<3>();
-    return MatX3((P.rowwise() - f.rigid->col(3).transpose()) * R);
-  };
+  std::optional<RigidTransform> rigid;
+  if (f.rigid) rigid = RigidTransform::from(*f.rigid);
+  const bool registered = has_registered(s, s.sequences[si].name, fi);
+  if (registered) {
+    const RegisteredFrame reg = load_registered(s, s.sequences[si].name, fi);
+    scene.V = reg.V;
+    if (o.error) {
+      if (f.truth.empty() || !f.rigid) throw Error(file, "truth", "an error heatmap needs the frame's truth and rigid motion");
+      // In the true head frame, with no re-fit: alignment error counts too.
+      const MatX3 V = rigid->to_base(reg.rigid.apply(reg.V));
+      scene.scalar = (V - load_truth(s, f).V).rowwise().norm();
+    }
+    rigid = reg.rigid;
+  } else {
+    if (o.error) throw Error(file, "registered", "an error heatmap needs a registered frame (run facerig register)");
+    scene.V = f.truth.empty() ? base.V : load_truth(s, f).V;
+  }
+  auto to_base = [&](MatX3 P) { return rigid ? rigid->to_base(P) : P; };
   if (o.handles) {
     MarkerFrame m = load_markers(s, f);
     m.P = to_base(m.P);
     scene.spheres = marker_spheres(s.layout, m);
   }
   if (o.scan) scene.points = to_base(load_scan(s, f).V);
-  if (o.displacement) scene.scalar = (scene.V - base.V).rowwise().norm();
+  if (o.displacement && !o.error) scene.scalar = (scene.V - base.V).rowwise().norm();
   return scene;
 }
 

@@ -23,11 +23,13 @@ struct SceneOptions {
   bool handles = false;       // the layout's markers as spheres
   bool scan = false;          // the frame's scan points (moved into the base frame)
   bool displacement = false;  // heatmap of the distance from the base mesh
+  bool error = false;         // heatmap of the registered mesh's distance to truth
 };
 // The bundled sample face (face area of the neutral head).
 Scene sample_face_scene(const SceneOptions& o = {});
-// One frame of a session: its truth mesh where it has one, else the base mesh; markers
-// and scan moved into the base frame by the frame's recorded rigid motion when present.
+// One frame of a session: its registered mesh where `facerig register` made one, else its
+// truth mesh, else the base mesh; markers and scan moved into the base frame by the
+// registration's rigid motion, else the recorded one.
 Scene session_frame_scene(const Session& s, int sequence, int frame, const SceneOptions& o = {});
 // A mesh or point cloud file as it is.
 Scene mesh_scene(const Mesh& m);

@@ -1,0 +1,261 @@
+#include "core/register/template_fit.h"
+
+#include <Eigen/Eigenvalues>
+#include <cmath>
+
+#include "core/error.h"
+#include "core/geom/kdtree.h"
+
+namespace facerig {
+
+using SpMat = Eigen::SparseMatrix<double>;
+using Trip = Eigen::Triplet<double>;
+
+SpMat cotangent_laplacian(const MatX3& V, const MatX3i& F) {
+  std::vector<Trip> t;
+  t.reserve(F.rows() * 12);
+  for (Eigen::Index f = 0; f < F.rows(); ++f)
+    for (int k = 0; k < 3; ++k) {
+      const int i = F(f, k), j = F(f, (k + 1) % 3), o = F(f, (k + 2) % 3);
+      const Vec3 a = Vec3(V.row(i)) - Vec3(V.row(o)), b = Vec3(V.row(j)) - Vec3(V.row(o));
+      const double cr = a.cross(b).norm();
+      const double w = cr > 1e-12 ? std::max(0.0, 0.5 * a.dot(b) / cr) : 0.0;  // half cot of the angle at o
+      t.emplace_back(i, j, -w);
+      t.emplace_back(j, i, -w);
+      t.emplace_back(i, i, w);
+      t.emplace_back(j, j, w);
+    }
+  SpMat L(V.rows(), V.rows());
+  L.setFromTriplets(t.begin(), t.end());
+  return L;
+}
+
+static Eigen::VectorXd vertex_areas(const Mesh& m);
+
+TemplateRegistration::TemplateRegistration(const Mesh& base, const MarkerFrame& base_markers, const RegisterOptions& o)
+    : base_(base), opts_(o) {
+  const int n = base.num_vertices();
+  C_ = cotangent_laplacian(base.V, base.F);
+  area_ = vertex_areas(base);
+  mean_area_ = area_.mean();
+  binding_ = bind_to_surface(base.V, base.F, base_markers.P);
+  std::vector<Trip> bt;
+  for (size_t m = 0; m < binding_.size(); ++m)
+    for (int k = 0; k < 3; ++k) bt.emplace_back(static_cast<int>(m), base.F(binding_[m].face, k), binding_[m].bary[k]);
+  B_.resize(static_cast<Eigen::Index>(binding_.size()), n);
+  B_.setFromTriplets(bt.begin(), bt.end());
+  SpMat I(n, n);
+  I.setIdentity();
+  const SpMat pattern = C_ + I + SpMat(B_.transpose() * B_);
+  pattern_ = pattern;
+  guide_ = std::make_unique<BiharmonicInterpolator>(base_, binding_, o.guide_length_mm);
+}
+
+namespace {
+
+struct ScanData {
+  MatX3 P;   // inlier points
+  MatX3 N;   // unit normals, oriented toward the camera
+  std::unique_ptr<KdTree> tree;
+  int outliers = 0;
+};
+
+ScanData prepare_scan(const MatX3& scan, const Vec3& camera, const RegisterOptions& o) {
+  ScanData sd;
+  const KdTree all(scan);
+  std::vector<int> keep, nb;
+  keep.reserve(scan.rows());
+  for (Eigen::Index i = 0; i < scan.rows(); ++i) {
+    all.radius(scan.row(i), o.outlier_radius_mm, nb);
+    if (static_cast<int>(nb.size()) > o.outlier_min_neighbours) keep.push_back(static_cast<int>(i));
+  }
+  sd.outliers = static_cast<int>(scan.rows() - keep.size());
+  sd.P.resize(keep.size(), 3);
+  for (size_t k = 0; k < keep.size(); ++k) sd.P.row(k) = scan.row(keep[k]);
+  sd.tree = std::make_unique<KdTree>(sd.P);
+  sd.N.resize(sd.P.rows(), 3);
+  std::vector<int> idx;
+  std::vector<double> d2;
+  for (Eigen::Index i = 0; i < sd.P.rows(); ++i) {
+    sd.tree->knn(sd.P.row(i), 10, idx, d2);
+    Vec3 c = Vec3::Zero();
+    for (int j : idx) c += Vec3(sd.P.row(j));
+    c /= idx.size();
+    Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+    for (int j : idx) cov += (Vec3(sd.P.row(j)) - c) * (Vec3(sd.P.row(j)) - c).transpose();
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cov);
+    Vec3 n = es.eigenvectors().col(0);
+    if (n.dot(camera - Vec3(sd.P.row(i))) < 0) n = -n;
+    sd.N.row(i) = n.transpose();
+  }
+  return sd;
+}
+
+}  // namespace
+
+RegisterResult TemplateRegistration::fit(const MatX3& scan, const Vec3& camera, const MarkerFrame& markers) const {
+  if (scan.rows() < 100) throw Error("", "scan", "the scan is empty or nearly so (" + std::to_string(scan.rows()) + " points)");
+  const RegisterOptions& o = opts_;
+  const int n = base_.num_vertices();
+  ScanData sd = prepare_scan(scan, camera, o);
+  if (sd.P.rows() < 100) throw Error("", "scan", "nothing is left of the scan once outliers are removed");
+
+  // Seen markers and their targets.
+  Eigen::VectorXd mw = Eigen::VectorXd::Zero(B_.rows());
+  MatX3 H = MatX3::Zero(B_.rows(), 3);
+  for (Eigen::Index m = 0; m < B_.rows(); ++m)
+    if (m < static_cast<Eigen::Index>(markers.seen.size()) && markers.seen[m]) {
+      mw[m] = o.marker_weight * mean_area_;
+      H.row(m) = markers.P.row(m);
+    }
+  const SpMat BtWB = B_.transpose() * mw.asDiagonal() * B_;
+  // The system's pattern is the same at every iteration: order and analyse it once a frame.
+  Eigen::SimplicialLDLT<SpMat> ldlt;
+  ldlt.analyzePattern(pattern_);
+  const MatX3 BtWH = B_.transpose() * mw.asDiagonal() * H;
+
+  MatX3 P;  // the marker guide, set below
+  auto solve = [&](double lambda, const Eigen::VectorXd& w, const MatX3& T, MatX3& X) {
+    // The decay keeps its length as the stiffness relaxes; it also keeps A definite.
+    const double rest = std::max(lambda / (o.rest_length_mm * o.rest_length_mm), 1e-9);
+    SpMat D(n, n);
+    D.reserve(Eigen::VectorXi::Constant(n, 1));
+    for (int i = 0; i < n; ++i) D.insert(i, i) = w[i] + rest * area_[i];
+    const SpMat A = lambda * C_ + D + BtWB;
+    ldlt.factorize(A);
+    if (ldlt.info() != Eigen::Success) throw Error("", "registration", "the linear system could not be factorised");
+    MatX3 rhs = lambda * (C_ * P) + BtWH;
+    for (int i = 0; i < n; ++i) rhs.row(i) += w[i] * T.row(i) + rest * area_[i] * P.row(i);
+    X = ldlt.solve(Eigen::MatrixXd(rhs));
+  };
+
+  RegisterResult res;
+  // The guide: biharmonic interpolation of the marker displacements.
+  P = base_.V + guide_->displacement(markers);
+  MatX3 X = P;
+
+  const double cos_max = std::cos(o.max_normal_angle_deg * M_PI / 180);
+  Eigen::VectorXd w(n);
+  MatX3 T(n, 3);
+  std::vector<int> idx;
+  std::vector<double> d2;
+  std::vector<double> plane_d(n, 0.0);
+  for (size_t level = 0; level < o.stiffness.size(); ++level) {
+    const double tau = o.max_distance_mm[std::min(level, o.max_distance_mm.size() - 1)];
+    for (int it = 0; it < o.iterations_per_level; ++it) {
+      const MatX3 VN = vertex_normals(X, base_.F);
+      for (int i = 0; i < n; ++i) {
+        const Vec3 x = X.row(i);
+        w[i] = 0;
+        T.row(i) = x.transpose();
+        sd.tree->knn(x, o.neighbours, idx, d2);
+        if (idx.empty() || d2[0] > 4 * tau * tau) continue;
+        Vec3 c = Vec3::Zero(), nn = Vec3::Zero();
+        for (int j : idx) { c += Vec3(sd.P.row(j)); nn += Vec3(sd.N.row(j)); }
+        c /= idx.size();
+        if (nn.norm() < 1e-9) continue;
+        nn.normalize();
+        if (VN.row(i).dot(nn) < cos_max) continue;  // normals disagree (other side, fold)
+        double r2 = 0;
+        for (int j : idx) r2 += (Vec3(sd.P.row(j)) - c).squaredNorm();
+        const double radius = std::sqrt(r2 / idx.size());
+        const Vec3 d = c - x;
+        const double along = d.dot(nn);
+        const Vec3 lateral = d - along * nn;
+        if (std::abs(along) > tau) continue;
+        if (lateral.norm() > o.boundary_ratio * radius + 0.5) continue;  // beyond the scan's edge or a hole
+        w[i] = area_[i];
+        T.row(i) = (x + along * nn).transpose();
+        plane_d[i] = along;
+      }
+      solve(o.stiffness[level], w, T, X);
+      ++res.iterations;
+    }
+  }
+  // Report on the final correspondences.
+  double sq = 0;
+  int cnt = 0;
+  res.covered.assign(n, 0);
+  for (int i = 0; i < n; ++i)
+    if (w[i] > 0) {
+      res.covered[i] = 1;
+      const Vec3 x = X.row(i);
+      sd.tree->knn(x, o.neighbours, idx, d2);
+      Vec3 c = Vec3::Zero(), nn = Vec3::Zero();
+      for (int j : idx) { c += Vec3(sd.P.row(j)); nn += Vec3(sd.N.row(j)); }
+      c /= idx.size();
+      nn.normalize();
+      sq += std::pow((c - x).dot(nn), 2);
+      ++cnt;
+    }
+  res.data_residual_mm = cnt ? std::sqrt(sq / cnt) : 0;
+  res.coverage = double(cnt) / n;
+  res.scan_outliers = sd.outliers;
+  for (Eigen::Index f = 0; f < base_.F.rows(); ++f) {
+    auto nrm = [&](const MatX3& V) {
+      const Vec3 a = V.row(base_.F(f, 0)), b = V.row(base_.F(f, 1)), c = V.row(base_.F(f, 2));
+      return Vec3((b - a).cross(c - a));
+    };
+    res.flipped_triangles += nrm(X).dot(nrm(base_.V)) < 0;
+  }
+  res.V = std::move(X);
+  return res;
+}
+
+TemplateRegistration::~TemplateRegistration() = default;
+
+static Eigen::VectorXd vertex_areas(const Mesh& m) {
+  Eigen::VectorXd a = Eigen::VectorXd::Zero(m.num_vertices());
+  for (Eigen::Index f = 0; f < m.F.rows(); ++f) {
+    const Vec3 p = m.V.row(m.F(f, 0)), q = m.V.row(m.F(f, 1)), r = m.V.row(m.F(f, 2));
+    const double ar = 0.5 * (q - p).cross(r - p).norm() / 3;
+    for (int k = 0; k < 3; ++k) a[m.F(f, k)] += ar;
+  }
+  return a.cwiseMax(1e-6);
+}
+
+BiharmonicInterpolator::BiharmonicInterpolator(const Mesh& base, const std::vector<SurfacePoint>& binding, double decay_mm)
+    : base_(base) {
+  const int n = base.num_vertices();
+  area_ = vertex_areas(base);
+  mean_area_ = area_.mean();
+  const SpMat C = cotangent_laplacian(base.V, base.F);
+  K_ = C * area_.cwiseInverse().asDiagonal() * C;
+  std::vector<Trip> bt;
+  for (size_t m = 0; m < binding.size(); ++m)
+    for (int k = 0; k < 3; ++k) bt.emplace_back(static_cast<int>(m), base.F(binding[m].face, k), binding[m].bary[k]);
+  B_.resize(static_cast<Eigen::Index>(binding.size()), n);
+  B_.setFromTriplets(bt.begin(), bt.end());
+  SpMat I(n, n);
+  I.setIdentity();
+  pattern_ = K_ + I + SpMat(B_.transpose() * B_);
+  gamma_ = 1.0 / std::pow(decay_mm, 4);  // ∫|ΔD|² against γ∫|D|²: decay length ~ γ^(-1/4)
+}
+
+MatX3 BiharmonicInterpolator::displacement(const MarkerFrame& pts) const {
+  const int n = base_.num_vertices();
+  Eigen::VectorXd w = Eigen::VectorXd::Zero(B_.rows());
+  MatX3 H = B_ * base_.V;
+  for (Eigen::Index m = 0; m < B_.rows(); ++m)
+    if (m < static_cast<Eigen::Index>(pts.seen.size()) && pts.seen[m]) {
+      w[m] = 1e3 * mean_area_;  // soft but nearly interpolating constraints
+      H.row(m) = pts.P.row(m);
+    }
+  SpMat D(n, n);
+  D.reserve(Eigen::VectorXi::Constant(n, 1));
+  for (int i = 0; i < n; ++i) D.insert(i, i) = gamma_ * area_[i];
+  const SpMat A = K_ + D + SpMat(B_.transpose() * w.asDiagonal() * B_);
+  Eigen::SimplicialLDLT<SpMat> ldlt;
+  ldlt.analyzePattern(pattern_);
+  ldlt.factorize(A);
+  if (ldlt.info() != Eigen::Success) throw Error("", "interpolation", "the biharmonic system could not be factorised");
+  const MatX3 rhs = B_.transpose() * w.asDiagonal() * (H - B_ * base_.V);
+  return ldlt.solve(Eigen::MatrixXd(rhs));
+}
+
+RegisterResult register_scan(const Mesh& base, const MarkerFrame& base_markers, const MatX3& scan, const Vec3& camera,
+                             const MarkerFrame& markers, const RegisterOptions& opts) {
+  return TemplateRegistration(base, base_markers, opts).fit(scan, camera, markers);
+}
+
+}  // namespace facerig

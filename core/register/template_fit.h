@@ -1,0 +1,105 @@
+// Template mesh deformation (paper section 5.2): the base mesh S^b deformed onto one
+// noisy scan so that every base vertex gets its position in that frame (eq. 9).
+//
+// First the markers alone give a smooth guide: the biharmonic interpolation P of their
+// displacements over the mesh (it carries the motion along the skin that no scan sees,
+// e.g. the forehead sliding up in a brow raise). Then, over vertex positions X (#V by 3,
+// mm), alternating correspondences and sparse linear solves with the stiffness relaxed
+// coarse to fine:
+//   Σ_i a_i w_i |x_i - t_i|²            data: t_i is x_i projected on the plane fitted to
+//                                       its nearest scan points (robustly rejected)
+// + λ (X - P)ᵀ C (X - P)               membrane (cotangent) regulariser on the departure
+//                                       from the guide; fills holes, eyes, mouth, sides
+// + μ ā Σ_m |B_m X - h_m|²             the frame's markers at their bound surface points
+// + (λ/L²) Σ_i a_i |x_i - p_i|²         a weak pull to the guide: where no data reaches
+//                                       (neck under an open jaw, ears, sides) the displacement
+//                                       decays to zero instead of being carried along
+#pragma once
+#include <Eigen/Sparse>
+#include <memory>
+#include <vector>
+
+#include "core/geom/closest.h"
+#include "core/io/session.h"
+#include "core/mesh.h"
+
+namespace facerig {
+
+struct RegisterOptions {
+  std::vector<double> stiffness = {20, 6, 2, 0.7, 0.25};  // λ per level, coarse to fine
+  std::vector<double> max_distance_mm = {10, 6, 4, 3, 2.5};  // data rejection per level
+  int iterations_per_level = 3;
+  double marker_weight = 20;          // μ: one marker against one vertex's data term
+  double rest_length_mm = 20;         // L: distance over which unseen departures decay
+  double guide_length_mm = 25;        // the guide's own decay away from the markers
+  int neighbours = 8;                 // scan points in a vertex's plane fit
+  double max_normal_angle_deg = 60;   // vertex and scan normals must agree this well
+  double boundary_ratio = 0.6;        // lateral offset / neighbourhood radius: off the scan's edge
+  double outlier_radius_mm = 2.5;     // a scan point with fewer than
+  int outlier_min_neighbours = 5;     //   this many others within the radius is an outlier
+};
+
+struct RegisterResult {
+  MatX3 V;                     // #V by 3, base vertex order, base frame (mm)
+  double data_residual_mm = 0; // RMS distance of inlier vertices to their scan planes
+  double coverage = 0;         // fraction of vertices with a scan correspondence at the end
+  int iterations = 0;
+  int flipped_triangles = 0;   // faces whose normal turned by more than 90° from the base
+  int scan_outliers = 0;       // scan points dropped as outliers
+  std::vector<uint8_t> covered;  // per vertex: had a correspondence at the end
+};
+
+class BiharmonicInterpolator;
+
+// Precomputes on the base mesh once (Laplacian, marker binding, sparsity analysis), then
+// registers any number of frames; fit() is const and safe to call from several threads.
+class TemplateRegistration {
+public:
+  TemplateRegistration(const Mesh& base, const MarkerFrame& base_markers, const RegisterOptions& opts = {});
+  ~TemplateRegistration();
+
+  // scan: #S by 3 points in the base frame; camera: the scanner's origin in the base frame
+  // (orients the normals of bare point clouds); markers: the frame's markers in the base
+  // frame (unseen ones are skipped). Throws Error when the scan is empty.
+  RegisterResult fit(const MatX3& scan, const Vec3& camera, const MarkerFrame& markers) const;
+
+  const Mesh& base() const { return base_; }
+
+private:
+  using SpMat = Eigen::SparseMatrix<double>;
+  Mesh base_;
+  RegisterOptions opts_;
+  std::vector<SurfacePoint> binding_;
+  SpMat C_;                 // cotangent Laplacian (positive semi-definite)
+  SpMat B_;                 // markers by vertices, barycentric rows
+  Eigen::VectorXd area_;    // vertex areas (one third of the incident faces)
+  double mean_area_ = 1;
+  SpMat pattern_;           // sparsity of every system matrix: C + I + BᵀB
+  std::unique_ptr<BiharmonicInterpolator> guide_;
+};
+
+// One-call registration (precomputes and fits once).
+RegisterResult register_scan(const Mesh& base, const MarkerFrame& base_markers, const MatX3& scan, const Vec3& camera,
+                             const MarkerFrame& markers, const RegisterOptions& opts = {});
+
+// Biharmonic interpolation of point displacements over a mesh (the guide above, and the
+// training-free "handle deformation" baseline): D (#V by 3) with B D ≈ H - B X_b at the
+// seen points, smooth elsewhere (minimal ∫|ΔD|²), decaying to zero over decay_mm away.
+class BiharmonicInterpolator {
+public:
+  BiharmonicInterpolator(const Mesh& base, const std::vector<SurfacePoint>& binding, double decay_mm = 25);
+  // points: positions of the bound points (rows as in binding; unseen ones skipped).
+  MatX3 displacement(const MarkerFrame& points) const;
+
+private:
+  using SpMat = Eigen::SparseMatrix<double>;
+  Mesh base_;
+  SpMat K_, B_, pattern_;
+  Eigen::VectorXd area_;
+  double gamma_ = 0, mean_area_ = 1;
+};
+
+// Cotangent Laplacian (#V by #V, positive semi-definite, negative cotangents clamped).
+Eigen::SparseMatrix<double> cotangent_laplacian(const MatX3& V, const MatX3i& F);
+
+}  // namespace facerig

@@ -1,0 +1,199 @@
+// Rigid alignment and template deformation.
+#include <csignal>
+#include <random>
+#include <sys/wait.h>
+#include <thread>
+#include <unistd.h>
+
+#include "core/align/rigid.h"
+#include "core/face/face_model.h"
+#include "core/io/mesh_io.h"
+#include "core/register/session_register.h"
+#include "core/synth/synth.h"
+#include "test_util.h"
+
+using namespace facerig;
+using namespace facerig::test;
+
+namespace {
+
+RigidTransform known_motion() {
+  RigidTransform r;
+  r.R = (Eigen::AngleAxisd(0.3, Vec3(0.2, 1, 0.1).normalized())).toRotationMatrix();
+  r.T = Vec3(12.5, -40, -610);
+  return r;
+}
+
+Layout markers_only_layout(int n) {
+  Layout l;
+  for (int i = 0; i < n; ++i) l.markers.push_back({"m" + std::to_string(i), i < 3 ? MarkerRole::Reference : MarkerRole::Dense, ""});
+  return l;
+}
+
+void make_session(const std::filesystem::path& dir, int frames, const std::vector<std::string>& labels, uint64_t seed = 5) {
+  const FaceModel model = load_face_model(asset_dir() / "ict-face");
+  const Layout layout = read_layout(asset_dir() / "layout.json");
+  SynthOptions o;
+  o.seed = seed;
+  o.sequences = 1;
+  o.frames = frames;
+  o.labels = labels;
+  synthesize_session(model, layout, read_markers(asset_dir() / "sample_markers.csv", layout), dir, o);
+}
+
+}  // namespace
+
+TEST(Align, KabschRecoversAKnownRigidMotion) {
+  std::mt19937 rng(3);
+  std::normal_distribution<double> g(0, 50);
+  MatX3 B(20, 3);
+  for (int i = 0; i < 20; ++i) B.row(i) << g(rng), g(rng), g(rng);
+  const RigidTransform truth = known_motion();
+  const RigidTransform r = kabsch(B, truth.apply(B));
+  EXPECT_TRUE(assert_near(r.R, truth.R, 1e-9));
+  EXPECT_TRUE(assert_near(r.T, truth.T, 1e-6));
+  // Millimetres or metres: the same rotation.
+  const RigidTransform rm = kabsch(B * 1e-3, truth.apply(B) * 1e-3);
+  EXPECT_TRUE(assert_near(rm.R, truth.R, 1e-9));
+}
+
+TEST(Align, KabschNeverReflects) {
+  // Points mirrored through a plane: the best rotation, not the reflection that fits exactly.
+  MatX3 B(4, 3), O(4, 3);
+  B << 0, 0, 0, 10, 0, 0, 0, 10, 0, 0, 0, 10;
+  O = B;
+  O.col(2) *= -1;
+  const RigidTransform r = kabsch(B, O);
+  EXPECT_NEAR(r.R.determinant(), 1.0, 1e-12);
+}
+
+TEST(Align, RobustFitIgnoresMovingMarkers) {
+  std::mt19937 rng(4);
+  std::normal_distribution<double> g(0, 40);
+  const int n = 60;
+  const Layout layout = markers_only_layout(n);
+  MarkerFrame base = MarkerFrame::unseen(n), frame = MarkerFrame::unseen(n);
+  const RigidTransform truth = known_motion();
+  for (int i = 0; i < n; ++i) {
+    base.P.row(i) << g(rng), g(rng), g(rng);
+    base.seen[i] = frame.seen[i] = 1;
+    Vec3 p = truth.apply(Vec3(base.P.row(i)));
+    if (i % 3 == 0) p += Vec3(0, 8, 3);  // a third of the markers move with an expression
+    frame.P.row(i) = p.transpose();
+  }
+  const AlignResult r = align_markers(layout, base, frame);
+  ASSERT_TRUE(r.ok) << r.error;
+  EXPECT_TRUE(assert_near(r.rigid.R, truth.R, 1e-9));
+  EXPECT_TRUE(assert_near(r.rigid.T, truth.T, 1e-6));
+  EXPECT_EQ(r.trusted.size(), 40u);
+  for (int t : r.trusted) EXPECT_NE(t % 3, 0);
+  // The paper's mode uses the references only: here two of the three moved.
+  AlignOptions refs;
+  refs.mode = AlignMode::References;
+  refs.max_residual_mm = 1e9;
+  const AlignResult rr = align_markers(layout, base, frame, refs);
+  ASSERT_TRUE(rr.ok);
+  EXPECT_GT((rr.rigid.T - truth.T).norm(), 0.5);
+}
+
+TEST(Align, RefusesFramesItCannotAlign) {
+  const Layout layout = markers_only_layout(5);
+  MarkerFrame base = MarkerFrame::unseen(5), frame = MarkerFrame::unseen(5);
+  for (int i = 0; i < 5; ++i) {
+    base.P.row(i) << i * 10.0, i * 20.0, i * 30.0;  // collinear
+    base.seen[i] = frame.seen[i] = 1;
+  }
+  frame.P = base.P;
+  AlignResult r = align_markers(layout, base, frame);
+  EXPECT_FALSE(r.ok);
+  EXPECT_NE(r.error.find("collinear"), std::string::npos);
+  frame.seen = {1, 1, 0, 0, 0};
+  r = align_markers(layout, base, frame);
+  EXPECT_FALSE(r.ok);
+  EXPECT_NE(r.error.find("fewer than 3"), std::string::npos);
+}
+
+TEST(Register, ShortSequenceMeetsTheAccuracyTargets) {
+  TempDir t;
+  make_session(t.path(), 6, {"open mouth wide", "raise both brows"});
+  const Session s = read_session(t.path());
+  const SessionRegisterReport rep = register_session(s);
+  EXPECT_EQ(rep.done, 6);
+  EXPECT_EQ(rep.failed, 0);
+  const RegistrationEval ev = evaluate_registration(s);
+  ASSERT_EQ(ev.frames.size(), 6u);
+  EXPECT_LE(ev.align_mean_mm, 0.3);
+  EXPECT_LE(ev.align_worst_mm, 1.5);
+  EXPECT_LE(ev.covered_mean_mm, 0.35);
+  EXPECT_LE(ev.covered_p95_mm, 1.0);
+  EXPECT_LE(ev.all_mean_mm, 0.5);
+  EXPECT_TRUE(std::filesystem::exists(t / "registered/report.csv"));
+  // The registered mesh is in base vertex order: it reads back with the base's size.
+  EXPECT_EQ(read_mesh(registered_mesh_path(s, s.sequences[0].name, 3)).num_vertices(), load_base_mesh(s).num_vertices());
+}
+
+TEST(Register, BadFramesGetTheirOwnErrorAndTheOthersComplete) {
+  TempDir t;
+  make_session(t.path(), 5, {"smile"});
+  const Session s = read_session(t.path());
+  const auto& fr = s.sequences[0].frames;
+  // Frame 1: reference markers missing (fatal only for the paper's alignment).
+  std::string csv = read_text(t / fr[1].markers);
+  for (const char* ref : {"ref_cheekbone_R", "ref_cheekbone_L", "ref_nose_tip"}) {
+    const size_t at = csv.find(std::string("\n") + ref + ",");
+    const size_t end = csv.find('\n', at + 1);
+    csv.replace(at + 1, end - at - 1, std::string(ref) + ",,,");
+  }
+  write_text(t / fr[1].markers, csv);
+  // Frame 2: an empty scan. Frame 3: a NaN point.
+  write_text(t / fr[2].scan, "ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\nproperty float z\nend_header\n");
+  write_text(t / fr[3].scan, "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 -600\nnan 1 -600\n");
+  SessionRegisterOptions paper;
+  paper.align.mode = AlignMode::References;
+  const SessionRegisterReport rep = register_session(s, paper);
+  ASSERT_EQ(rep.frames.size(), 5u);
+  EXPECT_EQ(rep.frames[0].status, "done");
+  EXPECT_EQ(rep.frames[4].status, "done");
+  EXPECT_EQ(rep.frames[1].status, "failed");
+  EXPECT_NE(rep.frames[1].error.find("fewer than 3 usable markers"), std::string::npos) << rep.frames[1].error;
+  EXPECT_EQ(rep.frames[2].status, "failed");
+  EXPECT_NE(rep.frames[2].error.find("empty"), std::string::npos) << rep.frames[2].error;
+  EXPECT_EQ(rep.frames[3].status, "failed");
+  EXPECT_NE(rep.frames[3].error.find("non-finite"), std::string::npos) << rep.frames[3].error;
+  EXPECT_NE(rep.frames[3].error.find("0003.ply"), std::string::npos) << rep.frames[3].error;
+  // The robust default aligns frame 1 from the other markers.
+  std::filesystem::remove_all(t / "registered");
+  const SessionRegisterReport robust = register_session(s);
+  EXPECT_EQ(robust.frames[1].status, "done") << robust.frames[1].error;
+  const std::string report = read_text(t / "registered/report.csv");
+  EXPECT_NE(report.find("failed"), std::string::npos);
+}
+
+TEST(Register, AKilledRunResumes) {
+  TempDir t;
+  make_session(t.path(), 6, {"pucker"});
+  const pid_t pid = fork();
+  if (pid == 0) {
+    execl(facerig_exe().c_str(), "facerig", "register", t.path().c_str(), "--jobs", "1", static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  const Session s = read_session(t.path());
+  // Kill it as soon as the first frames are finished, mid-way through the next.
+  for (int i = 0; i < 600 && !has_registered(s, s.sequences[0].name, 1); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  std::this_thread::sleep_for(std::chrono::milliseconds(150));
+  kill(pid, SIGKILL);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFSIGNALED(status)) << "the run finished before it could be killed";
+  int finished = 0;
+  for (int f = 0; f < 6; ++f) finished += has_registered(s, s.sequences[0].name, f);
+  ASSERT_GE(finished, 2);
+  ASSERT_LT(finished, 6);
+  const SessionRegisterReport rep = register_session(s);
+  EXPECT_EQ(rep.kept, finished);
+  EXPECT_EQ(rep.done, 6 - finished);
+  EXPECT_EQ(rep.failed, 0);
+  for (int f = 0; f < 6; ++f) EXPECT_NO_THROW(load_registered(s, s.sequences[0].name, f));
+  for (const auto& e : std::filesystem::directory_iterator(t / "registered" / s.sequences[0].name))
+    EXPECT_EQ(e.path().filename().string().find(".tmp"), std::string::npos) << e.path();
+}
