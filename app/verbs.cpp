@@ -5,7 +5,10 @@
 #include "core/error.h"
 #include "core/face/face_model.h"
 #include "core/io/info.h"
+#include "core/eval/evaluate.h"
+#include "core/model/rig.h"
 #include "core/register/session_register.h"
+#include "core/search/search.h"
 #include "core/synth/expressions.h"
 #include "core/synth/synth.h"
 #include "core/io/image.h"
@@ -134,6 +137,147 @@ int run_register_eval(const Args& a) {
   return 0;
 }
 
+// ===== model: select, train, evaluate, pose
+
+void write_text_file(const std::filesystem::path& p, const std::string& s) { write_file_atomically(p, s); }
+
+std::vector<int> parse_controls(const Args& a, const Session& s, bool allow_auto) {
+  const std::string c = a.get("controls", "auto");
+  if (c == "auto") {
+    if (!allow_auto) throw Error("", "--controls", "name the groups (auto is for train)");
+    std::fprintf(stderr, "choosing control points by the 511-combination search...\n");
+    const SearchResult r = search_controls(s, {}, [](int d, int t) { progress("search combinations", d, t); });
+    const auto names = group_names(s.layout, r.recommended.groups);
+    std::string joined;
+    for (const auto& n : names) joined += (joined.empty() ? "" : ",") + n;
+    std::fprintf(stderr, "search chose %d points: %s (E(H) %.3f mm)\n", r.recommended.points, joined.c_str(), r.recommended.error_mm);
+    return controls_from_groups(s.layout, names);
+  }
+  return controls_from_groups(s.layout, split_list(c));
+}
+
+TrainOptions train_options(const Args& a) {
+  TrainOptions o;
+  o.method = method_from_string(a.get("method", "svr-fast"));
+  o.data.use_truth = a.has("use-truth");
+  if (a.has("exclude")) o.data.exclude = split_list(a.get("exclude"));
+  o.threads = static_cast<int>(a.get_int("jobs", 0));
+  for (const char* k : {"C", "epsilon", "gamma", "lambda", "rank"})
+    if (a.has(k)) o.choose_hyper = false;
+  o.hyper.C = a.get_double("C", o.hyper.C);
+  o.hyper.epsilon = a.get_double("epsilon", o.hyper.epsilon);
+  o.hyper.gamma = a.get_double("gamma", o.hyper.gamma);
+  o.hyper.lambda = a.get_double("lambda", o.hyper.lambda);
+  o.hyper.pca_rank = static_cast<int>(a.get_int("rank", o.hyper.pca_rank));
+  return o;
+}
+
+int run_train(const Args& a) {
+  a.allow_only({"controls", "method", "exclude", "use-truth", "out", "jobs", "C", "epsilon", "gamma", "lambda", "rank"});
+  if (a.positional().empty()) throw Error("", "SESSION", "name the session folder");
+  if (!a.has("out")) throw Error("", "--out", "required: the model file to write (e.g. person.facerig)");
+  const Session s = read_session(a.positional()[0]);
+  const auto controls = parse_controls(a, s, true);
+  const RigModel m = train_model(s, controls, train_options(a), [](const std::string& l) { std::fprintf(stderr, "%s\n", l.c_str()); });
+  save_model(a.get("out"), m);
+  std::printf("%s", describe_model(a.get("out")).c_str());
+  return 0;
+}
+
+int run_select(const Args& a) {
+  a.allow_only({"train", "test", "out", "method", "jobs", "use-truth"});
+  if (a.positional().empty()) throw Error("", "SESSION", "name the session folder");
+  const Session s = read_session(a.positional()[0]);
+  SearchOptions o;
+  if (a.has("train")) o.train = split_list(a.get("train"));
+  if (a.has("test")) o.test = split_list(a.get("test"));
+  o.method = method_from_string(a.get("method", "krr"));
+  o.jobs = static_cast<int>(a.get_int("jobs", 0));
+  o.use_truth = a.has("use-truth");
+  const SearchResult r = search_controls(s, o, [](int d, int t) { progress("search combinations", d, t); });
+  const std::filesystem::path out = a.get("out", (s.dir / "search").string());
+  std::filesystem::create_directories(out);
+  write_text_file(out / "combinations.csv", search_csv(s.layout, r));
+  write_text_file(out / "best_by_points.svg", search_chart_svg(r));
+  std::printf("train frames %d, test frames %d\n%-7s %-9s %s\n", r.train_frames, r.test_frames, "points", "E(H) mm", "groups");
+  for (const auto& c : r.best_per_points) {
+    std::string g;
+    for (const auto& n : group_names(s.layout, c.groups)) g += (g.empty() ? "" : ",") + n;
+    std::printf("%-7d %-9.3f %s%s\n", c.points, c.error_mm, g.c_str(), c.groups == r.recommended.groups ? "   <- recommended" : "");
+  }
+  std::printf("wrote %s and %s\n", (out / "combinations.csv").c_str(), (out / "best_by_points.svg").c_str());
+  return 0;
+}
+
+int run_evaluate(const Args& a) {
+  a.allow_only({"method", "controls", "out", "sequences", "use-truth", "exclude", "jobs", "C", "epsilon", "gamma", "lambda", "rank"});
+  if (a.positional().empty()) throw Error("", "SESSION", "name the session folder (or MODEL SESSION)");
+  EvalOptions eo;
+  EvalReport rep;
+  std::filesystem::path out;
+  if (a.positional().size() >= 2) {
+    const RigModel m = load_model(a.positional()[0]);
+    const Session s = read_session(a.positional()[1]);
+    if (!a.has("sequences")) throw Error("", "--sequences", "name the sequences to reconstruct");
+    eo.train = train_options(a);
+    rep = evaluate_model(m, s, split_list(a.get("sequences")), eo);
+    out = a.get("out", (s.dir / "evaluation").string());
+  } else {
+    const Session s = read_session(a.positional()[0]);
+    eo.train = train_options(a);
+    eo.controls = a.has("controls") ? controls_from_groups(s.layout, split_list(a.get("controls"))) : parse_controls(a, s, true);
+    rep = evaluate_cross_validation(s, eo, [](const std::string& l) { std::fprintf(stderr, "%s\n", l.c_str()); });
+    out = a.get("out", (s.dir / "evaluation").string());
+  }
+  std::filesystem::create_directories(out);
+  write_text_file(out / "frames.csv", eval_csv(rep));
+  write_text_file(out / "labels.csv", eval_labels_csv(rep));
+  write_text_file(out / "labels.svg", eval_chart_svg(rep));
+  std::printf("%-24s %6s  %-28s %-28s %s\n", "label", "frames", "model scan/truth(mean) mm", "biharmonic scan/truth mm", "no motion scan/truth mm");
+  auto row = [](const EvalSummary& e) {
+    std::printf("%-24s %6d  %7.3f / %-18.3f %7.3f / %-18.3f %7.3f / %.3f\n", e.label.empty() ? "(all)" : e.label.c_str(), e.frames,
+                e.model.scan_median_mm, e.model.truth_mean_mm, e.biharmonic.scan_median_mm, e.biharmonic.truth_mean_mm,
+                e.no_motion.scan_median_mm, e.no_motion.truth_mean_mm);
+  };
+  for (const auto& e : rep.per_label) row(e);
+  row(rep.overall);
+  std::printf("wrote %s/{frames.csv,labels.csv,labels.svg}\n", out.c_str());
+  return 0;
+}
+
+int run_pose(const Args& a) {
+  a.allow_only({"markers", "out", "session", "sequence", "out-dir"});
+  if (a.positional().empty()) throw Error("", "MODEL", "name the model file");
+  const RigModel m = load_model(a.positional()[0]);
+  auto write_pose = [&](const MatX3& V, const std::filesystem::path& p) {
+    Mesh out;
+    out.V = V;
+    out.F = m.base.F;
+    write_mesh(p, out);
+  };
+  if (a.has("markers")) {
+    if (!a.has("out")) throw Error("", "--out", "required with --markers");
+    write_pose(m.pose_from_markers(read_markers(a.get("markers"), m.layout)), a.get("out"));
+    std::fprintf(stderr, "wrote %s\n", a.get("out").c_str());
+    return 0;
+  }
+  if (!a.has("session") || !a.has("sequence") || !a.has("out-dir"))
+    throw Error("", "--session", "use --markers FRAME.csv --out MESH, or --session S --sequence SEQ --out-dir DIR");
+  const Session s = read_session(a.get("session"));
+  const int si = s.sequence_index(a.get("sequence"));
+  if (si < 0) throw Error(s.path("session.json").string(), "--sequence", "no sequence named '" + a.get("sequence") + "'");
+  const std::filesystem::path dir = a.get("out-dir");
+  std::filesystem::create_directories(dir);
+  const auto& frames = s.sequences[si].frames;
+  for (size_t k = 0; k < frames.size(); ++k) {
+    char name[32];
+    std::snprintf(name, sizeof name, "%04zu.ply", k);
+    write_pose(m.pose_from_markers(load_markers(s, frames[k])), dir / name);
+    progress("pose frames", k + 1, frames.size());
+  }
+  return 0;
+}
+
 // ===== render
 
 int parse_size(const Args& a, int& w, int& h) {
@@ -250,6 +394,38 @@ const std::vector<Verb>& verbs() {
        "to truth in the true head frame (no re-fit) over the vertices the scan covers (mean,\n"
        "95th percentile), over all vertices and over the unseen ones; flipped triangles.\n",
        run_register_eval, {}},
+      {"select", "choose the control points: score every combination of candidate groups",
+       "usage: facerig select SESSION [--train SEQ,...] [--test SEQ,...] [--out DIR] [--method krr]\n\n"
+       "Paper section 4.4: every non-empty combination of the layout's candidate groups (511 for\n"
+       "9 groups) is trained on the --train sequences and scored by E(H) (eq. 8), the mean error\n"
+       "of the 171 dense markers on the --test sequences (default: test the last sequence, train\n"
+       "on the rest). Writes DIR/combinations.csv and DIR/best_by_points.svg (default DIR:\n"
+       "SESSION/search) and prints the best combination for each number of points.\n",
+       run_select, {"use-truth"}},
+      {"train", "train the face deformation model from a session",
+       "usage: facerig train SESSION --controls GROUP,...|auto [--method svr|svr-fast|krr|linear]\n"
+       "                     [--exclude SEQ,...] [--use-truth] --out MODEL\n\n"
+       "Learns M: control displacements (eq. 6) to every vertex displacement (eq. 9) from the\n"
+       "registered frames (facerig register) or, with --use-truth, the truth meshes. Frames with\n"
+       "a missing control marker are dropped and counted. Hyperparameters are chosen by\n"
+       "leave-one-sequence-out cross validation unless given (--C --epsilon --gamma --lambda --rank).\n"
+       "--controls auto runs the control-point search first.\n",
+       run_train, {"use-truth"}},
+      {"evaluate", "leave-one-sequence-out evaluation beside two baselines",
+       "usage: facerig evaluate SESSION [--method M] [--controls G,...] [--out DIR]\n"
+       "       facerig evaluate MODEL SESSION --sequences SEQ,... [--out DIR]\n\n"
+       "E(t)_i (eq. 10: each scan point's distance to the nearest point of the reconstruction),\n"
+       "its median per frame and per label, and vertex error to truth where it exists, for the\n"
+       "model, the biharmonic handle deformation of the same control points, and no motion.\n"
+       "Writes DIR/frames.csv, DIR/labels.csv and DIR/labels.svg (default DIR: SESSION/evaluation).\n",
+       run_evaluate, {"use-truth"}},
+      {"pose", "reconstruct meshes from marker positions with a trained model",
+       "usage: facerig pose MODEL --markers FRAME.csv --out MESH\n"
+       "       facerig pose MODEL --session SESSION --sequence SEQ --out-dir DIR\n\n"
+       "Markers in scanner coordinates are aligned rigidly as in training; the mesh comes out in\n"
+       "the base frame and base vertex order (PLY, OBJ or GLB by extension). Missing control\n"
+       "markers are filled with the mean of the 5 training frames nearest in the others.\n",
+       run_pose, {}},
       {"render", "render a face, mesh, or session frame to PNG off-screen (OSMesa)",
        "usage: facerig render [MESH | SESSION --sequence SEQ --frame K] --out FILE.png [options]\n\n"
        "Renders without a display through OSMesa, with the same renderer and shaders as the\n"

@@ -12,7 +12,7 @@ row() {  # label, synth options...
   "$exe" synth --out "$tmp/s" --sequences 2 --frames 12 --seed 11 "$@" 2>/dev/null
   "$exe" register "$tmp/s" 2>/dev/null
   "$exe" register-eval "$tmp/s" | awk -v l="$label" '
-    /robust mean/ {a=$8; w=$11}
+    /robust mean/ {a=$9; w=$12}
     /covered by the scan/ {c=$11; p=$14}
     /all base vertices/ {m=$7}
     END {printf "| %s | %s | %s | %s | %s | %s |\n", l, a, w, c, p, m}' | tr -d ','

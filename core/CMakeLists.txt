@@ -18,6 +18,12 @@ add_library(facerig_core STATIC
   align/rigid.cpp
   register/template_fit.cpp
   register/session_register.cpp
+  model/smo.cpp
+  model/regressor.cpp
+  model/rig.cpp
+  search/search.cpp
+  eval/evaluate.cpp
+  report/svg.cpp
   synth/expressions.cpp
   synth/scanner.cpp
   synth/synth.cpp
@@ -26,4 +32,4 @@ target_include_directories(facerig_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_definitions(facerig_core PRIVATE FACERIG_SOURCE_ASSET_DIR="${FACERIG_ASSET_DIR}")
 target_link_libraries(facerig_core
   PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads
-  PRIVATE facerig_warnings facerig::opencv facerig::tinygltf facerig::openmesh nanoflann::nanoflann)
+  PRIVATE facerig_warnings facerig::libsvm facerig::opencv facerig::tinygltf facerig::openmesh nanoflann::nanoflann)

@@ -1,12 +1,14 @@
 #include "core/io/info.h"
 
 #include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
+#include <fstream>
 #include <map>
 #include <sstream>
 
 #include "core/error.h"
 #include "core/io/mesh_io.h"
 #include "core/io/session.h"
+#include "core/model/rig.h"
 
 namespace facerig {
 
@@ -154,6 +156,12 @@ std::string describe_file(const fs::path& path) {
     throw Error(path.string(), "", "a folder without session.json is not a capture session");
   }
   const std::string name = path.filename().string();
+  {
+    std::ifstream in(path, std::ios::binary);
+    char magic[8] = {};
+    in.read(magic, 7);
+    if (std::string(magic, 7) == "FACERIG") return describe_model(path);
+  }
   const std::string ext = path.extension().string();
   if (ext == ".json") {
     const std::string text = read_file_bytes(path);

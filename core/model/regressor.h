@@ -1,0 +1,68 @@
+// Regressors from control-point displacements to vertex displacements (paper eq. 3-4),
+// behind one interface.
+//   svr       ε-SVR with an RBF kernel per output coordinate, 3N independent problems,
+//             trained with libsvm (the paper's model; the reference).
+//   svr-fast  the same ε-SVR per output, but every problem shares one precomputed kernel
+//             matrix and one kernel vector per evaluation, solved by facerig's own SMO, on
+//             the PCA coefficients of the outputs instead of on each coordinate (rank r
+//             keeps 99.99 % of the training variance, at most 64, unless given); threads
+//             over problems.
+//   krr       kernel ridge regression, closed form, all outputs at once (on the same PCA).
+//   linear    ridge regression.
+// Inputs are centred and divided by one RMS scale; outputs are centred, and each SVR
+// problem is standardised by its own standard deviation (C and ε are in those units).
+#pragma once
+#include <Eigen/Core>
+#include <memory>
+#include <string>
+
+#include "core/io/binary.h"
+
+namespace facerig {
+
+enum class Method { Svr, SvrFast, Krr, Linear };
+const char* to_string(Method m);
+Method method_from_string(const std::string& s);  // throws Error for unknown names
+
+struct Hyper {
+  double C = 3.0;          // SVR box constraint (standardised outputs)
+  double epsilon = 0.05;   // SVR insensitive tube (standardised outputs)
+  double gamma = 0.0;      // RBF width on scaled inputs; 0 = the median heuristic
+  double lambda = 1e-3;    // ridge (krr, linear), relative to the number of frames
+  int pca_rank = 0;        // svr-fast, krr: 0 = 99.99 % of the variance (at most 64); -1 = no PCA
+};
+
+class Regressor {
+public:
+  virtual ~Regressor() = default;
+  // X: frames by inputs; Y: frames by outputs.
+  virtual void fit(const Eigen::MatrixXd& X, const Eigen::MatrixXd& Y) = 0;
+  // One evaluation: y (outputs) from x (inputs). Safe to call from several threads.
+  virtual void predict(const Eigen::VectorXd& x, Eigen::VectorXd& y) const = 0;
+  Eigen::MatrixXd predict_all(const Eigen::MatrixXd& X) const;
+  virtual void save(ByteWriter& w) const = 0;
+  virtual void load(ByteReader& r) = 0;
+  Method method() const { return method_; }
+  Hyper hyper;
+  int threads = 1;  // for training
+
+protected:
+  explicit Regressor(Method m) : method_(m) {}
+  Method method_;
+};
+
+std::unique_ptr<Regressor> make_regressor(Method m, const Hyper& h = {});
+
+// Hyperparameters by cross validation over folds (fold[i]: the fold of frame i), on a
+// small grid around the median-heuristic γ. Returns the best and its CV RMS error.
+struct CvResult {
+  Hyper best;
+  double rms = 0;
+};
+CvResult choose_hyperparameters(Method m, const Eigen::MatrixXd& X, const Eigen::MatrixXd& Y, const std::vector<int>& fold,
+                                const Hyper& start = {});
+
+// The median heuristic: 1 / median squared distance between the rows of X.
+double median_gamma(const Eigen::MatrixXd& X);
+
+}  // namespace facerig

@@ -1,0 +1,354 @@
+#include "core/model/rig.h"
+
+#include <chrono>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <thread>
+
+#include "core/error.h"
+#include "core/geom/closest.h"
+#include "core/io/mesh_io.h"
+#include "core/register/session_register.h"
+
+namespace facerig {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+
+std::vector<int> controls_from_groups(const Layout& layout, const std::vector<std::string>& groups) {
+  std::vector<uint8_t> use(layout.markers.size(), 0);
+  for (const auto& g : groups) {
+    const int gi = layout.group_index(g);
+    if (gi < 0) {
+      std::string known;
+      for (const auto& lg : layout.groups) known += (known.empty() ? "" : ", ") + lg.name;
+      throw Error("", "--controls", "no group named '" + g + "' (groups: " + known + ")");
+    }
+    for (int m : layout.groups[gi].markers) use[m] = 1;
+  }
+  std::vector<int> out;
+  for (size_t i = 0; i < use.size(); ++i)
+    if (use[i]) out.push_back(static_cast<int>(i));
+  if (out.empty()) throw Error("", "--controls", "no control points chosen");
+  return out;
+}
+
+TrainingSet build_training_set(const Session& s, const std::vector<int>& controls, const DatasetOptions& o) {
+  TrainingSet ts;
+  ts.controls = controls;
+  const Mesh base = load_base_mesh(s);
+  const MarkerFrame bm = load_base_markers(s);
+  const auto dense = s.layout.with_role(MarkerRole::Dense);
+  const int nc = static_cast<int>(controls.size()), nd = static_cast<int>(dense.size()), nv = base.num_vertices();
+  std::vector<VectorXd> xs, ys, ds;
+  for (size_t si = 0; si < s.sequences.size(); ++si) {
+    const auto& seq = s.sequences[si];
+    if (std::find(o.exclude.begin(), o.exclude.end(), seq.name) != o.exclude.end()) continue;
+    if (!o.only.empty() && std::find(o.only.begin(), o.only.end(), seq.name) == o.only.end()) continue;
+    for (size_t fi = 0; fi < seq.frames.size(); ++fi) {
+      const Frame& f = seq.frames[fi];
+      const MarkerFrame mk = load_markers(s, f);
+      bool missing = false;
+      for (int c : controls) missing |= !mk.seen[c];
+      if (missing) { ++ts.dropped_missing; continue; }
+      RigidTransform rigid;
+      MatX3 V;
+      const bool reg = !o.use_truth && has_registered(s, seq.name, static_cast<int>(fi));
+      if (o.use_truth) {
+        if (f.truth.empty() || !f.rigid) throw Error(s.path("session.json").string(), seq.name + " frame " + std::to_string(fi), "--use-truth needs truth meshes and rigid motion");
+        rigid = RigidTransform::from(*f.rigid);
+        if (o.vertices) V = load_truth(s, f).V;
+      } else if (reg) {
+        const RegisteredFrame rf = load_registered(s, seq.name, static_cast<int>(fi));
+        rigid = rf.rigid;
+        V = rf.V;
+      } else {
+        if (o.vertices) { ++ts.dropped_unregistered; continue; }
+        const AlignResult a = align_markers(s.layout, bm, mk);
+        if (!a.ok) { ++ts.dropped_unregistered; continue; }
+        rigid = a.rigid;
+      }
+      VectorXd x(3 * nc);
+      for (int k = 0; k < nc; ++k) x.segment<3>(3 * k) = rigid.to_base(Vec3(mk.P.row(controls[k]))) - Vec3(bm.P.row(controls[k]));  // eq. 6
+      VectorXd dd(3 * nd);
+      for (int k = 0; k < nd; ++k)
+        dd.segment<3>(3 * k) = mk.seen[dense[k]] ? Vec3(rigid.to_base(Vec3(mk.P.row(dense[k]))) - Vec3(bm.P.row(dense[k])))
+                                                 : Vec3::Constant(std::nan(""));
+      xs.push_back(x);
+      ds.push_back(dd);
+      if (o.vertices) {
+        if (V.rows() != nv) throw Error(s.path(f.scan).string(), "registered", "vertex count differs from the base mesh");
+        const MatX3 D = V - base.V;  // eq. 9
+        ys.push_back(Eigen::Map<const VectorXd>(D.data(), D.size()));
+      }
+      ts.fold.push_back(static_cast<int>(si));
+      ts.labels.push_back(f.label);
+      ts.frames.emplace_back(static_cast<int>(si), static_cast<int>(fi));
+      ts.rigid.push_back(rigid);
+    }
+  }
+  // Folds numbered 0..k-1 over the sequences present.
+  std::vector<int> ids = ts.fold;
+  std::sort(ids.begin(), ids.end());
+  ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+  for (int& f : ts.fold) f = static_cast<int>(std::lower_bound(ids.begin(), ids.end(), f) - ids.begin());
+  ts.X.resize(xs.size(), 3 * nc);
+  ts.dense.resize(ds.size(), 3 * nd);
+  for (size_t i = 0; i < xs.size(); ++i) { ts.X.row(i) = xs[i].transpose(); ts.dense.row(i) = ds[i].transpose(); }
+  if (o.vertices) {
+    ts.Y.resize(ys.size(), 3 * nv);
+    for (size_t i = 0; i < ys.size(); ++i) ts.Y.row(i) = ys[i].transpose();
+  }
+  return ts;
+}
+
+// ===== the model
+
+MatX3 RigModel::control_base_positions() const {
+  MatX3 P(controls.size(), 3);
+  for (size_t k = 0; k < controls.size(); ++k) P.row(k) = base_markers.P.row(controls[k]);
+  return P;
+}
+
+MatX3 RigModel::pose(const VectorXd& d) const {
+  VectorXd y;
+  regressor->predict(d, y);
+  MatX3 V = base.V;
+  V += Eigen::Map<const MatX3>(y.data(), base.V.rows(), 3);
+  return V;
+}
+
+VectorXd RigModel::impute(const VectorXd& d, const std::vector<uint8_t>& seen) const {
+  VectorXd out = d;
+  bool any_missing = false;
+  for (auto s : seen) any_missing |= !s;
+  if (!any_missing || train_inputs.rows() == 0) {
+    for (size_t k = 0; k < seen.size(); ++k)
+      if (!seen[k]) out.segment<3>(3 * k).setZero();
+    return out;
+  }
+  std::vector<std::pair<double, int>> dist;
+  for (Eigen::Index i = 0; i < train_inputs.rows(); ++i) {
+    double s2 = 0;
+    for (size_t k = 0; k < seen.size(); ++k)
+      if (seen[k]) s2 += (train_inputs.row(i).segment<3>(3 * k).transpose() - d.segment<3>(3 * k)).squaredNorm();
+    dist.emplace_back(s2, static_cast<int>(i));
+  }
+  const size_t kn = std::min<size_t>(5, dist.size());
+  std::partial_sort(dist.begin(), dist.begin() + kn, dist.end());
+  for (size_t k = 0; k < seen.size(); ++k) {
+    if (seen[k]) continue;
+    Vec3 m = Vec3::Zero();
+    for (size_t j = 0; j < kn; ++j) m += train_inputs.row(dist[j].second).segment<3>(3 * k).transpose();
+    out.segment<3>(3 * k) = m / kn;
+  }
+  return out;
+}
+
+MatX3 RigModel::pose_from_markers(const MarkerFrame& mk) const {
+  if (mk.seen.size() != layout.markers.size()) throw Error("", "markers", "marker frame does not match the model's layout");
+  const AlignResult a = align_markers(layout, base_markers, mk);
+  if (!a.ok) throw Error("", "markers", "cannot align the markers: " + a.error);
+  VectorXd d(3 * controls.size());
+  std::vector<uint8_t> seen(controls.size());
+  for (size_t k = 0; k < controls.size(); ++k) {
+    seen[k] = mk.seen[controls[k]];
+    d.segment<3>(3 * k) = seen[k] ? Vec3(a.rigid.to_base(Vec3(mk.P.row(controls[k]))) - Vec3(base_markers.P.row(controls[k]))) : Vec3::Zero();
+  }
+  return pose(impute(d, seen));
+}
+
+void RigModel::control_ranges(VectorXd& lo, VectorXd& hi) const {
+  if (train_inputs.rows() == 0) { lo = hi = VectorXd::Zero(3 * controls.size()); return; }
+  lo = train_inputs.colwise().minCoeff().transpose();
+  hi = train_inputs.colwise().maxCoeff().transpose();
+}
+
+RigModel train_model(const Session& s, const std::vector<int>& controls, const TrainOptions& o,
+                     const std::function<void(const std::string&)>& log) {
+  auto say = [&](const std::string& m) { if (log) log(m); };
+  const auto t0 = std::chrono::steady_clock::now();
+  const TrainingSet ts = build_training_set(s, controls, o.data);
+  if (ts.X.rows() < 5)
+    throw Error(s.dir.string(), "frames", "only " + std::to_string(ts.X.rows()) + " usable training frames (" +
+                                              std::to_string(ts.dropped_unregistered) + " not registered: run facerig register, or --use-truth)");
+  say("training on " + std::to_string(ts.X.rows()) + " frames (" + std::to_string(ts.dropped_missing) + " dropped for a missing control)");
+  RigModel m;
+  m.base = load_base_mesh(s);
+  m.layout = s.layout;
+  m.base_markers = load_base_markers(s);
+  m.controls = controls;
+  m.train_inputs = ts.X;
+  Hyper h = o.hyper;
+  if (o.choose_hyper) {
+    say("choosing hyperparameters by leave-one-sequence-out cross validation");
+    const CvResult cv = choose_hyperparameters(o.method, ts.X, ts.Y, ts.fold, o.hyper);
+    h = cv.best;
+    m.summary.cv_rms_mm = cv.rms;
+  }
+  m.hyper = h;
+  m.regressor = make_regressor(o.method, h);
+  m.regressor->threads = o.threads > 0 ? o.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  say(std::string("fitting ") + to_string(o.method));
+  m.regressor->fit(ts.X, ts.Y);
+  m.summary.frames = static_cast<int>(ts.X.rows());
+  m.summary.dropped_missing = ts.dropped_missing;
+  m.summary.train_rms_mm = std::sqrt((m.regressor->predict_all(ts.X) - ts.Y).squaredNorm() / ts.Y.size());
+  m.summary.source = o.data.use_truth ? "truth" : "registered";
+  m.summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return m;
+}
+
+// ===== file
+
+namespace {
+
+const char kMagic[12] = {'F', 'A', 'C', 'E', 'R', 'I', 'G', '\x01', 'M', 'O', 'D', 'L'};
+
+uint32_t crc32(const char* data, size_t n) {
+  static uint32_t table[256];
+  static bool init = false;
+  if (!init) {
+    for (uint32_t i = 0; i < 256; ++i) {
+      uint32_t c = i;
+      for (int k = 0; k < 8; ++k) c = c & 1 ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+      table[i] = c;
+    }
+    init = true;
+  }
+  uint32_t c = 0xFFFFFFFFu;
+  for (size_t i = 0; i < n; ++i) c = table[(c ^ static_cast<unsigned char>(data[i])) & 0xFF] ^ (c >> 8);
+  return c ^ 0xFFFFFFFFu;
+}
+
+json model_header(const RigModel& m) {
+  json ctrl = json::array();
+  VectorXd lo, hi;
+  m.control_ranges(lo, hi);
+  for (size_t k = 0; k < m.controls.size(); ++k) {
+    const auto& lm = m.layout.markers[m.controls[k]];
+    ctrl.push_back({{"name", lm.name}, {"group", lm.group},
+                    {"range_mm", {{lo[3 * k], hi[3 * k]}, {lo[3 * k + 1], hi[3 * k + 1]}, {lo[3 * k + 2], hi[3 * k + 2]}}}});
+  }
+  return {{"format", "facerig-model"},
+          {"version", kModelFormatVersion},
+          {"units", m.units},
+          {"method", to_string(m.method())},
+          {"vertices", m.base.num_vertices()},
+          {"triangles", m.base.num_faces()},
+          {"controls", ctrl},
+          {"hyperparameters", {{"C", m.hyper.C}, {"epsilon", m.hyper.epsilon}, {"gamma", m.hyper.gamma}, {"lambda", m.hyper.lambda}, {"pca_rank", m.hyper.pca_rank}}},
+          {"training", {{"frames", m.summary.frames}, {"dropped_missing_controls", m.summary.dropped_missing},
+                        {"cv_rms_mm", std::isfinite(m.summary.cv_rms_mm) ? m.summary.cv_rms_mm : -1.0},
+                        {"train_rms_mm", m.summary.train_rms_mm}, {"seconds", m.summary.seconds}, {"source", m.summary.source}}}};
+}
+
+}  // namespace
+
+void save_model(const fs::path& path, const RigModel& m) {
+  ByteWriter w;
+  const std::string header = model_header(m).dump();
+  w.put_string(header);
+  w.put_matrix(m.base.V);
+  w.put_matrix(m.base.F.cast<double>());
+  w.put_matrix(m.base_markers.P);
+  // The layout as its own JSON file would be, for the editor's names and groups.
+  const fs::path tmp = fs::temp_directory_path() / ("facerig_layout_" + std::to_string(::getpid()) + ".json");
+  write_layout(tmp, m.layout);
+  w.put_string(read_file_bytes(tmp));
+  fs::remove(tmp);
+  Eigen::VectorXd ctrl(m.controls.size());
+  for (size_t k = 0; k < m.controls.size(); ++k) ctrl[k] = m.controls[k];
+  w.put_matrix(ctrl);
+  w.put_matrix(m.train_inputs);
+  w.put<int32_t>(static_cast<int32_t>(m.method()));
+  m.regressor->save(w);
+  std::string out(kMagic, sizeof kMagic);
+  const uint32_t version = kModelFormatVersion;
+  out.append(reinterpret_cast<const char*>(&version), 4);
+  out += w.bytes();
+  const uint32_t crc = crc32(out.data(), out.size());
+  out.append(reinterpret_cast<const char*>(&crc), 4);
+  write_file_atomically(path, out);
+}
+
+RigModel load_model(const fs::path& path) {
+  const std::string file = path.string();
+  const std::string b = read_file_bytes(path);
+  if (b.size() < sizeof kMagic + 8 || b.compare(0, sizeof kMagic, std::string(kMagic, sizeof kMagic)) != 0)
+    throw Error(file, "header", "not a facerig model (wrong magic)");
+  uint32_t version, crc;
+  std::memcpy(&version, b.data() + sizeof kMagic, 4);
+  if (version > kModelFormatVersion)
+    throw Error(file, "version", "model format " + std::to_string(version) + " is newer than this facerig reads (" + std::to_string(kModelFormatVersion) + ")");
+  std::memcpy(&crc, b.data() + b.size() - 4, 4);
+  if (crc32(b.data(), b.size() - 4) != crc) throw Error(file, "checksum", "the file is damaged or truncated (CRC-32 mismatch)");
+  ByteReader r(b, sizeof kMagic + 4, b.size() - 4, file);
+  RigModel m;
+  json header;
+  try {
+    header = json::parse(r.get_string());
+  } catch (const json::parse_error& e) {
+    throw Error(file, "header", std::string("invalid JSON: ") + e.what());
+  }
+  m.units = header.value("units", "mm");
+  m.base.V = r.get_matrix();
+  m.base.F = r.get_matrix().cast<int>();
+  m.base_markers.P = r.get_matrix();
+  const std::string layout_json = r.get_string();
+  const fs::path tmp = fs::temp_directory_path() / ("facerig_layout_r" + std::to_string(::getpid()) + ".json");
+  write_file_atomically(tmp, layout_json);
+  try {
+    m.layout = read_layout(tmp);
+  } catch (const Error& e) {
+    fs::remove(tmp);
+    throw Error(file, "layout", e.reason());
+  }
+  fs::remove(tmp);
+  m.base_markers.seen.assign(m.base_markers.P.rows(), 1);
+  const Eigen::VectorXd ctrl = r.get_matrix().col(0);
+  for (Eigen::Index k = 0; k < ctrl.size(); ++k) m.controls.push_back(static_cast<int>(ctrl[k]));
+  m.train_inputs = r.get_matrix();
+  const int method = r.get<int32_t>();
+  if (method < 0 || method > 3) throw Error(file, "method", "unknown regressor");
+  m.regressor = make_regressor(static_cast<Method>(method));
+  m.regressor->load(r);
+  const auto& hp = header["hyperparameters"];
+  m.hyper.C = hp.value("C", 0.0);
+  m.hyper.epsilon = hp.value("epsilon", 0.0);
+  m.hyper.gamma = hp.value("gamma", 0.0);
+  m.hyper.lambda = hp.value("lambda", 0.0);
+  m.hyper.pca_rank = hp.value("pca_rank", 0);
+  const auto& tr = header["training"];
+  m.summary.frames = tr.value("frames", 0);
+  m.summary.dropped_missing = tr.value("dropped_missing_controls", 0);
+  m.summary.cv_rms_mm = tr.value("cv_rms_mm", -1.0);
+  m.summary.train_rms_mm = tr.value("train_rms_mm", 0.0);
+  m.summary.seconds = tr.value("seconds", 0.0);
+  m.summary.source = tr.value("source", "");
+  validate_mesh(m.base, path);
+  for (int c : m.controls)
+    if (c < 0 || c >= static_cast<int>(m.layout.markers.size())) throw Error(file, "controls", "control index out of range");
+  if (m.base_markers.P.rows() != static_cast<Eigen::Index>(m.layout.markers.size())) throw Error(file, "markers", "count differs from the layout");
+  return m;
+}
+
+std::string describe_model(const fs::path& path) {
+  const RigModel m = load_model(path);
+  std::ostringstream o;
+  std::error_code ec;
+  o << path.string() << ": facerig model (format " << kModelFormatVersion << ", " << fs::file_size(path, ec) / 1024 << " KiB)\n"
+    << "  method:    " << to_string(m.method()) << " (C " << m.hyper.C << ", epsilon " << m.hyper.epsilon << ", gamma "
+    << m.hyper.gamma << ", lambda " << m.hyper.lambda << ")\n"
+    << "  base:      " << m.base.num_vertices() << " vertices, " << m.base.num_faces() << " triangles, " << m.units << "\n"
+    << "  controls:  " << m.controls.size() << ":";
+  for (int c : m.controls) o << " " << m.layout.markers[c].name;
+  o << "\n  training:  " << m.summary.frames << " frames from " << m.summary.source << " (" << m.summary.dropped_missing
+    << " dropped for a missing control), train RMS " << m.summary.train_rms_mm << " mm, CV RMS " << m.summary.cv_rms_mm
+    << " mm, " << m.summary.seconds << " s\n";
+  return o.str();
+}
+
+}  // namespace facerig

@@ -1,0 +1,101 @@
+// The per-person face deformation model M (paper sections 2, 4.2, 5.3): training data
+// from a session, training, posing, and the model file.
+#pragma once
+#include <filesystem>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/align/rigid.h"
+#include "core/io/session.h"
+#include "core/mesh.h"
+#include "core/model/regressor.h"
+
+namespace facerig {
+
+// ===== training data
+
+struct DatasetOptions {
+  bool use_truth = false;               // truth meshes and rigid motion instead of registrations
+  std::vector<std::string> exclude;     // sequences left out
+  std::vector<std::string> only;        // if given, just these sequences
+  bool vertices = true;                 // build Y (vertex displacements); false: dense markers only
+};
+
+struct TrainingSet {
+  std::vector<int> controls;            // layout indices of the control markers
+  Eigen::MatrixXd X;                    // frames by 3·controls: D_H, eq. 6 (mm)
+  Eigen::MatrixXd Y;                    // frames by 3N: D_S, eq. 9 (mm)
+  Eigen::MatrixXd dense;                // frames by 3·dense: aligned dense-marker displacements (NaN unseen)
+  std::vector<int> fold;                // the sequence of each frame
+  std::vector<std::string> labels;
+  std::vector<std::pair<int, int>> frames;  // (sequence, frame)
+  std::vector<RigidTransform> rigid;    // the head motion used for each frame
+  int dropped_missing = 0;              // frames dropped for a missing control marker
+  int dropped_unregistered = 0;         // frames without a registration (or truth)
+};
+
+// Control markers of the named groups, in layout order. Throws Error for unknown groups.
+std::vector<int> controls_from_groups(const Layout& layout, const std::vector<std::string>& groups);
+
+// Rigid motion per frame: the registration's when the frame is registered, the recorded
+// truth with use_truth, else the robust marker alignment.
+TrainingSet build_training_set(const Session& s, const std::vector<int>& controls, const DatasetOptions& opts = {});
+
+// ===== the model
+
+struct TrainingSummary {
+  int frames = 0, dropped_missing = 0;
+  double cv_rms_mm = 0;     // cross-validation RMS of vertex displacement (hyperparameter choice)
+  double train_rms_mm = 0;  // RMS on the training frames
+  double seconds = 0;
+  std::string source;       // "registered" or "truth"
+};
+
+struct RigModel {
+  Mesh base;                      // S^b, mm
+  Layout layout;
+  MarkerFrame base_markers;       // H^b
+  std::vector<int> controls;      // layout indices of the control points
+  std::string units = "mm";
+  Hyper hyper;
+  TrainingSummary summary;
+  Eigen::MatrixXd train_inputs;   // frames by 3·controls: the training D_H (ranges, imputation)
+  std::unique_ptr<Regressor> regressor;
+
+  Method method() const { return regressor->method(); }
+  int num_controls() const { return static_cast<int>(controls.size()); }
+  // Positions of the control points on the base (#controls by 3).
+  MatX3 control_base_positions() const;
+  // Vertex positions for control displacements d (3·controls, mm): S^b + M(d).
+  MatX3 pose(const Eigen::VectorXd& d) const;
+  // Missing controls (seen[k] = 0) are filled by the documented rule: the mean of the 5
+  // training frames nearest in the controls that are present.
+  Eigen::VectorXd impute(const Eigen::VectorXd& d, const std::vector<uint8_t>& seen) const;
+  // From marker positions in scanner coordinates: robust rigid alignment on every marker
+  // seen (as in training), then eq. 6, imputation, and pose.
+  MatX3 pose_from_markers(const MarkerFrame& scanner_markers) const;
+  // Per control coordinate, min and max of the training displacements.
+  void control_ranges(Eigen::VectorXd& lo, Eigen::VectorXd& hi) const;
+};
+
+struct TrainOptions {
+  Method method = Method::SvrFast;
+  bool choose_hyper = true;  // cross-validate hyperparameters (leave-one-sequence-out)
+  Hyper hyper;               // used as given when choose_hyper is false
+  DatasetOptions data;
+  int threads = 0;           // 0 = all cores
+};
+
+RigModel train_model(const Session& s, const std::vector<int>& controls, const TrainOptions& opts = {},
+                     const std::function<void(const std::string&)>& log = {});
+
+// Model file: magic "FACERIG\x01MODEL", version, a JSON header (everything a person may
+// want to read), a binary payload and a CRC-32 of it all; written atomically.
+inline constexpr int kModelFormatVersion = 1;
+void save_model(const std::filesystem::path& path, const RigModel& model);
+RigModel load_model(const std::filesystem::path& path);  // throws Error for damaged or foreign files
+std::string describe_model(const std::filesystem::path& path);
+
+}  // namespace facerig

@@ -1,0 +1,134 @@
+#include "core/search/search.h"
+
+#include <atomic>
+#include <cmath>
+#include <sstream>
+#include <thread>
+
+#include "core/error.h"
+#include "core/model/rig.h"
+#include "core/report/svg.h"
+
+namespace facerig {
+
+using Eigen::MatrixXd;
+
+std::vector<std::string> group_names(const Layout& layout, uint32_t mask) {
+  std::vector<std::string> out;
+  for (size_t g = 0; g < layout.groups.size(); ++g)
+    if (mask & (1u << g)) out.push_back(layout.groups[g].name);
+  return out;
+}
+
+SearchResult search_controls(const Session& s, const SearchOptions& o, const std::function<void(int, int)>& progress) {
+  const Layout& L = s.layout;
+  const int ng = static_cast<int>(L.groups.size());
+  if (ng == 0 || ng > 16) throw Error(s.path(s.layout_file).string(), "groups", "the search needs 1 to 16 candidate groups");
+  std::vector<std::string> train = o.train, test = o.test;
+  if (test.empty()) {
+    if (s.sequences.size() < 2) throw Error(s.path("session.json").string(), "sequences", "the search needs two sequences (train and test)");
+    test = {s.sequences.back().name};
+  }
+  for (const auto& n : train) if (s.sequence_index(n) < 0) throw Error(s.path("session.json").string(), "--train", "no sequence '" + n + "'");
+  for (const auto& n : test) if (s.sequence_index(n) < 0) throw Error(s.path("session.json").string(), "--test", "no sequence '" + n + "'");
+  if (train.empty())
+    for (const auto& seq : s.sequences)
+      if (std::find(test.begin(), test.end(), seq.name) == test.end()) train.push_back(seq.name);
+
+  const std::vector<int> cand = L.with_role(MarkerRole::Candidate);
+  DatasetOptions d;
+  d.vertices = false;
+  d.use_truth = o.use_truth;
+  d.only = train;
+  const TrainingSet tr = build_training_set(s, cand, d);
+  d.only = test;
+  const TrainingSet te = build_training_set(s, cand, d);
+  if (tr.X.rows() < 5 || te.X.rows() < 1) throw Error(s.dir.string(), "frames", "too few usable frames for the search");
+  // Dense targets: frames with every dense marker seen.
+  auto complete = [](const MatrixXd& D) {
+    std::vector<int> rows;
+    for (Eigen::Index i = 0; i < D.rows(); ++i)
+      if (D.row(i).allFinite()) rows.push_back(static_cast<int>(i));
+    return rows;
+  };
+  const std::vector<int> rtr = complete(tr.dense), rte = complete(te.dense);
+  // Column of each candidate within the X matrices.
+  std::vector<int> col_of(L.markers.size(), -1);
+  for (size_t k = 0; k < cand.size(); ++k) col_of[cand[k]] = static_cast<int>(k);
+
+  SearchResult res;
+  res.train_frames = static_cast<int>(rtr.size());
+  res.test_frames = static_cast<int>(rte.size());
+  const int total = (1 << ng) - 1;
+  res.all.resize(total);
+  std::atomic<int> next{1}, done{0};
+  auto work = [&] {
+    for (int mask; (mask = next++) <= total;) {
+      std::vector<int> cols;
+      for (int g = 0; g < ng; ++g)
+        if (mask & (1 << g))
+          for (int m : L.groups[g].markers)
+            for (int c = 0; c < 3; ++c) cols.push_back(3 * col_of[m] + c);
+      MatrixXd Xtr(rtr.size(), cols.size()), Ytr(rtr.size(), tr.dense.cols()), Xte(rte.size(), cols.size());
+      for (size_t i = 0; i < rtr.size(); ++i) {
+        for (size_t c = 0; c < cols.size(); ++c) Xtr(i, c) = tr.X(rtr[i], cols[c]);
+        Ytr.row(i) = tr.dense.row(rtr[i]);
+      }
+      for (size_t i = 0; i < rte.size(); ++i)
+        for (size_t c = 0; c < cols.size(); ++c) Xte(i, c) = te.X(rte[i], cols[c]);
+      auto reg = make_regressor(o.method, o.hyper);
+      reg->fit(Xtr, Ytr);
+      const MatrixXd P = reg->predict_all(Xte);
+      double sum = 0;
+      long n = 0;
+      for (size_t i = 0; i < rte.size(); ++i)
+        for (Eigen::Index k = 0; k < P.cols() / 3; ++k) {
+          sum += (P.row(i).segment<3>(3 * k) - te.dense.row(rte[i]).segment<3>(3 * k)).norm();  // eq. 8
+          ++n;
+        }
+      Combination& c = res.all[mask - 1];
+      c.groups = static_cast<uint32_t>(mask);
+      c.points = static_cast<int>(cols.size() / 3);
+      c.error_mm = sum / std::max<long>(1, n);
+      const int d_ = ++done;
+      if (progress) progress(d_, total);
+    }
+  };
+  const int threads = o.jobs > 0 ? o.jobs : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  std::vector<std::thread> pool;
+  for (int t = 1; t < threads; ++t) pool.emplace_back(work);
+  work();
+  for (auto& t : pool) t.join();
+
+  std::map<int, Combination> best;
+  for (const auto& c : res.all)
+    if (!best.count(c.points) || c.error_mm < best[c.points].error_mm) best[c.points] = c;
+  for (const auto& [n, c] : best) res.best_per_points.push_back(c);
+  res.recommended = *std::min_element(res.all.begin(), res.all.end(), [](const Combination& a, const Combination& b) { return a.error_mm < b.error_mm; });
+  return res;
+}
+
+std::string search_csv(const Layout& layout, const SearchResult& r) {
+  std::ostringstream o;
+  o << "mask,points,error_mm,groups\n";
+  for (const auto& c : r.all) {
+    o << c.groups << "," << c.points << "," << c.error_mm << ",\"";
+    const auto names = group_names(layout, c.groups);
+    for (size_t i = 0; i < names.size(); ++i) o << (i ? " " : "") << names[i];
+    o << "\"\n";
+  }
+  return o.str();
+}
+
+std::string search_chart_svg(const SearchResult& r) {
+  std::vector<double> x;
+  Series s{"best combination", {}};
+  for (const auto& c : r.best_per_points) {
+    x.push_back(c.points);
+    s.values.push_back(c.error_mm);
+  }
+  return line_chart_svg("Control-point search: best E(H) for each number of points", "control points",
+                        "mean dense-marker error (mm)", x, {s});
+}
+
+}  // namespace facerig

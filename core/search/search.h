@@ -1,0 +1,44 @@
+// Choosing the control points (paper section 4.4): every non-empty combination of the
+// layout's candidate groups (2^9 - 1 = 511) scored by E(H), eq. 8, on the dense markers,
+// trained on some sequences and tested on others.
+#pragma once
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "core/io/session.h"
+#include "core/model/regressor.h"
+
+namespace facerig {
+
+struct SearchOptions {
+  std::vector<std::string> train, test;  // sequences; default: test the last, train the rest
+  Method method = Method::Krr;           // closed form: the whole search in seconds
+  Hyper hyper;                           // γ: median heuristic per combination
+  int jobs = 0;                          // threads (0 = all cores)
+  bool use_truth = false;                // rigid motion from the truth (else registration or markers)
+};
+
+struct Combination {
+  uint32_t groups = 0;   // bit g set: layout group g used
+  int points = 0;        // control points in the combination
+  double error_mm = 0;   // E(H) per dense marker and test frame (mean distance, mm)
+};
+
+struct SearchResult {
+  std::vector<Combination> all;             // every combination, in mask order
+  std::vector<Combination> best_per_points; // the best for each number of points, ascending
+  Combination recommended;                  // the lowest error overall
+  int train_frames = 0, test_frames = 0;
+};
+
+SearchResult search_controls(const Session& s, const SearchOptions& opts = {},
+                             const std::function<void(int, int)>& progress = {});
+
+std::vector<std::string> group_names(const Layout& layout, uint32_t mask);
+
+// CSV of every combination and an SVG chart of the best error against number of points.
+std::string search_csv(const Layout& layout, const SearchResult& r);
+std::string search_chart_svg(const SearchResult& r);
+
+}  // namespace facerig

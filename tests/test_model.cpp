@@ -1,0 +1,276 @@
+// The face deformation model: regressors, the model file, the control-point search and
+// the evaluation's error measure.
+#include <random>
+
+#include "core/eval/evaluate.h"
+#include "core/face/face_model.h"
+#include "core/io/mesh_io.h"
+#include "core/model/regressor.h"
+#include "core/model/rig.h"
+#include "core/search/search.h"
+#include "core/synth/synth.h"
+#include "test_util.h"
+
+using namespace facerig;
+using namespace facerig::test;
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+
+namespace {
+
+MatrixXd random_matrix(int r, int c, unsigned seed, double sd = 1.0) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> g(0, sd);
+  MatrixXd M(r, c);
+  for (int i = 0; i < r; ++i)
+    for (int j = 0; j < c; ++j) M(i, j) = g(rng);
+  return M;
+}
+
+// A smooth non-linear map from 6 inputs to 10 outputs.
+MatrixXd nonlinear(const MatrixXd& X) {
+  MatrixXd Y(X.rows(), 10);
+  for (int i = 0; i < X.rows(); ++i)
+    for (int k = 0; k < 10; ++k) Y(i, k) = std::sin(X(i, k % 6) + 0.3 * k) * (2 + k) + 0.5 * X(i, (k + 1) % 6) * X(i, (k + 2) % 6);
+  return Y;
+}
+
+}  // namespace
+
+TEST(Regressor, SvrFastAgreesWithLibsvm) {
+  const MatrixXd X = random_matrix(80, 6, 1), Xt = random_matrix(20, 6, 2);
+  const MatrixXd Y = nonlinear(X);
+  Hyper h;
+  h.C = 3;
+  h.epsilon = 0.05;
+  h.gamma = 0.08;
+  h.pca_rank = -1;  // per output, exactly the libsvm problems
+  auto ref = make_regressor(Method::Svr, h), fast = make_regressor(Method::SvrFast, h);
+  ref->fit(X, Y);
+  fast->fit(X, Y);
+  const MatrixXd a = ref->predict_all(Xt), b = fast->predict_all(Xt);
+  for (int k = 0; k < Y.cols(); ++k) {
+    const double sd = std::sqrt((Y.col(k).array() - Y.col(k).mean()).square().mean());
+    // Both stop at a KKT tolerance of 1e-3 in standardised units: predictions agree to 1 % of σ.
+    EXPECT_LT((a.col(k) - b.col(k)).cwiseAbs().maxCoeff(), 0.01 * sd) << "output " << k;
+  }
+  // And they really learned something: far better than predicting the mean.
+  const MatrixXd Yt = nonlinear(Xt);
+  EXPECT_LT((b - Yt).norm(), 0.5 * (Yt.rowwise() - Y.colwise().mean()).norm());
+}
+
+TEST(Regressor, PlantedLinearMapIsRecoveredByLinearAndKrr) {
+  const MatrixXd X = random_matrix(300, 4, 3), Xt = random_matrix(30, 4, 4, 0.5);
+  const MatrixXd A = random_matrix(4, 7, 5);
+  const VectorXd c = random_matrix(7, 1, 6).col(0);
+  const MatrixXd Y = (X * A).rowwise() + c.transpose(), Yt = (Xt * A).rowwise() + c.transpose();
+  Hyper h;
+  h.lambda = 1e-12;
+  auto lin = make_regressor(Method::Linear, h);
+  lin->fit(X, Y);
+  EXPECT_TRUE(assert_near(lin->predict_all(Xt), Yt, 1e-8));
+  h.lambda = 1e-9;
+  h.gamma = 0.005;  // a wide kernel: locally linear
+  h.pca_rank = -1;
+  auto krr = make_regressor(Method::Krr, h);
+  krr->fit(X, Y);
+  EXPECT_LT((krr->predict_all(Xt) - Yt).cwiseAbs().maxCoeff(), 0.02 * Y.cwiseAbs().maxCoeff());
+}
+
+TEST(Regressor, CrossValidationPrefersTheBetterSetting) {
+  const MatrixXd X = random_matrix(60, 3, 7);
+  const MatrixXd Y = nonlinear(MatrixXd(X.replicate(1, 2)));
+  std::vector<int> fold(60);
+  for (int i = 0; i < 60; ++i) fold[i] = i % 3;
+  const CvResult cv = choose_hyperparameters(Method::Krr, X, Y, fold);
+  EXPECT_TRUE(std::isfinite(cv.rms));
+  EXPECT_GT(cv.best.gamma, 0);
+  // The chosen setting beats a deliberately bad one on the same folds.
+  Hyper bad = cv.best;
+  bad.lambda = 10;
+  auto r = make_regressor(Method::Krr, bad);
+  double sq = 0;
+  for (int f = 0; f < 3; ++f) {
+    std::vector<int> tr, te;
+    for (int i = 0; i < 60; ++i) (fold[i] == f ? te : tr).push_back(i);
+    MatrixXd a(tr.size(), 3), b(tr.size(), Y.cols()), c(te.size(), 3), d(te.size(), Y.cols());
+    for (size_t i = 0; i < tr.size(); ++i) { a.row(i) = X.row(tr[i]); b.row(i) = Y.row(tr[i]); }
+    for (size_t i = 0; i < te.size(); ++i) { c.row(i) = X.row(te[i]); d.row(i) = Y.row(te[i]); }
+    r->fit(a, b);
+    sq += (r->predict_all(c) - d).squaredNorm();
+  }
+  EXPECT_LT(cv.rms, std::sqrt(sq / Y.size()));
+}
+
+// ===== a hand-computed E(t)_i
+
+TEST(Evaluate, ScanErrorMatchesAHandComputedExample) {
+  // A flat 4x4 grid at z = 0 (spacing 10 mm): only its centre cell has no boundary edge.
+  Mesh m;
+  m.V.resize(16, 3);
+  for (int y = 0; y < 4; ++y)
+    for (int x = 0; x < 4; ++x) m.V.row(y * 4 + x) << 10.0 * x, 10.0 * y, 0;
+  m.F.resize(18, 3);
+  int f = 0;
+  for (int y = 0; y < 3; ++y)
+    for (int x = 0; x < 3; ++x) {
+      const int a = y * 4 + x;
+      m.F.row(f++) << a, a + 1, a + 5;
+      m.F.row(f++) << a, a + 5, a + 4;
+    }
+  MatX3 scan(4, 3);
+  scan << 15, 15, 2.0,   // over the centre cell: 2 mm
+      12, 17, -0.5,      // under it: 0.5 mm
+      2, 2, 1.0,         // over a boundary cell: left out
+      15, 15, 40.0;      // farther than 15 mm: left out
+  const auto e = scan_errors(scan, m.V, m.F);
+  ASSERT_EQ(e.size(), 2u);
+  EXPECT_NEAR(e[0], 2.0, 1e-12);
+  EXPECT_NEAR(e[1], 0.5, 1e-12);
+}
+
+// ===== the model file and training end to end
+
+class ModelFile : public ::testing::Test {
+protected:
+  static void SetUpTestSuite() {
+    dir_ = new TempDir;
+    const FaceModel face = load_face_model(asset_dir() / "ict-face");
+    const Layout layout = read_layout(asset_dir() / "layout.json");
+    SynthOptions o;
+    o.seed = 9;
+    o.sequences = 2;
+    o.frames = 10;
+    o.marker_miss_rate = 0;
+    synthesize_session(face, layout, read_markers(asset_dir() / "sample_markers.csv", layout), dir_->path(), o);
+    session_ = new Session(read_session(dir_->path()));
+    TrainOptions to;
+    to.method = Method::Krr;
+    to.data.use_truth = true;
+    to.choose_hyper = false;
+    model_ = new RigModel(train_model(*session_, controls_from_groups(session_->layout, {"inner_brows", "cheeks", "lip_corners"}), to));
+  }
+  static void TearDownTestSuite() {
+    delete model_;
+    delete session_;
+    delete dir_;
+  }
+  static TempDir* dir_;
+  static Session* session_;
+  static RigModel* model_;
+};
+TempDir* ModelFile::dir_ = nullptr;
+Session* ModelFile::session_ = nullptr;
+RigModel* ModelFile::model_ = nullptr;
+
+TEST_F(ModelFile, RoundTripKeepsPredictions) {
+  TempDir t;
+  save_model(t / "m.facerig", *model_);
+  const RigModel r = load_model(t / "m.facerig");
+  EXPECT_EQ(r.controls, model_->controls);
+  EXPECT_EQ(r.method(), Method::Krr);
+  const VectorXd d = model_->train_inputs.row(3).transpose();
+  EXPECT_TRUE(assert_near(r.pose(d), model_->pose(d), 1e-12));
+  EXPECT_NE(describe_model(t / "m.facerig").find("controls:  8"), std::string::npos);
+}
+
+TEST_F(ModelFile, DamagedTruncatedAndForeignFilesAreRefused) {
+  TempDir t;
+  save_model(t / "m.facerig", *model_);
+  const std::string good = read_text(t / "m.facerig");
+  std::string bad = good;
+  bad[bad.size() / 2] ^= 0x5A;
+  write_text(t / "flip.facerig", bad);
+  EXPECT_TRUE(throws_error([&] { load_model(t / "flip.facerig"); }, {"flip.facerig", "checksum"}));
+  write_text(t / "cut.facerig", good.substr(0, good.size() / 3));
+  EXPECT_TRUE(throws_error([&] { load_model(t / "cut.facerig"); }, {"cut.facerig"}));
+  write_mesh(t / "mesh.ply", grid_mesh());
+  std::filesystem::copy_file(t / "mesh.ply", t / "foreign.facerig");
+  EXPECT_TRUE(throws_error([&] { load_model(t / "foreign.facerig"); }, {"foreign.facerig", "wrong magic"}));
+  std::string newer = good;
+  newer[12] = 9;
+  write_text(t / "newer.facerig", newer);
+  EXPECT_TRUE(throws_error([&] { load_model(t / "newer.facerig"); }, {"newer.facerig", "newer"}));
+}
+
+TEST_F(ModelFile, PosesFromMarkersReproduceTheFace) {
+  const Frame& f = session_->sequences[0].frames[7];
+  const MatX3 V = model_->pose_from_markers(load_markers(*session_, f));
+  const MatX3 truth = load_truth(*session_, f).V;
+  const MatX3 base = load_base_mesh(*session_).V;
+  const double err = (V - truth).rowwise().norm().mean(), none = (base - truth).rowwise().norm().mean();
+  EXPECT_LT(err, 0.5 * none);
+  // A missing control is filled in, not a crash and not a collapse.
+  MarkerFrame mk = load_markers(*session_, f);
+  mk.seen[model_->controls[0]] = 0;
+  const MatX3 V2 = model_->pose_from_markers(mk);
+  EXPECT_LT((V2 - truth).rowwise().norm().mean(), none);
+}
+
+// ===== the control-point search ranks a planted best group first
+
+TEST(Search, RanksThePlantedGroupFirst) {
+  TempDir t;
+  // Three groups of two candidates. Group "informative" moves with a hidden expression u;
+  // the dense markers follow u non-linearly; the other groups move at random.
+  Session s;
+  s.dir = t.path();
+  s.units = "mm";
+  Layout& L = s.layout;
+  for (const char* r : {"ref_a", "ref_b", "ref_c"}) L.markers.push_back({r, MarkerRole::Reference, ""});
+  const char* groups[] = {"noise_a", "informative", "noise_b"};
+  for (int g = 0; g < 3; ++g) {
+    MarkerGroup mg{groups[g], {}, {}};
+    for (int k = 0; k < 2; ++k) {
+      mg.markers.push_back(static_cast<int>(L.markers.size()));
+      L.markers.push_back({std::string(groups[g]) + "_" + std::to_string(k), MarkerRole::Candidate, groups[g]});
+    }
+    L.groups.push_back(mg);
+  }
+  const int nd = 12;
+  for (int k = 0; k < nd; ++k) L.markers.push_back({"dense_" + std::to_string(k), MarkerRole::Dense, ""});
+  const int nm = static_cast<int>(L.markers.size());
+  Mesh base = grid_mesh(8, 10.0);
+  write_mesh(t / s.base_mesh, base);
+  MarkerFrame bm = MarkerFrame::unseen(nm);
+  for (int i = 0; i < nm; ++i) { bm.P.row(i) = base.V.row((i * 5) % base.num_vertices()); bm.seen[i] = 1; }
+  write_markers(t / s.base_markers, L, bm);
+  std::mt19937 rng(12);
+  std::uniform_real_distribution<double> u(-1, 1);
+  for (int q = 0; q < 2; ++q) {
+    Sequence seq;
+    seq.name = q ? "test" : "train";
+    for (int f = 0; f < (q ? 30 : 80); ++f) {
+      const double a = u(rng), b = u(rng);
+      MarkerFrame m = bm;
+      for (int i = 3; i < nm; ++i) {
+        Vec3 d = Vec3::Zero();
+        const std::string& g = L.markers[i].group;
+        if (g == "informative") d = Vec3(3 * a, 3 * b, 0) * (L.markers[i].name.back() == '0' ? 1.0 : -1.0);
+        else if (!g.empty()) d = Vec3(3 * u(rng), 3 * u(rng), 3 * u(rng));
+        else d = Vec3(2 * std::sin(2 * a + i), 2 * std::cos(1.5 * b - i), a * b);
+        m.P.row(i) += d.transpose();
+      }
+      Frame fr;
+      fr.scan = fr.truth = s.base_mesh;
+      fr.markers = seq.name + "/" + std::to_string(f) + ".csv";
+      Rigid r = Rigid::Zero();
+      r.leftCols<3>().setIdentity();
+      fr.rigid = r;
+      write_markers(t / fr.markers, L, m);
+      seq.frames.push_back(fr);
+    }
+    s.sequences.push_back(seq);
+  }
+  write_session(s);
+  const Session rs = read_session(t.path());
+  SearchOptions o;
+  o.use_truth = true;
+  const SearchResult r = search_controls(rs, o);
+  ASSERT_EQ(r.all.size(), 7u);
+  EXPECT_EQ(group_names(rs.layout, r.recommended.groups), std::vector<std::string>{"informative"});
+  EXPECT_EQ(r.test_frames, 30);
+  const std::string csv = search_csv(rs.layout, r);
+  EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 8);
+  EXPECT_NE(search_chart_svg(r).find("<svg"), std::string::npos);
+}
