@@ -52,7 +52,7 @@ std::vector<std::string> split_list(const std::string& s) {
 int run_synth(const Args& a) {
   a.allow_only({"out", "seed", "sequences", "frames", "fps", "identity-scale", "head-rotation", "head-translation",
                 "marker-noise", "miss-rate", "spacing", "noise", "holes", "outliers", "distance", "max-angle",
-                "grid-mesh", "no-truth", "labels", "layout", "layout-markers"});
+                "grid-mesh", "no-truth", "labels", "layout", "layout-markers", "hole-size"});
   if (!a.has("out")) throw Error("", "--out", "required: the session folder to write");
   SynthOptions o;
   o.seed = static_cast<uint64_t>(a.get_int("seed", static_cast<long>(o.seed)));
@@ -68,6 +68,8 @@ int run_synth(const Args& a) {
   o.scanner.noise_mm = a.get_double("noise", o.scanner.noise_mm);
   o.scanner.holes_per_frame = a.get_double("holes", o.scanner.holes_per_frame);
   o.scanner.outlier_fraction = a.get_double("outliers", o.scanner.outlier_fraction);
+  o.scanner.hole_radius_max_mm = a.get_double("hole-size", o.scanner.hole_radius_max_mm);
+  if (o.scanner.hole_radius_max_mm < o.scanner.hole_radius_min_mm) o.scanner.hole_radius_min_mm = o.scanner.hole_radius_max_mm;
   o.scanner.distance_mm = a.get_double("distance", o.scanner.distance_mm);
   o.scanner.max_angle_deg = a.get_double("max-angle", o.scanner.max_angle_deg);
   o.scanner.grid_mesh = a.has("grid-mesh");
@@ -325,13 +327,14 @@ int run_render(const Args& a) {
 }
 
 int run_edit(const Args& a) {
-  a.allow_only({"size", "screenshot", "frames"});
+  a.allow_only({"size", "screenshot", "frames", "script"});
   ui::EditorOptions o;
   if (!a.positional().empty()) o.model_path = a.positional()[0];
   if (a.has("size") && std::sscanf(a.get("size").c_str(), "%dx%d", &o.width, &o.height) != 2)
     throw Error("", "--size", "expected WIDTHxHEIGHT, e.g. 1280x800");
   o.screenshot = a.get("screenshot");
   o.max_frames = static_cast<int>(a.get_int("frames", 0));
+  o.script = a.get("script");
   return ui::run_editor(o);
 }
 
@@ -341,11 +344,17 @@ const std::vector<Verb>& verbs() {
   static const std::vector<Verb> table = {
       {"edit", "open the editor (default: the bundled sample person)",
        "usage: facerig edit [MODEL] [--size WxH] [--screenshot FILE.png --frames N]\n\n"
-       "Opens the face editor window. Without MODEL it shows the bundled sample person\n"
-       "(assets/ict-face). Drag with the left mouse button to orbit, right to pan, wheel to zoom.\n\n"
+       "Opens the face editor. Without MODEL it opens the bundled sample person, whose model\n"
+       "is trained by facerig's own pipeline on first start (about 15 s, with progress) and\n"
+       "cached in ~/.cache/facerig. Drag a handle to pose the face (Shift: in depth); drag\n"
+       "elsewhere to orbit, right button to pan, wheel to zoom; F frames all, 1 front, 3 side,\n"
+       "W wireframe, Ctrl+Z / Ctrl+Shift+Z undo and redo. Panels: model, pose (mirror, soft\n"
+       "limits, out-of-range), pose library and presets, timeline, export (glb/obj/ply, glTF\n"
+       "animation), capture (browse, register) and training (search, train, evaluate).\n\n"
        "  --size WxH          window size in pixels (default 1280x800)\n"
        "  --screenshot FILE   save the window as PNG after --frames frames, then quit (tests, docs)\n"
-       "  --frames N          frames to draw before quitting (default: run until closed)\n",
+       "  --frames N          frames to draw before quitting (default: run until closed)\n"
+       "  --script FILE       scripted input for tests (see ui/editor.cpp)\n",
        run_edit, {}},
       {"synth", "write a synthetic capture session of a virtual person (known truth)",
        "usage: facerig synth --out DIR [options]\n\n"
@@ -370,6 +379,7 @@ const std::vector<Verb>& verbs() {
        "  --noise MM            scan noise sigma along the viewing ray (default 0.3)\n"
        "  --max-angle DEG       grazing limit (default 75)\n"
        "  --holes N             mean random holes a frame (default 3)\n"
+       "  --hole-size MM        largest hole radius (default 8; radii from 3)\n"
        "  --outliers F          outlier fraction (default 0.002)\n"
        "  --grid-mesh           also write the scanner grid's triangles (default: bare point clouds)\n"
        "  --no-truth            leave out truth meshes and rigid motion\n"

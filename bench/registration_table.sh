@@ -21,5 +21,7 @@ echo "| setting | align mean | align worst | covered mean | covered p95 | all me
 echo "| --- | --- | --- | --- | --- | --- |"
 for s in 0.1 0.3 0.5 1.0; do row "noise σ $s mm" --noise $s; done
 row "holes: none" --holes 0
-row "holes: 3 a frame, 3-8 mm (default)" --holes 3
+row "holes: 3 a frame, up to 8 mm (default)" --holes 3
 row "holes: 8 a frame" --holes 8
+row "holes: 3 a frame, up to 15 mm" --holes 3 --hole-size 15
+row "holes: 3 a frame, up to 25 mm" --holes 3 --hole-size 25

@@ -21,6 +21,7 @@ add_library(facerig_core STATIC
   model/smo.cpp
   model/regressor.cpp
   model/rig.cpp
+  model/posing.cpp
   search/search.cpp
   eval/evaluate.cpp
   report/svg.cpp

@@ -12,16 +12,26 @@ packages=(
   xvfb xauth libgl1-mesa-dri libglx-mesa0
 )
 
+# Node.js runs the Khronos glTF validator in the tests; any node >= 16 will do.
+command -v node >/dev/null 2>&1 && command -v npm >/dev/null 2>&1 || packages+=(nodejs npm)
+
 missing=()
 for p in "${packages[@]}"; do
   status=$(dpkg-query -W -f='${Status}' "$p" 2>/dev/null || true)
   [[ "$status" == "install ok installed" ]] || missing+=("$p")
 done
-[[ ${#missing[@]} -eq 0 ]] && exit 0
+if [[ ${#missing[@]} -gt 0 ]]; then
+  echo "install-deps: installing ${missing[*]}" >&2
+  sudo=""
+  [[ $(id -u) -eq 0 ]] || sudo="sudo"
+  export DEBIAN_FRONTEND=noninteractive
+  $sudo apt-get update -qq
+  $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
 
-echo "install-deps: installing ${missing[*]}" >&2
-sudo=""
-[[ $(id -u) -eq 0 ]] || sudo="sudo"
-export DEBIAN_FRONTEND=noninteractive
-$sudo apt-get update -qq
-$sudo apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+# Test tools from the npm registry, pinned by tools/package-lock.json.
+here=$(cd "$(dirname "$0")/.." && pwd)
+if [[ ! -f "$here/tools/node_modules/gltf-validator/package.json" ]]; then
+  echo "install-deps: installing the glTF validator (npm ci in tools/)" >&2
+  (cd "$here/tools" && npm ci --no-audit --no-fund --silent >/dev/null)
+fi

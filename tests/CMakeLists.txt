@@ -17,7 +17,8 @@ target_compile_definitions(facerig_tests PRIVATE
   FACERIG_TEST_EXE="$<TARGET_FILE:facerig>"
   FACERIG_TEST_GOLDEN_DIR="${CMAKE_CURRENT_SOURCE_DIR}/golden"
   FACERIG_TEST_SHADER_DIR="${FACERIG_SHADER_DIR}"
-  FACERIG_TEST_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}/render_out")
+  FACERIG_TEST_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}/render_out"
+  FACERIG_TEST_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(facerig_tests facerig)
 gtest_discover_tests(facerig_tests DISCOVERY_TIMEOUT 60)
 

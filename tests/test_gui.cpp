@@ -1,29 +1,100 @@
-// The editor in a real window under X (Xvfb in CI, started by scripts/run-tests.sh).
+// The editor in a real window under X (Xvfb in CI, started by scripts/run-tests.sh), driven
+// by scripted mouse and key input that goes through ImGui first, as real input does.
 #include <cstdlib>
 
 #include "core/io/image.h"
+#include "core/io/mesh_io.h"
+#include "core/model/posing.h"
 #include "test_util.h"
 
 using namespace facerig;
 using namespace facerig::test;
 
-TEST(Gui, EditorOpensOnTheSampleFace) {
+namespace {
+
+int run(const std::string& cmd) {
+  const int rc = std::system(cmd.c_str());
+  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+}
+
+}  // namespace
+
+TEST(Gui, EditorPosesTheSampleModelByDraggingAHandle) {
   if (!std::getenv("DISPLAY")) GTEST_FAIL() << "no DISPLAY: run through scripts/run-tests.sh, which starts Xvfb";
   TempDir t;
-  const auto png = t / "editor.png";
-  const std::string cmd = facerig_exe().string() + " edit --size 640x480 --frames 3 --screenshot " + png.string();
-  ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
-  const Image img = read_png(png);
-  ASSERT_EQ(img.width, 640);
-  ASSERT_EQ(img.height, 480);
-  // The face fills the middle of the view: skin-coloured (red > blue) pixels there, the
-  // dark background at the bottom corners.
+  // A fresh cache: the editor must build the sample person's model itself on first start.
+  const std::string env = "XDG_CACHE_HOME=" + (t / "cache").string() + " ";
+  const auto out = [&](const char* n) { return (t / n).string(); };
+  write_text(t / "script.txt",
+             "wait 3\n"
+             "dump " + out("before.ply") + "\n"
+             "grab lip_corner_L\n"
+             "drag 24 -16\n"
+             "wait 2\n"
+             "dump " + out("after.ply") + "\n"
+             "screenshot " + out("editor.png") + "\n"
+             "key ctrl+z\n"
+             "wait 2\n"
+             "dump " + out("undone.ply") + "\n"
+             "keyframe 0\n"
+             "key ctrl+shift+z\n"
+             "keyframe 1.5\n"
+             "export " + out("pose.glb") + "\n"
+             "export-timeline " + out("timeline.glb") + "\n"
+             "quit\n");
+  const std::string cmd = env + facerig_exe().string() + " edit --size 1280x800 --script " + out("script.txt");
+  ASSERT_EQ(run(cmd), 0) << cmd;
+  ASSERT_TRUE(std::filesystem::exists(t / "cache/facerig/sample-v1.facerig"));  // trained and cached
+
+  const Mesh before = read_mesh(t / "before.ply"), after = read_mesh(t / "after.ply"), undone = read_mesh(t / "undone.ply");
+  ASSERT_EQ(before.num_vertices(), after.num_vertices());
+  const RigModel model = load_model(t / "cache/facerig/sample-v1.facerig");
+  int lc = -1;
+  for (int k = 0; k < model.num_controls(); ++k)
+    if (model.layout.markers[model.controls[k]].name == "lip_corner_L") lc = k;
+  ASSERT_GE(lc, 0);
+  const Vec3 handle = model.base_markers.P.row(model.controls[lc]);
+  const Eigen::VectorXd moved = (after.V - before.V).rowwise().norm();
+  double near = 0, back = 0, back_max = 0;
+  int n_near = 0, n_back = 0;
+  const double zmin = before.V.col(2).minCoeff(), zmax = before.V.col(2).maxCoeff();
+  for (int i = 0; i < before.num_vertices(); ++i) {
+    if ((Vec3(before.V.row(i)) - handle).norm() < 15) { near += moved[i]; ++n_near; }
+    // The back of the head: the rear quarter, above the ears' middle (not the neck).
+    if (before.V(i, 2) < zmin + 0.25 * (zmax - zmin) && before.V(i, 1) > handle.y() + 60) {
+      back += moved[i];
+      back_max = std::max(back_max, moved[i]);
+      ++n_back;
+    }
+  }
+  ASSERT_GT(n_near, 10);
+  ASSERT_GT(n_back, 100);
+  EXPECT_GT(near / n_near, 1.0);    // the mesh moved near the dragged handle...
+  // ...and little at the back of the head. Not zero: in the kit itself a full smile moves
+  // the back of the scalp by 0.9 mm on average.
+  EXPECT_LT(back / n_back, 0.1 * near / n_near);
+  std::printf("moved near the handle %.2f mm, at the back %.3f mm (max %.3f)\n", near / n_near, back / n_back, back_max);
+  EXPECT_LT(back_max, 1.0);
+  EXPECT_TRUE(assert_near(undone.V, before.V, 1e-9));  // Ctrl+Z took the drag back
+
+  // The exported glTF passes the Khronos validator and reads back (in metres).
+  const std::string validate = "node " + std::string(FACERIG_TEST_SOURCE_DIR) + "/tools/validate-gltf.js " + out("pose.glb") + " " + out("timeline.glb");
+  EXPECT_EQ(run(validate), 0) << validate;
+  const Mesh pose = read_mesh(t / "pose.glb");
+  ASSERT_EQ(pose.num_vertices(), after.num_vertices());
+  EXPECT_TRUE(assert_near(MatX3(pose.V * 1000.0), after.V, 1e-3));
+  EXPECT_EQ(pose.num_faces(), model.base.num_faces());
+  const Mesh timeline = read_mesh(t / "timeline.glb");
+  EXPECT_GE(timeline.targets.size(), 10u);
+
+  // The screenshot shows the face in the viewport, right of the panels.
+  const Image img = read_png(t / "editor.png");
+  ASSERT_EQ(img.width, 1280);
   auto px = [&](int x, int y) { return &img.rgba[(size_t(y) * img.width + x) * 4]; };
   int skin = 0;
-  for (int y = 150; y < 330; y += 4)
-    for (int x = 250; x < 390; x += 4) skin += px(x, y)[0] > px(x, y)[2] + 20 && px(x, y)[0] > 90;
-  EXPECT_GT(skin, 0.8 * (45 * 35));
-  const unsigned char* corner = px(635, 475);
-  EXPECT_LT(corner[0], 70);
-  EXPECT_LT(corner[2], 70);
+  for (int y = 200; y < 600; y += 8)
+    for (int x = 650; x < 1000; x += 8) skin += px(x, y)[0] > px(x, y)[2] + 20 && px(x, y)[0] > 90;
+  EXPECT_GT(skin, 0.6 * (50 * 44));
+  std::filesystem::copy_file(t / "editor.png", std::filesystem::path(FACERIG_TEST_OUTPUT_DIR) / ".." / "editor.png",
+                             std::filesystem::copy_options::overwrite_existing);
 }

@@ -3,6 +3,7 @@ add_library(facerig_ui STATIC
   gl.cpp
   renderer.cpp
   editor.cpp
+  panels.cpp
   offscreen.cpp
   scene.cpp
 )

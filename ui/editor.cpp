@@ -7,88 +7,302 @@
 #include <imgui_impl_opengl3.h>
 
 #include <cstdio>
-#include <memory>
+#include <fstream>
+#include <glm/gtc/matrix_transform.hpp>
+#include <sstream>
 #include <stdexcept>
 
 #include "core/error.h"
 #include "core/face/face_model.h"
 #include "core/io/image.h"
 #include "core/io/mesh_io.h"
+#include "ui/editor_state.h"
 #include "ui/gl.h"
+#include "ui/panels.h"
 #include "ui/renderer.h"
+#include "ui/scene.h"
 
 namespace facerig::ui {
 
-namespace {
+namespace fs = std::filesystem;
 
-// Everything the editor shows and edits, owned by run_editor (no function-local statics).
-struct EditorState {
-  std::string title;
-  Mesh mesh;
-  Camera camera;
-  RenderOptions render;
-  bool show_panel = true;
-  double last_x = 0, last_y = 0;
-};
+// ===== state edits
 
-Mesh load_subject(const EditorOptions& o, std::string& title) {
-  if (!o.model_path.empty()) {
-    title = o.model_path;
-    return read_mesh(o.model_path);
-  }
-  const FaceModel face = load_face_model(find_asset_dir() / "ict-face");
-  Mesh m;
-  m.V = face.head.V.topRows(face.face_vertices);
-  m.F = face.face_faces();
-  title = "sample person (ICT-FaceKit)";
-  return m;
+void set_model(EditorState& s, std::unique_ptr<RigModel> m, const std::string& path) {
+  s.model = std::move(m);
+  s.model_path = path;
+  s.d = Eigen::VectorXd::Zero(3 * s.model->num_controls());
+  s.partner = mirror_partners(*s.model);
+  s.presets = training_presets(*s.model);
+  s.undo.clear();
+  s.redo.clear();
+  s.keys.clear();
+  s.selected = s.hovered = -1;
+  update_pose(s);
+  s.camera.frame(bounds(s.V));
 }
 
-void handle_mouse(GLFWwindow* win, EditorState& s) {
-  double x, y;
-  glfwGetCursorPos(win, &x, &y);
-  const double dx = x - s.last_x, dy = y - s.last_y;
-  s.last_x = x;
-  s.last_y = y;
-  if (ImGui::GetIO().WantCaptureMouse) return;
-  if (glfwGetMouseButton(win, GLFW_MOUSE_BUTTON_LEFT) == GLFW_PRESS) {
+void push_undo(EditorState& s) {
+  s.undo.push_back(s.d);
+  if (s.undo.size() > 500) s.undo.pop_front();
+  s.redo.clear();
+}
+
+void undo(EditorState& s) {
+  if (s.undo.empty()) return;
+  s.redo.push_back(s.d);
+  s.d = s.undo.back();
+  s.undo.pop_back();
+  update_pose(s);
+}
+
+void redo(EditorState& s) {
+  if (s.redo.empty()) return;
+  s.undo.push_back(s.d);
+  s.d = s.redo.back();
+  s.redo.pop_back();
+  update_pose(s);
+}
+
+void update_pose(EditorState& s) {
+  if (!s.model) return;
+  if (s.soft_limits) s.d = clamp_to_training(*s.model, s.d, s.soft_margin_mm);
+  const auto t0 = std::chrono::steady_clock::now();
+  s.V = s.model->pose(s.d);
+  s.eval_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+Vec3 handle_position(const EditorState& s, int k) {
+  return Vec3(s.model->base_markers.P.row(s.model->controls[k])) + s.d.segment<3>(3 * k);
+}
+
+void set_control(EditorState& s, int k, const Vec3& disp) {
+  s.d.segment<3>(3 * k) = disp;
+  if (s.mirror && s.partner[k] >= 0) s.d.segment<3>(3 * s.partner[k]) = Vec3(-disp.x(), disp.y(), disp.z());
+  update_pose(s);
+}
+
+PoseDocument pose_document(const EditorState& s) {
+  PoseDocument doc;
+  doc.controls = control_names(*s.model);
+  doc.current = s.d;
+  doc.poses = s.poses;
+  doc.keys = s.keys;
+  return doc;
+}
+
+namespace {
+
+fs::path autosave_path() { return default_sample_model_path().parent_path() / "autosave.json"; }
+fs::path running_marker() { return default_sample_model_path().parent_path() / "editor.running"; }
+
+// ===== viewport geometry
+
+struct ViewGeometry {
+  glm::mat4 view, proj;
+  int x0, w, h;  // viewport in framebuffer pixels
+  double scale;  // framebuffer pixels per window pixel
+};
+
+ViewGeometry geometry(const EditorState& s, int fb_w, int fb_h, int win_w) {
+  ViewGeometry g;
+  g.scale = win_w > 0 ? double(fb_w) / win_w : 1.0;
+  g.x0 = static_cast<int>(s.panel_width * g.scale);
+  g.w = std::max(1, fb_w - g.x0);
+  g.h = std::max(1, fb_h);
+  g.view = s.camera.view();
+  g.proj = s.camera.projection(double(g.w) / g.h);
+  return g;
+}
+
+// Window pixel of a point, and its depth (NDC z); false when behind the camera.
+bool project(const ViewGeometry& g, const Vec3& p, double& x, double& y) {
+  const glm::vec4 c = g.proj * g.view * glm::vec4(p.x(), p.y(), p.z(), 1.0f);
+  if (c.w <= 0) return false;
+  x = (g.x0 + (c.x / c.w * 0.5 + 0.5) * g.w) / g.scale;
+  y = ((1 - (c.y / c.w * 0.5 + 0.5)) * g.h) / g.scale;
+  return true;
+}
+
+// The ray through a window pixel: origin and direction in model space.
+void pixel_ray(const ViewGeometry& g, double x, double y, Vec3& o, Vec3& dir) {
+  const double nx = ((x * g.scale - g.x0) / g.w) * 2 - 1, ny = 1 - (y * g.scale / g.h) * 2;
+  const glm::mat4 inv = glm::inverse(g.proj * g.view);
+  glm::vec4 a = inv * glm::vec4(nx, ny, -1, 1), b = inv * glm::vec4(nx, ny, 1, 1);
+  a /= a.w;
+  b /= b.w;
+  o = Vec3(a.x, a.y, a.z);
+  dir = Vec3(b.x - a.x, b.y - a.y, b.z - a.z).normalized();
+}
+
+int pick_handle(const EditorState& s, const ViewGeometry& g, double x, double y) {
+  if (!s.model) return -1;
+  int best = -1;
+  double bd = 14;  // pixels
+  for (int k = 0; k < s.model->num_controls(); ++k) {
+    double px, py;
+    if (!project(g, handle_position(s, k), px, py)) continue;
+    const double d = std::hypot(px - x, py - y);
+    if (d < bd) { bd = d; best = k; }
+  }
+  return best;
+}
+
+bool ray_plane(const Vec3& o, const Vec3& dir, const Vec3& p, const Vec3& n, Vec3& hit) {
+  const double den = dir.dot(n);
+  if (std::abs(den) < 1e-9) return false;
+  hit = o + dir * ((p - o).dot(n) / den);
+  return true;
+}
+
+// ===== mouse in the viewport (only when ImGui does not want it)
+
+void viewport_mouse(EditorState& s, const ViewGeometry& g, bool imgui_wants) {
+  const Input& in = s.input;
+  const Input& last = s.last_input;
+  const double dx = in.x - last.x, dy = in.y - last.y;
+  const bool pressed = in.left && !last.left, released = !in.left && last.left;
+  if (s.drag.handle >= 0) {
+    if (released) { s.drag.handle = -1; return; }
+    const int k = s.drag.handle;
+    Vec3 target = handle_position(s, k);
+    if (in.shift) {  // depth: along the view direction, by vertical motion
+      target += s.drag.plane_normal * (dy * s.camera.distance * 0.002);
+      s.drag.plane_point = target;
+    } else {
+      Vec3 o, dir, hit;
+      pixel_ray(g, in.x, in.y, o, dir);
+      if (ray_plane(o, dir, s.drag.plane_point, s.drag.plane_normal, hit)) target = hit + s.drag.grab_offset;
+    }
+    set_control(s, k, target - Vec3(s.model->base_markers.P.row(s.model->controls[k])));
+    return;
+  }
+  if (imgui_wants) return;
+  s.hovered = pick_handle(s, g, in.x, in.y);
+  if (pressed && s.hovered >= 0) {
+    push_undo(s);
+    s.selected = s.hovered;
+    s.drag.handle = s.hovered;
+    const Vec3 p = handle_position(s, s.hovered);
+    s.drag.plane_point = p;
+    s.drag.plane_normal = (s.camera.eye() - (s.camera.target + s.camera.pan)).normalized();
+    Vec3 o, dir, hit;
+    pixel_ray(g, in.x, in.y, o, dir);
+    s.drag.grab_offset = ray_plane(o, dir, p, s.drag.plane_normal, hit) ? Vec3(p - hit) : Vec3::Zero();
+    return;
+  }
+  if (in.left && !pressed && s.hovered < 0) {
     s.camera.yaw -= dx * 0.4;
     s.camera.pitch = std::clamp(s.camera.pitch + dy * 0.4, -89.0, 89.0);
-  } else if (glfwGetMouseButton(win, GLFW_MOUSE_BUTTON_RIGHT) == GLFW_PRESS) {
-    const double k = s.camera.distance * 0.0015;
-    const double yaw = s.camera.yaw * M_PI / 180;
+  } else if (in.right) {
+    const double k = s.camera.distance * 0.0015, yaw = s.camera.yaw * M_PI / 180;
     s.camera.pan += Vec3(-std::cos(yaw) * dx * k, dy * k, std::sin(yaw) * dx * k);
   }
 }
 
-void build_panel(EditorState& s) {
-  ImGui::SetNextWindowPos(ImVec2(10, 10), ImGuiCond_FirstUseEver);
-  ImGui::SetNextWindowSize(ImVec2(300, 0), ImGuiCond_FirstUseEver);
-  ImGui::Begin("facerig");
-  ImGui::TextUnformatted(s.title.c_str());
-  ImGui::Text("%d vertices, %d triangles", s.mesh.num_vertices(), s.mesh.num_faces());
-  ImGui::Separator();
-  if (ImGui::Button("Front")) s.camera.set_view("front");
-  ImGui::SameLine();
-  if (ImGui::Button("Left")) s.camera.set_view("left");
-  ImGui::SameLine();
-  if (ImGui::Button("Right")) s.camera.set_view("right");
-  ImGui::SameLine();
-  if (ImGui::Button("Frame all")) s.camera.frame(bounds(s.mesh.V));
-  ImGui::Checkbox("Wireframe", &s.render.wireframe);
-  ImGui::SameLine();
-  ImGui::Checkbox("Flat shading", &s.render.flat);
-  ImGui::Separator();
-  ImGui::Text("%.1f ms/frame", 1000.0f / std::max(1.0f, ImGui::GetIO().Framerate));
-  ImGui::End();
+// ===== scripted input for tests: one command a line
+//   wait N | move X Y | grab HANDLE | drag DX DY | key ctrl+z|ctrl+shift+z | dump FILE.ply
+//   export FILE | keyframe T | export-timeline FILE | screenshot FILE.png | quit
+struct Script {
+  std::vector<std::string> lines;
+  size_t next = 0;
+  int wait = 0;
+  int drag_steps = 0;
+  double drag_dx = 0, drag_dy = 0;
+  bool active() const { return next < lines.size() || wait > 0 || drag_steps > 0; }
+};
+
+Script load_script(const std::string& path) {
+  Script sc;
+  std::ifstream in(path);
+  if (!in) throw Error(path, "", "cannot read the editor script");
+  for (std::string l; std::getline(in, l);)
+    if (!l.empty() && l[0] != '#') sc.lines.push_back(l);
+  return sc;
+}
+
+void step_script(Script& sc, EditorState& s, const ViewGeometry& g, const std::function<void(const std::string&)>& screenshot) {
+  s.input.shift = s.input.ctrl = false;
+  if (sc.drag_steps > 0) {  // press, then move over several frames, then release
+    s.input.left = true;
+    s.input.x += sc.drag_dx;
+    s.input.y += sc.drag_dy;
+    if (--sc.drag_steps == 0) sc.wait = -1;  // release on the next frame
+    return;
+  }
+  if (sc.wait == -1) { s.input.left = false; sc.wait = 2; return; }
+  if (sc.wait > 0) { --sc.wait; return; }
+  if (sc.next >= sc.lines.size()) return;
+  std::istringstream ls(sc.lines[sc.next++]);
+  std::string cmd, arg;
+  ls >> cmd;
+  if (cmd == "wait") { ls >> sc.wait; }
+  else if (cmd == "move") { ls >> s.input.x >> s.input.y; }
+  else if (cmd == "grab") {
+    ls >> arg;
+    for (int k = 0; s.model && k < s.model->num_controls(); ++k)
+      if (s.model->layout.markers[s.model->controls[k]].name == arg) project(g, handle_position(s, k), s.input.x, s.input.y);
+    sc.wait = 2;
+  } else if (cmd == "drag") {
+    double dx, dy;
+    ls >> dx >> dy;
+    s.input.left = true;
+    sc.drag_steps = 10;
+    sc.drag_dx = dx / 10;
+    sc.drag_dy = dy / 10;
+  } else if (cmd == "key") {
+    ls >> arg;
+    if (arg == "ctrl+z") undo(s);
+    else if (arg == "ctrl+shift+z") redo(s);
+  } else if (cmd == "dump") {
+    ls >> arg;
+    Mesh m;
+    m.V = s.V;
+    m.F = s.model->base.F;
+    MeshWriteOptions o;
+    o.double_precision = true;
+    write_mesh(arg, m, o);
+  } else if (cmd == "export") { ls >> arg; export_pose(arg, *s.model, s.V); }
+  else if (cmd == "keyframe") { double t; ls >> t; s.keys.push_back({t, s.d}); std::sort(s.keys.begin(), s.keys.end(), [](auto& a, auto& b) { return a.time < b.time; }); }
+  else if (cmd == "export-timeline") { ls >> arg; export_timeline_gltf(arg, *s.model, s.keys); }
+  else if (cmd == "screenshot") { ls >> arg; screenshot(arg); }
+  else if (cmd == "quit") { s.quit = true; }
+  else throw Error("", "script", "unknown command '" + cmd + "'");
+}
+
+void keyboard(GLFWwindow* win, EditorState& s) {
+  const ImGuiIO& io = ImGui::GetIO();
+  if (io.WantCaptureKeyboard || !s.model) return;
+  const bool ctrl = io.KeyCtrl, shift = io.KeyShift;
+  if (ImGui::IsKeyPressed(ImGui::GetKeyIndex(ImGuiKey_Z)) && ctrl) shift ? redo(s) : undo(s);
+  if (ImGui::IsKeyPressed('F', false)) s.camera.frame(bounds(s.V));
+  if (ImGui::IsKeyPressed('1', false)) s.camera.set_view("front");
+  if (ImGui::IsKeyPressed('3', false)) s.camera.set_view("left");
+  if (ImGui::IsKeyPressed('W', false) && !ctrl) s.render.wireframe = !s.render.wireframe;
+  (void)win;
 }
 
 }  // namespace
 
 int run_editor(const EditorOptions& o) {
   EditorState s;
-  s.mesh = load_subject(o, s.title);  // before the window: a bad file fails fast with its message
-  if (s.mesh.is_point_cloud()) throw Error(o.model_path, "", "is a point cloud; the editor needs a triangle mesh");
+  s.export_path = (fs::temp_directory_path() / "facerig-pose.glb").string();
+  s.timeline_path = (fs::temp_directory_path() / "facerig-timeline.glb").string();
+  s.pose_file = (fs::temp_directory_path() / "facerig-poses.json").string();
+  // A bad model file fails before any window opens, with its message.
+  if (!o.model_path.empty()) {
+    const std::string ext = fs::path(o.model_path).extension().string();
+    if (ext == ".ply" || ext == ".obj" || ext == ".glb" || ext == ".gltf")
+      throw Error(o.model_path, "", "is a mesh; the editor opens a trained model (facerig train --out MODEL)");
+    set_model(s, std::make_unique<RigModel>(load_model(o.model_path)), o.model_path);
+  } else {
+    const FaceModel face = load_face_model(find_asset_dir() / "ict-face");
+    s.placeholder_V = face.head.V.topRows(face.face_vertices);
+    s.placeholder_F = face.face_faces();
+    s.camera.frame(bounds(s.placeholder_V));
+  }
+  Script script;
+  if (!o.script.empty()) script = load_script(o.script);
 
   glfwSetErrorCallback([](int code, const char* msg) { std::fprintf(stderr, "GLFW error %d: %s\n", code, msg); });
   if (!glfwInit()) throw std::runtime_error("cannot initialise GLFW (is there a display? set DISPLAY or run under Xvfb)");
@@ -96,59 +310,174 @@ int run_editor(const EditorOptions& o) {
   glfwWindowHint(GLFW_CONTEXT_VERSION_MINOR, 3);
   glfwWindowHint(GLFW_OPENGL_PROFILE, GLFW_OPENGL_CORE_PROFILE);
   glfwWindowHint(GLFW_OPENGL_FORWARD_COMPAT, GLFW_TRUE);
-  GLFWwindow* win = glfwCreateWindow(o.width, o.height, ("facerig — " + s.title).c_str(), nullptr, nullptr);
+  GLFWwindow* win = glfwCreateWindow(o.width, o.height, "facerig", nullptr, nullptr);
   if (!win) {
     glfwTerminate();
     throw std::runtime_error("cannot open an OpenGL 3.3 core window");
   }
   glfwMakeContextCurrent(win);
-  glfwSwapInterval(1);
+  glfwSwapInterval(script.active() || o.max_frames ? 0 : 1);
   gl::load(reinterpret_cast<gl::ProcLoader>(glfwGetProcAddress));
-
   IMGUI_CHECKVERSION();
   ImGui::CreateContext();
-  ImGui::GetIO().IniFilename = nullptr;  // layout is not persisted between runs
+  ImGui::GetIO().IniFilename = nullptr;
   ImGui::StyleColorsDark();
   ImGui_ImplGlfw_InitForOpenGL(win, true);
   ImGui_ImplOpenGL3_Init("#version 330 core");
   glfwSetWindowUserPointer(win, &s);
-  glfwSetScrollCallback(win, [](GLFWwindow* w, double, double dy) {
-    ImGui_ImplGlfw_ScrollCallback(w, 0, dy);
+  glfwSetScrollCallback(win, [](GLFWwindow* w, double dx, double dy) {
+    ImGui_ImplGlfw_ScrollCallback(w, dx, dy);
     if (ImGui::GetIO().WantCaptureMouse) return;
-    auto* st = static_cast<EditorState*>(glfwGetWindowUserPointer(w));
-    st->camera.distance *= std::pow(0.9, dy);
+    static_cast<EditorState*>(glfwGetWindowUserPointer(w))->camera.distance *= std::pow(0.9, dy);
   });
+
+  // Crash recovery: a marker left by a run that did not close cleanly.
+  std::error_code ec;
+  fs::create_directories(running_marker().parent_path(), ec);
+  s.offer_recovery = o.script.empty() && fs::exists(running_marker(), ec) && fs::exists(autosave_path(), ec);
+  std::ofstream(running_marker()) << "facerig editor\n";
+
+  // The bundled sample person: trained by the pipeline on first start, then cached.
+  if (!s.model) {
+    const fs::path cached = default_sample_model_path();
+    bool loaded = false;
+    if (fs::exists(cached, ec)) {
+      try {
+        set_model(s, std::make_unique<RigModel>(load_model(cached)), cached.string());
+        loaded = true;
+      } catch (const Error& e) {
+        s.status = std::string("cached sample model unusable, rebuilding: ") + e.what();
+      }
+    }
+    if (!loaded)
+      s.job.start("Building the sample person's model (first start only)", [&s, cached](BackgroundJob& job) -> std::function<void()> {
+        auto m = std::make_shared<RigModel>(build_sample_model(find_asset_dir(), cached, [&job](double p, const std::string& w) { job.set_progress(p, w); }));
+        return [&s, m, cached] { set_model(s, std::make_unique<RigModel>(std::move(*m)), cached.string()); };
+      });
+  }
 
   int status = 0;
   {
     Renderer renderer;
-    renderer.set_mesh(s.mesh.V, s.mesh.F);
-    s.camera.frame(bounds(s.mesh.V));
+    enum class Shown { Nothing, Model, Capture, Placeholder } shown = Shown::Nothing;
+    int shown_capture = -1;
     int frame = 0;
-    while (!glfwWindowShouldClose(win)) {
+    auto last = std::chrono::steady_clock::now();
+    while (!glfwWindowShouldClose(win) && !s.quit) {
       glfwPollEvents();
-      handle_mouse(win, s);
+      if (const std::string err = s.job.poll(); !err.empty()) s.error = err;
+      int fw, fh, ww, wh;
+      glfwGetFramebufferSize(win, &fw, &fh);
+      glfwGetWindowSize(win, &ww, &wh);
+      const ViewGeometry g = geometry(s, fw, fh, ww);
+      // Scripts wait for the model (the sample model may be building).
+      auto take_screenshot = [&](const std::string& path) {
+        write_png(path, Image{fw, fh, read_pixels_rgba(fw, fh)});
+      };
+      std::string pending_shot;
+      if (script.active()) {
+        if (s.model && !s.job.busy()) step_script(script, s, g, [&](const std::string& p) { pending_shot = p; });
+      } else {
+        double x, y;
+        glfwGetCursorPos(win, &x, &y);
+        s.input.x = x;
+        s.input.y = y;
+        s.input.left = glfwGetMouseButton(win, GLFW_MOUSE_BUTTON_LEFT) == GLFW_PRESS;
+        s.input.right = glfwGetMouseButton(win, GLFW_MOUSE_BUTTON_RIGHT) == GLFW_PRESS;
+        s.input.shift = glfwGetKey(win, GLFW_KEY_LEFT_SHIFT) == GLFW_PRESS || glfwGetKey(win, GLFW_KEY_RIGHT_SHIFT) == GLFW_PRESS;
+      }
       ImGui_ImplOpenGL3_NewFrame();
       ImGui_ImplGlfw_NewFrame();
+      if (!o.script.empty()) {  // scripted input goes to ImGui first, as real input does
+        ImGuiIO& io = ImGui::GetIO();
+        io.MousePos = ImVec2(static_cast<float>(s.input.x), static_cast<float>(s.input.y));
+        io.MouseDown[0] = s.input.left;
+      }
       ImGui::NewFrame();
-      if (s.show_panel) build_panel(s);
+      const bool imgui_wants = ImGui::GetIO().WantCaptureMouse;
+      if (s.model) viewport_mouse(s, g, imgui_wants);
+      keyboard(win, s);
+      if (s.playing && s.keys.size() >= 2) {
+        s.time += ImGui::GetIO().DeltaTime;
+        if (s.time > s.keys.back().time) s.time = s.keys.front().time;
+        s.d = sample_timeline(s.keys, s.time);
+        update_pose(s);
+      }
+      draw_panels(s);
       ImGui::Render();
-      int fw, fh;
-      glfwGetFramebufferSize(win, &fw, &fh);
-      renderer.draw(s.camera, fw, fh, s.render);
+
+      // The viewport: the posed model (or the capture frame, or the placeholder face).
+      std::vector<Sphere> spheres;
+      if (s.show_capture && s.capture_V.rows()) {
+        if (shown != Shown::Capture || shown_capture != s.capture_version) {
+          renderer.set_mesh(s.capture_V, s.capture_F);
+          renderer.set_points(s.show_scan ? s.capture_points : MatX3());
+          shown = Shown::Capture;
+          shown_capture = s.capture_version;
+        }
+      } else if (s.model) {
+        if (shown != Shown::Model) {
+          renderer.set_mesh(s.V, s.model->base.F);
+          renderer.set_points(MatX3());
+          shown = Shown::Model;
+        } else {
+          renderer.update_positions(s.V);
+        }
+        if (s.heatmap) renderer.set_scalar((s.V - s.model->base.V).rowwise().norm());
+        const double r = s.camera.distance * 0.006;
+        const Extrapolation ex = extrapolation(*s.model, s.d);
+        for (int k = 0; k < s.model->num_controls(); ++k) {
+          Eigen::Vector3f c = k == s.selected ? Eigen::Vector3f(1.0f, 0.85f, 0.2f)
+                              : k == s.hovered ? Eigen::Vector3f(1.0f, 1.0f, 1.0f)
+                                               : group_color(s.model->layout.group_index(s.model->layout.markers[s.model->controls[k]].group));
+          if (ex.per_control_mm[k] > 0.5) c = Eigen::Vector3f(0.95f, 0.1f, 0.1f);  // beyond the training data
+          spheres.push_back({handle_position(s, k), r, c});
+        }
+        for (int m : s.model->layout.with_role(MarkerRole::Reference))  // drawn, never dragged
+          spheres.push_back({Vec3(s.model->base_markers.P.row(m)), r * 0.6, {0.95f, 0.95f, 0.95f}});
+      } else if (s.placeholder_V.rows() && shown != Shown::Placeholder) {
+        renderer.set_mesh(s.placeholder_V, s.placeholder_F);
+        shown = Shown::Placeholder;
+      }
+      RenderOptions ro = s.render;
+      ro.heatmap = s.heatmap && s.model && !s.show_capture;
+      ro.heat_max_mm = s.heat_max;
+      renderer.draw(s.camera, g.w, g.h, ro, spheres, g.x0, true);
+      gl::Viewport(0, 0, fw, fh);
       ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
+      if (!pending_shot.empty()) take_screenshot(pending_shot);
       ++frame;
-      if (o.max_frames > 0 && frame >= o.max_frames) {
+      const auto now = std::chrono::steady_clock::now();
+      s.frame_ms = std::chrono::duration<double, std::milli>(now - last).count();
+      last = now;
+      s.last_input = s.input;
+      if (s.model && now - s.last_autosave > std::chrono::seconds(60)) {
+        try {
+          save_pose_document(autosave_path(), pose_document(s));
+        } catch (const Error& e) {
+          s.status = std::string("autosave failed: ") + e.what();
+        }
+        s.last_autosave = now;
+      }
+      if (o.max_frames > 0 && frame >= o.max_frames && !script.active() && !s.job.busy()) {
         if (!o.screenshot.empty()) {
-          Image img{fw, fh, read_pixels_rgba(fw, fh)};
-          write_png(o.screenshot, img);
+          take_screenshot(o.screenshot);
           std::fprintf(stderr, "wrote %s (%dx%d)\n", o.screenshot.c_str(), fw, fh);
         }
         break;
       }
+      if (!o.script.empty() && !script.active() && !s.job.busy()) break;
       glfwSwapBuffers(win);
     }
   }
+  s.job.cancel();
+  if (s.model) {
+    try {
+      save_pose_document(autosave_path(), pose_document(s));
+    } catch (const Error&) {
+    }
+  }
+  fs::remove(running_marker(), ec);  // a clean exit: nothing to recover next time
   ImGui_ImplOpenGL3_Shutdown();
   ImGui_ImplGlfw_Shutdown();
   ImGui::DestroyContext();

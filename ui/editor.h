@@ -5,11 +5,12 @@
 namespace facerig::ui {
 
 struct EditorOptions {
-  std::string model_path;  // "" = the bundled sample person; a mesh file is shown as is
+  std::string model_path;  // "" = the bundled sample person (trained and cached on first start)
   int width = 1280;        // window size, pixels
   int height = 800;
   std::string screenshot;  // write a PNG of the window after max_frames frames ("" = none)
   int max_frames = 0;      // quit after this many frames (0 = run until closed)
+  std::string script;      // scripted input for tests (see editor.cpp); quits when it ends
 };
 
 // Runs the editor until the window closes. Returns the process exit status.

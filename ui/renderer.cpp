@@ -229,10 +229,13 @@ void Renderer::set_points(const MatX3& P) {
   gl::BindVertexArray(0);
 }
 
-void Renderer::draw(const Camera& cam, int width, int height, const RenderOptions& o, const std::vector<Sphere>& spheres) {
-  gl::Viewport(0, 0, width, height);
-  gl::ClearColor(o.background.x(), o.background.y(), o.background.z(), 1.0f);
-  gl::Clear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+void Renderer::draw(const Camera& cam, int width, int height, const RenderOptions& o, const std::vector<Sphere>& spheres,
+                    int x, bool clear) {
+  if (clear) {
+    gl::ClearColor(o.background.x(), o.background.y(), o.background.z(), 1.0f);
+    gl::Clear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+  }
+  gl::Viewport(x, 0, width, height);
   gl::Enable(GL_DEPTH_TEST);
   gl::DepthFunc(GL_LEQUAL);
   gl::UseProgram(program_);

@@ -64,8 +64,10 @@ public:
   // A point cloud drawn over the mesh (scan points); empty to clear.
   void set_points(const MatX3& P);
 
+  // Draws into the viewport (x, 0, width, height) of the framebuffer; clears the whole
+  // framebuffer first when clear is set.
   void draw(const Camera& cam, int width, int height, const RenderOptions& opts,
-            const std::vector<Sphere>& spheres = {});
+            const std::vector<Sphere>& spheres = {}, int x = 0, bool clear = true);
 
 private:
   unsigned program_ = 0, vao_ = 0, vbo_pos_ = 0, vbo_nrm_ = 0, vbo_scalar_ = 0, ebo_ = 0;

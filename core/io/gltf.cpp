@@ -1,4 +1,5 @@
 // glTF 2.0 through tinygltf (Debian's libtinygltf): .glb and .gltf in, .glb out.
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <sstream>
@@ -176,7 +177,7 @@ void write_glb(const std::filesystem::path& path, const Mesh& mesh, const MeshWr
     v.buffer = 0;
     v.byteOffset = buf.size();
     v.byteLength = bytes;
-    v.target = target;
+    if (target) v.target = target;
     const auto* p = static_cast<const unsigned char*>(data);
     buf.insert(buf.end(), p, p + bytes);
     model.bufferViews.push_back(v);
@@ -248,6 +249,38 @@ void write_glb(const std::filesystem::path& path, const Mesh& mesh, const MeshWr
   node.mesh = 0;
   node.name = "face";
   model.nodes.push_back(node);
+  if (opts.animation && !mesh.targets.empty() && !opts.animation->times.empty()) {
+    const MorphAnimation& an = *opts.animation;
+    if (an.weights.size() != an.times.size() * mesh.targets.size())
+      throw Error(path.string(), "animation", "weights must be times x targets");
+    tinygltf::Accessor in;
+    in.bufferView = add_view(an.times.data(), an.times.size() * 4, 0);
+    in.componentType = TINYGLTF_COMPONENT_TYPE_FLOAT;
+    in.count = an.times.size();
+    in.type = TINYGLTF_TYPE_SCALAR;
+    in.minValues = {*std::min_element(an.times.begin(), an.times.end())};
+    in.maxValues = {*std::max_element(an.times.begin(), an.times.end())};
+    model.accessors.push_back(in);
+    tinygltf::Accessor out;
+    out.bufferView = add_view(an.weights.data(), an.weights.size() * 4, 0);
+    out.componentType = TINYGLTF_COMPONENT_TYPE_FLOAT;
+    out.count = an.weights.size();
+    out.type = TINYGLTF_TYPE_SCALAR;
+    model.accessors.push_back(out);
+    tinygltf::Animation anim;
+    anim.name = "timeline";
+    tinygltf::AnimationSampler sampler;
+    sampler.input = static_cast<int>(model.accessors.size() - 2);
+    sampler.output = static_cast<int>(model.accessors.size() - 1);
+    sampler.interpolation = "LINEAR";
+    anim.samplers.push_back(sampler);
+    tinygltf::AnimationChannel ch;
+    ch.sampler = 0;
+    ch.target_node = 0;
+    ch.target_path = "weights";
+    anim.channels.push_back(ch);
+    model.animations.push_back(anim);
+  }
   tinygltf::Scene scene;
   scene.nodes = {0};
   model.scenes.push_back(scene);

@@ -4,6 +4,7 @@
 #pragma once
 #include <filesystem>
 #include <string>
+#include <vector>
 
 #include "core/mesh.h"
 
@@ -14,11 +15,18 @@ enum class MeshFormat { Ply, Obj, Glb, Gltf };
 // Format from the file extension (.ply, .obj, .glb, .gltf; case-insensitive).
 MeshFormat mesh_format_from_path(const std::filesystem::path& path);
 
+// Morph-target weights animated over time (glTF animation on the mesh node's weights).
+struct MorphAnimation {
+  std::vector<float> times;    // seconds, increasing
+  std::vector<float> weights;  // times.size() x targets, row-major
+};
+
 struct MeshWriteOptions {
   bool binary = true;            // PLY: binary little endian (true) or ascii (false)
   bool double_precision = false; // PLY: write positions as double instead of float
   bool write_normals = true;     // write normals (computed from faces when the mesh has none)
   std::string copyright;         // glTF asset.copyright ("" = none)
+  const MorphAnimation* animation = nullptr;  // glTF: animate the morph target weights
 };
 
 // Reads any supported format, chosen by extension. Positions in the file's own units.

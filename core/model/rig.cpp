@@ -181,6 +181,7 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
   m.base_markers = load_base_markers(s);
   m.controls = controls;
   m.train_inputs = ts.X;
+  m.train_labels = ts.labels;
   Hyper h = o.hyper;
   if (o.choose_hyper) {
     say("choosing hyperparameters by leave-one-sequence-out cross validation");
@@ -242,7 +243,8 @@ json model_header(const RigModel& m) {
           {"hyperparameters", {{"C", m.hyper.C}, {"epsilon", m.hyper.epsilon}, {"gamma", m.hyper.gamma}, {"lambda", m.hyper.lambda}, {"pca_rank", m.hyper.pca_rank}}},
           {"training", {{"frames", m.summary.frames}, {"dropped_missing_controls", m.summary.dropped_missing},
                         {"cv_rms_mm", std::isfinite(m.summary.cv_rms_mm) ? m.summary.cv_rms_mm : -1.0},
-                        {"train_rms_mm", m.summary.train_rms_mm}, {"seconds", m.summary.seconds}, {"source", m.summary.source}}}};
+                        {"train_rms_mm", m.summary.train_rms_mm}, {"seconds", m.summary.seconds}, {"source", m.summary.source}}},
+          {"frame_labels", m.train_labels}};
 }
 
 }  // namespace
@@ -328,6 +330,9 @@ RigModel load_model(const fs::path& path) {
   m.summary.train_rms_mm = tr.value("train_rms_mm", 0.0);
   m.summary.seconds = tr.value("seconds", 0.0);
   m.summary.source = tr.value("source", "");
+  m.train_labels = header.value("frame_labels", std::vector<std::string>{});
+  if (!m.train_labels.empty() && static_cast<Eigen::Index>(m.train_labels.size()) != m.train_inputs.rows())
+    throw Error(file, "frame_labels", "count differs from the training frames");
   validate_mesh(m.base, path);
   for (int c : m.controls)
     if (c < 0 || c >= static_cast<int>(m.layout.markers.size())) throw Error(file, "controls", "control index out of range");

@@ -62,6 +62,7 @@ struct RigModel {
   Hyper hyper;
   TrainingSummary summary;
   Eigen::MatrixXd train_inputs;   // frames by 3·controls: the training D_H (ranges, imputation)
+  std::vector<std::string> train_labels;  // the label of each training frame
   std::unique_ptr<Regressor> regressor;
 
   Method method() const { return regressor->method(); }

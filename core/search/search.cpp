@@ -20,7 +20,8 @@ std::vector<std::string> group_names(const Layout& layout, uint32_t mask) {
   return out;
 }
 
-SearchResult search_controls(const Session& s, const SearchOptions& o, const std::function<void(int, int)>& progress) {
+SearchResult search_controls(const Session& s, const SearchOptions& o, const std::function<void(int, int)>& progress,
+                             const std::atomic<bool>* cancel) {
   const Layout& L = s.layout;
   const int ng = static_cast<int>(L.groups.size());
   if (ng == 0 || ng > 16) throw Error(s.path(s.layout_file).string(), "groups", "the search needs 1 to 16 candidate groups");
@@ -64,6 +65,7 @@ SearchResult search_controls(const Session& s, const SearchOptions& o, const std
   std::atomic<int> next{1}, done{0};
   auto work = [&] {
     for (int mask; (mask = next++) <= total;) {
+      if (cancel && *cancel) return;
       std::vector<int> cols;
       for (int g = 0; g < ng; ++g)
         if (mask & (1 << g))
@@ -99,6 +101,7 @@ SearchResult search_controls(const Session& s, const SearchOptions& o, const std
   for (int t = 1; t < threads; ++t) pool.emplace_back(work);
   work();
   for (auto& t : pool) t.join();
+  if (cancel && *cancel) throw Error("", "search", "cancelled");
 
   std::map<int, Combination> best;
   for (const auto& c : res.all)

@@ -2,6 +2,7 @@
 // layout's candidate groups (2^9 - 1 = 511) scored by E(H), eq. 8, on the dense markers,
 // trained on some sequences and tested on others.
 #pragma once
+#include <atomic>
 #include <functional>
 #include <string>
 #include <vector>
@@ -32,8 +33,10 @@ struct SearchResult {
   int train_frames = 0, test_frames = 0;
 };
 
+// cancel: checked between combinations; a cancelled search throws Error("cancelled").
 SearchResult search_controls(const Session& s, const SearchOptions& opts = {},
-                             const std::function<void(int, int)>& progress = {});
+                             const std::function<void(int, int)>& progress = {},
+                             const std::atomic<bool>* cancel = nullptr);
 
 std::vector<std::string> group_names(const Layout& layout, uint32_t mask);
 

@@ -1,0 +1,205 @@
+#include "core/model/posing.h"
+
+#include <cmath>
+#include <cstdlib>
+#include <map>
+#include <nlohmann/json.hpp>
+
+#include "core/error.h"
+#include "core/face/face_model.h"
+#include "core/io/mesh_io.h"
+#include "core/synth/synth.h"
+
+namespace facerig {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using Eigen::VectorXd;
+
+std::vector<int> mirror_partners(const RigModel& m) {
+  const int n = m.num_controls();
+  std::vector<int> out(n, -1);
+  const MatX3 P = m.control_base_positions();
+  for (int a = 0; a < n; ++a) {
+    const std::string& na = m.layout.markers[m.controls[a]].name;
+    std::string want;
+    if (na.size() > 2 && na.compare(na.size() - 2, 2, "_L") == 0) want = na.substr(0, na.size() - 2) + "_R";
+    if (na.size() > 2 && na.compare(na.size() - 2, 2, "_R") == 0) want = na.substr(0, na.size() - 2) + "_L";
+    for (int b = 0; b < n && !want.empty(); ++b)
+      if (m.layout.markers[m.controls[b]].name == want) out[a] = b;
+    if (out[a] >= 0 || std::abs(P(a, 0)) < 3) continue;
+    const Vec3 mirror(-P(a, 0), P(a, 1), P(a, 2));
+    double best = 5;
+    for (int b = 0; b < n; ++b)
+      if (b != a && (Vec3(P.row(b)) - mirror).norm() < best) { best = (Vec3(P.row(b)) - mirror).norm(); out[a] = b; }
+  }
+  return out;
+}
+
+Extrapolation extrapolation(const RigModel& m, const VectorXd& d) {
+  Extrapolation e;
+  VectorXd lo, hi;
+  m.control_ranges(lo, hi);
+  for (int k = 0; k < m.num_controls(); ++k) {
+    Vec3 out = Vec3::Zero();
+    for (int c = 0; c < 3; ++c) {
+      const int i = 3 * k + c;
+      out[c] = d[i] < lo[i] ? lo[i] - d[i] : d[i] > hi[i] ? d[i] - hi[i] : 0.0;
+    }
+    e.per_control_mm.push_back(out.norm());
+    e.outside |= out.norm() > 1e-9;
+  }
+  double best = std::numeric_limits<double>::infinity();
+  for (Eigen::Index i = 0; i < m.train_inputs.rows(); ++i) best = std::min(best, (m.train_inputs.row(i).transpose() - d).squaredNorm());
+  e.nearest_frame_mm = m.train_inputs.rows() ? std::sqrt(best / std::max(1, m.num_controls())) : 0;
+  return e;
+}
+
+VectorXd clamp_to_training(const RigModel& m, const VectorXd& d, double margin) {
+  VectorXd lo, hi;
+  m.control_ranges(lo, hi);
+  return d.array().max(lo.array() - margin).min(hi.array() + margin).matrix();
+}
+
+VectorXd sample_timeline(const std::vector<Keyframe>& keys, double t) {
+  if (keys.empty()) return {};
+  if (keys.size() == 1 || t <= keys.front().time) return keys.front().d;
+  if (t >= keys.back().time) return keys.back().d;
+  size_t i = 0;
+  while (i + 1 < keys.size() && keys[i + 1].time <= t) ++i;
+  const Keyframe &k1 = keys[i], &k2 = keys[i + 1];
+  const VectorXd& p0 = i > 0 ? keys[i - 1].d : k1.d;
+  const VectorXd& p3 = i + 2 < keys.size() ? keys[i + 2].d : k2.d;
+  const double u = (t - k1.time) / std::max(1e-9, k2.time - k1.time);
+  // Uniform Catmull-Rom: passes through every key with a continuous tangent.
+  return 0.5 * ((2 * k1.d) + (-p0 + k2.d) * u + (2 * p0 - 5 * k1.d + 4 * k2.d - p3) * u * u +
+                (-p0 + 3 * k1.d - 3 * k2.d + p3) * u * u * u);
+}
+
+std::vector<std::string> control_names(const RigModel& m) {
+  std::vector<std::string> out;
+  for (int c : m.controls) out.push_back(m.layout.markers[c].name);
+  return out;
+}
+
+static json vec_json(const VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); }
+
+void save_pose_document(const fs::path& p, const PoseDocument& doc) {
+  json j = {{"format", "facerig-poses"}, {"version", 1}, {"units", "mm"}, {"controls", doc.controls}, {"current", vec_json(doc.current)}};
+  j["poses"] = json::array();
+  for (const auto& np : doc.poses) j["poses"].push_back({{"name", np.name}, {"d", vec_json(np.d)}});
+  j["keyframes"] = json::array();
+  for (const auto& k : doc.keys) j["keyframes"].push_back({{"time", k.time}, {"d", vec_json(k.d)}});
+  write_file_atomically(p, j.dump(1) + "\n");
+}
+
+PoseDocument load_pose_document(const fs::path& p, const RigModel& m) {
+  const std::string file = p.string();
+  json j;
+  try {
+    j = json::parse(read_file_bytes(p));
+  } catch (const json::parse_error& e) {
+    throw Error(file, "", std::string("invalid JSON: ") + e.what());
+  }
+  if (j.value("format", "") != "facerig-poses") throw Error(file, "format", "not a facerig pose file");
+  PoseDocument doc;
+  doc.controls = j.value("controls", std::vector<std::string>{});
+  if (doc.controls != control_names(m)) throw Error(file, "controls", "the poses are for other control points than this model's");
+  const size_t n = 3 * m.controls.size();
+  auto vec = [&](const json& a, const std::string& field) {
+    const auto v = a.get<std::vector<double>>();
+    if (v.size() != n) throw Error(file, field, "expected " + std::to_string(n) + " numbers");
+    for (double x : v)
+      if (!std::isfinite(x)) throw Error(file, field, "non-finite value");
+    return VectorXd(Eigen::Map<const VectorXd>(v.data(), v.size()));
+  };
+  doc.current = j.contains("current") ? vec(j["current"], "current") : VectorXd::Zero(n);
+  for (const auto& pj : j.value("poses", json::array())) doc.poses.push_back({pj.value("name", ""), vec(pj["d"], "poses")});
+  for (const auto& kj : j.value("keyframes", json::array())) doc.keys.push_back({kj.value("time", 0.0), vec(kj["d"], "keyframes")});
+  std::sort(doc.keys.begin(), doc.keys.end(), [](const Keyframe& a, const Keyframe& b) { return a.time < b.time; });
+  return doc;
+}
+
+std::vector<NamedPose> training_presets(const RigModel& m) {
+  std::map<std::string, std::pair<double, int>> best;
+  for (size_t i = 0; i < m.train_labels.size() && static_cast<Eigen::Index>(i) < m.train_inputs.rows(); ++i) {
+    const double norm = m.train_inputs.row(i).norm();
+    auto it = best.find(m.train_labels[i]);
+    if (it == best.end() || norm > it->second.first) best[m.train_labels[i]] = {norm, static_cast<int>(i)};
+  }
+  std::vector<NamedPose> out;
+  for (const auto& [label, b] : best) out.push_back({label, m.train_inputs.row(b.second).transpose()});
+  return out;
+}
+
+fs::path default_sample_model_path() {
+  if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x) return fs::path(x) / "facerig" / "sample-v1.facerig";
+  if (const char* h = std::getenv("HOME"); h && *h) return fs::path(h) / ".cache" / "facerig" / "sample-v1.facerig";
+  return fs::temp_directory_path() / "facerig" / "sample-v1.facerig";
+}
+
+RigModel build_sample_model(const fs::path& assets, const fs::path& path, const std::function<void(double, const std::string&)>& progress) {
+  auto say = [&](double f, const std::string& s) { if (progress) progress(f, s); };
+  const FaceModel face = load_face_model(assets / "ict-face");
+  const Layout layout = read_layout(assets / "layout.json");
+  const MarkerFrame markers = read_markers(assets / "sample_markers.csv", layout);
+  const fs::path tmp = fs::temp_directory_path() / ("facerig_sample_" + std::to_string(::getpid()));
+  fs::remove_all(tmp);
+  SynthOptions so;
+  so.identity_scale = 0;  // the sample person is the bundled face itself
+  so.sequences = 4;
+  so.frames = 40;
+  so.marker_miss_rate = 0;
+  synthesize_session(face, layout, markers, tmp, so, [&](int d, int t) { say(0.8 * d / t, "recording the sample person"); });
+  const Session s = read_session(tmp);
+  TrainOptions to;
+  to.method = Method::SvrFast;
+  to.data.use_truth = true;
+  to.choose_hyper = false;
+  to.hyper.C = 30;
+  to.hyper.epsilon = 0.05;
+  say(0.85, "training the model");
+  RigModel m = train_model(s, controls_from_groups(layout, {"inner_brows", "cheeks", "lip_corners"}), to);
+  fs::create_directories(path.parent_path());
+  save_model(path, m);
+  fs::remove_all(tmp);
+  say(1.0, "done");
+  return m;
+}
+
+void export_pose(const fs::path& p, const RigModel& m, const MatX3& V) {
+  Mesh out;
+  out.V = V;
+  out.F = m.base.F;
+  const MeshFormat f = mesh_format_from_path(p);
+  MeshWriteOptions o;
+  if (f == MeshFormat::Glb) {
+    out.V *= 1e-3;  // glTF is in metres
+    o.copyright = "facerig pose";
+  }
+  write_mesh(p, out, o);
+}
+
+void export_timeline_gltf(const fs::path& p, const RigModel& m, const std::vector<Keyframe>& keys, int per_second) {
+  if (keys.size() < 2) throw Error(p.string(), "timeline", "the timeline needs at least two keyframes");
+  const double t0 = keys.front().time, t1 = keys.back().time;
+  const int n = std::max(2, static_cast<int>(std::ceil((t1 - t0) * per_second)) + 1);
+  Mesh out;
+  out.V = m.base.V * 1e-3;
+  out.F = m.base.F;
+  MorphAnimation an;
+  for (int k = 0; k < n; ++k) {
+    const double t = t0 + (t1 - t0) * k / (n - 1);
+    char name[32];
+    std::snprintf(name, sizeof name, "frame_%03d", k);
+    out.targets.push_back({name, (m.pose(sample_timeline(keys, t)) - m.base.V) * 1e-3});
+    an.times.push_back(static_cast<float>(t - t0));
+  }
+  for (int k = 0; k < n; ++k)
+    for (int j = 0; j < n; ++j) an.weights.push_back(j == k ? 1.0f : 0.0f);
+  MeshWriteOptions o;
+  o.animation = &an;
+  write_glb(p, out, o);
+}
+
+}  // namespace facerig

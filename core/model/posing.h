@@ -1,0 +1,70 @@
+// What the editor needs of a model beyond posing: left/right partners, how far a pose is
+// from the training data, a timeline of keyframes in control space, named poses and
+// their files, presets from the training data, and the bundled sample model.
+#pragma once
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "core/model/rig.h"
+
+namespace facerig {
+
+// Index of each control's mirror partner (_L <-> _R by name, else the control nearest to
+// its mirror image across x = 0 within 5 mm), -1 when it has none.
+std::vector<int> mirror_partners(const RigModel& m);
+
+// How far control displacements d lie from the training data.
+struct Extrapolation {
+  std::vector<double> per_control_mm;  // distance outside the training range box, per control
+  double nearest_frame_mm = 0;         // RMS per control to the nearest training frame
+  bool outside = false;                // any control outside its range
+};
+Extrapolation extrapolation(const RigModel& m, const Eigen::VectorXd& d);
+// Clamps d into the training ranges widened by margin_mm (soft limits).
+Eigen::VectorXd clamp_to_training(const RigModel& m, const Eigen::VectorXd& d, double margin_mm);
+
+struct NamedPose {
+  std::string name;
+  Eigen::VectorXd d;  // 3·controls, mm
+};
+
+struct Keyframe {
+  double time = 0;    // seconds
+  Eigen::VectorXd d;  // 3·controls, mm
+};
+
+// Catmull-Rom interpolation through the keyframes (sorted by time), clamped at the ends.
+Eigen::VectorXd sample_timeline(const std::vector<Keyframe>& keys, double t);
+
+// Poses and a timeline as JSON, tied to the model's control names (the file refuses to
+// load against a model with other controls).
+struct PoseDocument {
+  std::vector<std::string> controls;
+  Eigen::VectorXd current;
+  std::vector<NamedPose> poses;
+  std::vector<Keyframe> keys;
+};
+void save_pose_document(const std::filesystem::path& p, const PoseDocument& doc);
+PoseDocument load_pose_document(const std::filesystem::path& p, const RigModel& m);
+std::vector<std::string> control_names(const RigModel& m);
+
+// For each training label, the frame that represents it best: the one with the largest
+// control displacement (the expression at its peak).
+std::vector<NamedPose> training_presets(const RigModel& m);
+
+// The bundled sample person's model: trained by the project's own pipeline (synth of the
+// sample identity, then train on its truth) and cached at `path`. Deterministic.
+RigModel build_sample_model(const std::filesystem::path& assets, const std::filesystem::path& path,
+                            const std::function<void(double, const std::string&)>& progress = {});
+std::filesystem::path default_sample_model_path();  // $XDG_CACHE_HOME/facerig or ~/.cache/facerig
+
+// A posed mesh for export: glTF in metres (its convention), OBJ and PLY in mm.
+void export_pose(const std::filesystem::path& p, const RigModel& m, const MatX3& V);
+// The timeline as a glTF animation: `samples` frames as morph targets of the base mesh
+// (metres) with weights animated in time, one target at full weight per sample.
+void export_timeline_gltf(const std::filesystem::path& p, const RigModel& m, const std::vector<Keyframe>& keys,
+                          int samples_per_second = 10);
+
+}  // namespace facerig

@@ -1,0 +1,95 @@
+// The editor's application state, owned by run_editor (no globals, no function statics),
+// and the edits on it that undo knows about.
+#pragma once
+#include <chrono>
+#include <deque>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "core/eval/evaluate.h"
+#include "core/model/posing.h"
+#include "core/model/rig.h"
+#include "core/search/search.h"
+#include "ui/jobs.h"
+#include "ui/renderer.h"
+
+namespace facerig::ui {
+
+struct Input {
+  double x = 0, y = 0;  // pixels, window coordinates
+  bool left = false, right = false, shift = false, ctrl = false;
+};
+
+struct Drag {
+  int handle = -1;
+  Vec3 plane_point, plane_normal;  // the plane facing the camera through the grabbed handle
+  Vec3 grab_offset;                // handle minus the first hit point
+  double last_y = 0;
+  bool depth = false;              // shift: move along the view direction
+};
+
+struct EditorState {
+  // model and pose
+  std::unique_ptr<RigModel> model;
+  std::string model_path;
+  Eigen::VectorXd d;     // control displacements (3·controls, mm)
+  MatX3 V;               // posed vertices
+  MatX3 placeholder_V;   // the neutral sample face shown while the sample model is built
+  MatX3i placeholder_F;
+  std::vector<int> partner;
+  std::deque<Eigen::VectorXd> undo, redo;
+  double eval_ms = 0;
+  // view
+  Camera camera;
+  RenderOptions render;
+  bool heatmap = false;
+  float heat_max = 8.0f;
+  int selected = -1, hovered = -1;
+  Drag drag;
+  bool mirror = true, soft_limits = false;
+  float soft_margin_mm = 2.0f;
+  Input input, last_input;
+  int panel_width = 360;
+  // poses and timeline
+  std::vector<NamedPose> poses, presets;
+  std::vector<Keyframe> keys;
+  double time = 0;
+  bool playing = false;
+  std::string pose_name = "pose 1", pose_file, export_path, timeline_path, model_file_path, session_path;
+  // capture and training
+  std::optional<Session> session;
+  int cap_seq = 0, cap_frame = 0;
+  bool show_capture = false, show_scan = true;
+  MatX3 capture_V, capture_points;
+  MatX3i capture_F;
+  int capture_version = 0;  // bumped when the capture frame shown changes
+  std::optional<SearchResult> search;
+  std::optional<EvalReport> evaluation;
+  int train_method = 1;  // svr, svr-fast, krr, linear
+  std::string train_controls = "inner_brows,cheeks,lip_corners";
+  bool train_use_truth = true;
+  BackgroundJob job;
+  // messages, autosave
+  std::string error, status;
+  std::chrono::steady_clock::time_point last_autosave = std::chrono::steady_clock::now();
+  bool offer_recovery = false;
+  double frame_ms = 0;
+  bool quit = false;
+};
+
+// Puts the model in place: zero pose, partners, presets, camera framed.
+void set_model(EditorState& s, std::unique_ptr<RigModel> m, const std::string& path);
+// A pose change that undo can take back (drag starts, numeric edits, loads, resets).
+void push_undo(EditorState& s);
+void undo(EditorState& s);
+void redo(EditorState& s);
+// Re-evaluates the model for s.d (timed for the status bar).
+void update_pose(EditorState& s);
+// Moves control k to base + disp, with its mirror partner when mirror mode is on.
+void set_control(EditorState& s, int k, const Vec3& disp);
+Vec3 handle_position(const EditorState& s, int k);
+PoseDocument pose_document(const EditorState& s);
+
+}  // namespace facerig::ui

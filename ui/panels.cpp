@@ -1,0 +1,381 @@
+#include "ui/panels.h"
+
+#include <imgui.h>
+#include <imgui_stdlib.h>
+
+#include "core/error.h"
+#include "core/geom/kdtree.h"
+#include "core/io/mesh_io.h"
+#include "core/register/session_register.h"
+#include "ui/scene.h"
+
+namespace facerig::ui {
+
+namespace {
+
+void guarded(EditorState& s, const std::function<void()>& fn) {
+  try {
+    fn();
+  } catch (const std::exception& e) {
+    s.error = e.what();
+  }
+}
+
+void model_panel(EditorState& s) {
+  if (!ImGui::CollapsingHeader("Model", ImGuiTreeNodeFlags_DefaultOpen)) return;
+  if (s.model) {
+    const RigModel& m = *s.model;
+    ImGui::TextWrapped("%s", s.model_path.c_str());
+    ImGui::Text("%d vertices, %d controls, %s", m.base.num_vertices(), m.num_controls(), to_string(m.method()));
+    ImGui::Text("trained on %d frames (%s), train RMS %.3f mm", m.summary.frames, m.summary.source.c_str(), m.summary.train_rms_mm);
+  }
+  ImGui::InputText("file##model", &s.model_file_path);
+  if (ImGui::Button("Open model") && !s.model_file_path.empty())
+    guarded(s, [&] { set_model(s, std::make_unique<RigModel>(load_model(s.model_file_path)), s.model_file_path); });
+  ImGui::SameLine();
+  if (ImGui::Button("Save model as") && s.model && !s.model_file_path.empty())
+    guarded(s, [&] { save_model(s.model_file_path, *s.model); s.status = "saved " + s.model_file_path; });
+}
+
+void pose_panel(EditorState& s) {
+  if (!s.model || !ImGui::CollapsingHeader("Pose", ImGuiTreeNodeFlags_DefaultOpen)) return;
+  const RigModel& m = *s.model;
+  ImGui::Checkbox("Mirror left/right", &s.mirror);
+  ImGui::SameLine();
+  if (ImGui::Checkbox("Soft limits", &s.soft_limits)) update_pose(s);
+  if (s.soft_limits) ImGui::SliderFloat("margin (mm)", &s.soft_margin_mm, 0.0f, 10.0f);
+  const Extrapolation ex = extrapolation(m, s.d);
+  ImGui::Text("Distance to the nearest training frame: %.2f mm/control", ex.nearest_frame_mm);
+  if (ex.outside) ImGui::TextColored(ImVec4(1, 0.4f, 0.3f, 1), "Outside the training range: the model extrapolates (red handles)");
+  if (ImGui::BeginTable("controls", 2)) {
+    ImGui::TableSetupColumn("control", ImGuiTableColumnFlags_WidthStretch);
+    ImGui::TableSetupColumn("range", ImGuiTableColumnFlags_WidthFixed, 90.0f);
+    for (int k = 0; k < m.num_controls(); ++k) {
+      ImGui::TableNextRow();
+      ImGui::TableNextColumn();
+      const std::string& name = m.layout.markers[m.controls[k]].name;
+      if (ImGui::Selectable(name.c_str(), s.selected == k)) s.selected = k;
+      ImGui::TableNextColumn();
+      if (ex.per_control_mm[k] > 0) ImGui::TextColored(ImVec4(1, 0.4f, 0.3f, 1), "+%.1f mm", ex.per_control_mm[k]);
+      else ImGui::TextDisabled("in range");
+    }
+    ImGui::EndTable();
+  }
+  if (s.selected >= 0 && s.selected < m.num_controls()) {
+    float v[3] = {float(s.d[3 * s.selected]), float(s.d[3 * s.selected + 1]), float(s.d[3 * s.selected + 2])};
+    if (ImGui::DragFloat3("x y z (mm)", v, 0.05f)) set_control(s, s.selected, Vec3(v[0], v[1], v[2]));
+    if (ImGui::IsItemActivated()) push_undo(s);
+  }
+  if (ImGui::Button("Reset pose")) { push_undo(s); s.d.setZero(); update_pose(s); }
+  ImGui::SameLine();
+  if (ImGui::Button("Undo") ) undo(s);
+  ImGui::SameLine();
+  if (ImGui::Button("Redo")) redo(s);
+  ImGui::TextDisabled("drag handles; Shift moves in depth; Ctrl+Z / Ctrl+Shift+Z");
+}
+
+void poses_panel(EditorState& s) {
+  if (!s.model || !ImGui::CollapsingHeader("Pose library")) return;
+  ImGui::InputText("name", &s.pose_name);
+  if (ImGui::Button("Save current pose")) s.poses.push_back({s.pose_name, s.d});
+  for (size_t i = 0; i < s.poses.size(); ++i) {
+    ImGui::PushID(static_cast<int>(i));
+    if (ImGui::Button("load")) { push_undo(s); s.d = s.poses[i].d; update_pose(s); }
+    ImGui::SameLine();
+    ImGui::TextUnformatted(s.poses[i].name.c_str());
+    ImGui::PopID();
+  }
+  ImGui::Separator();
+  ImGui::TextUnformatted("Presets from the training data:");
+  for (size_t i = 0; i < s.presets.size(); ++i) {
+    ImGui::PushID(1000 + static_cast<int>(i));
+    if (ImGui::SmallButton(s.presets[i].name.c_str())) { push_undo(s); s.d = s.presets[i].d; update_pose(s); }
+    if (i % 3 != 2) ImGui::SameLine();
+    ImGui::PopID();
+  }
+  ImGui::NewLine();
+  ImGui::InputText("file##poses", &s.pose_file);
+  if (ImGui::Button("Save poses + timeline")) guarded(s, [&] { save_pose_document(s.pose_file, pose_document(s)); s.status = "saved " + s.pose_file; });
+  ImGui::SameLine();
+  if (ImGui::Button("Load")) guarded(s, [&] {
+    const PoseDocument doc = load_pose_document(s.pose_file, *s.model);
+    push_undo(s);
+    s.poses = doc.poses;
+    s.keys = doc.keys;
+    s.d = doc.current;
+    update_pose(s);
+  });
+}
+
+void timeline_panel(EditorState& s) {
+  if (!s.model || !ImGui::CollapsingHeader("Timeline")) return;
+  float t = static_cast<float>(s.time);
+  const float end = s.keys.empty() ? 5.0f : std::max(1.0f, float(s.keys.back().time));
+  if (ImGui::SliderFloat("time (s)", &t, 0.0f, end)) {
+    s.time = t;
+    if (s.keys.size() >= 2) { s.d = sample_timeline(s.keys, s.time); update_pose(s); }
+  }
+  if (ImGui::Button("Set keyframe")) {
+    std::erase_if(s.keys, [&](const Keyframe& k) { return std::abs(k.time - s.time) < 1e-3; });
+    s.keys.push_back({s.time, s.d});
+    std::sort(s.keys.begin(), s.keys.end(), [](const Keyframe& a, const Keyframe& b) { return a.time < b.time; });
+  }
+  ImGui::SameLine();
+  if (ImGui::Button(s.playing ? "Stop" : "Play")) s.playing = !s.playing;
+  ImGui::SameLine();
+  if (ImGui::Button("Clear")) s.keys.clear();
+  ImGui::Text("%zu keyframes", s.keys.size());
+}
+
+void export_panel(EditorState& s) {
+  if (!s.model || !ImGui::CollapsingHeader("Export")) return;
+  ImGui::InputText("pose file", &s.export_path);
+  if (ImGui::Button("Export pose (.glb/.obj/.ply)")) guarded(s, [&] { export_pose(s.export_path, *s.model, s.V); s.status = "exported " + s.export_path; });
+  ImGui::InputText("timeline file", &s.timeline_path);
+  if (ImGui::Button("Export timeline as glTF animation"))
+    guarded(s, [&] { export_timeline_gltf(s.timeline_path, *s.model, s.keys); s.status = "exported " + s.timeline_path; });
+}
+
+void load_capture_frame(EditorState& s) {
+  const Session& ses = *s.session;
+  const auto& seq = ses.sequences[s.cap_seq];
+  const Frame& f = seq.frames[s.cap_frame];
+  const Mesh base = load_base_mesh(ses);
+  RigidTransform rigid;
+  if (has_registered(ses, seq.name, s.cap_frame)) {
+    const RegisteredFrame r = load_registered(ses, seq.name, s.cap_frame);
+    s.capture_V = r.V;
+    rigid = r.rigid;
+  } else {
+    s.capture_V = base.V;
+    const AlignResult a = align_markers(ses.layout, load_base_markers(ses), load_markers(ses, f));
+    if (a.ok) rigid = a.rigid;
+  }
+  s.capture_F = base.F;
+  s.capture_points = rigid.to_base(load_scan(ses, f).V);
+  ++s.capture_version;
+}
+
+void capture_panel(EditorState& s) {
+  if (!ImGui::CollapsingHeader("Capture")) return;
+  ImGui::InputText("session", &s.session_path);
+  if (ImGui::Button("Open session")) guarded(s, [&] {
+    s.session = read_session(s.session_path);
+    s.cap_seq = s.cap_frame = 0;
+    load_capture_frame(s);
+    s.show_capture = true;
+  });
+  if (!s.session) return;
+  const Session& ses = *s.session;
+  ImGui::Text("%zu sequences, %zu frames", ses.sequences.size(), ses.frame_count());
+  ImGui::Checkbox("Show capture in the viewport", &s.show_capture);
+  ImGui::SameLine();
+  if (ImGui::Checkbox("scan points", &s.show_scan)) ++s.capture_version;
+  const char* cur = ses.sequences[s.cap_seq].name.c_str();
+  if (ImGui::BeginCombo("sequence", cur)) {
+    for (size_t i = 0; i < ses.sequences.size(); ++i)
+      if (ImGui::Selectable(ses.sequences[i].name.c_str(), static_cast<int>(i) == s.cap_seq)) {
+        s.cap_seq = static_cast<int>(i);
+        s.cap_frame = 0;
+        guarded(s, [&] { load_capture_frame(s); });
+      }
+    ImGui::EndCombo();
+  }
+  const int nfr = static_cast<int>(ses.sequences[s.cap_seq].frames.size());
+  if (ImGui::SliderInt("frame", &s.cap_frame, 0, nfr - 1)) guarded(s, [&] { load_capture_frame(s); });
+  ImGui::TextUnformatted(ses.sequences[s.cap_seq].frames[s.cap_frame].label.c_str());
+  if (ImGui::Button("Register session") && !s.job.busy()) {
+    const Session copy = ses;
+    s.job.start("Registering frames", [&s, copy](BackgroundJob& job) -> std::function<void()> {
+      const SessionRegisterReport r = register_session(copy, {}, [&job](int d, int t) { job.set_progress(double(d) / t, std::to_string(d) + "/" + std::to_string(t) + " frames"); }, job.cancel_flag());
+      return [&s, r] {
+        s.status = "registered " + std::to_string(r.done) + ", kept " + std::to_string(r.kept) + ", failed " + std::to_string(r.failed);
+        guarded(s, [&] { load_capture_frame(s); });
+      };
+    });
+  }
+}
+
+void training_panel(EditorState& s) {
+  if (!ImGui::CollapsingHeader("Training")) return;
+  if (!s.session) { ImGui::TextDisabled("open a session in Capture first"); return; }
+  const Session ses = *s.session;
+  if (ImGui::Button("Search control points (511 combinations)") && !s.job.busy())
+    s.job.start("Control-point search", [&s, ses](BackgroundJob& job) -> std::function<void()> {
+      SearchOptions o;
+      o.use_truth = s.train_use_truth;
+      const SearchResult r = search_controls(ses, o, [&job](int d, int t) { job.set_progress(double(d) / t, std::to_string(d) + "/" + std::to_string(t)); }, job.cancel_flag());
+      return [&s, r, ses] {
+        s.search = r;
+        std::string g;
+        for (const auto& n : group_names(ses.layout, r.recommended.groups)) g += (g.empty() ? "" : ",") + n;
+        s.train_controls = g;
+      };
+    });
+  if (s.search) {
+    std::vector<float> e;
+    for (const auto& c : s.search->best_per_points) e.push_back(static_cast<float>(c.error_mm));
+    ImGui::PlotLines("best E(H) by points", e.data(), static_cast<int>(e.size()), 0, nullptr, 0.0f, FLT_MAX, ImVec2(0, 70));
+    ImGui::Text("recommended: %d points, %.3f mm", s.search->recommended.points, s.search->recommended.error_mm);
+  }
+  const char* methods[] = {"svr", "svr-fast", "krr", "linear"};
+  ImGui::Combo("method", &s.train_method, methods, 4);
+  ImGui::InputText("controls", &s.train_controls);
+  ImGui::Checkbox("train on truth (synthetic sessions)", &s.train_use_truth);
+  auto options = [&s]() {
+    TrainOptions to;
+    to.method = static_cast<Method>(s.train_method);
+    to.data.use_truth = s.train_use_truth;
+    return to;
+  };
+  if (ImGui::Button("Train and load") && !s.job.busy()) {
+    const TrainOptions to = options();
+    const std::string groups = s.train_controls;
+    s.job.start("Training", [&s, ses, to, groups](BackgroundJob& job) -> std::function<void()> {
+      std::vector<std::string> names;
+      for (size_t a = 0, b; a <= groups.size(); a = b + 1) {
+        b = groups.find(',', a);
+        if (b == std::string::npos) b = groups.size();
+        if (b > a) names.push_back(groups.substr(a, b - a));
+      }
+      job.set_progress(0.1, "cross validation and fit (cannot be interrupted; cancel discards it)");
+      auto m = std::make_shared<RigModel>(train_model(ses, controls_from_groups(ses.layout, names), to));
+      return [&s, m] { set_model(s, std::make_unique<RigModel>(std::move(*m)), "(trained in the editor)"); s.show_capture = false; };
+    });
+  }
+  ImGui::SameLine();
+  if (ImGui::Button("Evaluate (leave one sequence out)") && !s.job.busy()) {
+    EvalOptions eo;
+    eo.train = options();
+    const std::string groups = s.train_controls;
+    s.job.start("Evaluation", [&s, ses, eo, groups](BackgroundJob& job) mutable -> std::function<void()> {
+      std::vector<std::string> names;
+      for (size_t a = 0, b; a <= groups.size(); a = b + 1) {
+        b = groups.find(',', a);
+        if (b == std::string::npos) b = groups.size();
+        if (b > a) names.push_back(groups.substr(a, b - a));
+      }
+      eo.controls = controls_from_groups(ses.layout, names);
+      auto r = std::make_shared<EvalReport>(evaluate_cross_validation(ses, eo, [&job](const std::string& l) { job.set_progress(job.progress() + 0.2, l); }));
+      return [&s, r] { s.evaluation = *r; };
+    });
+  }
+  if (s.evaluation) {
+    std::vector<float> v;
+    for (const auto& l : s.evaluation->per_label) v.push_back(static_cast<float>(std::isfinite(l.model.truth_mean_mm) ? l.model.truth_mean_mm : l.model.scan_median_mm));
+    ImGui::PlotHistogram("error per label (mm)", v.data(), static_cast<int>(v.size()), 0, nullptr, 0.0f, FLT_MAX, ImVec2(0, 80));
+    ImGui::Text("all: model %.3f mm, biharmonic %.3f mm, no motion %.3f mm (vertex mean)", s.evaluation->overall.model.truth_mean_mm,
+                s.evaluation->overall.biharmonic.truth_mean_mm, s.evaluation->overall.no_motion.truth_mean_mm);
+  }
+}
+
+void view_panel(EditorState& s) {
+  if (!ImGui::CollapsingHeader("View", ImGuiTreeNodeFlags_DefaultOpen)) return;
+  if (ImGui::Button("Front")) s.camera.set_view("front");
+  ImGui::SameLine();
+  if (ImGui::Button("Left")) s.camera.set_view("left");
+  ImGui::SameLine();
+  if (ImGui::Button("Right")) s.camera.set_view("right");
+  ImGui::SameLine();
+  if (ImGui::Button("Frame all") && (s.V.rows() || s.placeholder_V.rows())) s.camera.frame(bounds(s.V.rows() ? s.V : s.placeholder_V));
+  ImGui::Checkbox("Wireframe", &s.render.wireframe);
+  ImGui::SameLine();
+  ImGui::Checkbox("Flat", &s.render.flat);
+  ImGui::SameLine();
+  ImGui::Checkbox("Heatmap", &s.heatmap);
+  if (s.heatmap) ImGui::SliderFloat("scale (mm)", &s.heat_max, 1.0f, 30.0f);
+}
+
+void heat_legend(EditorState& s) {
+  if (!s.heatmap || s.show_capture) return;
+  const ImGuiViewport* vp = ImGui::GetMainViewport();
+  ImGui::SetNextWindowPos(ImVec2(vp->Size.x - 90, 20));
+  ImGui::Begin("legend", nullptr, ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_AlwaysAutoResize | ImGuiWindowFlags_NoInputs);
+  ImDrawList* dl = ImGui::GetWindowDrawList();
+  const ImVec2 p = ImGui::GetCursorScreenPos();
+  const ImU32 cols[] = {IM_COL32(41, 61, 158, 255), IM_COL32(26, 179, 204, 255), IM_COL32(250, 217, 64, 255), IM_COL32(217, 38, 31, 255)};
+  for (int i = 0; i < 3; ++i)
+    dl->AddRectFilledMultiColor(ImVec2(p.x, p.y + 60 * (2 - i)), ImVec2(p.x + 16, p.y + 60 * (3 - i)), cols[i + 1], cols[i + 1], cols[i], cols[i]);
+  ImGui::Dummy(ImVec2(20, 180));
+  ImGui::SameLine();
+  ImGui::BeginGroup();
+  ImGui::Text("%.0f mm", s.heat_max);
+  ImGui::Dummy(ImVec2(0, 140));
+  ImGui::Text("0 mm");
+  ImGui::EndGroup();
+  ImGui::End();
+}
+
+void status_bar(EditorState& s) {
+  const ImGuiViewport* vp = ImGui::GetMainViewport();
+  ImGui::SetNextWindowPos(ImVec2(static_cast<float>(s.panel_width), vp->Size.y - 26));
+  ImGui::SetNextWindowSize(ImVec2(vp->Size.x - s.panel_width, 26));
+  ImGui::Begin("status", nullptr, ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_NoInputs);
+  ImGui::Text("frame %.1f ms | model evaluation %.3f ms | %s", s.frame_ms, s.eval_ms, s.status.c_str());
+  ImGui::End();
+}
+
+void popups(EditorState& s) {
+  if (s.job.busy()) {
+    ImGui::OpenPopup("Working");
+  }
+  if (ImGui::BeginPopupModal("Working", nullptr, ImGuiWindowFlags_AlwaysAutoResize)) {
+    ImGui::TextUnformatted(s.job.label().c_str());
+    ImGui::ProgressBar(static_cast<float>(s.job.progress()), ImVec2(360, 0), s.job.detail().c_str());
+    if (ImGui::Button("Cancel")) { s.job.cancel(); s.status = s.job.label() + " cancelled"; }
+    if (!s.job.busy()) ImGui::CloseCurrentPopup();
+    ImGui::EndPopup();
+  }
+  if (!s.error.empty()) ImGui::OpenPopup("Error");
+  if (ImGui::BeginPopupModal("Error", nullptr, ImGuiWindowFlags_AlwaysAutoResize)) {
+    ImGui::PushTextWrapPos(480);
+    ImGui::TextUnformatted(s.error.c_str());
+    ImGui::PopTextWrapPos();
+    if (ImGui::Button("OK")) { s.error.clear(); ImGui::CloseCurrentPopup(); }
+    ImGui::EndPopup();
+  }
+  if (s.offer_recovery && s.model) ImGui::OpenPopup("Recover");
+  if (ImGui::BeginPopupModal("Recover", nullptr, ImGuiWindowFlags_AlwaysAutoResize)) {
+    ImGui::TextUnformatted("facerig did not close cleanly last time.\nRecover the autosaved pose and timeline?");
+    if (ImGui::Button("Recover")) {
+      guarded(s, [&] {
+        const PoseDocument doc = load_pose_document(default_sample_model_path().parent_path() / "autosave.json", *s.model);
+        s.d = doc.current;
+        s.poses = doc.poses;
+        s.keys = doc.keys;
+        update_pose(s);
+      });
+      s.offer_recovery = false;
+      ImGui::CloseCurrentPopup();
+    }
+    ImGui::SameLine();
+    if (ImGui::Button("Discard")) { s.offer_recovery = false; ImGui::CloseCurrentPopup(); }
+    ImGui::EndPopup();
+  }
+}
+
+}  // namespace
+
+void draw_panels(EditorState& s) {
+  const ImGuiViewport* vp = ImGui::GetMainViewport();
+  ImGui::SetNextWindowPos(ImVec2(0, 0));
+  ImGui::SetNextWindowSize(ImVec2(static_cast<float>(s.panel_width), vp->Size.y));
+  ImGui::Begin("facerig", nullptr, ImGuiWindowFlags_NoMove | ImGuiWindowFlags_NoResize | ImGuiWindowFlags_NoCollapse);
+  if (!s.model) ImGui::TextWrapped("Loading the sample person...");
+  model_panel(s);
+  pose_panel(s);
+  poses_panel(s);
+  timeline_panel(s);
+  export_panel(s);
+  capture_panel(s);
+  training_panel(s);
+  view_panel(s);
+  ImGui::End();
+  if (s.model && s.hovered >= 0 && !ImGui::GetIO().WantCaptureMouse)
+    ImGui::SetTooltip("%s", s.model->layout.markers[s.model->controls[s.hovered]].name.c_str());
+  heat_legend(s);
+  status_bar(s);
+  popups(s);
+}
+
+}  // namespace facerig::ui
