@@ -1,11 +1,14 @@
 // The verb table: each verb parses its options and calls core/ (or ui/ for the editor).
 #include <cstdio>
+#include <fstream>
 
 #include "app/cli.h"
 #include "core/error.h"
+#include "core/strings.h"
 #include "core/face/face_model.h"
 #include "core/io/info.h"
 #include "core/eval/evaluate.h"
+#include "core/model/posing.h"
 #include "core/model/rig.h"
 #include "core/register/session_register.h"
 #include "core/search/search.h"
@@ -34,19 +37,6 @@ int run_make_sample(const Args& a) {
   o.identity_modes = static_cast<int>(a.get_int("identity-modes", o.identity_modes));
   build_sample_assets(a.get("ict"), a.get("out", "assets"), o, [](const std::string& s) { std::fprintf(stderr, "%s\n", s.c_str()); });
   return 0;
-}
-
-std::vector<std::string> split_list(const std::string& s) {
-  std::vector<std::string> out;
-  size_t pos = 0;
-  while (pos <= s.size()) {
-    const size_t c = s.find(',', pos);
-    const std::string item = s.substr(pos, c == std::string::npos ? std::string::npos : c - pos);
-    if (!item.empty()) out.push_back(item);
-    if (c == std::string::npos) break;
-    pos = c + 1;
-  }
-  return out;
 }
 
 int run_synth(const Args& a) {
@@ -95,6 +85,11 @@ SessionRegisterOptions register_options(const Args& a) {
   o.jobs = static_cast<int>(a.get_int("jobs", 0));
   if (a.has("sequences")) o.sequences = split_list(a.get("sequences"));
   o.frames = a.get("frames");
+  if (a.has("stiffness")) {
+    o.fit.stiffness.clear();
+    for (const auto& v : split_list(a.get("stiffness"))) o.fit.stiffness.push_back(std::stod(v));
+    if (o.fit.stiffness.empty()) throw Error("", "--stiffness", "give one weight a level, coarse to fine, e.g. 40,15,8,6,4");
+  }
   const std::string mode = a.get("align", "robust");
   if (mode == "references") o.align.mode = AlignMode::References;
   else if (mode != "robust") throw Error("", "--align", "'" + mode + "' is not an alignment mode (robust or references)");
@@ -102,7 +97,7 @@ SessionRegisterOptions register_options(const Args& a) {
 }
 
 int run_register(const Args& a) {
-  a.allow_only({"jobs", "sequences", "frames", "align"});
+  a.allow_only({"jobs", "sequences", "frames", "align", "stiffness"});
   if (a.positional().empty()) throw Error("", "SESSION", "name the session folder (see 'facerig register --help')");
   const Session s = read_session(a.positional()[0]);
   const SessionRegisterReport r = register_session(s, register_options(a), [](int d, int t) { progress("register frames", d, t); });
@@ -125,7 +120,8 @@ int run_register_eval(const Args& a) {
   std::printf("                        paper's 3 reference markers: mean %.3f mm, worst %.3f mm\n", ev.refs_mean_mm, ev.refs_worst_mm);
   std::printf("vertex error, covered by the scan (true head frame): mean %.3f mm, p95 %.3f mm\n", ev.covered_mean_mm, ev.covered_p95_mm);
   std::printf("vertex error, all base vertices: mean %.3f mm (unseen only: %.3f mm)\n", ev.all_mean_mm, ev.unseen_mean_mm);
-  std::printf("flipped triangles: %d\n", ev.flipped_triangles);
+  std::printf("flipped triangles: %d against the base, %d against the truth (the truth itself folds %d against the base)\n",
+              ev.flipped_vs_base, ev.flipped_triangles, ev.truth_flipped_vs_base);
   if (a.has("out")) {
     std::string csv = "sequence,frame,label,align_mm,align_refs_mm,covered_mean_mm,covered_p95_mm,all_mean_mm,unseen_mean_mm,flipped\n";
     for (const auto& f : ev.frames) {
@@ -282,6 +278,13 @@ int run_pose(const Args& a) {
 
 // ===== render
 
+bool is_model_file(const std::string& p) {
+  std::ifstream in(p, std::ios::binary);
+  char magic[8] = {};
+  in.read(magic, 7);
+  return std::string(magic, 7) == "FACERIG";
+}
+
 int parse_size(const Args& a, int& w, int& h) {
   if (a.has("size") && (std::sscanf(a.get("size").c_str(), "%dx%d", &w, &h) != 2 || w <= 0 || h <= 0))
     throw Error("", "--size", "expected WIDTHxHEIGHT, e.g. 800x800");
@@ -289,7 +292,7 @@ int parse_size(const Args& a, int& w, int& h) {
 }
 
 int run_render(const Args& a) {
-  a.allow_only({"out", "view", "size", "heatmap", "handles", "scan", "sequence", "frame", "heat-max", "wireframe", "flat"});
+  a.allow_only({"out", "view", "size", "heatmap", "handles", "scan", "sequence", "frame", "heat-max", "wireframe", "flat", "pose"});
   if (!a.has("out")) throw Error("", "--out", "required: the PNG file to write");
   int w = 800, h = 800;
   parse_size(a, w, h);
@@ -311,6 +314,11 @@ int run_render(const Args& a) {
   ui::Scene scene;
   if (input.empty()) {
     scene = ui::sample_face_scene(so);
+  } else if (is_model_file(input)) {
+    const RigModel m = load_model(input);
+    Eigen::VectorXd d;
+    if (a.has("pose")) d = load_pose_document(a.get("pose"), m).current;
+    scene = ui::model_scene(m, d, so);
   } else if (std::filesystem::is_directory(input, ec) || std::filesystem::path(input).filename() == "session.json") {
     const Session s = read_session(input);
     const int si = s.sequence_index(a.get("sequence"));
@@ -395,7 +403,8 @@ const std::vector<Verb>& verbs() {
        "vertex order, base frame) and NNNN.json (rigid motion, trusted markers, residuals), and\n"
        "SESSION/registered/report.csv. Finished frames are kept: an interrupted run resumes.\n"
        "A frame that cannot be aligned or registered is reported; the others complete.\n\n"
-       "  --jobs N        frames in parallel (default: all cores)\n",
+       "  --jobs N        frames in parallel (default: all cores)\n"
+       "  --stiffness L,..  membrane weight per level, coarse to fine (default 40,15,8,6,4)\n",
        run_register, {}},
       {"register-eval", "compare registered frames with a synthetic session's truth",
        "usage: facerig register-eval SESSION [--sequences ...] [--frames ...] [--out FILE.csv]\n\n"
@@ -437,7 +446,7 @@ const std::vector<Verb>& verbs() {
        "markers are filled with the mean of the 5 training frames nearest in the others.\n",
        run_pose, {}},
       {"render", "render a face, mesh, or session frame to PNG off-screen (OSMesa)",
-       "usage: facerig render [MESH | SESSION --sequence SEQ --frame K] --out FILE.png [options]\n\n"
+       "usage: facerig render [MODEL [--pose POSE.json] | MESH | SESSION --sequence SEQ --frame K] --out FILE.png [options]\n\n"
        "Renders without a display through OSMesa, with the same renderer and shaders as the\n"
        "editor. Without an input it renders the bundled sample face.\n\n"
        "  --view V            front (default), left, right, three-quarter\n"

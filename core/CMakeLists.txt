@@ -1,6 +1,7 @@
 # facerig_core: algorithms and file formats. Never links GL, GLFW or ImGui.
 add_library(facerig_core STATIC
   error.cpp
+  strings.cpp
   mesh.cpp
   geom/closest.cpp
   geom/kdtree.cpp

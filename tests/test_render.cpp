@@ -4,6 +4,7 @@
 
 #include "core/face/face_model.h"
 #include "core/io/image.h"
+#include "core/model/rig.h"
 #include "core/synth/synth.h"
 #include "test_util.h"
 #include "ui/scene.h"
@@ -77,6 +78,19 @@ TEST_F(Render, PosedFaceWithHandles) {
   so.handles = true;
   const auto scene = ui::session_frame_scene(*session_, 0, kPosedFrame, so);
   EXPECT_TRUE(matches_golden(ui::render_offscreen(scene, kSize, kSize, "three-quarter"), "posed_handles"));
+}
+
+TEST_F(Render, ModelPosedWithHandles) {
+  // A model trained on the session's truth, posed at its frame's control displacements.
+  TrainOptions to;
+  to.method = Method::Krr;
+  to.data.use_truth = true;
+  to.choose_hyper = false;
+  const RigModel m = train_model(*session_, controls_from_groups(session_->layout, {"inner_brows", "cheeks", "lip_corners"}), to);
+  ui::SceneOptions so;
+  so.handles = true;
+  const auto scene = ui::model_scene(m, m.train_inputs.row(kPosedFrame).transpose(), so);
+  EXPECT_TRUE(matches_golden(ui::render_offscreen(scene, kSize, kSize, "three-quarter"), "model_posed_handles"));
 }
 
 TEST_F(Render, DisplacementHeatmap) {

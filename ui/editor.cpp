@@ -412,6 +412,7 @@ int run_editor(const EditorOptions& o) {
         if (shown != Shown::Capture || shown_capture != s.capture_version) {
           renderer.set_mesh(s.capture_V, s.capture_F);
           renderer.set_points(s.show_scan ? s.capture_points : MatX3());
+          if (s.capture_error.size()) renderer.set_scalar(s.capture_error);
           shown = Shown::Capture;
           shown_capture = s.capture_version;
         }
@@ -440,7 +441,7 @@ int run_editor(const EditorOptions& o) {
         shown = Shown::Placeholder;
       }
       RenderOptions ro = s.render;
-      ro.heatmap = s.heatmap && s.model && !s.show_capture;
+      ro.heatmap = s.heatmap && (s.show_capture && s.capture_V.rows() ? s.capture_error.size() > 0 : s.model != nullptr);
       ro.heat_max_mm = s.heat_max;
       renderer.draw(s.camera, g.w, g.h, ro, spheres, g.x0, true);
       gl::Viewport(0, 0, fw, fh);

@@ -64,6 +64,7 @@ struct EditorState {
   bool show_capture = false, show_scan = true;
   MatX3 capture_V, capture_points;
   MatX3i capture_F;
+  Eigen::VectorXd capture_error;  // registered vs truth where both exist (mm), else empty
   int capture_version = 0;  // bumped when the capture frame shown changes
   std::optional<SearchResult> search;
   std::optional<EvalReport> evaluation;

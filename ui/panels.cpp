@@ -3,7 +3,10 @@
 #include <imgui.h>
 #include <imgui_stdlib.h>
 
+#include <thread>
+
 #include "core/error.h"
+#include "core/strings.h"
 #include "core/geom/kdtree.h"
 #include "core/io/mesh_io.h"
 #include "core/register/session_register.h"
@@ -12,6 +15,9 @@
 namespace facerig::ui {
 
 namespace {
+
+// Worker threads for long jobs: one core is left to the UI so that it keeps drawing.
+int job_threads() { return std::max(1, static_cast<int>(std::thread::hardware_concurrency()) - 1); }
 
 void guarded(EditorState& s, const std::function<void()>& fn) {
   try {
@@ -153,6 +159,12 @@ void load_capture_frame(EditorState& s) {
   }
   s.capture_F = base.F;
   s.capture_points = rigid.to_base(load_scan(ses, f).V);
+  s.capture_error.resize(0);
+  if (has_registered(ses, seq.name, s.cap_frame) && !f.truth.empty() && f.rigid) {
+    // In the true head frame, without a re-fit, as facerig register-eval measures it.
+    const RigidTransform truth_rigid = RigidTransform::from(*f.rigid);
+    s.capture_error = (truth_rigid.to_base(rigid.apply(s.capture_V)) - load_truth(ses, f).V).rowwise().norm();
+  }
   ++s.capture_version;
 }
 
@@ -184,10 +196,13 @@ void capture_panel(EditorState& s) {
   const int nfr = static_cast<int>(ses.sequences[s.cap_seq].frames.size());
   if (ImGui::SliderInt("frame", &s.cap_frame, 0, nfr - 1)) guarded(s, [&] { load_capture_frame(s); });
   ImGui::TextUnformatted(ses.sequences[s.cap_seq].frames[s.cap_frame].label.c_str());
+  if (s.capture_error.size()) ImGui::Text("registration error to truth: mean %.3f mm (Heatmap shows it)", s.capture_error.mean());
   if (ImGui::Button("Register session") && !s.job.busy()) {
     const Session copy = ses;
     s.job.start("Registering frames", [&s, copy](BackgroundJob& job) -> std::function<void()> {
-      const SessionRegisterReport r = register_session(copy, {}, [&job](int d, int t) { job.set_progress(double(d) / t, std::to_string(d) + "/" + std::to_string(t) + " frames"); }, job.cancel_flag());
+      SessionRegisterOptions ro;
+      ro.jobs = job_threads();
+      const SessionRegisterReport r = register_session(copy, ro, [&job](int d, int t) { job.set_progress(double(d) / t, std::to_string(d) + "/" + std::to_string(t) + " frames"); }, job.cancel_flag());
       return [&s, r] {
         s.status = "registered " + std::to_string(r.done) + ", kept " + std::to_string(r.kept) + ", failed " + std::to_string(r.failed);
         guarded(s, [&] { load_capture_frame(s); });
@@ -204,6 +219,7 @@ void training_panel(EditorState& s) {
     s.job.start("Control-point search", [&s, ses](BackgroundJob& job) -> std::function<void()> {
       SearchOptions o;
       o.use_truth = s.train_use_truth;
+      o.jobs = job_threads();
       const SearchResult r = search_controls(ses, o, [&job](int d, int t) { job.set_progress(double(d) / t, std::to_string(d) + "/" + std::to_string(t)); }, job.cancel_flag());
       return [&s, r, ses] {
         s.search = r;
@@ -226,18 +242,14 @@ void training_panel(EditorState& s) {
     TrainOptions to;
     to.method = static_cast<Method>(s.train_method);
     to.data.use_truth = s.train_use_truth;
+    to.threads = job_threads();
     return to;
   };
   if (ImGui::Button("Train and load") && !s.job.busy()) {
     const TrainOptions to = options();
     const std::string groups = s.train_controls;
     s.job.start("Training", [&s, ses, to, groups](BackgroundJob& job) -> std::function<void()> {
-      std::vector<std::string> names;
-      for (size_t a = 0, b; a <= groups.size(); a = b + 1) {
-        b = groups.find(',', a);
-        if (b == std::string::npos) b = groups.size();
-        if (b > a) names.push_back(groups.substr(a, b - a));
-      }
+      const std::vector<std::string> names = split_list(groups);
       job.set_progress(0.1, "cross validation and fit (cannot be interrupted; cancel discards it)");
       auto m = std::make_shared<RigModel>(train_model(ses, controls_from_groups(ses.layout, names), to));
       return [&s, m] { set_model(s, std::make_unique<RigModel>(std::move(*m)), "(trained in the editor)"); s.show_capture = false; };
@@ -249,12 +261,7 @@ void training_panel(EditorState& s) {
     eo.train = options();
     const std::string groups = s.train_controls;
     s.job.start("Evaluation", [&s, ses, eo, groups](BackgroundJob& job) mutable -> std::function<void()> {
-      std::vector<std::string> names;
-      for (size_t a = 0, b; a <= groups.size(); a = b + 1) {
-        b = groups.find(',', a);
-        if (b == std::string::npos) b = groups.size();
-        if (b > a) names.push_back(groups.substr(a, b - a));
-      }
+      const std::vector<std::string> names = split_list(groups);
       eo.controls = controls_from_groups(ses.layout, names);
       auto r = std::make_shared<EvalReport>(evaluate_cross_validation(ses, eo, [&job](const std::string& l) { job.set_progress(job.progress() + 0.2, l); }));
       return [&s, r] { s.evaluation = *r; };
@@ -287,7 +294,7 @@ void view_panel(EditorState& s) {
 }
 
 void heat_legend(EditorState& s) {
-  if (!s.heatmap || s.show_capture) return;
+  if (!s.heatmap || (s.show_capture && s.capture_error.size() == 0)) return;
   const ImGuiViewport* vp = ImGui::GetMainViewport();
   ImGui::SetNextWindowPos(ImVec2(vp->Size.x - 90, 20));
   ImGui::Begin("legend", nullptr, ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_AlwaysAutoResize | ImGuiWindowFlags_NoInputs);

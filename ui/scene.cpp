@@ -82,6 +82,22 @@ Scene session_frame_scene(const Session& s, int si, int fi, const SceneOptions& 
   return scene;
 }
 
+Scene model_scene(const RigModel& m, const Eigen::VectorXd& d_in, const SceneOptions& o) {
+  const Eigen::VectorXd d = d_in.size() ? d_in : Eigen::VectorXd::Zero(3 * m.num_controls());
+  Scene scene;
+  scene.V = m.pose(d);
+  scene.F = m.base.F;
+  if (o.displacement) scene.scalar = (scene.V - m.base.V).rowwise().norm();
+  if (o.handles) {
+    for (int k = 0; k < m.num_controls(); ++k) {
+      const Vec3 p = Vec3(m.base_markers.P.row(m.controls[k])) + d.segment<3>(3 * k);
+      scene.spheres.push_back({p, 2.4, group_color(m.layout.group_index(m.layout.markers[m.controls[k]].group))});
+    }
+    for (int r : m.layout.with_role(MarkerRole::Reference)) scene.spheres.push_back({Vec3(m.base_markers.P.row(r)), 1.5, {0.97f, 0.97f, 0.97f}});
+  }
+  return scene;
+}
+
 Scene mesh_scene(const Mesh& m) {
   Scene scene;
   scene.V = m.V;

@@ -6,6 +6,7 @@
 
 #include "core/io/image.h"
 #include "core/io/session.h"
+#include "core/model/rig.h"
 #include "ui/renderer.h"
 
 namespace facerig::ui {
@@ -31,6 +32,8 @@ Scene sample_face_scene(const SceneOptions& o = {});
 // truth mesh, else the base mesh; markers and scan moved into the base frame by the
 // registration's rigid motion, else the recorded one.
 Scene session_frame_scene(const Session& s, int sequence, int frame, const SceneOptions& o = {});
+// A trained model in pose d (empty: the base pose), its control points as handles.
+Scene model_scene(const RigModel& m, const Eigen::VectorXd& d, const SceneOptions& o = {});
 // A mesh or point cloud file as it is.
 Scene mesh_scene(const Mesh& m);
 

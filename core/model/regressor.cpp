@@ -125,6 +125,12 @@ struct OutputBasis {
   void load(ByteReader& r) { mean = r.get_matrix().col(0); B = r.get_matrix(); }
 };
 
+// Each SVR problem is standardised by its own standard deviation (1 for constant ones).
+double problem_scale(const VectorXd& z) {
+  const double sd = std::sqrt((z.array() - z.mean()).square().mean());
+  return sd > 1e-9 ? sd : 1.0;
+}
+
 MatrixXd rbf_kernel(const MatrixXd& A, const MatrixXd& B, double gamma) {
   const VectorXd a2 = A.rowwise().squaredNorm(), b2 = B.rowwise().squaredNorm();
   MatrixXd D = (-2.0 * A * B.transpose()).colwise() + a2;
@@ -233,8 +239,7 @@ public:
     zscale_.resize(m);
     parallel(m, threads, [&](int k) {
       const VectorXd z = Z.col(k);
-      const double sd = std::sqrt((z.array() - z.mean()).square().mean());
-      const double s = sd > 1e-9 ? sd : 1.0;
+      const double s = problem_scale(z);
       const SvrSolution sol = solve_epsilon_svr(K, z / s, hyper.C, hyper.epsilon);
       A_.col(k) = sol.beta;
       offset_[k] = -sol.rho;
@@ -264,8 +269,7 @@ public:
     zscale_.resize(m);
     parallel(m, threads, [&](int k) {
       const VectorXd z = Z.col(k);
-      const double sd = std::sqrt((z.array() - z.mean()).square().mean());
-      const double s = sd > 1e-9 ? sd : 1.0;
+      const double s = problem_scale(z);
       std::vector<double> yy(l);
       for (int i = 0; i < l; ++i) yy[i] = z[i] / s;
       svm_problem prob{l, yy.data(), rows.data()};
@@ -301,7 +305,8 @@ std::unique_ptr<Regressor> make_regressor(Method m, const Hyper& h) {
   return r;
 }
 
-CvResult choose_hyperparameters(Method m, const MatrixXd& X, const MatrixXd& Y, const std::vector<int>& fold, const Hyper& start) {
+CvResult choose_hyperparameters(Method m, const MatrixXd& X, const MatrixXd& Y, const std::vector<int>& fold, const Hyper& start,
+                                int threads) {
   const int nf = fold.empty() ? 0 : *std::max_element(fold.begin(), fold.end()) + 1;
   InputScaler sc;
   sc.fit(X);
@@ -332,7 +337,7 @@ CvResult choose_hyperparameters(Method m, const MatrixXd& X, const MatrixXd& Y, 
       for (size_t i = 0; i < tr.size(); ++i) { Xtr.row(i) = X.row(tr[i]); Ytr.row(i) = Y.row(tr[i]); }
       for (size_t i = 0; i < te.size(); ++i) { Xte.row(i) = X.row(te[i]); Yte.row(i) = Y.row(te[i]); }
       auto r = make_regressor(cv_method, h);
-      r->threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+      r->threads = threads > 0 ? threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
       r->fit(Xtr, Ytr);
       sq += (r->predict_all(Xte) - Yte).squaredNorm();
       cnt += Yte.size();

@@ -60,7 +60,7 @@ struct CvResult {
   double rms = 0;
 };
 CvResult choose_hyperparameters(Method m, const Eigen::MatrixXd& X, const Eigen::MatrixXd& Y, const std::vector<int>& fold,
-                                const Hyper& start = {});
+                                const Hyper& start = {}, int threads = 0);  // threads: 0 = all cores
 
 // The median heuristic: 1 / median squared distance between the rows of X.
 double median_gamma(const Eigen::MatrixXd& X);

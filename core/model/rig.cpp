@@ -185,7 +185,7 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
   Hyper h = o.hyper;
   if (o.choose_hyper) {
     say("choosing hyperparameters by leave-one-sequence-out cross validation");
-    const CvResult cv = choose_hyperparameters(o.method, ts.X, ts.Y, ts.fold, o.hyper);
+    const CvResult cv = choose_hyperparameters(o.method, ts.X, ts.Y, ts.fold, o.hyper, o.threads);
     h = cv.best;
     m.summary.cv_rms_mm = cv.rms;
   }

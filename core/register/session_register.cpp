@@ -332,6 +332,8 @@ RegistrationEval evaluate_registration(const Session& s, const SessionRegisterOp
         return Vec3((b - a).cross(c - a));
       };
       fe.flipped_triangles += nrm(reg.V).dot(nrm(truth)) < 0;
+      fe.flipped_vs_base += nrm(reg.V).dot(nrm(base.V)) < 0;
+      fe.truth_flipped_vs_base += nrm(truth).dot(nrm(base.V)) < 0;
     }
     covered_all.insert(covered_all.end(), cov.begin(), cov.end());
     sum_all += err.sum();
@@ -347,6 +349,8 @@ RegistrationEval evaluate_registration(const Session& s, const SessionRegisterOp
     ev.refs_mean_mm += fe.align_error_refs_mm / ev.frames.size();
     ev.refs_worst_mm = std::max(ev.refs_worst_mm, fe.align_error_refs_mm);
     ev.flipped_triangles += fe.flipped_triangles;
+    ev.flipped_vs_base += fe.flipped_vs_base;
+    ev.truth_flipped_vs_base += fe.truth_flipped_vs_base;
   }
   double sum = 0;
   for (double e : covered_all) sum += e;

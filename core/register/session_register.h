@@ -79,14 +79,16 @@ struct FrameEval {
   double covered_mean_mm = 0, covered_p95_mm = 0;  // vertices the scan covers, true head frame
   double all_mean_mm = 0;           // every base vertex
   double unseen_mean_mm = 0;        // vertices no scan point sees
-  int flipped_triangles = 0;
+  int flipped_triangles = 0;       // registered against truth
+  int flipped_vs_base = 0;         // registered against the base mesh
+  int truth_flipped_vs_base = 0;   // the truth's own folds against the base
 };
 
 struct RegistrationEval {
   std::vector<FrameEval> frames;
   double align_mean_mm = 0, align_worst_mm = 0, refs_mean_mm = 0, refs_worst_mm = 0;
   double covered_mean_mm = 0, covered_p95_mm = 0, all_mean_mm = 0, unseen_mean_mm = 0;
-  int flipped_triangles = 0;
+  int flipped_triangles = 0, flipped_vs_base = 0, truth_flipped_vs_base = 0;
 };
 
 // Compares registered frames with the truth meshes and recorded rigid motion (frames

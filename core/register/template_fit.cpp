@@ -32,6 +32,32 @@ SpMat cotangent_laplacian(const MatX3& V, const MatX3i& F) {
 
 static Eigen::VectorXd vertex_areas(const Mesh& m);
 
+// Rows of weights such that (B X) are the bound points' positions for vertices X. Each
+// point is spread over a small patch (Gaussian weights of the vertices within 2 radius of
+// it, barycentric when none) so that a marker on a sliver triangle cannot flip it.
+static SpMat binding_matrix(const MatX3& V, const MatX3i& F, const std::vector<SurfacePoint>& binding, double radius) {
+  std::vector<Trip> bt;
+  const MatX3 P = surface_positions(V, F, binding);
+  std::vector<std::vector<int>> near(binding.size());
+  for (Eigen::Index v = 0; v < V.rows(); ++v)
+    for (size_t m = 0; m < binding.size(); ++m)
+      if ((Vec3(V.row(v)) - Vec3(P.row(m))).squaredNorm() < 4 * radius * radius) near[m].push_back(static_cast<int>(v));
+  for (size_t m = 0; m < binding.size(); ++m) {
+    std::vector<std::pair<int, double>> w;
+    for (int k = 0; k < 3; ++k) w.emplace_back(F(binding[m].face, k), binding[m].bary[k]);
+    if (radius > 0 && near[m].size() >= 3) {
+      w.clear();
+      for (int v : near[m]) w.emplace_back(v, std::exp(-(Vec3(V.row(v)) - Vec3(P.row(m))).squaredNorm() / (2 * radius * radius)));
+    }
+    double sum = 0;
+    for (auto& [v, x] : w) sum += x;
+    for (auto& [v, x] : w) bt.emplace_back(static_cast<int>(m), v, x / sum);
+  }
+  SpMat B(static_cast<Eigen::Index>(binding.size()), V.rows());
+  B.setFromTriplets(bt.begin(), bt.end());
+  return B;
+}
+
 TemplateRegistration::TemplateRegistration(const Mesh& base, const MarkerFrame& base_markers, const RegisterOptions& o)
     : base_(base), opts_(o) {
   const int n = base.num_vertices();
@@ -39,16 +65,12 @@ TemplateRegistration::TemplateRegistration(const Mesh& base, const MarkerFrame& 
   area_ = vertex_areas(base);
   mean_area_ = area_.mean();
   binding_ = bind_to_surface(base.V, base.F, base_markers.P);
-  std::vector<Trip> bt;
-  for (size_t m = 0; m < binding_.size(); ++m)
-    for (int k = 0; k < 3; ++k) bt.emplace_back(static_cast<int>(m), base.F(binding_[m].face, k), binding_[m].bary[k]);
-  B_.resize(static_cast<Eigen::Index>(binding_.size()), n);
-  B_.setFromTriplets(bt.begin(), bt.end());
+  B_ = binding_matrix(base.V, base.F, binding_, o.marker_patch_mm);
   SpMat I(n, n);
   I.setIdentity();
   const SpMat pattern = C_ + I + SpMat(B_.transpose() * B_);
   pattern_ = pattern;
-  guide_ = std::make_unique<BiharmonicInterpolator>(base_, binding_, o.guide_length_mm);
+  guide_ = std::make_unique<BiharmonicInterpolator>(base_, binding_, o.guide_length_mm, o.marker_patch_mm);
 }
 
 namespace {
@@ -214,18 +236,15 @@ static Eigen::VectorXd vertex_areas(const Mesh& m) {
   return a.cwiseMax(1e-6);
 }
 
-BiharmonicInterpolator::BiharmonicInterpolator(const Mesh& base, const std::vector<SurfacePoint>& binding, double decay_mm)
+BiharmonicInterpolator::BiharmonicInterpolator(const Mesh& base, const std::vector<SurfacePoint>& binding, double decay_mm,
+                                               double patch_mm)
     : base_(base) {
   const int n = base.num_vertices();
   area_ = vertex_areas(base);
   mean_area_ = area_.mean();
   const SpMat C = cotangent_laplacian(base.V, base.F);
   K_ = C * area_.cwiseInverse().asDiagonal() * C;
-  std::vector<Trip> bt;
-  for (size_t m = 0; m < binding.size(); ++m)
-    for (int k = 0; k < 3; ++k) bt.emplace_back(static_cast<int>(m), base.F(binding[m].face, k), binding[m].bary[k]);
-  B_.resize(static_cast<Eigen::Index>(binding.size()), n);
-  B_.setFromTriplets(bt.begin(), bt.end());
+  B_ = binding_matrix(base.V, base.F, binding, patch_mm);
   SpMat I(n, n);
   I.setIdentity();
   pattern_ = K_ + I + SpMat(B_.transpose() * B_);

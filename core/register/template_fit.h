@@ -26,12 +26,13 @@
 namespace facerig {
 
 struct RegisterOptions {
-  std::vector<double> stiffness = {20, 6, 2, 0.7, 0.25};  // λ per level, coarse to fine
+  std::vector<double> stiffness = {40, 15, 8, 6, 4};  // λ per level, coarse to fine
   std::vector<double> max_distance_mm = {10, 6, 4, 3, 2.5};  // data rejection per level
   int iterations_per_level = 3;
   double marker_weight = 20;          // μ: one marker against one vertex's data term
   double rest_length_mm = 20;         // L: distance over which unseen departures decay
   double guide_length_mm = 25;        // the guide's own decay away from the markers
+  double marker_patch_mm = 0;         // >0: a marker pulls on the vertices within ~2x this (mm)
   int neighbours = 8;                 // scan points in a vertex's plane fit
   double max_normal_angle_deg = 60;   // vertex and scan normals must agree this well
   double boundary_ratio = 0.6;        // lateral offset / neighbourhood radius: off the scan's edge
@@ -87,7 +88,9 @@ RegisterResult register_scan(const Mesh& base, const MarkerFrame& base_markers, 
 // seen points, smooth elsewhere (minimal ∫|ΔD|²), decaying to zero over decay_mm away.
 class BiharmonicInterpolator {
 public:
-  BiharmonicInterpolator(const Mesh& base, const std::vector<SurfacePoint>& binding, double decay_mm = 25);
+  // patch_mm: each point's constraint is spread over the vertices around it (0: its triangle).
+  BiharmonicInterpolator(const Mesh& base, const std::vector<SurfacePoint>& binding, double decay_mm = 25,
+                         double patch_mm = 0);
   // points: positions of the bound points (rows as in binding; unseen ones skipped).
   MatX3 displacement(const MarkerFrame& points) const;
 

@@ -1,0 +1,44 @@
+// One frame of registration on one core: robust marker alignment, the rigid refinement on
+// the scan, and the template fit of the 9409-vertex base onto a ~37k-point scan.
+#include <benchmark/benchmark.h>
+
+#include <filesystem>
+
+#include "core/face/face_model.h"
+#include "core/geom/kdtree.h"
+#include "core/register/session_register.h"
+#include "core/synth/synth.h"
+
+using namespace facerig;
+
+static void BM_RegisterFrame(benchmark::State& st) {
+  const auto dir = std::filesystem::temp_directory_path() / "facerig_bench_register";
+  std::filesystem::remove_all(dir);
+  const auto assets = find_asset_dir();
+  const FaceModel face = load_face_model(assets / "ict-face");
+  const Layout layout = read_layout(assets / "layout.json");
+  SynthOptions so;
+  so.sequences = 1;
+  so.frames = 8;
+  so.labels = {"smile with open mouth"};
+  synthesize_session(face, layout, read_markers(assets / "sample_markers.csv", layout), dir, so);
+  const Session s = read_session(dir);
+  const Mesh base = load_base_mesh(s);
+  const MarkerFrame bm = load_base_markers(s);
+  const Frame& f = s.sequences[0].frames[7];
+  const MatX3 scan = load_scan(s, f).V;
+  const MarkerFrame mk = load_markers(s, f);
+  const TemplateRegistration solver(base, bm);
+  const MatX3 N = vertex_normals(base.V, base.F);
+  const KdTree tree(base.V);
+  for (auto _ : st) {
+    const AlignResult a = align_markers(s.layout, bm, mk);
+    const ScanRefineResult r = refine_on_scan(base.V, N, tree, scan, a.rigid);
+    MarkerFrame mb = mk;
+    mb.P = r.rigid.to_base(mb.P);
+    benchmark::DoNotOptimize(solver.fit(r.rigid.to_base(scan), r.rigid.to_base(Vec3(Vec3::Zero())), mb));
+  }
+  st.counters["scan_points"] = static_cast<double>(scan.rows());
+  std::filesystem::remove_all(dir);
+}
+BENCHMARK(BM_RegisterFrame)->Unit(benchmark::kMillisecond)->Iterations(5);
