@@ -5,6 +5,7 @@
 #include "core/face/face_model.h"
 #include "core/io/image.h"
 #include "core/model/rig.h"
+#include "core/register/session_register.h"
 #include "core/synth/synth.h"
 #include "test_util.h"
 #include "ui/scene.h"
@@ -56,6 +57,16 @@ protected:
     synthesize_session(model, layout, read_markers(asset_dir() / "sample_markers.csv", layout), dir_->path(), o);
     session_ = new Session(read_session(dir_->path()));
   }
+  // The scan picture shows the scan over its registered mesh: registered in a copy, so
+  // the other pictures keep showing the truth whatever order the tests run in.
+  static Session registered_copy(const std::filesystem::path& dir) {
+    std::filesystem::copy(dir_->path(), dir, std::filesystem::copy_options::recursive);
+    const Session s = read_session(dir);
+    SessionRegisterOptions ro;
+    ro.frames = std::to_string(kPosedFrame);
+    register_session(s, ro);
+    return s;
+  }
   static void TearDownTestSuite() {
     delete session_;
     delete dir_;
@@ -103,13 +114,16 @@ TEST_F(Render, DisplacementHeatmap) {
   EXPECT_TRUE(matches_golden(ui::render_offscreen(scene, kSize, kSize, "front", ro), "heatmap_displacement"));
 }
 
-TEST_F(Render, ScanOverItsMesh) {
+TEST_F(Render, ScanOverItsRegisteredMesh) {
+  TempDir t;
+  const Session reg = registered_copy(t / "s");
+  ASSERT_TRUE(has_registered(reg, reg.sequences[0].name, kPosedFrame));
   ui::SceneOptions so;
   so.scan = true;
   ui::RenderOptions ro;
   ro.point_size_px = 1.0f;
-  const auto scene = ui::session_frame_scene(*session_, 0, kPosedFrame, so);
-  EXPECT_TRUE(matches_golden(ui::render_offscreen(scene, kSize, kSize, "left", ro), "scan_over_mesh"));
+  const auto scene = ui::session_frame_scene(reg, 0, kPosedFrame, so);
+  EXPECT_TRUE(matches_golden(ui::render_offscreen(scene, kSize, kSize, "left", ro), "scan_over_registered"));
 }
 
 // The comparison must catch what goes wrong: another pose, another camera, broken shading.
