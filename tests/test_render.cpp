@@ -97,6 +97,9 @@ TEST_F(Render, ModelPosedWithHandles) {
   to.method = Method::Krr;
   to.data.use_truth = true;
   to.choose_hyper = false;
+  // No PCA: with 8 frames of one expression the 99.99 % rank sits on a knife edge, and
+  // the picture must not depend on rounding.
+  to.hyper.pca_rank = -1;
   const RigModel m = train_model(*session_, controls_from_groups(session_->layout, {"inner_brows", "cheeks", "lip_corners"}), to);
   ui::SceneOptions so;
   so.handles = true;
