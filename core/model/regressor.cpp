@@ -11,6 +11,7 @@
 
 #include "core/error.h"
 #include "core/model/smo.h"
+#include "core/parallel.h"
 
 namespace facerig {
 
@@ -57,17 +58,6 @@ double median_gamma(const MatrixXd& X) {
 }
 
 namespace {
-
-void parallel(int n, int threads, const std::function<void(int)>& fn) {
-  std::atomic<int> next{0};
-  auto work = [&] {
-    for (int k; (k = next++) < n;) fn(k);
-  };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < std::min(threads, n); ++t) pool.emplace_back(work);
-  work();
-  for (auto& t : pool) t.join();
-}
 
 // Centred, scaled inputs (one RMS scale for all input coordinates).
 struct InputScaler {
@@ -237,7 +227,7 @@ public:
     A_.resize(Z.rows(), m);
     offset_.resize(m);
     zscale_.resize(m);
-    parallel(m, threads, [&](int k) {
+    parallel_for(m, threads, [&](int k) {
       const VectorXd z = Z.col(k);
       const double s = problem_scale(z);
       const SvrSolution sol = solve_epsilon_svr(K, z / s, hyper.C, hyper.epsilon);
@@ -267,7 +257,7 @@ public:
     A_ = MatrixXd::Zero(l, m);
     offset_.resize(m);
     zscale_.resize(m);
-    parallel(m, threads, [&](int k) {
+    parallel_for(m, threads, [&](int k) {
       const VectorXd z = Z.col(k);
       const double s = problem_scale(z);
       std::vector<double> yy(l);

@@ -9,6 +9,7 @@
 #include "core/error.h"
 #include "core/geom/kdtree.h"
 #include "core/io/mesh_io.h"
+#include "core/parallel.h"
 
 namespace facerig {
 
@@ -91,22 +92,6 @@ std::vector<Job> select_jobs(const Session& s, const SessionRegisterOptions& o) 
     for (int f : parse_frame_selection(o.frames, static_cast<int>(seq.frames.size()))) jobs.push_back({static_cast<int>(si), f});
   }
   return jobs;
-}
-
-// Runs fn(k) for k in [0, n) on `jobs` threads.
-void parallel_for(int n, int jobs, const std::function<void(int)>& fn, const std::atomic<bool>* cancel) {
-  std::atomic<int> next{0};
-  auto worker = [&] {
-    for (int k; (k = next++) < n;) {
-      if (cancel && *cancel) return;
-      fn(k);
-    }
-  };
-  const int t = std::max(1, std::min(n, jobs > 0 ? jobs : static_cast<int>(std::thread::hardware_concurrency())));
-  std::vector<std::thread> pool;
-  for (int i = 1; i < t; ++i) pool.emplace_back(worker);
-  worker();
-  for (auto& th : pool) th.join();
 }
 
 }  // namespace

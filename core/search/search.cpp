@@ -7,6 +7,7 @@
 
 #include "core/error.h"
 #include "core/model/rig.h"
+#include "core/parallel.h"
 #include "core/report/svg.h"
 
 namespace facerig {
@@ -62,10 +63,10 @@ SearchResult search_controls(const Session& s, const SearchOptions& o, const std
   res.test_frames = static_cast<int>(rte.size());
   const int total = (1 << ng) - 1;
   res.all.resize(total);
-  std::atomic<int> next{1}, done{0};
-  auto work = [&] {
-    for (int mask; (mask = next++) <= total;) {
-      if (cancel && *cancel) return;
+  std::atomic<int> done{0};
+  parallel_for(total, o.jobs, [&](int k) {
+    {
+      const int mask = k + 1;
       std::vector<int> cols;
       for (int g = 0; g < ng; ++g)
         if (mask & (1 << g))
@@ -95,12 +96,7 @@ SearchResult search_controls(const Session& s, const SearchOptions& o, const std
       const int d_ = ++done;
       if (progress) progress(d_, total);
     }
-  };
-  const int threads = o.jobs > 0 ? o.jobs : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) pool.emplace_back(work);
-  work();
-  for (auto& t : pool) t.join();
+  }, cancel);
   if (cancel && *cancel) throw Error("", "search", "cancelled");
 
   std::map<int, Combination> best;

@@ -1,0 +1,11 @@
+// The one worker pool of core/: fn(k) for k in [0, n) on `threads` threads (0 = all
+// cores), taking indices in order; stops handing out work once *cancel is set.
+#pragma once
+#include <atomic>
+#include <functional>
+
+namespace facerig {
+
+void parallel_for(int n, int threads, const std::function<void(int)>& fn, const std::atomic<bool>* cancel = nullptr);
+
+}  // namespace facerig
