@@ -97,13 +97,12 @@ TEST_F(Render, ModelPosedWithHandles) {
   to.method = Method::Krr;
   to.data.use_truth = true;
   to.choose_hyper = false;
-  // No PCA: with 8 frames of one expression the 99.99 % rank sits on a knife edge, and
-  // the picture must not depend on rounding.
-  to.hyper.pca_rank = -1;
   const RigModel m = train_model(*session_, controls_from_groups(session_->layout, {"inner_brows", "cheeks", "lip_corners"}), to);
   ui::SceneOptions so;
   so.handles = true;
-  const auto scene = ui::model_scene(m, m.train_inputs.row(kPosedFrame).transpose(), so);
+  // The last training frame (frames with a missed control marker are not in the model).
+  ASSERT_GE(m.train_inputs.rows(), 5);
+  const auto scene = ui::model_scene(m, m.train_inputs.row(m.train_inputs.rows() - 1).transpose(), so);
   EXPECT_TRUE(matches_golden(ui::render_offscreen(scene, kSize, kSize, "three-quarter"), "model_posed_handles"));
 }
 
