@@ -127,9 +127,7 @@ TEST(Register, ShortSequenceMeetsTheAccuracyTargets) {
   EXPECT_LE(ev.covered_mean_mm, 0.35);
   EXPECT_LE(ev.covered_p95_mm, 1.0);
   EXPECT_LE(ev.all_mean_mm, 0.5);
-  // Not yet the target's zero: in the widest open-mouth frame the sliver triangle at each
-  // lip corner (0.09 mm²) still turns over.
-  EXPECT_LE(ev.flipped_vs_base, 2);
+  EXPECT_EQ(ev.flipped_vs_base, 0);  // the widest frame turned its lip-corner slivers before the untangle
   EXPECT_TRUE(std::filesystem::exists(t / "registered/report.csv"));
   // The registered mesh is in base vertex order: it reads back with the base's size.
   EXPECT_EQ(read_mesh(registered_mesh_path(s, s.sequences[0].name, 3)).num_vertices(), load_base_mesh(s).num_vertices());

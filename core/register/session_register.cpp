@@ -126,21 +126,40 @@ SessionRegisterReport register_session(const Session& s, const SessionRegisterOp
     return out;
   };
   std::vector<AlignResult> align = align_all({});
-  if (o.align.mode == AlignMode::Robust && o.learn_rigidity && n >= 5) {
+  if (o.align.mode == AlignMode::Robust && o.learn_rigidity) {
+    // Which markers stay rigid is learned from every frame of the session, whatever the
+    // selection, so that registering a few frames aligns them as the whole run would.
     const int nm = static_cast<int>(s.layout.markers.size());
-    Eigen::MatrixXd resid = Eigen::MatrixXd::Constant(n, nm, std::nan(""));
-    for (int k = 0; k < n; ++k) {
-      if (!align[k].ok) continue;
-      for (int m = 0; m < nm; ++m)
-        if (markers[k].seen[m]) resid(k, m) = (align[k].rigid.apply(Vec3(base_markers.P.row(m))) - Vec3(markers[k].P.row(m))).norm();
-    }
-    Eigen::VectorXd prior = learn_marker_rigidity(resid);
-    if ((prior.array() > 0.5).count() >= 6) {
-      for (int m = 0; m < nm; ++m)
-        if (prior[m] < 0.05) prior[m] = 0;  // clearly moving: left out
-      align = align_all(prior);
-      for (int m = 0; m < nm; ++m)
-        if (prior[m] > 0.5) report.trusted_markers.push_back(s.layout.markers[m].name);
+    std::vector<Eigen::VectorXd> rows;
+    int k = 0;
+    for (const auto& seq : s.sequences)
+      for (const auto& f : seq.frames) {
+        MarkerFrame mk;
+        try {
+          mk = load_markers(s, f);
+        } catch (const Error&) {
+          continue;  // reported per frame below when selected
+        }
+        AlignOptions ao = o.align;
+        ao.seed = o.align.seed + static_cast<uint64_t>(k++);
+        const AlignResult a = align_markers(s.layout, base_markers, mk, ao);
+        if (!a.ok) continue;
+        Eigen::VectorXd r = Eigen::VectorXd::Constant(nm, std::nan(""));
+        for (int m = 0; m < nm; ++m)
+          if (mk.seen[m]) r[m] = (a.rigid.apply(Vec3(base_markers.P.row(m))) - Vec3(mk.P.row(m))).norm();
+        rows.push_back(r);
+      }
+    if (rows.size() >= 5) {
+      Eigen::MatrixXd resid(rows.size(), nm);
+      for (size_t i = 0; i < rows.size(); ++i) resid.row(i) = rows[i].transpose();
+      Eigen::VectorXd prior = learn_marker_rigidity(resid);
+      if ((prior.array() > 0.5).count() >= 6) {
+        for (int m = 0; m < nm; ++m)
+          if (prior[m] < 0.05) prior[m] = 0;  // clearly moving: left out
+        align = align_all(prior);
+        for (int m = 0; m < nm; ++m)
+          if (prior[m] > 0.5) report.trusted_markers.push_back(s.layout.markers[m].name);
+      }
     }
   }
 

@@ -70,6 +70,12 @@ TemplateRegistration::TemplateRegistration(const Mesh& base, const MarkerFrame& 
   I.setIdentity();
   const SpMat pattern = C_ + I + SpMat(B_.transpose() * B_);
   pattern_ = pattern;
+  ring_.resize(n);
+  for (Eigen::Index f = 0; f < base.F.rows(); ++f)
+    for (int k = 0; k < 3; ++k) {
+      ring_[base.F(f, k)].push_back(base.F(f, (k + 1) % 3));
+      ring_[base.F(f, k)].push_back(base.F(f, (k + 2) % 3));
+    }
   guide_ = std::make_unique<BiharmonicInterpolator>(base_, binding_, o.guide_length_mm, o.marker_patch_mm);
 }
 
@@ -192,6 +198,29 @@ RegisterResult TemplateRegistration::fit(const MatX3& scan, const Vec3& camera, 
       }
       solve(o.stiffness[level], w, T, X);
       ++res.iterations;
+    }
+  }
+  // Untangle: a triangle turned over against the base is a sliver (at a lip corner or a
+  // lid margin) that the marker guide dragged across; its vertices are moved toward the
+  // mean of their neighbours (then their neighbours too) until it faces the right way.
+  {
+    const auto& ring = ring_;
+    for (int round = 0; round < 30; ++round) {
+      std::vector<int> bad;
+      for (Eigen::Index f = 0; f < base_.F.rows(); ++f) {
+        const int a = base_.F(f, 0), b = base_.F(f, 1), c = base_.F(f, 2);
+        const Vec3 n1 = (Vec3(X.row(b)) - Vec3(X.row(a))).cross(Vec3(X.row(c)) - Vec3(X.row(a)));
+        const Vec3 n0 = (Vec3(base_.V.row(b)) - Vec3(base_.V.row(a))).cross(Vec3(base_.V.row(c)) - Vec3(base_.V.row(a)));
+        if (n1.dot(n0) < 0) bad.insert(bad.end(), {a, b, c});
+      }
+      if (bad.empty()) break;
+      if (round >= 10)  // a stubborn one: relax its neighbours too
+        for (size_t i = 0, e = bad.size(); i < e; ++i) bad.insert(bad.end(), ring[bad[i]].begin(), ring[bad[i]].end());
+      for (int v : bad) {
+        Vec3 m = Vec3::Zero();
+        for (int u : ring[v]) m += Vec3(X.row(u));
+        X.row(v) = 0.5 * X.row(v) + 0.5 * (m / ring[v].size()).transpose();
+      }
     }
   }
   // Report on the final correspondences.

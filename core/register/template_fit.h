@@ -14,6 +14,9 @@
 // + (λ/L²) Σ_i a_i |x_i - p_i|²         a weak pull to the guide: where no data reaches
 //                                       (neck under an open jaw, ears, sides) the displacement
 //                                       decays to zero instead of being carried along
+// Last, a triangle turned over against the base (a sliver the guide dragged across at a
+// lip corner or lid margin) has its vertices relaxed toward their neighbours until it
+// faces the right way.
 #pragma once
 #include <Eigen/Sparse>
 #include <memory>
@@ -77,6 +80,7 @@ private:
   double mean_area_ = 1;
   SpMat pattern_;           // sparsity of every system matrix: C + I + BᵀB
   std::unique_ptr<BiharmonicInterpolator> guide_;
+  std::vector<std::vector<int>> ring_;  // neighbours of each vertex (with repeats)
 };
 
 // One-call registration (precomputes and fits once).
