@@ -31,6 +31,7 @@ namespace fs = std::filesystem;
 void set_model(EditorState& s, std::unique_ptr<RigModel> m, const std::string& path) {
   s.model = std::move(m);
   s.model_path = path;
+  ++s.model_version;
   s.d = Eigen::VectorXd::Zero(3 * s.model->num_controls());
   s.partner = mirror_partners(*s.model);
   s.presets = training_presets(*s.model);
@@ -70,6 +71,7 @@ void update_pose(EditorState& s) {
   const auto t0 = std::chrono::steady_clock::now();
   s.V = s.model->pose(s.d);
   s.eval_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  ++s.pose_version;
 }
 
 Vec3 handle_position(const EditorState& s, int k) {
@@ -360,7 +362,8 @@ int run_editor(const EditorOptions& o) {
   {
     Renderer renderer;
     enum class Shown { Nothing, Model, Capture, Placeholder } shown = Shown::Nothing;
-    int shown_capture = -1;
+    int shown_capture = -1, shown_pose = -1, shown_model = -1;
+    bool shown_heat = false;
     int frame = 0;
     auto last = std::chrono::steady_clock::now();
     while (!glfwWindowShouldClose(win) && !s.quit) {
@@ -417,14 +420,22 @@ int run_editor(const EditorOptions& o) {
           shown_capture = s.capture_version;
         }
       } else if (s.model) {
-        if (shown != Shown::Model) {
+        if (shown != Shown::Model || shown_model != s.model_version) {
           renderer.set_mesh(s.V, s.model->base.F);
+          shown_model = s.model_version;
           renderer.set_points(MatX3());
           shown = Shown::Model;
-        } else {
+          shown_pose = s.pose_version;
+          shown_heat = false;
+        } else if (shown_pose != s.pose_version) {  // normals recomputed with every change
           renderer.update_positions(s.V);
+          shown_pose = s.pose_version;
+          shown_heat = false;
         }
-        if (s.heatmap) renderer.set_scalar((s.V - s.model->base.V).rowwise().norm());
+        if (s.heatmap && !shown_heat) {
+          renderer.set_scalar((s.V - s.model->base.V).rowwise().norm());
+          shown_heat = true;
+        }
         const double r = s.camera.distance * 0.006;
         const Extrapolation ex = extrapolation(*s.model, s.d);
         for (int k = 0; k < s.model->num_controls(); ++k) {

@@ -41,6 +41,8 @@ struct EditorState {
   std::vector<int> partner;
   std::deque<Eigen::VectorXd> undo, redo;
   double eval_ms = 0;
+  int pose_version = 0;   // bumped whenever V changes, so the viewport uploads only then
+  int model_version = 0;  // bumped when another model (maybe another mesh) is loaded
   // view
   Camera camera;
   RenderOptions render;
