@@ -351,8 +351,10 @@ std::string describe_model(const fs::path& path) {
     << "  controls:  " << m.controls.size() << ":";
   for (int c : m.controls) o << " " << m.layout.markers[c].name;
   o << "\n  training:  " << m.summary.frames << " frames from " << m.summary.source << " (" << m.summary.dropped_missing
-    << " dropped for a missing control), train RMS " << m.summary.train_rms_mm << " mm, CV RMS " << m.summary.cv_rms_mm
-    << " mm, " << m.summary.seconds << " s\n";
+    << " dropped for a missing control), train RMS " << m.summary.train_rms_mm << " mm, ";
+  if (m.summary.cv_rms_mm >= 0) o << "CV RMS " << m.summary.cv_rms_mm << " mm, ";
+  else o << "hyperparameters given (no CV), ";
+  o << m.summary.seconds << " s\n";
   return o.str();
 }
 

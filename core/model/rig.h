@@ -47,7 +47,7 @@ TrainingSet build_training_set(const Session& s, const std::vector<int>& control
 
 struct TrainingSummary {
   int frames = 0, dropped_missing = 0;
-  double cv_rms_mm = 0;     // cross-validation RMS of vertex displacement (hyperparameter choice)
+  double cv_rms_mm = -1;    // cross-validation RMS of vertex displacement (-1: not run)
   double train_rms_mm = 0;  // RMS on the training frames
   double seconds = 0;
   std::string source;       // "registered" or "truth"
