@@ -35,6 +35,17 @@ MatX3i faces_within(const MatX3i& F, int n) {
   return out;
 }
 
+std::vector<int> flipped_faces(const MatX3& V, const MatX3& R, const MatX3i& F) {
+  auto normal = [&F](const MatX3& X, Eigen::Index f) {
+    const Vec3 a = X.row(F(f, 0)), b = X.row(F(f, 1)), c = X.row(F(f, 2));
+    return Vec3((b - a).cross(c - a));
+  };
+  std::vector<int> out;
+  for (Eigen::Index f = 0; f < F.rows(); ++f)
+    if (normal(V, f).dot(normal(R, f)) < 0) out.push_back(static_cast<int>(f));
+  return out;
+}
+
 void scale_mesh(Mesh& mesh, double factor) {
   mesh.V *= factor;
   for (auto& t : mesh.targets) t.delta *= factor;

@@ -47,6 +47,10 @@ Bounds bounds(const MatX3& V);
 // area of the ICT head).
 MatX3i faces_within(const MatX3i& F, int n);
 
+// Faces of F whose normal on V points against their normal on `reference` (the same
+// faces on another pose): triangles turned over.
+std::vector<int> flipped_faces(const MatX3& V, const MatX3& reference, const MatX3i& F);
+
 // Scales positions (and translation-like data) in place: mesh units → mm and back.
 void scale_mesh(Mesh& mesh, double factor);
 

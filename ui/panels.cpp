@@ -146,25 +146,14 @@ void load_capture_frame(EditorState& s) {
   const Session& ses = *s.session;
   const auto& seq = ses.sequences[s.cap_seq];
   const Frame& f = seq.frames[s.cap_frame];
-  const Mesh base = load_base_mesh(ses);
-  RigidTransform rigid;
-  if (has_registered(ses, seq.name, s.cap_frame)) {
-    const RegisteredFrame r = load_registered(ses, seq.name, s.cap_frame);
-    s.capture_V = r.V;
-    rigid = r.rigid;
-  } else {
-    s.capture_V = base.V;
-    const AlignResult a = align_markers(ses.layout, load_base_markers(ses), load_markers(ses, f));
-    if (a.ok) rigid = a.rigid;
-  }
-  s.capture_F = base.F;
-  s.capture_points = rigid.to_base(load_scan(ses, f).V);
-  s.capture_error.resize(0);
-  if (has_registered(ses, seq.name, s.cap_frame) && !f.truth.empty() && f.rigid) {
-    // In the true head frame, without a re-fit, as facerig register-eval measures it.
-    const RigidTransform truth_rigid = RigidTransform::from(*f.rigid);
-    s.capture_error = (truth_rigid.to_base(rigid.apply(s.capture_V)) - load_truth(ses, f).V).rowwise().norm();
-  }
+  SceneOptions so;
+  so.scan = true;
+  so.error = has_registered(ses, seq.name, s.cap_frame) && !f.truth.empty() && f.rigid;
+  const Scene scene = session_frame_scene(ses, s.cap_seq, s.cap_frame, so);
+  s.capture_V = scene.V;
+  s.capture_F = scene.F;
+  s.capture_points = scene.points;
+  s.capture_error = scene.scalar ? *scene.scalar : Eigen::VectorXd();
   ++s.capture_version;
 }
 

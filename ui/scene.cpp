@@ -70,6 +70,10 @@ Scene session_frame_scene(const Session& s, int si, int fi, const SceneOptions& 
   } else {
     if (o.error) throw Error(file, "registered", "an error heatmap needs a registered frame (run facerig register)");
     scene.V = f.truth.empty() ? base.V : load_truth(s, f).V;
+    if (!rigid && (o.handles || o.scan)) {  // a real capture, not yet registered: the markers' fit
+      const AlignResult a = align_markers(s.layout, load_base_markers(s), load_markers(s, f));
+      if (a.ok) rigid = a.rigid;
+    }
   }
   auto to_base = [&](MatX3 P) { return rigid ? rigid->to_base(P) : P; };
   if (o.handles) {

@@ -30,7 +30,7 @@ struct SceneOptions {
 Scene sample_face_scene(const SceneOptions& o = {});
 // One frame of a session: its registered mesh where `facerig register` made one, else its
 // truth mesh, else the base mesh; markers and scan moved into the base frame by the
-// registration's rigid motion, else the recorded one.
+// registration's rigid motion, else the recorded one, else the markers' robust fit.
 Scene session_frame_scene(const Session& s, int sequence, int frame, const SceneOptions& o = {});
 // A trained model in pose d (empty: the base pose), its control points as handles.
 Scene model_scene(const RigModel& m, const Eigen::VectorXd& d, const SceneOptions& o = {});

@@ -330,15 +330,9 @@ RegistrationEval evaluate_registration(const Session& s, const SessionRegisterOp
       std::nth_element(c2.begin(), c2.begin() + c2.size() * 95 / 100, c2.end());
       fe.covered_p95_mm = c2[c2.size() * 95 / 100];
     }
-    for (Eigen::Index t = 0; t < base.F.rows(); ++t) {
-      auto nrm = [&](const MatX3& X) {
-        const Vec3 a = X.row(base.F(t, 0)), b = X.row(base.F(t, 1)), c = X.row(base.F(t, 2));
-        return Vec3((b - a).cross(c - a));
-      };
-      fe.flipped_triangles += nrm(reg.V).dot(nrm(truth)) < 0;
-      fe.flipped_vs_base += nrm(reg.V).dot(nrm(base.V)) < 0;
-      fe.truth_flipped_vs_base += nrm(truth).dot(nrm(base.V)) < 0;
-    }
+    fe.flipped_triangles = static_cast<int>(flipped_faces(reg.V, truth, base.F).size());
+    fe.flipped_vs_base = static_cast<int>(flipped_faces(reg.V, base.V, base.F).size());
+    fe.truth_flipped_vs_base = static_cast<int>(flipped_faces(truth, base.V, base.F).size());
     covered_all.insert(covered_all.end(), cov.begin(), cov.end());
     sum_all += err.sum();
     n_all += err.size();

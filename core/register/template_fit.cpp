@@ -207,12 +207,7 @@ RegisterResult TemplateRegistration::fit(const MatX3& scan, const Vec3& camera, 
     const auto& ring = ring_;
     for (int round = 0; round < 30; ++round) {
       std::vector<int> bad;
-      for (Eigen::Index f = 0; f < base_.F.rows(); ++f) {
-        const int a = base_.F(f, 0), b = base_.F(f, 1), c = base_.F(f, 2);
-        const Vec3 n1 = (Vec3(X.row(b)) - Vec3(X.row(a))).cross(Vec3(X.row(c)) - Vec3(X.row(a)));
-        const Vec3 n0 = (Vec3(base_.V.row(b)) - Vec3(base_.V.row(a))).cross(Vec3(base_.V.row(c)) - Vec3(base_.V.row(a)));
-        if (n1.dot(n0) < 0) bad.insert(bad.end(), {a, b, c});
-      }
+      for (int f : flipped_faces(X, base_.V, base_.F)) bad.insert(bad.end(), {base_.F(f, 0), base_.F(f, 1), base_.F(f, 2)});
       if (bad.empty()) break;
       if (round >= 10)  // a stubborn one: relax its neighbours too
         for (size_t i = 0, e = bad.size(); i < e; ++i) bad.insert(bad.end(), ring[bad[i]].begin(), ring[bad[i]].end());
@@ -242,13 +237,7 @@ RegisterResult TemplateRegistration::fit(const MatX3& scan, const Vec3& camera, 
   res.data_residual_mm = cnt ? std::sqrt(sq / cnt) : 0;
   res.coverage = double(cnt) / n;
   res.scan_outliers = sd.outliers;
-  for (Eigen::Index f = 0; f < base_.F.rows(); ++f) {
-    auto nrm = [&](const MatX3& V) {
-      const Vec3 a = V.row(base_.F(f, 0)), b = V.row(base_.F(f, 1)), c = V.row(base_.F(f, 2));
-      return Vec3((b - a).cross(c - a));
-    };
-    res.flipped_triangles += nrm(X).dot(nrm(base_.V)) < 0;
-  }
+  res.flipped_triangles = static_cast<int>(flipped_faces(X, base_.V, base_.F).size());
   res.V = std::move(X);
   return res;
 }
