@@ -1,6 +1,5 @@
 // The verb table: each verb parses its options and calls core/ (or ui/ for the editor).
 #include <cstdio>
-#include <fstream>
 
 #include "app/cli.h"
 #include "core/error.h"
@@ -278,12 +277,6 @@ int run_pose(const Args& a) {
 
 // ===== render
 
-bool is_model_file(const std::string& p) {
-  std::ifstream in(p, std::ios::binary);
-  char magic[8] = {};
-  in.read(magic, 7);
-  return std::string(magic, 7) == "FACERIG";
-}
 
 int parse_size(const Args& a, int& w, int& h) {
   if (a.has("size") && (std::sscanf(a.get("size").c_str(), "%dx%d", &w, &h) != 2 || w <= 0 || h <= 0))

@@ -1,7 +1,6 @@
 #include "core/io/info.h"
 
 #include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
-#include <fstream>
 #include <map>
 #include <sstream>
 
@@ -156,12 +155,7 @@ std::string describe_file(const fs::path& path) {
     throw Error(path.string(), "", "a folder without session.json is not a capture session");
   }
   const std::string name = path.filename().string();
-  {
-    std::ifstream in(path, std::ios::binary);
-    char magic[8] = {};
-    in.read(magic, 7);
-    if (std::string(magic, 7) == "FACERIG") return describe_model(path);
-  }
+  if (is_model_file(path)) return describe_model(path);
   const std::string ext = path.extension().string();
   if (ext == ".json") {
     const std::string text = read_file_bytes(path);

@@ -1,6 +1,7 @@
 #include "core/model/rig.h"
 
 #include <chrono>
+#include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <thread>
@@ -274,6 +275,13 @@ void save_model(const fs::path& path, const RigModel& m) {
   const uint32_t crc = crc32(out.data(), out.size());
   out.append(reinterpret_cast<const char*>(&crc), 4);
   write_file_atomically(path, out);
+}
+
+bool is_model_file(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  char magic[sizeof kMagic] = {};
+  in.read(magic, sizeof kMagic);
+  return in.gcount() == sizeof kMagic && std::string(magic, sizeof kMagic) == std::string(kMagic, sizeof kMagic);
 }
 
 RigModel load_model(const fs::path& path) {

@@ -96,6 +96,7 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
 // want to read), a binary payload and a CRC-32 of it all; written atomically.
 inline constexpr int kModelFormatVersion = 1;
 void save_model(const std::filesystem::path& path, const RigModel& model);
+bool is_model_file(const std::filesystem::path& path);  // starts with the model magic
 RigModel load_model(const std::filesystem::path& path);  // throws Error for damaged or foreign files
 std::string describe_model(const std::filesystem::path& path);
 
