@@ -15,10 +15,11 @@ row() {  # label, synth options...
     /robust mean/ {a=$9; w=$12}
     /covered by the scan/ {c=$11; p=$14}
     /all base vertices/ {m=$7}
-    END {printf "| %s | %s | %s | %s | %s | %s |\n", l, a, w, c, p, m}' | tr -d ','
+    /^flipped triangles/ {f=$3}
+    END {printf "| %s | %s | %s | %s | %s | %s | %s |\n", l, a, w, c, p, m, f}' | tr -d ','
 }
-echo "| setting | align mean | align worst | covered mean | covered p95 | all mean |"
-echo "| --- | --- | --- | --- | --- | --- |"
+echo "| setting | align mean | align worst | covered mean | covered p95 | all mean | flipped |"
+echo "| --- | --- | --- | --- | --- | --- | --- |"
 for s in 0.1 0.3 0.5 1.0; do row "noise σ $s mm" --noise $s; done
 row "holes: none" --holes 0
 row "holes: 3 a frame, up to 8 mm (default)" --holes 3

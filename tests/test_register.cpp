@@ -1,6 +1,5 @@
 // Rigid alignment and template deformation.
 #include <csignal>
-#include <random>
 #include <sys/wait.h>
 #include <thread>
 #include <unistd.h>
@@ -111,6 +110,30 @@ TEST(Align, RefusesFramesItCannotAlign) {
   r = align_markers(layout, base, frame);
   EXPECT_FALSE(r.ok);
   EXPECT_NE(r.error.find("fewer than 3"), std::string::npos);
+}
+
+TEST(Register, UntangleTurnsFoldedTrianglesBackAndLeavesTheRestAlone) {
+  const Mesh base = grid_mesh(7);
+  MatX3 X = base.V;
+  // A sliver dragged across: one inner vertex pulled past two of its neighbours.
+  const int v = 3 * 7 + 3;
+  X.row(v) += Vec3(10, 9, 1.5).transpose();
+  const size_t folded = flipped_faces(X, base.V, base.F).size();
+  ASSERT_GE(folded, 2u);
+  const MatX3 before = X;
+  const int moved = untangle_faces(X, base.V, base.F, 0.1);
+  EXPECT_TRUE(flipped_faces(X, base.V, base.F).empty());
+  EXPECT_GT(moved, 0);
+  EXPECT_LT(moved, 20);  // a local repair, not a smoothing of the whole grid
+  int unchanged = 0;
+  for (Eigen::Index i = 0; i < X.rows(); ++i) unchanged += X.row(i) == before.row(i);
+  EXPECT_EQ(unchanged, X.rows() - moved);
+  // A mesh with nothing turned over is left exactly as it is.
+  MatX3 Y = base.V;
+  Y.col(2) *= 1.3;
+  const MatX3 y0 = Y;
+  EXPECT_EQ(untangle_faces(Y, base.V, base.F, 0.1), 0);
+  EXPECT_TRUE(Y == y0);
 }
 
 TEST(Register, ShortSequenceMeetsTheAccuracyTargets) {

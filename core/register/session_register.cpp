@@ -199,6 +199,7 @@ SessionRegisterReport register_session(const Session& s, const SessionRegisterOp
         fr.coverage = j.value("coverage", 0.0);
         fr.iterations = j.value("iterations", 0);
         fr.flipped_triangles = j.value("flipped_triangles", 0);
+        fr.untangled_vertices = j.value("untangled_vertices", 0);
       } else {
         if (!load_error[k].empty()) throw Error("", "", load_error[k]);
         AlignResult a = align[k];
@@ -230,6 +231,7 @@ SessionRegisterReport register_session(const Session& s, const SessionRegisterOp
         fr.coverage = r.coverage;
         fr.iterations = r.iterations;
         fr.flipped_triangles = r.flipped_triangles;
+        fr.untangled_vertices = r.untangled;
         fr.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         json j;
         j["rigid"] = json::array();
@@ -245,6 +247,7 @@ SessionRegisterReport register_session(const Session& s, const SessionRegisterOp
         j["coverage"] = r.coverage;
         j["iterations"] = r.iterations;
         j["flipped_triangles"] = r.flipped_triangles;
+        j["untangled_vertices"] = r.untangled;
         j["scan_outliers"] = r.scan_outliers;
         j["seconds"] = fr.seconds;
         // The record last: its presence marks the frame finished.
@@ -261,7 +264,7 @@ SessionRegisterReport register_session(const Session& s, const SessionRegisterOp
 
   std::ostringstream csv;
   csv << "sequence,frame,label,status,align_residual_mm,trusted_markers,scan_residual_mm,trusted_scan_fraction,"
-         "data_residual_mm,coverage,iterations,flipped_triangles,seconds,error\n";
+         "data_residual_mm,coverage,iterations,flipped_triangles,untangled_vertices,seconds,error\n";
   for (const auto& fr : report.frames) {
     if (fr.status.empty()) continue;  // cancelled before it started
     report.done += fr.status == "done";
@@ -270,8 +273,9 @@ SessionRegisterReport register_session(const Session& s, const SessionRegisterOp
     std::string err = fr.error;
     std::replace(err.begin(), err.end(), '"', '\'');
     char buf[256];
-    std::snprintf(buf, sizeof buf, "%.4f,%d,%.4f,%.3f,%.4f,%.4f,%d,%d,%.3f,", fr.align_residual_mm, fr.trusted_markers,
-                  fr.scan_residual_mm, fr.trusted_scan, fr.data_residual_mm, fr.coverage, fr.iterations, fr.flipped_triangles, fr.seconds);
+    std::snprintf(buf, sizeof buf, "%.4f,%d,%.4f,%.3f,%.4f,%.4f,%d,%d,%d,%.3f,", fr.align_residual_mm, fr.trusted_markers,
+                  fr.scan_residual_mm, fr.trusted_scan, fr.data_residual_mm, fr.coverage, fr.iterations, fr.flipped_triangles,
+                  fr.untangled_vertices, fr.seconds);
     csv << fr.sequence << "," << fr.frame << ",\"" << fr.label << "\"," << fr.status << "," << buf << "\"" << err << "\"\n";
   }
   write_file_atomically(s.dir / "registered" / "report.csv", csv.str());

@@ -37,6 +37,7 @@ struct FrameReport {
   double coverage = 0;
   int iterations = 0;
   int flipped_triangles = 0;
+  int untangled_vertices = 0;     // vertices moved to turn triangles back over
   double seconds = 0;
 };
 

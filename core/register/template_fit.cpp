@@ -32,6 +32,55 @@ SpMat cotangent_laplacian(const MatX3& V, const MatX3i& F) {
 
 static Eigen::VectorXd vertex_areas(const Mesh& m);
 
+int untangle_faces(MatX3& X, const MatX3& reference, const MatX3i& F, double margin, int max_rounds) {
+  // Per face, s = ((b - a) x (c - a)) . n_ref is twice its area projected on its reference
+  // normal; s < 0 is a turned-over triangle. s is linear in each vertex (ds/da = n x (c - b),
+  // cyclically), so a Gauss-Newton step along those gradients raises it to the margin while
+  // moving the three vertices as little as possible; faces around them that this turns over
+  // in turn are caught by the next round.
+  const Eigen::Index nf = F.rows();
+  std::vector<Vec3> n(nf);
+  std::vector<double> target(nf);
+  for (Eigen::Index f = 0; f < nf; ++f) {
+    const Vec3 a = reference.row(F(f, 0)), b = reference.row(F(f, 1)), c = reference.row(F(f, 2));
+    const Vec3 cr = (b - a).cross(c - a);
+    const double a2 = cr.norm();
+    n[f] = a2 > 0 ? Vec3(cr / a2) : Vec3::Zero();
+    target[f] = margin * a2;
+  }
+  auto signed_area = [&](Eigen::Index f) {
+    const Vec3 a = X.row(F(f, 0)), b = X.row(F(f, 1)), c = X.row(F(f, 2));
+    return (b - a).cross(c - a).dot(n[f]);
+  };
+  std::vector<int> moved;
+  std::vector<uint8_t> touched(X.rows(), 0);
+  for (int round = 0; round < max_rounds; ++round) {
+    bool any = false;
+    for (Eigen::Index f = 0; f < nf; ++f) {
+      const double s = signed_area(f);
+      if (s > 0 && !(round > 0 && s < 0.9 * target[f] && (touched[F(f, 0)] || touched[F(f, 1)] || touched[F(f, 2)]))) continue;
+      if (n[f].isZero()) continue;
+      const Vec3 p[3] = {X.row(F(f, 0)), X.row(F(f, 1)), X.row(F(f, 2))};
+      Vec3 g[3];
+      double gg = 0;
+      for (int k = 0; k < 3; ++k) {
+        g[k] = n[f].cross(p[(k + 2) % 3] - p[(k + 1) % 3]);
+        gg += g[k].squaredNorm();
+      }
+      if (gg < 1e-18) continue;
+      const double step = (target[f] - s) / gg;
+      for (int k = 0; k < 3; ++k) {
+        X.row(F(f, k)) += (step * g[k]).transpose();
+        if (!touched[F(f, k)]) moved.push_back(F(f, k));
+        touched[F(f, k)] = 1;
+      }
+      any = true;
+    }
+    if (!any) break;
+  }
+  return static_cast<int>(moved.size());
+}
+
 // Rows of weights such that (B X) are the bound points' positions for vertices X. Each
 // point is spread over a small patch (Gaussian weights of the vertices within 2 radius of
 // it, barycentric when none) so that a marker on a sliver triangle cannot flip it.
@@ -70,12 +119,6 @@ TemplateRegistration::TemplateRegistration(const Mesh& base, const MarkerFrame& 
   I.setIdentity();
   const SpMat pattern = C_ + I + SpMat(B_.transpose() * B_);
   pattern_ = pattern;
-  ring_.resize(n);
-  for (Eigen::Index f = 0; f < base.F.rows(); ++f)
-    for (int k = 0; k < 3; ++k) {
-      ring_[base.F(f, k)].push_back(base.F(f, (k + 1) % 3));
-      ring_[base.F(f, k)].push_back(base.F(f, (k + 2) % 3));
-    }
   guide_ = std::make_unique<BiharmonicInterpolator>(base_, binding_, o.guide_length_mm, o.marker_patch_mm);
 }
 
@@ -201,23 +244,8 @@ RegisterResult TemplateRegistration::fit(const MatX3& scan, const Vec3& camera, 
     }
   }
   // Untangle: a triangle turned over against the base is a sliver (at a lip corner or a
-  // lid margin) that the marker guide dragged across; its vertices are moved toward the
-  // mean of their neighbours (then their neighbours too) until it faces the right way.
-  {
-    const auto& ring = ring_;
-    for (int round = 0; round < 30; ++round) {
-      std::vector<int> bad;
-      for (int f : flipped_faces(X, base_.V, base_.F)) bad.insert(bad.end(), {base_.F(f, 0), base_.F(f, 1), base_.F(f, 2)});
-      if (bad.empty()) break;
-      if (round >= 10)  // a stubborn one: relax its neighbours too
-        for (size_t i = 0, e = bad.size(); i < e; ++i) bad.insert(bad.end(), ring[bad[i]].begin(), ring[bad[i]].end());
-      for (int v : bad) {
-        Vec3 m = Vec3::Zero();
-        for (int u : ring[v]) m += Vec3(X.row(u));
-        X.row(v) = 0.5 * X.row(v) + 0.5 * (m / ring[v].size()).transpose();
-      }
-    }
-  }
+  // lid margin) that the marker guide dragged across where no scan point holds it.
+  res.untangled = untangle_faces(X, base_.V, base_.F, o.untangle_margin);
   // Report on the final correspondences.
   double sq = 0;
   int cnt = 0;

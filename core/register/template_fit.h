@@ -15,8 +15,8 @@
 //                                       (neck under an open jaw, ears, sides) the displacement
 //                                       decays to zero instead of being carried along
 // Last, a triangle turned over against the base (a sliver the guide dragged across at a
-// lip corner or lid margin) has its vertices relaxed toward their neighbours until it
-// faces the right way.
+// lip corner or lid margin) is turned back by the smallest move of its vertices that gives
+// it a tenth of its base area again (untangle_faces).
 #pragma once
 #include <Eigen/Sparse>
 #include <memory>
@@ -41,6 +41,7 @@ struct RegisterOptions {
   double boundary_ratio = 0.6;        // lateral offset / neighbourhood radius: off the scan's edge
   double outlier_radius_mm = 2.5;     // a scan point with fewer than
   int outlier_min_neighbours = 5;     //   this many others within the radius is an outlier
+  double untangle_margin = 0.1;       // a turned-over face is raised to this share of its base area
 };
 
 struct RegisterResult {
@@ -50,6 +51,7 @@ struct RegisterResult {
   int iterations = 0;
   int flipped_triangles = 0;   // faces whose normal turned by more than 90° from the base
   int scan_outliers = 0;       // scan points dropped as outliers
+  int untangled = 0;           // vertices moved to turn triangles back over
   std::vector<uint8_t> covered;  // per vertex: had a correspondence at the end
 };
 
@@ -80,7 +82,6 @@ private:
   double mean_area_ = 1;
   SpMat pattern_;           // sparsity of every system matrix: C + I + BᵀB
   std::unique_ptr<BiharmonicInterpolator> guide_;
-  std::vector<std::vector<int>> ring_;  // neighbours of each vertex (with repeats)
 };
 
 // One-call registration (precomputes and fits once).
@@ -105,6 +106,12 @@ private:
   Eigen::VectorXd area_;
   double gamma_ = 0, mean_area_ = 1;
 };
+
+// Turns the faces of X that point against their normal on `reference` back over: each is
+// raised to margin x its reference area (projected on the reference normal) by the
+// smallest move of its vertices, round after round until no face is turned over.
+// Returns how many vertices moved.
+int untangle_faces(MatX3& X, const MatX3& reference, const MatX3i& F, double margin = 0.1, int max_rounds = 100);
 
 // Cotangent Laplacian (#V by #V, positive semi-definite, negative cotangents clamped).
 Eigen::SparseMatrix<double> cotangent_laplacian(const MatX3& V, const MatX3i& F);
