@@ -389,13 +389,14 @@ const std::vector<Verb>& verbs() {
       {"register", "align every frame rigidly and deform the base mesh onto its scan",
        "usage: facerig register SESSION [--jobs N] [--sequences A,B] [--frames 0-9,20] [--align robust|references]\n\n"
        "For each frame: removes the head's rigid motion (default: a robust fit over every marker\n"
-       "seen, with the rigid markers learned from the session; --align references is the paper's\n"
-       "three-marker fit), then deforms the base mesh onto the scan (closest-plane data term with\n"
+       "seen, with the rigid markers learned from the session, refined on the rigid parts of the\n"
+       "scan; --align references is the paper's three-marker fit), then deforms the base mesh onto the scan (closest-plane data term with\n"
        "rejection of outliers, boundaries and normal disagreement; markers as constraints; a\n"
        "membrane regulariser relaxed coarse to fine). Writes SESSION/registered/SEQ/NNNN.ply (base\n"
        "vertex order, base frame) and NNNN.json (rigid motion, trusted markers, residuals), and\n"
        "SESSION/registered/report.csv. Finished frames are kept: an interrupted run resumes.\n"
-       "A frame that cannot be aligned or registered is reported; the others complete.\n\n"
+       "A frame that cannot be aligned (markers fit worse than 4 mm, or the scan does not confirm\n"
+       "their motion) or registered is reported with the reason; the others complete.\n\n"
        "  --jobs N        frames in parallel (default: all cores)\n"
        "  --stiffness L,..  membrane weight per level, coarse to fine (default 40,15,8,6,4)\n",
        run_register, {}},

@@ -12,15 +12,16 @@ row() {  # label, synth options...
   "$exe" synth --out "$tmp/s" --sequences 2 --frames 12 --seed 11 "$@" 2>/dev/null
   "$exe" register "$tmp/s" 2>/dev/null
   "$exe" register-eval "$tmp/s" | awk -v l="$label" '
+    /^frames compared/ {n=$3}
     /robust mean/ {a=$9; w=$12}
     /covered by the scan/ {c=$11; p=$14}
     /all base vertices/ {m=$7}
     /^flipped triangles/ {f=$3}
-    END {printf "| %s | %s | %s | %s | %s | %s | %s |\n", l, a, w, c, p, m, f}' | tr -d ','
+    END {printf "| %s | %s | %s | %s | %s | %s | %s | %s |\n", l, n, a, w, c, p, m, f}' | tr -d ','
 }
-echo "| setting | align mean | align worst | covered mean | covered p95 | all mean | flipped |"
-echo "| --- | --- | --- | --- | --- | --- | --- |"
-for s in 0.1 0.3 0.5 1.0; do row "noise σ $s mm" --noise $s; done
+echo "| setting | frames aligned (of 24) | align mean | align worst | covered mean | covered p95 | all mean | flipped |"
+echo "| --- | --- | --- | --- | --- | --- | --- | --- |"
+for s in 0.1 0.3 0.5 1.0 2.0; do row "noise σ $s mm" --noise $s; done
 row "holes: none" --holes 0
 row "holes: 3 a frame, up to 8 mm (default)" --holes 3
 row "holes: 8 a frame" --holes 8

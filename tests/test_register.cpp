@@ -1,5 +1,6 @@
 // Rigid alignment and template deformation.
 #include <csignal>
+#include <random>
 #include <sys/wait.h>
 #include <thread>
 #include <unistd.h>
@@ -191,6 +192,60 @@ TEST(Register, BadFramesGetTheirOwnErrorAndTheOthersComplete) {
   EXPECT_EQ(robust.frames[1].status, "done") << robust.frames[1].error;
   const std::string report = read_text(t / "registered/report.csv");
   EXPECT_NE(report.find("failed"), std::string::npos);
+}
+
+TEST(Register, TheScanDecidesWhetherAFrameIsAligned) {
+  TempDir t;
+  make_session(t.path(), 5, {"smile"});
+  const Session s = read_session(t.path());
+  const auto& fr = s.sequences[0].frames;
+  // Frame 1: every marker jittered by ~2 mm, as when most of them ride a strong expression:
+  // the markers' fit is poor (over 1.5 mm) but usable, and the scan's rigid parts mend it.
+  MarkerFrame mk = load_markers(s, fr[1]);
+  std::mt19937 rng(3);
+  std::normal_distribution<double> jitter(0, 1.2);
+  for (Eigen::Index m = 0; m < mk.P.rows(); ++m)
+    for (int c = 0; c < 3; ++c) mk.P(m, c) += jitter(rng);
+  write_markers(t / fr[1].markers, s.layout, mk);
+  // Frame 2: the scan moved 8 mm away from where its markers put the head.
+  Mesh scan = load_scan(s, fr[2]);
+  scan.V.col(2).array() -= 8.0;
+  write_mesh(t / fr[2].scan, scan);
+  // Frame 3: a scan of something else, a flat board half a metre off.
+  Mesh board;
+  board.V.resize(400, 3);
+  for (int i = 0; i < 400; ++i) board.V.row(i) << (i % 20) * 5.0, (i / 20) * 5.0, -500.0 - 0.01 * i;
+  write_mesh(t / fr[3].scan, board);
+  // Frame 4: markers written in cm into a session in mm.
+  MarkerFrame cm = load_markers(s, fr[4]);
+  cm.P /= 10;
+  write_markers(t / fr[4].markers, s.layout, cm);
+
+  SessionRegisterOptions markers_only;
+  markers_only.refine_on_scan = false;
+  const SessionRegisterReport a = register_session(s, markers_only);
+  EXPECT_EQ(a.frames[1].status, "done") << a.frames[1].error;
+  EXPECT_GT(a.frames[1].align_residual_mm, 1.5);
+  EXPECT_EQ(a.frames[2].status, "done");  // nothing to tell it from the markers alone
+  EXPECT_EQ(a.frames[4].status, "failed");
+  EXPECT_NE(a.frames[4].error.find("exceeds"), std::string::npos) << a.frames[4].error;
+  SessionRegisterOptions one;
+  one.frames = "1";
+  const double markers_error = evaluate_registration(s, one).frames.at(0).align_error_mm;
+
+  std::filesystem::remove_all(t / "registered");
+  const SessionRegisterReport b = register_session(s);
+  EXPECT_EQ(b.frames[0].status, "done") << b.frames[0].error;
+  EXPECT_EQ(b.frames[1].status, "done") << b.frames[1].error;
+  EXPECT_EQ(b.frames[2].status, "failed");
+  EXPECT_NE(b.frames[2].error.find("disagree on the head's motion"), std::string::npos) << b.frames[2].error;
+  EXPECT_NE(b.frames[2].error.find("0002.ply"), std::string::npos) << b.frames[2].error;
+  EXPECT_EQ(b.frames[3].status, "failed");
+  EXPECT_NE(b.frames[3].error.find("hardly meets the base mesh"), std::string::npos) << b.frames[3].error;
+  EXPECT_EQ(b.frames[4].status, "failed");
+  const double scan_error = evaluate_registration(s, one).frames.at(0).align_error_mm;
+  EXPECT_LE(scan_error, 0.3);
+  EXPECT_LT(scan_error, 0.5 * markers_error);
 }
 
 TEST(Register, AKilledRunResumes) {

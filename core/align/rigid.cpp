@@ -183,7 +183,13 @@ ScanRefineResult refine_on_scan(const MatX3& base_V, const MatX3& base_N, const 
       pairs.push_back({q, c, n, r});
       resid.push_back(std::abs(r));
     }
-    if (pairs.size() < 50) break;
+    if (pairs.size() < 50) {
+      char buf[160];
+      std::snprintf(buf, sizeof buf, "the scan hardly meets the base mesh (%zu points within %.1f mm of it)", pairs.size(),
+                    o.max_distance_mm);
+      res.error = buf;
+      return res;
+    }
     std::vector<double> tmp = resid;
     std::nth_element(tmp.begin(), tmp.begin() + tmp.size() / 2, tmp.end());
     const double scale = std::max(o.min_scale_mm, 1.4826 * tmp[tmp.size() / 2]);
@@ -214,6 +220,16 @@ ScanRefineResult refine_on_scan(const MatX3& base_V, const MatX3& base_N, const 
   }
   res.rigid.R = Rm.transpose();
   res.rigid.T = -Rm.transpose() * tm;
+  char buf[160];
+  if (res.residual_mm > o.max_residual_mm) {
+    std::snprintf(buf, sizeof buf, "the rigid parts of the scan fit with a residual of %.2f mm, over %.2f mm", res.residual_mm,
+                  o.max_residual_mm);
+    res.error = buf;
+  } else if (res.trusted_fraction < o.min_trusted_fraction) {
+    std::snprintf(buf, sizeof buf, "only %.0f %% of the scan agrees on one rigid motion (%.0f %% needed)",
+                  100 * res.trusted_fraction, 100 * o.min_trusted_fraction);
+    res.error = buf;
+  }
   res.trusted_vertices.assign(base_V.rows(), 0);
   for (Eigen::Index i = 0; i < scan.rows(); i += stride) {
     const Vec3 q = Rm * Vec3(scan.row(i)) + tm;
@@ -221,6 +237,7 @@ ScanRefineResult refine_on_scan(const MatX3& base_V, const MatX3& base_N, const 
     const int v = tree.nearest(q, &d2);
     if (v >= 0 && std::abs(Vec3(base_N.row(v)).dot(q - Vec3(base_V.row(v)))) < 1.0 && d2 < 4.0) res.trusted_vertices[v] = 1;
   }
+  res.ok = res.error.empty();
   return res;
 }
 

@@ -36,7 +36,10 @@ struct AlignOptions {
   int ransac_trials = 300;       // triples tried (deterministic, seeded)
   double tukey_c = 4.0;          // Tukey cut-off in robust scales
   double min_scale_mm = 0.25;    // floor of the robust scale (marker noise)
-  double max_residual_mm = 1.5;  // a frame whose trusted RMS residual exceeds this is refused
+  double max_residual_mm = 4.0;  // a frame whose trusted RMS residual exceeds this is refused:
+                                 // a strong expression moves so many markers that a good fit
+                                 // reaches 3 mm; markers of another head or in other units go
+                                 // far beyond
   uint64_t seed = 1;
 };
 
@@ -58,14 +61,20 @@ AlignResult align_markers(const Layout& layout, const MarkerFrame& base, const M
 // ICP of the scan (scanner frame) against the base mesh (base frame), Tukey-weighted so
 // that what moved with the expression (brows, cheeks, mouth, jaw) drops out and the scalp,
 // ears, temples and nose bridge carry the fit. base_normals: #V by 3 unit normals.
+// ok=false with the reason when the scan does not confirm a motion: it hardly meets the
+// base mesh, its trusted residual is over the limit, or too little of it agrees.
 struct ScanRefineOptions {
   int iterations = 20;
   int stride = 4;                // use every stride-th scan point
   double max_distance_mm = 4.0;  // pairs farther apart are ignored
   double min_scale_mm = 0.35;    // floor of the robust scale (scan noise)
   double tukey_c = 3.0;
+  double max_residual_mm = 2.0;      // a fit whose trusted residual exceeds this is refused
+  double min_trusted_fraction = 0.5; // and one that less than this share of the scan carries
 };
 struct ScanRefineResult {
+  bool ok = false;
+  std::string error;             // why the scan does not confirm the motion
   RigidTransform rigid;
   double residual_mm = 0;        // RMS point-to-plane residual of the trusted pairs
   double trusted_fraction = 0;   // share of the used scan points that carried the fit

@@ -206,15 +206,31 @@ SessionRegisterReport register_session(const Session& s, const SessionRegisterOp
         if (!a.ok) throw Error(s.path(f.markers).string(), "alignment", a.error);
         const MatX3 raw = load_scan(s, f).V;
         if (raw.rows() == 0) throw Error(s.path(f.scan).string(), "scan", "the scan is empty");
+        for (Eigen::Index i = 0; i < raw.rows(); ++i)
+          if (!raw.row(i).allFinite()) throw Error(s.path(f.scan).string(), "point " + std::to_string(i), "non-finite coordinate");
         if (refine) {
           const ScanRefineResult sr = refine_on_scan(base.V, base_N, base_tree, raw, a.rigid, o.scan_refine);
+          if (!sr.ok) {
+            char buf[96];
+            std::snprintf(buf, sizeof buf, " (the markers' fit: residual %.2f mm)", a.residual_mm);
+            throw Error(s.path(f.scan).string(), "alignment", sr.error + buf);
+          }
+          // The scan's motion must still carry the markers it started from: a scan out of
+          // step with its markers (another frame, a shifted calibration) is not aligned.
+          double sq = 0;
+          for (int m : a.trusted) sq += (sr.rigid.apply(Vec3(base_markers.P.row(m))) - Vec3(markers[k].P.row(m))).squaredNorm();
+          const double off = std::sqrt(sq / std::max<size_t>(1, a.trusted.size()));
+          if (off > o.align.max_residual_mm) {
+            char buf[200];
+            std::snprintf(buf, sizeof buf, "the scan and the markers disagree on the head's motion: under the scan's fit the "
+                          "trusted markers are %.2f mm off (limit %.2f mm)", off, o.align.max_residual_mm);
+            throw Error(s.path(f.scan).string(), "alignment", buf);
+          }
           a.rigid = sr.rigid;
           fr.scan_residual_mm = sr.residual_mm;
           fr.trusted_scan = sr.trusted_fraction;
         }
         const MatX3 scan = a.rigid.to_base(raw);
-        for (Eigen::Index i = 0; i < scan.rows(); ++i)
-          if (!scan.row(i).allFinite()) throw Error(s.path(f.scan).string(), "point " + std::to_string(i), "non-finite coordinate");
         MarkerFrame mb = markers[k];
         mb.P = a.rigid.to_base(mb.P);
         const RegisterResult r = solver.fit(scan, a.rigid.to_base(Vec3(Vec3::Zero())), mb);

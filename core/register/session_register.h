@@ -17,7 +17,8 @@ struct SessionRegisterOptions {
   AlignOptions align;                  // mode Robust (default) or References (the paper)
   bool learn_rigidity = true;          // robust mode: learn which markers are rigid from the session
   bool refine_on_scan = true;          // robust mode: refine on the rigid parts of the scan (ICP)
-  ScanRefineOptions scan_refine;
+  ScanRefineOptions scan_refine;       // its limits, and align.max_residual_mm for the markers
+                                       // under the scan's fit, decide whether a frame is aligned
   RegisterOptions fit;
   int jobs = 0;                        // worker threads (0 = all cores)
   std::vector<std::string> sequences;  // empty = all
