@@ -52,14 +52,16 @@ int untangle_faces(MatX3& X, const MatX3& reference, const MatX3i& F, double mar
     const Vec3 a = X.row(F(f, 0)), b = X.row(F(f, 1)), c = X.row(F(f, 2));
     return (b - a).cross(c - a).dot(n[f]);
   };
-  std::vector<int> moved;
+  int moved = 0;
   std::vector<uint8_t> touched(X.rows(), 0);
   for (int round = 0; round < max_rounds; ++round) {
     bool any = false;
     for (Eigen::Index f = 0; f < nf; ++f) {
-      const double s = signed_area(f);
-      if (s > 0 && !(round > 0 && s < 0.9 * target[f] && (touched[F(f, 0)] || touched[F(f, 1)] || touched[F(f, 2)]))) continue;
       if (n[f].isZero()) continue;
+      const double s = signed_area(f);
+      const bool turned = s <= 0;
+      const bool left_thin = s < 0.9 * target[f] && (touched[F(f, 0)] || touched[F(f, 1)] || touched[F(f, 2)]);  // by a repair
+      if (!turned && !left_thin) continue;
       const Vec3 p[3] = {X.row(F(f, 0)), X.row(F(f, 1)), X.row(F(f, 2))};
       Vec3 g[3];
       double gg = 0;
@@ -71,14 +73,14 @@ int untangle_faces(MatX3& X, const MatX3& reference, const MatX3i& F, double mar
       const double step = (target[f] - s) / gg;
       for (int k = 0; k < 3; ++k) {
         X.row(F(f, k)) += (step * g[k]).transpose();
-        if (!touched[F(f, k)]) moved.push_back(F(f, k));
+        moved += !touched[F(f, k)];
         touched[F(f, k)] = 1;
       }
       any = true;
     }
     if (!any) break;
   }
-  return static_cast<int>(moved.size());
+  return moved;
 }
 
 // Rows of weights such that (B X) are the bound points' positions for vertices X. Each
