@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Regenerates the README's pictures with `facerig render` (so they stay true).
+# Regenerates the README's pictures with `facerig render`, `select` and `evaluate` (so they
+# stay true); the editor screenshot comes from the GUI test (tests/test_gui.cpp).
 set -euo pipefail
 exe=${1:-build/bin/facerig}
 out=docs/images
@@ -10,3 +11,12 @@ trap 'rm -rf "$tmp"' EXIT
 "$exe" synth --out "$tmp/s" --seed 3 --sequences 1 --frames 8 --labels "smile with open mouth" 2>/dev/null
 "$exe" render "$tmp/s" --sequence brows_eyes --frame 7 --scan --view left --size 600x600 --out "$out/scan.png"
 "$exe" render "$tmp/s" --sequence brows_eyes --frame 7 --heatmap displacement --heat-max 10 --size 600x600 --out "$out/heatmap.png"
+# The search and evaluation charts, from the default session (400 frames, seed 1): about
+# four minutes on two cores. The README's search and evaluation figures are these runs'.
+"$exe" synth --out "$tmp/d" 2>/dev/null
+"$exe" register "$tmp/d" 2>/dev/null
+"$exe" register-eval "$tmp/d"
+"$exe" select "$tmp/d" --out "$tmp/d/search" 2>/dev/null
+cp "$tmp/d/search/best_by_points.svg" "$out/search.svg"
+"$exe" evaluate "$tmp/d" --controls inner_brows,cheeks,lip_corners --C 30 --gamma 0.0105 --out "$tmp/d/evaluation" 2>/dev/null
+cp "$tmp/d/evaluation/labels.svg" "$out/evaluation.svg"
