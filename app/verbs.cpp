@@ -294,14 +294,16 @@ int run_render(const Args& a) {
   ro.flat = a.has("flat");
   ro.heat_max_mm = static_cast<float>(a.get_double("heat-max", ro.heat_max_mm));
   const std::string heat = a.get("heatmap");
-  if (!heat.empty() && heat != "displacement" && heat != "error")
-    throw Error("", "--heatmap", "'" + heat + "' is not a heatmap (displacement or error)");
+  if (!heat.empty() && heat != "displacement" && heat != "error" && heat != "trusted")
+    throw Error("", "--heatmap", "'" + heat + "' is not a heatmap (displacement, error or trusted)");
   ui::SceneOptions so;
   so.handles = a.has("handles");
   so.scan = a.has("scan");
   so.displacement = heat == "displacement";
   so.error = heat == "error";
-  ro.heatmap = so.displacement || so.error;
+  so.trusted = heat == "trusted";
+  ro.heatmap = so.displacement || so.error || so.trusted;
+  if (so.trusted) ro.heat_max_mm = 1;  // a mask: 1 trusted, 0 not
   const std::string input = a.positional().empty() ? "" : a.positional()[0];
   std::error_code ec;
   ui::Scene scene;
@@ -449,6 +451,7 @@ const std::vector<Verb>& verbs() {
        "  --scan              draw the frame's scan points over its mesh\n"
        "  --heatmap displacement   colour by distance from the base mesh (mm)\n"
        "  --heatmap error     colour a registered frame by its distance to the truth (mm)\n"
+       "  --heatmap trusted   a registered frame's parts that the rigid alignment trusted (red)\n"
        "  --heat-max MM       top of the colour scale (default 5)\n"
        "  --wireframe, --flat shading options\n",
        run_render, {"handles", "scan", "wireframe", "flat"}},

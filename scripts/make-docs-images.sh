@@ -11,6 +11,8 @@ trap 'rm -rf "$tmp"' EXIT
 "$exe" synth --out "$tmp/s" --seed 3 --sequences 1 --frames 8 --labels "smile with open mouth" 2>/dev/null
 "$exe" render "$tmp/s" --sequence brows_eyes --frame 7 --scan --view left --size 600x600 --out "$out/scan.png"
 "$exe" render "$tmp/s" --sequence brows_eyes --frame 7 --heatmap displacement --heat-max 10 --size 600x600 --out "$out/heatmap.png"
+"$exe" register "$tmp/s" --frames 7 2>/dev/null
+"$exe" render "$tmp/s" --sequence brows_eyes --frame 7 --heatmap trusted --view three-quarter --size 600x600 --out "$out/trusted.png"
 # The search and evaluation charts, from the default session (400 frames, seed 1): about
 # four minutes on two cores. The README's search and evaluation figures are these runs'.
 "$exe" synth --out "$tmp/d" 2>/dev/null

@@ -153,6 +153,33 @@ TEST(Register, ShortSequenceMeetsTheAccuracyTargets) {
   EXPECT_LE(ev.all_mean_mm, 0.5);
   EXPECT_EQ(ev.flipped_vs_base, 0);  // the widest frame turned its lip-corner slivers before the untangle
   EXPECT_TRUE(std::filesystem::exists(t / "registered/report.csv"));
+  // The record says which parts of the head carried the alignment: in the widest-open
+  // mouth the jaw moved and is not trusted, the scalp above the brows is.
+  const Mesh base = load_base_mesh(s);
+  const MarkerFrame bm = load_base_markers(s);
+  int widest = 0;
+  double widest_drop = -1;
+  const int chin = s.layout.index_of("chin");
+  for (int k = 0; k < 6; ++k) {
+    const Frame& f = s.sequences[0].frames[k];
+    if (f.label != "open mouth wide") continue;
+    const double drop = (RigidTransform::from(*f.rigid).to_base(Vec3(load_markers(s, f).P.row(chin))) - Vec3(bm.P.row(chin))).norm();
+    if (drop > widest_drop) { widest_drop = drop; widest = k; }
+  }
+  ASSERT_GT(widest_drop, 5.0);
+  const RegisteredFrame reg = load_registered(s, s.sequences[0].name, widest);
+  ASSERT_EQ(reg.trusted_scan.size(), static_cast<size_t>(base.num_vertices()));
+  const Vec3 brow = 0.5 * (Vec3(bm.P.row(s.layout.index_of("brow_inner_L"))) + Vec3(bm.P.row(s.layout.index_of("brow_inner_R"))));
+  auto trusted_share = [&](auto&& inside) {
+    int in = 0, tr = 0;
+    for (int v = 0; v < base.num_vertices(); ++v)
+      if (inside(Vec3(base.V.row(v)))) { ++in; tr += reg.trusted_scan[v]; }
+    return in ? double(tr) / in : -1.0;
+  };
+  const double jaw = trusted_share([&](const Vec3& p) { return (p - Vec3(bm.P.row(chin))).norm() < 10; });
+  const double scalp = trusted_share([&](const Vec3& p) { return p.y() > brow.y() + 40 && p.z() > brow.z() - 60; });
+  EXPECT_LT(jaw, 0.2);
+  EXPECT_GT(scalp, 0.5);
   // The registered mesh is in base vertex order: it reads back with the base's size.
   EXPECT_EQ(read_mesh(registered_mesh_path(s, s.sequences[0].name, 3)).num_vertices(), load_base_mesh(s).num_vertices());
 }

@@ -128,6 +128,26 @@ TEST_F(Render, ScanOverItsRegisteredMesh) {
   EXPECT_TRUE(matches_golden(ui::render_offscreen(scene, kSize, kSize, "left", ro), "scan_over_registered"));
 }
 
+TEST_F(Render, TrustedHeatmapIsTheRegistrationsMask) {
+  TempDir t;
+  const Session reg = registered_copy(t / "s");
+  ui::SceneOptions so;
+  so.trusted = true;
+  const auto scene = ui::session_frame_scene(reg, 0, kPosedFrame, so);
+  ASSERT_TRUE(scene.scalar.has_value());
+  const std::vector<uint8_t> mask = load_registered(reg, reg.sequences[0].name, kPosedFrame).trusted_scan;
+  ASSERT_EQ(static_cast<size_t>(scene.scalar->size()), mask.size());
+  int ones = 0;
+  for (size_t v = 0; v < mask.size(); ++v) {
+    EXPECT_EQ((*scene.scalar)[v], mask[v] ? 1.0 : 0.0);
+    ones += mask[v];
+  }
+  EXPECT_GT(ones, 0);
+  EXPECT_LT(ones, static_cast<int>(mask.size()));
+  // A frame nobody registered has nothing to show.
+  EXPECT_TRUE(throws_error([&] { ui::session_frame_scene(*session_, 0, kPosedFrame, so); }, {"needs a registered frame"}));
+}
+
 // The comparison must catch what goes wrong: another pose, another camera, broken shading.
 TEST_F(Render, ComparisonCatchesPoseCameraAndShadingChanges) {
   if (std::getenv("FACERIG_UPDATE_GOLDENS")) GTEST_SKIP() << "updating goldens";

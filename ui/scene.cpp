@@ -66,9 +66,13 @@ Scene session_frame_scene(const Session& s, int si, int fi, const SceneOptions& 
       const MatX3 V = rigid->to_base(reg.rigid.apply(reg.V));
       scene.scalar = (V - load_truth(s, f).V).rowwise().norm();
     }
+    if (o.trusted) {
+      if (reg.trusted_scan.empty()) throw Error(file, "registered", "this frame was aligned without the scan: nothing to show as trusted");
+      scene.scalar = Eigen::Map<const Eigen::Matrix<uint8_t, Eigen::Dynamic, 1>>(reg.trusted_scan.data(), reg.trusted_scan.size()).cast<double>();
+    }
     rigid = reg.rigid;
   } else {
-    if (o.error) throw Error(file, "registered", "an error heatmap needs a registered frame (run facerig register)");
+    if (o.error || o.trusted) throw Error(file, "registered", "this heatmap needs a registered frame (run facerig register)");
     scene.V = f.truth.empty() ? base.V : load_truth(s, f).V;
     if (!rigid && (o.handles || o.scan)) {  // a real capture, not yet registered: the markers' fit
       const AlignResult a = align_markers(s.layout, load_base_markers(s), load_markers(s, f));

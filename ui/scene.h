@@ -25,6 +25,7 @@ struct SceneOptions {
   bool scan = false;          // the frame's scan points (moved into the base frame)
   bool displacement = false;  // heatmap of the distance from the base mesh
   bool error = false;         // heatmap of the registered mesh's distance to truth
+  bool trusted = false;       // heatmap (1/0) of the vertices the scan's rigid alignment trusted
 };
 // The bundled sample face (face area of the neutral head).
 Scene sample_face_scene(const SceneOptions& o = {});

@@ -231,7 +231,7 @@ ScanRefineResult refine_on_scan(const MatX3& base_V, const MatX3& base_N, const 
     res.error = buf;
   }
   res.trusted_vertices.assign(base_V.rows(), 0);
-  for (Eigen::Index i = 0; i < scan.rows(); i += stride) {
+  for (Eigen::Index i = 0; i < scan.rows(); ++i) {  // every point: the mask is the frame's report
     const Vec3 q = Rm * Vec3(scan.row(i)) + tm;
     double d2;
     const int v = tree.nearest(q, &d2);

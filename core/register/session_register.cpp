@@ -73,6 +73,15 @@ RegisteredFrame load_registered(const Session& s, const std::string& seq, int fr
   for (int k = 0; k < 12; ++k) m(k / 4, k % 4) = j["rigid"][k].get<double>();
   r.rigid = RigidTransform::from(m);
   r.V = read_mesh(registered_mesh_path(s, seq, frame)).V;
+  if (j.contains("trusted_scan_vertices")) {
+    r.trusted_scan.assign(r.V.rows(), 0);
+    for (const auto& range : j["trusted_scan_vertices"]) {
+      if (!range.is_array() || range.size() != 2) throw Error(rp.string(), "trusted_scan_vertices", "not a list of [first, last] ranges");
+      const long a = range[0].get<long>(), b = range[1].get<long>();
+      if (a < 0 || b < a || b >= r.V.rows()) throw Error(rp.string(), "trusted_scan_vertices", "range out of the mesh's vertices");
+      std::fill(r.trusted_scan.begin() + a, r.trusted_scan.begin() + b + 1, 1);
+    }
+  }
   return r;
 }
 
@@ -205,6 +214,7 @@ SessionRegisterReport register_session(const Session& s, const SessionRegisterOp
         AlignResult a = align[k];
         if (!a.ok) throw Error(s.path(f.markers).string(), "alignment", a.error);
         const MatX3 raw = load_scan(s, f).V;
+        std::vector<uint8_t> trusted_vertices;
         if (raw.rows() == 0) throw Error(s.path(f.scan).string(), "scan", "the scan is empty");
         for (Eigen::Index i = 0; i < raw.rows(); ++i)
           if (!raw.row(i).allFinite()) throw Error(s.path(f.scan).string(), "point " + std::to_string(i), "non-finite coordinate");
@@ -229,6 +239,7 @@ SessionRegisterReport register_session(const Session& s, const SessionRegisterOp
           a.rigid = sr.rigid;
           fr.scan_residual_mm = sr.residual_mm;
           fr.trusted_scan = sr.trusted_fraction;
+          trusted_vertices = sr.trusted_vertices;
         }
         const MatX3 scan = a.rigid.to_base(raw);
         MarkerFrame mb = markers[k];
@@ -257,6 +268,16 @@ SessionRegisterReport register_session(const Session& s, const SessionRegisterOp
         j["align_residual_mm"] = a.residual_mm;
         j["scan_residual_mm"] = fr.scan_residual_mm;
         j["trusted_scan_fraction"] = fr.trusted_scan;
+        if (!trusted_vertices.empty()) {  // which parts of the head carried the alignment, as vertex ranges
+          json ranges = json::array();
+          for (size_t v = 0; v < trusted_vertices.size(); ++v)
+            if (trusted_vertices[v] && (v == 0 || !trusted_vertices[v - 1])) {
+              size_t e = v;
+              while (e + 1 < trusted_vertices.size() && trusted_vertices[e + 1]) ++e;
+              ranges.push_back({v, e});
+            }
+          j["trusted_scan_vertices"] = ranges;
+        }
         j["trusted"] = json::array();
         for (int t : a.trusted) j["trusted"].push_back(s.layout.markers[t].name);
         j["data_residual_mm"] = r.data_residual_mm;

@@ -64,6 +64,9 @@ SessionRegisterReport register_session(const Session& s, const SessionRegisterOp
 struct RegisteredFrame {
   MatX3 V;
   RigidTransform rigid;
+  // Per base vertex: 1 where the scan's rigid refinement trusted it (the parts that stayed
+  // rigid in this frame); empty when the frame was aligned without the scan.
+  std::vector<uint8_t> trusted_scan;
 };
 bool has_registered(const Session& s, const std::string& seq, int frame);
 RegisteredFrame load_registered(const Session& s, const std::string& seq, int frame);
