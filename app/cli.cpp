@@ -1,6 +1,7 @@
 #include "app/cli.h"
 
 #include <charconv>
+#include <cmath>
 #include <cstdio>
 #include <unistd.h>
 
@@ -43,6 +44,30 @@ double Args::get_double(const std::string& name, double fallback) const {
   auto [p, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
   if (ec != std::errc() || p != s.data() + s.size()) throw Error("", "--" + name, "'" + s + "' is not a number");
   return v;
+}
+
+std::vector<double> Args::get_doubles(const std::string& name) const {
+  std::vector<double> out;
+  const std::string s = get(name);
+  size_t at = 0;
+  while (at <= s.size()) {
+    const size_t comma = std::min(s.find(',', at), s.size());
+    const std::string item = s.substr(at, comma - at);
+    double v = 0;
+    auto [p, ec] = std::from_chars(item.data(), item.data() + item.size(), v);
+    if (item.empty() || ec != std::errc() || p != item.data() + item.size() || !std::isfinite(v))
+      throw Error("", "--" + name, "'" + item + "' is not a number (in '" + s + "')");
+    out.push_back(v);
+    at = comma + 1;
+  }
+  return out;
+}
+
+Eigen::Vector3d Args::get_vec3(const std::string& name, const Eigen::Vector3d& fallback) const {
+  if (!has(name)) return fallback;
+  const std::vector<double> v = get_doubles(name);
+  if (v.size() != 3) throw Error("", "--" + name, "expected three numbers x,y,z (got '" + get(name) + "')");
+  return {v[0], v[1], v[2]};
 }
 
 long Args::get_int(const std::string& name, long fallback) const {

@@ -1,5 +1,6 @@
 // A small argument parser and the verb table of the facerig command line.
 #pragma once
+#include <Eigen/Core>
 #include <functional>
 #include <map>
 #include <optional>
@@ -18,6 +19,9 @@ public:
   std::string get(const std::string& name, const std::string& fallback = "") const;
   double get_double(const std::string& name, double fallback) const;
   long get_int(const std::string& name, long fallback) const;
+  // "a,b,c": every item a finite number, or Error naming the option and the item.
+  std::vector<double> get_doubles(const std::string& name) const;
+  Eigen::Vector3d get_vec3(const std::string& name, const Eigen::Vector3d& fallback) const;
   const std::vector<std::string>& positional() const { return pos_; }
   bool help() const { return has("help") || has("h"); }
   // Throws facerig::Error for options not in `known`.

@@ -41,7 +41,8 @@ int run_make_sample(const Args& a) {
 int run_synth(const Args& a) {
   a.allow_only({"out", "seed", "sequences", "frames", "fps", "identity-scale", "head-rotation", "head-translation",
                 "marker-noise", "miss-rate", "spacing", "noise", "holes", "outliers", "distance", "max-angle",
-                "grid-mesh", "no-truth", "labels", "layout", "layout-markers", "hole-size"});
+                "grid-mesh", "no-truth", "labels", "layout", "layout-markers", "hole-size", "intensity",
+                "camera-position", "camera-direction", "camera-up", "projection"});
   if (!a.has("out")) throw Error("", "--out", "required: the session folder to write");
   SynthOptions o;
   o.seed = static_cast<uint64_t>(a.get_int("seed", static_cast<long>(o.seed)));
@@ -62,6 +63,14 @@ int run_synth(const Args& a) {
   o.scanner.distance_mm = a.get_double("distance", o.scanner.distance_mm);
   o.scanner.max_angle_deg = a.get_double("max-angle", o.scanner.max_angle_deg);
   o.scanner.grid_mesh = a.has("grid-mesh");
+  o.intensity = a.get_double("intensity", o.intensity);
+  o.camera_position = a.get_vec3("camera-position", o.camera_position);
+  o.camera_direction = a.get_vec3("camera-direction", o.camera_direction);
+  o.camera_up = a.get_vec3("camera-up", o.camera_up);
+  const std::string proj = a.get("projection", "perspective");
+  if (proj != "perspective" && proj != "orthographic")
+    throw Error("", "--projection", "'" + proj + "' is not a projection (perspective or orthographic)");
+  o.scanner.orthographic = proj == "orthographic";
   o.truth = !a.has("no-truth");
   if (a.has("labels")) o.labels = split_list(a.get("labels"));
   for (const auto& l : o.labels) expression_preset(l);  // unknown labels fail before any work
@@ -85,9 +94,18 @@ SessionRegisterOptions register_options(const Args& a) {
   if (a.has("sequences")) o.sequences = split_list(a.get("sequences"));
   o.frames = a.get("frames");
   if (a.has("stiffness")) {
-    o.fit.stiffness.clear();
-    for (const auto& v : split_list(a.get("stiffness"))) o.fit.stiffness.push_back(std::stod(v));
+    o.fit.stiffness = a.get_doubles("stiffness");
     if (o.fit.stiffness.empty()) throw Error("", "--stiffness", "give one weight a level, coarse to fine, e.g. 40,15,8,6,4");
+    for (double v : o.fit.stiffness)
+      if (!(v > 0)) throw Error("", "--stiffness", "every weight must be positive");
+  }
+  if (a.has("shard")) {
+    int k = 0, n = 0;
+    char tail = 0;
+    if (std::sscanf(a.get("shard").c_str(), "%d/%d%c", &k, &n, &tail) != 2 || n < 1 || k < 1 || k > n)
+      throw Error("", "--shard", "'" + a.get("shard") + "' is not K/N with 1 <= K <= N (e.g. 3/16)");
+    o.shard = k - 1;
+    o.shards = n;
   }
   const std::string mode = a.get("align", "robust");
   if (mode == "references") o.align.mode = AlignMode::References;
@@ -96,14 +114,15 @@ SessionRegisterOptions register_options(const Args& a) {
 }
 
 int run_register(const Args& a) {
-  a.allow_only({"jobs", "sequences", "frames", "align", "stiffness"});
+  a.allow_only({"jobs", "sequences", "frames", "align", "stiffness", "shard"});
   if (a.positional().empty()) throw Error("", "SESSION", "name the session folder (see 'facerig register --help')");
   const Session s = read_session(a.positional()[0]);
-  const SessionRegisterReport r = register_session(s, register_options(a), [](int d, int t) { progress("register frames", d, t); });
-  for (const auto& f : r.frames)
-    if (f.status == "failed") std::fprintf(stderr, "  %s frame %d: %s\n", f.sequence.c_str(), f.frame, f.error.c_str());
-  std::fprintf(stderr, "registered %d frame(s), kept %d finished earlier, %d failed; report: %s\n", r.done, r.kept, r.failed,
-               (s.dir / "registered" / "report.csv").string().c_str());
+  const SessionRegisterOptions o = register_options(a);
+  const SessionRegisterReport r = register_session(s, o, [](int d, int t) { progress("register frames", d, t); });
+  const std::string report = o.shards > 1 ? "report-" + std::to_string(o.shard + 1) + "-of-" + std::to_string(o.shards) + ".csv" : "report.csv";
+  std::fprintf(stderr, "%s", describe_register_report(r).c_str());
+  std::fprintf(stderr, "registered %d frame(s), kept %d finished earlier, %d refused; report: %s\n", r.done, r.kept, r.failed,
+               (s.dir / "registered" / report).string().c_str());
   if (!r.trusted_markers.empty()) std::fprintf(stderr, "alignment trusted %zu rigid markers\n", r.trusted_markers.size());
   return r.failed > 0 && r.done + r.kept == 0 ? 1 : 0;
 }

@@ -28,15 +28,15 @@ static void BM_RegisterFrame(benchmark::State& st) {
   const Frame& f = s.sequences[0].frames[7];
   const MatX3 scan = load_scan(s, f).V;
   const MarkerFrame mk = load_markers(s, f);
-  const TemplateRegistration solver(base, bm);
-  const MatX3 N = vertex_normals(base.V, base.F);
-  const KdTree tree(base.V);
+  const FrameRegistrar registrar(base, bm);
+  Mesh scan_mesh;
+  scan_mesh.V = scan;
   for (auto _ : st) {
-    const AlignResult a = align_markers(s.layout, bm, mk);
-    const ScanRefineResult r = refine_on_scan(base.V, N, tree, scan, a.rigid);
-    MarkerFrame mb = mk;
-    mb.P = r.rigid.to_base(mb.P);
-    benchmark::DoNotOptimize(solver.fit(r.rigid.to_base(scan), r.rigid.to_base(Vec3(Vec3::Zero())), mb));
+    FrameAlignInput in;
+    in.marker_fit = align_markers(s.layout, bm, mk);
+    const FrameResult r = registrar.run(scan_mesh, mk, in);
+    if (r.report.status != "done") st.SkipWithError(r.report.error.c_str());
+    benchmark::DoNotOptimize(r.V.data());
   }
   st.counters["scan_points"] = static_cast<double>(scan.rows());
   std::filesystem::remove_all(dir);

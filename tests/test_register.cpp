@@ -10,6 +10,7 @@
 #include "core/io/mesh_io.h"
 #include "core/register/session_register.h"
 #include "core/synth/synth.h"
+#include <nlohmann/json.hpp>
 #include "test_util.h"
 
 using namespace facerig;
@@ -30,16 +31,18 @@ Layout markers_only_layout(int n) {
   return l;
 }
 
-void make_session(const std::filesystem::path& dir, int frames, const std::vector<std::string>& labels, uint64_t seed = 5) {
-  const FaceModel model = load_face_model(asset_dir() / "ict-face");
+void make_session(const std::filesystem::path& dir, int frames, const std::vector<std::string>& labels, uint64_t seed = 5,
+                  SynthOptions o = {}) {
+  static const FaceModel model = load_face_model(asset_dir() / "ict-face");
   const Layout layout = read_layout(asset_dir() / "layout.json");
-  SynthOptions o;
   o.seed = seed;
   o.sequences = 1;
   o.frames = frames;
   o.labels = labels;
   synthesize_session(model, layout, read_markers(asset_dir() / "sample_markers.csv", layout), dir, o);
 }
+
+double mean_distance(const MatX3& A, const MatX3& B) { return (A - B).rowwise().norm().mean(); }
 
 }  // namespace
 
@@ -253,9 +256,11 @@ TEST(Register, TheScanDecidesWhetherAFrameIsAligned) {
   const SessionRegisterReport a = register_session(s, markers_only);
   EXPECT_EQ(a.frames[1].status, "done") << a.frames[1].error;
   EXPECT_GT(a.frames[1].align_residual_mm, 1.5);
-  EXPECT_EQ(a.frames[2].status, "done");  // nothing to tell it from the markers alone
+  // Even without the scan's rigid fit, markers that do not lie on their scan tell.
+  EXPECT_EQ(a.frames[2].status, "failed");
+  EXPECT_NE(a.frames[2].error.find("off the scan's surface"), std::string::npos) << a.frames[2].error;
   EXPECT_EQ(a.frames[4].status, "failed");
-  EXPECT_NE(a.frames[4].error.find("exceeds"), std::string::npos) << a.frames[4].error;
+  EXPECT_NE(a.frames[4].error.find("units"), std::string::npos) << a.frames[4].error;
   SessionRegisterOptions one;
   one.frames = "1";
   const double markers_error = evaluate_registration(s, one).frames.at(0).align_error_mm;
@@ -270,6 +275,7 @@ TEST(Register, TheScanDecidesWhetherAFrameIsAligned) {
   EXPECT_EQ(b.frames[3].status, "failed");
   EXPECT_NE(b.frames[3].error.find("hardly meets the base mesh"), std::string::npos) << b.frames[3].error;
   EXPECT_EQ(b.frames[4].status, "failed");
+  EXPECT_NE(b.frames[4].error.find("not in the session's units"), std::string::npos) << b.frames[4].error;
   const double scan_error = evaluate_registration(s, one).frames.at(0).align_error_mm;
   EXPECT_LE(scan_error, 0.3);
   EXPECT_LT(scan_error, 0.5 * markers_error);
@@ -302,4 +308,164 @@ TEST(Register, AKilledRunResumes) {
   for (int f = 0; f < 6; ++f) EXPECT_NO_THROW(load_registered(s, s.sequences[0].name, f));
   for (const auto& e : std::filesystem::directory_iterator(t / "registered" / s.sequences[0].name))
     EXPECT_EQ(e.path().filename().string().find(".tmp"), std::string::npos) << e.path();
+}
+
+// Nothing may depend on where the scanner was: the same capture written in another frame
+// (the camera 600 mm up the z axis, turned 90 degrees about the vertical, both) registers
+// to the same meshes in the base frame. synth places the scanner after simulating, so the
+// three sessions hold exactly the first one's scans and markers moved rigidly.
+TEST(Register, TheSameCaptureInAnyScannerFrameRegistersTheSame) {
+  TempDir t;
+  const std::vector<std::string> labels = {"smile with open mouth"};
+  make_session(t / "own", 4, labels);
+  struct Placement { Vec3 position, direction; };
+  const std::vector<Placement> placements = {
+      {Vec3(0, 0, 600), Vec3(0, 0, -1)},    // translated: the head at the frame's origin
+      {Vec3::Zero(), Vec3(-1, 0, 0)},       // turned 90 degrees about the vertical
+      {Vec3(600, 0, 0), Vec3(-1, 0, 0)},    // both
+  };
+  const Session own = read_session(t / "own");
+  register_session(own);
+  for (size_t p = 0; p < placements.size(); ++p) {
+    SynthOptions o;
+    o.camera_position = placements[p].position;
+    o.camera_direction = placements[p].direction;
+    const auto dir = t / ("placed" + std::to_string(p));
+    make_session(dir, 4, labels, 5, o);
+    const Session s = read_session(dir);
+    // The scans really are elsewhere: the first point moved by the placement.
+    EXPECT_GT((load_scan(s, s.sequences[0].frames[0]).V.row(0) - load_scan(own, own.sequences[0].frames[0]).V.row(0)).norm(), 100);
+    const SessionRegisterReport rep = register_session(s);
+    ASSERT_EQ(rep.done, 4) << describe_register_report(rep);
+    for (int f = 0; f < 4; ++f) {
+      const RegisteredFrame a = load_registered(own, own.sequences[0].name, f), b = load_registered(s, s.sequences[0].name, f);
+      EXPECT_LE(mean_distance(a.V, b.V), 0.02) << "placement " << p << " frame " << f;
+    }
+    const RegistrationEval ev = evaluate_registration(s);
+    EXPECT_LE(ev.covered_mean_mm, 0.35) << "placement " << p;
+  }
+}
+
+// The peaks of the strongest expressions are what a rig needs most: none is refused, and
+// they meet the accuracy targets. Markers that ride the expression are decided per frame.
+TEST(Register, StrongExpressionsAreKeptAndAccurate) {
+  TempDir t;
+  SynthOptions o;
+  o.intensity = 1.4;
+  o.camera_position = Vec3(250, -400, 1800);
+  o.camera_direction = Vec3(0.1, 0.2, -1);
+  make_session(t.path(), 10, {"smile", "wrinkle nose", "raise both cheeks"}, 9, o);
+  const Session s = read_session(t.path());
+  const SessionRegisterReport rep = register_session(s);
+  EXPECT_EQ(rep.failed, 0) << describe_register_report(rep);
+  EXPECT_EQ(rep.done, 10);
+  ASSERT_EQ(rep.sequences.size(), 1u);
+  EXPECT_EQ(rep.sequences[0].registered, 10);
+  const RegistrationEval ev = evaluate_registration(s);
+  EXPECT_LE(ev.align_mean_mm, 0.25);
+  EXPECT_LE(ev.covered_mean_mm, 0.30);
+  EXPECT_LE(ev.covered_p95_mm, 0.8);
+  EXPECT_LE(ev.all_mean_mm, 0.35);
+  EXPECT_EQ(ev.flipped_vs_base, 0);
+  // Every record carries its quality figures.
+  const nlohmann::json j = nlohmann::json::parse(read_text(registered_record_path(s, s.sequences[0].name, 5)));
+  EXPECT_TRUE(j.contains("flags"));
+  EXPECT_GT(j.at("rigid_markers").get<int>(), 0);
+  EXPECT_LT(j.at("marker_scan_mm").get<double>(), 1.0);
+}
+
+// Refuse only what cannot be aligned; flag what deserves a look.
+TEST(Register, FramesWithTooFewMarkersOrOtherUnitsAreHandledAndSaySo) {
+  TempDir t;
+  make_session(t.path(), 5, {"raise both brows"});
+  const Session s = read_session(t.path());
+  const auto& fr = s.sequences[0].frames;
+  // Frame 1: every marker lost; the scan still shows the head.
+  write_markers(t / fr[1].markers, s.layout, MarkerFrame::unseen(static_cast<int>(s.layout.markers.size())));
+  // Frame 3: the scan written in cm in a session in mm.
+  Mesh scan = load_scan(s, fr[3]);
+  scan.V /= 10;
+  write_mesh(t / fr[3].scan, scan);
+  const SessionRegisterReport rep = register_session(s);
+  EXPECT_EQ(rep.frames[1].status, "done") << rep.frames[1].error;
+  EXPECT_NE(std::find(rep.frames[1].flags.begin(), rep.frames[1].flags.end(), std::string(flag::kNoMarkerAlignment)),
+            rep.frames[1].flags.end());
+  EXPECT_EQ(rep.frames[3].status, "failed");
+  EXPECT_NE(rep.frames[3].error.find("units"), std::string::npos) << rep.frames[3].error;
+  EXPECT_NE(rep.frames[3].error.find("0003.ply"), std::string::npos) << rep.frames[3].error;
+  const std::string summary = describe_register_report(rep);
+  EXPECT_NE(summary.find("REFUSED 3"), std::string::npos) << summary;
+  EXPECT_NE(summary.find("flagged 1"), std::string::npos) << summary;
+  SessionRegisterOptions one;
+  one.frames = "1";
+  EXPECT_LE(evaluate_registration(s, one).frames.at(0).align_error_mm, 0.3);
+  EXPECT_NE(read_text(t / "registered/report.csv").find(flag::kNoMarkerAlignment), std::string::npos);
+}
+
+// A scan that is a mesh from another tool: holes, a non-manifold fan, unreferenced
+// vertices, degenerate and inconsistently wound triangles. It registers like the cloud.
+TEST(Register, MeshScansWithDefectsRegister) {
+  TempDir t;
+  SynthOptions o;
+  o.scanner.grid_mesh = true;
+  make_session(t.path(), 2, {"smile"}, 5, o);
+  const Session s = read_session(t.path());
+  Mesh scan = load_scan(s, s.sequences[0].frames[1]);
+  ASSERT_GT(scan.num_faces(), 1000);
+  const Eigen::Index nv = scan.V.rows(), nf = scan.F.rows();
+  scan.V.conservativeResize(nv + 3, 3);
+  scan.V.row(nv) << 0, 0, 0;  // unreferenced, at the scanner's origin
+  scan.V.row(nv + 1) = scan.V.row(10);
+  scan.V.row(nv + 2) = scan.V.row(10);
+  scan.F.conservativeResize(nf + 4, 3);
+  scan.F.row(nf) << scan.F(0, 0), scan.F(0, 1), scan.F(0, 1);    // degenerate
+  scan.F.row(nf + 1) << scan.F(5, 0), scan.F(5, 1), static_cast<int>(nv + 1);  // a third face on edge 5
+  scan.F.row(nf + 2) << scan.F(5, 1), scan.F(5, 0), static_cast<int>(nv + 2);  // and a fourth
+  scan.F.row(nf + 3) << scan.F(7, 0), scan.F(7, 0), scan.F(7, 0);
+  for (Eigen::Index f = 0; f < nf; f += 2) std::swap(scan.F(f, 1), scan.F(f, 2));  // half the faces wound the other way
+  write_mesh(t / s.sequences[0].frames[1].scan, scan);
+  const SessionRegisterReport rep = register_session(s);
+  EXPECT_EQ(rep.failed, 0) << describe_register_report(rep);
+  const RegistrationEval ev = evaluate_registration(s);
+  EXPECT_LE(ev.frames.at(1).covered_mean_mm, 0.35);
+  EXPECT_LE(ev.frames.at(1).align_error_mm, 0.3);
+}
+
+// A job array: each shard does its share, and together they write what one run writes.
+TEST(Register, ShardsTogetherMatchOneRun) {
+  TempDir t;
+  make_session(t / "one", 5, {"pucker"});
+  std::filesystem::copy(t / "one", t / "sharded", std::filesystem::copy_options::recursive);
+  const Session one = read_session(t / "one"), sh = read_session(t / "sharded");
+  register_session(one);
+  int total = 0;
+  for (int k = 0; k < 3; ++k) {
+    SessionRegisterOptions o;
+    o.shard = k;
+    o.shards = 3;
+    const SessionRegisterReport r = register_session(sh, o);
+    EXPECT_EQ(r.failed, 0);
+    total += r.done;
+    EXPECT_TRUE(std::filesystem::exists(t / "sharded/registered" / ("report-" + std::to_string(k + 1) + "-of-3.csv")));
+  }
+  EXPECT_EQ(total, 5);
+  const SessionRegisterReport final_run = register_session(sh);
+  EXPECT_EQ(final_run.kept, 5);
+  for (int f = 0; f < 5; ++f)
+    EXPECT_EQ(read_text(registered_mesh_path(one, one.sequences[0].name, f)),
+              read_text(registered_mesh_path(sh, sh.sequences[0].name, f)))
+        << "frame " << f;
+  SessionRegisterOptions bad;
+  bad.shard = 3;
+  bad.shards = 3;
+  EXPECT_THROW(register_session(sh, bad), Error);
+}
+
+TEST(Register, FrameSelectionsThatSelectNothingAreRefused) {
+  EXPECT_EQ(parse_frame_selection("2-4,7", 10), (std::vector<int>{2, 3, 4, 7}));
+  EXPECT_EQ(parse_frame_selection("8-20", 10), (std::vector<int>{8, 9}));
+  EXPECT_THROW(parse_frame_selection("100-120", 100), Error);
+  EXPECT_THROW(parse_frame_selection("5-2", 10), Error);
+  EXPECT_THROW(parse_frame_selection("x", 10), Error);
+  EXPECT_THROW(parse_frame_selection("3-", 10), Error);
 }

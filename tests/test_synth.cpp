@@ -302,3 +302,73 @@ TEST_F(Synth, ExpressionsRiseAndFallSmoothly) {
   EXPECT_GE(labels.size(), 3u);  // neutral and at least two expressions
   EXPECT_LT(worst, 6.0);         // mm per frame at 7.5 fps: no jumps
 }
+
+// The scanner's placement in the session's frame: the same capture, moved rigidly, with
+// the recorded motion moved with it; and an orthographic scanner's noise along its axis.
+TEST_F(Synth, ScannerPlacementMovesTheWholeCaptureRigidly) {
+  TempDir own_dir, placed_dir;
+  SynthOptions o = small();
+  o.sequences = 1;
+  o.frames = 2;
+  const Session own = make(own_dir.path(), o);
+  o.camera_position = Vec3(250, -400, 1800);
+  o.camera_direction = Vec3(0.2, 0.3, -1);
+  o.camera_up = Vec3(0.1, 1, 0);
+  const Session placed = make(placed_dir.path(), o);
+  const RigidTransform w = scanner_placement(o.camera_position, o.camera_direction, o.camera_up);
+  EXPECT_NEAR((w.R * Vec3(0, 0, -1) - o.camera_direction.normalized()).norm(), 0, 1e-12);  // looks where asked
+  EXPECT_NEAR((w.R.transpose() * w.R - Eigen::Matrix3d::Identity()).norm(), 0, 1e-12);
+  for (int f = 0; f < 2; ++f) {
+    const Frame &a = own.sequences[0].frames[f], &b = placed.sequences[0].frames[f];
+    const MatX3 A = load_scan(own, a).V, B = load_scan(placed, b).V;
+    ASSERT_EQ(A.rows(), B.rows());
+    EXPECT_LT((w.apply(A) - B).cwiseAbs().maxCoeff(), 1e-3);  // float storage
+    const MarkerFrame ma = load_markers(own, a), mb = load_markers(placed, b);
+    for (Eigen::Index m = 0; m < ma.P.rows(); ++m)
+      if (ma.seen[m]) EXPECT_LT((w.apply(Vec3(ma.P.row(m))) - Vec3(mb.P.row(m))).norm(), 1e-3);
+    const RigidTransform ra = RigidTransform::from(*a.rigid), rb = RigidTransform::from(*b.rigid);
+    EXPECT_LT((w.R * ra.R - rb.R).norm(), 1e-9);
+    EXPECT_LT((w.apply(ra.T) - rb.T).norm(), 1e-6);
+  }
+  EXPECT_THROW(scanner_placement(Vec3::Zero(), Vec3(0, 1, 0), Vec3(0, 1, 0)), Error);
+}
+
+TEST_F(Synth, OrthographicScannerAndStrongerExpressions) {
+  TempDir clean_dir, noisy_dir, strong_dir;
+  SynthOptions o = small();
+  o.sequences = 1;
+  o.frames = 1;
+  o.scanner.orthographic = true;
+  o.scanner.noise_mm = 0;
+  o.scanner.lateral_noise_mm = 0;
+  const Session clean = make(clean_dir.path(), o);
+  o.scanner.noise_mm = 0.5;
+  const Session noisy = make(noisy_dir.path(), o);
+  const MatX3 A = load_scan(clean, clean.sequences[0].frames[0]).V, B = load_scan(noisy, noisy.sequences[0].frames[0]).V;
+  ASSERT_EQ(A.rows(), B.rows());
+  const MatX3 d = B - A;
+  EXPECT_NEAR(std::sqrt(d.col(2).squaredNorm() / A.rows()), 0.5, 0.025);  // along the axis
+  EXPECT_LT(std::sqrt(d.leftCols<2>().squaredNorm() / A.rows()), 1e-4);
+  // Parallel rays: samples lie on a regular grid in x (1 mm), whatever their depth.
+  std::vector<double> fx;
+  for (Eigen::Index i = 0; i < A.rows(); i += 97) fx.push_back(A(i, 0) - std::floor(A(i, 0)));
+  for (double v : fx) EXPECT_NEAR(v, fx[0], 1e-3);
+  // --intensity 1.4 moves the face 1.4 times as far from the base (linear shapes; the jaw
+  // is not in this one).
+  SynthOptions k = small();
+  k.sequences = 1;
+  k.frames = 12;
+  k.labels = {"raise both brows"};
+  k.scanner.noise_mm = 0;
+  TempDir base_dir;
+  const Session one = make(base_dir.path(), k);
+  k.intensity = 1.4;
+  const Session strong = make(strong_dir.path(), k);
+  const MatX3 base = load_base_mesh(one).V;
+  double moved1 = 0, moved14 = 0;
+  for (int f = 0; f < 12; ++f) {
+    moved1 += (load_truth(one, one.sequences[0].frames[f]).V - base).rowwise().norm().maxCoeff();
+    moved14 += (load_truth(strong, strong.sequences[0].frames[f]).V - base).rowwise().norm().maxCoeff();
+  }
+  EXPECT_NEAR(moved14 / moved1, 1.4, 0.05);
+}

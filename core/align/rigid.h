@@ -68,9 +68,9 @@ struct ScanRefineOptions {
   int stride = 4;                // use every stride-th scan point
   double max_distance_mm = 4.0;  // pairs farther apart are ignored
   double min_scale_mm = 0.35;    // floor of the robust scale (scan noise)
-  double tukey_c = 3.0;
+  double tukey_c = 2.0;           // Tukey cut-off in robust scales (tighter: less pull from skin that slid)
   double max_residual_mm = 2.0;      // a fit whose trusted residual exceeds this is refused
-  double min_trusted_fraction = 0.5; // and one that less than this share of the scan carries
+  double min_trusted_fraction = 0.25; // and one that less than this share of the scan carries
 };
 struct ScanRefineResult {
   bool ok = false;

@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <mutex>
+#include <optional>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <thread>
@@ -41,13 +42,16 @@ std::vector<int> parse_frame_selection(const std::string& spec, int count) {
     int a = 0, b = 0;
     char dash = 0;
     std::stringstream is(item);
-    if (!(is >> a)) throw Error("", "--frames", "'" + item + "' is not a frame number or range");
+    if (!(is >> a)) throw Error("", "frames", "'" + item + "' is not a frame number or range");
     b = a;
     if (is >> dash) {
-      if (dash != '-' || !(is >> b)) throw Error("", "--frames", "'" + item + "' is not a range like 0-9");
+      if (dash != '-' || !(is >> b)) throw Error("", "frames", "'" + item + "' is not a range like 0-9");
     }
-    for (int f = a; f <= b; ++f)
-      if (f >= 0 && f < count) out.push_back(f);
+    if (b < a) throw Error("", "frames", "'" + item + "' is a reversed range (write " + std::to_string(b) + "-" + std::to_string(a) + ")");
+    if (a < 0 || a >= count)
+      throw Error("", "frames", "'" + item + "' is past the end: the sequence has " + std::to_string(count) + " frames (0-" +
+                                    std::to_string(count - 1) + ")");
+    for (int f = a; f <= std::min(b, count - 1); ++f) out.push_back(f);
   }
   std::sort(out.begin(), out.end());
   out.erase(std::unique(out.begin(), out.end()), out.end());
@@ -93,17 +97,414 @@ struct Job {
 
 std::vector<Job> select_jobs(const Session& s, const SessionRegisterOptions& o) {
   for (const auto& name : o.sequences)
-    if (s.sequence_index(name) < 0) throw Error(s.path("session.json").string(), "--sequences", "no sequence named '" + name + "'");
+    if (s.sequence_index(name) < 0) throw Error(s.path("session.json").string(), "sequences", "no sequence named '" + name + "'");
+  if (o.shards < 1 || o.shard < 0 || o.shard >= o.shards)
+    throw Error("", "shard", "shard " + std::to_string(o.shard + 1) + " of " + std::to_string(o.shards) + " does not exist");
   std::vector<Job> jobs;
   for (size_t si = 0; si < s.sequences.size(); ++si) {
     const auto& seq = s.sequences[si];
     if (!o.sequences.empty() && std::find(o.sequences.begin(), o.sequences.end(), seq.name) == o.sequences.end()) continue;
     for (int f : parse_frame_selection(o.frames, static_cast<int>(seq.frames.size()))) jobs.push_back({static_cast<int>(si), f});
   }
-  return jobs;
+  std::vector<Job> mine;  // every shards-th frame: each shard gets some of every sequence
+  for (size_t k = 0; k < jobs.size(); ++k)
+    if (static_cast<int>(k % o.shards) == o.shard) mine.push_back(jobs[k]);
+  return mine;
+}
+
+// A seed per frame of the session, whatever the selection: the same frame aligns the same
+// way in a full run, a --frames run and any shard.
+uint64_t frame_seed(const Session& s, const SessionRegisterOptions& o, int seq, int frame) {
+  uint64_t k = 0;
+  for (int q = 0; q < seq; ++q) k += s.sequences[q].frames.size();
+  return o.align.seed + k + static_cast<uint64_t>(frame);
+}
+
+// The marker pass: every frame of the session aligned from its markers alone, and in the
+// robust mode the markers that stay rigid over the session (which then weigh the fits).
+struct MarkerPass {
+  std::vector<std::vector<MarkerFrame>> markers;  // [sequence][frame]
+  std::vector<std::vector<std::string>> load_error;
+  std::vector<std::vector<AlignResult>> fit;
+  Eigen::VectorXd prior;                           // per layout marker (empty: none learned)
+  std::vector<std::string> trusted;
+};
+
+MarkerPass marker_pass(const Session& s, const MarkerFrame& base_markers, const SessionRegisterOptions& o) {
+  MarkerPass mp;
+  const int nm = static_cast<int>(s.layout.markers.size());
+  mp.markers.resize(s.sequences.size());
+  mp.load_error.resize(s.sequences.size());
+  mp.fit.resize(s.sequences.size());
+  for (size_t q = 0; q < s.sequences.size(); ++q) {
+    const auto& frames = s.sequences[q].frames;
+    mp.markers[q].resize(frames.size());
+    mp.load_error[q].resize(frames.size());
+    for (size_t f = 0; f < frames.size(); ++f) {
+      try {
+        mp.markers[q][f] = load_markers(s, frames[f]);
+      } catch (const Error& e) {
+        mp.load_error[q][f] = e.what();
+        mp.markers[q][f] = MarkerFrame::unseen(nm);
+      }
+    }
+  }
+  auto align_all = [&](const Eigen::VectorXd& prior) {
+    for (size_t q = 0; q < s.sequences.size(); ++q) {
+      mp.fit[q].resize(mp.markers[q].size());
+      for (size_t f = 0; f < mp.markers[q].size(); ++f) {
+        AlignOptions ao = o.align;
+        ao.seed = frame_seed(s, o, static_cast<int>(q), static_cast<int>(f));
+        mp.fit[q][f] = align_markers(s.layout, base_markers, mp.markers[q][f], ao, prior);
+      }
+    }
+  };
+  align_all({});
+  if (o.align.mode != AlignMode::Robust || !o.learn_rigidity) return mp;
+  std::vector<Eigen::VectorXd> rows;
+  for (size_t q = 0; q < s.sequences.size(); ++q)
+    for (size_t f = 0; f < mp.markers[q].size(); ++f) {
+      const AlignResult& a = mp.fit[q][f];
+      const MarkerFrame& mk = mp.markers[q][f];
+      if (!a.ok) continue;
+      Eigen::VectorXd r = Eigen::VectorXd::Constant(nm, std::nan(""));
+      for (int m = 0; m < nm; ++m)
+        if (mk.seen[m]) r[m] = (a.rigid.apply(Vec3(base_markers.P.row(m))) - Vec3(mk.P.row(m))).norm();
+      rows.push_back(r);
+    }
+  if (rows.size() < 5) return mp;
+  Eigen::MatrixXd resid(rows.size(), nm);
+  for (size_t i = 0; i < rows.size(); ++i) resid.row(i) = rows[i].transpose();
+  Eigen::VectorXd prior = learn_marker_rigidity(resid);
+  if ((prior.array() > 0.5).count() < 6) return mp;
+  for (int m = 0; m < nm; ++m)
+    if (prior[m] < 0.05) prior[m] = 0;  // clearly moving: left out
+  align_all(prior);
+  mp.prior = prior;
+  for (int m = 0; m < nm; ++m)
+    if (prior[m] > 0.5) mp.trusted.push_back(s.layout.markers[m].name);
+  return mp;
+}
+
+// The nearest frame of the sequence (either side) whose markers aligned: where a frame
+// with too few markers starts its alignment on the scan.
+std::optional<RigidTransform> neighbour_motion(const MarkerPass& mp, int q, int f) {
+  const int n = static_cast<int>(mp.fit[q].size());
+  for (int d = 1; d < n; ++d)
+    for (int g : {f - d, f + d})
+      if (g >= 0 && g < n && mp.fit[q][g].ok) return mp.fit[q][g].rigid;
+  return std::nullopt;
+}
+
+// RMS distance of the seen rows of P from their centroid (the size of a marker set).
+double spread(const MatX3& P, const std::vector<uint8_t>& seen) {
+  Vec3 c = Vec3::Zero();
+  int n = 0;
+  for (Eigen::Index i = 0; i < P.rows(); ++i)
+    if (seen[i]) { c += Vec3(P.row(i)); ++n; }
+  if (n < 2) return 0;
+  c /= n;
+  double sq = 0;
+  for (Eigen::Index i = 0; i < P.rows(); ++i)
+    if (seen[i]) sq += (Vec3(P.row(i)) - c).squaredNorm();
+  return std::sqrt(sq / n);
+}
+
+std::string fmt(const char* f, double a, double b = 0, double c = 0) {
+  char buf[320];
+  std::snprintf(buf, sizeof buf, f, a, b, c);
+  return buf;
+}
+
+double median_of(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+void add_flag(FrameReport& r, const char* flag, const std::string& why) {
+  if (std::find(r.flags.begin(), r.flags.end(), flag) == r.flags.end()) r.flags.push_back(flag);
+  r.warnings.push_back(why);
 }
 
 }  // namespace
+
+FrameRegistrar::FrameRegistrar(const Mesh& base, const MarkerFrame& base_markers, const SessionRegisterOptions& o)
+    : base_(base), base_markers_(base_markers), opts_(o) {
+  base_N_ = vertex_normals(base.V, base.F);
+  base_tree_ = std::make_unique<KdTree>(base.V);
+  solver_ = std::make_unique<TemplateRegistration>(base, base_markers, o.fit);
+  base_diagonal_ = std::max(1e-9, bounds(base.V).size().norm());
+}
+
+FrameRegistrar::~FrameRegistrar() = default;
+
+FrameResult FrameRegistrar::run(const Mesh& scan_mesh, const MarkerFrame& markers, const FrameAlignInput& in,
+                                const std::string& scan_name) const {
+  const SessionRegisterOptions& o = opts_;
+  FrameResult res;
+  FrameReport& fr = res.report;
+  fr.status = "failed";
+  const auto t0 = std::chrono::steady_clock::now();
+  try {
+    const MatX3& raw = scan_mesh.V;
+    // ---- what cannot be registered at all
+    if (raw.rows() == 0) throw Error(scan_name, "scan", "the scan is empty");
+    for (Eigen::Index i = 0; i < raw.rows(); ++i)
+      if (!raw.row(i).allFinite()) throw Error(scan_name, "point " + std::to_string(i), "non-finite coordinate");
+    const double size_ratio = bounds(raw).size().norm() / base_diagonal_;
+    if (raw.rows() >= 100 && (size_ratio < 0.15 || size_ratio > 15))
+      throw Error(scan_name, "units", fmt("the scan is %.3g times the size of the base mesh: it is not in the session's "
+                                          "units (a scan in cm or m in a session in mm?), or not a scan of this head", size_ratio));
+    const double base_spread = spread(base_markers_.P, markers.seen), frame_spread = spread(markers.P, markers.seen);
+    if (markers.count_seen() >= 3 && base_spread > 0 && (frame_spread < base_spread / 3 || frame_spread > 3 * base_spread))
+      throw Error(scan_name, "markers", fmt("the markers spread %.3g times as far as the base markers: they are not in the "
+                                            "session's units (cm or m in a session in mm?), or of another layout", frame_spread / base_spread));
+
+    // ---- rigid alignment: the markers' fit, then the rigid parts of the scan
+    const AlignResult& a = in.marker_fit;
+    const bool refine = o.align.mode == AlignMode::Robust && o.refine_on_scan;
+    RigidTransform rigid;
+    fr.align_residual_mm = a.residual_mm;
+    fr.trusted_markers = static_cast<int>(a.trusted.size());
+    bool from_markers = a.ok;
+    std::string scan_problem;  // why the scan's rigid fit failed, when the markers' was kept
+    if (a.ok) {
+      rigid = a.rigid;
+    } else if (!refine) {
+      throw Error(scan_name, "alignment", a.error);
+    } else if (a.trusted.size() >= 3) {  // a fit, only a poor one: the scan will judge it
+      rigid = a.rigid;
+      add_flag(fr, flag::kHighMarkerResidual, "the markers fit a rigid motion poorly (" + a.error + "); the scan's rigid parts carried it");
+    } else if (in.neighbour) {
+      rigid = *in.neighbour;
+      add_flag(fr, flag::kNoMarkerAlignment, "the markers cannot be aligned (" + a.error + "); started from the nearest aligned frame");
+    } else {
+      throw Error(scan_name, "alignment", a.error + ", and no frame of the sequence to start from");
+    }
+    if (refine) {
+      ScanRefineOptions so = o.scan_refine;
+      if (!from_markers) so.max_distance_mm = std::max(so.max_distance_mm, 10.0);  // a poorer start
+      ScanRefineResult sr = refine_on_scan(base_.V, base_N_, *base_tree_, raw, rigid, so);
+      if (sr.ok && so.max_distance_mm > o.scan_refine.max_distance_mm)  // close in again from the found motion
+        sr = refine_on_scan(base_.V, base_N_, *base_tree_, raw, sr.rigid, o.scan_refine);
+      if (sr.ok) {
+        rigid = sr.rigid;
+        fr.scan_residual_mm = sr.residual_mm;
+        fr.trusted_scan = sr.trusted_fraction;
+        res.trusted_vertices = std::move(sr.trusted_vertices);
+        if (sr.trusted_fraction < o.agreement_flag)
+          add_flag(fr, flag::kLowScanAgreement, fmt("only %.0f %% of the scan agreed on the rigid motion", 100 * sr.trusted_fraction));
+      } else if (a.ok) {
+        scan_problem = sr.error;
+        add_flag(fr, flag::kScanUnconfirmed, "the scan did not confirm the markers' motion (" + sr.error + "); aligned by the markers alone");
+      } else {
+        throw Error(scan_name, "alignment", sr.error + fmt(" (the markers: residual %.2f mm)", a.residual_mm));
+      }
+    }
+
+    // ---- are the markers and the scan of one moment? Markers sit on the skin, so the seen
+    // ones lie on the scan's surface wherever it covers them, whatever the expression.
+    const KdTree scan_tree(raw);
+    std::vector<double> on_scan;
+    int rigid_markers = 0;
+    for (Eigen::Index m = 0; m < markers.P.rows(); ++m) {
+      if (!markers.seen[m]) continue;
+      double d2;
+      scan_tree.nearest(markers.P.row(m), &d2);
+      if (d2 < 10.0 * 10.0) on_scan.push_back(std::sqrt(d2));
+      rigid_markers += (rigid.apply(Vec3(base_markers_.P.row(m))) - Vec3(markers.P.row(m))).norm() < o.rigid_marker_mm;
+    }
+    fr.rigid_markers = rigid_markers;
+    fr.marker_scan_mm = median_of(on_scan);
+    if (on_scan.size() >= 5 && fr.marker_scan_mm > o.marker_scan_mm)
+      throw Error(scan_name, "alignment", fmt("the scan and the markers disagree on the head's motion: the markers lie %.2f mm "
+                                              "(median) off the scan's surface (limit %.2f mm); a scan of another moment, or a "
+                                              "shifted calibration", fr.marker_scan_mm, o.marker_scan_mm));
+    if (on_scan.size() < 5 && !scan_problem.empty())
+      throw Error(scan_name, "alignment", "the scan is not where its markers put the head: " + scan_problem);
+    if (on_scan.size() < 5 && rigid_markers == 0 && markers.count_seen() >= 3)
+      throw Error(scan_name, "alignment", "the scan and the markers disagree on the head's motion: no marker lies near the scan "
+                                          "and none stays rigid under its motion");
+    if (rigid_markers < 3)
+      add_flag(fr, flag::kFewRigidMarkers, std::to_string(rigid_markers) + " markers stayed rigid in this frame; the scan carried the alignment");
+
+    // ---- template deformation in the base frame
+    MarkerFrame mb = markers;
+    mb.P = rigid.to_base(mb.P);
+    const MatX3 scan_normals = scan_mesh.F.rows() ? vertex_normals(raw, scan_mesh.F) : MatX3();
+    RegisterResult r = solver_->fit(rigid.to_base(raw), mb, scan_normals.rows() ? MatX3(scan_normals * rigid.R) : MatX3());
+    res.rigid = rigid;
+    res.V = std::move(r.V);
+    res.scan_outliers = r.scan_outliers;
+    fr.data_residual_mm = r.data_residual_mm;
+    fr.coverage = r.coverage;
+    fr.iterations = r.iterations;
+    fr.flipped_triangles = r.flipped_triangles;
+    fr.untangled_vertices = r.untangled;
+    fr.status = "done";
+  } catch (const std::exception& e) {
+    fr.status = "failed";
+    fr.error = e.what();
+  }
+  fr.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return res;
+}
+
+namespace {
+
+json frame_record(const Layout& layout, const SessionRegisterOptions& o, const FrameResult& fr, const AlignResult& a) {
+  json j;
+  j["rigid"] = json::array();
+  const Rigid m = fr.rigid.matrix();
+  for (int q = 0; q < 12; ++q) j["rigid"].push_back(m(q / 4, q % 4));
+  const FrameReport& r = fr.report;
+  j["align_mode"] = o.align.mode == AlignMode::Robust ? "robust" : "references";
+  j["align_residual_mm"] = r.align_residual_mm;
+  j["scan_residual_mm"] = r.scan_residual_mm;
+  j["trusted_scan_fraction"] = r.trusted_scan;
+  if (!fr.trusted_vertices.empty()) {  // which parts of the head carried the alignment, as vertex ranges
+    json ranges = json::array();
+    const auto& t = fr.trusted_vertices;
+    for (size_t v = 0; v < t.size(); ++v)
+      if (t[v] && (v == 0 || !t[v - 1])) {
+        size_t e = v;
+        while (e + 1 < t.size() && t[e + 1]) ++e;
+        ranges.push_back({v, e});
+      }
+    j["trusted_scan_vertices"] = ranges;
+  }
+  j["trusted"] = json::array();
+  for (int t : a.trusted) j["trusted"].push_back(layout.markers[t].name);
+  j["rigid_markers"] = r.rigid_markers;
+  j["marker_scan_mm"] = r.marker_scan_mm;
+  j["flags"] = r.flags;
+  j["warnings"] = r.warnings;
+  j["data_residual_mm"] = r.data_residual_mm;
+  j["coverage"] = r.coverage;
+  j["iterations"] = r.iterations;
+  j["flipped_triangles"] = r.flipped_triangles;
+  j["untangled_vertices"] = r.untangled_vertices;
+  j["scan_outliers"] = fr.scan_outliers;
+  j["seconds"] = r.seconds;
+  return j;
+}
+
+void read_frame_record(const fs::path& p, FrameReport& fr) {
+  json j;
+  try {
+    j = json::parse(read_file_bytes(p));
+  } catch (const json::exception& e) {
+    throw Error(p.string(), "", std::string("invalid JSON: ") + e.what());
+  }
+  fr.align_residual_mm = j.value("align_residual_mm", 0.0);
+  fr.trusted_markers = static_cast<int>(j.value("trusted", json::array()).size());
+  fr.rigid_markers = j.value("rigid_markers", 0);
+  fr.marker_scan_mm = j.value("marker_scan_mm", 0.0);
+  fr.flags = j.value("flags", std::vector<std::string>{});
+  fr.warnings = j.value("warnings", std::vector<std::string>{});
+  fr.data_residual_mm = j.value("data_residual_mm", 0.0);
+  fr.scan_residual_mm = j.value("scan_residual_mm", 0.0);
+  fr.trusted_scan = j.value("trusted_scan_fraction", 0.0);
+  fr.coverage = j.value("coverage", 0.0);
+  fr.iterations = j.value("iterations", 0);
+  fr.flipped_triangles = j.value("flipped_triangles", 0);
+  fr.untangled_vertices = j.value("untangled_vertices", 0);
+  fr.seconds = j.value("seconds", 0.0);
+}
+
+std::string csv_quoted(std::string s) {
+  std::replace(s.begin(), s.end(), '"', '\'');
+  return "\"" + s + "\"";
+}
+
+std::string report_csv(const SessionRegisterReport& rep) {
+  std::ostringstream csv;
+  csv << "sequence,frame,label,status,flags,align_residual_mm,trusted_markers,rigid_markers,marker_scan_mm,scan_residual_mm,"
+         "trusted_scan_fraction,data_residual_mm,coverage,iterations,flipped_triangles,untangled_vertices,seconds,error\n";
+  for (const auto& fr : rep.frames) {
+    if (fr.status.empty()) continue;  // cancelled before it started
+    std::string flags;
+    for (const auto& f : fr.flags) flags += (flags.empty() ? "" : " ") + f;
+    char buf[256];
+    std::snprintf(buf, sizeof buf, "%.4f,%d,%d,%.4f,%.4f,%.3f,%.4f,%.4f,%d,%d,%d,%.3f,", fr.align_residual_mm, fr.trusted_markers,
+                  fr.rigid_markers, fr.marker_scan_mm, fr.scan_residual_mm, fr.trusted_scan, fr.data_residual_mm, fr.coverage,
+                  fr.iterations, fr.flipped_triangles, fr.untangled_vertices, fr.seconds);
+    csv << fr.sequence << "," << fr.frame << "," << csv_quoted(fr.label) << "," << fr.status << "," << flags << "," << buf
+        << csv_quoted(fr.error) << "\n";
+  }
+  return csv.str();
+}
+
+// Counts, the session-relative coverage flag, the per-sequence summary and the warnings.
+void summarise(SessionRegisterReport& rep, const SessionRegisterOptions& o) {
+  std::vector<double> cov;
+  for (const auto& fr : rep.frames) {
+    rep.done += fr.status == "done";
+    rep.kept += fr.status == "kept";
+    rep.failed += fr.status == "failed";
+    if (fr.status == "done" || fr.status == "kept") cov.push_back(fr.coverage);
+  }
+  rep.median_coverage = median_of(cov);
+  for (auto& fr : rep.frames)
+    if ((fr.status == "done" || fr.status == "kept") && cov.size() >= 3 && fr.coverage < o.coverage_flag * rep.median_coverage)
+      add_flag(fr, flag::kLowCoverage, fmt("the scan covers %.0f %% of the base mesh, far below the session's median %.0f %%: "
+                                          "a partial or misplaced scan?", 100 * fr.coverage, 100 * rep.median_coverage));
+  if (!cov.empty() && rep.median_coverage < 0.25)
+    rep.warnings.push_back(fmt("the scans barely meet the base mesh: the median frame covers %.0f %% of it. Check the session's "
+                               "units against the scans, that the scans are of this person and this base mesh, and that the "
+                               "base mesh is a clean surface of the face", 100 * rep.median_coverage));
+  int unaligned_reason = 0;
+  for (const auto& fr : rep.frames)
+    unaligned_reason += fr.status == "failed" && fr.error.find("units") != std::string::npos;
+  if (unaligned_reason) rep.warnings.push_back(std::to_string(unaligned_reason) + " frame(s) refused for their units");
+  for (const auto& fr : rep.frames) {
+    if (fr.status.empty()) continue;
+    auto it = std::find_if(rep.sequences.begin(), rep.sequences.end(), [&](const SequenceSummary& q) { return q.sequence == fr.sequence; });
+    if (it == rep.sequences.end()) {
+      SequenceSummary q;
+      q.sequence = fr.sequence;
+      rep.sequences.push_back(q);
+      it = rep.sequences.end() - 1;
+    }
+    ++it->frames;
+    if (fr.status == "failed") { ++it->failed; it->refused.push_back(fr.frame); }
+    else { ++it->registered; if (!fr.flags.empty()) it->flagged.push_back(fr.frame); }
+  }
+}
+
+std::string frame_list(const std::vector<int>& v) {
+  std::string s;
+  for (size_t i = 0; i < v.size(); ++i) {
+    size_t j = i;
+    while (j + 1 < v.size() && v[j + 1] == v[j] + 1) ++j;
+    s += (s.empty() ? "" : ",") + std::to_string(v[i]) + (j > i ? "-" + std::to_string(v[j]) : "");
+    i = j;
+  }
+  return s;
+}
+
+}  // namespace
+
+std::string describe_register_report(const SessionRegisterReport& r) {
+  std::ostringstream o;
+  for (const auto& q : r.sequences) {
+    o << "  " << q.sequence << ": " << q.registered << " of " << q.frames << " registered";
+    if (!q.flagged.empty()) o << ", flagged " << frame_list(q.flagged);
+    if (!q.refused.empty()) o << ", REFUSED " << frame_list(q.refused);
+    o << "\n";
+  }
+  for (const auto& fr : r.frames) {
+    if (fr.status == "failed") o << "  " << fr.sequence << " frame " << fr.frame << " refused: " << fr.error << "\n";
+    else if (!fr.flags.empty()) {
+      std::string f;
+      for (const auto& x : fr.flags) f += (f.empty() ? "" : ", ") + x;
+      o << "  " << fr.sequence << " frame " << fr.frame << " flagged (" << f << ")" << (fr.warnings.empty() ? "" : ": " + fr.warnings.back()) << "\n";
+    }
+  }
+  for (const auto& w : r.warnings) o << "WARNING: " << w << "\n";
+  return o.str();
+}
 
 SessionRegisterReport register_session(const Session& s, const SessionRegisterOptions& o,
                                        const std::function<void(int, int)>& progress, const std::atomic<bool>* cancel) {
@@ -113,64 +514,8 @@ SessionRegisterReport register_session(const Session& s, const SessionRegisterOp
   const int n = static_cast<int>(jobs.size());
   SessionRegisterReport report;
   report.frames.resize(n);
-
-  // ---- rigid alignment of every selected frame (markers only: fast)
-  std::vector<MarkerFrame> markers(n);
-  std::vector<std::string> load_error(n);
-  for (int k = 0; k < n; ++k) {
-    try {
-      markers[k] = load_markers(s, s.sequences[jobs[k].seq].frames[jobs[k].frame]);
-    } catch (const Error& e) {
-      load_error[k] = e.what();
-      markers[k] = MarkerFrame::unseen(static_cast<int>(s.layout.markers.size()));
-    }
-  }
-  auto align_all = [&](const Eigen::VectorXd& prior) {
-    std::vector<AlignResult> out(n);
-    for (int k = 0; k < n; ++k) {
-      AlignOptions ao = o.align;
-      ao.seed = o.align.seed + static_cast<uint64_t>(k);
-      out[k] = align_markers(s.layout, base_markers, markers[k], ao, prior);
-    }
-    return out;
-  };
-  std::vector<AlignResult> align = align_all({});
-  if (o.align.mode == AlignMode::Robust && o.learn_rigidity) {
-    // Which markers stay rigid is learned from every frame of the session, whatever the
-    // selection, so that registering a few frames aligns them as the whole run would.
-    const int nm = static_cast<int>(s.layout.markers.size());
-    std::vector<Eigen::VectorXd> rows;
-    int k = 0;
-    for (const auto& seq : s.sequences)
-      for (const auto& f : seq.frames) {
-        MarkerFrame mk;
-        try {
-          mk = load_markers(s, f);
-        } catch (const Error&) {
-          continue;  // reported per frame below when selected
-        }
-        AlignOptions ao = o.align;
-        ao.seed = o.align.seed + static_cast<uint64_t>(k++);
-        const AlignResult a = align_markers(s.layout, base_markers, mk, ao);
-        if (!a.ok) continue;
-        Eigen::VectorXd r = Eigen::VectorXd::Constant(nm, std::nan(""));
-        for (int m = 0; m < nm; ++m)
-          if (mk.seen[m]) r[m] = (a.rigid.apply(Vec3(base_markers.P.row(m))) - Vec3(mk.P.row(m))).norm();
-        rows.push_back(r);
-      }
-    if (rows.size() >= 5) {
-      Eigen::MatrixXd resid(rows.size(), nm);
-      for (size_t i = 0; i < rows.size(); ++i) resid.row(i) = rows[i].transpose();
-      Eigen::VectorXd prior = learn_marker_rigidity(resid);
-      if ((prior.array() > 0.5).count() >= 6) {
-        for (int m = 0; m < nm; ++m)
-          if (prior[m] < 0.05) prior[m] = 0;  // clearly moving: left out
-        align = align_all(prior);
-        for (int m = 0; m < nm; ++m)
-          if (prior[m] > 0.5) report.trusted_markers.push_back(s.layout.markers[m].name);
-      }
-    }
-  }
+  const MarkerPass mp = marker_pass(s, base_markers, o);
+  report.trusted_markers = mp.trusted;
 
   // Temporary files left by a killed run are debris: the finished files are whole.
   std::error_code ec;
@@ -181,141 +526,53 @@ SessionRegisterReport register_session(const Session& s, const SessionRegisterOp
       if (e.path().filename().string().find(".tmp") != std::string::npos) fs::remove(e.path(), ec);
   }
 
-  // ---- template deformation, frames in parallel
-  const TemplateRegistration solver(base, base_markers, o.fit);
-  const MatX3 base_N = vertex_normals(base.V, base.F);
-  const KdTree base_tree(base.V);
-  const bool refine = o.align.mode == AlignMode::Robust && o.refine_on_scan;
+  const FrameRegistrar registrar(base, base_markers, o);
   std::mutex mu;
   int finished = 0;
   parallel_for(n, o.jobs, [&](int k) {
-    const auto& seq = s.sequences[jobs[k].seq];
-    const Frame& f = seq.frames[jobs[k].frame];
+    const Job& jb = jobs[k];
+    const auto& seq = s.sequences[jb.seq];
+    const Frame& f = seq.frames[jb.frame];
     FrameReport& fr = report.frames[k];
-    fr.sequence = seq.name;
-    fr.frame = jobs[k].frame;
-    fr.label = f.label;
-    const auto t0 = std::chrono::steady_clock::now();
     try {
-      if (has_registered(s, seq.name, fr.frame)) {
-        const json j = json::parse(read_file_bytes(registered_record_path(s, seq.name, fr.frame)));
+      if (has_registered(s, seq.name, jb.frame)) {
+        read_frame_record(registered_record_path(s, seq.name, jb.frame), fr);
         fr.status = "kept";
-        fr.align_residual_mm = j.value("align_residual_mm", 0.0);
-        fr.trusted_markers = static_cast<int>(j.value("trusted", json::array()).size());
-        fr.data_residual_mm = j.value("data_residual_mm", 0.0);
-        fr.scan_residual_mm = j.value("scan_residual_mm", 0.0);
-        fr.trusted_scan = j.value("trusted_scan_fraction", 0.0);
-        fr.coverage = j.value("coverage", 0.0);
-        fr.iterations = j.value("iterations", 0);
-        fr.flipped_triangles = j.value("flipped_triangles", 0);
-        fr.untangled_vertices = j.value("untangled_vertices", 0);
+      } else if (!mp.load_error[jb.seq][jb.frame].empty()) {
+        fr.status = "failed";
+        fr.error = mp.load_error[jb.seq][jb.frame];
       } else {
-        if (!load_error[k].empty()) throw Error("", "", load_error[k]);
-        AlignResult a = align[k];
-        if (!a.ok) throw Error(s.path(f.markers).string(), "alignment", a.error);
-        const MatX3 raw = load_scan(s, f).V;
-        std::vector<uint8_t> trusted_vertices;
-        if (raw.rows() == 0) throw Error(s.path(f.scan).string(), "scan", "the scan is empty");
-        for (Eigen::Index i = 0; i < raw.rows(); ++i)
-          if (!raw.row(i).allFinite()) throw Error(s.path(f.scan).string(), "point " + std::to_string(i), "non-finite coordinate");
-        if (refine) {
-          const ScanRefineResult sr = refine_on_scan(base.V, base_N, base_tree, raw, a.rigid, o.scan_refine);
-          if (!sr.ok) {
-            char buf[96];
-            std::snprintf(buf, sizeof buf, " (the markers' fit: residual %.2f mm)", a.residual_mm);
-            throw Error(s.path(f.scan).string(), "alignment", sr.error + buf);
-          }
-          // The scan's motion must still carry the markers it started from: a scan out of
-          // step with its markers (another frame, a shifted calibration) is not aligned.
-          double sq = 0;
-          for (int m : a.trusted) sq += (sr.rigid.apply(Vec3(base_markers.P.row(m))) - Vec3(markers[k].P.row(m))).squaredNorm();
-          const double off = std::sqrt(sq / std::max<size_t>(1, a.trusted.size()));
-          if (off > o.align.max_residual_mm) {
-            char buf[200];
-            std::snprintf(buf, sizeof buf, "the scan and the markers disagree on the head's motion: under the scan's fit the "
-                          "trusted markers are %.2f mm off (limit %.2f mm)", off, o.align.max_residual_mm);
-            throw Error(s.path(f.scan).string(), "alignment", buf);
-          }
-          a.rigid = sr.rigid;
-          fr.scan_residual_mm = sr.residual_mm;
-          fr.trusted_scan = sr.trusted_fraction;
-          trusted_vertices = sr.trusted_vertices;
+        FrameAlignInput in;
+        in.marker_fit = mp.fit[jb.seq][jb.frame];
+        if (!in.marker_fit.ok) in.neighbour = neighbour_motion(mp, jb.seq, jb.frame);
+        FrameResult r = registrar.run(load_scan(s, f), mp.markers[jb.seq][jb.frame], in, s.path(f.scan).string());
+        fr = r.report;
+        if (fr.status == "done") {
+          Mesh out;
+          out.V = r.V;
+          out.F = base.F;
+          MeshWriteOptions wo;
+          wo.double_precision = true;
+          write_mesh(registered_mesh_path(s, seq.name, jb.frame), out, wo);
+          // The record last: its presence marks the frame finished.
+          write_file_atomically(registered_record_path(s, seq.name, jb.frame), frame_record(s.layout, o, r, in.marker_fit).dump(1) + "\n");
         }
-        const MatX3 scan = a.rigid.to_base(raw);
-        MarkerFrame mb = markers[k];
-        mb.P = a.rigid.to_base(mb.P);
-        const RegisterResult r = solver.fit(scan, a.rigid.to_base(Vec3(Vec3::Zero())), mb);
-        Mesh out;
-        out.V = r.V;
-        out.F = base.F;
-        MeshWriteOptions wo;
-        wo.double_precision = true;
-        write_mesh(registered_mesh_path(s, seq.name, fr.frame), out, wo);
-        fr.status = "done";
-        fr.align_residual_mm = a.residual_mm;
-        fr.trusted_markers = static_cast<int>(a.trusted.size());
-        fr.data_residual_mm = r.data_residual_mm;
-        fr.coverage = r.coverage;
-        fr.iterations = r.iterations;
-        fr.flipped_triangles = r.flipped_triangles;
-        fr.untangled_vertices = r.untangled;
-        fr.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        json j;
-        j["rigid"] = json::array();
-        const Rigid m = a.rigid.matrix();
-        for (int q = 0; q < 12; ++q) j["rigid"].push_back(m(q / 4, q % 4));
-        j["align_mode"] = o.align.mode == AlignMode::Robust ? "robust" : "references";
-        j["align_residual_mm"] = a.residual_mm;
-        j["scan_residual_mm"] = fr.scan_residual_mm;
-        j["trusted_scan_fraction"] = fr.trusted_scan;
-        if (!trusted_vertices.empty()) {  // which parts of the head carried the alignment, as vertex ranges
-          json ranges = json::array();
-          for (size_t v = 0; v < trusted_vertices.size(); ++v)
-            if (trusted_vertices[v] && (v == 0 || !trusted_vertices[v - 1])) {
-              size_t e = v;
-              while (e + 1 < trusted_vertices.size() && trusted_vertices[e + 1]) ++e;
-              ranges.push_back({v, e});
-            }
-          j["trusted_scan_vertices"] = ranges;
-        }
-        j["trusted"] = json::array();
-        for (int t : a.trusted) j["trusted"].push_back(s.layout.markers[t].name);
-        j["data_residual_mm"] = r.data_residual_mm;
-        j["coverage"] = r.coverage;
-        j["iterations"] = r.iterations;
-        j["flipped_triangles"] = r.flipped_triangles;
-        j["untangled_vertices"] = r.untangled;
-        j["scan_outliers"] = r.scan_outliers;
-        j["seconds"] = fr.seconds;
-        // The record last: its presence marks the frame finished.
-        write_file_atomically(registered_record_path(s, seq.name, fr.frame), j.dump(1) + "\n");
       }
     } catch (const std::exception& e) {
       fr.status = "failed";
       fr.error = e.what();
     }
+    fr.sequence = seq.name;
+    fr.frame = jb.frame;
+    fr.label = f.label;
     std::lock_guard<std::mutex> lock(mu);
     ++finished;
     if (progress) progress(finished, n);
   }, cancel);
 
-  std::ostringstream csv;
-  csv << "sequence,frame,label,status,align_residual_mm,trusted_markers,scan_residual_mm,trusted_scan_fraction,"
-         "data_residual_mm,coverage,iterations,flipped_triangles,untangled_vertices,seconds,error\n";
-  for (const auto& fr : report.frames) {
-    if (fr.status.empty()) continue;  // cancelled before it started
-    report.done += fr.status == "done";
-    report.kept += fr.status == "kept";
-    report.failed += fr.status == "failed";
-    std::string err = fr.error;
-    std::replace(err.begin(), err.end(), '"', '\'');
-    char buf[256];
-    std::snprintf(buf, sizeof buf, "%.4f,%d,%.4f,%.3f,%.4f,%.4f,%d,%d,%d,%.3f,", fr.align_residual_mm, fr.trusted_markers,
-                  fr.scan_residual_mm, fr.trusted_scan, fr.data_residual_mm, fr.coverage, fr.iterations, fr.flipped_triangles,
-                  fr.untangled_vertices, fr.seconds);
-    csv << fr.sequence << "," << fr.frame << ",\"" << fr.label << "\"," << fr.status << "," << buf << "\"" << err << "\"\n";
-  }
-  write_file_atomically(s.dir / "registered" / "report.csv", csv.str());
+  summarise(report, o);
+  const std::string name = o.shards > 1 ? "report-" + std::to_string(o.shard + 1) + "-of-" + std::to_string(o.shards) + ".csv" : "report.csv";
+  write_file_atomically(s.dir / "registered" / name, report_csv(report));
   return report;
 }
 

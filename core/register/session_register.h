@@ -4,6 +4,8 @@
 #pragma once
 #include <atomic>
 #include <functional>
+#include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -17,21 +19,40 @@ struct SessionRegisterOptions {
   AlignOptions align;                  // mode Robust (default) or References (the paper)
   bool learn_rigidity = true;          // robust mode: learn which markers are rigid from the session
   bool refine_on_scan = true;          // robust mode: refine on the rigid parts of the scan (ICP)
-  ScanRefineOptions scan_refine;       // its limits, and align.max_residual_mm for the markers
-                                       // under the scan's fit, decide whether a frame is aligned
+  ScanRefineOptions scan_refine;       // its limits
   RegisterOptions fit;
+  double rigid_marker_mm = 1.5;        // a marker within this of its rigid position is rigid in that frame
+  double marker_scan_mm = 2.0;         // median distance of the markers to the scan above which the two
+                                       // are out of step (a scan of another frame, a shifted calibration)
+  double agreement_flag = 0.5;         // a frame whose scan agrees on the motion less than this is flagged
+  double coverage_flag = 0.5;          // a frame below this share of the session's median coverage is flagged
   int jobs = 0;                        // worker threads (0 = all cores)
   std::vector<std::string> sequences;  // empty = all
   std::string frames;                  // e.g. "0-9,20" (empty = all)
+  int shard = 0, shards = 1;           // this run does the selected frames k with k % shards == shard
 };
+
+// Why a registered frame deserves a look. None of them drops the frame.
+namespace flag {
+inline constexpr const char* kHighMarkerResidual = "high-marker-residual";  // the markers' own fit was poor
+inline constexpr const char* kNoMarkerAlignment = "no-marker-alignment";    // too few markers: started from a neighbour frame
+inline constexpr const char* kScanUnconfirmed = "scan-unconfirmed";         // the scan's rigid fit failed: markers alone
+inline constexpr const char* kLowScanAgreement = "low-scan-agreement";      // most of the scan moved with the expression
+inline constexpr const char* kFewRigidMarkers = "few-rigid-markers";        // under 3 markers stayed rigid in this frame
+inline constexpr const char* kLowCoverage = "low-coverage";                 // far below the session's median coverage
+}  // namespace flag
 
 struct FrameReport {
   std::string sequence, label;
   int frame = 0;
   std::string status;  // "done", "kept" (finished earlier), "failed"
-  std::string error;
-  double align_residual_mm = 0;
-  int trusted_markers = 0;
+  std::string error;   // why it failed
+  std::vector<std::string> flags;     // see namespace flag
+  std::vector<std::string> warnings;  // what the flags mean for this frame, in words
+  double align_residual_mm = 0;   // the markers' own fit (RMS over the markers it trusted)
+  int trusted_markers = 0;        // markers that fit trusted
+  int rigid_markers = 0;          // markers that stayed rigid under the final motion
+  double marker_scan_mm = 0;      // median distance of the seen markers to the scan
   double scan_residual_mm = 0;    // robust ICP residual on the rigid parts of the scan
   double trusted_scan = 0;        // share of the scan that the rigid refinement trusted
   double data_residual_mm = 0;
@@ -42,10 +63,63 @@ struct FrameReport {
   double seconds = 0;
 };
 
+struct SequenceSummary {
+  std::string sequence;
+  int frames = 0, registered = 0, failed = 0;
+  std::vector<int> flagged, refused;  // frame numbers
+};
+
 struct SessionRegisterReport {
   std::vector<FrameReport> frames;
   int done = 0, kept = 0, failed = 0;
   std::vector<std::string> trusted_markers;  // markers the learned rigidity trusts
+  std::vector<SequenceSummary> sequences;
+  double median_coverage = 0;
+  std::vector<std::string> warnings;         // about the whole session (e.g. scans that barely meet the base)
+};
+
+// The summary that `facerig register` prints: per sequence, what was registered, flagged
+// and refused, and the session's warnings.
+std::string describe_register_report(const SessionRegisterReport& r);
+
+// ===== one frame
+
+// What a frame's alignment starts from: the markers' fit, and the motion of the nearest
+// frame of its sequence that the markers could align (for a frame with too few markers).
+struct FrameAlignInput {
+  AlignResult marker_fit;
+  std::optional<RigidTransform> neighbour;
+};
+
+struct FrameResult {
+  FrameReport report;               // status "done" or "failed", flags, figures
+  RigidTransform rigid;             // scanner = R · base + T
+  MatX3 V;                          // registered mesh, base frame
+  std::vector<uint8_t> trusted_vertices;  // base vertices the scan's rigid fit trusted (empty without it)
+  int scan_outliers = 0;
+};
+
+// Registers one frame of a session whose base is `base`: checks units and consistency,
+// aligns (markers, then the rigid parts of the scan), and deforms the base onto the scan.
+// Thread-safe; what register_session runs for every frame and what the benchmark times.
+class FrameRegistrar {
+public:
+  FrameRegistrar(const Mesh& base, const MarkerFrame& base_markers, const SessionRegisterOptions& opts = {});
+  ~FrameRegistrar();
+  // scan: the frame's scan as read (scanner frame, mm); markers: its markers (same frame);
+  // scan_name: for messages. Never throws for bad data: status "failed" and the error.
+  FrameResult run(const Mesh& scan, const MarkerFrame& markers, const FrameAlignInput& align,
+                  const std::string& scan_name = "scan") const;
+  const Mesh& base() const { return base_; }
+
+private:
+  Mesh base_;
+  MarkerFrame base_markers_;
+  SessionRegisterOptions opts_;
+  MatX3 base_N_;
+  std::unique_ptr<KdTree> base_tree_;
+  std::unique_ptr<TemplateRegistration> solver_;
+  double base_diagonal_ = 1;
 };
 
 // Where a frame's registered mesh and its record go: DIR/registered/SEQ/NNNN.{ply,json}.
@@ -55,7 +129,9 @@ std::filesystem::path registered_record_path(const Session& s, const std::string
 // Registers the selected frames. Frames already finished (record present) are kept, so an
 // interrupted run resumes; each file is written atomically. A frame that cannot be aligned
 // or registered is reported with its error and the others go on. progress(done, total)
-// after each frame; cancel stops between frames.
+// after each frame; cancel stops between frames. With shards > 1 the run does its share
+// of the frames and writes registered/report-K-of-N.csv; a later run over the whole
+// session keeps every finished frame and writes registered/report.csv.
 SessionRegisterReport register_session(const Session& s, const SessionRegisterOptions& opts = {},
                                        const std::function<void(int, int)>& progress = {},
                                        const std::atomic<bool>* cancel = nullptr);

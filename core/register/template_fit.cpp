@@ -127,38 +127,61 @@ TemplateRegistration::TemplateRegistration(const Mesh& base, const MarkerFrame& 
 namespace {
 
 struct ScanData {
-  MatX3 P;   // inlier points
-  MatX3 N;   // unit normals, oriented toward the camera
+  MatX3 P;   // inlier points near the face
+  MatX3 N;   // unit normals, oriented like the guide mesh's surface
   std::unique_ptr<KdTree> tree;
   int outliers = 0;
 };
 
-ScanData prepare_scan(const MatX3& scan, const Vec3& camera, const RegisterOptions& o) {
+// The scan as the fit uses it: points near the guide mesh (shoulders, hair and the far
+// background cannot be matched and only cost time), outliers dropped, and unit normals.
+// Nothing here knows where the scanner was: the normals come from the scan's own faces
+// where it has them, else from local PCA, and their sign from the nearest vertex of the
+// guide (the base mesh already moved by the markers), whose outside is known.
+ScanData prepare_scan(const MatX3& scan, const MatX3& scan_normals, const MatX3& guide, const MatX3& guide_N,
+                      const RegisterOptions& o) {
   ScanData sd;
-  const KdTree all(scan);
-  std::vector<int> keep, nb;
-  keep.reserve(scan.rows());
+  const KdTree guide_tree(guide);
+  std::vector<int> near, near_vertex;
+  near.reserve(scan.rows());
+  const double crop2 = o.crop_mm * o.crop_mm;
   for (Eigen::Index i = 0; i < scan.rows(); ++i) {
-    all.radius(scan.row(i), o.outlier_radius_mm, nb);
+    double d2;
+    const int v = guide_tree.nearest(scan.row(i), &d2);
+    if (v >= 0 && d2 <= crop2) { near.push_back(static_cast<int>(i)); near_vertex.push_back(v); }
+  }
+  MatX3 C(near.size(), 3);
+  for (size_t k = 0; k < near.size(); ++k) C.row(k) = scan.row(near[k]);
+  const KdTree all(C);
+  std::vector<int> keep, nb;
+  keep.reserve(C.rows());
+  for (Eigen::Index i = 0; i < C.rows(); ++i) {
+    all.radius(C.row(i), o.outlier_radius_mm, nb);
     if (static_cast<int>(nb.size()) > o.outlier_min_neighbours) keep.push_back(static_cast<int>(i));
   }
-  sd.outliers = static_cast<int>(scan.rows() - keep.size());
+  sd.outliers = static_cast<int>(C.rows() - keep.size());
   sd.P.resize(keep.size(), 3);
-  for (size_t k = 0; k < keep.size(); ++k) sd.P.row(k) = scan.row(keep[k]);
+  for (size_t k = 0; k < keep.size(); ++k) sd.P.row(k) = C.row(keep[k]);
   sd.tree = std::make_unique<KdTree>(sd.P);
   sd.N.resize(sd.P.rows(), 3);
+  const bool has_normals = scan_normals.rows() == scan.rows();
   std::vector<int> idx;
   std::vector<double> d2;
   for (Eigen::Index i = 0; i < sd.P.rows(); ++i) {
-    sd.tree->knn(sd.P.row(i), 10, idx, d2);
-    Vec3 c = Vec3::Zero();
-    for (int j : idx) c += Vec3(sd.P.row(j));
-    c /= idx.size();
-    Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-    for (int j : idx) cov += (Vec3(sd.P.row(j)) - c) * (Vec3(sd.P.row(j)) - c).transpose();
-    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cov);
-    Vec3 n = es.eigenvectors().col(0);
-    if (n.dot(camera - Vec3(sd.P.row(i))) < 0) n = -n;
+    const int src = near[keep[i]];
+    Vec3 n = has_normals ? Vec3(scan_normals.row(src)) : Vec3::Zero();
+    if (!(n.squaredNorm() > 0.25)) {  // no usable normal from the file's faces: local PCA
+      sd.tree->knn(sd.P.row(i), 10, idx, d2);
+      Vec3 c = Vec3::Zero();
+      for (int j : idx) c += Vec3(sd.P.row(j));
+      c /= idx.size();
+      Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+      for (int j : idx) cov += (Vec3(sd.P.row(j)) - c) * (Vec3(sd.P.row(j)) - c).transpose();
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cov);
+      n = es.eigenvectors().col(0);
+    }
+    n.normalize();
+    if (n.dot(Vec3(guide_N.row(near_vertex[keep[i]]))) < 0) n = -n;
     sd.N.row(i) = n.transpose();
   }
   return sd;
@@ -166,12 +189,16 @@ ScanData prepare_scan(const MatX3& scan, const Vec3& camera, const RegisterOptio
 
 }  // namespace
 
-RegisterResult TemplateRegistration::fit(const MatX3& scan, const Vec3& camera, const MarkerFrame& markers) const {
+RegisterResult TemplateRegistration::fit(const MatX3& scan, const MarkerFrame& markers, const MatX3& scan_normals) const {
   if (scan.rows() < 100) throw Error("", "scan", "the scan is empty or nearly so (" + std::to_string(scan.rows()) + " points)");
   const RegisterOptions& o = opts_;
   const int n = base_.num_vertices();
-  ScanData sd = prepare_scan(scan, camera, o);
-  if (sd.P.rows() < 100) throw Error("", "scan", "nothing is left of the scan once outliers are removed");
+  // The guide: biharmonic interpolation of the marker displacements.
+  const MatX3 P = base_.V + guide_->displacement(markers);
+  ScanData sd = prepare_scan(scan, scan_normals, P, vertex_normals(P, base_.F), o);
+  if (sd.P.rows() < 100)
+    throw Error("", "scan", "hardly any of the scan lies near the face once outliers are removed (" +
+                                std::to_string(sd.P.rows()) + " points within " + std::to_string(int(o.crop_mm)) + " mm)");
 
   // Seen markers and their targets.
   Eigen::VectorXd mw = Eigen::VectorXd::Zero(B_.rows());
@@ -187,7 +214,6 @@ RegisterResult TemplateRegistration::fit(const MatX3& scan, const Vec3& camera, 
   ldlt.analyzePattern(pattern_);
   const MatX3 BtWH = B_.transpose() * mw.asDiagonal() * H;
 
-  MatX3 P;  // the marker guide, set below
   auto solve = [&](double lambda, const Eigen::VectorXd& w, const MatX3& T, MatX3& X) {
     // The decay keeps its length as the stiffness relaxes; it also keeps A definite.
     const double rest = std::max(lambda / (o.rest_length_mm * o.rest_length_mm), 1e-9);
@@ -203,8 +229,6 @@ RegisterResult TemplateRegistration::fit(const MatX3& scan, const Vec3& camera, 
   };
 
   RegisterResult res;
-  // The guide: biharmonic interpolation of the marker displacements.
-  P = base_.V + guide_->displacement(markers);
   MatX3 X = P;
 
   const double cos_max = std::cos(o.max_normal_angle_deg * M_PI / 180);
@@ -320,9 +344,9 @@ MatX3 BiharmonicInterpolator::displacement(const MarkerFrame& pts) const {
   return ldlt.solve(Eigen::MatrixXd(rhs));
 }
 
-RegisterResult register_scan(const Mesh& base, const MarkerFrame& base_markers, const MatX3& scan, const Vec3& camera,
-                             const MarkerFrame& markers, const RegisterOptions& opts) {
-  return TemplateRegistration(base, base_markers, opts).fit(scan, camera, markers);
+RegisterResult register_scan(const Mesh& base, const MarkerFrame& base_markers, const MatX3& scan, const MarkerFrame& markers,
+                             const RegisterOptions& opts) {
+  return TemplateRegistration(base, base_markers, opts).fit(scan, markers);
 }
 
 }  // namespace facerig

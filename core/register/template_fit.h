@@ -33,8 +33,8 @@ struct RegisterOptions {
   std::vector<double> max_distance_mm = {10, 6, 4, 3, 2.5};  // data rejection per level
   int iterations_per_level = 3;
   double marker_weight = 20;          // μ: one marker against one vertex's data term
-  double rest_length_mm = 20;         // L: distance over which unseen departures decay
-  double guide_length_mm = 25;        // the guide's own decay away from the markers
+  double rest_length_mm = 80;       // L: distance over which unseen departures decay
+  double guide_length_mm = 20;       // the guide's own decay away from the markers
   double marker_patch_mm = 0;         // >0: a marker pulls on the vertices within ~2x this (mm)
   int neighbours = 8;                 // scan points in a vertex's plane fit
   double max_normal_angle_deg = 60;   // vertex and scan normals must agree this well
@@ -42,6 +42,7 @@ struct RegisterOptions {
   double outlier_radius_mm = 2.5;     // a scan point with fewer than
   int outlier_min_neighbours = 5;     //   this many others within the radius is an outlier
   double untangle_margin = 0.1;       // a turned-over face is raised to this share of its base area
+  double crop_mm = 25;                // scan points farther than this from the guide mesh are not used
 };
 
 struct RegisterResult {
@@ -64,10 +65,11 @@ public:
   TemplateRegistration(const Mesh& base, const MarkerFrame& base_markers, const RegisterOptions& opts = {});
   ~TemplateRegistration();
 
-  // scan: #S by 3 points in the base frame; camera: the scanner's origin in the base frame
-  // (orients the normals of bare point clouds); markers: the frame's markers in the base
-  // frame (unseen ones are skipped). Throws Error when the scan is empty.
-  RegisterResult fit(const MatX3& scan, const Vec3& camera, const MarkerFrame& markers) const;
+  // scan: #S by 3 points in the base frame (where the scanner was is not needed);
+  // markers: the frame's markers in the base frame (unseen ones are skipped);
+  // scan_normals: #S by 3 normals from the scan's own faces, any sign, zero rows where
+  // unknown, or empty (bare point cloud: local PCA). Throws Error when the scan is empty.
+  RegisterResult fit(const MatX3& scan, const MarkerFrame& markers, const MatX3& scan_normals = {}) const;
 
   const Mesh& base() const { return base_; }
 
@@ -85,8 +87,8 @@ private:
 };
 
 // One-call registration (precomputes and fits once).
-RegisterResult register_scan(const Mesh& base, const MarkerFrame& base_markers, const MatX3& scan, const Vec3& camera,
-                             const MarkerFrame& markers, const RegisterOptions& opts = {});
+RegisterResult register_scan(const Mesh& base, const MarkerFrame& base_markers, const MatX3& scan, const MarkerFrame& markers,
+                             const RegisterOptions& opts = {});
 
 // Biharmonic interpolation of point displacements over a mesh (the guide above, and the
 // training-free "handle deformation" baseline): D (#V by 3) with B D ≈ H - B X_b at the

@@ -67,12 +67,16 @@ PosedFace::PosedFace(const FaceModel& model, MatX3 identity) : model_(model), id
 MatX3 PosedFace::shape(const ShapeWeights& w_in) const {
   ShapeWeights w = w_in;
   auto get = [&](const char* n) { auto it = w.find(n); return it == w.end() ? 0.0 : it->second; };
-  const double jaw = std::clamp(get("jawOpen"), 0.0, 1.0);
+  // Weights stay within [0, 1] unless the caller asks for stronger expressions (weights
+  // past 1 extrapolate the kit's shapes, as `facerig synth --intensity` does).
+  double cap = 1.0;
+  for (const auto& [name, weight] : w_in) cap = std::max(cap, weight);
+  const double jaw = std::clamp(get("jawOpen"), 0.0, cap);
   // Interactions: an open jaw stretches the lips out of a pucker; a smile pushes the
   // cheeks up further (the effect grows with the square of the smile).
   if (w.count("mouthPucker")) w["mouthPucker"] *= 1.0 - 0.5 * jaw;
   const double smile = 0.5 * (get("mouthSmile_L") + get("mouthSmile_R"));
-  for (const char* n : {"cheekSquint_L", "cheekSquint_R"}) w[n] = std::min(1.0, get(n) + 0.35 * smile * smile);
+  for (const char* n : {"cheekSquint_L", "cheekSquint_R"}) w[n] = std::min(cap, get(n) + 0.35 * smile * smile);
 
   MatX3 V = identity_;
   for (const auto& [name, weight] : w) {

@@ -8,21 +8,29 @@ namespace facerig {
 
 namespace {
 
-// A z-buffer of ray hits over a regular angular grid seen from `origin`.
+// A z-buffer of ray hits over a regular grid seen from `origin`: angular (perspective,
+// pitch in radians) or planar (orthographic, pitch in mm, rays along -z).
 struct HitBuffer {
   Vec3 origin;
+  bool ortho = false;
   double pitch = 0, jitter_u = 0, jitter_v = 0;
   int u0 = 0, v0 = 0, w = 0, h = 0;
   std::vector<double> t;    // distance along the (unnormalised) ray; inf = no hit
   std::vector<int> face;
   std::vector<Vec3> bary;
 
-  Vec3 ray(int i, int j) const { return Vec3((u0 + i + jitter_u) * pitch, (v0 + j + jitter_v) * pitch, -1.0); }
+  Vec3 ray_origin(int i, int j) const {
+    return ortho ? Vec3(origin + Vec3((u0 + i + jitter_u) * pitch, (v0 + j + jitter_v) * pitch, 0)) : origin;
+  }
+  Vec3 ray(int i, int j) const {
+    return ortho ? Vec3(0, 0, -1) : Vec3((u0 + i + jitter_u) * pitch, (v0 + j + jitter_v) * pitch, -1.0);
+  }
   bool project(const Vec3& p, double& u, double& v) const {
     const Vec3 d = p - origin;
     if (d.z() > -1.0) return false;
-    u = (d.x() / -d.z()) / pitch - jitter_u;
-    v = (d.y() / -d.z()) / pitch - jitter_v;
+    const double s = ortho ? 1.0 : -d.z();
+    u = (d.x() / s) / pitch - jitter_u;
+    v = (d.y() / s) / pitch - jitter_v;
     return true;
   }
 };
@@ -44,9 +52,10 @@ bool intersect(const Vec3& o, const Vec3& dir, const Vec3& a, const Vec3& b, con
   return t > 0;
 }
 
-HitBuffer rasterize(const MatX3& V, const MatX3i& F, const Vec3& origin, double pitch, double ju, double jv) {
+HitBuffer rasterize(const MatX3& V, const MatX3i& F, const Vec3& origin, bool ortho, double pitch, double ju, double jv) {
   HitBuffer hb;
   hb.origin = origin;
+  hb.ortho = ortho;
   hb.pitch = pitch;
   hb.jitter_u = ju;
   hb.jitter_v = jv;
@@ -82,7 +91,7 @@ HitBuffer rasterize(const MatX3& V, const MatX3i& F, const Vec3& origin, double 
       for (int i = i0; i <= i1; ++i) {
         double t;
         Vec3 bary;
-        if (!intersect(origin, hb.ray(i, j), pa, pb, pc, t, bary)) continue;
+        if (!intersect(hb.ray_origin(i, j), hb.ray(i, j), pa, pb, pc, t, bary)) continue;
         const size_t k = static_cast<size_t>(j) * hb.w + i;
         if (t < hb.t[k]) { hb.t[k] = t; hb.face[k] = static_cast<int>(f); hb.bary[k] = bary; }
       }
@@ -98,14 +107,15 @@ Mesh simulate_scan(const MatX3& V, const MatX3i& F, const ScannerOptions& o, uin
       rng_out(seed * 0x9E3779B97F4A7C15ull + 3);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
   const double pitch = o.spacing_mm / o.distance_mm;
-  const HitBuffer cam = rasterize(V, F, Vec3::Zero(), pitch, unit(rng_geom), unit(rng_geom));
+  const double ju = unit(rng_geom), jv = unit(rng_geom);
+  const HitBuffer cam = rasterize(V, F, Vec3::Zero(), o.orthographic, o.orthographic ? o.spacing_mm : pitch, ju, jv);
   // The projector grid is twice as fine, so the shadow test does not alias.
   const Vec3 proj_origin(o.baseline_mm, 0, 0);
-  const HitBuffer proj = rasterize(V, F, proj_origin, pitch / 2, 0.5, 0.5);
+  const HitBuffer proj = rasterize(V, F, proj_origin, false, pitch / 2, 0.5, 0.5);
   const double cos_max = std::cos(o.max_angle_deg * M_PI / 180);
 
   ScanStats st;
-  struct Sample { Vec3 p; int i, j; };
+  struct Sample { Vec3 p, ray; int i, j; };  // ray: unit viewing direction
   std::vector<Sample> samples;
   samples.reserve(cam.t.size() / 2);
   for (int j = 0; j < cam.h; ++j)
@@ -115,8 +125,9 @@ Mesh simulate_scan(const MatX3& V, const MatX3i& F, const ScannerOptions& o, uin
       const int f = cam.face[k];
       const Vec3 a = V.row(F(f, 0)), b = V.row(F(f, 1)), c = V.row(F(f, 2));
       const Vec3 n = (b - a).cross(c - a).normalized();
-      const Vec3 p = cam.origin + cam.t[k] * cam.ray(i, j);
-      const Vec3 to_cam = (cam.origin - p).normalized(), to_proj = (proj_origin - p).normalized();
+      const Vec3 p = cam.ray_origin(i, j) + cam.t[k] * cam.ray(i, j);
+      const Vec3 ray = cam.ray(i, j).normalized();
+      const Vec3 to_cam = -ray, to_proj = (proj_origin - p).normalized();
       // Back faces (seen through the open mouth or eyes) return nothing, like dark cavities.
       if (n.dot(to_cam) <= 0) continue;
       if (n.dot(to_cam) < cos_max || n.dot(to_proj) < cos_max) { ++st.grazing; continue; }
@@ -131,7 +142,7 @@ Mesh simulate_scan(const MatX3& V, const MatX3i& F, const ScannerOptions& o, uin
         }
       }
       if (!lit) { ++st.shadowed; continue; }
-      samples.push_back({p, i, j});
+      samples.push_back({p, ray, i, j});
     }
 
   // Holes: Poisson-many disks around random samples.
@@ -149,17 +160,19 @@ Mesh simulate_scan(const MatX3& V, const MatX3i& F, const ScannerOptions& o, uin
 
   Mesh scan;
   std::vector<int> index_of(static_cast<size_t>(cam.w) * cam.h, -1);
-  std::vector<Vec3> pts;
+  std::vector<Vec3> pts, rays;
   pts.reserve(samples.size());
+  rays.reserve(samples.size());
   std::normal_distribution<double> gauss(0.0, 1.0);
   for (size_t s = 0; s < samples.size(); ++s) {
     if (!keep[s]) continue;
-    const Vec3 d = samples[s].p.normalized();  // viewing ray from the camera at the origin
+    const Vec3 d = samples[s].ray;
     Vec3 e1 = d.cross(Vec3::UnitY()).normalized(), e2 = d.cross(e1);
     const double along = gauss(rng_noise) * o.noise_mm, l1 = gauss(rng_noise) * o.lateral_noise_mm,
                  l2 = gauss(rng_noise) * o.lateral_noise_mm;
     index_of[static_cast<size_t>(samples[s].j) * cam.w + samples[s].i] = static_cast<int>(pts.size());
     pts.push_back(samples[s].p + along * d + l1 * e1 + l2 * e2);
+    rays.push_back(d);
   }
   // Outliers: decoding errors throw a sample far along its ray.
   if (!pts.empty() && o.outlier_fraction > 0) {
@@ -167,7 +180,7 @@ Mesh simulate_scan(const MatX3& V, const MatX3i& F, const ScannerOptions& o, uin
     for (int k = 0; k < st.outliers; ++k) {
       const size_t s = std::min(pts.size() - 1, static_cast<size_t>(unit(rng_out) * pts.size()));
       const double jump = (5 + 35 * unit(rng_out)) * (unit(rng_out) < 0.5 ? -1 : 1);
-      pts[s] += jump * pts[s].normalized();
+      pts[s] += jump * rays[s];
     }
   }
   scan.V.resize(pts.size(), 3);

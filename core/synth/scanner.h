@@ -1,5 +1,6 @@
 // A simulated one-shot structured-light scanner: a camera at the scanner origin looking
-// down -z and a projector beside it. What it returns is what such a pair sees: samples of
+// down -z (perspective, or orthographic: parallel rays along -z, as from far away) and a
+// projector beside it. What it returns is what such a pair sees: samples of
 // the surface that both see, at a near-regular spacing, with noise along the viewing ray,
 // holes, a few outliers, and nothing at grazing angles or in shadow.
 #pragma once
@@ -21,6 +22,7 @@ struct ScannerOptions {
   double hole_radius_max_mm = 8;
   double outlier_fraction = 0.002; // share of samples thrown along the ray by 5-40 mm
   bool grid_mesh = false;          // also return the grid's triangles
+  bool orthographic = false;       // parallel viewing rays along -z (spacing_mm apart)
 };
 
 struct ScanStats {

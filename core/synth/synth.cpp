@@ -34,7 +34,8 @@ struct PlannedFrame {
 
 // Rest, onset, hold, release, in turn, for each expression of the sequence (cycled).
 std::vector<PlannedFrame> plan_sequence(const std::vector<std::string>& labels, int frames, const ShapeWeights& base,
-                                        std::mt19937_64& rng) {
+                                        double strength, std::mt19937_64& rng) {
+  const double cap = std::max(1.0, strength);
   std::uniform_int_distribution<int> rest(1, 3), ramp(4, 6), hold(3, 7);
   std::uniform_real_distribution<double> intensity(0.7, 1.0);
   std::vector<PlannedFrame> out;
@@ -42,13 +43,13 @@ std::vector<PlannedFrame> plan_sequence(const std::vector<std::string>& labels, 
   while (static_cast<int>(out.size()) < frames) {
     for (int r = rest(rng); r > 0; --r) out.push_back({"neutral", base});
     const ExpressionPreset& e = expression_preset(labels[next++ % labels.size()]);
-    const double k = intensity(rng);
+    const double k = strength * intensity(rng);
     const int on = ramp(rng), hd = hold(rng), off = ramp(rng);
     const int n = on + hd + off;
     for (int f = 0; f < n; ++f) {
       const double env = f < on ? smoothstep((f + 1.0) / (on + 1)) : f < on + hd ? 1.0 : smoothstep((n - f) / (off + 1.0));
       ShapeWeights w = base;
-      for (const auto& [name, v] : e.weights) w[name] = std::min(1.0, w[name] + env * k * v);
+      for (const auto& [name, v] : e.weights) w[name] = std::min(cap, w[name] + env * k * v);
       out.push_back({e.label, w});
     }
   }
@@ -93,6 +94,20 @@ std::vector<std::vector<std::string>> default_sequence_plan(int sequences) {
   return plan;
 }
 
+RigidTransform scanner_placement(const Vec3& position, const Vec3& direction, const Vec3& up) {
+  if (!(direction.norm() > 1e-9)) throw Error("", "camera direction", "must not be zero");
+  const Vec3 z = -direction.normalized();  // the camera looks down its -z
+  Vec3 x = up.cross(z);
+  if (x.norm() < 1e-6 * std::max(1.0, up.norm())) throw Error("", "camera up", "must not be parallel to the viewing direction");
+  x.normalize();
+  RigidTransform w;
+  w.R.col(0) = x;
+  w.R.col(1) = z.cross(x);
+  w.R.col(2) = z;
+  w.T = position;
+  return w;
+}
+
 SynthReport synthesize_session(const FaceModel& model, const Layout& layout, const MarkerFrame& layout_markers,
                                const fs::path& out, const SynthOptions& o, const std::function<void(int, int)>& progress) {
   std::error_code ec;
@@ -100,6 +115,8 @@ SynthReport synthesize_session(const FaceModel& model, const Layout& layout, con
     throw Error(out.string(), "--out", "folder is not empty; synth writes a new session (choose another folder)");
   if (o.sequences < 1 || o.frames < 1) throw Error("", "--sequences/--frames", "need at least one sequence of one frame");
   if (o.fps <= 0) throw Error("", "--fps", "must be positive");
+  if (!(o.intensity > 0) || o.intensity > 3) throw Error("", "--intensity", "must be in (0, 3]");
+  const RigidTransform place = scanner_placement(o.camera_position, o.camera_direction, o.camera_up);
   fs::create_directories(out);
 
   // ---- the person
@@ -149,7 +166,7 @@ SynthReport synthesize_session(const FaceModel& model, const Layout& layout, con
     seq.name = si < 4 ? kSequenceNames[si] : "mixed_" + std::to_string(si + 1);
     seq.extra["fps"] = o.fps;
     std::mt19937_64 rng_plan(mix(o.seed, 3, si));
-    const auto frames = plan_sequence(o.labels.empty() ? plan[si] : o.labels, o.frames, base_w, rng_plan);
+    const auto frames = plan_sequence(o.labels.empty() ? plan[si] : o.labels, o.frames, base_w, o.intensity, rng_plan);
     fs::create_directories(out / seq.name);
     for (int fi = 0; fi < o.frames; ++fi, ++global) {
       const double t = global / o.fps;
@@ -164,7 +181,8 @@ SynthReport synthesize_session(const FaceModel& model, const Layout& layout, con
       MatX3 scanner_V = (full * R.transpose()).rowwise() + T.transpose();
       const uint64_t fseed = mix(o.seed, 4, static_cast<uint64_t>(global));
       ScanStats st;
-      const Mesh scan = simulate_scan(scanner_V, model.head.F, o.scanner, fseed, &st);
+      Mesh scan = simulate_scan(scanner_V, model.head.F, o.scanner, fseed, &st);
+      scan.V = place.apply(scan.V);  // into the session's frame
 
       // Markers: the bound surface points, moved rigidly, plus tracking noise; now and
       // then a candidate is missed.
@@ -176,7 +194,7 @@ SynthReport synthesize_session(const FaceModel& model, const Layout& layout, con
       const MatX3 P = surface_positions(truth_face, faceF, binding);
       for (Eigen::Index i = 0; i < P.rows(); ++i) {
         const Vec3 q = R * Vec3(P.row(i)) + T;
-        mf.P.row(i) = (q + Vec3(mk_noise(rng_mk), mk_noise(rng_mk), mk_noise(rng_mk))).transpose();
+        mf.P.row(i) = place.apply(Vec3(q + Vec3(mk_noise(rng_mk), mk_noise(rng_mk), mk_noise(rng_mk)))).transpose();
         mf.seen[i] = 1;
       }
       for (int c : candidates)
@@ -201,8 +219,8 @@ SynthReport synthesize_session(const FaceModel& model, const Layout& layout, con
         tm.F = faceF;
         write_mesh(out / fr.truth, tm, exact);
         Rigid rg;
-        rg.leftCols<3>() = R;
-        rg.col(3) = T;
+        rg.leftCols<3>() = place.R * R;  // session frame = placement of the scanner frame
+        rg.col(3) = place.apply(T);
         fr.rigid = rg;
       }
       fr.extra["synth"] = {{"points", st.points}, {"holes", st.holes}, {"outliers", st.outliers}};

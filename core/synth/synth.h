@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "core/align/rigid.h"
 #include "core/face/face_model.h"
 #include "core/io/session.h"
 #include "core/synth/scanner.h"
@@ -27,7 +28,14 @@ struct SynthOptions {
   double marker_noise_mm = 0.15;   // σ of the marker positions
   double marker_miss_rate = 0.01;  // chance that a candidate marker is missed in a frame
   bool truth = true;               // write truth meshes and rigid motion (evaluation only)
-  ScannerOptions scanner;          // the scanner (spacing, noise, holes, outliers, grid mesh)
+  double intensity = 1.0;          // expression strength: 1 the catalogue's, 1.4 stronger (weights past 1 extrapolate)
+  ScannerOptions scanner;          // the scanner (spacing, noise, holes, outliers, grid mesh, projection)
+  // Where the scanner sits in the frame the session is written in (a rig or world frame):
+  // the camera's position and viewing direction, and the direction that is up in its image.
+  // The default is the scanner's own frame: camera at the origin looking down -z, +y up.
+  Vec3 camera_position = Vec3::Zero();
+  Vec3 camera_direction = Vec3(0, 0, -1);
+  Vec3 camera_up = Vec3(0, 1, 0);
   std::vector<std::string> labels; // expressions to cycle through ("" = the default plan)
 };
 
@@ -43,6 +51,10 @@ struct SynthReport {
 SynthReport synthesize_session(const FaceModel& model, const Layout& layout, const MarkerFrame& layout_markers,
                                const std::filesystem::path& out, const SynthOptions& opts = {},
                                const std::function<void(int, int)>& progress = {});
+
+// The rigid map from the scanner's own frame (camera at the origin looking down -z, +y up)
+// to the frame of the session, for a camera at `position` looking along `direction`.
+RigidTransform scanner_placement(const Vec3& position, const Vec3& direction, const Vec3& up);
 
 // The expression plan: for each sequence, the labels it cycles through.
 std::vector<std::vector<std::string>> default_sequence_plan(int sequences);
