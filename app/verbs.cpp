@@ -9,6 +9,7 @@
 #include "core/eval/evaluate.h"
 #include "core/model/posing.h"
 #include "core/model/rig.h"
+#include "core/register/fit_base.h"
 #include "core/register/session_register.h"
 #include "core/search/search.h"
 #include "core/synth/expressions.h"
@@ -83,6 +84,36 @@ int run_synth(const Args& a) {
                                            [](int done, int total) { progress("synth frames", done, total); });
   std::fprintf(stderr, "wrote %s: %d frames, %.0f points a frame on average, %d missed candidate markers\n",
                a.get("out").c_str(), r.frames, double(r.points) / std::max(1, r.frames), r.missed_markers);
+  return 0;
+}
+
+// ===== a new person's base mesh
+
+int run_fit_base(const Args& a) {
+  a.allow_only({"landmarks", "out", "units", "template", "layout", "layout-markers", "subject"});
+  if (a.positional().empty()) throw Error("", "SCAN", "name the neutral scan (see 'facerig fit-base --help')");
+  if (!a.has("landmarks")) throw Error("", "--landmarks", "required: a CSV name,x,y,z of at least 5 landmarks (docs/landmarks.md)");
+  if (!a.has("out")) throw Error("", "--out", "required: the session folder to write");
+  const auto assets = find_asset_dir();
+  const FaceModel model = load_face_model(a.get("template", (assets / "ict-face").string()));
+  const Layout layout = read_layout(a.get("layout", (assets / "layout.json").string()));
+  const MarkerFrame lm = read_markers(a.get("layout-markers", (assets / "sample_markers.csv").string()), layout);
+  FitBaseOptions o;
+  o.units = a.get("units");
+  const std::string scan_path = a.positional()[0];
+  const Mesh scan = read_mesh(scan_path);
+  const FitBaseResult r = fit_base(scan, read_landmarks(a.get("landmarks")), model, layout, lm, o,
+                                   [](const std::string& stage, double f) { progress(stage, static_cast<size_t>(f * 100), 100); },
+                                   scan_path);
+  write_base_session(a.get("out"), r, layout, a.get("subject"));
+  for (const auto& n : r.notes) std::fprintf(stderr, "%s\n", n.c_str());
+  std::printf("fitted %s in %.1f s: scale %.3f, %zu identity modes\n", scan_path.c_str(), r.seconds, r.scale, r.identity.size());
+  std::printf("scan to face where they overlap: median %.3f mm, p95 %.3f mm (%d points); face covered %.0f %%\n", r.scan_median_mm,
+              r.scan_p95_mm, r.overlap_points, 100 * r.coverage);
+  std::printf("landmarks: RMS %.2f mm;", r.landmark_rms_mm);
+  for (const auto& [n, e] : r.landmark_error_mm) std::printf(" %s %.2f", n.c_str(), e);
+  std::printf("\ntriangles turned over: %d\nwrote %s (base.ply, base_markers.csv, layout.json, fit.json, session.json)\n", r.flipped,
+              a.get("out").c_str());
   return 0;
 }
 
@@ -407,6 +438,24 @@ const std::vector<Verb>& verbs() {
        "  --no-truth            leave out truth meshes and rigid motion\n"
        "  --layout F --layout-markers F   another layout and its positions on the sample face\n",
        run_synth, {"grid-mesh", "no-truth"}},
+      {"fit-base", "a new person's base mesh from one neutral scan and a few landmarks",
+       "usage: facerig fit-base SCAN --landmarks L.csv --out DIR [--units mm|cm|m] [--template FACE_DIR]\n\n"
+       "Fits the sample face's topology to one neutral scan (PLY, OBJ or GLB; mesh or point cloud;\n"
+       "neck, shoulders, hair and holes allowed; posed and placed anyhow): a similarity from the\n"
+       "landmarks, the identity modes fitted to scan and landmarks (regularised, robust to what is\n"
+       "not face), then the registration core's non-rigid refinement on the face area. Writes a\n"
+       "capture session with the base and no sequences yet: DIR/base.ply (9409 vertices in the\n"
+       "sample face's order, mm, in the scan's frame), base_markers.csv (every layout marker),\n"
+       "layout.json, fit.json (units, scale, identity, each landmark's error, scan-to-face\n"
+       "distances, seconds) and session.json. Add sequences as docs/capture-format.md says.\n\n"
+       "  --landmarks L.csv   name,x,y,z in the scan's units; names ibug0..ibug67 (the 68-point\n"
+       "                      iBUG/Multi-PIE markup) or layout marker names; at least 5 that fix\n"
+       "                      the pose, e.g. ibug39,ibug42 (inner eye corners), ibug30 (nose tip),\n"
+       "                      ibug48,ibug54 (mouth corners). See docs/landmarks.md.\n"
+       "  --units U           the scan's units (default: detected from the landmarks' size)\n"
+       "  --template DIR      another template face folder (face.glb + face.json)\n"
+       "  --subject NAME      the session's subject (default: DIR's name)\n",
+       run_fit_base, {}},
       {"register", "align every frame rigidly and deform the base mesh onto its scan",
        "usage: facerig register SESSION [--jobs N] [--sequences A,B] [--frames 0-9,20] [--align robust|references]\n\n"
        "For each frame: removes the head's rigid motion (default: a robust fit over every marker\n"

@@ -1,5 +1,7 @@
-// One frame of registration on one core: robust marker alignment, the rigid refinement on
-// the scan, and the template fit of the 9409-vertex base onto a ~37k-point scan.
+// One frame of registration on one core, as `facerig register` runs it (FrameRegistrar):
+// robust marker alignment, the rigid refinement on the scan, the consistency checks and
+// the template fit of the 9409-vertex base onto a ~37k-point (spacing 1.0 mm, arg 100) and
+// a ~50k-point scan (0.85 mm, arg 85).
 #include <benchmark/benchmark.h>
 
 #include <filesystem>
@@ -18,6 +20,7 @@ static void BM_RegisterFrame(benchmark::State& st) {
   const FaceModel face = load_face_model(assets / "ict-face");
   const Layout layout = read_layout(assets / "layout.json");
   SynthOptions so;
+  so.scanner.spacing_mm = st.range(0) / 100.0;  // 1.0 mm: ~37k points; 0.85 mm: ~50k
   so.sequences = 1;
   so.frames = 8;
   so.labels = {"smile with open mouth"};
@@ -41,4 +44,4 @@ static void BM_RegisterFrame(benchmark::State& st) {
   st.counters["scan_points"] = static_cast<double>(scan.rows());
   std::filesystem::remove_all(dir);
 }
-BENCHMARK(BM_RegisterFrame)->Unit(benchmark::kMillisecond)->Iterations(5);
+BENCHMARK(BM_RegisterFrame)->Arg(100)->Arg(85)->Unit(benchmark::kMillisecond)->Iterations(5);

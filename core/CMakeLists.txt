@@ -17,6 +17,7 @@ add_library(facerig_core STATIC
   io/image.cpp
   face/face_model.cpp
   face/default_layout.cpp
+  register/fit_base.cpp
   align/rigid.cpp
   register/template_fit.cpp
   register/session_register.cpp

@@ -1,5 +1,7 @@
 #include "core/strings.h"
 
+#include <charconv>
+
 namespace facerig {
 
 std::vector<std::string> split_list(const std::string& s) {
@@ -13,6 +15,23 @@ std::vector<std::string> split_list(const std::string& s) {
     pos = c + 1;
   }
   return out;
+}
+
+std::string trim(const std::string& s) {
+  const size_t a = s.find_first_not_of(" \t\r");
+  if (a == std::string::npos) return "";
+  const size_t b = s.find_last_not_of(" \t\r");
+  return s.substr(a, b - a + 1);
+}
+
+bool parse_double(const std::string& s, double& v) {
+  auto [p, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
+  return !s.empty() && ec == std::errc() && p == s.data() + s.size();
+}
+
+bool parse_int(const std::string& s, int& v) {
+  auto [p, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
+  return !s.empty() && ec == std::errc() && p == s.data() + s.size();
 }
 
 }  // namespace facerig

@@ -9,6 +9,7 @@ add_executable(facerig_tests
   test_render.cpp
   test_register.cpp
   test_model.cpp
+  test_fit_base.cpp
 )
 target_link_libraries(facerig_tests PRIVATE facerig_core facerig_ui facerig_warnings GTest::gtest GTest::gtest_main)
 target_include_directories(facerig_tests PRIVATE ${PROJECT_SOURCE_DIR})
@@ -34,3 +35,9 @@ set_tests_properties(cli.info_missing_file PROPERTIES WILL_FAIL TRUE)
 add_test(NAME cli.unknown_verb COMMAND facerig frobnicate)
 set_tests_properties(cli.unknown_verb PROPERTIES WILL_FAIL TRUE)
 
+
+# A new person from the real MeshMonk scan, end to end: fit-base writes a session that info reads.
+add_test(NAME cli.fit_base_meshmonk COMMAND sh -c "rm -rf fit_base_out && $<TARGET_FILE:facerig> fit-base ${CMAKE_CURRENT_SOURCE_DIR}/data/meshmonk/DemoFace_10K.obj --landmarks ${CMAKE_CURRENT_SOURCE_DIR}/data/meshmonk/DemoFaceLandmarks.csv --out fit_base_out && $<TARGET_FILE:facerig> info fit_base_out")
+set_tests_properties(cli.fit_base_meshmonk PROPERTIES PASS_REGULAR_EXPRESSION "base: +9409 vertices.*sequences: 0")
+add_test(NAME cli.fit_base_bad_landmarks COMMAND facerig fit-base ${CMAKE_CURRENT_SOURCE_DIR}/data/meshmonk/DemoFace_10K.obj --landmarks ${CMAKE_CURRENT_SOURCE_DIR}/data/meshmonk/LICENSE --out never_written)
+set_tests_properties(cli.fit_base_bad_landmarks PROPERTIES WILL_FAIL TRUE)

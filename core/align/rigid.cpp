@@ -164,7 +164,8 @@ ScanRefineResult refine_on_scan(const MatX3& base_V, const MatX3& base_N, const 
   // M maps scanner to base: q = Rm p + tm.
   Eigen::Matrix3d Rm = init.R.transpose();
   Vec3 tm = -init.R.transpose() * init.T;
-  const int stride = std::max(1, o.stride);
+  // Denser scans are subsampled further: the fit needs a few thousand well-spread pairs.
+  const int stride = std::max({1, o.stride, static_cast<int>((scan.rows() + o.max_points - 1) / std::max(1, o.max_points))});
   std::vector<double> resid;
   for (int it = 0; it < o.iterations; ++it) {
     Eigen::Matrix<double, 6, 6> A = Eigen::Matrix<double, 6, 6>::Zero();

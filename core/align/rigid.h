@@ -66,6 +66,7 @@ AlignResult align_markers(const Layout& layout, const MarkerFrame& base, const M
 struct ScanRefineOptions {
   int iterations = 20;
   int stride = 4;                // use every stride-th scan point
+  int max_points = 10000;        // and at most about this many
   double max_distance_mm = 4.0;  // pairs farther apart are ignored
   double min_scale_mm = 0.35;    // floor of the robust scale (scan noise)
   double tukey_c = 2.0;           // Tukey cut-off in robust scales (tighter: less pull from skin that slid)

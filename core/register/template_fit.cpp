@@ -153,10 +153,21 @@ ScanData prepare_scan(const MatX3& scan, const MatX3& scan_normals, const MatX3&
   MatX3 C(near.size(), 3);
   for (size_t k = 0; k < near.size(); ++k) C.row(k) = scan.row(near[k]);
   const KdTree all(C);
-  std::vector<int> keep, nb;
+  // An outlier has few neighbours for the scan's own density: a decimated or coarse scan
+  // (points 3 mm apart) must not lose every point to a radius tuned for 1 mm spacing.
+  std::vector<int> nb;
+  std::vector<double> gaps, d2g;
+  for (Eigen::Index i = 0; i < C.rows(); i += std::max<Eigen::Index>(1, C.rows() / 500)) {
+    all.knn(C.row(i), 2, nb, d2g);
+    if (d2g.size() == 2) gaps.push_back(std::sqrt(d2g[1]));
+  }
+  std::nth_element(gaps.begin(), gaps.begin() + gaps.size() / 2, gaps.end());
+  const double spacing = gaps.empty() ? 1.0 : gaps[gaps.size() / 2];
+  const double radius = std::max(o.outlier_radius_mm, 2.5 * spacing);
+  std::vector<int> keep;
   keep.reserve(C.rows());
   for (Eigen::Index i = 0; i < C.rows(); ++i) {
-    all.radius(C.row(i), o.outlier_radius_mm, nb);
+    all.radius(C.row(i), radius, nb);
     if (static_cast<int>(nb.size()) > o.outlier_min_neighbours) keep.push_back(static_cast<int>(i));
   }
   sd.outliers = static_cast<int>(C.rows() - keep.size());

@@ -1,0 +1,468 @@
+#include "core/register/fit_base.h"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <Eigen/SVD>
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <map>
+#include <unistd.h>
+
+#include "core/error.h"
+#include "core/geom/closest.h"
+#include "core/geom/kdtree.h"
+#include "core/io/mesh_io.h"
+#include "core/strings.h"
+
+namespace facerig {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+std::vector<Landmark> read_landmarks(const fs::path& path) {
+  std::ifstream in(path);
+  if (!in) throw Error(path.string(), "", "cannot open the landmark file");
+  std::vector<Landmark> out;
+  std::string line;
+  int no = 0;
+  while (std::getline(in, line)) {
+    ++no;
+    if (no == 1 && line.size() >= 3 && static_cast<unsigned char>(line[0]) == 0xEF) line = line.substr(3);  // UTF-8 BOM
+    while (!line.empty() && (line.back() == '\r' || line.back() == ' ')) line.pop_back();
+    if (line.empty() || line[0] == '#') continue;
+    std::vector<std::string> f;
+    std::stringstream ss(line);
+    std::string item;
+    while (std::getline(ss, item, ',')) f.push_back(trim(item));
+    if (f.size() == 4 && f[0] == "name") continue;  // header
+    if (f.size() != 4) throw Error(path.string(), "line " + std::to_string(no), "expected name,x,y,z (" + std::to_string(f.size()) + " fields)");
+    Landmark l;
+    l.name = f[0];
+    for (int c = 0; c < 3; ++c) {
+      double v = 0;
+      if (!parse_double(f[c + 1], v) || !std::isfinite(v))
+        throw Error(path.string(), "line " + std::to_string(no), "'" + f[c + 1] + "' is not a finite number");
+      l.p[c] = v;
+    }
+    for (const auto& o : out)
+      if (o.name == l.name) throw Error(path.string(), "line " + std::to_string(no), "landmark '" + l.name + "' is named twice");
+    out.push_back(l);
+  }
+  return out;
+}
+
+namespace {
+
+// Weighted similarity (Umeyama): dst ≈ s R src + t.
+void umeyama(const std::vector<Vec3>& src, const std::vector<Vec3>& dst, const std::vector<double>& w, double& s,
+             RigidTransform& r) {
+  double sw = 0;
+  Vec3 ms = Vec3::Zero(), md = Vec3::Zero();
+  for (size_t i = 0; i < src.size(); ++i) { sw += w[i]; ms += w[i] * src[i]; md += w[i] * dst[i]; }
+  ms /= sw;
+  md /= sw;
+  Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
+  double vs = 0;
+  for (size_t i = 0; i < src.size(); ++i) {
+    C += w[i] * (dst[i] - md) * (src[i] - ms).transpose();
+    vs += w[i] * (src[i] - ms).squaredNorm();
+  }
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(C, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
+  if ((svd.matrixU() * svd.matrixV().transpose()).determinant() < 0) D(2, 2) = -1;
+  r.R = svd.matrixU() * D * svd.matrixV().transpose();
+  s = (svd.singularValues().asDiagonal() * D).trace() / std::max(vs, 1e-12);
+  r.T = md - s * r.R * ms;
+}
+
+RigidTransform rigid_fit(const std::vector<Vec3>& src, const std::vector<Vec3>& dst, const std::vector<double>& w) {
+  MatX3 P(src.size(), 3), Q(src.size(), 3);
+  Eigen::VectorXd ww(src.size());
+  for (size_t q = 0; q < src.size(); ++q) {
+    P.row(q) = src[q].transpose();
+    Q.row(q) = dst[q].transpose();
+    ww[q] = w[q];
+  }
+  return kabsch(P, Q, ww);
+}
+
+// A template point for each landmark: a vertex (ibugK) or a layout marker's bound point.
+struct LandmarkBinding {
+  std::vector<std::string> names;
+  std::vector<SurfacePoint> points;
+  std::vector<Vec3> observed;  // mm, scan frame
+};
+
+SurfacePoint vertex_point(const MatX3i& F, int v) {
+  for (Eigen::Index f = 0; f < F.rows(); ++f)
+    for (int k = 0; k < 3; ++k)
+      if (F(f, k) == v) {
+        SurfacePoint p;
+        p.face = static_cast<int>(f);
+        p.bary[k] = 1;
+        return p;
+      }
+  return {};
+}
+
+LandmarkBinding bind_landmarks(const std::vector<Landmark>& lms, const FaceModel& model, const MatX3& faceV, const MatX3i& F,
+                               const Layout& layout, const MarkerFrame& layout_markers, const std::string& file) {
+  LandmarkBinding b;
+  std::vector<std::string> unknown;
+  for (const auto& l : lms) {
+    SurfacePoint p;
+    if (l.name.rfind("ibug", 0) == 0) {
+      int k = -1;
+      if (!parse_int(l.name.substr(4), k) || k < 0 || k >= static_cast<int>(model.landmarks.size())) { unknown.push_back(l.name); continue; }
+      p = vertex_point(F, model.landmarks[k]);
+    } else {
+      const int m = layout.index_of(l.name);
+      if (m < 0 || !layout_markers.seen[m]) { unknown.push_back(l.name); continue; }
+      MatX3 q(1, 3);
+      q.row(0) = layout_markers.P.row(m);
+      p = bind_to_surface(faceV, F, q)[0];
+    }
+    if (p.face < 0) { unknown.push_back(l.name); continue; }
+    b.names.push_back(l.name);
+    b.points.push_back(p);
+    b.observed.push_back(l.p);
+  }
+  if (!unknown.empty()) {
+    std::string u;
+    for (const auto& n : unknown) u += (u.empty() ? "" : ", ") + n;
+    throw Error(file, "landmarks", "unknown landmark name(s) " + u + ": use ibug0..ibug67 (docs/landmarks.md) or the layout's marker names");
+  }
+  if (b.names.size() < 5)
+    throw Error(file, "landmarks", std::to_string(b.names.size()) + " landmark(s); at least 5 that fix the pose are needed "
+                                   "(e.g. ibug39, ibug42 inner eye corners, ibug30 nose tip, ibug48, ibug54 mouth corners)");
+  return b;
+}
+
+Vec3 point_on(const MatX3& V, const MatX3i& F, const SurfacePoint& p) {
+  return p.bary[0] * Vec3(V.row(F(p.face, 0))) + p.bary[1] * Vec3(V.row(F(p.face, 1))) + p.bary[2] * Vec3(V.row(F(p.face, 2)));
+}
+
+// Unit normals of the scan (any sign): from its faces where it has them, else local PCA.
+MatX3 scan_normals(const Mesh& scan, const KdTree& tree) {
+  MatX3 N = scan.F.rows() ? vertex_normals(scan.V, scan.F) : MatX3::Zero(scan.V.rows(), 3);
+  std::vector<int> idx;
+  std::vector<double> d2;
+  for (Eigen::Index i = 0; i < scan.V.rows(); ++i) {
+    if (N.row(i).squaredNorm() > 0.25) continue;
+    tree.knn(scan.V.row(i), 10, idx, d2);
+    Vec3 c = Vec3::Zero();
+    for (int j : idx) c += Vec3(scan.V.row(j));
+    c /= std::max<size_t>(1, idx.size());
+    Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+    for (int j : idx) cov += (Vec3(scan.V.row(j)) - c) * (Vec3(scan.V.row(j)) - c).transpose();
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cov);
+    N.row(i) = es.eigenvectors().col(0).transpose();
+  }
+  return N;
+}
+
+double median_of(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+const char* unit_name(double scale) { return scale == 1 ? "mm" : scale == 10 ? "cm" : "m"; }
+
+}  // namespace
+
+FitBaseResult fit_base(const Mesh& scan_in, const std::vector<Landmark>& lms, const FaceModel& model, const Layout& layout,
+                       const MarkerFrame& layout_markers, const FitBaseOptions& o,
+                       const std::function<void(const std::string&, double)>& progress, const std::string& scan_name) {
+  const auto t0 = std::chrono::steady_clock::now();
+  auto report = [&](const std::string& stage, double f) { if (progress) progress(stage, f); };
+  FitBaseResult res;
+  const int nf = model.face_vertices;
+  const MatX3i F = model.face_faces();
+  const MatX3 T0 = model.head.V.topRows(nf);
+  const int K = std::min<int>(o.identity_modes, static_cast<int>(model.identities.size()));
+  if (scan_in.V.rows() < 100) throw Error(scan_name, "scan", "the scan has " + std::to_string(scan_in.V.rows()) + " points; a face scan has thousands");
+  for (Eigen::Index i = 0; i < scan_in.V.rows(); ++i)
+    if (!scan_in.V.row(i).allFinite()) throw Error(scan_name, "point " + std::to_string(i), "non-finite coordinate");
+  LandmarkBinding lb = bind_landmarks(lms, model, T0, F, layout, layout_markers, scan_name);
+  const int nl = static_cast<int>(lb.names.size());
+
+  // ---- units: given, or the one that makes the landmarks a face's size
+  std::vector<Vec3> tmpl(nl);
+  for (int l = 0; l < nl; ++l) tmpl[l] = point_on(T0, F, lb.points[l]);
+  {
+    // The landmarks must fix a pose: not all on one line.
+    Vec3 c = Vec3::Zero();
+    for (const auto& p : lb.observed) c += p;
+    c /= nl;
+    Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+    for (const auto& p : lb.observed) cov += (p - c) * (p - c).transpose();
+    const Eigen::Vector3d ev = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov).eigenvalues();
+    if (!(ev[2] > 0) || ev[1] < 1e-4 * ev[2]) throw Error(scan_name, "landmarks", "the landmarks lie on one line: they do not fix the head's pose");
+  }
+  double s_raw = 1;
+  RigidTransform r0;
+  umeyama(tmpl, lb.observed, std::vector<double>(nl, 1.0), s_raw, r0);
+  if (o.units.empty()) {
+    double best = 1, err = 1e300;
+    for (double f : {1.0, 10.0, 1000.0})
+      if (std::abs(std::log(s_raw * f)) < err) { err = std::abs(std::log(s_raw * f)); best = f; }
+    res.unit_scale = best;
+    res.units_detected = true;
+    char buf[200];
+    std::snprintf(buf, sizeof buf, "units: %s, detected from the landmarks (they span %.3g times the template's landmarks)",
+                  unit_name(best), s_raw);
+    res.notes.push_back(buf);
+  } else {
+    if (o.units != "mm" && o.units != "cm" && o.units != "m") throw Error("", "units", "'" + o.units + "' is not mm, cm or m");
+    res.unit_scale = o.units == "mm" ? 1 : o.units == "cm" ? 10 : 1000;
+  }
+  res.units = unit_name(res.unit_scale);
+  const double s_mm = s_raw * res.unit_scale;
+  if (s_mm < 0.6 || s_mm > 1.6) {
+    char buf[240];
+    std::snprintf(buf, sizeof buf, "the landmarks span %.3g times a face at %s: not a face scan in these units (try --units)",
+                  s_mm, res.units.c_str());
+    throw Error(scan_name, "units", buf);
+  }
+  Mesh scan = scan_in;
+  scan.V *= res.unit_scale;
+  for (auto& p : lb.observed) p *= res.unit_scale;
+  const KdTree scan_tree(scan.V);
+  for (int l = 0; l < nl; ++l) {
+    double d2;
+    scan_tree.nearest(lb.observed[l], &d2);
+    if (std::sqrt(d2) > o.max_landmark_scan_mm) {
+      char buf[200];
+      std::snprintf(buf, sizeof buf, "landmark %s is %.1f mm from the scan (limit %.0f mm): landmarks of another file, or other units?",
+                    lb.names[l].c_str(), std::sqrt(d2), o.max_landmark_scan_mm);
+      throw Error(scan_name, "landmarks", buf);
+    }
+  }
+  const MatX3 SN = scan_normals(scan, scan_tree);
+  // Scan spacing: how far beyond the scan's edge a foot point may fall.
+  std::vector<double> gaps;
+  std::vector<int> idx;
+  std::vector<double> d2v;
+  for (Eigen::Index i = 0; i < scan.V.rows(); i += std::max<Eigen::Index>(1, scan.V.rows() / 500)) {
+    scan_tree.knn(scan.V.row(i), 2, idx, d2v);
+    if (d2v.size() == 2) gaps.push_back(std::sqrt(d2v[1]));
+  }
+  const double spacing = std::max(0.5, median_of(gaps));
+
+  // ---- identity modes and similarity, alternating with correspondences
+  std::vector<const MatX3*> modes(K);
+  for (int k = 0; k < K; ++k) modes[k] = &model.identities[k].delta;
+  // The landmarks' similarity places the template (its scale says how big the person is
+  // against the template); then rigid: the person's size is the identity modes' to
+  // explain (a free scale slides the template's features along the skin, which a scan
+  // cannot see).
+  Eigen::VectorXd w = Eigen::VectorXd::Zero(K);
+  RigidTransform R;
+  umeyama(tmpl, lb.observed, std::vector<double>(nl, 1.0), res.scale, R);
+  R = rigid_fit(tmpl, lb.observed, std::vector<double>(nl, 1.0));
+  const double s = 1;
+  auto shape = [&](const Eigen::VectorXd& wt) {
+    MatX3 S = T0;
+    for (int k = 0; k < K; ++k) S += wt[k] * modes[k]->topRows(nf);
+    return S;
+  };
+  const double cos_max = std::cos(60 * M_PI / 180);
+  for (int it = 0; it < o.iterations; ++it) {
+    report("identity fit", double(it) / o.iterations);
+    const double tau = 15.0 * std::pow(3.0 / 15.0, double(it) / std::max(1, o.iterations - 1));  // 15 -> 3 mm
+    const MatX3 S = shape(w);
+    MatX3 Y = (s * S * R.R.transpose()).rowwise() + R.T.transpose();
+    const MatX3 YN = vertex_normals(Y, F);
+    struct Corr { int v; Vec3 n, p; double r; };
+    std::vector<Corr> corr;
+    corr.reserve(nf);
+    for (int v = 0; v < nf; ++v) {
+      double d2;
+      const int j = scan_tree.nearest(Y.row(v), &d2);
+      if (j < 0 || d2 > tau * tau) continue;
+      Vec3 n = SN.row(j);
+      if (std::abs(n.dot(Vec3(YN.row(v)))) < cos_max) continue;
+      const Vec3 d = Vec3(scan.V.row(j)) - Vec3(Y.row(v));
+      const double along = d.dot(n);
+      if ((d - along * n).norm() > 2 * spacing) continue;  // off the scan's edge
+      corr.push_back({v, n, scan.V.row(j), along});
+    }
+    if (corr.size() < 200) {
+      if (it == 0) throw Error(scan_name, "scan", "the scan hardly meets the face the landmarks place (" + std::to_string(corr.size()) +
+                                                     " vertices within " + std::to_string(int(tau)) + " mm): landmarks of another scan?");
+      break;
+    }
+    std::vector<double> ar;
+    for (const auto& c : corr) ar.push_back(std::abs(c.r));
+    const double cut = 3.0 * std::max(0.5, 1.4826 * median_of(ar));
+    // Normal equations for w: point-to-plane data, landmarks, unit-variance prior.
+    const double alpha = 4.0 * std::min(1.0, 1000.0 / corr.size());  // 1 / (0.5 mm)^2, ~1000 independent pairs
+    const double beta = 1.0 / (o.landmark_sigma_mm * o.landmark_sigma_mm);
+    Eigen::MatrixXd A = Eigen::MatrixXd::Identity(K, K);
+    Eigen::VectorXd b = Eigen::VectorXd::Zero(K);
+    std::vector<Vec3> src, dst;
+    std::vector<double> sw;
+    Eigen::VectorXd J(K);
+    for (const auto& c : corr) {
+      if (std::abs(c.r) >= cut) continue;
+      const double tw = std::pow(1 - std::pow(c.r / cut, 2), 2);
+      const Vec3 nt = s * R.R.transpose() * c.n;  // the normal pulled back into the template frame, scaled
+      for (int k = 0; k < K; ++k) J[k] = nt.dot(Vec3(modes[k]->row(c.v)));
+      const double r0 = c.n.dot(Vec3(Y.row(c.v)) - c.p);  // at the current w
+      A.noalias() += alpha * tw * J * J.transpose();
+      b.noalias() -= alpha * tw * J * (r0 - J.dot(w));
+      src.push_back(S.row(c.v));
+      dst.push_back(Vec3(Y.row(c.v)) + c.r * c.n);  // the foot point on the scan's plane
+      sw.push_back(alpha * tw);
+    }
+    for (int l = 0; l < nl; ++l) {
+      Eigen::Matrix<double, 3, Eigen::Dynamic> JL(3, K);
+      const auto& p = lb.points[l];
+      for (int k = 0; k < K; ++k) {
+        Vec3 m = Vec3::Zero();
+        for (int q = 0; q < 3; ++q) m += p.bary[q] * Vec3(modes[k]->row(F(p.face, q)));
+        JL.col(k) = s * R.R * m;
+      }
+      const Vec3 r0 = s * R.R * point_on(S, F, p) + R.T - lb.observed[l];
+      A.noalias() += beta * JL.transpose() * JL;
+      b.noalias() -= beta * JL.transpose() * (r0 - JL * w);
+      src.push_back(point_on(S, F, p));
+      dst.push_back(lb.observed[l]);
+      sw.push_back(beta * 3);
+    }
+    w = A.ldlt().solve(b);
+    R = rigid_fit(src, dst, sw);
+  }
+  res.identity.assign(w.data(), w.data() + K);
+  res.rigid = R;
+  Mesh fitted;
+  fitted.V = (s * shape(w) * R.R.transpose()).rowwise() + R.T.transpose();
+  fitted.F = F;
+
+  // ---- non-rigid refinement with the registration core, limited to the face area
+  report("refinement", 0);
+  const std::vector<SurfacePoint> binding = bind_to_surface(T0, F, layout_markers.P);
+  MarkerFrame on_fitted = MarkerFrame::unseen(static_cast<int>(layout.markers.size()));
+  on_fitted.P = surface_positions(fitted.V, F, binding);
+  std::fill(on_fitted.seen.begin(), on_fitted.seen.end(), 1);
+  // The landmarks join the refinement as markers: the scan fixes the surface, they fix
+  // where along it the eye and mouth corners lie, which a plane fit cannot see. A
+  // landmark is only as exact as its detector or click: residuals up to landmark_sigma_mm
+  // are left alone (dead zone), larger ones are pulled back to that distance.
+  MarkerFrame lm_base = MarkerFrame::unseen(nl), lm_obs = MarkerFrame::unseen(nl);
+  for (int l = 0; l < nl; ++l) {
+    const Vec3 at = point_on(fitted.V, F, lb.points[l]), r = lb.observed[l] - at;
+    lm_base.P.row(l) = at.transpose();
+    lm_base.seen[l] = 1;
+    if (r.norm() <= o.landmark_sigma_mm) continue;
+    lm_obs.P.row(l) = (at + r * (1 - o.landmark_sigma_mm / r.norm())).transpose();
+    lm_obs.seen[l] = 1;
+  }
+  RegisterOptions ro = o.refine;
+  ro.marker_weight = o.landmark_weight;
+  ro.marker_patch_mm = o.landmark_patch_mm;
+  const TemplateRegistration solver(fitted, lm_base, ro);
+  const RegisterResult rr = solver.fit(scan.V, lm_obs, SN);
+  res.base.V = rr.V;
+  res.base.F = F;
+  res.coverage = rr.coverage;
+  res.flipped = static_cast<int>(flipped_faces(res.base.V, fitted.V, F).size());
+  res.markers = on_fitted;
+  res.markers.P = surface_positions(res.base.V, F, binding);
+  report("refinement", 1);
+
+  // ---- figures: landmarks and scan-to-face distances where the two overlap
+  double sq = 0;
+  for (int l = 0; l < nl; ++l) {
+    const double e = (point_on(res.base.V, F, lb.points[l]) - lb.observed[l]).norm();
+    res.landmark_error_mm.emplace_back(lb.names[l], e);
+    sq += e * e;
+  }
+  res.landmark_rms_mm = std::sqrt(sq / nl);
+  std::vector<uint8_t> boundary(nf, 0);
+  {
+    std::map<std::pair<int, int>, int> edges;
+    for (Eigen::Index f = 0; f < F.rows(); ++f)
+      for (int k = 0; k < 3; ++k) {
+        const int a = F(f, k), c = F(f, (k + 1) % 3);
+        ++edges[{std::min(a, c), std::max(a, c)}];
+      }
+    for (const auto& [e, n] : edges)
+      if (n == 1) boundary[e.first] = boundary[e.second] = 1;
+  }
+  const MeshDistance md(res.base.V, F);
+  const MatX3 BN = vertex_normals(res.base.V, F);
+  std::vector<double> dist;
+  for (Eigen::Index i = 0; i < scan.V.rows(); ++i) {
+    const MeshDistance::Hit h = md.closest(scan.V.row(i));
+    if (h.face < 0 || h.distance > 10) continue;
+    bool edge = false;
+    for (int k = 0; k < 3; ++k) edge |= boundary[F(h.face, k)] != 0;
+    if (edge) continue;
+    if (std::abs(Vec3(SN.row(i)).dot(Vec3(BN.row(F(h.face, 0))))) < cos_max) continue;
+    dist.push_back(h.distance);
+  }
+  res.overlap_points = static_cast<int>(dist.size());
+  res.scan_median_mm = median_of(dist);
+  if (!dist.empty()) {
+    std::nth_element(dist.begin(), dist.begin() + dist.size() * 95 / 100, dist.end());
+    res.scan_p95_mm = dist[dist.size() * 95 / 100];
+  }
+  res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return res;
+}
+
+void write_base_session(const fs::path& dir, const FitBaseResult& fit, const Layout& layout, const std::string& subject) {
+  std::error_code ec;
+  if (fs::exists(dir, ec) && !(fs::is_directory(dir, ec) && fs::is_empty(dir, ec)))
+    throw Error(dir.string(), "out", "exists and is not empty; fit-base writes a new session (choose another folder)");
+  const fs::path parent = dir.has_parent_path() ? dir.parent_path() : fs::path(".");
+  fs::create_directories(parent);
+  const fs::path tmp = parent / (dir.filename().string() + ".tmp-" + std::to_string(::getpid()));
+  fs::remove_all(tmp, ec);
+  fs::create_directories(tmp);
+  try {
+    Session s;
+    s.dir = tmp;
+    s.units = "mm";
+    s.subject = subject.empty() ? dir.filename().string() : subject;
+    s.layout = layout;
+    s.extra["generator"] = {{"tool", "facerig fit-base"}};
+    MeshWriteOptions exact;
+    exact.double_precision = true;
+    write_mesh(tmp / s.base_mesh, fit.base, exact);
+    write_markers(tmp / s.base_markers, layout, fit.markers);
+    json j;
+    j["units"] = fit.units;
+    j["units_detected"] = fit.units_detected;
+    j["unit_scale_to_mm"] = fit.unit_scale;
+    j["scale"] = fit.scale;
+    j["rigid"] = json::array();
+    const Rigid m = fit.rigid.matrix();
+    for (int q = 0; q < 12; ++q) j["rigid"].push_back(m(q / 4, q % 4));
+    j["identity"] = fit.identity;
+    j["landmark_error_mm"] = json::object();
+    for (const auto& [n, e] : fit.landmark_error_mm) j["landmark_error_mm"][n] = e;
+    j["landmark_rms_mm"] = fit.landmark_rms_mm;
+    j["scan_to_face_median_mm"] = fit.scan_median_mm;
+    j["scan_to_face_p95_mm"] = fit.scan_p95_mm;
+    j["overlap_points"] = fit.overlap_points;
+    j["coverage"] = fit.coverage;
+    j["flipped_triangles"] = fit.flipped;
+    j["seconds"] = fit.seconds;
+    j["notes"] = fit.notes;
+    write_file_atomically(tmp / "fit.json", j.dump(1) + "\n");
+    write_session(s);  // writes session.json and layout.json
+    if (fs::exists(dir, ec)) fs::remove(dir, ec);  // the empty folder it replaces
+    fs::rename(tmp, dir);
+  } catch (...) {
+    fs::remove_all(tmp, ec);
+    throw;
+  }
+}
+
+}  // namespace facerig
