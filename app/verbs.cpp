@@ -435,6 +435,10 @@ const std::vector<Verb>& verbs() {
        "  --hole-size MM        largest hole radius (default 8; radii from 3)\n"
        "  --outliers F          outlier fraction (default 0.002)\n"
        "  --grid-mesh           also write the scanner grid's triangles (default: bare point clouds)\n"
+       "  --intensity K         expression strength (default 1; 1.4 is stronger, weights past 1 extrapolate)\n"
+       "  --projection P        perspective (default) or orthographic (parallel rays, as from far away)\n"
+       "  --camera-position X,Y,Z   where the scanner sits in the session's frame (default 0,0,0)\n"
+       "  --camera-direction X,Y,Z  where it looks (default 0,0,-1); --camera-up X,Y,Z (default 0,1,0)\n"
        "  --no-truth            leave out truth meshes and rigid motion\n"
        "  --layout F --layout-markers F   another layout and its positions on the sample face\n",
        run_synth, {"grid-mesh", "no-truth"}},
@@ -465,9 +469,15 @@ const std::vector<Verb>& verbs() {
        "membrane regulariser relaxed coarse to fine). Writes SESSION/registered/SEQ/NNNN.ply (base\n"
        "vertex order, base frame) and NNNN.json (rigid motion, trusted markers, residuals), and\n"
        "SESSION/registered/report.csv. Finished frames are kept: an interrupted run resumes.\n"
-       "A frame that cannot be aligned (markers fit worse than 4 mm, or the scan does not confirm\n"
-       "their motion) or registered is reported with the reason; the others complete.\n\n"
+       "Nothing is assumed about where the scanner was. Every frame that can be aligned is kept;\n"
+       "one that deserves a look is flagged (high-marker-residual, no-marker-alignment,\n"
+       "scan-unconfirmed, low-scan-agreement, few-rigid-markers, low-coverage). A frame is\n"
+       "refused only when it cannot be aligned (other units, no markers and no neighbour frame,\n"
+       "markers off the scan's surface, a scan that is not of this head), with the reason. The\n"
+       "run ends with a summary per sequence.\n\n"
        "  --jobs N        frames in parallel (default: all cores)\n"
+       "  --shard K/N     this job's share of a job array: every N-th frame from the K-th (1-based);\n"
+       "                  a plain run afterwards keeps the finished frames and writes report.csv\n"
        "  --stiffness L,..  membrane weight per level, coarse to fine (default 40,15,8,6,4)\n",
        run_register, {}},
       {"register-eval", "compare registered frames with a synthetic session's truth",

@@ -11,6 +11,7 @@
 #include "core/eval/evaluate.h"
 #include "core/model/posing.h"
 #include "core/model/rig.h"
+#include "core/register/session_register.h"
 #include "core/search/search.h"
 #include "ui/jobs.h"
 #include "ui/renderer.h"
@@ -68,6 +69,7 @@ struct EditorState {
   MatX3i capture_F;
   Eigen::VectorXd capture_error;  // registered vs truth where both exist (mm), else empty
   int capture_version = 0;  // bumped when the capture frame shown changes
+  std::optional<SessionRegisterReport> registration;  // the last registration run: flagged and refused frames
   std::optional<SearchResult> search;
   std::optional<EvalReport> evaluation;
   int train_method = 1;  // svr, svr-fast, krr, linear

@@ -193,10 +193,36 @@ void capture_panel(EditorState& s) {
       ro.jobs = job_threads();
       const SessionRegisterReport r = register_session(copy, ro, [&job](int d, int t) { job.set_progress(double(d) / t, std::to_string(d) + "/" + std::to_string(t) + " frames"); }, job.cancel_flag());
       return [&s, r] {
-        s.status = "registered " + std::to_string(r.done) + ", kept " + std::to_string(r.kept) + ", failed " + std::to_string(r.failed);
+        s.status = "registered " + std::to_string(r.done) + ", kept " + std::to_string(r.kept) + ", refused " + std::to_string(r.failed);
+        s.registration = r;
         guarded(s, [&] { load_capture_frame(s); });
       };
     });
+  }
+  // What the last run flagged or refused, a click away from the frame itself.
+  if (s.registration) {
+    const SessionRegisterReport& r = *s.registration;
+    for (const auto& w : r.warnings) ImGui::TextColored(ImVec4(1, 0.75f, 0.2f, 1), "%s", w.c_str());
+    int listed = 0;
+    for (const auto& fr : r.frames) listed += fr.status == "failed" || !fr.flags.empty();
+    if (listed && ImGui::TreeNode("registration", "%d frame(s) flagged or refused", listed)) {
+      for (const auto& fr : r.frames) {
+        if (fr.status != "failed" && fr.flags.empty()) continue;
+        std::string what = fr.status == "failed" ? "refused" : "";
+        for (const auto& f : fr.flags) what += (what.empty() ? "" : ", ") + f;
+        const std::string label = fr.sequence + " " + std::to_string(fr.frame) + ": " + what + "##" + fr.sequence + std::to_string(fr.frame);
+        if (ImGui::Selectable(label.c_str())) {
+          const int q = ses.sequence_index(fr.sequence);
+          if (q >= 0) {
+            s.cap_seq = q;
+            s.cap_frame = fr.frame;
+            guarded(s, [&] { load_capture_frame(s); });
+          }
+        }
+        if (ImGui::IsItemHovered()) ImGui::SetTooltip("%s", (fr.status == "failed" ? fr.error : fr.warnings.empty() ? std::string() : fr.warnings.back()).c_str());
+      }
+      ImGui::TreePop();
+    }
   }
 }
 
