@@ -7,6 +7,7 @@
 
 #include "core/align/rigid.h"
 #include "core/face/face_model.h"
+#include "core/io/info.h"
 #include "core/io/mesh_io.h"
 #include "core/register/session_register.h"
 #include "core/synth/synth.h"
@@ -424,6 +425,9 @@ TEST(Register, MeshScansWithDefectsRegister) {
   scan.F.row(nf + 3) << scan.F(7, 0), scan.F(7, 0), scan.F(7, 0);
   for (Eigen::Index f = 0; f < nf; f += 2) std::swap(scan.F(f, 1), scan.F(f, 2));  // half the faces wound the other way
   write_mesh(t / s.sequences[0].frames[1].scan, scan);
+  // facerig info reads it too, and counts what OpenMesh could not take.
+  const std::string info = describe_file(t / s.sequences[0].frames[1].scan);
+  EXPECT_NE(info.find("rejected"), std::string::npos) << info;
   const SessionRegisterReport rep = register_session(s);
   EXPECT_EQ(rep.failed, 0) << describe_register_report(rep);
   const RegistrationEval ev = evaluate_registration(s);

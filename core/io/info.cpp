@@ -22,8 +22,12 @@ MeshTopology mesh_topology(const Mesh& mesh) {
   for (Eigen::Index i = 0; i < mesh.V.rows(); ++i) vh[i] = om.add_vertex(OMesh::Point(mesh.V(i, 0), mesh.V(i, 1), mesh.V(i, 2)));
   // OpenMesh reports non-manifold faces on its error stream; we count them instead.
   omerr().disable();
-  for (Eigen::Index f = 0; f < mesh.F.rows(); ++f)
-    if (!om.add_face(vh[mesh.F(f, 0)], vh[mesh.F(f, 1)], vh[mesh.F(f, 2)]).is_valid()) ++t.faces_rejected;
+  for (Eigen::Index f = 0; f < mesh.F.rows(); ++f) {
+    const int a = mesh.F(f, 0), b = mesh.F(f, 1), c = mesh.F(f, 2);
+    // A face naming a vertex twice is degenerate; OpenMesh asserts on it, so it never sees one.
+    if (a == b || b == c || a == c) { ++t.faces_rejected; continue; }
+    if (!om.add_face(vh[a], vh[b], vh[c]).is_valid()) ++t.faces_rejected;
+  }
   omerr().enable();
   OpenMesh::HPropHandleT<bool> seen;
   om.add_property(seen);
@@ -73,7 +77,7 @@ static std::string describe_mesh(const fs::path& path) {
     o << "  triangles: " << m.num_faces() << "\n"
       << "  topology:  " << t.components << " component(s), " << t.boundary_loops << " boundary loop(s) ("
       << t.boundary_edges << " edges)";
-    if (t.faces_rejected) o << ", " << t.faces_rejected << " non-manifold face(s)";
+    if (t.faces_rejected) o << ", " << t.faces_rejected << " non-manifold or degenerate face(s) rejected";
     o << "\n";
   }
   o << "  normals:   " << (m.N.rows() ? "yes" : "no") << "\n"
