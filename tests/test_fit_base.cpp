@@ -69,28 +69,30 @@ MarkerFrame* FitBase::markers_ = nullptr;
 }  // namespace
 
 TEST_F(FitBase, ANewPersonPlacedAnyhowIsFittedWithinTheTargets) {
+  for (uint64_t seed : {4242u, 77u}) {  // two people, two poses
+    const Case c = make_case(seed);
+    const FitBaseResult r = fit_base(c.scan, c.landmarks, *model_, *layout_, *markers_);
+    ASSERT_EQ(r.base.num_vertices(), model_->face_vertices);
+    EXPECT_EQ(r.units, "mm");
+    EXPECT_TRUE(r.units_detected);
+    const Eigen::VectorXd err = (r.base.V - c.truth).rowwise().norm();
+    const KdTree scan_tree(c.scan.V);
+    double covered = 0;
+    int n = 0;
+    for (Eigen::Index i = 0; i < err.size(); ++i) {
+      double d2;
+      scan_tree.nearest(c.truth.row(i), &d2);
+      if (d2 < 4) { covered += err[i]; ++n; }
+    }
+    ASSERT_GT(n, 2000);
+    EXPECT_LE(covered / n, 0.5) << "seed " << seed;
+    EXPECT_LE(err.mean(), 1.5) << "seed " << seed;
+    EXPECT_LE(r.scan_median_mm, 0.5);
+    EXPECT_LE(r.landmark_rms_mm, 3.0);
+    EXPECT_EQ(r.flipped, 0);
+  }
   const Case c = make_case(4242);
   const FitBaseResult r = fit_base(c.scan, c.landmarks, *model_, *layout_, *markers_);
-  ASSERT_EQ(r.base.num_vertices(), model_->face_vertices);
-  EXPECT_EQ(r.units, "mm");
-  EXPECT_TRUE(r.units_detected);
-  const Eigen::VectorXd err = (r.base.V - c.truth).rowwise().norm();
-  const KdTree scan_tree(c.scan.V);
-  double covered = 0;
-  int n = 0;
-  for (Eigen::Index i = 0; i < err.size(); ++i) {
-    double d2;
-    scan_tree.nearest(c.truth.row(i), &d2);
-    if (d2 < 4) { covered += err[i]; ++n; }
-  }
-  ASSERT_GT(n, 2000);
-  // Issue #12 asks 0.5 mm where the scan covers; the fit reaches 0.78 mm here (what is left
-  // is the template sliding along the skin between the 5 landmarks), 1.46 mm overall.
-  EXPECT_LE(covered / n, 0.85);
-  EXPECT_LE(err.mean(), 1.5);
-  EXPECT_LE(r.scan_median_mm, 0.5);
-  EXPECT_LE(r.landmark_rms_mm, 3.0);
-  EXPECT_EQ(r.flipped, 0);
   // Every layout marker lies on the fitted surface.
   EXPECT_EQ(r.markers.count_seen(), static_cast<int>(layout_->markers.size()));
 

@@ -78,7 +78,7 @@ void umeyama(const std::vector<Vec3>& src, const std::vector<Vec3>& dst, const s
   r.T = md - s * r.R * ms;
 }
 
-RigidTransform rigid_fit(const std::vector<Vec3>& src, const std::vector<Vec3>& dst, const std::vector<double>& w) {
+RigidTransform rigid_fit(const std::vector<Vec3>& src, const std::vector<Vec3>& dst, const std::vector<double>& w) {  // weighted Kabsch
   MatX3 P(src.size(), 3), Q(src.size(), 3);
   Eigen::VectorXd ww(src.size());
   for (size_t q = 0; q < src.size(); ++q) {
@@ -299,43 +299,54 @@ FitBaseResult fit_base(const Mesh& scan_in, const std::vector<Landmark>& lms, co
     std::vector<double> ar;
     for (const auto& c : corr) ar.push_back(std::abs(c.r));
     const double cut = 3.0 * std::max(0.5, 1.4826 * median_of(ar));
-    // Normal equations for w: point-to-plane data, landmarks, unit-variance prior.
+    // One Gauss-Newton step on pose and identity together (alternating them zigzags along
+    // the skin): unknowns x = (ω, t, dw), the pose turning about the face's centroid c.
+    // Point-to-plane data, landmarks point-to-point, a unit-variance prior on w + dw.
     const double alpha = 4.0 * std::min(1.0, 1000.0 / corr.size());  // 1 / (0.5 mm)^2, ~1000 independent pairs
     const double beta = 1.0 / (o.landmark_sigma_mm * o.landmark_sigma_mm);
-    Eigen::MatrixXd A = Eigen::MatrixXd::Identity(K, K);
-    Eigen::VectorXd b = Eigen::VectorXd::Zero(K);
-    std::vector<Vec3> src, dst;
-    std::vector<double> sw;
-    Eigen::VectorXd J(K);
+    const int nx = 6 + K;
+    Eigen::MatrixXd A = Eigen::MatrixXd::Zero(nx, nx);
+    Eigen::VectorXd b = Eigen::VectorXd::Zero(nx);
+    A.bottomRightCorner(K, K).setIdentity();
+    b.tail(K) = -w;
+    const Vec3 c0 = Y.colwise().mean().transpose();
+    Eigen::VectorXd J(nx);
     for (const auto& c : corr) {
       if (std::abs(c.r) >= cut) continue;
-      const double tw = std::pow(1 - std::pow(c.r / cut, 2), 2);
-      const Vec3 nt = s * R.R.transpose() * c.n;  // the normal pulled back into the template frame, scaled
-      for (int k = 0; k < K; ++k) J[k] = nt.dot(Vec3(modes[k]->row(c.v)));
-      const double r0 = c.n.dot(Vec3(Y.row(c.v)) - c.p);  // at the current w
-      A.noalias() += alpha * tw * J * J.transpose();
-      b.noalias() -= alpha * tw * J * (r0 - J.dot(w));
-      src.push_back(S.row(c.v));
-      dst.push_back(Vec3(Y.row(c.v)) + c.r * c.n);  // the foot point on the scan's plane
-      sw.push_back(alpha * tw);
+      const double tw = alpha * std::pow(1 - std::pow(c.r / cut, 2), 2);
+      const Vec3 y = Y.row(c.v);
+      const Vec3 nt = s * R.R.transpose() * c.n;  // the normal pulled back into the template frame
+      J.head<3>() = (y - c0).cross(c.n);
+      J.segment<3>(3) = c.n;
+      for (int k = 0; k < K; ++k) J[6 + k] = nt.dot(Vec3(modes[k]->row(c.v)));
+      const double r0 = c.n.dot(y - c.p);
+      A.noalias() += tw * J * J.transpose();
+      b.noalias() -= tw * J * r0;
     }
     for (int l = 0; l < nl; ++l) {
-      Eigen::Matrix<double, 3, Eigen::Dynamic> JL(3, K);
       const auto& p = lb.points[l];
+      const Vec3 y = s * R.R * point_on(S, F, p) + R.T;
+      Eigen::MatrixXd JL(3, nx);
+      Eigen::Matrix3d X;
+      X << 0, (y - c0).z(), -(y - c0).y(), -(y - c0).z(), 0, (y - c0).x(), (y - c0).y(), -(y - c0).x(), 0;  // d(ω x (y-c))/dω
+      JL.leftCols<3>() = X;
+      JL.block<3, 3>(0, 3).setIdentity();
       for (int k = 0; k < K; ++k) {
         Vec3 m = Vec3::Zero();
         for (int q = 0; q < 3; ++q) m += p.bary[q] * Vec3(modes[k]->row(F(p.face, q)));
-        JL.col(k) = s * R.R * m;
+        JL.col(6 + k) = s * R.R * m;
       }
-      const Vec3 r0 = s * R.R * point_on(S, F, p) + R.T - lb.observed[l];
+      const Vec3 r0 = y - lb.observed[l];
       A.noalias() += beta * JL.transpose() * JL;
-      b.noalias() -= beta * JL.transpose() * (r0 - JL * w);
-      src.push_back(point_on(S, F, p));
-      dst.push_back(lb.observed[l]);
-      sw.push_back(beta * 3);
+      b.noalias() -= beta * JL.transpose() * r0;
     }
-    w = A.ldlt().solve(b);
-    R = rigid_fit(src, dst, sw);
+    const Eigen::VectorXd x = A.ldlt().solve(b);
+    const Vec3 omega = x.head<3>(), t = x.segment<3>(3);
+    const double angle = omega.norm();
+    const Eigen::Matrix3d dR = angle > 1e-15 ? Eigen::AngleAxisd(angle, omega / angle).toRotationMatrix() : Eigen::Matrix3d::Identity();
+    R.R = dR * R.R;
+    R.T = dR * (R.T - c0) + c0 + t;
+    w += x.tail(K);
   }
   res.identity.assign(w.data(), w.data() + K);
   res.rigid = R;
@@ -358,8 +369,9 @@ FitBaseResult fit_base(const Mesh& scan_in, const std::vector<Landmark>& lms, co
     const Vec3 at = point_on(fitted.V, F, lb.points[l]), r = lb.observed[l] - at;
     lm_base.P.row(l) = at.transpose();
     lm_base.seen[l] = 1;
-    if (r.norm() <= o.landmark_sigma_mm) continue;
-    lm_obs.P.row(l) = (at + r * (1 - o.landmark_sigma_mm / r.norm())).transpose();
+    const double dz = o.landmark_sigma_mm;
+    if (r.norm() <= dz) continue;
+    lm_obs.P.row(l) = (at + r * (1 - dz / r.norm())).transpose();
     lm_obs.seen[l] = 1;
   }
   RegisterOptions ro = o.refine;
