@@ -541,7 +541,7 @@ const std::vector<Verb>& verbs() {
        "frames, labels and missing markers; for a layout.json its groups and action units.\n",
        run_info, {}},
       {"make-sample", "rebuild assets/ from the original ICT-FaceKit files",
-       "usage: facerig make-sample --ict DIR [--out assets] [--identity-modes 30]\n\n"
+       "usage: facerig make-sample --ict DIR [--out assets] [--identity-modes 100]\n\n"
        "Converts the ICT-FaceKit GLBs (centimetres) into the shipped sample face in mm:\n"
        "assets/ict-face/face.glb (neutral head, 53 expressions, the first identity modes),\n"
        "face.json (face area, landmarks), the kit's LICENSE and CREDITS.md, and the default\n"
@@ -549,7 +549,7 @@ const std::vector<Verb>& verbs() {
        "The output is the same bytes for the same input.\n\n"
        "  --ict DIR              folder with face_expressions.glb, face_identities.glb, vertex_indices.json\n"
        "  --out DIR              assets folder to write (default: assets)\n"
-       "  --identity-modes K     identity modes kept (default 30)\n",
+       "  --identity-modes K     identity modes kept (default 100, all of the kit's)\n",
        run_make_sample, {}},
   };
   return table;

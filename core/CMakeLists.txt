@@ -12,6 +12,7 @@ add_library(facerig_core STATIC
   io/obj.cpp
   io/gltf.cpp
   io/layout.cpp
+  io/landmarks.cpp
   io/session.cpp
   io/info.cpp
   io/image.cpp

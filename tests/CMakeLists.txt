@@ -29,7 +29,7 @@ set_tests_properties(cli.help PROPERTIES PASS_REGULAR_EXPRESSION "verbs:.*info.*
 add_test(NAME cli.info_layout COMMAND facerig info ${FACERIG_ASSET_DIR}/layout.json)
 set_tests_properties(cli.info_layout PROPERTIES PASS_REGULAR_EXPRESSION "29 candidates in 9 groups, 3 reference, 171 dense")
 add_test(NAME cli.info_face COMMAND facerig info ${FACERIG_ASSET_DIR}/ict-face/face.glb)
-set_tests_properties(cli.info_face PROPERTIES PASS_REGULAR_EXPRESSION "vertices:  11248.*triangles: 22288.*morph targets: 83")
+set_tests_properties(cli.info_face PROPERTIES PASS_REGULAR_EXPRESSION "vertices:  11248.*triangles: 22288.*morph targets: 153")
 add_test(NAME cli.info_missing_file COMMAND facerig info /nonexistent/scan.ply)
 set_tests_properties(cli.info_missing_file PROPERTIES WILL_FAIL TRUE)
 add_test(NAME cli.unknown_verb COMMAND facerig frobnicate)

@@ -5,6 +5,8 @@
 #include "core/io/image.h"
 #include "core/io/mesh_io.h"
 #include "core/model/posing.h"
+#include "core/io/session.h"
+#include <nlohmann/json.hpp>
 #include "test_util.h"
 
 using namespace facerig;
@@ -97,5 +99,46 @@ TEST(Gui, EditorPosesTheSampleModelByDraggingAHandle) {
   EXPECT_GT(skin, 0.6 * (50 * 44));
   // Kept for the README (docs/images/editor.png is this picture).
   std::filesystem::copy_file(t / "editor.png", std::filesystem::path(FACERIG_TEST_OUTPUT_DIR).parent_path() / "editor.png",
+                             std::filesystem::copy_options::overwrite_existing);
+}
+
+// The New person panel: open a real scan, load its landmarks, take one away and place it
+// again by clicking on the rendered scan, fit, save; the session it writes is whole.
+TEST(Gui, NewPersonFromAScanWithAClickedLandmark) {
+  if (!std::getenv("DISPLAY")) GTEST_FAIL() << "no DISPLAY: run through scripts/run-tests.sh, which starts Xvfb";
+  TempDir t;
+  const std::string env = "XDG_CACHE_HOME=" + (t / "cache").string() + " ";
+  const auto data = std::filesystem::path(FACERIG_TEST_SOURCE_DIR) / "tests/data/meshmonk";
+  const Vec3 nose(15.981, 29.622, 119.73);  // ibug30 in the landmark file
+  char move[96];
+  std::snprintf(move, sizeof move, "move-to %.3f %.3f %.3f\n", nose.x(), nose.y(), nose.z());
+  write_text(t / "script.txt",
+             "wait 2\n"
+             "person-open " + (data / "DemoFace_10K.obj").string() + "\n"
+             "person-landmarks " + (data / "DemoFaceLandmarks.csv").string() + "\n"
+             "person-remove ibug30\n"
+             "person-place ibug30\n" + std::string(move) +
+             "click\n"
+             "wait 2\n"
+             "person-fit\n"
+             "wait 3\n"
+             "screenshot " + (t / "person.png").string() + "\n"
+             "person-save " + (t / "S01").string() + "\n"
+             "quit\n");
+  const std::string cmd = env + facerig_exe().string() + " edit --size 1280x800 --script " + (t / "script.txt").string();
+  ASSERT_EQ(run(cmd), 0) << cmd;
+  const Session s = read_session(t / "S01");
+  EXPECT_EQ(load_base_mesh(s).num_vertices(), 9409);
+  const nlohmann::json fit = nlohmann::json::parse(read_text(t / "S01/fit.json"));
+  ASSERT_TRUE(fit["landmarks"].contains("ibug30")) << fit.dump();
+  const auto& p = fit["landmarks"]["ibug30"];
+  const Vec3 clicked(p[0].get<double>(), p[1].get<double>(), p[2].get<double>());
+  EXPECT_LT((clicked - nose).norm(), 4.0) << "the click landed at " << clicked.transpose();  // a scan vertex near the tip
+  EXPECT_EQ(fit["landmarks"].size(), 5u);
+  EXPECT_LT(fit["scan_to_face_median_mm"].get<double>(), 0.5);
+  const Image img = read_png(t / "person.png");
+  EXPECT_EQ(img.width, 1280);
+  // Kept for the README (docs/images/new-person.png is this picture).
+  std::filesystem::copy_file(t / "person.png", std::filesystem::path(FACERIG_TEST_OUTPUT_DIR).parent_path() / "new-person.png",
                              std::filesystem::copy_options::overwrite_existing);
 }

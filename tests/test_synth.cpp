@@ -325,7 +325,9 @@ TEST_F(Synth, ScannerPlacementMovesTheWholeCaptureRigidly) {
     EXPECT_LT((w.apply(A) - B).cwiseAbs().maxCoeff(), 1e-3);  // float storage
     const MarkerFrame ma = load_markers(own, a), mb = load_markers(placed, b);
     for (Eigen::Index m = 0; m < ma.P.rows(); ++m)
-      if (ma.seen[m]) EXPECT_LT((w.apply(Vec3(ma.P.row(m))) - Vec3(mb.P.row(m))).norm(), 1e-3);
+      if (ma.seen[m]) {
+        EXPECT_LT((w.apply(Vec3(ma.P.row(m))) - Vec3(mb.P.row(m))).norm(), 1e-3);
+      }
     const RigidTransform ra = RigidTransform::from(*a.rigid), rb = RigidTransform::from(*b.rigid);
     EXPECT_LT((w.R * ra.R - rb.R).norm(), 1e-9);
     EXPECT_LT((w.apply(ra.T) - rb.T).norm(), 1e-6);

@@ -14,6 +14,8 @@
 
 #include "core/error.h"
 #include "core/face/face_model.h"
+#include "core/geom/kdtree.h"
+#include "core/io/landmarks.h"
 #include "core/io/image.h"
 #include "core/io/mesh_io.h"
 #include "ui/editor_state.h"
@@ -93,6 +95,121 @@ PoseDocument pose_document(const EditorState& s) {
   return doc;
 }
 
+// ===== New person
+
+const std::vector<std::string>& landmark_vocabulary() {
+  static const std::vector<std::string> names = [] {
+    std::vector<std::string> v = {"ibug39", "ibug42", "ibug30", "ibug48", "ibug54"};
+    for (int k = 0; k < 68; ++k)
+      if (std::find(v.begin(), v.end(), "ibug" + std::to_string(k)) == v.end()) v.push_back("ibug" + std::to_string(k));
+    const Layout layout = read_layout(find_asset_dir() / "layout.json");
+    for (const auto& m : layout.markers) v.push_back(m.name);
+    return v;
+  }();
+  return names;
+}
+
+void open_person_scan(EditorState& s, const std::string& path) {
+  auto& p = s.person;
+  p.scan = read_mesh(path);
+  p.scan_path = path;
+  p.landmarks.clear();
+  p.undo.clear();
+  p.fit.reset();
+  p.show = true;
+  p.next = 0;
+  ++p.version;
+  s.camera.frame(bounds(p.scan->V));
+}
+
+void load_person_landmarks(EditorState& s, const std::string& path) {
+  auto lms = read_landmarks(path);
+  s.person.undo.push_back(s.person.landmarks);
+  s.person.landmarks = std::move(lms);
+  s.person.landmarks_path = path;
+  ++s.person.version;
+}
+
+void place_person_landmark(EditorState& s, const std::string& name, const Vec3& at) {
+  auto& p = s.person;
+  p.undo.push_back(p.landmarks);
+  if (p.undo.size() > 200) p.undo.pop_front();
+  auto it = std::find_if(p.landmarks.begin(), p.landmarks.end(), [&](const Landmark& l) { return l.name == name; });
+  if (it != p.landmarks.end()) it->p = at;
+  else p.landmarks.push_back({name, at});
+  // The next name not placed yet.
+  const auto& voc = landmark_vocabulary();
+  for (size_t k = 0; k < voc.size(); ++k) {
+    const int c = static_cast<int>((p.next + k) % voc.size());
+    if (std::none_of(p.landmarks.begin(), p.landmarks.end(), [&](const Landmark& l) { return l.name == voc[c]; })) { p.next = c; break; }
+  }
+  ++p.version;
+}
+
+void remove_person_landmark(EditorState& s, const std::string& name) {
+  auto& p = s.person;
+  p.undo.push_back(p.landmarks);
+  p.landmarks.erase(std::remove_if(p.landmarks.begin(), p.landmarks.end(), [&](const Landmark& l) { return l.name == name; }),
+                    p.landmarks.end());
+  ++p.version;
+}
+
+void undo_person_landmark(EditorState& s) {
+  auto& p = s.person;
+  if (p.undo.empty()) return;
+  p.landmarks = p.undo.back();
+  p.undo.pop_back();
+  ++p.version;
+}
+
+void start_person_fit(EditorState& s) {
+  if (!s.person.scan || s.job.busy()) return;
+  const Mesh scan = *s.person.scan;
+  const std::vector<Landmark> lms = s.person.landmarks;
+  FitBaseOptions fo;
+  fo.units = s.person.units;
+  const std::string name = s.person.scan_path;
+  s.job.start("Fitting the base mesh", [&s, scan, lms, fo, name](BackgroundJob& job) -> std::function<void()> {
+    const auto assets = find_asset_dir();
+    const FaceModel model = load_face_model(assets / "ict-face");
+    const Layout layout = read_layout(assets / "layout.json");
+    const MarkerFrame markers = read_markers(assets / "sample_markers.csv", layout);
+    FitBaseResult r = fit_base(scan, lms, model, layout, markers, fo,
+                               [&job](const std::string& stage, double f) { job.set_progress(f, stage); }, name);
+    // Heatmap: each fitted vertex's distance to the scan's surface (its points for a cloud), mm.
+    const MatX3 P = scan.V * r.unit_scale;
+    Eigen::VectorXd d(r.base.num_vertices());
+    if (scan.F.rows()) {
+      const MeshDistance md(P, scan.F);
+      for (int v = 0; v < r.base.num_vertices(); ++v) d[v] = md.closest(r.base.V.row(v)).distance;
+    } else {
+      const KdTree tree(P);
+      for (int v = 0; v < r.base.num_vertices(); ++v) {
+        double d2;
+        tree.nearest(r.base.V.row(v), &d2);
+        d[v] = std::sqrt(d2);
+      }
+    }
+    return [&s, r = std::move(r), d] {
+      s.person.fit = r;
+      s.person.distance = d;
+      ++s.person.version;
+      s.heatmap = true;
+      s.heat_max = 2;
+      char buf[200];
+      std::snprintf(buf, sizeof buf, "fitted: scan-to-face median %.2f mm, landmarks RMS %.2f mm", r.scan_median_mm, r.landmark_rms_mm);
+      s.status = buf;
+    };
+  });
+}
+
+void save_person(EditorState& s, const std::string& dir) {
+  if (!s.person.fit) throw Error("", "New person", "fit the base mesh first");
+  write_base_session(dir, *s.person.fit, read_layout(find_asset_dir() / "layout.json"));
+  s.person.out_dir = dir;
+  s.status = "wrote " + dir;
+}
+
 namespace {
 
 fs::path autosave_path() { return default_sample_model_path().parent_path() / "autosave.json"; }
@@ -150,6 +267,19 @@ int pick_handle(const EditorState& s, const ViewGeometry& g, double x, double y)
   return best;
 }
 
+// The scan point under a window pixel: of the points within 8 pixels, the nearest to the eye.
+int pick_scan_point(const MatX3& P, const ViewGeometry& g, const Vec3& eye, double x, double y) {
+  int best = -1;
+  double best_depth = 1e300;
+  for (Eigen::Index i = 0; i < P.rows(); ++i) {
+    double px, py;
+    if (!project(g, P.row(i), px, py) || std::hypot(px - x, py - y) > 8) continue;
+    const double depth = (Vec3(P.row(i)) - eye).norm();
+    if (depth < best_depth) { best_depth = depth; best = static_cast<int>(i); }
+  }
+  return best;
+}
+
 bool ray_plane(const Vec3& o, const Vec3& dir, const Vec3& p, const Vec3& n, Vec3& hit) {
   const double den = dir.dot(n);
   if (std::abs(den) < 1e-9) return false;
@@ -164,6 +294,11 @@ void viewport_mouse(EditorState& s, const ViewGeometry& g, bool imgui_wants) {
   const Input& last = s.last_input;
   const double dx = in.x - last.x, dy = in.y - last.y;
   const bool pressed = in.left && !last.left, released = !in.left && last.left;
+  if (s.person.show && s.person.scan && s.person.placing && pressed && !imgui_wants) {  // a click places a landmark
+    const int i = pick_scan_point(s.person.scan->V, g, s.camera.eye(), in.x, in.y);
+    if (i >= 0) place_person_landmark(s, landmark_vocabulary()[s.person.next], s.person.scan->V.row(i));
+    return;
+  }
   if (s.drag.handle >= 0) {
     if (released) { s.drag.handle = -1; return; }
     const int k = s.drag.handle;
@@ -205,6 +340,8 @@ void viewport_mouse(EditorState& s, const ViewGeometry& g, bool imgui_wants) {
 // ===== scripted input for tests: one command a line
 //   wait N | move X Y | grab HANDLE | drag DX DY | key ctrl+z|ctrl+shift+z | dump FILE.ply
 //   export FILE | keyframe T | export-timeline FILE | screenshot FILE.png | quit
+//   person-open SCAN | person-landmarks CSV | person-remove NAME | person-place NAME |
+//   move-to X Y Z | click | person-fit | person-save DIR
 struct Script {
   std::vector<std::string> lines;
   size_t next = 0;
@@ -268,6 +405,21 @@ void step_script(Script& sc, EditorState& s, const ViewGeometry& g, const std::f
   else if (cmd == "keyframe") { double t; ls >> t; s.keys.push_back({t, s.d}); std::sort(s.keys.begin(), s.keys.end(), [](auto& a, auto& b) { return a.time < b.time; }); }
   else if (cmd == "export-timeline") { ls >> arg; export_timeline_gltf(arg, *s.model, s.keys); }
   else if (cmd == "screenshot") { ls >> arg; screenshot(arg); }
+  else if (cmd == "person-open") { ls >> arg; open_person_scan(s, arg); sc.wait = 2; }
+  else if (cmd == "person-landmarks") { ls >> arg; load_person_landmarks(s, arg); }
+  else if (cmd == "person-remove") { ls >> arg; remove_person_landmark(s, arg); }
+  else if (cmd == "person-place") {  // the next click places this name
+    ls >> arg;
+    const auto& voc = landmark_vocabulary();
+    s.person.next = static_cast<int>(std::find(voc.begin(), voc.end(), arg) - voc.begin()) % static_cast<int>(voc.size());
+    s.person.placing = true;
+  } else if (cmd == "move-to") {  // the mouse over a point (scan units)
+    Vec3 p;
+    ls >> p.x() >> p.y() >> p.z();
+    project(g, p, s.input.x, s.input.y);
+  } else if (cmd == "click") { s.input.left = true; sc.wait = -1; }
+  else if (cmd == "person-fit") { start_person_fit(s); sc.wait = 2; }
+  else if (cmd == "person-save") { ls >> arg; save_person(s, arg); }
   else if (cmd == "quit") { s.quit = true; }
   else throw Error("", "script", "unknown command '" + cmd + "'");
 }
@@ -276,7 +428,10 @@ void keyboard(GLFWwindow* win, EditorState& s) {
   const ImGuiIO& io = ImGui::GetIO();
   if (io.WantCaptureKeyboard || !s.model) return;
   const bool ctrl = io.KeyCtrl, shift = io.KeyShift;
-  if (ImGui::IsKeyPressed(ImGui::GetKeyIndex(ImGuiKey_Z)) && ctrl) shift ? redo(s) : undo(s);
+  if (ImGui::IsKeyPressed(ImGui::GetKeyIndex(ImGuiKey_Z)) && ctrl) {
+    if (s.person.show && s.person.placing) undo_person_landmark(s);
+    else shift ? redo(s) : undo(s);
+  }
   if (ImGui::IsKeyPressed('F', false)) s.camera.frame(bounds(s.V));
   if (ImGui::IsKeyPressed('1', false)) s.camera.set_view("front");
   if (ImGui::IsKeyPressed('3', false)) s.camera.set_view("left");
@@ -361,8 +516,8 @@ int run_editor(const EditorOptions& o) {
   int status = 0;
   {
     Renderer renderer;
-    enum class Shown { Nothing, Model, Capture, Placeholder } shown = Shown::Nothing;
-    int shown_capture = -1, shown_pose = -1, shown_model = -1;
+    enum class Shown { Nothing, Model, Capture, Placeholder, Person } shown = Shown::Nothing;
+    int shown_capture = -1, shown_pose = -1, shown_model = -1, shown_person = -1;
     bool shown_heat = false;
     int frame = 0;
     auto last = std::chrono::steady_clock::now();
@@ -411,7 +566,29 @@ int run_editor(const EditorOptions& o) {
 
       // The viewport: the posed model (or the capture frame, or the placeholder face).
       std::vector<Sphere> spheres;
-      if (s.show_capture && s.capture_V.rows()) {
+      const bool person = s.person.show && s.person.scan;
+      if (person) {  // the New person panel: the scan (or the fit over it) and its landmarks
+        const auto& p = s.person;
+        if (shown != Shown::Person || shown_person != p.version) {
+          const double to_scan = p.fit ? 1.0 / p.fit->unit_scale : 1.0;  // everything in the scan's units
+          if (p.fit) {
+            renderer.set_mesh(p.fit->base.V * to_scan, p.fit->base.F);
+            renderer.set_scalar(p.distance);
+            renderer.set_points(p.scan->V);
+          } else if (p.scan->F.rows()) {
+            renderer.set_mesh(p.scan->V, p.scan->F);
+            renderer.set_points(MatX3());
+          } else {
+            renderer.set_mesh(MatX3(), MatX3i());
+            renderer.set_points(p.scan->V);
+          }
+          shown = Shown::Person;
+          shown_person = p.version;
+        }
+        const double r = s.camera.distance * 0.005;
+        for (const auto& l : p.landmarks)
+          spheres.push_back({l.p, r, l.name == landmark_vocabulary()[p.next] ? Eigen::Vector3f(1.0f, 0.85f, 0.2f) : Eigen::Vector3f(0.2f, 0.8f, 0.9f)});
+      } else if (s.show_capture && s.capture_V.rows()) {
         if (shown != Shown::Capture || shown_capture != s.capture_version) {
           renderer.set_mesh(s.capture_V, s.capture_F);
           renderer.set_points(s.show_scan ? s.capture_points : MatX3());
@@ -452,7 +629,8 @@ int run_editor(const EditorOptions& o) {
         shown = Shown::Placeholder;
       }
       RenderOptions ro = s.render;
-      ro.heatmap = s.heatmap && (s.show_capture && s.capture_V.rows() ? s.capture_error.size() > 0 : s.model != nullptr);
+      ro.heatmap = s.heatmap && (person ? s.person.fit.has_value()
+                                        : s.show_capture && s.capture_V.rows() ? s.capture_error.size() > 0 : s.model != nullptr);
       ro.heat_max_mm = s.heat_max;
       renderer.draw(s.camera, g.w, g.h, ro, spheres, g.x0, true);
       gl::Viewport(0, 0, fw, fh);

@@ -11,6 +11,7 @@
 #include "core/eval/evaluate.h"
 #include "core/model/posing.h"
 #include "core/model/rig.h"
+#include "core/register/fit_base.h"
 #include "core/register/session_register.h"
 #include "core/search/search.h"
 #include "ui/jobs.h"
@@ -69,6 +70,18 @@ struct EditorState {
   MatX3i capture_F;
   Eigen::VectorXd capture_error;  // registered vs truth where both exist (mm), else empty
   int capture_version = 0;  // bumped when the capture frame shown changes
+  // "New person": a neutral scan, its landmarks (placed by clicking or loaded), the fit
+  struct NewPerson {
+    std::optional<Mesh> scan;                   // as read (the scan's units)
+    std::string scan_path, landmarks_path, out_dir, units = "";  // units "": detect
+    std::vector<Landmark> landmarks;
+    std::deque<std::vector<Landmark>> undo;     // landmark edits
+    int next = 0;                               // index into landmark_vocabulary()
+    bool show = false, placing = false;
+    std::optional<FitBaseResult> fit;
+    Eigen::VectorXd distance;                   // per fitted vertex: mm to the nearest scan point
+    int version = 0;                            // bumped when what the viewport shows changes
+  } person;
   std::optional<SessionRegisterReport> registration;  // the last registration run: flagged and refused frames
   std::optional<SearchResult> search;
   std::optional<EvalReport> evaluation;
@@ -96,5 +109,19 @@ void update_pose(EditorState& s);
 void set_control(EditorState& s, int k, const Vec3& disp);
 Vec3 handle_position(const EditorState& s, int k);
 PoseDocument pose_document(const EditorState& s);
+
+// ===== New person (fit-base in the editor)
+// Names a landmark can take, the usual five first: ibug39, ibug42, ibug30, ibug48, ibug54,
+// then ibug0..ibug67, then the layout's markers.
+const std::vector<std::string>& landmark_vocabulary();
+void open_person_scan(EditorState& s, const std::string& path);
+void load_person_landmarks(EditorState& s, const std::string& path);
+// Places (or moves) the landmark `name` at p (scan units), undoable; the next name advances.
+void place_person_landmark(EditorState& s, const std::string& name, const Vec3& p);
+void remove_person_landmark(EditorState& s, const std::string& name);
+void undo_person_landmark(EditorState& s);
+// Runs fit_base off the UI thread; the result shows as a heatmap of the scan distance.
+void start_person_fit(EditorState& s);
+void save_person(EditorState& s, const std::string& dir);
 
 }  // namespace facerig::ui

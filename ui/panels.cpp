@@ -1,5 +1,7 @@
 #include "ui/panels.h"
 
+#include "core/io/landmarks.h"
+
 #include <imgui.h>
 #include <imgui_stdlib.h>
 
@@ -226,6 +228,50 @@ void capture_panel(EditorState& s) {
   }
 }
 
+// A new person's base mesh from a neutral scan and landmarks (facerig fit-base).
+void person_panel(EditorState& s) {
+  if (!ImGui::CollapsingHeader("New person")) return;
+  auto& p = s.person;
+  ImGui::TextWrapped("A neutral scan and at least 5 landmarks (docs/landmarks.md) make the person's base mesh and a new session.");
+  ImGui::InputText("scan", &p.scan_path);
+  if (ImGui::Button("Open scan")) guarded(s, [&] { open_person_scan(s, p.scan_path); });
+  if (!p.scan) return;
+  ImGui::SameLine();
+  ImGui::Checkbox("show in the viewport", &p.show);
+  ImGui::Text("%d points, %d triangles", p.scan->num_vertices(), p.scan->num_faces());
+  ImGui::InputText("landmarks", &p.landmarks_path);
+  if (ImGui::Button("Load landmarks")) guarded(s, [&] { load_person_landmarks(s, p.landmarks_path); });
+  ImGui::SameLine();
+  if (ImGui::Button("Save landmarks")) guarded(s, [&] { write_landmarks(p.landmarks_path, p.landmarks); s.status = "wrote " + p.landmarks_path; });
+  ImGui::Checkbox("click on the scan to place", &p.placing);
+  const auto& voc = landmark_vocabulary();
+  if (ImGui::BeginCombo("next", voc[p.next].c_str())) {
+    for (size_t k = 0; k < voc.size(); ++k)
+      if (ImGui::Selectable(voc[k].c_str(), static_cast<int>(k) == p.next)) p.next = static_cast<int>(k);
+    ImGui::EndCombo();
+  }
+  if (ImGui::Button("Undo landmark (Ctrl+Z while placing)")) undo_person_landmark(s);
+  std::string remove;
+  for (const auto& l : p.landmarks) {
+    ImGui::Text("%-8s %9.2f %9.2f %9.2f", l.name.c_str(), l.p.x(), l.p.y(), l.p.z());
+    ImGui::SameLine();
+    if (ImGui::SmallButton(("x##" + l.name).c_str())) remove = l.name;
+  }
+  if (!remove.empty()) remove_person_landmark(s, remove);
+  const char* units[] = {"detect", "mm", "cm", "m"};
+  int u = p.units.empty() ? 0 : p.units == "mm" ? 1 : p.units == "cm" ? 2 : 3;
+  if (ImGui::Combo("scan units", &u, units, 4)) p.units = u == 0 ? "" : units[u];
+  if (ImGui::Button("Fit base mesh") && !s.job.busy()) start_person_fit(s);
+  if (!p.fit) return;
+  const FitBaseResult& r = *p.fit;
+  ImGui::TextWrapped("units %s%s, scale %.3f; scan to face median %.2f mm (p95 %.2f); landmarks RMS %.2f mm; "
+                     "%d triangles turned; %.1f s. The heatmap is each vertex's distance to the scan.",
+                     r.units.c_str(), r.units_detected ? " (detected)" : "", r.scale, r.scan_median_mm, r.scan_p95_mm,
+                     r.landmark_rms_mm, r.flipped, r.seconds);
+  ImGui::InputText("session folder", &p.out_dir);
+  if (ImGui::Button("Save session")) guarded(s, [&] { save_person(s, p.out_dir); });
+}
+
 void training_panel(EditorState& s) {
   if (!ImGui::CollapsingHeader("Training")) return;
   if (!s.session) { ImGui::TextDisabled("open a session in Capture first"); return; }
@@ -389,6 +435,7 @@ void draw_panels(EditorState& s) {
   poses_panel(s);
   timeline_panel(s);
   export_panel(s);
+  person_panel(s);
   capture_panel(s);
   training_panel(s);
   view_panel(s);

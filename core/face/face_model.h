@@ -38,7 +38,7 @@ std::filesystem::path find_asset_dir();
 // out/ict-face/{face.glb, face.json, LICENSE, CREDITS.md} and out/{layout.json,
 // sample_markers.csv}. Deterministic.
 struct SampleAssetOptions {
-  int identity_modes = 30;  // identity modes kept (the kit's first, largest ones)
+  int identity_modes = 100;  // identity modes kept (all of the kit's; fit-base needs them for people beyond the first 30)
 };
 void build_sample_assets(const std::filesystem::path& ict_dir, const std::filesystem::path& out_dir,
                          const SampleAssetOptions& opts = {},

@@ -22,38 +22,6 @@ namespace facerig {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-std::vector<Landmark> read_landmarks(const fs::path& path) {
-  std::ifstream in(path);
-  if (!in) throw Error(path.string(), "", "cannot open the landmark file");
-  std::vector<Landmark> out;
-  std::string line;
-  int no = 0;
-  while (std::getline(in, line)) {
-    ++no;
-    if (no == 1 && line.size() >= 3 && static_cast<unsigned char>(line[0]) == 0xEF) line = line.substr(3);  // UTF-8 BOM
-    while (!line.empty() && (line.back() == '\r' || line.back() == ' ')) line.pop_back();
-    if (line.empty() || line[0] == '#') continue;
-    std::vector<std::string> f;
-    std::stringstream ss(line);
-    std::string item;
-    while (std::getline(ss, item, ',')) f.push_back(trim(item));
-    if (f.size() == 4 && f[0] == "name") continue;  // header
-    if (f.size() != 4) throw Error(path.string(), "line " + std::to_string(no), "expected name,x,y,z (" + std::to_string(f.size()) + " fields)");
-    Landmark l;
-    l.name = f[0];
-    for (int c = 0; c < 3; ++c) {
-      double v = 0;
-      if (!parse_double(f[c + 1], v) || !std::isfinite(v))
-        throw Error(path.string(), "line " + std::to_string(no), "'" + f[c + 1] + "' is not a finite number");
-      l.p[c] = v;
-    }
-    for (const auto& o : out)
-      if (o.name == l.name) throw Error(path.string(), "line " + std::to_string(no), "landmark '" + l.name + "' is named twice");
-    out.push_back(l);
-  }
-  return out;
-}
-
 namespace {
 
 // Weighted similarity (Umeyama): dst ≈ s R src + t.
@@ -180,6 +148,7 @@ FitBaseResult fit_base(const Mesh& scan_in, const std::vector<Landmark>& lms, co
   const auto t0 = std::chrono::steady_clock::now();
   auto report = [&](const std::string& stage, double f) { if (progress) progress(stage, f); };
   FitBaseResult res;
+  res.landmarks = lms;
   const int nf = model.face_vertices;
   const MatX3i F = model.face_faces();
   const MatX3 T0 = model.head.V.topRows(nf);
@@ -303,7 +272,7 @@ FitBaseResult fit_base(const Mesh& scan_in, const std::vector<Landmark>& lms, co
     // the skin): unknowns x = (ω, t, dw), the pose turning about the face's centroid c.
     // Point-to-plane data, landmarks point-to-point, a unit-variance prior on w + dw.
     const double alpha = 4.0 * std::min(1.0, 1000.0 / corr.size());  // 1 / (0.5 mm)^2, ~1000 independent pairs
-    const double beta = 1.0 / (o.landmark_sigma_mm * o.landmark_sigma_mm);
+    const double beta = 1.0 / (o.landmark_fit_sigma_mm * o.landmark_fit_sigma_mm);
     const int nx = 6 + K;
     Eigen::MatrixXd A = Eigen::MatrixXd::Zero(nx, nx);
     Eigen::VectorXd b = Eigen::VectorXd::Zero(nx);
@@ -323,7 +292,21 @@ FitBaseResult fit_base(const Mesh& scan_in, const std::vector<Landmark>& lms, co
       A.noalias() += tw * J * J.transpose();
       b.noalias() -= tw * J * r0;
     }
+    // Landmarks, robustly once there are enough to outvote one: a detector's point on a
+    // turned head's jaw line (ibug0-16 follow the silhouette, not the bone) or a wrong
+    // click must not drag the fit. Jaw-line points count a quarter.
+    std::vector<double> lres(nl), lw(nl, 1.0);
+    for (int l = 0; l < nl; ++l) lres[l] = (s * R.R * point_on(S, F, lb.points[l]) + R.T - lb.observed[l]).norm();
+    if (nl >= 8) {
+      const double c = 4.685 * std::max(o.landmark_sigma_mm, 1.4826 * median_of(lres));
+      for (int l = 0; l < nl; ++l) lw[l] = lres[l] < c ? std::pow(1 - std::pow(lres[l] / c, 2), 2) : 0.0;
+    }
     for (int l = 0; l < nl; ++l) {
+      int k = -1;
+      if (lb.names[l].rfind("ibug", 0) == 0 && parse_int(lb.names[l].substr(4), k) && k <= 16) lw[l] *= 0.25;
+    }
+    for (int l = 0; l < nl; ++l) {
+      if (lw[l] <= 0) continue;
       const auto& p = lb.points[l];
       const Vec3 y = s * R.R * point_on(S, F, p) + R.T;
       Eigen::MatrixXd JL(3, nx);
@@ -337,8 +320,8 @@ FitBaseResult fit_base(const Mesh& scan_in, const std::vector<Landmark>& lms, co
         JL.col(6 + k) = s * R.R * m;
       }
       const Vec3 r0 = y - lb.observed[l];
-      A.noalias() += beta * JL.transpose() * JL;
-      b.noalias() -= beta * JL.transpose() * r0;
+      A.noalias() += lw[l] * beta * JL.transpose() * JL;
+      b.noalias() -= lw[l] * beta * JL.transpose() * r0;
     }
     const Eigen::VectorXd x = A.ldlt().solve(b);
     const Vec3 omega = x.head<3>(), t = x.segment<3>(3);
@@ -460,6 +443,8 @@ void write_base_session(const fs::path& dir, const FitBaseResult& fit, const Lay
     j["landmark_error_mm"] = json::object();
     for (const auto& [n, e] : fit.landmark_error_mm) j["landmark_error_mm"][n] = e;
     j["landmark_rms_mm"] = fit.landmark_rms_mm;
+    j["landmarks"] = json::object();  // as given, in the scan's units
+    for (const auto& l : fit.landmarks) j["landmarks"][l.name] = {l.p.x(), l.p.y(), l.p.z()};
     j["scan_to_face_median_mm"] = fit.scan_median_mm;
     j["scan_to_face_p95_mm"] = fit.scan_p95_mm;
     j["overlap_points"] = fit.overlap_points;

@@ -11,26 +11,18 @@
 
 #include "core/align/rigid.h"
 #include "core/face/face_model.h"
+#include "core/io/landmarks.h"
 #include "core/io/session.h"
 #include "core/register/template_fit.h"
 
 namespace facerig {
 
-// A named point on the scan, in the scan's units: `ibug0`..`ibug67` (the 68-point
-// iBUG/Multi-PIE markup, docs/landmarks.md) or a layout marker name.
-struct Landmark {
-  std::string name;
-  Vec3 p;
-};
-
-// CSV `name,x,y,z` (a header line is optional; blank lines and `#` comments skipped).
-std::vector<Landmark> read_landmarks(const std::filesystem::path& path);
-
 struct FitBaseOptions {
   std::string units;             // "mm", "cm" or "m"; empty: detected from the landmarks' size
-  int identity_modes = 30;       // identity modes fitted (at most what the template holds)
+  int identity_modes = 100;      // identity modes fitted (at most what the template holds)
   int iterations = 30;           // identity/similarity rounds
-  double landmark_sigma_mm = 2;  // how far a landmark is trusted (detector or click error)
+  double landmark_fit_sigma_mm = 0.6;  // a landmark's weight in the identity fit (σ per coordinate, mm)
+  double landmark_sigma_mm = 2;  // the refinement's dead zone: a detector's or a click's error
   double max_landmark_scan_mm = 10;  // a landmark farther from the scan belongs to another file
   double landmark_weight = 20;   // a landmark against one vertex's scan term in the refinement
   double landmark_patch_mm = 4;  // and the skin around it that it pulls (a detector's point is not a vertex)
@@ -53,7 +45,8 @@ struct FitBaseResult {
   double coverage = 0;         // face vertices the refinement found scan under
   int flipped = 0;             // triangles turned over against the identity-fitted template
   double seconds = 0;
-  std::vector<std::string> notes;  // what was decided (units, landmarks ignored, ...)
+  std::vector<std::string> notes;  // what was decided (units, ...)
+  std::vector<Landmark> landmarks; // as given (the scan's units)
 };
 
 // scan: the neutral scan as read (any units, mesh or point cloud); model: the template

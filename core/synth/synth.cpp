@@ -108,6 +108,32 @@ RigidTransform scanner_placement(const Vec3& position, const Vec3& direction, co
   return w;
 }
 
+NeutralScan synthesize_neutral_scan(const FaceModel& model, uint64_t seed, const NeutralScanOptions& o) {
+  std::mt19937_64 rng(mix(seed, 11));
+  std::normal_distribution<double> g(0, 1);
+  std::vector<double> w(model.identities.size());
+  for (auto& x : w) x = o.identity_scale * g(rng);
+  const MatX3 id = model.identity_shape(w);
+  const double deg = M_PI / 180;
+  const Eigen::Matrix3d turn = (Eigen::AngleAxisd(o.yaw_sigma_deg * deg * g(rng), Vec3::UnitY()) *
+                                Eigen::AngleAxisd(o.pitch_sigma_deg * deg * g(rng), Vec3::UnitX())).toRotationMatrix();
+  const Vec3 nose = id.row(model.landmarks[30]);
+  // The scanner's frame: the nose tip distance_mm in front of the camera.
+  const MatX3 cam = ((id.rowwise() - nose.transpose()) * turn.transpose()).rowwise() + Vec3(0, 0, -o.scanner.distance_mm).transpose();
+  NeutralScan out;
+  out.scan = simulate_scan(cam, model.head.F, o.scanner, mix(seed, 12));
+  out.scan.V = o.placement.apply(out.scan.V);
+  if (out.scan.F.rows() == 0) out.scan.F.resize(0, 3);
+  const MatX3 placed = o.placement.apply(cam);
+  out.truth = placed.topRows(model.face_vertices);
+  for (int k : o.landmarks) {
+    if (k < 0 || k >= static_cast<int>(model.landmarks.size())) throw Error("", "landmarks", "no iBUG landmark " + std::to_string(k));
+    const Vec3 p = Vec3(placed.row(model.landmarks[k])) + o.landmark_noise_mm * Vec3(g(rng), g(rng), g(rng));
+    out.landmarks.push_back({"ibug" + std::to_string(k), p});
+  }
+  return out;
+}
+
 SynthReport synthesize_session(const FaceModel& model, const Layout& layout, const MarkerFrame& layout_markers,
                                const fs::path& out, const SynthOptions& o, const std::function<void(int, int)>& progress) {
   std::error_code ec;

@@ -9,6 +9,7 @@
 
 #include "core/align/rigid.h"
 #include "core/face/face_model.h"
+#include "core/io/landmarks.h"
 #include "core/io/session.h"
 #include "core/synth/scanner.h"
 
@@ -51,6 +52,26 @@ struct SynthReport {
 SynthReport synthesize_session(const FaceModel& model, const Layout& layout, const MarkerFrame& layout_markers,
                                const std::filesystem::path& out, const SynthOptions& opts = {},
                                const std::function<void(int, int)>& progress = {});
+
+// One neutral scan of a new person, as a studio starts a capture: the person from the
+// model's identity modes, turned a little toward or away from the scanner, scanned (head,
+// neck, holes, noise), then placed anyhow in a rig frame, with a few noisy landmarks.
+// Deterministic for a seed. For `facerig fit-base` tests and benchmarks.
+struct NeutralScanOptions {
+  double identity_scale = 0.8;      // σ of the identity weights (every mode the model holds)
+  double yaw_sigma_deg = 20;        // σ of the head's turn about the vertical
+  double pitch_sigma_deg = 8;       // and about the ear-to-ear axis
+  RigidTransform placement = RigidTransform::from((Rigid() << 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0).finished());  // scanner -> output frame
+  std::vector<int> landmarks = {39, 42, 30, 48, 54};  // iBUG indices: inner eye corners, nose tip, mouth corners
+  double landmark_noise_mm = 1.0;   // σ per coordinate
+  ScannerOptions scanner;
+};
+struct NeutralScan {
+  Mesh scan;                        // in the output frame, mm
+  std::vector<Landmark> landmarks;  // `ibugK` in the output frame, with noise
+  MatX3 truth;                      // the face area (model.face_vertices rows) in the output frame
+};
+NeutralScan synthesize_neutral_scan(const FaceModel& model, uint64_t seed, const NeutralScanOptions& opts = {});
 
 // The rigid map from the scanner's own frame (camera at the origin looking down -z, +y up)
 // to the frame of the session, for a camera at `position` looking along `direction`.
