@@ -157,7 +157,7 @@ FitBaseResult fit_base(const Mesh& scan_in, const std::vector<Landmark>& lms, co
   for (Eigen::Index i = 0; i < scan_in.V.rows(); ++i)
     if (!scan_in.V.row(i).allFinite()) throw Error(scan_name, "point " + std::to_string(i), "non-finite coordinate");
   LandmarkBinding lb = bind_landmarks(lms, model, T0, F, layout, layout_markers, scan_name);
-  const int nl = static_cast<int>(lb.names.size());
+  int nl = static_cast<int>(lb.names.size());
 
   // ---- units: given, or the one that makes the landmarks a face's size
   std::vector<Vec3> tmpl(nl);
@@ -201,16 +201,34 @@ FitBaseResult fit_base(const Mesh& scan_in, const std::vector<Landmark>& lms, co
   scan.V *= res.unit_scale;
   for (auto& p : lb.observed) p *= res.unit_scale;
   const KdTree scan_tree(scan.V);
-  for (int l = 0; l < nl; ++l) {
-    double d2;
-    scan_tree.nearest(lb.observed[l], &d2);
-    if (std::sqrt(d2) > o.max_landmark_scan_mm) {
-      char buf[200];
-      std::snprintf(buf, sizeof buf, "landmark %s is %.1f mm from the scan (limit %.0f mm): landmarks of another file, or other units?",
-                    lb.names[l].c_str(), std::sqrt(d2), o.max_landmark_scan_mm);
-      throw Error(scan_name, "landmarks", buf);
+  {
+    // Landmarks far from the scan: most of them means another file (refused); a few (a
+    // jaw-line point on the hidden side of a turned head) are left out, and said so.
+    std::vector<int> far;
+    std::string far_names;
+    for (int l = 0; l < nl; ++l) {
+      double d2;
+      scan_tree.nearest(lb.observed[l], &d2);
+      if (std::sqrt(d2) <= o.max_landmark_scan_mm) continue;
+      far.push_back(l);
+      char buf[96];
+      std::snprintf(buf, sizeof buf, "%s%s (%.1f mm)", far_names.empty() ? "" : ", ", lb.names[l].c_str(), std::sqrt(d2));
+      far_names += buf;
     }
+    if (!far.empty() && (2 * far.size() > static_cast<size_t>(nl) || nl - static_cast<int>(far.size()) < 5)) {
+      char buf[160];
+      std::snprintf(buf, sizeof buf, " from the scan (limit %.0f mm): landmarks of another file, or other units?", o.max_landmark_scan_mm);
+      throw Error(scan_name, "landmarks", "landmark " + far_names + buf);
+    }
+    for (auto it = far.rbegin(); it != far.rend(); ++it) {
+      lb.names.erase(lb.names.begin() + *it);
+      lb.points.erase(lb.points.begin() + *it);
+      lb.observed.erase(lb.observed.begin() + *it);
+      tmpl.erase(tmpl.begin() + *it);
+    }
+    if (!far.empty()) res.notes.push_back("left out, too far from the scan: " + far_names);
   }
+  nl = static_cast<int>(lb.names.size());
   const MatX3 SN = scan_normals(scan, scan_tree);
   // Scan spacing: how far beyond the scan's edge a foot point may fall.
   std::vector<double> gaps;
@@ -343,7 +361,7 @@ FitBaseResult fit_base(const Mesh& scan_in, const std::vector<Landmark>& lms, co
   MarkerFrame on_fitted = MarkerFrame::unseen(static_cast<int>(layout.markers.size()));
   on_fitted.P = surface_positions(fitted.V, F, binding);
   std::fill(on_fitted.seen.begin(), on_fitted.seen.end(), 1);
-  // The landmarks join the refinement as markers: the scan fixes the surface, they fix
+  // A few landmarks join the refinement as markers: the scan fixes the surface, they fix
   // where along it the eye and mouth corners lie, which a plane fit cannot see. A
   // landmark is only as exact as its detector or click: residuals up to landmark_sigma_mm
   // are left alone (dead zone), larger ones are pulled back to that distance.
@@ -353,7 +371,9 @@ FitBaseResult fit_base(const Mesh& scan_in, const std::vector<Landmark>& lms, co
     lm_base.P.row(l) = at.transpose();
     lm_base.seen[l] = 1;
     const double dz = o.landmark_sigma_mm;
-    if (r.norm() <= dz) continue;
+    // A detector's many points are already weighed (robustly) by the identity fit; pulled
+    // here one by one, their noise would dent the surface. A few placed points are each trusted.
+    if (nl >= 8 || r.norm() <= dz) continue;
     lm_obs.P.row(l) = (at + r * (1 - dz / r.norm())).transpose();
     lm_obs.seen[l] = 1;
   }
