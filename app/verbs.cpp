@@ -193,11 +193,15 @@ std::vector<int> parse_controls(const Args& a, const Session& s, bool allow_auto
   if (c == "auto") {
     if (!allow_auto) throw Error("", "--controls", "name the groups (auto is for train)");
     std::fprintf(stderr, "choosing control points by the 511-combination search...\n");
-    const SearchResult r = search_controls(s, {}, [](int d, int t) { progress("search combinations", d, t); });
+    SearchOptions so;
+    so.tolerance = a.get_double("tolerance", 5) / 100;
+    if (!(so.tolerance >= 0)) throw Error("", "--tolerance", "must be a percentage >= 0");
+    const SearchResult r = search_controls(s, so, [](int d, int t) { progress("search combinations", d, t); });
     const auto names = group_names(s.layout, r.recommended.groups);
     std::string joined;
     for (const auto& n : names) joined += (joined.empty() ? "" : ",") + n;
-    std::fprintf(stderr, "search chose %d points: %s (E(H) %.3f mm)\n", r.recommended.points, joined.c_str(), r.recommended.error_mm);
+    std::fprintf(stderr, "search chose %d points: %s (E(H) %.3f mm: the fewest points within %.0f %% of the best, %.3f mm with %d points)\n",
+                 r.recommended.points, joined.c_str(), r.recommended.error_mm, 100 * so.tolerance, r.best.error_mm, r.best.points);
     return controls_from_groups(s.layout, names);
   }
   return controls_from_groups(s.layout, split_list(c));
@@ -220,7 +224,7 @@ TrainOptions train_options(const Args& a) {
 }
 
 int run_train(const Args& a) {
-  a.allow_only({"controls", "method", "exclude", "use-truth", "out", "jobs", "C", "epsilon", "gamma", "lambda", "rank"});
+  a.allow_only({"controls", "method", "exclude", "use-truth", "out", "jobs", "C", "epsilon", "gamma", "lambda", "rank", "tolerance"});
   if (a.positional().empty()) throw Error("", "SESSION", "name the session folder");
   if (!a.has("out")) throw Error("", "--out", "required: the model file to write (e.g. person.facerig)");
   const Session s = read_session(a.positional()[0]);
@@ -232,7 +236,7 @@ int run_train(const Args& a) {
 }
 
 int run_select(const Args& a) {
-  a.allow_only({"train", "test", "out", "method", "jobs", "use-truth"});
+  a.allow_only({"train", "test", "out", "method", "jobs", "use-truth", "tolerance"});
   if (a.positional().empty()) throw Error("", "SESSION", "name the session folder");
   const Session s = read_session(a.positional()[0]);
   SearchOptions o;
@@ -241,6 +245,8 @@ int run_select(const Args& a) {
   o.method = method_from_string(a.get("method", "krr"));
   o.jobs = static_cast<int>(a.get_int("jobs", 0));
   o.use_truth = a.has("use-truth");
+  o.tolerance = a.get_double("tolerance", 5) / 100;
+  if (!(o.tolerance >= 0)) throw Error("", "--tolerance", "must be a percentage >= 0");
   const SearchResult r = search_controls(s, o, [](int d, int t) { progress("search combinations", d, t); });
   const std::filesystem::path out = a.get("out", (s.dir / "search").string());
   std::filesystem::create_directories(out);
@@ -257,7 +263,7 @@ int run_select(const Args& a) {
 }
 
 int run_evaluate(const Args& a) {
-  a.allow_only({"method", "controls", "out", "sequences", "use-truth", "exclude", "jobs", "C", "epsilon", "gamma", "lambda", "rank"});
+  a.allow_only({"method", "controls", "out", "sequences", "use-truth", "exclude", "jobs", "C", "epsilon", "gamma", "lambda", "rank", "tolerance"});
   if (a.positional().empty()) throw Error("", "SESSION", "name the session folder (or MODEL SESSION)");
   EvalOptions eo;
   EvalReport rep;
@@ -493,7 +499,9 @@ const std::vector<Verb>& verbs() {
        "9 groups) is trained on the --train sequences and scored by E(H) (eq. 8), the mean error\n"
        "of the 171 dense markers on the --test sequences (default: test the last sequence, train\n"
        "on the rest). Writes DIR/combinations.csv and DIR/best_by_points.svg (default DIR:\n"
-       "SESSION/search) and prints the best combination for each number of points.\n",
+       "SESSION/search) and prints the best combination for each number of points. The\n"
+       "recommendation is the paper's trade-off: the fewest points whose E(H) is within\n"
+       "--tolerance PERCENT (default 5) of the lowest.\n",
        run_select, {"use-truth"}},
       {"train", "train the face deformation model from a session",
        "usage: facerig train SESSION --controls GROUP,...|auto [--method svr|svr-fast|krr|linear]\n"
@@ -502,7 +510,8 @@ const std::vector<Verb>& verbs() {
        "registered frames (facerig register) or, with --use-truth, the truth meshes. Frames with\n"
        "a missing control marker are dropped and counted. Hyperparameters are chosen by\n"
        "leave-one-sequence-out cross validation unless given (--C --epsilon --gamma --lambda --rank).\n"
-       "--controls auto runs the control-point search first.\n",
+       "--controls auto runs the control-point search first and takes its recommendation\n"
+       "(the fewest points within --tolerance PERCENT, default 5, of the lowest E(H)).\n",
        run_train, {"use-truth"}},
       {"evaluate", "leave-one-sequence-out evaluation beside two baselines",
        "usage: facerig evaluate SESSION [--method M] [--controls G,...] [--out DIR]\n"

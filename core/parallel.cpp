@@ -1,6 +1,8 @@
 #include "core/parallel.h"
 
 #include <algorithm>
+#include <exception>
+#include <mutex>
 #include <thread>
 #include <vector>
 
@@ -8,10 +10,19 @@ namespace facerig {
 
 void parallel_for(int n, int threads, const std::function<void(int)>& fn, const std::atomic<bool>* cancel) {
   std::atomic<int> next{0};
+  std::atomic<bool> failed{false};
+  std::exception_ptr first;  // the first error on any thread, rethrown on the caller's
+  std::mutex mu;
   auto worker = [&] {
-    for (int k; (k = next++) < n;) {
+    for (int k; !failed && (k = next++) < n;) {
       if (cancel && *cancel) return;
-      fn(k);
+      try {
+        fn(k);
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(mu);
+        if (!first) first = std::current_exception();
+        failed = true;
+      }
     }
   };
   const int t = std::max(1, std::min(n, threads > 0 ? threads : static_cast<int>(std::thread::hardware_concurrency())));
@@ -19,6 +30,7 @@ void parallel_for(int n, int threads, const std::function<void(int)>& fn, const 
   for (int i = 1; i < t; ++i) pool.emplace_back(worker);
   worker();
   for (auto& th : pool) th.join();
+  if (first) std::rethrow_exception(first);
 }
 
 }  // namespace facerig

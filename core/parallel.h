@@ -1,5 +1,6 @@
 // The one worker pool of core/: fn(k) for k in [0, n) on `threads` threads (0 = all
-// cores), taking indices in order; stops handing out work once *cancel is set.
+// cores), taking indices in order; stops handing out work once *cancel is set. An
+// exception thrown by fn on any thread stops the rest and is rethrown to the caller.
 #pragma once
 #include <atomic>
 #include <functional>

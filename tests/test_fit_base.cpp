@@ -16,14 +16,9 @@ namespace {
 class FitBase : public ::testing::Test {
 protected:
   static void SetUpTestSuite() {
-    model_ = new FaceModel(load_face_model(asset_dir() / "ict-face"));
-    layout_ = new Layout(read_layout(asset_dir() / "layout.json"));
-    markers_ = new MarkerFrame(read_markers(asset_dir() / "sample_markers.csv", *layout_));
-  }
-  static void TearDownTestSuite() {
-    delete model_;
-    delete layout_;
-    delete markers_;
+    model_ = &sample_assets().model;
+    layout_ = &sample_assets().layout;
+    markers_ = &sample_assets().markers;
   }
   // A person the fit has not seen (a held-out seed), scanned from the front with head,
   // neck and holes, then placed anyhow (turned, moved far off in a rig frame).
@@ -33,13 +28,13 @@ protected:
     o.placement.T = Vec3(420, -1300, 75);
     return synthesize_neutral_scan(*model_, seed, o);
   }
-  static FaceModel* model_;
-  static Layout* layout_;
-  static MarkerFrame* markers_;
+  static const FaceModel* model_;
+  static const Layout* layout_;
+  static const MarkerFrame* markers_;
 };
-FaceModel* FitBase::model_ = nullptr;
-Layout* FitBase::layout_ = nullptr;
-MarkerFrame* FitBase::markers_ = nullptr;
+const FaceModel* FitBase::model_ = nullptr;
+const Layout* FitBase::layout_ = nullptr;
+const MarkerFrame* FitBase::markers_ = nullptr;
 
 }  // namespace
 

@@ -274,3 +274,12 @@ TEST(Search, RanksThePlantedGroupFirst) {
   EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 8);
   EXPECT_NE(search_chart_svg(r).find("<svg"), std::string::npos);
 }
+
+// The paper's trade-off: the fewest points near the minimum, not the minimum itself.
+TEST(Search, RecommendsTheFewestPointsWithinTheTolerance) {
+  std::vector<Combination> best = {{1, 2, 1.00}, {3, 4, 0.70}, {7, 6, 0.52}, {15, 8, 0.505}, {31, 17, 0.50}, {63, 19, 0.51}};
+  EXPECT_EQ(recommend(best, 0.05).points, 6);   // 0.52 <= 1.05 x 0.50
+  EXPECT_EQ(recommend(best, 0.0).points, 17);   // the minimum itself
+  EXPECT_EQ(recommend(best, 0.5).points, 4);    // 0.70 <= 0.75
+  EXPECT_THROW(recommend({}, 0.05), Error);
+}

@@ -8,6 +8,8 @@
 #include "core/align/rigid.h"
 #include "core/face/face_model.h"
 #include "core/io/info.h"
+#include "core/parallel.h"
+#include <mutex>
 #include "core/io/mesh_io.h"
 #include "core/register/session_register.h"
 #include "core/synth/synth.h"
@@ -472,4 +474,24 @@ TEST(Register, FrameSelectionsThatSelectNothingAreRefused) {
   EXPECT_THROW(parse_frame_selection("5-2", 10), Error);
   EXPECT_THROW(parse_frame_selection("x", 10), Error);
   EXPECT_THROW(parse_frame_selection("3-", 10), Error);
+}
+
+// The worker pool hands an exception on any thread back to the caller, not to std::terminate.
+TEST(Parallel, AnErrorOnAWorkerComesBackAsTheError) {
+  std::atomic<int> ran{0};
+  try {
+    parallel_for(200, 2, [&](int k) {
+      ++ran;
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      if (k == 57) throw Error("frame 57", "", "bad frame");
+    });
+    FAIL() << "no exception";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("bad frame"), std::string::npos);
+  }
+  EXPECT_LT(ran.load(), 200);  // the rest stopped
+  int sum = 0;
+  std::mutex mu;
+  parallel_for(50, 3, [&](int k) { std::lock_guard<std::mutex> l(mu); sum += k; });
+  EXPECT_EQ(sum, 49 * 50 / 2);
 }

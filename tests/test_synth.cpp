@@ -17,14 +17,9 @@ namespace {
 class Synth : public ::testing::Test {
 protected:
   static void SetUpTestSuite() {
-    model_ = new FaceModel(load_face_model(asset_dir() / "ict-face"));
-    layout_ = new Layout(read_layout(asset_dir() / "layout.json"));
-    markers_ = new MarkerFrame(read_markers(asset_dir() / "sample_markers.csv", *layout_));
-  }
-  static void TearDownTestSuite() {
-    delete model_;
-    delete layout_;
-    delete markers_;
+    model_ = &sample_assets().model;
+    layout_ = &sample_assets().layout;
+    markers_ = &sample_assets().markers;
   }
   static SynthOptions small() {
     SynthOptions o;
@@ -36,13 +31,13 @@ protected:
     synthesize_session(*model_, *layout_, *markers_, dir, o);
     return read_session(dir);
   }
-  static FaceModel* model_;
-  static Layout* layout_;
-  static MarkerFrame* markers_;
+  static const FaceModel* model_;
+  static const Layout* layout_;
+  static const MarkerFrame* markers_;
 };
-FaceModel* Synth::model_ = nullptr;
-Layout* Synth::layout_ = nullptr;
-MarkerFrame* Synth::markers_ = nullptr;
+const FaceModel* Synth::model_ = nullptr;
+const Layout* Synth::layout_ = nullptr;
+const MarkerFrame* Synth::markers_ = nullptr;
 
 Eigen::Matrix3d rot(const Frame& f) { return f.rigid->leftCols<3>(); }
 Vec3 trans(const Frame& f) { return f.rigid->col(3); }

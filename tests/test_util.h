@@ -9,12 +9,28 @@
 #include <string>
 
 #include "core/error.h"
+#include "core/face/face_model.h"
 #include "core/mesh.h"
 
 namespace facerig::test {
 
 inline std::filesystem::path asset_dir() { return FACERIG_TEST_ASSET_DIR; }
 inline std::filesystem::path facerig_exe() { return FACERIG_TEST_EXE; }
+
+// The bundled sample face, its layout and its markers' positions, loaded once per binary.
+struct SampleAssets {
+  FaceModel model;
+  Layout layout;
+  MarkerFrame markers;
+};
+inline const SampleAssets& sample_assets() {
+  static const SampleAssets a = [] {
+    SampleAssets s{load_face_model(asset_dir() / "ict-face"), read_layout(asset_dir() / "layout.json"), {}};
+    s.markers = read_markers(asset_dir() / "sample_markers.csv", s.layout);
+    return s;
+  }();
+  return a;
+}
 
 // A fresh empty folder per test, removed afterwards.
 class TempDir {

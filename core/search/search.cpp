@@ -103,8 +103,20 @@ SearchResult search_controls(const Session& s, const SearchOptions& o, const std
   for (const auto& c : res.all)
     if (!best.count(c.points) || c.error_mm < best[c.points].error_mm) best[c.points] = c;
   for (const auto& [n, c] : best) res.best_per_points.push_back(c);
-  res.recommended = *std::min_element(res.all.begin(), res.all.end(), [](const Combination& a, const Combination& b) { return a.error_mm < b.error_mm; });
+  res.best = *std::min_element(res.all.begin(), res.all.end(), [](const Combination& a, const Combination& b) { return a.error_mm < b.error_mm; });
+  res.recommended = recommend(res.best_per_points, o.tolerance);
   return res;
+}
+
+Combination recommend(const std::vector<Combination>& best_per_points, double tolerance) {
+  if (best_per_points.empty()) throw Error("", "search", "no combination to recommend");
+  double lowest = best_per_points[0].error_mm;
+  for (const auto& c : best_per_points) lowest = std::min(lowest, c.error_mm);
+  Combination pick = best_per_points[0];
+  bool found = false;
+  for (const auto& c : best_per_points)  // ascending by points
+    if (c.error_mm <= (1 + tolerance) * lowest && (!found || c.points < pick.points)) { pick = c; found = true; }
+  return pick;
 }
 
 std::string search_csv(const Layout& layout, const SearchResult& r) {

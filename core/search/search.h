@@ -18,6 +18,7 @@ struct SearchOptions {
   Hyper hyper;                           // γ: median heuristic per combination
   int jobs = 0;                          // threads (0 = all cores)
   bool use_truth = false;                // rigid motion from the truth (else registration or markers)
+  double tolerance = 0.05;               // recommend the fewest points within this share of the best E(H)
 };
 
 struct Combination {
@@ -29,9 +30,14 @@ struct Combination {
 struct SearchResult {
   std::vector<Combination> all;             // every combination, in mask order
   std::vector<Combination> best_per_points; // the best for each number of points, ascending
-  Combination recommended;                  // the lowest error overall
+  Combination recommended;                  // the fewest points within the tolerance of the best
+  Combination best;                         // the lowest error overall
   int train_frames = 0, test_frames = 0;
 };
+
+// The paper's trade-off: of the best combination for each number of points, the one with
+// the fewest points whose E(H) is within `tolerance` (a share) of the lowest.
+Combination recommend(const std::vector<Combination>& best_per_points, double tolerance);
 
 // cancel: checked between combinations; a cancelled search throws Error("cancelled").
 SearchResult search_controls(const Session& s, const SearchOptions& opts = {},
