@@ -9,6 +9,8 @@
 #include "core/model/rig.h"
 #include "core/search/search.h"
 #include "core/synth/synth.h"
+#include "core/synth/synth.h"
+#include <bit>
 #include "test_util.h"
 
 using namespace facerig;
@@ -282,4 +284,32 @@ TEST(Search, RecommendsTheFewestPointsWithinTheTolerance) {
   EXPECT_EQ(recommend(best, 0.0).points, 17);   // the minimum itself
   EXPECT_EQ(recommend(best, 0.5).points, 4);    // 0.70 <= 0.75
   EXPECT_THROW(recommend({}, 0.05), Error);
+}
+
+// A frame that misses a candidate is left out only of the combinations that use it, and a
+// layout without dense markers cannot be searched (E(H) is measured on them).
+TEST(Search, FramesMissingACandidateStayForTheOtherCombinations) {
+  TempDir t;
+  SynthOptions o;
+  o.sequences = 2;
+  o.frames = 12;
+  o.marker_miss_rate = 0.2;
+  o.labels = {"smile", "raise both brows"};
+  const auto& a = sample_assets();
+  synthesize_session(a.model, a.layout, a.markers, t / "s", o);
+  const Session s = read_session(t / "s");
+  SearchOptions so;
+  so.use_truth = true;
+  const SearchResult r = search_controls(s, so);
+  EXPECT_EQ(r.train_frames, 12);  // none dropped up front
+  const Combination& all = r.all.back();
+  int best_single = 0;
+  for (const auto& c : r.all)
+    if (std::popcount(c.groups) == 1) best_single = std::max(best_single, c.train_frames);
+  EXPECT_LT(all.train_frames, best_single);
+  // Dense markers turned into references: nothing left to score.
+  std::string layout = read_text(t / "s/layout.json");
+  for (size_t at; (at = layout.find("\"dense\"")) != std::string::npos;) layout.replace(at, 7, "\"reference\"");
+  write_text(t / "s/layout.json", layout);
+  EXPECT_THROW(search_controls(read_session(t / "s"), so), Error);
 }

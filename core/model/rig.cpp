@@ -53,7 +53,7 @@ TrainingSet build_training_set(const Session& s, const std::vector<int>& control
       const MarkerFrame mk = load_markers(s, f);
       bool missing = false;
       for (int c : controls) missing |= !mk.seen[c];
-      if (missing) { ++ts.dropped_missing; continue; }
+      if (missing && !o.keep_missing_controls) { ++ts.dropped_missing; continue; }
       RigidTransform rigid;
       MatX3 V;
       const bool reg = !o.use_truth && has_registered(s, seq.name, static_cast<int>(fi));
@@ -72,7 +72,9 @@ TrainingSet build_training_set(const Session& s, const std::vector<int>& control
         rigid = a.rigid;
       }
       VectorXd x(3 * nc);
-      for (int k = 0; k < nc; ++k) x.segment<3>(3 * k) = rigid.to_base(Vec3(mk.P.row(controls[k]))) - Vec3(bm.P.row(controls[k]));  // eq. 6
+      for (int k = 0; k < nc; ++k)  // eq. 6
+        x.segment<3>(3 * k) = mk.seen[controls[k]] ? Vec3(rigid.to_base(Vec3(mk.P.row(controls[k]))) - Vec3(bm.P.row(controls[k])))
+                                                   : Vec3::Constant(std::nan(""));
       VectorXd dd(3 * nd);
       for (int k = 0; k < nd; ++k)
         dd.segment<3>(3 * k) = mk.seen[dense[k]] ? Vec3(rigid.to_base(Vec3(mk.P.row(dense[k]))) - Vec3(bm.P.row(dense[k])))

@@ -21,6 +21,7 @@ struct DatasetOptions {
   std::vector<std::string> exclude;     // sequences left out
   std::vector<std::string> only;        // if given, just these sequences
   bool vertices = true;                 // build Y (vertex displacements); false: dense markers only
+  bool keep_missing_controls = false;   // keep frames with a control unseen (NaN in X) instead of dropping them
 };
 
 struct TrainingSet {

@@ -2,6 +2,7 @@
 
 #include <atomic>
 #include <cmath>
+#include <limits>
 #include <sstream>
 #include <thread>
 
@@ -38,22 +39,25 @@ SearchResult search_controls(const Session& s, const SearchOptions& o, const std
       if (std::find(test.begin(), test.end(), seq.name) == test.end()) train.push_back(seq.name);
 
   const std::vector<int> cand = L.with_role(MarkerRole::Candidate);
+  if (L.with_role(MarkerRole::Dense).empty())
+    throw Error(s.path(s.layout_file).string(), "markers", "the layout has no dense markers: the search scores each combination by "
+                                                           "E(H) on them (eq. 8), so it cannot rank any");
+  // Every frame is kept: one that misses a candidate is left out only of the combinations
+  // that use it (at a 1 % miss rate a quarter of the frames miss one of 29).
   DatasetOptions d;
   d.vertices = false;
   d.use_truth = o.use_truth;
+  d.keep_missing_controls = true;
   d.only = train;
   const TrainingSet tr = build_training_set(s, cand, d);
   d.only = test;
   const TrainingSet te = build_training_set(s, cand, d);
   if (tr.X.rows() < 5 || te.X.rows() < 1) throw Error(s.dir.string(), "frames", "too few usable frames for the search");
-  // Dense targets: frames with every dense marker seen.
-  auto complete = [](const MatrixXd& D) {
-    std::vector<int> rows;
-    for (Eigen::Index i = 0; i < D.rows(); ++i)
-      if (D.row(i).allFinite()) rows.push_back(static_cast<int>(i));
-    return rows;
-  };
-  const std::vector<int> rtr = complete(tr.dense), rte = complete(te.dense);
+  // Training targets need every dense marker; a test frame scores the ones it saw.
+  std::vector<int> rtr, rte;
+  for (Eigen::Index i = 0; i < tr.dense.rows(); ++i)
+    if (tr.dense.row(i).allFinite()) rtr.push_back(static_cast<int>(i));
+  for (Eigen::Index i = 0; i < te.dense.rows(); ++i) rte.push_back(static_cast<int>(i));
   // Column of each candidate within the X matrices.
   std::vector<int> col_of(L.markers.size(), -1);
   for (size_t k = 0; k < cand.size(); ++k) col_of[cand[k]] = static_cast<int>(k);
@@ -72,27 +76,42 @@ SearchResult search_controls(const Session& s, const SearchOptions& o, const std
         if (mask & (1 << g))
           for (int m : L.groups[g].markers)
             for (int c = 0; c < 3; ++c) cols.push_back(3 * col_of[m] + c);
-      MatrixXd Xtr(rtr.size(), cols.size()), Ytr(rtr.size(), tr.dense.cols()), Xte(rte.size(), cols.size());
-      for (size_t i = 0; i < rtr.size(); ++i) {
-        for (size_t c = 0; c < cols.size(); ++c) Xtr(i, c) = tr.X(rtr[i], cols[c]);
-        Ytr.row(i) = tr.dense.row(rtr[i]);
-      }
-      for (size_t i = 0; i < rte.size(); ++i)
-        for (size_t c = 0; c < cols.size(); ++c) Xte(i, c) = te.X(rte[i], cols[c]);
-      auto reg = make_regressor(o.method, o.hyper);
-      reg->fit(Xtr, Ytr);
-      const MatrixXd P = reg->predict_all(Xte);
-      double sum = 0;
-      long n = 0;
-      for (size_t i = 0; i < rte.size(); ++i)
-        for (Eigen::Index k = 0; k < P.cols() / 3; ++k) {
-          sum += (P.row(i).segment<3>(3 * k) - te.dense.row(rte[i]).segment<3>(3 * k)).norm();  // eq. 8
-          ++n;
-        }
+      auto seen = [&](const MatrixXd& X, int row) {
+        for (int c : cols)
+          if (!std::isfinite(X(row, c))) return false;
+        return true;
+      };
+      std::vector<int> use_tr, use_te;
+      for (int i : rtr) if (seen(tr.X, i)) use_tr.push_back(i);
+      for (int i : rte) if (seen(te.X, i)) use_te.push_back(i);
       Combination& c = res.all[mask - 1];
       c.groups = static_cast<uint32_t>(mask);
       c.points = static_cast<int>(cols.size() / 3);
-      c.error_mm = sum / std::max<long>(1, n);
+      c.train_frames = static_cast<int>(use_tr.size());
+      c.test_frames = static_cast<int>(use_te.size());
+      c.error_mm = std::numeric_limits<double>::infinity();  // unless enough frames saw its markers
+      if (use_tr.size() >= 5 && !use_te.empty()) {
+        MatrixXd Xtr(use_tr.size(), cols.size()), Ytr(use_tr.size(), tr.dense.cols()), Xte(use_te.size(), cols.size());
+        for (size_t i = 0; i < use_tr.size(); ++i) {
+          for (size_t q = 0; q < cols.size(); ++q) Xtr(i, q) = tr.X(use_tr[i], cols[q]);
+          Ytr.row(i) = tr.dense.row(use_tr[i]);
+        }
+        for (size_t i = 0; i < use_te.size(); ++i)
+          for (size_t q = 0; q < cols.size(); ++q) Xte(i, q) = te.X(use_te[i], cols[q]);
+        auto reg = make_regressor(o.method, o.hyper);
+        reg->fit(Xtr, Ytr);
+        const MatrixXd P = reg->predict_all(Xte);
+        double sum = 0;
+        long n = 0;
+        for (size_t i = 0; i < use_te.size(); ++i)
+          for (Eigen::Index q = 0; q < P.cols() / 3; ++q) {
+            const Eigen::Vector3d truth = te.dense.row(use_te[i]).segment<3>(3 * q).transpose();
+            if (!truth.allFinite()) continue;  // a dense marker this frame missed
+            sum += (P.row(i).segment<3>(3 * q).transpose() - truth).norm();  // eq. 8
+            ++n;
+          }
+        if (n) c.error_mm = sum / n;
+      }
       const int d_ = ++done;
       if (progress) progress(d_, total);
     }
@@ -101,7 +120,7 @@ SearchResult search_controls(const Session& s, const SearchOptions& o, const std
 
   std::map<int, Combination> best;
   for (const auto& c : res.all)
-    if (!best.count(c.points) || c.error_mm < best[c.points].error_mm) best[c.points] = c;
+    if (std::isfinite(c.error_mm) && (!best.count(c.points) || c.error_mm < best[c.points].error_mm)) best[c.points] = c;
   for (const auto& [n, c] : best) res.best_per_points.push_back(c);
   res.best = *std::min_element(res.all.begin(), res.all.end(), [](const Combination& a, const Combination& b) { return a.error_mm < b.error_mm; });
   res.recommended = recommend(res.best_per_points, o.tolerance);

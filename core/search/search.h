@@ -25,6 +25,7 @@ struct Combination {
   uint32_t groups = 0;   // bit g set: layout group g used
   int points = 0;        // control points in the combination
   double error_mm = 0;   // E(H) per dense marker and test frame (mean distance, mm)
+  int train_frames = 0, test_frames = 0;  // frames that had every marker of the combination
 };
 
 struct SearchResult {
@@ -32,7 +33,8 @@ struct SearchResult {
   std::vector<Combination> best_per_points; // the best for each number of points, ascending
   Combination recommended;                  // the fewest points within the tolerance of the best
   Combination best;                         // the lowest error overall
-  int train_frames = 0, test_frames = 0;
+  int train_frames = 0, test_frames = 0;  // frames in the training and test sequences (a
+                                          // combination uses those where its markers were seen)
 };
 
 // The paper's trade-off: of the best combination for each number of points, the one with
