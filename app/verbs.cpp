@@ -5,7 +5,7 @@
 #include "core/error.h"
 #include "core/strings.h"
 #include "core/face/face_model.h"
-#include "core/io/info.h"
+#include "core/report/info.h"
 #include "core/eval/evaluate.h"
 #include "core/model/posing.h"
 #include "core/model/rig.h"

@@ -14,7 +14,6 @@ add_library(facerig_core STATIC
   io/layout.cpp
   io/landmarks.cpp
   io/session.cpp
-  io/info.cpp
   io/image.cpp
   face/face_model.cpp
   face/default_layout.cpp
@@ -29,6 +28,7 @@ add_library(facerig_core STATIC
   search/search.cpp
   eval/evaluate.cpp
   report/svg.cpp
+  report/info.cpp
   synth/expressions.cpp
   synth/scanner.cpp
   synth/synth.cpp

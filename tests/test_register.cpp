@@ -7,7 +7,7 @@
 
 #include "core/align/rigid.h"
 #include "core/face/face_model.h"
-#include "core/io/info.h"
+#include "core/report/info.h"
 #include "core/parallel.h"
 #include <mutex>
 #include "core/io/mesh_io.h"

@@ -1,4 +1,5 @@
-// Human-readable summaries of facerig files, for `facerig info`.
+// Human-readable summaries of facerig files, for `facerig info`. It sits above io/ and
+// model/ (it reads meshes, sessions, layouts and model files), so readers stay at the bottom.
 #pragma once
 #include <filesystem>
 #include <string>

@@ -1,4 +1,4 @@
-#include "core/io/info.h"
+#include "core/report/info.h"
 
 #include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
 #include <map>
