@@ -2,6 +2,7 @@
 add_library(facerig_core STATIC
   error.cpp
   strings.cpp
+  stats.cpp
   parallel.cpp
   mesh.cpp
   geom/closest.cpp

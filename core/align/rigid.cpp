@@ -6,6 +6,7 @@
 #include <random>
 
 #include "core/geom/kdtree.h"
+#include "core/stats.h"
 
 namespace facerig {
 
@@ -54,11 +55,6 @@ double flatness(const MatX3& P) {
   return s[0] > 0 ? s[1] / s[0] : 0;
 }
 
-double median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-  return v[v.size() / 2];
-}
 
 }  // namespace
 

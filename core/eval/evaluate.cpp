@@ -10,17 +10,14 @@
 #include "core/register/session_register.h"
 #include "core/register/template_fit.h"
 #include "core/report/svg.h"
+#include "core/stats.h"
 
 namespace facerig {
 
 using Eigen::MatrixXd;
 using Eigen::VectorXd;
 
-static double median_of(std::vector<double> v) {
-  if (v.empty()) return NAN;
-  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-  return v[v.size() / 2];
-}
+static double median_of(std::vector<double> v) { return median(std::move(v), NAN); }  // NaN: nothing to measure
 
 std::vector<double> scan_errors(const MatX3& scan, const MatX3& V, const MatX3i& F, double max_mm, int stride) {
   // Boundary triangles: those with an edge used once.

@@ -1,8 +1,11 @@
 #include "core/geom/kdtree.h"
 
+#include <Eigen/Eigenvalues>
+#include <cmath>
 #include <nanoflann.hpp>
 
 #include "core/geom/closest.h"
+#include "core/stats.h"
 
 namespace facerig {
 
@@ -79,6 +82,31 @@ MeshDistance::Hit MeshDistance::closest(const Vec3& q) const {
     }
   if (best.face < 0 && !idx.empty()) best = {V_.row(idx[0]), -1, Vec3::Zero(), std::sqrt(d2[0])};  // isolated vertex
   return best;
+}
+
+Vec3 pca_normal(const KdTree& tree, const Vec3& q, int k) {
+  std::vector<int> idx;
+  std::vector<double> d2;
+  tree.knn(q, k, idx, d2);
+  if (idx.size() < 3) return Vec3::Zero();
+  const MatX3& P = tree.points();
+  Vec3 c = Vec3::Zero();
+  for (int j : idx) c += Vec3(P.row(j));
+  c /= static_cast<double>(idx.size());
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  for (int j : idx) cov += (Vec3(P.row(j)) - c) * (Vec3(P.row(j)) - c).transpose();
+  return Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov).eigenvectors().col(0);
+}
+
+double median_spacing(const KdTree& tree, int samples) {
+  const MatX3& P = tree.points();
+  std::vector<int> idx;
+  std::vector<double> d2, gaps;
+  for (Eigen::Index i = 0; i < P.rows(); i += std::max<Eigen::Index>(1, P.rows() / std::max(1, samples))) {
+    tree.knn(P.row(i), 2, idx, d2);
+    if (d2.size() == 2) gaps.push_back(std::sqrt(d2[1]));
+  }
+  return median(gaps);
 }
 
 }  // namespace facerig

@@ -29,6 +29,14 @@ private:
   std::unique_ptr<Impl> impl_;
 };
 
+// Unit normal (either sign) of the plane through the k points of `tree` nearest to q
+// (local PCA); zero when fewer than 3 points are found.
+Vec3 pca_normal(const KdTree& tree, const Vec3& q, int k = 10);
+
+// Median distance from a point of the set to its nearest other point, over about
+// `samples` evenly spaced points: the set's point spacing. 0 for fewer than 2 points.
+double median_spacing(const KdTree& tree, int samples = 500);
+
 // Closest points on a dense triangle mesh: looks at the triangles around the k nearest
 // vertices, which is exact wherever edges are shorter than the query distance scale.
 class MeshDistance {

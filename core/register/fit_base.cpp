@@ -15,6 +15,7 @@
 #include "core/geom/closest.h"
 #include "core/geom/kdtree.h"
 #include "core/io/mesh_io.h"
+#include "core/stats.h"
 #include "core/strings.h"
 
 namespace facerig {
@@ -116,26 +117,9 @@ Vec3 point_on(const MatX3& V, const MatX3i& F, const SurfacePoint& p) {
 // Unit normals of the scan (any sign): from its faces where it has them, else local PCA.
 MatX3 scan_normals(const Mesh& scan, const KdTree& tree) {
   MatX3 N = scan.F.rows() ? vertex_normals(scan.V, scan.F) : MatX3::Zero(scan.V.rows(), 3);
-  std::vector<int> idx;
-  std::vector<double> d2;
-  for (Eigen::Index i = 0; i < scan.V.rows(); ++i) {
-    if (N.row(i).squaredNorm() > 0.25) continue;
-    tree.knn(scan.V.row(i), 10, idx, d2);
-    Vec3 c = Vec3::Zero();
-    for (int j : idx) c += Vec3(scan.V.row(j));
-    c /= std::max<size_t>(1, idx.size());
-    Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-    for (int j : idx) cov += (Vec3(scan.V.row(j)) - c) * (Vec3(scan.V.row(j)) - c).transpose();
-    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cov);
-    N.row(i) = es.eigenvectors().col(0).transpose();
-  }
+  for (Eigen::Index i = 0; i < scan.V.rows(); ++i)
+    if (N.row(i).squaredNorm() <= 0.25) N.row(i) = pca_normal(tree, scan.V.row(i)).transpose();
   return N;
-}
-
-double median_of(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-  return v[v.size() / 2];
 }
 
 const char* unit_name(double scale) { return scale == 1 ? "mm" : scale == 10 ? "cm" : "m"; }
@@ -231,14 +215,7 @@ FitBaseResult fit_base(const Mesh& scan_in, const std::vector<Landmark>& lms, co
   nl = static_cast<int>(lb.names.size());
   const MatX3 SN = scan_normals(scan, scan_tree);
   // Scan spacing: how far beyond the scan's edge a foot point may fall.
-  std::vector<double> gaps;
-  std::vector<int> idx;
-  std::vector<double> d2v;
-  for (Eigen::Index i = 0; i < scan.V.rows(); i += std::max<Eigen::Index>(1, scan.V.rows() / 500)) {
-    scan_tree.knn(scan.V.row(i), 2, idx, d2v);
-    if (d2v.size() == 2) gaps.push_back(std::sqrt(d2v[1]));
-  }
-  const double spacing = std::max(0.5, median_of(gaps));
+  const double spacing = std::max(0.5, median_spacing(scan_tree));
 
   // ---- identity modes and similarity, alternating with correspondences
   std::vector<const MatX3*> modes(K);
@@ -285,7 +262,7 @@ FitBaseResult fit_base(const Mesh& scan_in, const std::vector<Landmark>& lms, co
     }
     std::vector<double> ar;
     for (const auto& c : corr) ar.push_back(std::abs(c.r));
-    const double cut = 3.0 * std::max(0.5, 1.4826 * median_of(ar));
+    const double cut = 3.0 * std::max(0.5, 1.4826 * median(ar));
     // One Gauss-Newton step on pose and identity together (alternating them zigzags along
     // the skin): unknowns x = (ω, t, dw), the pose turning about the face's centroid c.
     // Point-to-plane data, landmarks point-to-point, a unit-variance prior on w + dw.
@@ -316,7 +293,7 @@ FitBaseResult fit_base(const Mesh& scan_in, const std::vector<Landmark>& lms, co
     std::vector<double> lres(nl), lw(nl, 1.0);
     for (int l = 0; l < nl; ++l) lres[l] = (s * R.R * point_on(S, F, lb.points[l]) + R.T - lb.observed[l]).norm();
     if (nl >= 8) {
-      const double c = 4.685 * std::max(o.landmark_sigma_mm, 1.4826 * median_of(lres));
+      const double c = 4.685 * std::max(o.landmark_sigma_mm, 1.4826 * median(lres));
       for (int l = 0; l < nl; ++l) lw[l] = lres[l] < c ? std::pow(1 - std::pow(lres[l] / c, 2), 2) : 0.0;
     }
     for (int l = 0; l < nl; ++l) {
@@ -422,7 +399,7 @@ FitBaseResult fit_base(const Mesh& scan_in, const std::vector<Landmark>& lms, co
     dist.push_back(h.distance);
   }
   res.overlap_points = static_cast<int>(dist.size());
-  res.scan_median_mm = median_of(dist);
+  res.scan_median_mm = median(dist);
   if (!dist.empty()) {
     std::nth_element(dist.begin(), dist.begin() + dist.size() * 95 / 100, dist.end());
     res.scan_p95_mm = dist[dist.size() * 95 / 100];

@@ -11,6 +11,7 @@
 #include "core/geom/kdtree.h"
 #include "core/io/mesh_io.h"
 #include "core/parallel.h"
+#include "core/stats.h"
 
 namespace facerig {
 
@@ -216,12 +217,6 @@ std::string fmt(const char* f, double a, double b = 0, double c = 0) {
   return buf;
 }
 
-double median_of(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-  return v[v.size() / 2];
-}
-
 void add_flag(FrameReport& r, const char* flag, const std::string& why) {
   if (std::find(r.flags.begin(), r.flags.end(), flag) == r.flags.end()) r.flags.push_back(flag);
   r.warnings.push_back(why);
@@ -316,7 +311,7 @@ FrameResult FrameRegistrar::run(const Mesh& scan_mesh, const MarkerFrame& marker
       rigid_markers += (rigid.apply(Vec3(base_markers_.P.row(m))) - Vec3(markers.P.row(m))).norm() < o.rigid_marker_mm;
     }
     fr.rigid_markers = rigid_markers;
-    fr.marker_scan_mm = median_of(on_scan);
+    fr.marker_scan_mm = median(on_scan);
     if (on_scan.size() >= 5 && fr.marker_scan_mm > o.marker_scan_mm)
       throw Error(scan_name, "alignment", fmt("the scan and the markers disagree on the head's motion: the markers lie %.2f mm "
                                               "(median) off the scan's surface (limit %.2f mm); a scan of another moment, or a "
@@ -445,7 +440,7 @@ void summarise(SessionRegisterReport& rep, const SessionRegisterOptions& o) {
     rep.failed += fr.status == "failed";
     if (fr.status == "done" || fr.status == "kept") cov.push_back(fr.coverage);
   }
-  rep.median_coverage = median_of(cov);
+  rep.median_coverage = median(cov);
   for (auto& fr : rep.frames)
     if ((fr.status == "done" || fr.status == "kept") && cov.size() >= 3 && fr.coverage < o.coverage_flag * rep.median_coverage)
       add_flag(fr, flag::kLowCoverage, fmt("the scan covers %.0f %% of the base mesh, far below the session's median %.0f %%: "

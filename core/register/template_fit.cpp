@@ -155,16 +155,9 @@ ScanData prepare_scan(const MatX3& scan, const MatX3& scan_normals, const MatX3&
   const KdTree all(C);
   // An outlier has few neighbours for the scan's own density: a decimated or coarse scan
   // (points 3 mm apart) must not lose every point to a radius tuned for 1 mm spacing.
-  std::vector<int> nb;
-  std::vector<double> gaps, d2g;
-  for (Eigen::Index i = 0; i < C.rows(); i += std::max<Eigen::Index>(1, C.rows() / 500)) {
-    all.knn(C.row(i), 2, nb, d2g);
-    if (d2g.size() == 2) gaps.push_back(std::sqrt(d2g[1]));
-  }
-  std::nth_element(gaps.begin(), gaps.begin() + gaps.size() / 2, gaps.end());
-  const double spacing = gaps.empty() ? 1.0 : gaps[gaps.size() / 2];
+  const double spacing = C.rows() >= 2 ? median_spacing(all) : 1.0;
   const double radius = std::max(o.outlier_radius_mm, 2.5 * spacing);
-  std::vector<int> keep;
+  std::vector<int> keep, nb;
   keep.reserve(C.rows());
   for (Eigen::Index i = 0; i < C.rows(); ++i) {
     all.radius(C.row(i), radius, nb);
@@ -176,21 +169,10 @@ ScanData prepare_scan(const MatX3& scan, const MatX3& scan_normals, const MatX3&
   sd.tree = std::make_unique<KdTree>(sd.P);
   sd.N.resize(sd.P.rows(), 3);
   const bool has_normals = scan_normals.rows() == scan.rows();
-  std::vector<int> idx;
-  std::vector<double> d2;
   for (Eigen::Index i = 0; i < sd.P.rows(); ++i) {
     const int src = near[keep[i]];
     Vec3 n = has_normals ? Vec3(scan_normals.row(src)) : Vec3::Zero();
-    if (!(n.squaredNorm() > 0.25)) {  // no usable normal from the file's faces: local PCA
-      sd.tree->knn(sd.P.row(i), 10, idx, d2);
-      Vec3 c = Vec3::Zero();
-      for (int j : idx) c += Vec3(sd.P.row(j));
-      c /= idx.size();
-      Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-      for (int j : idx) cov += (Vec3(sd.P.row(j)) - c) * (Vec3(sd.P.row(j)) - c).transpose();
-      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cov);
-      n = es.eigenvectors().col(0);
-    }
+    if (!(n.squaredNorm() > 0.25)) n = pca_normal(*sd.tree, sd.P.row(i));  // no usable normal from the file's faces
     n.normalize();
     if (n.dot(Vec3(guide_N.row(near_vertex[keep[i]]))) < 0) n = -n;
     sd.N.row(i) = n.transpose();
