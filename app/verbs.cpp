@@ -188,20 +188,33 @@ int run_register_eval(const Args& a) {
 
 void write_text_file(const std::filesystem::path& p, const std::string& s) { write_file_atomically(p, s); }
 
+// The search options the CLI shares between select, train and evaluate.
+SearchOptions search_options(const Args& a) {
+  SearchOptions so;
+  so.tolerance = a.get_double("tolerance", 5) / 100;
+  if (!(so.tolerance >= 0)) throw Error("", "--tolerance", "must be a percentage >= 0");
+  so.max_points = static_cast<int>(a.get_int("max-points", so.max_points));
+  if (so.max_points < 0) throw Error("", "--max-points", "must be 0 (no limit) or a number of points");
+  so.jobs = static_cast<int>(a.get_int("jobs", 0));
+  so.use_truth = a.has("use-truth");
+  return so;
+}
+
 std::vector<int> parse_controls(const Args& a, const Session& s, bool allow_auto) {
   const std::string c = a.get("controls", "auto");
   if (c == "auto") {
     if (!allow_auto) throw Error("", "--controls", "name the groups (auto is for train)");
     std::fprintf(stderr, "choosing control points by the 511-combination search...\n");
-    SearchOptions so;
-    so.tolerance = a.get_double("tolerance", 5) / 100;
-    if (!(so.tolerance >= 0)) throw Error("", "--tolerance", "must be a percentage >= 0");
+    SearchOptions so = search_options(a);
+    const auto excluded = a.has("exclude") ? split_list(a.get("exclude")) : std::vector<std::string>{};
+    for (const auto& q : s.sequences)
+      if (std::find(excluded.begin(), excluded.end(), q.name) == excluded.end()) so.sequences.push_back(q.name);
     const SearchResult r = search_controls(s, so, [](int d, int t) { progress("search combinations", d, t); });
     const auto names = group_names(s.layout, r.recommended.groups);
     std::string joined;
     for (const auto& n : names) joined += (joined.empty() ? "" : ",") + n;
-    std::fprintf(stderr, "search chose %d points: %s (E(H) %.3f mm: the fewest points within %.0f %% of the best, %.3f mm with %d points)\n",
-                 r.recommended.points, joined.c_str(), r.recommended.error_mm, 100 * so.tolerance, r.best.error_mm, r.best.points);
+    std::fprintf(stderr, "search chose %d points: %s (E(H) %.3f mm: the fewest points within %.0f %% of the best with at most %d, %.3f mm with %d points overall)\n",
+                 r.recommended.points, joined.c_str(), r.recommended.error_mm, 100 * so.tolerance, so.max_points, r.best.error_mm, r.best.points);
     return controls_from_groups(s.layout, names);
   }
   return controls_from_groups(s.layout, split_list(c));
@@ -224,7 +237,7 @@ TrainOptions train_options(const Args& a) {
 }
 
 int run_train(const Args& a) {
-  a.allow_only({"controls", "method", "exclude", "use-truth", "out", "jobs", "C", "epsilon", "gamma", "lambda", "rank", "tolerance"});
+  a.allow_only({"controls", "method", "exclude", "use-truth", "out", "jobs", "C", "epsilon", "gamma", "lambda", "rank", "tolerance", "max-points"});
   if (a.positional().empty()) throw Error("", "SESSION", "name the session folder");
   if (!a.has("out")) throw Error("", "--out", "required: the model file to write (e.g. person.facerig)");
   const Session s = read_session(a.positional()[0]);
@@ -236,17 +249,15 @@ int run_train(const Args& a) {
 }
 
 int run_select(const Args& a) {
-  a.allow_only({"train", "test", "out", "method", "jobs", "use-truth", "tolerance"});
+  a.allow_only({"train", "test", "out", "method", "jobs", "use-truth", "tolerance", "max-points", "blocks"});
   if (a.positional().empty()) throw Error("", "SESSION", "name the session folder");
   const Session s = read_session(a.positional()[0]);
-  SearchOptions o;
+  SearchOptions o = search_options(a);
   if (a.has("train")) o.train = split_list(a.get("train"));
   if (a.has("test")) o.test = split_list(a.get("test"));
   o.method = method_from_string(a.get("method", "krr"));
-  o.jobs = static_cast<int>(a.get_int("jobs", 0));
-  o.use_truth = a.has("use-truth");
-  o.tolerance = a.get_double("tolerance", 5) / 100;
-  if (!(o.tolerance >= 0)) throw Error("", "--tolerance", "must be a percentage >= 0");
+  o.blocks = static_cast<int>(a.get_int("blocks", o.blocks));
+  if (o.blocks < 2) throw Error("", "--blocks", "must be 2 or more");
   const SearchResult r = search_controls(s, o, [](int d, int t) { progress("search combinations", d, t); });
   const std::filesystem::path out = a.get("out", (s.dir / "search").string());
   std::filesystem::create_directories(out);
@@ -263,28 +274,45 @@ int run_select(const Args& a) {
 }
 
 int run_evaluate(const Args& a) {
-  a.allow_only({"method", "controls", "out", "sequences", "use-truth", "exclude", "jobs", "C", "epsilon", "gamma", "lambda", "rank", "tolerance"});
+  a.allow_only({"method", "controls", "out", "sequences", "use-truth", "exclude", "jobs", "C", "epsilon", "gamma", "lambda", "rank",
+                "tolerance", "max-points", "allow-training-data"});
   if (a.positional().empty()) throw Error("", "SESSION", "name the session folder (or MODEL SESSION)");
   EvalOptions eo;
+  eo.train = train_options(a);
+  eo.allow_training_data = a.has("allow-training-data");
   EvalReport rep;
   std::filesystem::path out;
+  auto log = [](const std::string& l) { std::fprintf(stderr, "%s\n", l.c_str()); };
   if (a.positional().size() >= 2) {
     const RigModel m = load_model(a.positional()[0]);
     const Session s = read_session(a.positional()[1]);
     if (!a.has("sequences")) throw Error("", "--sequences", "name the sequences to reconstruct");
-    eo.train = train_options(a);
-    rep = evaluate_model(m, s, split_list(a.get("sequences")), eo);
+    const auto seqs = split_list(a.get("sequences"));
+    const auto overlap = training_overlap(m, s, seqs);
+    if (!overlap.empty() && !eo.allow_training_data) {
+      std::string names;
+      for (const auto& q : overlap) names += (names.empty() ? "" : ", ") + q;
+      throw Error(a.positional()[0], "--sequences", "the model was trained on " + names +
+                  ": a figure there says how well it remembers, not how it holds on a new take (--allow-training-data to measure it anyway)");
+    }
+    rep = evaluate_model(m, s, seqs, eo);
     out = a.get("out", (s.dir / "evaluation").string());
   } else {
     const Session s = read_session(a.positional()[0]);
-    eo.train = train_options(a);
-    eo.controls = a.has("controls") ? controls_from_groups(s.layout, split_list(a.get("controls"))) : parse_controls(a, s, true);
-    rep = evaluate_cross_validation(s, eo, [](const std::string& l) { std::fprintf(stderr, "%s\n", l.c_str()); });
+    eo.search = search_options(a);
+    if (a.get("controls", "auto") == "auto") {
+      eo.choose_controls = true;
+      log("cross validation: each fold chooses its control points and hyperparameters on its training sequences only");
+    } else {
+      eo.controls = controls_from_groups(s.layout, split_list(a.get("controls")));
+    }
+    rep = evaluate_cross_validation(s, eo, log);
     out = a.get("out", (s.dir / "evaluation").string());
   }
   std::filesystem::create_directories(out);
   write_text_file(out / "frames.csv", eval_csv(rep));
   write_text_file(out / "labels.csv", eval_labels_csv(rep));
+  write_text_file(out / "regions.csv", eval_regions_csv(rep));
   write_text_file(out / "labels.svg", eval_chart_svg(rep));
   std::printf("%-24s %6s  %-28s %-28s %s\n", "label", "frames", "model scan/truth(mean) mm", "biharmonic scan/truth mm", "no motion scan/truth mm");
   auto row = [](const EvalSummary& e) {
@@ -294,7 +322,18 @@ int run_evaluate(const Args& a) {
   };
   for (const auto& e : rep.per_label) row(e);
   row(rep.overall);
-  std::printf("wrote %s/{frames.csv,labels.csv,labels.svg}\n", out.c_str());
+  if (std::isfinite(rep.overall.model.truth_mean_mm)) {
+    std::printf("\n%-24s %8s  %-10s %-10s %s\n", "region (truth, mean mm)", "vertices", "model", "biharmonic", "no motion");
+    for (const auto& g : rep.per_region)
+      std::printf("%-24s %8d  %-10.3f %-10.3f %.3f%s\n", g.name.c_str(), g.vertices, g.model_mm, g.biharmonic_mm, g.no_motion_mm,
+                  g.model_mm > g.no_motion_mm ? "   <- worse than no motion" : "");
+    std::printf("p95 vertex error (mean over frames): model %.3f mm\n", rep.overall.model.truth_p95_mm);
+  }
+  if (!rep.unposable.empty()) {
+    std::fprintf(stderr, "warning: %zu frame(s) could not be posed from their markers (as facerig pose would refuse them):\n", rep.unposable.size());
+    for (const auto& u : rep.unposable) std::fprintf(stderr, "  %s\n", u.c_str());
+  }
+  std::printf("wrote %s/{frames.csv,labels.csv,regions.csv,labels.svg}\n", out.c_str());
   return 0;
 }
 
@@ -494,14 +533,17 @@ const std::vector<Verb>& verbs() {
        "95th percentile), over all vertices and over the unseen ones; flipped triangles.\n",
        run_register_eval, {}},
       {"select", "choose the control points: score every combination of candidate groups",
-       "usage: facerig select SESSION [--train SEQ,...] [--test SEQ,...] [--out DIR] [--method krr]\n\n"
+       "usage: facerig select SESSION [--train SEQ,... --test SEQ,...] [--blocks N] [--out DIR] [--method krr]\n\n"
        "Paper section 4.4: every non-empty combination of the layout's candidate groups (511 for\n"
-       "9 groups) is trained on the --train sequences and scored by E(H) (eq. 8), the mean error\n"
-       "of the 171 dense markers on the --test sequences (default: test the last sequence, train\n"
-       "on the rest). Writes DIR/combinations.csv and DIR/best_by_points.svg (default DIR:\n"
-       "SESSION/search) and prints the best combination for each number of points. The\n"
-       "recommendation is the paper's trade-off: the fewest points whose E(H) is within\n"
-       "--tolerance PERCENT (default 5) of the lowest.\n",
+       "9 groups) is trained and scored by E(H) (eq. 8), the mean error of the layout's dense\n"
+       "markers on frames it was not trained on. By default every sequence is cut into --blocks N\n"
+       "(default 5) stretches of time and each stretch is tested by a model trained on the\n"
+       "others, so every kind of expression is trained and tested; with --train/--test, the\n"
+       "paper's split by sequence (--test default: the last). Writes DIR/combinations.csv and\n"
+       "DIR/best_by_points.svg (default DIR: SESSION/search) and prints the best combination for\n"
+       "each number of points. The recommendation is the paper's trade-off: the fewest points\n"
+       "whose E(H) is within --tolerance PERCENT (default 5) of the lowest, among combinations\n"
+       "of at most --max-points N (default 8, the paper's eight handles; 0 for no limit).\n",
        run_select, {"use-truth"}},
       {"train", "train the face deformation model from a session",
        "usage: facerig train SESSION --controls GROUP,...|auto [--method svr|svr-fast|krr|linear]\n"
@@ -511,16 +553,24 @@ const std::vector<Verb>& verbs() {
        "a missing control marker are dropped and counted. Hyperparameters are chosen by\n"
        "leave-one-sequence-out cross validation unless given (--C --epsilon --gamma --lambda --rank).\n"
        "--controls auto runs the control-point search first and takes its recommendation\n"
-       "(the fewest points within --tolerance PERCENT, default 5, of the lowest E(H)).\n",
+       "(the fewest points within --tolerance PERCENT, default 5, of the lowest E(H), with at\n"
+       "most --max-points N, default 8). Posing aligns the head on the markers that training\n"
+       "found riding rigidly with it.\n",
        run_train, {"use-truth"}},
       {"evaluate", "leave-one-sequence-out evaluation beside two baselines",
-       "usage: facerig evaluate SESSION [--method M] [--controls G,...] [--out DIR]\n"
-       "       facerig evaluate MODEL SESSION --sequences SEQ,... [--out DIR]\n\n"
-       "E(t)_i (eq. 10: each scan point's distance to the nearest point of the reconstruction),\n"
-       "its median per frame and per label, and vertex error to truth where it exists, for the\n"
-       "model, the biharmonic handle deformation of the same control points, and no motion.\n"
-       "Writes DIR/frames.csv, DIR/labels.csv and DIR/labels.svg (default DIR: SESSION/evaluation).\n",
-       run_evaluate, {"use-truth"}},
+       "usage: facerig evaluate SESSION [--method M] [--controls G,...|auto] [--out DIR]\n"
+       "       facerig evaluate MODEL SESSION --sequences SEQ,... [--allow-training-data] [--out DIR]\n\n"
+       "Every test frame is reconstructed exactly as facerig pose does it: head motion from its\n"
+       "markers alone, never from the registration of the test scan. Measures E(t)_i (eq. 10:\n"
+       "each scan point's distance to the nearest point of the reconstruction), its median per\n"
+       "frame and per label, and where truth exists the vertex error per label and per head\n"
+       "region, for the model, the biharmonic handle deformation of the same control points,\n"
+       "and no motion. The first form is leave-one-sequence-out: each fold chooses its control\n"
+       "points (--controls auto, the default) and hyperparameters on its own training\n"
+       "sequences. The second refuses sequences the model was trained on unless\n"
+       "--allow-training-data. Writes DIR/frames.csv, labels.csv, regions.csv and labels.svg\n"
+       "(default DIR: SESSION/evaluation).\n",
+       run_evaluate, {"use-truth", "allow-training-data"}},
       {"pose", "reconstruct meshes from marker positions with a trained model",
        "usage: facerig pose MODEL --markers FRAME.csv --out MESH\n"
        "       facerig pose MODEL --session SESSION --sequence SEQ --out-dir DIR\n\n"

@@ -10,6 +10,7 @@ add_executable(facerig_tests
   test_register.cpp
   test_model.cpp
   test_fit_base.cpp
+  test_cli_model.cpp
 )
 target_link_libraries(facerig_tests PRIVATE facerig_core facerig_ui facerig_warnings GTest::gtest GTest::gtest_main)
 target_include_directories(facerig_tests PRIVATE ${PROJECT_SOURCE_DIR})

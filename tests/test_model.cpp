@@ -7,6 +7,7 @@
 #include "core/io/mesh_io.h"
 #include "core/model/regressor.h"
 #include "core/model/rig.h"
+#include "core/model/smo.h"
 #include "core/search/search.h"
 #include "core/synth/synth.h"
 #include "core/synth/synth.h"
@@ -104,6 +105,54 @@ TEST(Regressor, CrossValidationPrefersTheBetterSetting) {
   EXPECT_LT(cv.rms, std::sqrt(sq / Y.size()));
 }
 
+// The grid search shares each fold's basis, trend and kernels: its figure for the chosen
+// setting is what fitting that setting alone on each fold gives.
+TEST(Regressor, SharedGridCrossValidationMatchesSeparateFits) {
+  const MatrixXd X = random_matrix(90, 4, 17);
+  const MatrixXd Y = nonlinear(MatrixXd(X.replicate(1, 2).leftCols(6)));
+  std::vector<int> fold(90);
+  for (int i = 0; i < 90; ++i) fold[i] = i * 3 / 90;  // three stretches
+  for (Method m : {Method::SvrFast, Method::Krr}) {
+    const CvResult cv = choose_hyperparameters(m, X, Y, fold, {}, 1);
+    const MatrixXd P = out_of_fold_predictions(m, cv.best, X, Y, fold, 1);
+    EXPECT_NEAR(cv.rms, std::sqrt((P - Y).squaredNorm() / Y.size()), 1e-9 * (1 + cv.rms)) << to_string(m);
+  }
+}
+
+// Under the kernel model a linear trend: far outside the training inputs the motion goes
+// on (as the data's trend does) instead of falling back to the mean.
+TEST(Regressor, KernelModelsContinueTheTrendPastTheirData) {
+  const MatrixXd X = random_matrix(120, 2, 21, 0.5);
+  MatrixXd Y(X.rows(), 3);
+  for (int i = 0; i < X.rows(); ++i) Y.row(i) << 3 * X(i, 0), -2 * X(i, 1) + 0.3 * std::sin(4 * X(i, 0)), X(i, 0) + X(i, 1);
+  MatrixXd far(1, 2);
+  far << 3.0, -3.0;  // six standard deviations out
+  const Eigen::RowVector3d expect(9.0, 6.0, 0.0);
+  for (Method m : {Method::SvrFast, Method::Krr}) {
+    Hyper h;
+    h.epsilon = 0.02;
+    auto with = make_regressor(m, h);
+    with->fit(X, Y);
+    EXPECT_LT((with->predict_all(far).row(0) - expect).norm(), 1.0) << to_string(m);
+    h.linear_trend = false;
+    auto without = make_regressor(m, h);
+    without->fit(X, Y);
+    EXPECT_GT((without->predict_all(far).row(0) - expect).norm(), 5.0) << to_string(m);  // the mean, near 0
+  }
+}
+
+TEST(Regressor, SmoReportsItsIterationCap) {
+  const MatrixXd X = random_matrix(60, 3, 23);
+  MatrixXd G(60, 60);
+  for (int i = 0; i < 60; ++i)
+    for (int j = 0; j < 60; ++j) G(i, j) = std::exp(-0.3 * (X.row(i) - X.row(j)).squaredNorm());
+  const VectorXd y = nonlinear(X.replicate(1, 2)).col(0);
+  EXPECT_TRUE(solve_epsilon_svr(G, y, 3.0, 0.05).converged);
+  const SvrSolution capped = solve_epsilon_svr(G, y, 3.0, 0.05, 1e-3, 3);
+  EXPECT_FALSE(capped.converged);
+  EXPECT_EQ(capped.iterations, 3);
+}
+
 // ===== a hand-computed E(t)_i
 
 TEST(Evaluate, ScanErrorMatchesAHandComputedExample) {
@@ -174,6 +223,19 @@ TEST_F(ModelFile, RoundTripKeepsPredictions) {
   const VectorXd d = model_->train_inputs.row(3).transpose();
   EXPECT_TRUE(assert_near(r.pose(d), model_->pose(d), 1e-12));
   EXPECT_NE(describe_model(t / "m.facerig").find("controls:  8"), std::string::npos);
+  EXPECT_EQ(r.train_sequences, model_->train_sequences);
+  EXPECT_EQ(r.train_sequences.size(), 2u);
+  EXPECT_EQ(r.marker_prior.size(), model_->marker_prior.size());
+  EXPECT_TRUE(r.hyper.linear_trend);
+}
+
+// The base mesh is the face at rest: controls at rest give it exactly.
+TEST_F(ModelFile, ControlsAtRestGiveTheBase) {
+  ASSERT_TRUE(model_->anchored_at_rest);
+  const MatX3 V = model_->pose(VectorXd::Zero(3 * model_->num_controls()));
+  EXPECT_LT((V - model_->base.V).cwiseAbs().maxCoeff(), 1e-9);
+  // And rest is not where every pose goes.
+  EXPECT_GT((model_->pose(model_->train_inputs.row(5).transpose()) - model_->base.V).cwiseAbs().maxCoeff(), 0.5);
 }
 
 TEST_F(ModelFile, DamagedTruncatedAndForeignFilesAreRefused) {
@@ -268,6 +330,13 @@ TEST(Search, RanksThePlantedGroupFirst) {
   const Session rs = read_session(t.path());
   SearchOptions o;
   o.use_truth = true;
+  // The default: stretches of every sequence, each tested by a model trained on the rest.
+  const SearchResult blocks = search_controls(rs, o);
+  EXPECT_EQ(group_names(rs.layout, blocks.recommended.groups), std::vector<std::string>{"informative"});
+  EXPECT_EQ(blocks.test_frames, 110);  // every frame tested once
+  // The paper's split by sequence.
+  o.train = {"train"};
+  o.test = {"test"};
   const SearchResult r = search_controls(rs, o);
   ASSERT_EQ(r.all.size(), 7u);
   EXPECT_EQ(group_names(rs.layout, r.recommended.groups), std::vector<std::string>{"informative"});
@@ -284,6 +353,10 @@ TEST(Search, RecommendsTheFewestPointsWithinTheTolerance) {
   EXPECT_EQ(recommend(best, 0.0).points, 17);   // the minimum itself
   EXPECT_EQ(recommend(best, 0.5).points, 4);    // 0.70 <= 0.75
   EXPECT_THROW(recommend({}, 0.05), Error);
+  // At most 8 points: the best under the cap is 0.505 (8 points), and 6 points are within 5 %.
+  EXPECT_EQ(recommend(best, 0.05, 8).points, 6);
+  EXPECT_EQ(recommend(best, 0.0, 8).points, 8);
+  EXPECT_EQ(recommend(best, 0.0, 1).points, 17);  // nothing fits under the cap: it does not apply
 }
 
 // A frame that misses a candidate is left out only of the combinations that use it, and a
@@ -300,6 +373,8 @@ TEST(Search, FramesMissingACandidateStayForTheOtherCombinations) {
   const Session s = read_session(t / "s");
   SearchOptions so;
   so.use_truth = true;
+  so.train = {s.sequences[0].name};
+  so.test = {s.sequences[1].name};
   const SearchResult r = search_controls(s, so);
   EXPECT_EQ(r.train_frames, 12);  // none dropped up front
   const Combination& all = r.all.back();

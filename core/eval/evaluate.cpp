@@ -82,67 +82,195 @@ EvalSummary summarise(const std::string& label, const std::vector<const EvalFram
   return s;
 }
 
-void finish(EvalReport& r) {
+void finish(EvalReport& r, const std::vector<std::string>& region_names, const std::vector<int>& region_sizes) {
   std::map<std::string, std::vector<const EvalFrame*>> by;
   std::vector<const EvalFrame*> all;
   for (const auto& f : r.frames) { by[f.label].push_back(&f); all.push_back(&f); }
   for (const auto& [l, v] : by) r.per_label.push_back(summarise(l, v));
   r.overall = summarise("", all);
+  for (size_t g = 0; g < region_names.size(); ++g) {
+    RegionSummary rs;
+    rs.name = region_names[g];
+    rs.vertices = region_sizes[g];
+    double m = 0, b = 0, n = 0;
+    int cnt = 0;
+    for (const auto& f : r.frames) {
+      if (f.model_region.size() != region_names.size()) continue;
+      m += f.model_region[g];
+      b += f.biharmonic_region[g];
+      n += f.no_motion_region[g];
+      ++cnt;
+    }
+    if (cnt) { rs.model_mm = m / cnt; rs.biharmonic_mm = b / cnt; rs.no_motion_mm = n / cnt; }
+    r.per_region.push_back(rs);
+  }
+}
+
+std::vector<double> region_means(const MatX3& V, const MatX3& truth, const HeadRegions& hr) {
+  std::vector<double> sum(hr.names.size(), 0.0);
+  std::vector<int> cnt(hr.names.size(), 0);
+  for (Eigen::Index v = 0; v < V.rows(); ++v) {
+    sum[hr.of_vertex[v]] += (V.row(v) - truth.row(v)).norm();
+    cnt[hr.of_vertex[v]]++;
+  }
+  for (size_t g = 0; g < sum.size(); ++g) sum[g] = cnt[g] ? sum[g] / cnt[g] : NAN;
+  return sum;
+}
+
+std::vector<int> region_sizes(const HeadRegions& hr) {
+  std::vector<int> n(hr.names.size(), 0);
+  for (int g : hr.of_vertex) n[g]++;
+  return n;
+}
+
+std::string join(const std::vector<std::string>& v, const char* sep) {
+  std::string out;
+  for (const auto& x : v) out += (out.empty() ? "" : sep) + x;
+  return out;
 }
 
 }  // namespace
 
+HeadRegions head_regions(const Mesh& base, const Layout& layout, const MarkerFrame& bm) {
+  HeadRegions hr;
+  std::vector<int> group_region(layout.groups.size(), -1);
+  const int around = 0, beyond = 1;
+  hr.names = {"around the face", "beyond the face"};
+  for (size_t g = 0; g < layout.groups.size(); ++g) {
+    group_region[g] = static_cast<int>(hr.names.size());
+    hr.names.push_back(layout.groups[g].name);
+  }
+  std::vector<int> candidate_group(layout.markers.size(), -1);
+  for (size_t g = 0; g < layout.groups.size(); ++g)
+    for (int m : layout.groups[g].markers) candidate_group[m] = static_cast<int>(g);
+  hr.of_vertex.assign(base.num_vertices(), beyond);
+  for (int v = 0; v < base.num_vertices(); ++v) {
+    const Vec3 p = base.V.row(v);
+    double dmin = std::numeric_limits<double>::infinity(), dcand = dmin;
+    int gbest = -1;
+    for (size_t m = 0; m < layout.markers.size(); ++m) {
+      if (m >= bm.seen.size() || !bm.seen[m]) continue;
+      const double d = (Vec3(bm.P.row(m)) - p).norm();
+      dmin = std::min(dmin, d);
+      if (candidate_group[m] >= 0 && d < dcand) { dcand = d; gbest = candidate_group[m]; }
+    }
+    if (dmin <= 20.0 && gbest >= 0) hr.of_vertex[v] = group_region[gbest];
+    else if (dmin <= 60.0) hr.of_vertex[v] = around;
+  }
+  return hr;
+}
+
+std::vector<std::string> training_overlap(const RigModel& model, const Session& s, const std::vector<std::string>& sequences) {
+  std::vector<std::string> out;
+  if (model.train_sequences.empty()) return out;
+  const Mesh base = load_base_mesh(s);
+  const bool same_person = base.num_vertices() == model.base.num_vertices() && (base.V - model.base.V).cwiseAbs().maxCoeff() < 1e-4;
+  if (!same_person) return out;
+  for (const auto& q : sequences)
+    if (std::find(model.train_sequences.begin(), model.train_sequences.end(), q) != model.train_sequences.end()) out.push_back(q);
+  return out;
+}
+
 EvalReport evaluate_model(const RigModel& model, const Session& s, const std::vector<std::string>& sequences, const EvalOptions& o) {
+  for (const auto& q : sequences)
+    if (s.sequence_index(q) < 0) throw Error(s.path("session.json").string(), "sequences", "no sequence named '" + q + "'");
+  const auto overlap = training_overlap(model, s, sequences);
+  if (!overlap.empty() && !o.allow_training_data)
+    throw Error(s.path("session.json").string(), "sequences",
+                "the model was trained on " + join(overlap, ", ") + ": an evaluation there measures recall, not how it holds on new takes");
   EvalReport rep;
-  DatasetOptions d = o.train.data;
-  d.only = sequences;
-  d.vertices = false;
-  const TrainingSet ts = build_training_set(s, model.controls, d);
   const Mesh base = load_base_mesh(s);
   if (base.num_vertices() != model.base.num_vertices()) throw Error(s.dir.string(), "base", "the session's base mesh is not the model's");
+  const HeadRegions hr = head_regions(model.base, model.layout, model.base_markers);
   // The baseline without training: biharmonic interpolation of the control displacements.
-  std::vector<SurfacePoint> binding = bind_to_surface(base.V, base.F, model.control_base_positions());
-  const BiharmonicInterpolator bih(base, binding);
-  for (Eigen::Index i = 0; i < ts.X.rows(); ++i) {
-    const auto [si, fi] = ts.frames[i];
-    const Frame& f = s.sequences[si].frames[fi];
-    EvalFrame ef;
-    ef.sequence = s.sequences[si].name;
-    ef.frame = fi;
-    ef.label = f.label;
-    const MatX3 scan = ts.rigid[i].to_base(load_scan(s, f).V);
-    MatX3 truth;
-    const bool has_truth = !f.truth.empty();
-    if (has_truth) truth = load_truth(s, f).V;
-    const MatX3 Vm = model.pose(ts.X.row(i).transpose());
-    MarkerFrame handles = MarkerFrame::unseen(model.num_controls());
-    for (int k = 0; k < model.num_controls(); ++k) {
-      handles.P.row(k) = model.base_markers.P.row(model.controls[k]) + ts.X.row(i).segment<3>(3 * k);
-      handles.seen[k] = 1;
+  std::vector<SurfacePoint> binding = bind_to_surface(model.base.V, model.base.F, model.control_base_positions());
+  const BiharmonicInterpolator bih(model.base, binding);
+  for (const auto& q : sequences) {
+    const auto& seq = s.sequences[s.sequence_index(q)];
+    for (size_t fi = 0; fi < seq.frames.size(); ++fi) {
+      const Frame& f = seq.frames[fi];
+      MarkerPose p;
+      try {
+        p = model.pose_markers(load_markers(s, f));
+      } catch (const Error& e) {
+        rep.unposable.push_back(q + " " + std::to_string(fi) + ": " + e.reason());
+        continue;
+      }
+      EvalFrame ef;
+      ef.sequence = q;
+      ef.frame = static_cast<int>(fi);
+      ef.label = f.label;
+      const MatX3 scan = p.rigid.to_base(load_scan(s, f).V);
+      MatX3 truth;
+      const bool has_truth = !f.truth.empty();
+      if (has_truth) truth = load_truth(s, f).V;
+      MarkerFrame handles = MarkerFrame::unseen(model.num_controls());
+      for (int k = 0; k < model.num_controls(); ++k) {
+        handles.P.row(k) = model.base_markers.P.row(model.controls[k]) + p.d.segment<3>(3 * k).transpose();
+        handles.seen[k] = 1;
+      }
+      const MatX3 Vb = model.base.V + bih.displacement(handles);
+      const MatX3* t = has_truth ? &truth : nullptr;
+      ef.model = measure(p.V, model.base.F, scan, t, o.scan_stride);
+      ef.biharmonic = measure(Vb, model.base.F, scan, t, o.scan_stride);
+      ef.no_motion = measure(model.base.V, model.base.F, scan, t, o.scan_stride);
+      if (has_truth) {
+        ef.model_region = region_means(p.V, truth, hr);
+        ef.biharmonic_region = region_means(Vb, truth, hr);
+        ef.no_motion_region = region_means(model.base.V, truth, hr);
+      }
+      rep.frames.push_back(std::move(ef));
     }
-    const MatX3 Vb = base.V + bih.displacement(handles);
-    ef.model = measure(Vm, base.F, scan, has_truth ? &truth : nullptr, o.scan_stride);
-    ef.biharmonic = measure(Vb, base.F, scan, has_truth ? &truth : nullptr, o.scan_stride);
-    ef.no_motion = measure(base.V, base.F, scan, has_truth ? &truth : nullptr, o.scan_stride);
-    rep.frames.push_back(ef);
   }
-  finish(rep);
+  finish(rep, hr.names, region_sizes(hr));
   return rep;
 }
 
+namespace {
+
+std::string describe_fold(const RigModel& m) {
+  std::vector<std::string> names;
+  for (int c : m.controls) names.push_back(m.layout.markers[c].name);
+  char buf[160];
+  std::snprintf(buf, sizeof buf, "; C %.3g, epsilon %.3g, gamma %.3g", m.hyper.C, m.hyper.epsilon, m.hyper.gamma);
+  return "trained on " + join(m.train_sequences, ",") + "; " + std::to_string(m.controls.size()) + " controls: " + join(names, " ") + buf;
+}
+
+}  // namespace
+
 EvalReport evaluate_cross_validation(const Session& s, const EvalOptions& o, const std::function<void(const std::string&)>& log) {
   if (s.sequences.size() < 2) throw Error(s.path("session.json").string(), "sequences", "cross validation needs at least two sequences");
+  auto excluded = [&](const std::string& q) {
+    return std::find(o.train.data.exclude.begin(), o.train.data.exclude.end(), q) != o.train.data.exclude.end();
+  };
   EvalReport all;
+  HeadRegions hr;
   for (const auto& seq : s.sequences) {
-    if (std::find(o.train.data.exclude.begin(), o.train.data.exclude.end(), seq.name) != o.train.data.exclude.end()) continue;
+    if (excluded(seq.name)) continue;
     if (log) log("leaving out " + seq.name);
     TrainOptions to = o.train;
     to.data.exclude.push_back(seq.name);
-    const RigModel m = train_model(s, o.controls, to);
-    const EvalReport r = evaluate_model(m, s, {seq.name}, o);
+    std::vector<int> controls = o.controls;
+    if (o.choose_controls) {
+      SearchOptions so = o.search;
+      so.use_truth = o.train.data.use_truth;
+      so.train.clear();
+      so.test.clear();
+      so.sequences.clear();
+      for (const auto& other : s.sequences)
+        if (other.name != seq.name && !excluded(other.name)) so.sequences.push_back(other.name);
+      const SearchResult sr = search_controls(s, so);
+      controls = controls_from_groups(s.layout, group_names(s.layout, sr.recommended.groups));
+    }
+    const RigModel m = train_model(s, controls, to);
+    all.folds.push_back(seq.name + ": " + describe_fold(m));
+    if (log) log("  " + all.folds.back());
+    EvalReport r = evaluate_model(m, s, {seq.name}, o);
     all.frames.insert(all.frames.end(), r.frames.begin(), r.frames.end());
+    all.unposable.insert(all.unposable.end(), r.unposable.begin(), r.unposable.end());
+    if (hr.names.empty()) hr = head_regions(m.base, m.layout, m.base_markers);
   }
-  finish(all);
+  finish(all, hr.names, region_sizes(hr));
   return all;
 }
 
@@ -169,6 +297,14 @@ std::string eval_labels_csv(const EvalReport& r) {
   };
   for (const auto& s : r.per_label) row(s);
   row(r.overall);
+  return o.str();
+}
+
+std::string eval_regions_csv(const EvalReport& r) {
+  std::ostringstream o;
+  o << "region,vertices,model_truth_mean_mm,biharmonic_truth_mean_mm,no_motion_truth_mean_mm\n";
+  for (const auto& g : r.per_region)
+    o << "\"" << g.name << "\"," << g.vertices << "," << g.model_mm << "," << g.biharmonic_mm << "," << g.no_motion_mm << "\n";
   return o.str();
 }
 

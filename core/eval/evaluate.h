@@ -9,6 +9,7 @@
 
 #include "core/io/session.h"
 #include "core/model/rig.h"
+#include "core/search/search.h"
 
 namespace facerig {
 
@@ -22,10 +23,32 @@ struct Reconstruction {
   double truth_mean_mm = NAN, truth_median_mm = NAN, truth_p95_mm = NAN;  // vertex error to truth
 };
 
+// Every test frame is reconstructed exactly as `facerig pose` does it: the head motion from
+// the frame's markers alone (never the registration of the test scan), eq. 6, imputation
+// of unseen controls, and the model. The scan is brought into the base frame by that same
+// motion for E(t).
 struct EvalFrame {
   std::string sequence, label;
   int frame = 0;
   Reconstruction model, biharmonic, no_motion;
+  // Mean vertex error to the truth per head region (EvalReport::per_region), empty without truth.
+  std::vector<double> model_region, biharmonic_region, no_motion_region;
+};
+
+// Head regions for per-region figures, from the base mesh and the layout alone: a vertex
+// within 20 mm of a marker belongs to the group of its nearest candidate marker (the face
+// each group moves); the rest is "around the face" (20-60 mm from every marker) or
+// "beyond the face" (scalp, back of head, neck: farther).
+struct HeadRegions {
+  std::vector<std::string> names;
+  std::vector<int> of_vertex;
+};
+HeadRegions head_regions(const Mesh& base, const Layout& layout, const MarkerFrame& base_markers);
+
+struct RegionSummary {
+  std::string name;
+  int vertices = 0;
+  double model_mm = NAN, biharmonic_mm = NAN, no_motion_mm = NAN;  // mean over frames of the region's mean error
 };
 
 struct EvalSummary {
@@ -38,23 +61,39 @@ struct EvalReport {
   std::vector<EvalFrame> frames;
   std::vector<EvalSummary> per_label;  // sorted by label
   EvalSummary overall;
+  std::vector<RegionSummary> per_region;
+  std::vector<std::string> unposable;  // "sequence frame: why" for frames whose markers could not be aligned
+  std::vector<std::string> folds;      // per trained model: its sequences, controls and hyperparameters
 };
 
 struct EvalOptions {
   TrainOptions train;            // method, hyperparameters, data
-  std::vector<int> controls;     // layout indices
+  std::vector<int> controls;     // layout indices (cross validation without choose_controls)
+  // Cross validation: choose the control points inside each fold by the search, on the
+  // fold's training sequences only, as `train --controls auto` does.
+  bool choose_controls = false;
+  SearchOptions search;
   int scan_stride = 4;           // use every k-th scan point for E(t)_i
+  bool allow_training_data = false;  // evaluate a model on sequences it was trained on
 };
 
+// The sequences of `sequences` the model was trained on, when the session is the model's
+// person (same base mesh); empty when none.
+std::vector<std::string> training_overlap(const RigModel& model, const Session& s, const std::vector<std::string>& sequences);
+
 // Leave-one-sequence-out: for each sequence, a model trained on the others reconstructs it.
+// With choose_hyper the hyperparameters are chosen inside each fold (nested), and with
+// choose_controls the control points too: nothing is picked by looking at the test take.
 EvalReport evaluate_cross_validation(const Session& s, const EvalOptions& opts,
                                      const std::function<void(const std::string&)>& log = {});
-// A trained model reconstructing the given sequences.
+// A trained model reconstructing the given sequences. Throws Error for sequences the model
+// was trained on unless allow_training_data.
 EvalReport evaluate_model(const RigModel& model, const Session& s, const std::vector<std::string>& sequences,
                           const EvalOptions& opts);
 
 std::string eval_csv(const EvalReport& r);
 std::string eval_labels_csv(const EvalReport& r);
+std::string eval_regions_csv(const EvalReport& r);
 std::string eval_chart_svg(const EvalReport& r);
 
 }  // namespace facerig

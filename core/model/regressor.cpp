@@ -5,6 +5,8 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <atomic>
+#include <cstring>
 #include <cmath>
 #include <thread>
 #include <vector>
@@ -146,7 +148,7 @@ public:
   }
   void predict(const VectorXd& x, VectorXd& y) const override { y = mean_ + W_.transpose() * in_.apply(x); }
   void save(ByteWriter& w) const override { in_.save(w); w.put_matrix(mean_); w.put_matrix(W_); }
-  void load(ByteReader& r) override { in_.load(r); mean_ = r.get_matrix().col(0); W_ = r.get_matrix(); }
+  void load(ByteReader& r, int) override { in_.load(r); mean_ = r.get_matrix().col(0); W_ = r.get_matrix(); }
 
 private:
   InputScaler in_;
@@ -160,9 +162,11 @@ class KernelModel : public Regressor {
 public:
   using Regressor::Regressor;
   void predict(const VectorXd& x, VectorXd& y) const override {
+    const VectorXd xs = in_.apply(x);
     VectorXd k;
-    rbf_vector(Xt_, in_.apply(x), gamma_, k);
-    const VectorXd z = (A_.transpose() * k + offset_).cwiseProduct(zscale_);
+    rbf_vector(Xt_, xs, gamma_, k);
+    VectorXd z = (A_.transpose() * k + offset_).cwiseProduct(zscale_);
+    if (trend_.size()) z.noalias() += trend_.transpose() * xs;
     out_.expand(z, y);
   }
   void save(ByteWriter& w) const override {
@@ -173,8 +177,9 @@ public:
     w.put_matrix(A_);
     w.put_matrix(offset_);
     w.put_matrix(zscale_);
+    w.put_matrix(trend_);
   }
-  void load(ByteReader& r) override {
+  void load(ByteReader& r, int version) override {
     in_.load(r);
     out_.load(r);
     gamma_ = r.get<double>();
@@ -182,19 +187,73 @@ public:
     A_ = r.get_matrix();
     offset_ = r.get_matrix().col(0);
     zscale_ = r.get_matrix().col(0);
+    if (version >= 2) trend_ = r.get_matrix();
+    if (trend_.size() && (trend_.rows() != Xt_.cols() || trend_.cols() != A_.cols()))
+      throw Error("", "model", "inconsistent linear trend size");
     if (A_.rows() != Xt_.rows() || offset_.size() != A_.cols() || zscale_.size() != A_.cols())
       throw Error("", "model", "inconsistent kernel model sizes");
   }
 
+  void fit(const MatrixXd& X, const MatrixXd& Y) override {
+    const MatrixXd Z = prepare(X, Y, hyper.pca_rank);
+    solve(rbf_kernel(Xt_, Xt_, gamma_), Z, hyper);
+  }
+
+  // Cross validation of one fold over a grid that shares the fold's scaling, output basis
+  // and trend (computed once) and each γ's kernel matrices: the squared error of the test
+  // outputs for every grid entry. (The part of the test outputs outside the training
+  // basis is the same for every entry and included.)
+  std::vector<double> grid_squared_errors(const MatrixXd& Xtr, const MatrixXd& Ytr, const MatrixXd& Xte, const MatrixXd& Yte,
+                                          const std::vector<Hyper>& grid) {
+    hyper = grid.front();
+    const MatrixXd Z = prepare(Xtr, Ytr, hyper.pca_rank);
+    const MatrixXd Xs = in_.apply(Xte);
+    const MatrixXd Zte = out_.coefficients(Yte);
+    double outside = 0;
+    if (out_.B.size()) outside = ((Yte.rowwise() - out_.mean.transpose()) - Zte * out_.B.transpose()).squaredNorm();
+    MatrixXd base = MatrixXd::Zero(Xte.rows(), Z.cols());
+    if (trend_.size()) base = Xs * trend_;
+    std::vector<double> err(grid.size(), 0.0);
+    std::vector<uint8_t> done(grid.size(), 0);
+    for (size_t g = 0; g < grid.size(); ++g) {
+      if (done[g]) continue;
+      const double gamma = grid[g].gamma > 0 ? grid[g].gamma : median_gamma(Xt_);
+      const MatrixXd K = rbf_kernel(Xt_, Xt_, gamma), Kte = rbf_kernel(Xs, Xt_, gamma);
+      for (size_t h = g; h < grid.size(); ++h) {
+        if (done[h] || grid[h].gamma != grid[g].gamma) continue;
+        solve(K, Z, grid[h]);
+        MatrixXd P = (Kte * A_).rowwise() + offset_.transpose();
+        P = P * zscale_.asDiagonal();
+        err[h] = (P + base - Zte).squaredNorm() + outside;
+        done[h] = 1;
+      }
+    }
+    return err;
+  }
+
 protected:
-  // Shared by fit(): scaled inputs, γ, output coefficients Z.
+  // From the kernel matrix K and the targets Z (frames by problems): A_, offset_, zscale_.
+  virtual void solve(const MatrixXd& K, const MatrixXd& Z, const Hyper& h) = 0;
+  // Shared by fit(): scaled inputs, γ, output coefficients Z, the linear trend; returns
+  // what the kernel model has to fit (Z less the trend).
   MatrixXd prepare(const MatrixXd& X, const MatrixXd& Y, int rank) {
     in_.fit(X);
     Xt_ = in_.apply(X);
     gamma_ = hyper.gamma > 0 ? hyper.gamma : median_gamma(Xt_);
     out_.fit(Y, rank);
-    return out_.coefficients(Y);
+    MatrixXd Z = out_.coefficients(Y);
+    trend_.resize(0, 0);
+    if (hyper.linear_trend) {
+      const Eigen::Index n = Xt_.rows(), d = Xt_.cols();
+      const MatrixXd A = Xt_.transpose() * Xt_ + kTrendRidge * n * MatrixXd::Identity(d, d);
+      const MatrixXd Zc = Z.rowwise() - Z.colwise().mean();
+      trend_ = A.ldlt().solve(Xt_.transpose() * Zc);
+      Z -= Xt_ * trend_;
+    }
+    return Z;
   }
+  static constexpr double kTrendRidge = 1e-3;  // relative to the number of frames
+  MatrixXd trend_;   // inputs by problems (empty: no trend)
   InputScaler in_;
   OutputBasis out_;
   double gamma_ = 1;
@@ -207,11 +266,12 @@ protected:
 class Krr : public KernelModel {
 public:
   Krr() : KernelModel(Method::Krr) {}
-  void fit(const MatrixXd& X, const MatrixXd& Y) override {
-    const MatrixXd Z = prepare(X, Y, hyper.pca_rank);
-    MatrixXd K = rbf_kernel(Xt_, Xt_, gamma_);
-    K.diagonal().array() += hyper.lambda * X.rows();
-    A_ = K.ldlt().solve(Z);
+
+protected:
+  void solve(const MatrixXd& K, const MatrixXd& Z, const Hyper& h) override {
+    MatrixXd Kr = K;
+    Kr.diagonal().array() += h.lambda * K.rows();
+    A_ = Kr.ldlt().solve(Z);
     offset_ = VectorXd::Zero(Z.cols());
     zscale_ = VectorXd::Ones(Z.cols());
   }
@@ -220,31 +280,50 @@ public:
 class SvrFast : public KernelModel {
 public:
   SvrFast() : KernelModel(Method::SvrFast) {}
-  void fit(const MatrixXd& X, const MatrixXd& Y) override {
-    const MatrixXd Z = prepare(X, Y, hyper.pca_rank);
-    const MatrixXd K = rbf_kernel(Xt_, Xt_, gamma_);  // once, for every problem
+
+protected:
+  // One kernel matrix for every problem.
+  void solve(const MatrixXd& K, const MatrixXd& Z, const Hyper& h) override {
     const int m = static_cast<int>(Z.cols());
     A_.resize(Z.rows(), m);
     offset_.resize(m);
     zscale_.resize(m);
+    std::atomic<int> unconverged_count{0};
     parallel_for(m, threads, [&](int k) {
       const VectorXd z = Z.col(k);
       const double s = problem_scale(z);
-      const SvrSolution sol = solve_epsilon_svr(K, z / s, hyper.C, hyper.epsilon);
+      const SvrSolution sol = solve_epsilon_svr(K, z / s, h.C, h.epsilon);
+      if (!sol.converged) unconverged_count.fetch_add(1);
       A_.col(k) = sol.beta;
       offset_[k] = -sol.rho;
       zscale_[k] = s;
     });
+    problems = m;
+    unconverged = unconverged_count.load();
   }
 };
 
 // ===== libsvm, one model per output coordinate
 
+thread_local bool libsvm_hit_cap = false;
+
 class SvrLibsvm : public KernelModel {
 public:
   SvrLibsvm() : KernelModel(Method::Svr) {}
+
+protected:
+  void solve(const MatrixXd&, const MatrixXd&, const Hyper&) override {
+    throw Error("", "svr", "libsvm computes its own kernel (cross validation runs svr-fast)");
+  }
+
+public:
   void fit(const MatrixXd& X, const MatrixXd& Y) override {
-    svm_set_print_string_function([](const char*) {});
+    // libsvm reports its iteration cap only through its print function, on the thread
+    // that trains: a per-thread flag catches it.
+    svm_set_print_string_function([](const char* msg) {
+      if (std::strstr(msg, "max number of iterations")) libsvm_hit_cap = true;
+    });
+    std::atomic<int> unconverged_count{0};
     const MatrixXd Z = prepare(X, Y, -1);  // every coordinate its own problem
     const int l = static_cast<int>(Xt_.rows()), d = static_cast<int>(Xt_.cols()), m = static_cast<int>(Z.cols());
     std::vector<svm_node> nodes(static_cast<size_t>(l) * (d + 1));
@@ -272,12 +351,16 @@ public:
       par.eps = 1e-3;
       par.cache_size = 50;
       par.shrinking = 1;
+      libsvm_hit_cap = false;
       svm_model* model = svm_train(&prob, &par);
+      if (libsvm_hit_cap) unconverged_count.fetch_add(1);
       for (int t = 0; t < model->l; ++t) A_(model->sv_indices[t] - 1, k) = model->sv_coef[0][t];
       offset_[k] = -model->rho[0];
       zscale_[k] = s;
       svm_free_and_destroy_model(&model);
     });
+    problems = m;
+    unconverged = unconverged_count.load();
   }
 };
 
@@ -310,15 +393,15 @@ CvResult choose_hyperparameters(Method m, const MatrixXd& X, const MatrixXd& Y, 
   } else {
     // svr and svr-fast share the model family: the grid is searched with svr-fast.
     for (double g : {0.25, 0.5, 1.0, 2.0})
-      for (double c : {1.0, 3.0, 10.0, 30.0}) { Hyper h = start; h.gamma = g * g0; h.C = c; grid.push_back(h); }
+      for (double c : {3.0, 10.0, 30.0, 100.0})
+        for (double e : {0.02, 0.05, 0.1}) { Hyper h = start; h.gamma = g * g0; h.C = c; h.epsilon = e; grid.push_back(h); }
   }
   CvResult best;
   best.rms = std::numeric_limits<double>::infinity();
   if (nf < 2) { best.best = grid[grid.size() / 2]; best.rms = std::nan(""); return best; }
   const Method cv_method = m == Method::Svr ? Method::SvrFast : m;
-  for (const Hyper& h : grid) {
-    double sq = 0;
-    long cnt = 0;
+  if (cv_method == Method::SvrFast || cv_method == Method::Krr) {
+    std::vector<double> sq(grid.size(), 0.0);
     for (int f = 0; f < nf; ++f) {
       std::vector<int> tr, te;
       for (size_t i = 0; i < fold.size(); ++i) (fold[i] == f ? te : tr).push_back(static_cast<int>(i));
@@ -326,16 +409,44 @@ CvResult choose_hyperparameters(Method m, const MatrixXd& X, const MatrixXd& Y, 
       MatrixXd Xtr(tr.size(), X.cols()), Ytr(tr.size(), Y.cols()), Xte(te.size(), X.cols()), Yte(te.size(), Y.cols());
       for (size_t i = 0; i < tr.size(); ++i) { Xtr.row(i) = X.row(tr[i]); Ytr.row(i) = Y.row(tr[i]); }
       for (size_t i = 0; i < te.size(); ++i) { Xte.row(i) = X.row(te[i]); Yte.row(i) = Y.row(te[i]); }
-      auto r = make_regressor(cv_method, h);
+      auto r = make_regressor(cv_method, grid.front());
       r->threads = threads > 0 ? threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-      r->fit(Xtr, Ytr);
-      sq += (r->predict_all(Xte) - Yte).squaredNorm();
-      cnt += Yte.size();
+      const auto e = static_cast<KernelModel&>(*r).grid_squared_errors(Xtr, Ytr, Xte, Yte, grid);
+      for (size_t g = 0; g < grid.size(); ++g) sq[g] += e[g];
     }
-    const double rms = std::sqrt(sq / std::max<long>(1, cnt));
+    for (size_t g = 0; g < grid.size(); ++g) {
+      const double rms = std::sqrt(sq[g] / std::max<Eigen::Index>(1, Y.size()));
+      if (rms < best.rms) { best.rms = rms; best.best = grid[g]; }
+    }
+    return best;
+  }
+  for (const Hyper& h : grid) {
+    const MatrixXd pred = out_of_fold_predictions(cv_method, h, X, Y, fold, threads);
+    const double rms = std::sqrt((pred - Y).squaredNorm() / std::max<Eigen::Index>(1, Y.size()));
     if (rms < best.rms) { best.rms = rms; best.best = h; }
   }
   return best;
+}
+
+MatrixXd out_of_fold_predictions(Method m, const Hyper& h, const MatrixXd& X, const MatrixXd& Y, const std::vector<int>& fold,
+                                 int threads) {
+  const int nf = fold.empty() ? 0 : *std::max_element(fold.begin(), fold.end()) + 1;
+  // A frame whose fold leaves fewer than 3 training frames is predicted by the mean.
+  MatrixXd pred = Y.colwise().mean().replicate(Y.rows(), 1);
+  for (int f = 0; f < nf; ++f) {
+    std::vector<int> tr, te;
+    for (size_t i = 0; i < fold.size(); ++i) (fold[i] == f ? te : tr).push_back(static_cast<int>(i));
+    if (tr.size() < 3 || te.empty()) continue;
+    MatrixXd Xtr(tr.size(), X.cols()), Ytr(tr.size(), Y.cols()), Xte(te.size(), X.cols());
+    for (size_t i = 0; i < tr.size(); ++i) { Xtr.row(i) = X.row(tr[i]); Ytr.row(i) = Y.row(tr[i]); }
+    for (size_t i = 0; i < te.size(); ++i) Xte.row(i) = X.row(te[i]);
+    auto r = make_regressor(m, h);
+    r->threads = threads > 0 ? threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+    r->fit(Xtr, Ytr);
+    const MatrixXd P = r->predict_all(Xte);
+    for (size_t i = 0; i < te.size(); ++i) pred.row(te[i]) = P.row(i);
+  }
+  return pred;
 }
 
 }  // namespace facerig

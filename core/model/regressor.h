@@ -9,12 +9,15 @@
 //             over problems.
 //   krr       kernel ridge regression, closed form, all outputs at once (on the same PCA).
 //   linear    ridge regression.
+// The kernel methods fit a linear trend first (ridge regression of the outputs on the
+// inputs) and the kernel model on what the trend leaves.
 // Inputs are centred and divided by one RMS scale; outputs are centred, and each SVR
 // problem is standardised by its own standard deviation (C and ε are in those units).
 #pragma once
 #include <Eigen/Core>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "core/io/binary.h"
 
@@ -30,6 +33,9 @@ struct Hyper {
   double gamma = 0.0;      // RBF width on scaled inputs; 0 = the median heuristic
   double lambda = 1e-3;    // ridge (krr, linear), relative to the number of frames
   int pca_rank = 0;        // svr-fast, krr: 0 = 99.99 % of the variance (at most 64); -1 = no PCA
+  bool linear_trend = true;  // kernel methods: a ridge-regression trend under the kernel model, so
+                             // that combinations of motions add up and, far from the training
+                             // inputs, the motion continues instead of falling back to the mean
 };
 
 class Regressor {
@@ -41,10 +47,14 @@ public:
   virtual void predict(const Eigen::VectorXd& x, Eigen::VectorXd& y) const = 0;
   Eigen::MatrixXd predict_all(const Eigen::MatrixXd& X) const;
   virtual void save(ByteWriter& w) const = 0;
-  virtual void load(ByteReader& r) = 0;
+  // version: the model file's format version (older files lack later parts).
+  virtual void load(ByteReader& r, int version) = 0;
   Method method() const { return method_; }
   Hyper hyper;
   int threads = 1;  // for training
+  // After fit(): how many SVR problems were solved and how many stopped at the solver's
+  // iteration cap before reaching its tolerance (0 for closed-form methods).
+  int problems = 0, unconverged = 0;
 
 protected:
   explicit Regressor(Method m) : method_(m) {}
@@ -54,13 +64,18 @@ protected:
 std::unique_ptr<Regressor> make_regressor(Method m, const Hyper& h = {});
 
 // Hyperparameters by cross validation over folds (fold[i]: the fold of frame i), on a
-// small grid around the median-heuristic γ. Returns the best and its CV RMS error.
+// small grid around the median-heuristic γ (svr: γ, C and ε). Returns the best and its
+// CV RMS error.
 struct CvResult {
   Hyper best;
   double rms = 0;
 };
 CvResult choose_hyperparameters(Method m, const Eigen::MatrixXd& X, const Eigen::MatrixXd& Y, const std::vector<int>& fold,
                                 const Hyper& start = {}, int threads = 0);  // threads: 0 = all cores
+
+// Each frame predicted by a model (method m, hyperparameters h) trained on the other folds.
+Eigen::MatrixXd out_of_fold_predictions(Method m, const Hyper& h, const Eigen::MatrixXd& X, const Eigen::MatrixXd& Y,
+                                        const std::vector<int>& fold, int threads = 0);
 
 // The median heuristic: 1 / median squared distance between the rows of X.
 double median_gamma(const Eigen::MatrixXd& X);

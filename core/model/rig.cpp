@@ -10,6 +10,7 @@
 #include "core/geom/closest.h"
 #include "core/io/mesh_io.h"
 #include "core/register/session_register.h"
+#include "core/stats.h"
 
 namespace facerig {
 
@@ -115,9 +116,16 @@ MatX3 RigModel::control_base_positions() const {
   return P;
 }
 
+void RigModel::anchor_at_rest() {
+  rest_offset.resize(0);
+  if (!anchored_at_rest || !regressor) return;
+  regressor->predict(VectorXd::Zero(3 * controls.size()), rest_offset);
+}
+
 MatX3 RigModel::pose(const VectorXd& d) const {
   VectorXd y;
   regressor->predict(d, y);
+  if (rest_offset.size() == y.size()) y -= rest_offset;
   MatX3 V = base.V;
   V += Eigen::Map<const MatX3>(y.data(), base.V.rows(), 3);
   return V;
@@ -150,18 +158,45 @@ VectorXd RigModel::impute(const VectorXd& d, const std::vector<uint8_t>& seen) c
   return out;
 }
 
-MatX3 RigModel::pose_from_markers(const MarkerFrame& mk) const {
+MarkerPose RigModel::pose_markers(const MarkerFrame& mk) const {
   if (mk.seen.size() != layout.markers.size()) throw Error("", "markers", "marker frame does not match the model's layout");
-  const AlignResult a = align_markers(layout, base_markers, mk);
+  AlignResult a = align_markers(layout, base_markers, mk, {}, marker_prior);
+  if (!a.ok && marker_prior.size()) a = align_markers(layout, base_markers, mk);  // too few rigid markers seen
   if (!a.ok) throw Error("", "markers", "cannot align the markers: " + a.error);
+  MarkerPose p;
+  p.rigid = a.rigid;
   VectorXd d(3 * controls.size());
-  std::vector<uint8_t> seen(controls.size());
+  p.seen.resize(controls.size());
   for (size_t k = 0; k < controls.size(); ++k) {
-    seen[k] = mk.seen[controls[k]];
-    d.segment<3>(3 * k) = seen[k] ? Vec3(a.rigid.to_base(Vec3(mk.P.row(controls[k]))) - Vec3(base_markers.P.row(controls[k]))) : Vec3::Zero();
+    p.seen[k] = mk.seen[controls[k]];
+    d.segment<3>(3 * k) = p.seen[k] ? Vec3(a.rigid.to_base(Vec3(mk.P.row(controls[k]))) - Vec3(base_markers.P.row(controls[k]))) : Vec3::Zero();
   }
-  return pose(impute(d, seen));
+  p.d = impute(d, p.seen);
+  p.V = pose(p.d);
+  return p;
 }
+
+namespace {
+
+// Which markers ride rigidly with the head, from the training frames' own head motion;
+// empty when fewer than 6 do (then posing aligns robustly on every marker).
+VectorXd training_marker_prior(const Session& s, const TrainingSet& ts, const MarkerFrame& bm) {
+  const int nm = static_cast<int>(s.layout.markers.size());
+  MatrixXd resid(ts.frames.size(), nm);
+  for (size_t i = 0; i < ts.frames.size(); ++i) {
+    const auto [si, fi] = ts.frames[i];
+    const MarkerFrame mk = load_markers(s, s.sequences[si].frames[fi]);
+    for (int m = 0; m < nm; ++m)
+      resid(i, m) = mk.seen[m] && bm.seen[m] ? (ts.rigid[i].apply(Vec3(bm.P.row(m))) - Vec3(mk.P.row(m))).norm() : std::nan("");
+  }
+  VectorXd prior = learn_marker_rigidity(resid);
+  if ((prior.array() > 0.5).count() < 6) return {};
+  for (int m = 0; m < nm; ++m)
+    if (prior[m] < 0.05) prior[m] = 0;  // clearly moving: left out
+  return prior;
+}
+
+}  // namespace
 
 void RigModel::control_ranges(VectorXd& lo, VectorXd& hi) const {
   if (train_inputs.rows() == 0) { lo = hi = VectorXd::Zero(3 * controls.size()); return; }
@@ -185,21 +220,49 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
   m.controls = controls;
   m.train_inputs = ts.X;
   m.train_labels = ts.labels;
+  for (const auto& [si, fi] : ts.frames)
+    if (m.train_sequences.empty() || m.train_sequences.back() != s.sequences[si].name) m.train_sequences.push_back(s.sequences[si].name);
+  m.marker_prior = training_marker_prior(s, ts, m.base_markers);
+  say(m.marker_prior.size() ? std::to_string((m.marker_prior.array() > 0.5).count()) + " markers ride rigidly with the head: posing aligns on them"
+                            : std::string("fewer than 6 markers ride rigidly with the head: posing aligns robustly on all"));
+  std::vector<int> cv_fold = ts.fold;
+  if (!o.cv_by_sequence) {
+    const int k = std::max(2, o.cv_blocks);
+    for (size_t i = 0; i < ts.frames.size(); ++i) {
+      const auto [si, fi] = ts.frames[i];
+      const int n = static_cast<int>(s.sequences[si].frames.size());
+      cv_fold[i] = std::min(k - 1, fi * k / std::max(1, n));
+    }
+  }
+  const int folds = cv_fold.empty() ? 0 : *std::max_element(cv_fold.begin(), cv_fold.end()) + 1;
   Hyper h = o.hyper;
-  if (o.choose_hyper) {
-    say("choosing hyperparameters by leave-one-sequence-out cross validation");
-    const CvResult cv = choose_hyperparameters(o.method, ts.X, ts.Y, ts.fold, o.hyper, o.threads);
+  if (o.choose_hyper && folds >= 2) {
+    say(o.cv_by_sequence ? "choosing hyperparameters by leave-one-sequence-out cross validation"
+                         : "choosing hyperparameters by " + std::to_string(folds) + "-fold cross validation over stretches of every sequence");
+    const CvResult cv = choose_hyperparameters(o.method, ts.X, ts.Y, cv_fold, o.hyper, o.threads);
     h = cv.best;
     m.summary.cv_rms_mm = cv.rms;
+  } else if (o.choose_hyper) {
+    say("too few frames for cross validation: default hyperparameters");
   }
   m.hyper = h;
   m.regressor = make_regressor(o.method, h);
   m.regressor->threads = o.threads > 0 ? o.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   say(std::string("fitting ") + to_string(o.method));
   m.regressor->fit(ts.X, ts.Y);
+  m.anchor_at_rest();
+  m.summary.problems = m.regressor->problems;
+  m.summary.unconverged = m.regressor->unconverged;
+  if (m.summary.unconverged > 0)
+    say("warning: " + std::to_string(m.summary.unconverged) + " of " + std::to_string(m.summary.problems) +
+        " SVR problems stopped at the solver's iteration cap before its tolerance (try a smaller C)");
   m.summary.frames = static_cast<int>(ts.X.rows());
   m.summary.dropped_missing = ts.dropped_missing;
-  m.summary.train_rms_mm = std::sqrt((m.regressor->predict_all(ts.X) - ts.Y).squaredNorm() / ts.Y.size());
+  {
+    MatrixXd P = m.regressor->predict_all(ts.X);
+    if (m.rest_offset.size()) P.rowwise() -= m.rest_offset.transpose();
+    m.summary.train_rms_mm = std::sqrt((P - ts.Y).squaredNorm() / ts.Y.size());
+  }
   m.summary.source = o.data.use_truth ? "truth" : "registered";
   m.summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return m;
@@ -243,10 +306,13 @@ json model_header(const RigModel& m) {
           {"vertices", m.base.num_vertices()},
           {"triangles", m.base.num_faces()},
           {"controls", ctrl},
-          {"hyperparameters", {{"C", m.hyper.C}, {"epsilon", m.hyper.epsilon}, {"gamma", m.hyper.gamma}, {"lambda", m.hyper.lambda}, {"pca_rank", m.hyper.pca_rank}}},
+          {"hyperparameters", {{"C", m.hyper.C}, {"epsilon", m.hyper.epsilon}, {"gamma", m.hyper.gamma}, {"lambda", m.hyper.lambda}, {"pca_rank", m.hyper.pca_rank}, {"linear_trend", m.hyper.linear_trend}}},
+          {"anchored_at_rest", m.anchored_at_rest},
           {"training", {{"frames", m.summary.frames}, {"dropped_missing_controls", m.summary.dropped_missing},
                         {"cv_rms_mm", std::isfinite(m.summary.cv_rms_mm) ? m.summary.cv_rms_mm : -1.0},
-                        {"train_rms_mm", m.summary.train_rms_mm}, {"seconds", m.summary.seconds}, {"source", m.summary.source}}},
+                        {"train_rms_mm", m.summary.train_rms_mm}, {"seconds", m.summary.seconds}, {"source", m.summary.source},
+                        {"svr_problems", m.summary.problems}, {"svr_unconverged", m.summary.unconverged},
+                        {"sequences", m.train_sequences}}},
           {"frame_labels", m.train_labels}};
 }
 
@@ -270,6 +336,7 @@ void save_model(const fs::path& path, const RigModel& m) {
   w.put_matrix(m.train_inputs);
   w.put<int32_t>(static_cast<int32_t>(m.method()));
   m.regressor->save(w);
+  w.put_matrix(m.marker_prior);
   std::string out(kMagic, sizeof kMagic);
   const uint32_t version = kModelFormatVersion;
   out.append(reinterpret_cast<const char*>(&version), 4);
@@ -326,13 +393,18 @@ RigModel load_model(const fs::path& path) {
   const int method = r.get<int32_t>();
   if (method < 0 || method > 3) throw Error(file, "method", "unknown regressor");
   m.regressor = make_regressor(static_cast<Method>(method));
-  m.regressor->load(r);
+  m.regressor->load(r, static_cast<int>(version));
+  if (version >= 2) {
+    m.marker_prior = r.get_matrix().col(0);
+  }
   const auto& hp = header["hyperparameters"];
   m.hyper.C = hp.value("C", 0.0);
   m.hyper.epsilon = hp.value("epsilon", 0.0);
   m.hyper.gamma = hp.value("gamma", 0.0);
   m.hyper.lambda = hp.value("lambda", 0.0);
   m.hyper.pca_rank = hp.value("pca_rank", 0);
+  m.hyper.linear_trend = hp.value("linear_trend", false);
+  m.anchored_at_rest = header.value("anchored_at_rest", version >= 2);
   const auto& tr = header["training"];
   m.summary.frames = tr.value("frames", 0);
   m.summary.dropped_missing = tr.value("dropped_missing_controls", 0);
@@ -340,13 +412,19 @@ RigModel load_model(const fs::path& path) {
   m.summary.train_rms_mm = tr.value("train_rms_mm", 0.0);
   m.summary.seconds = tr.value("seconds", 0.0);
   m.summary.source = tr.value("source", "");
+  m.summary.problems = tr.value("svr_problems", 0);
+  m.summary.unconverged = tr.value("svr_unconverged", 0);
+  m.train_sequences = tr.value("sequences", std::vector<std::string>{});
   m.train_labels = header.value("frame_labels", std::vector<std::string>{});
   if (!m.train_labels.empty() && static_cast<Eigen::Index>(m.train_labels.size()) != m.train_inputs.rows())
     throw Error(file, "frame_labels", "count differs from the training frames");
   validate_mesh(m.base, path);
+  if (m.marker_prior.size() && m.marker_prior.size() != static_cast<Eigen::Index>(m.layout.markers.size()))
+    throw Error(file, "marker rigidity", "count differs from the layout");
   for (int c : m.controls)
     if (c < 0 || c >= static_cast<int>(m.layout.markers.size())) throw Error(file, "controls", "control index out of range");
   if (m.base_markers.P.rows() != static_cast<Eigen::Index>(m.layout.markers.size())) throw Error(file, "markers", "count differs from the layout");
+  m.anchor_at_rest();
   return m;
 }
 
@@ -365,6 +443,13 @@ std::string describe_model(const fs::path& path) {
   if (m.summary.cv_rms_mm >= 0) o << "CV RMS " << m.summary.cv_rms_mm << " mm, ";
   else o << "hyperparameters given (no CV), ";
   o << m.summary.seconds << " s\n";
+  if (!m.train_sequences.empty()) {
+    o << "  sequences:";
+    for (const auto& q : m.train_sequences) o << " " << q;
+    o << "\n";
+  }
+  if (m.marker_prior.size()) o << "  alignment: on the " << (m.marker_prior.array() > 0.5).count() << " markers that ride rigidly with the head\n";
+  if (m.summary.unconverged > 0) o << "  warning:   " << m.summary.unconverged << " of " << m.summary.problems << " SVR problems stopped at the iteration cap\n";
   return o.str();
 }
 

@@ -52,6 +52,16 @@ struct TrainingSummary {
   double train_rms_mm = 0;  // RMS on the training frames
   double seconds = 0;
   std::string source;       // "registered" or "truth"
+  int problems = 0, unconverged = 0;  // SVR problems solved, and those stopped at the iteration cap
+};
+
+// What posing from markers used: the head motion found from the markers, the control
+// displacements (eq. 6, missing ones imputed) and which controls were seen.
+struct MarkerPose {
+  MatX3 V;
+  RigidTransform rigid;
+  Eigen::VectorXd d;
+  std::vector<uint8_t> seen;
 };
 
 struct RigModel {
@@ -64,27 +74,48 @@ struct RigModel {
   TrainingSummary summary;
   Eigen::MatrixXd train_inputs;   // frames by 3·controls: the training D_H (ranges, imputation)
   std::vector<std::string> train_labels;  // the label of each training frame
+  std::vector<std::string> train_sequences;  // the sequences it was trained on
+  // Per layout marker, 0..1: how rigidly it rides with the head, learned from the training
+  // frames' own head motion (registration on the scan, or the truth). Posing from markers
+  // aligns on these, so that a jaw or a brow in motion does not tilt the head. Empty: the
+  // robust alignment on every marker seen.
+  Eigen::VectorXd marker_prior;
   std::unique_ptr<Regressor> regressor;
 
   Method method() const { return regressor->method(); }
   int num_controls() const { return static_cast<int>(controls.size()); }
   // Positions of the control points on the base (#controls by 3).
   MatX3 control_base_positions() const;
-  // Vertex positions for control displacements d (3·controls, mm): S^b + M(d).
+  // Vertex positions for control displacements d (3·controls, mm): S^b + M(d), where with
+  // anchored_at_rest M(d) = f(d) - f(0) for the regressor f: the base mesh is the face at
+  // rest, so controls at rest give exactly the base (registration's bias at rest, which
+  // every training frame shares, cancels too).
   MatX3 pose(const Eigen::VectorXd& d) const;
+  bool anchored_at_rest = true;
+  Eigen::VectorXd rest_offset;  // f(0); set by anchor_at_rest()
+  void anchor_at_rest();
   // Missing controls (seen[k] = 0) are filled by the documented rule: the mean of the 5
   // training frames nearest in the controls that are present.
   Eigen::VectorXd impute(const Eigen::VectorXd& d, const std::vector<uint8_t>& seen) const;
   // From marker positions in scanner coordinates: robust rigid alignment on every marker
-  // seen (as in training), then eq. 6, imputation, and pose.
-  MatX3 pose_from_markers(const MarkerFrame& scanner_markers) const;
+  // seen (as in training), then eq. 6, imputation, and pose. Throws Error when the
+  // markers cannot be aligned.
+  MarkerPose pose_markers(const MarkerFrame& scanner_markers) const;
+  MatX3 pose_from_markers(const MarkerFrame& scanner_markers) const { return pose_markers(scanner_markers).V; }
   // Per control coordinate, min and max of the training displacements.
   void control_ranges(Eigen::VectorXd& lo, Eigen::VectorXd& hi) const;
 };
 
 struct TrainOptions {
   Method method = Method::SvrFast;
-  bool choose_hyper = true;  // cross-validate hyperparameters (leave-one-sequence-out)
+  // Hyperparameters are chosen by cross validation inside the training data. Folds: each sequence cut into cv_blocks stretches of time, fold k holding
+  // the k-th stretch of every sequence, so that every fold sees every kind of expression
+  // (a take of its own per expression family would otherwise be unpredictable from the
+  // others, and the choice would shrink the model); or, with cv_by_sequence, one fold per
+  // sequence.
+  bool choose_hyper = true;
+  int cv_blocks = 5;
+  bool cv_by_sequence = false;
   Hyper hyper;               // used as given when choose_hyper is false
   DatasetOptions data;
   int threads = 0;           // 0 = all cores
@@ -95,7 +126,7 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
 
 // Model file: magic "FACERIG\x01MODEL", version, a JSON header (everything a person may
 // want to read), a binary payload and a CRC-32 of it all; written atomically.
-inline constexpr int kModelFormatVersion = 1;
+inline constexpr int kModelFormatVersion = 2;  // 2: linear trend, marker rigidity, training sequences
 void save_model(const std::filesystem::path& path, const RigModel& model);
 bool is_model_file(const std::filesystem::path& path);  // starts with the model magic
 RigModel load_model(const std::filesystem::path& path);  // throws Error for damaged or foreign files

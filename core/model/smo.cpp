@@ -74,6 +74,7 @@ SvrSolution solve_epsilon_svr(const Eigen::MatrixXd& K, const Eigen::VectorXd& y
     for (int t = 0; t < n; ++t) G[t] += Q(t, i) * di + Q(t, j) * dj;
   }
   sol.iterations = it;
+  sol.converged = it < max_iterations;
   // rho: the mean of s G over free variables, else the middle of the feasible interval.
   double ub = std::numeric_limits<double>::infinity(), lb = -ub, sum = 0;
   int free = 0;

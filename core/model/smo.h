@@ -10,6 +10,7 @@ struct SvrSolution {
   Eigen::VectorXd beta;  // α - α*, one per training sample; f(x) = Σ β_i K(x_i, x) - rho
   double rho = 0;
   int iterations = 0;
+  bool converged = true;  // false: stopped at max_iterations before the KKT tolerance
 };
 
 // K: l by l kernel matrix; y: l targets. Stops when the maximal KKT violation < tol.

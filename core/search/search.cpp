@@ -3,6 +3,7 @@
 #include <atomic>
 #include <cmath>
 #include <limits>
+#include <map>
 #include <sstream>
 #include <thread>
 
@@ -27,16 +28,26 @@ SearchResult search_controls(const Session& s, const SearchOptions& o, const std
   const Layout& L = s.layout;
   const int ng = static_cast<int>(L.groups.size());
   if (ng == 0 || ng > 16) throw Error(s.path(s.layout_file).string(), "groups", "the search needs 1 to 16 candidate groups");
+  const std::string session_file = s.path("session.json").string();
+  for (const auto& n : o.train) if (s.sequence_index(n) < 0) throw Error(session_file, "train", "no sequence '" + n + "'");
+  for (const auto& n : o.test) if (s.sequence_index(n) < 0) throw Error(session_file, "test", "no sequence '" + n + "'");
+  for (const auto& n : o.sequences) if (s.sequence_index(n) < 0) throw Error(session_file, "sequences", "no sequence '" + n + "'");
+  const bool explicit_split = !o.train.empty() || !o.test.empty();
+  std::vector<std::string> use = o.sequences;
+  if (use.empty())
+    for (const auto& seq : s.sequences) use.push_back(seq.name);
   std::vector<std::string> train = o.train, test = o.test;
-  if (test.empty()) {
-    if (s.sequences.size() < 2) throw Error(s.path("session.json").string(), "sequences", "the search needs two sequences (train and test)");
-    test = {s.sequences.back().name};
+  if (explicit_split) {
+    if (test.empty()) {
+      if (use.size() < 2) throw Error(session_file, "sequences", "the search needs two sequences (train and test)");
+      test = {use.back()};
+    }
+    if (train.empty())
+      for (const auto& n : use)
+        if (std::find(test.begin(), test.end(), n) == test.end()) train.push_back(n);
+    use = train;
+    use.insert(use.end(), test.begin(), test.end());
   }
-  for (const auto& n : train) if (s.sequence_index(n) < 0) throw Error(s.path("session.json").string(), "--train", "no sequence '" + n + "'");
-  for (const auto& n : test) if (s.sequence_index(n) < 0) throw Error(s.path("session.json").string(), "--test", "no sequence '" + n + "'");
-  if (train.empty())
-    for (const auto& seq : s.sequences)
-      if (std::find(test.begin(), test.end(), seq.name) == test.end()) train.push_back(seq.name);
 
   const std::vector<int> cand = L.with_role(MarkerRole::Candidate);
   if (L.with_role(MarkerRole::Dense).empty())
@@ -48,23 +59,45 @@ SearchResult search_controls(const Session& s, const SearchOptions& o, const std
   d.vertices = false;
   d.use_truth = o.use_truth;
   d.keep_missing_controls = true;
-  d.only = train;
-  const TrainingSet tr = build_training_set(s, cand, d);
-  d.only = test;
-  const TrainingSet te = build_training_set(s, cand, d);
-  if (tr.X.rows() < 5 || te.X.rows() < 1) throw Error(s.dir.string(), "frames", "too few usable frames for the search");
-  // Training targets need every dense marker; a test frame scores the ones it saw.
-  std::vector<int> rtr, rte;
-  for (Eigen::Index i = 0; i < tr.dense.rows(); ++i)
-    if (tr.dense.row(i).allFinite()) rtr.push_back(static_cast<int>(i));
-  for (Eigen::Index i = 0; i < te.dense.rows(); ++i) rte.push_back(static_cast<int>(i));
+  d.only = use;
+  const TrainingSet ts = build_training_set(s, cand, d);
+  // The splits: the given train and test sequences, or each sequence cut into `blocks`
+  // stretches of time, every stretch tested once by a model trained on the others.
+  struct Split { std::vector<int> train, test; };
+  std::vector<Split> splits;
+  if (explicit_split) {
+    splits.resize(1);
+    for (Eigen::Index i = 0; i < ts.X.rows(); ++i) {
+      const std::string& name = s.sequences[ts.frames[i].first].name;
+      const bool is_test = std::find(test.begin(), test.end(), name) != test.end();
+      // Training targets need every dense marker; a test frame scores the ones it saw.
+      if (is_test) splits[0].test.push_back(static_cast<int>(i));
+      else if (ts.dense.row(i).allFinite()) splits[0].train.push_back(static_cast<int>(i));
+    }
+  } else {
+    const int k = std::max(2, o.blocks);
+    splits.resize(k);
+    for (Eigen::Index i = 0; i < ts.X.rows(); ++i) {
+      const auto [si, fi] = ts.frames[i];
+      const int n = static_cast<int>(s.sequences[si].frames.size());
+      const int b = std::min(k - 1, fi * k / std::max(1, n));
+      for (int f = 0; f < k; ++f) {
+        if (f == b) splits[f].test.push_back(static_cast<int>(i));
+        else if (ts.dense.row(i).allFinite()) splits[f].train.push_back(static_cast<int>(i));
+      }
+    }
+  }
+  size_t min_train = ts.X.rows();
+  for (const auto& sp : splits) min_train = std::min(min_train, sp.train.size());
+  if (min_train < 5 || ts.X.rows() < 2) throw Error(s.dir.string(), "frames", "too few usable frames for the search");
   // Column of each candidate within the X matrices.
   std::vector<int> col_of(L.markers.size(), -1);
   for (size_t k = 0; k < cand.size(); ++k) col_of[cand[k]] = static_cast<int>(k);
 
   SearchResult res;
-  res.train_frames = static_cast<int>(rtr.size());
-  res.test_frames = static_cast<int>(rte.size());
+  res.train_frames = static_cast<int>(explicit_split ? splits[0].train.size() : min_train);
+  res.test_frames = 0;
+  for (const auto& sp : splits) res.test_frames += static_cast<int>(sp.test.size());
   const int total = (1 << ng) - 1;
   res.all.resize(total);
   std::atomic<int> done{0};
@@ -76,42 +109,45 @@ SearchResult search_controls(const Session& s, const SearchOptions& o, const std
         if (mask & (1 << g))
           for (int m : L.groups[g].markers)
             for (int c = 0; c < 3; ++c) cols.push_back(3 * col_of[m] + c);
-      auto seen = [&](const MatrixXd& X, int row) {
+      auto seen = [&](int row) {
         for (int c : cols)
-          if (!std::isfinite(X(row, c))) return false;
+          if (!std::isfinite(ts.X(row, c))) return false;
         return true;
       };
-      std::vector<int> use_tr, use_te;
-      for (int i : rtr) if (seen(tr.X, i)) use_tr.push_back(i);
-      for (int i : rte) if (seen(te.X, i)) use_te.push_back(i);
       Combination& c = res.all[mask - 1];
       c.groups = static_cast<uint32_t>(mask);
       c.points = static_cast<int>(cols.size() / 3);
-      c.train_frames = static_cast<int>(use_tr.size());
-      c.test_frames = static_cast<int>(use_te.size());
       c.error_mm = std::numeric_limits<double>::infinity();  // unless enough frames saw its markers
-      if (use_tr.size() >= 5 && !use_te.empty()) {
-        MatrixXd Xtr(use_tr.size(), cols.size()), Ytr(use_tr.size(), tr.dense.cols()), Xte(use_te.size(), cols.size());
+      double sum = 0;
+      long n = 0;
+      bool every_split = true;
+      for (const auto& sp : splits) {
+        std::vector<int> use_tr, use_te;
+        for (int i : sp.train) if (seen(i)) use_tr.push_back(i);
+        for (int i : sp.test) if (seen(i)) use_te.push_back(i);
+        c.train_frames = std::max(c.train_frames, static_cast<int>(use_tr.size()));
+        c.test_frames += static_cast<int>(use_te.size());
+        if (use_tr.size() < 5) { every_split = false; continue; }
+        if (use_te.empty()) continue;
+        MatrixXd Xtr(use_tr.size(), cols.size()), Ytr(use_tr.size(), ts.dense.cols()), Xte(use_te.size(), cols.size());
         for (size_t i = 0; i < use_tr.size(); ++i) {
-          for (size_t q = 0; q < cols.size(); ++q) Xtr(i, q) = tr.X(use_tr[i], cols[q]);
-          Ytr.row(i) = tr.dense.row(use_tr[i]);
+          for (size_t q = 0; q < cols.size(); ++q) Xtr(i, q) = ts.X(use_tr[i], cols[q]);
+          Ytr.row(i) = ts.dense.row(use_tr[i]);
         }
         for (size_t i = 0; i < use_te.size(); ++i)
-          for (size_t q = 0; q < cols.size(); ++q) Xte(i, q) = te.X(use_te[i], cols[q]);
+          for (size_t q = 0; q < cols.size(); ++q) Xte(i, q) = ts.X(use_te[i], cols[q]);
         auto reg = make_regressor(o.method, o.hyper);
         reg->fit(Xtr, Ytr);
         const MatrixXd P = reg->predict_all(Xte);
-        double sum = 0;
-        long n = 0;
         for (size_t i = 0; i < use_te.size(); ++i)
           for (Eigen::Index q = 0; q < P.cols() / 3; ++q) {
-            const Eigen::Vector3d truth = te.dense.row(use_te[i]).segment<3>(3 * q).transpose();
+            const Eigen::Vector3d truth = ts.dense.row(use_te[i]).segment<3>(3 * q).transpose();
             if (!truth.allFinite()) continue;  // a dense marker this frame missed
             sum += (P.row(i).segment<3>(3 * q).transpose() - truth).norm();  // eq. 8
             ++n;
           }
-        if (n) c.error_mm = sum / n;
       }
+      if (every_split && n) c.error_mm = sum / n;
       const int d_ = ++done;
       if (progress) progress(d_, total);
     }
@@ -123,18 +159,23 @@ SearchResult search_controls(const Session& s, const SearchOptions& o, const std
     if (std::isfinite(c.error_mm) && (!best.count(c.points) || c.error_mm < best[c.points].error_mm)) best[c.points] = c;
   for (const auto& [n, c] : best) res.best_per_points.push_back(c);
   res.best = *std::min_element(res.all.begin(), res.all.end(), [](const Combination& a, const Combination& b) { return a.error_mm < b.error_mm; });
-  res.recommended = recommend(res.best_per_points, o.tolerance);
+  res.recommended = recommend(res.best_per_points, o.tolerance, o.max_points);
   return res;
 }
 
-Combination recommend(const std::vector<Combination>& best_per_points, double tolerance) {
+Combination recommend(const std::vector<Combination>& best_per_points, double tolerance, int max_points) {
   if (best_per_points.empty()) throw Error("", "search", "no combination to recommend");
-  double lowest = best_per_points[0].error_mm;
-  for (const auto& c : best_per_points) lowest = std::min(lowest, c.error_mm);
+  // The cap applies unless no combination fits under it (a layout of big groups).
+  bool any_under = false;
+  for (const auto& c : best_per_points) any_under |= max_points <= 0 || c.points <= max_points;
+  auto allowed = [&](const Combination& c) { return !any_under || max_points <= 0 || c.points <= max_points; };
+  double lowest = std::numeric_limits<double>::infinity();
+  for (const auto& c : best_per_points)
+    if (allowed(c)) lowest = std::min(lowest, c.error_mm);
   Combination pick = best_per_points[0];
   bool found = false;
   for (const auto& c : best_per_points)  // ascending by points
-    if (c.error_mm <= (1 + tolerance) * lowest && (!found || c.points < pick.points)) { pick = c; found = true; }
+    if (allowed(c) && c.error_mm <= (1 + tolerance) * lowest && (!found || c.points < pick.points)) { pick = c; found = true; }
   return pick;
 }
 

@@ -1,6 +1,6 @@
 // Choosing the control points (paper section 4.4): every non-empty combination of the
 // layout's candidate groups (2^9 - 1 = 511) scored by E(H), eq. 8, on the dense markers,
-// trained on some sequences and tested on others.
+// trained on some frames and tested on others.
 #pragma once
 #include <atomic>
 #include <functional>
@@ -13,12 +13,20 @@
 namespace facerig {
 
 struct SearchOptions {
-  std::vector<std::string> train, test;  // sequences; default: test the last, train the rest
+  // Which frames train and which test: with train or test given, those sequences (test
+  // default: the last; train default: the rest), the paper's split. Otherwise every
+  // sequence of `sequences` (default: all) is cut into `blocks` stretches of time and each
+  // stretch is tested by a model trained on the others, so that every kind of expression
+  // is both trained and tested.
+  std::vector<std::string> train, test;
+  std::vector<std::string> sequences;
+  int blocks = 5;
   Method method = Method::Krr;           // closed form: the whole search in seconds
   Hyper hyper;                           // γ: median heuristic per combination
   int jobs = 0;                          // threads (0 = all cores)
   bool use_truth = false;                // rigid motion from the truth (else registration or markers)
   double tolerance = 0.05;               // recommend the fewest points within this share of the best E(H)
+  int max_points = 8;                    // ... among combinations of at most this many (the paper's 8 handles; 0: any)
 };
 
 struct Combination {
@@ -38,8 +46,10 @@ struct SearchResult {
 };
 
 // The paper's trade-off: of the best combination for each number of points, the one with
-// the fewest points whose E(H) is within `tolerance` (a share) of the lowest.
-Combination recommend(const std::vector<Combination>& best_per_points, double tolerance);
+// the fewest points whose E(H) is within `tolerance` (a share) of the lowest; with
+// max_points > 0 only combinations of at most that many points count (unless none has
+// so few, then all do).
+Combination recommend(const std::vector<Combination>& best_per_points, double tolerance, int max_points = 0);
 
 // cancel: checked between combinations; a cancelled search throws Error("cancelled").
 SearchResult search_controls(const Session& s, const SearchOptions& opts = {},

@@ -1,0 +1,173 @@
+// select, train, evaluate and pose from the command line on a small synthetic session:
+// what each writes, that evaluate refuses a model's own training takes, and that
+// evaluate's figures are what pose plus a comparison with the truth gives.
+#include <cstdio>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+#include "core/io/mesh_io.h"
+#include "core/io/session.h"
+#include "test_util.h"
+
+using namespace facerig;
+using namespace facerig::test;
+
+namespace {
+
+struct CliRun {
+  int rc = -1;
+  std::string out;  // stdout and stderr together
+};
+
+CliRun run(const std::string& args) {
+  CliRun r;
+  const std::string cmd = facerig_exe().string() + " " + args + " 2>&1";
+  FILE* p = ::popen(cmd.c_str(), "r");
+  if (!p) return r;
+  char buf[4096];
+  size_t n;
+  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
+  const int status = ::pclose(p);
+  r.rc = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+// Rows of a CSV file as maps from the header's names (quotes stripped; no commas in fields).
+std::vector<std::map<std::string, std::string>> read_csv(const std::filesystem::path& p) {
+  std::ifstream in(p);
+  std::string line;
+  std::vector<std::string> head;
+  std::vector<std::map<std::string, std::string>> rows;
+  auto split = [](const std::string& l) {
+    std::vector<std::string> f;
+    std::stringstream ss(l);
+    std::string x;
+    while (std::getline(ss, x, ',')) {
+      if (x.size() >= 2 && x.front() == '"' && x.back() == '"') x = x.substr(1, x.size() - 2);
+      f.push_back(x);
+    }
+    return f;
+  };
+  if (std::getline(in, line)) head = split(line);
+  while (std::getline(in, line)) {
+    const auto f = split(line);
+    std::map<std::string, std::string> row;
+    for (size_t i = 0; i < head.size() && i < f.size(); ++i) row[head[i]] = f[i];
+    rows.push_back(row);
+  }
+  return rows;
+}
+
+class CliModel : public ::testing::Test {
+protected:
+  static void SetUpTestSuite() {
+    dir_ = new TempDir;
+    session_ = (dir_->path() / "session").string();
+    // Three takes, every expression family in each (the default plan cycles per take).
+    const CliRun s = run("synth --out " + session_ + " --seed 31 --sequences 3 --frames 40 --miss-rate 0.02 " +
+                      "--labels \"raise both brows,smile,open mouth wide,pucker,raise left cheek\"");
+    ASSERT_EQ(s.rc, 0) << s.out;
+    model_ = (dir_->path() / "m.facerig").string();
+    const CliRun t = run("train " + session_ + " --controls auto --use-truth --exclude mouth --jobs 2 --out " + model_);
+    ASSERT_EQ(t.rc, 0) << t.out;
+    train_log_ = new std::string(t.out);
+  }
+  static void TearDownTestSuite() {
+    delete train_log_;
+    delete dir_;
+  }
+  static TempDir* dir_;
+  static std::string session_, model_;
+  static std::string* train_log_;
+};
+TempDir* CliModel::dir_ = nullptr;
+std::string CliModel::session_, CliModel::model_;
+std::string* CliModel::train_log_ = nullptr;
+
+TEST_F(CliModel, SelectWritesEveryCombinationAndARecommendation) {
+  const std::string out = (dir_->path() / "search").string();
+  const CliRun r = run("select " + session_ + " --use-truth --max-points 6 --out " + out);
+  ASSERT_EQ(r.rc, 0) << r.out;
+  EXPECT_NE(r.out.find("<- recommended"), std::string::npos) << r.out;
+  const auto rows = read_csv(std::filesystem::path(out) / "combinations.csv");
+  EXPECT_EQ(rows.size(), 511u);
+  EXPECT_TRUE(std::filesystem::file_size(std::filesystem::path(out) / "best_by_points.svg") > 200);
+  // The recommended line names a combination of at most 6 points.
+  const auto at = r.out.find("<- recommended");
+  const auto line_start = r.out.rfind('\n', at) + 1;
+  EXPECT_LE(std::stoi(r.out.substr(line_start, at - line_start)), 6) << r.out.substr(line_start, at - line_start);
+  // Bad options name themselves.
+  const CliRun bad = run("select " + session_ + " --use-truth --blocks 1");
+  EXPECT_NE(bad.rc, 0);
+  EXPECT_NE(bad.out.find("--blocks"), std::string::npos) << bad.out;
+}
+
+TEST_F(CliModel, TrainChoosesAtMostEightPointsAndRecordsItsTakes) {
+  EXPECT_NE(train_log_->find("search chose"), std::string::npos) << *train_log_;
+  const CliRun info = run("info " + model_);
+  ASSERT_EQ(info.rc, 0) << info.out;
+  EXPECT_NE(info.out.find("sequences: brows_eyes cheeks_nose\n"), std::string::npos) << info.out;
+  const auto c = info.out.find("controls:  ");
+  ASSERT_NE(c, std::string::npos);
+  const int points = std::stoi(info.out.substr(c + 11));
+  EXPECT_GE(points, 1);
+  EXPECT_LE(points, 8);
+}
+
+TEST_F(CliModel, EvaluateRefusesTheModelsOwnTakesUnlessAsked) {
+  const CliRun r = run("evaluate " + model_ + " " + session_ + " --sequences cheeks_nose --out " + (dir_->path() / "ev_own").string());
+  EXPECT_NE(r.rc, 0);
+  EXPECT_NE(r.out.find("trained on cheeks_nose"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("--allow-training-data"), std::string::npos) << r.out;
+  EXPECT_FALSE(std::filesystem::exists(dir_->path() / "ev_own" / "frames.csv"));
+  const CliRun ok = run("evaluate " + model_ + " " + session_ + " --sequences cheeks_nose --allow-training-data --out " + (dir_->path() / "ev_own").string());
+  EXPECT_EQ(ok.rc, 0) << ok.out;
+  EXPECT_EQ(read_csv(dir_->path() / "ev_own" / "frames.csv").size(), 40u);
+}
+
+TEST_F(CliModel, EvaluateGivesWhatPoseAndTheTruthGive) {
+  const auto ev = dir_->path() / "ev";
+  const CliRun e = run("evaluate " + model_ + " " + session_ + " --sequences mouth --out " + ev.string());
+  ASSERT_EQ(e.rc, 0) << e.out;
+  const auto pd = dir_->path() / "posed";
+  const CliRun p = run("pose " + model_ + " --session " + session_ + " --sequence mouth --out-dir " + pd.string());
+  ASSERT_EQ(p.rc, 0) << p.out;
+  const Session s = read_session(session_);
+  const auto rows = read_csv(ev / "frames.csv");
+  ASSERT_EQ(rows.size(), 40u);  // every frame, also those missing a control (imputed, as pose does)
+  double model_sum = 0, none_sum = 0;
+  for (const auto& row : rows) {
+    const int f = std::stoi(row.at("frame"));
+    char name[32];
+    std::snprintf(name, sizeof name, "%04d.ply", f);
+    const Mesh posed = read_mesh(pd / name);
+    const MatX3 truth = load_truth(s, s.sequences[2].frames[f]).V;
+    const double err = (posed.V - truth).rowwise().norm().mean();
+    EXPECT_NEAR(std::stod(row.at("model_truth_mean_mm")), err, 1e-4 * (1 + err)) << "frame " << f;
+    model_sum += err;
+    none_sum += std::stod(row.at("no_motion_truth_mean_mm"));
+  }
+  EXPECT_LT(model_sum, 0.6 * none_sum);  // the model explains most of the motion
+  const auto regions = read_csv(ev / "regions.csv");
+  ASSERT_GE(regions.size(), 3u);
+  EXPECT_EQ(regions[1].at("region"), "beyond the face");
+  EXPECT_NE(e.out.find("region (truth, mean mm)"), std::string::npos) << e.out;
+}
+
+TEST_F(CliModel, CrossValidationChoosesInsideEachFold) {
+  const auto ev = dir_->path() / "cv";
+  const CliRun e = run("evaluate " + session_ + " --use-truth --method krr --jobs 2 --out " + ev.string());
+  ASSERT_EQ(e.rc, 0) << e.out;
+  // Each fold says what it chose, from its own training takes.
+  EXPECT_NE(e.out.find("brows_eyes: trained on cheeks_nose,mouth"), std::string::npos) << e.out;
+  EXPECT_NE(e.out.find("mouth: trained on brows_eyes,cheeks_nose"), std::string::npos) << e.out;
+  const auto labels = read_csv(ev / "labels.csv");
+  ASSERT_FALSE(labels.empty());
+  const auto& all = labels.back();
+  EXPECT_EQ(all.at("label"), "(all)");
+  EXPECT_EQ(std::stoi(all.at("frames")), 120);
+  EXPECT_LT(std::stod(all.at("model_truth_mean_mm")), std::stod(all.at("no_motion_truth_mean_mm")));
+}
+
+}  // namespace
