@@ -341,15 +341,11 @@ int run_pose(const Args& a) {
   a.allow_only({"markers", "out", "session", "sequence", "out-dir"});
   if (a.positional().empty()) throw Error("", "MODEL", "name the model file");
   const RigModel m = load_model(a.positional()[0]);
-  auto write_pose = [&](const MatX3& V, const std::filesystem::path& p) {
-    Mesh out;
-    out.V = V;
-    out.F = m.base.F;
-    write_mesh(p, out);
-  };
+  const std::string model_name = std::filesystem::path(a.positional()[0]).filename().string();
   if (a.has("markers")) {
     if (!a.has("out")) throw Error("", "--out", "required with --markers");
-    write_pose(m.pose_from_markers(read_markers(a.get("markers"), m.layout)), a.get("out"));
+    export_pose(a.get("out"), m, m.pose_from_markers(read_markers(a.get("markers"), m.layout)), model_name,
+                "from the markers of " + std::filesystem::path(a.get("markers")).filename().string());
     std::fprintf(stderr, "wrote %s\n", a.get("out").c_str());
     return 0;
   }
@@ -364,7 +360,8 @@ int run_pose(const Args& a) {
   for (size_t k = 0; k < frames.size(); ++k) {
     char name[32];
     std::snprintf(name, sizeof name, "%04zu.ply", k);
-    write_pose(m.pose_from_markers(load_markers(s, frames[k])), dir / name);
+    export_pose(dir / name, m, m.pose_from_markers(load_markers(s, frames[k])), model_name,
+                "from the markers of " + a.get("sequence") + " frame " + std::to_string(k));
     progress("pose frames", k + 1, frames.size());
   }
   return 0;
@@ -575,7 +572,8 @@ const std::vector<Verb>& verbs() {
        "usage: facerig pose MODEL --markers FRAME.csv --out MESH\n"
        "       facerig pose MODEL --session SESSION --sequence SEQ --out-dir DIR\n\n"
        "Markers in scanner coordinates are aligned rigidly as in training; the mesh comes out in\n"
-       "the base frame and base vertex order (PLY, OBJ or GLB by extension). Missing control\n"
+       "the base frame and base vertex order (by extension: GLB in metres, glTF's unit, saying\n"
+       "in asset.extras what it holds; PLY and OBJ in mm, saying so in a comment). Missing control\n"
        "markers are filled with the mean of the 5 training frames nearest in the others.\n",
        run_pose, {}},
       {"render", "render a face, mesh, or session frame to PNG off-screen (OSMesa)",

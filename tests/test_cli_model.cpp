@@ -155,6 +155,26 @@ TEST_F(CliModel, EvaluateGivesWhatPoseAndTheTruthGive) {
   EXPECT_NE(e.out.find("region (truth, mean mm)"), std::string::npos) << e.out;
 }
 
+// One writer for the CLI and the editor: glTF in metres saying so, PLY in mm saying so.
+TEST_F(CliModel, PoseWritesGltfInMetresAndPlyInMillimetres) {
+  const Session s = read_session(session_);
+  const std::string markers = s.path(s.sequences[2].frames[9].markers).string();
+  const auto glb = dir_->path() / "pose.glb", ply = dir_->path() / "pose.ply";
+  ASSERT_EQ(run("pose " + model_ + " --markers " + markers + " --out " + glb.string()).rc, 0);
+  ASSERT_EQ(run("pose " + model_ + " --markers " + markers + " --out " + ply.string()).rc, 0);
+  const Mesh g = read_mesh(glb), p = read_mesh(ply);
+  ASSERT_EQ(g.num_vertices(), p.num_vertices());
+  EXPECT_LT((g.V * 1000.0 - p.V).cwiseAbs().maxCoeff(), 1e-3);  // same pose, metres against mm
+  const double extent = (g.V.colwise().maxCoeff() - g.V.colwise().minCoeff()).maxCoeff();
+  EXPECT_GT(extent, 0.1);  // a head, in metres: 0.1 to 0.5
+  EXPECT_LT(extent, 0.5);
+  EXPECT_EQ(g.N.rows(), g.V.rows());  // with normals
+  const std::string gbytes = read_text(glb), pbytes = read_text(ply);
+  EXPECT_NE(gbytes.find("\"units\":\"metres\""), std::string::npos);
+  EXPECT_NE(gbytes.find("\"model\":\"m.facerig\""), std::string::npos);
+  EXPECT_NE(pbytes.find("comment units: mm"), std::string::npos);
+}
+
 TEST_F(CliModel, CrossValidationChoosesInsideEachFold) {
   const auto ev = dir_->path() / "cv";
   const CliRun e = run("evaluate " + session_ + " --use-truth --method krr --jobs 2 --out " + ev.string());

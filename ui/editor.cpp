@@ -401,7 +401,7 @@ void step_script(Script& sc, EditorState& s, const ViewGeometry& g, const std::f
     MeshWriteOptions o;
     o.double_precision = true;
     write_mesh(arg, m, o);
-  } else if (cmd == "export") { ls >> arg; export_pose(arg, *s.model, s.V); }
+  } else if (cmd == "export") { ls >> arg; export_pose(arg, *s.model, s.V, std::filesystem::path(s.model_path).filename().string(), "posed in the facerig editor"); }
   else if (cmd == "keyframe") { double t; ls >> t; s.keys.push_back({t, s.d}); std::sort(s.keys.begin(), s.keys.end(), [](auto& a, auto& b) { return a.time < b.time; }); }
   else if (cmd == "export-timeline") { ls >> arg; export_timeline_gltf(arg, *s.model, s.keys); }
   else if (cmd == "screenshot") { ls >> arg; screenshot(arg); }

@@ -138,7 +138,7 @@ void timeline_panel(EditorState& s) {
 void export_panel(EditorState& s) {
   if (!s.model || !ImGui::CollapsingHeader("Export")) return;
   ImGui::InputText("pose file", &s.export_path);
-  if (ImGui::Button("Export pose (.glb/.obj/.ply)")) guarded(s, [&] { export_pose(s.export_path, *s.model, s.V); s.status = "exported " + s.export_path; });
+  if (ImGui::Button("Export pose (.glb/.obj/.ply)")) guarded(s, [&] { export_pose(s.export_path, *s.model, s.V, std::filesystem::path(s.model_path).filename().string(), "posed in the facerig editor"); s.status = "exported " + s.export_path; });
   ImGui::InputText("timeline file", &s.timeline_path);
   if (ImGui::Button("Export timeline as glTF animation"))
     guarded(s, [&] { export_timeline_gltf(s.timeline_path, *s.model, s.keys); s.status = "exported " + s.timeline_path; });

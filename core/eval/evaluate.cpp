@@ -309,15 +309,18 @@ std::string eval_regions_csv(const EvalReport& r) {
 }
 
 std::string eval_chart_svg(const EvalReport& r) {
+  // Vertex error to the truth where there is one (synthetic sessions), else E(t).
+  const bool truth = std::isfinite(r.overall.model.truth_mean_mm);
   std::vector<std::string> cats;
   Series m{"model", {}}, b{"biharmonic handles", {}}, n{"no motion", {}};
   for (const auto& s : r.per_label) {
     cats.push_back(s.label);
-    m.values.push_back(s.model.scan_median_mm);
-    b.values.push_back(s.biharmonic.scan_median_mm);
-    n.values.push_back(s.no_motion.scan_median_mm);
+    m.values.push_back(truth ? s.model.truth_mean_mm : s.model.scan_median_mm);
+    b.values.push_back(truth ? s.biharmonic.truth_mean_mm : s.biharmonic.scan_median_mm);
+    n.values.push_back(truth ? s.no_motion.truth_mean_mm : s.no_motion.scan_median_mm);
   }
-  return bar_chart_svg("Median scan error E(t) per expression (eq. 10), leave-one-sequence-out", "median error (mm)", cats, {m, b, n});
+  if (truth) return bar_chart_svg("Mean vertex error to the truth per expression, as facerig pose reconstructs", "mean error (mm)", cats, {m, b, n});
+  return bar_chart_svg("Median scan error E(t) per expression (eq. 10), as facerig pose reconstructs", "median error (mm)", cats, {m, b, n});
 }
 
 }  // namespace facerig

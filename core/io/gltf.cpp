@@ -168,6 +168,11 @@ void write_glb(const std::filesystem::path& path, const Mesh& mesh, const MeshWr
   model.asset.version = "2.0";
   model.asset.generator = "facerig";
   model.asset.copyright = opts.copyright;
+  if (!opts.asset_extras.empty()) {
+    tinygltf::Value::Object ex;
+    for (const auto& [k, v] : opts.asset_extras) ex[k] = tinygltf::Value(v);
+    model.asset.extras = tinygltf::Value(ex);
+  }
   model.buffers.emplace_back();
   auto& buf = model.buffers[0].data;
 

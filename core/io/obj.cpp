@@ -2,6 +2,7 @@
 // are fanned into triangles; other records are ignored.
 #include <charconv>
 #include <cmath>
+#include <sstream>
 #include <string_view>
 
 #include "core/error.h"
@@ -113,6 +114,10 @@ void write_obj(const std::filesystem::path& path, const Mesh& mesh, const MeshWr
   const bool normals = opts.write_normals && (mesh.N.rows() == mesh.V.rows() || !mesh.is_point_cloud());
   const MatX3 N = !normals ? MatX3() : (mesh.N.rows() == mesh.V.rows() ? mesh.N : vertex_normals(mesh.V, mesh.F));
   std::string out = "# written by facerig\n";
+  {
+    std::istringstream lines(opts.comment);
+    for (std::string l; std::getline(lines, l);) out += "# " + l + "\n";
+  }
   out.reserve(mesh.V.rows() * 80 + mesh.F.rows() * 40);
   char buf[128];
   for (Eigen::Index i = 0; i < mesh.V.rows(); ++i) {

@@ -291,8 +291,12 @@ void write_ply(const std::filesystem::path& path, const Mesh& mesh, const MeshWr
   const char* ptype = opts.double_precision ? "double" : "float";
   std::ostringstream h;
   h << "ply\nformat " << (opts.binary ? "binary_little_endian" : "ascii") << " 1.0\n"
-    << "comment written by facerig\n"
-    << "element vertex " << mesh.V.rows() << "\n"
+    << "comment written by facerig\n";
+  {
+    std::istringstream lines(opts.comment);
+    for (std::string l; std::getline(lines, l);) h << "comment " << l << "\n";
+  }
+  h << "element vertex " << mesh.V.rows() << "\n"
     << "property " << ptype << " x\nproperty " << ptype << " y\nproperty " << ptype << " z\n";
   if (normals) h << "property float nx\nproperty float ny\nproperty float nz\n";
   if (!mesh.is_point_cloud()) h << "element face " << mesh.F.rows() << "\nproperty list uchar int vertex_indices\n";

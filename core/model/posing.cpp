@@ -167,7 +167,7 @@ RigModel build_sample_model(const fs::path& assets, const fs::path& path, const 
   return m;
 }
 
-void export_pose(const fs::path& p, const RigModel& m, const MatX3& V) {
+void export_pose(const fs::path& p, const RigModel& m, const MatX3& V, const std::string& model_name, const std::string& pose) {
   Mesh out;
   out.V = V;
   out.F = m.base.F;
@@ -175,7 +175,12 @@ void export_pose(const fs::path& p, const RigModel& m, const MatX3& V) {
   MeshWriteOptions o;
   if (f == MeshFormat::Glb) {
     out.V *= 1e-3;  // glTF is in metres
-    o.copyright = "facerig pose";
+    o.asset_extras = {{"units", "metres"}, {"content", "a face posed by a facerig model (base vertex order)"}};
+    if (!model_name.empty()) o.asset_extras.emplace_back("model", model_name);
+    if (!pose.empty()) o.asset_extras.emplace_back("pose", pose);
+  } else {
+    o.comment = "units: mm\nfacerig pose" + (model_name.empty() ? std::string() : " of model " + model_name) +
+                (pose.empty() ? std::string() : "\npose: " + pose);
   }
   write_mesh(p, out, o);
 }

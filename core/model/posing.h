@@ -60,8 +60,11 @@ RigModel build_sample_model(const std::filesystem::path& assets, const std::file
                             const std::function<void(double, const std::string&)>& progress = {});
 std::filesystem::path default_sample_model_path();  // $XDG_CACHE_HOME/facerig or ~/.cache/facerig
 
-// A posed mesh for export: glTF in metres (its convention), OBJ and PLY in mm.
-void export_pose(const std::filesystem::path& p, const RigModel& m, const MatX3& V);
+// A posed mesh for export, the one writer of the CLI and the editor: glTF in metres (its
+// convention) with normals, saying in asset.extras what it holds (units, model, pose);
+// OBJ and PLY in mm, saying so in a comment. model_name and pose: free text for the file.
+void export_pose(const std::filesystem::path& p, const RigModel& m, const MatX3& V, const std::string& model_name = "",
+                 const std::string& pose = "");
 // The timeline as a glTF animation: `samples` frames as morph targets of the base mesh
 // (metres) with weights animated in time, one target at full weight per sample.
 void export_timeline_gltf(const std::filesystem::path& p, const RigModel& m, const std::vector<Keyframe>& keys,
