@@ -25,6 +25,9 @@ struct Mesh {
   MatX3i F;
   MatX3 N;
   std::vector<MorphTarget> targets;
+  // What a reader did with an unusual but readable file (a header line it skipped,
+  // normals it left out, a node transform it applied), for the user to see.
+  std::vector<std::string> notes;
 
   bool is_point_cloud() const { return F.rows() == 0; }
   int num_vertices() const { return static_cast<int>(V.rows()); }

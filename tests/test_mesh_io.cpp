@@ -187,8 +187,6 @@ TEST_F(BadMesh, FaceIndexOutOfRange) {
   EXPECT_TRUE(throws_error([&] { read_mesh(t / "f.ply"); }, {"f.ply", "face 0", "out of range"}));
   write_text(t / "f.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n");
   EXPECT_TRUE(throws_error([&] { read_mesh(t / "f.obj"); }, {"f.obj", "line 4", "vertex 9", "only 3"}));
-  write_text(t / "g.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1//1 2//1 3//1\nvn 0 0 1\n");
-  EXPECT_TRUE(throws_error([&] { read_mesh(t / "g.obj"); }, {"g.obj", "line 4", "normal 1"}));
 }
 
 TEST_F(BadMesh, NanAndInfCoordinates) {
@@ -209,7 +207,135 @@ TEST_F(BadMesh, TruncatedGlb) {
   write_mesh(t / "g.glb", with_targets(grid_mesh()));
   const std::string s = read_text(t / "g.glb");
   write_text(t / "cut.glb", s.substr(0, s.size() / 2));
-  EXPECT_TRUE(throws_error([&] { read_mesh(t / "cut.glb"); }, {"cut.glb", "glTF"}));
+  EXPECT_TRUE(throws_error([&] { read_mesh(t / "cut.glb"); }, {"cut.glb", "truncated"}));
+}
+
+// ===== files from other tools and their bug histories
+
+std::filesystem::path khronos() { return std::filesystem::path(FACERIG_TEST_SOURCE_DIR) / "tests/data/khronos"; }
+
+TEST(RealFiles, KhronosAnimatedMorphCubeWithItsNodeTransform) {
+  const Mesh m = read_mesh(khronos() / "AnimatedMorphCube/glTF/AnimatedMorphCube.gltf");
+  EXPECT_EQ(m.num_vertices(), 24);
+  EXPECT_EQ(m.num_faces(), 12);
+  ASSERT_EQ(m.targets.size(), 2u);
+  // Stored as a 0.02 cube; its node scales by 100 and turns it: a 2-unit cube in the scene.
+  const Bounds b = bounds(m.V);
+  EXPECT_NEAR(b.size().maxCoeff(), 2.0, 1e-3);
+  EXPECT_NEAR(b.size().minCoeff(), 2.0, 1e-3);
+  ASSERT_EQ(m.notes.size(), 1u);
+  EXPECT_NE(m.notes[0].find("transform applied (scale 100"), std::string::npos) << m.notes[0];
+  // Morph offsets turned and scaled with it: as large as the stored ones x 100.
+  EXPECT_GT(m.targets[0].delta.cwiseAbs().maxCoeff(), 0.5);
+  EXPECT_TRUE(assert_near(m.N.rowwise().norm(), Eigen::VectorXd::Ones(24), 1e-9));
+}
+
+TEST(RealFiles, KhronosMorphStressTestTwoPrimitivesEightNamedTargets) {
+  const Mesh m = read_mesh(khronos() / "MorphStressTest/glTF/MorphStressTest.gltf");
+  EXPECT_EQ(m.num_vertices(), 1528);
+  ASSERT_EQ(m.targets.size(), 8u);
+  for (int k = 0; k < 8; ++k) EXPECT_EQ(m.targets[k].name, "Key " + std::to_string(k + 1));
+  for (const auto& tg : m.targets) EXPECT_EQ(tg.delta.rows(), 1528);
+  EXPECT_GT(m.targets[0].delta.cwiseAbs().maxCoeff(), 0.0);
+}
+
+TEST(RealFiles, KhronosSparseAccessorSubstitutes) {
+  const Mesh m = read_mesh(khronos() / "SimpleSparseAccessor_embedded.gltf");
+  ASSERT_EQ(m.num_vertices(), 14);
+  // Vertices 8, 10 and 12 are replaced by the sparse values (1,2,0), (3,3,0), (5,4,0).
+  EXPECT_TRUE(assert_near(m.V.row(8), Eigen::RowVector3d(1, 2, 0), 1e-6));
+  EXPECT_TRUE(assert_near(m.V.row(10), Eigen::RowVector3d(3, 3, 0), 1e-6));
+  EXPECT_TRUE(assert_near(m.V.row(12), Eigen::RowVector3d(5, 4, 0), 1e-6));
+  EXPECT_TRUE(assert_near(m.V.row(9), Eigen::RowVector3d(2, 1, 0), 1e-6));  // untouched
+}
+
+TEST(RealFiles, OldBlenderPlyHeaderLineIsSkippedWithANote) {
+  TempDir t;
+  write_text(t / "b.ply", "ply\nformat ascii 1.0\nCreated by Blender3D 247 - www.blender.org, source file: ''\nelement vertex 3\n"
+                          "property float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar uint vertex_indices\n"
+                          "end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
+  const Mesh m = read_mesh(t / "b.ply");
+  EXPECT_EQ(m.num_vertices(), 3);
+  EXPECT_EQ(m.num_faces(), 1);
+  ASSERT_EQ(m.notes.size(), 1u);
+  EXPECT_NE(m.notes[0].find("Created by Blender3D"), std::string::npos);
+}
+
+TEST(RealFiles, ObjFacesNamingUndefinedNormalsKeepTheirPositions) {
+  TempDir t;
+  write_text(t / "n.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1/1/1 2/2/2 3/3/3\nf 2/1/4 4/1/4 3/1/4\n");
+  const Mesh m = read_mesh(t / "n.obj");
+  EXPECT_EQ(m.num_faces(), 2);
+  EXPECT_EQ(m.N.rows(), 0);
+  ASSERT_EQ(m.notes.size(), 1u);
+  EXPECT_NE(m.notes[0].find("line 5"), std::string::npos);
+  // Vertex indices are still held to the rule.
+  write_text(t / "v.obj", "v 0 0 0\nv 1 0 0\nf 1/1/1 2/2/2 -3/3/3\n");
+  EXPECT_TRUE(throws_error([&] { read_mesh(t / "v.obj"); }, {"v.obj", "line 3", "vertex -3"}));
+}
+
+// A glTF with a base64 buffer of three float positions (36 bytes), its bufferView and
+// accessor written from the given JSON fragments.
+std::string tiny_gltf(const std::string& view_extra, const std::string& accessor_count = "3") {
+  const float p[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+  const unsigned char* b = reinterpret_cast<const unsigned char*>(p);
+  static const char* a64 = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string enc;
+  for (int i = 0; i < 36; i += 3) {
+    const unsigned v = (b[i] << 16) | (b[i + 1] << 8) | b[i + 2];
+    for (int k = 3; k >= 0; --k) enc += a64[(v >> (6 * k)) & 63];
+  }
+  return R"({"asset":{"version":"2.0"},"buffers":[{"byteLength":36,"uri":"data:application/octet-stream;base64,)" + enc +
+         R"("}],"bufferViews":[{"buffer":0,"byteLength":36)" + view_extra + R"(}],"accessors":[{"bufferView":0,"componentType":5126,"count":)" +
+         accessor_count + R"(,"type":"VEC3"}],"meshes":[{"primitives":[{"attributes":{"POSITION":0},"mode":0}]}],"nodes":[{"mesh":0}],"scenes":[{"nodes":[0]}]})";
+}
+
+TEST(HostileFiles, GltfStridesAndCountsThatLie) {
+  TempDir t;
+  write_text(t / "ok.gltf", tiny_gltf(""));
+  EXPECT_EQ(read_mesh(t / "ok.gltf").num_vertices(), 3);
+  write_text(t / "stride.gltf", tiny_gltf(R"(,"byteStride":4)"));
+  EXPECT_TRUE(throws_error([&] { read_mesh(t / "stride.gltf"); }, {"stride.gltf", "byteStride 4", "smaller than its element"}));
+  // count x stride would wrap around 64 bits.
+  write_text(t / "count.gltf", tiny_gltf("", "1537228672809129301"));
+  EXPECT_TRUE(throws_error([&] { read_mesh(t / "count.gltf"); }, {"count.gltf"}));
+  write_text(t / "four.gltf", tiny_gltf("", "4"));
+  EXPECT_TRUE(throws_error([&] { read_mesh(t / "four.gltf"); }, {"four.gltf", "past the end of its bufferView"}));
+}
+
+TEST(HostileFiles, GlbHeadersThatLie) {
+  TempDir t;
+  write_mesh(t / "g.glb", grid_mesh());
+  const std::string good = read_text(t / "g.glb");
+  auto patched = [&](size_t at, uint32_t v) {
+    std::string s = good;
+    std::memcpy(&s[at], &v, 4);
+    return s;
+  };
+  write_text(t / "v1.glb", patched(4, 1));
+  EXPECT_TRUE(throws_error([&] { read_mesh(t / "v1.glb"); }, {"v1.glb", "GLB version 1"}));
+  write_text(t / "len.glb", patched(8, static_cast<uint32_t>(good.size() + 100)));
+  EXPECT_TRUE(throws_error([&] { read_mesh(t / "len.glb"); }, {"len.glb", "truncated"}));
+  write_text(t / "chunk.glb", patched(12, 0xFFFFFF00u));
+  EXPECT_TRUE(throws_error([&] { read_mesh(t / "chunk.glb"); }, {"chunk.glb", "chunk 0", "past the end"}));
+  write_text(t / "short.glb", good.substr(0, 16));
+  EXPECT_TRUE(throws_error([&] { read_mesh(t / "short.glb"); }, {"short.glb"}));
+}
+
+// Degenerate and repeated-vertex triangles (as in the Khronos validator's test files)
+// are read, and facerig info describes them instead of aborting in OpenMesh.
+TEST(HostileFiles, DegenerateTrianglesDoNotAbortInfo) {
+  TempDir t;
+  Mesh m = grid_mesh();
+  m.F.conservativeResize(m.F.rows() + 2, 3);
+  m.F.row(m.F.rows() - 2) << 0, 0, 1;
+  m.F.row(m.F.rows() - 1) << 2, 2, 2;
+  MeshWriteOptions o;
+  o.write_normals = false;
+  write_mesh(t / "d.glb", m, o);
+  const std::string cmd = facerig_exe().string() + " info " + (t / "d.glb").string() + " > " + (t / "out.txt").string() + " 2>&1";
+  EXPECT_EQ(std::system(cmd.c_str()), 0) << read_text(t / "out.txt");
+  EXPECT_NE(read_text(t / "out.txt").find("degenerate"), std::string::npos) << read_text(t / "out.txt");
 }
 
 TEST_F(BadMesh, UnknownExtensionAndMissingFile) {

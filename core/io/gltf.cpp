@@ -40,8 +40,13 @@ void read_view(const tinygltf::Model& m, int view_index, size_t offset, size_t c
   if (csize == 0 || csize > 8) throw Error(file, where, "unknown component type " + std::to_string(ctype));
   const size_t elem = csize * ncomp;
   const size_t stride = view.byteStride ? view.byteStride : (stride_hint ? stride_hint : elem);
-  if (view.byteOffset + view.byteLength > buf.size()) throw Error(file, where, "bufferView runs past the end of its buffer (truncated?)");
-  if (count > 0 && offset + (count - 1) * stride + elem > view.byteLength)
+  if (view.byteStride && view.byteStride < elem)
+    throw Error(file, where, "bufferView byteStride " + std::to_string(view.byteStride) + " is smaller than its element (" + std::to_string(elem) +
+                                 " bytes): the elements would overlap");
+  if (view.byteOffset > buf.size() || view.byteLength > buf.size() - view.byteOffset)
+    throw Error(file, where, "bufferView runs past the end of its buffer (truncated?)");
+  // count x stride checked by division first: a huge count must not wrap around.
+  if (count > 0 && (offset > view.byteLength || elem > view.byteLength - offset || (count - 1) > (view.byteLength - offset - elem) / stride))
     throw Error(file, where, "accessor runs past the end of its bufferView (counts disagree with the data)");
   const unsigned char* base = buf.data() + view.byteOffset + offset;
   for (size_t i = 0; i < count; ++i)
@@ -56,6 +61,10 @@ std::vector<double> read_accessor(const tinygltf::Model& m, int index, int want_
   const int ncomp = tinygltf::GetNumComponentsInType(a.type);
   if (want_components > 0 && ncomp != want_components)
     throw Error(file, where, "accessor has " + std::to_string(ncomp) + " components, expected " + std::to_string(want_components));
+  // An accessor without a bufferView is all zeros (plus sparse values): its count is not
+  // backed by any data, so it is held to what a face mesh could need.
+  if (a.count > (size_t{1} << 28) || (a.bufferView < 0 && a.count > (size_t{1} << 26)))
+    throw Error(file, where, "accessor count " + std::to_string(a.count) + " is more than the file's data can hold");
   std::vector<double> out(a.count * ncomp, 0.0);
   if (a.bufferView >= 0) read_view(m, a.bufferView, a.byteOffset, a.count, ncomp, a.componentType, a.normalized, 0, out.data(), file, where);
   if (a.sparse.isSparse) {
@@ -83,6 +92,72 @@ std::vector<std::string> target_names(const tinygltf::Mesh& mesh) {
   return names;
 }
 
+// GLB container checks tinygltf leaves out: version 2 only (glTF 1.0 binaries differ),
+// lengths that agree with the file, chunks that fit.
+void check_glb_header(const std::string& data, const std::string& file) {
+  auto u32 = [&](size_t at) { uint32_t v; std::memcpy(&v, data.data() + at, 4); return v; };
+  if (data.size() < 20) throw Error(file, "header", "GLB shorter than its 12-byte header and first chunk header");
+  const uint32_t version = u32(4), length = u32(8);
+  if (version != 2) throw Error(file, "header", "GLB version " + std::to_string(version) + " (facerig reads glTF 2.0; version 1 is the older, incompatible binary glTF)");
+  if (length != data.size())
+    throw Error(file, "header", "GLB header says " + std::to_string(length) + " bytes but the file has " + std::to_string(data.size()) +
+                                    (length > data.size() ? " (truncated?)" : ""));
+  size_t at = 12;
+  for (int chunk = 0; at < data.size(); ++chunk) {
+    if (data.size() - at < 8) throw Error(file, "chunk " + std::to_string(chunk), "chunk header cut short");
+    const uint32_t clen = u32(at), ctype = u32(at + 4);
+    if (clen > data.size() - at - 8) throw Error(file, "chunk " + std::to_string(chunk), "chunk length " + std::to_string(clen) + " runs past the end of the file");
+    if (chunk == 0 && ctype != 0x4E4F534Au) throw Error(file, "chunk 0", "the first chunk is not JSON");
+    at += 8 + clen;
+  }
+}
+
+// The node transform of glTF: matrix, or translation · rotation · scale.
+Eigen::Matrix4d node_matrix(const tinygltf::Node& n) {
+  Eigen::Matrix4d M = Eigen::Matrix4d::Identity();
+  if (n.matrix.size() == 16) {
+    for (int c = 0; c < 4; ++c)
+      for (int r = 0; r < 4; ++r) M(r, c) = n.matrix[c * 4 + r];  // column-major
+    return M;
+  }
+  if (n.scale.size() == 3) M.topLeftCorner<3, 3>() = Eigen::Vector3d(n.scale[0], n.scale[1], n.scale[2]).asDiagonal();
+  if (n.rotation.size() == 4) {
+    const Eigen::Quaterniond q(n.rotation[3], n.rotation[0], n.rotation[1], n.rotation[2]);  // glTF: x, y, z, w
+    M.topLeftCorner<3, 3>() = q.normalized().toRotationMatrix() * M.topLeftCorner<3, 3>();
+  }
+  if (n.translation.size() == 3) M.topRightCorner<3, 1>() = Eigen::Vector3d(n.translation[0], n.translation[1], n.translation[2]);
+  return M;
+}
+
+// The world transform of the first node (depth first from the default scene's roots)
+// that instantiates mesh 0; false when no node does.
+bool mesh_world_matrix(const tinygltf::Model& m, Eigen::Matrix4d& world, std::string& node_name) {
+  std::vector<int> roots;
+  const int scene = m.defaultScene >= 0 && m.defaultScene < static_cast<int>(m.scenes.size()) ? m.defaultScene : 0;
+  if (!m.scenes.empty()) roots = m.scenes[scene].nodes;
+  else {
+    std::vector<uint8_t> child(m.nodes.size(), 0);
+    for (const auto& n : m.nodes)
+      for (int c : n.children)
+        if (c >= 0 && c < static_cast<int>(child.size())) child[c] = 1;
+    for (size_t i = 0; i < m.nodes.size(); ++i)
+      if (!child[i]) roots.push_back(static_cast<int>(i));
+  }
+  std::vector<std::pair<int, Eigen::Matrix4d>> stack;
+  for (auto it = roots.rbegin(); it != roots.rend(); ++it) stack.emplace_back(*it, Eigen::Matrix4d::Identity());
+  std::vector<uint8_t> seen(m.nodes.size(), 0);  // a cycle in a broken file ends here
+  while (!stack.empty()) {
+    auto [i, parent] = stack.back();
+    stack.pop_back();
+    if (i < 0 || i >= static_cast<int>(m.nodes.size()) || seen[i]) continue;
+    seen[i] = 1;
+    const Eigen::Matrix4d M = parent * node_matrix(m.nodes[i]);
+    if (m.nodes[i].mesh == 0) { world = M; node_name = m.nodes[i].name; return true; }
+    for (auto c = m.nodes[i].children.rbegin(); c != m.nodes[i].children.rend(); ++c) stack.emplace_back(*c, M);
+  }
+  return false;
+}
+
 }  // namespace
 
 Mesh read_gltf(const std::filesystem::path& path) {
@@ -90,6 +165,7 @@ Mesh read_gltf(const std::filesystem::path& path) {
   const std::string data = read_file_bytes(path);
   const bool binary = data.size() >= 4 && data.compare(0, 4, "glTF") == 0;
   if (mesh_format_from_path(path) == MeshFormat::Glb && !binary) throw Error(file, "header", "not a GLB file (missing 'glTF' magic)");
+  if (binary) check_glb_header(data, file);
   tinygltf::TinyGLTF loader;
   loader.SetImageLoader(ignore_image, nullptr);
   tinygltf::Model model;
@@ -159,6 +235,29 @@ Mesh read_gltf(const std::filesystem::path& path) {
   const auto names = target_names(gm);
   for (size_t t = 0; t < ntargets; ++t)
     mesh.targets.push_back({t < names.size() ? names[t] : "target" + std::to_string(t), Eigen::Map<const MatX3>(T[t].data(), V.size() / 3, 3)});
+  // Positions in the scene, as a viewer shows them: the node's world transform applied
+  // (normals by its inverse transpose, morph offsets by its linear part), and said.
+  Eigen::Matrix4d W;
+  std::string node;
+  if (!mesh_world_matrix(model, W, node)) {
+    mesh.notes.push_back("no node instantiates the mesh: positions as stored");
+  } else if (!W.isIdentity(1e-12)) {
+    const Eigen::Matrix3d L = W.topLeftCorner<3, 3>();
+    if (!L.allFinite() || std::abs(L.determinant()) < 1e-300) throw Error(file, "nodes", "the mesh's node transform is singular or not finite");
+    const Eigen::Vector3d t = W.topRightCorner<3, 1>();
+    mesh.V = (mesh.V * L.transpose()).rowwise() + t.transpose();
+    if (mesh.N.rows()) {
+      mesh.N = mesh.N * L.inverse();  // rows: n' = L^-T n
+      mesh.N.rowwise().normalize();
+    }
+    for (auto& tg : mesh.targets) tg.delta = tg.delta * L.transpose();
+    if (L.determinant() < 0) mesh.F.col(1).swap(mesh.F.col(2));  // a mirror keeps the faces facing out
+    char buf[200];
+    const Eigen::Vector3d sc(L.col(0).norm(), L.col(1).norm(), L.col(2).norm());
+    std::snprintf(buf, sizeof buf, "node '%s' transform applied (scale %.4g x %.4g x %.4g, translation %.4g %.4g %.4g)", node.c_str(), sc[0],
+                  sc[1], sc[2], t[0], t[1], t[2]);
+    mesh.notes.push_back(buf);
+  }
   validate_mesh(mesh, path);
   return mesh;
 }

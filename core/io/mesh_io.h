@@ -40,7 +40,8 @@ void write_ply(const std::filesystem::path& path, const Mesh& mesh, const MeshWr
 Mesh read_obj(const std::filesystem::path& path);
 void write_obj(const std::filesystem::path& path, const Mesh& mesh, const MeshWriteOptions& opts = {});
 // glTF: all triangle and point primitives of the first mesh, concatenated; POSITION morph
-// targets with names from mesh.extras.targetNames. Node transforms are not applied.
+// targets with names from mesh.extras.targetNames. The world transform of the first node
+// that instantiates the mesh is applied (positions as the scene shows them), with a note.
 Mesh read_gltf(const std::filesystem::path& path);
 void write_glb(const std::filesystem::path& path, const Mesh& mesh, const MeshWriteOptions& opts = {});
 

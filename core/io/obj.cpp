@@ -59,6 +59,7 @@ Mesh read_obj(const std::filesystem::path& path) {
   std::vector<Eigen::Vector3i> tris;
   std::vector<std::pair<int, int>> corner_normals;  // (vertex, normal)
   bool all_corners_have_normals = true;
+  int undefined_normal_line = 0;  // first face naming a normal the file never defined
   size_t pos = 0;
   int line_no = 0;
   std::vector<std::pair<int, int>> poly;
@@ -87,7 +88,16 @@ Mesh read_obj(const std::filesystem::path& path) {
         int ni = -1;
         if (s1 != std::string_view::npos) {
           const size_t s2 = c.find('/', s1 + 1);
-          if (s2 != std::string_view::npos && s2 + 1 < c.size()) ni = resolve(c.substr(s2 + 1), vn.size(), "normal", file, where);
+          if (s2 != std::string_view::npos && s2 + 1 < c.size()) {
+            // Pipelines write `f 4/1/4` with no vn records at all: the positions stand on
+            // their own, so the normals are left out (with a note), not the file.
+            try {
+              ni = resolve(c.substr(s2 + 1), vn.size(), "normal", file, where);
+            } catch (const Error&) {
+              if (!undefined_normal_line) undefined_normal_line = line_no;
+              ni = -1;
+            }
+          }
         }
         if (ni < 0) all_corners_have_normals = false;
         poly.emplace_back(vi, ni);
@@ -102,6 +112,9 @@ Mesh read_obj(const std::filesystem::path& path) {
   for (size_t i = 0; i < v.size(); ++i) mesh.V.row(i) = v[i].transpose();
   mesh.F.resize(tris.size(), 3);
   for (size_t t = 0; t < tris.size(); ++t) mesh.F.row(t) = tris[t].transpose();
+  if (undefined_normal_line)
+    mesh.notes.push_back("faces name normals the file does not define (first at line " + std::to_string(undefined_normal_line) +
+                         "): positions read, normals left out");
   if (!vn.empty() && !tris.empty() && all_corners_have_normals) {
     mesh.N = MatX3::Zero(v.size(), 3);
     for (auto [vi, ni] : corner_normals) mesh.N.row(vi) = vn[ni].transpose();

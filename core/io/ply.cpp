@@ -147,6 +147,7 @@ Mesh read_ply(const std::filesystem::path& path) {
   Encoding enc = Encoding::Ascii;
   bool have_format = false, have_end = false;
   std::vector<Element> elements;
+  std::vector<std::string> mesh_notes;
   int line_no = 1;
   while (next_line(line)) {
     ++line_no;
@@ -190,7 +191,9 @@ Mesh read_ply(const std::filesystem::path& path) {
       if (p.name.empty()) throw Error(file, where, "property without a name");
       elements.back().props.push_back(p);
     } else {
-      throw Error(file, where, "unknown header keyword '" + kw + "'");
+      // Old exporters write free text without `comment` (Blender 2.47: "Created by
+      // Blender3D 247 ..."); other readers skip such lines, and so do we, saying so.
+      mesh_notes.push_back(where + ": skipped a line that is not PLY ('" + line.substr(0, 60) + "')");
     }
   }
   if (!have_end) throw Error(file, "header", "no end_header (truncated or not a PLY file)");
@@ -208,6 +211,7 @@ Mesh read_ply(const std::filesystem::path& path) {
   }
 
   Mesh mesh;
+  mesh.notes = std::move(mesh_notes);
   bool have_vertex = false;
   std::vector<double> row;
   for (const auto& e : elements) {

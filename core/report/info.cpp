@@ -88,6 +88,7 @@ static std::string describe_mesh(const fs::path& path) {
     if (m.targets.size() > 8) o << ", ...";
     o << ")\n";
   }
+  for (const auto& n : m.notes) o << "  note:      " << n << "\n";
   return o.str();
 }
 
