@@ -229,6 +229,32 @@ TEST_F(ModelFile, RoundTripKeepsPredictions) {
   EXPECT_TRUE(r.hyper.linear_trend);
 }
 
+// The skin follows the handles: each control's bound point moves by exactly its control
+// displacement, inside the training range and at twice it, and the face keeps moving
+// past the range instead of falling back.
+TEST_F(ModelFile, TheSkinFollowsEveryHandleInAndPastTheRange) {
+  ASSERT_TRUE(model_->skin_follows_handles);
+  const MatX3 rest = model_->bound_points(model_->base.V);
+  Eigen::Index far = 0;
+  model_->train_inputs.rowwise().norm().maxCoeff(&far);
+  const VectorXd d = model_->train_inputs.row(far).transpose();
+  for (double k : {0.5, 1.0, 2.0}) {
+    const VectorXd dk = k * d;
+    const MatX3 moved = model_->bound_points(model_->pose(dk)) - rest;
+    for (int c = 0; c < model_->num_controls(); ++c)
+      EXPECT_LT((moved.row(c).transpose() - dk.segment<3>(3 * c)).norm(), 0.1) << "control " << c << " at " << k << "x";
+  }
+  const double at1 = (model_->pose(d) - model_->base.V).rowwise().norm().mean();
+  const double at2 = (model_->pose(2 * d) - model_->base.V).rowwise().norm().mean();
+  EXPECT_GT(at2, 1.6 * at1);  // it keeps going
+  // A measured marker is known only to its noise: posing from markers pulls the skin by
+  // what the noise cannot explain, so the bound point stays within that of the marker.
+  const MarkerPose p = model_->pose_markers(load_markers(*session_, session_->sequences[1].frames[6]));
+  const MatX3 got = model_->bound_points(p.V) - rest;
+  for (int c = 0; c < model_->num_controls(); ++c)
+    EXPECT_LE((got.row(c).transpose() - p.d.segment<3>(3 * c)).norm(), model_->marker_noise_mm + 1e-6);
+}
+
 // The base mesh is the face at rest: controls at rest give it exactly.
 TEST_F(ModelFile, ControlsAtRestGiveTheBase) {
   ASSERT_TRUE(model_->anchored_at_rest);

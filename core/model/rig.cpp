@@ -10,6 +10,7 @@
 #include "core/geom/closest.h"
 #include "core/io/mesh_io.h"
 #include "core/register/session_register.h"
+#include "core/register/template_fit.h"
 #include "core/stats.h"
 
 namespace facerig {
@@ -116,18 +117,34 @@ MatX3 RigModel::control_base_positions() const {
   return P;
 }
 
-void RigModel::anchor_at_rest() {
+void RigModel::prepare_posing() {
   rest_offset.resize(0);
-  if (!anchored_at_rest || !regressor) return;
-  regressor->predict(VectorXd::Zero(3 * controls.size()), rest_offset);
+  skin_basis.resize(0, 0);
+  control_binding.clear();
+  if (!regressor) return;
+  if (anchored_at_rest) regressor->predict(VectorXd::Zero(3 * controls.size()), rest_offset);
+  control_binding = bind_to_surface(base.V, base.F, control_base_positions());
+  if (skin_follows_handles) skin_basis = BiharmonicInterpolator(base, control_binding, 30.0).exact_basis();
 }
 
-MatX3 RigModel::pose(const VectorXd& d) const {
+MatX3 RigModel::bound_points(const MatX3& V) const { return surface_positions(V, base.F, control_binding); }
+
+MatX3 RigModel::pose(const VectorXd& d, double tolerance_mm) const {
   VectorXd y;
   regressor->predict(d, y);
   if (rest_offset.size() == y.size()) y -= rest_offset;
   MatX3 V = base.V;
   V += Eigen::Map<const MatX3>(y.data(), base.V.rows(), 3);
+  if (skin_basis.cols() == num_controls() && skin_basis.rows() == V.rows()) {
+    // Residual of each control: how far its bound skin point is from following the handle.
+    MatX3 R = bound_points(V) - bound_points(base.V);
+    for (int k = 0; k < num_controls(); ++k) {
+      R.row(k) = d.segment<3>(3 * k).transpose() - R.row(k);
+      const double r = R.row(k).norm();
+      R.row(k) *= r > tolerance_mm ? 1 - tolerance_mm / r : 0.0;  // soft threshold
+    }
+    V.noalias() += skin_basis * R;
+  }
   return V;
 }
 
@@ -172,7 +189,7 @@ MarkerPose RigModel::pose_markers(const MarkerFrame& mk) const {
     d.segment<3>(3 * k) = p.seen[k] ? Vec3(a.rigid.to_base(Vec3(mk.P.row(controls[k]))) - Vec3(base_markers.P.row(controls[k]))) : Vec3::Zero();
   }
   p.d = impute(d, p.seen);
-  p.V = pose(p.d);
+  p.V = pose(p.d, marker_noise_mm);
   return p;
 }
 
@@ -180,7 +197,7 @@ namespace {
 
 // Which markers ride rigidly with the head, from the training frames' own head motion;
 // empty when fewer than 6 do (then posing aligns robustly on every marker).
-VectorXd training_marker_prior(const Session& s, const TrainingSet& ts, const MarkerFrame& bm) {
+VectorXd training_marker_prior(const Session& s, const TrainingSet& ts, const MarkerFrame& bm, double* noise_mm) {
   const int nm = static_cast<int>(s.layout.markers.size());
   MatrixXd resid(ts.frames.size(), nm);
   for (size_t i = 0; i < ts.frames.size(); ++i) {
@@ -190,6 +207,11 @@ VectorXd training_marker_prior(const Session& s, const TrainingSet& ts, const Ma
       resid(i, m) = mk.seen[m] && bm.seen[m] ? (ts.rigid[i].apply(Vec3(bm.P.row(m))) - Vec3(mk.P.row(m))).norm() : std::nan("");
   }
   VectorXd prior = learn_marker_rigidity(resid);
+  std::vector<double> rigid;
+  for (Eigen::Index i = 0; i < resid.rows(); ++i)
+    for (int m = 0; m < nm; ++m)
+      if (prior[m] > 0.5 && std::isfinite(resid(i, m))) rigid.push_back(resid(i, m));
+  *noise_mm = 2 * median(rigid, 0.0);
   if ((prior.array() > 0.5).count() < 6) return {};
   for (int m = 0; m < nm; ++m)
     if (prior[m] < 0.05) prior[m] = 0;  // clearly moving: left out
@@ -222,7 +244,7 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
   m.train_labels = ts.labels;
   for (const auto& [si, fi] : ts.frames)
     if (m.train_sequences.empty() || m.train_sequences.back() != s.sequences[si].name) m.train_sequences.push_back(s.sequences[si].name);
-  m.marker_prior = training_marker_prior(s, ts, m.base_markers);
+  m.marker_prior = training_marker_prior(s, ts, m.base_markers, &m.marker_noise_mm);
   say(m.marker_prior.size() ? std::to_string((m.marker_prior.array() > 0.5).count()) + " markers ride rigidly with the head: posing aligns on them"
                             : std::string("fewer than 6 markers ride rigidly with the head: posing aligns robustly on all"));
   std::vector<int> cv_fold = ts.fold;
@@ -250,7 +272,7 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
   m.regressor->threads = o.threads > 0 ? o.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   say(std::string("fitting ") + to_string(o.method));
   m.regressor->fit(ts.X, ts.Y);
-  m.anchor_at_rest();
+  m.prepare_posing();
   m.summary.problems = m.regressor->problems;
   m.summary.unconverged = m.regressor->unconverged;
   if (m.summary.unconverged > 0)
@@ -308,11 +330,12 @@ json model_header(const RigModel& m) {
           {"controls", ctrl},
           {"hyperparameters", {{"C", m.hyper.C}, {"epsilon", m.hyper.epsilon}, {"gamma", m.hyper.gamma}, {"lambda", m.hyper.lambda}, {"pca_rank", m.hyper.pca_rank}, {"linear_trend", m.hyper.linear_trend}}},
           {"anchored_at_rest", m.anchored_at_rest},
+          {"skin_follows_handles", m.skin_follows_handles},
           {"training", {{"frames", m.summary.frames}, {"dropped_missing_controls", m.summary.dropped_missing},
                         {"cv_rms_mm", std::isfinite(m.summary.cv_rms_mm) ? m.summary.cv_rms_mm : -1.0},
                         {"train_rms_mm", m.summary.train_rms_mm}, {"seconds", m.summary.seconds}, {"source", m.summary.source},
                         {"svr_problems", m.summary.problems}, {"svr_unconverged", m.summary.unconverged},
-                        {"sequences", m.train_sequences}}},
+                        {"sequences", m.train_sequences}, {"marker_noise_mm", m.marker_noise_mm}}},
           {"frame_labels", m.train_labels}};
 }
 
@@ -405,6 +428,7 @@ RigModel load_model(const fs::path& path) {
   m.hyper.pca_rank = hp.value("pca_rank", 0);
   m.hyper.linear_trend = hp.value("linear_trend", false);
   m.anchored_at_rest = header.value("anchored_at_rest", version >= 2);
+  m.skin_follows_handles = header.value("skin_follows_handles", false);
   const auto& tr = header["training"];
   m.summary.frames = tr.value("frames", 0);
   m.summary.dropped_missing = tr.value("dropped_missing_controls", 0);
@@ -415,6 +439,7 @@ RigModel load_model(const fs::path& path) {
   m.summary.problems = tr.value("svr_problems", 0);
   m.summary.unconverged = tr.value("svr_unconverged", 0);
   m.train_sequences = tr.value("sequences", std::vector<std::string>{});
+  m.marker_noise_mm = tr.value("marker_noise_mm", 0.0);
   m.train_labels = header.value("frame_labels", std::vector<std::string>{});
   if (!m.train_labels.empty() && static_cast<Eigen::Index>(m.train_labels.size()) != m.train_inputs.rows())
     throw Error(file, "frame_labels", "count differs from the training frames");
@@ -424,7 +449,7 @@ RigModel load_model(const fs::path& path) {
   for (int c : m.controls)
     if (c < 0 || c >= static_cast<int>(m.layout.markers.size())) throw Error(file, "controls", "control index out of range");
   if (m.base_markers.P.rows() != static_cast<Eigen::Index>(m.layout.markers.size())) throw Error(file, "markers", "count differs from the layout");
-  m.anchor_at_rest();
+  m.prepare_posing();
   return m;
 }
 

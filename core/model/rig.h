@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "core/align/rigid.h"
+#include "core/geom/closest.h"
 #include "core/io/session.h"
 #include "core/mesh.h"
 #include "core/model/regressor.h"
@@ -90,10 +91,26 @@ struct RigModel {
   // anchored_at_rest M(d) = f(d) - f(0) for the regressor f: the base mesh is the face at
   // rest, so controls at rest give exactly the base (registration's bias at rest, which
   // every training frame shares, cancels too).
-  MatX3 pose(const Eigen::VectorXd& d) const;
+  // tolerance_mm: how far the bound skin point may stay from a handle; 0 (the default, a
+  // handle an artist placed) makes it follow exactly. Markers measured in a capture are
+  // known only to their noise: pose_markers passes marker_noise_mm, so that the skin is
+  // pulled only by the part of a residual the noise cannot explain.
+  MatX3 pose(const Eigen::VectorXd& d, double tolerance_mm = 0) const;
+  double marker_noise_mm = 0;  // twice the median residual of the rigid markers in training
   bool anchored_at_rest = true;
-  Eigen::VectorXd rest_offset;  // f(0); set by anchor_at_rest()
-  void anchor_at_rest();
+  Eigen::VectorXd rest_offset;  // f(0); set by prepare_posing()
+  // The skin follows the handles: the surface point bound to each control moves by
+  // exactly its control displacement in every pose, in the training range and past it.
+  // The regressor's prediction is corrected by a smooth, local field (biharmonic over
+  // the mesh, decaying over about 30 mm) that interpolates the controls' residual; its
+  // basis is precomputed, so a pose costs one small matrix product more.
+  bool skin_follows_handles = true;
+  std::vector<SurfacePoint> control_binding;  // set by prepare_posing()
+  Eigen::MatrixXd skin_basis;                 // #V by #controls; set by prepare_posing()
+  // Precomputes what pose() needs (after training or loading).
+  void prepare_posing();
+  // Where each control's bound skin point is on V (#controls by 3).
+  MatX3 bound_points(const MatX3& V) const;
   // Missing controls (seen[k] = 0) are filled by the documented rule: the mean of the 5
   // training frames nearest in the controls that are present.
   Eigen::VectorXd impute(const Eigen::VectorXd& d, const std::vector<uint8_t>& seen) const;

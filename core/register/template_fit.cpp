@@ -337,6 +337,27 @@ MatX3 BiharmonicInterpolator::displacement(const MarkerFrame& pts) const {
   return ldlt.solve(Eigen::MatrixXd(rhs));
 }
 
+Eigen::MatrixXd BiharmonicInterpolator::exact_basis() const {
+  const int n = base_.num_vertices();
+  const Eigen::Index k = B_.rows();
+  const double w = 1e3 * mean_area_;
+  SpMat D(n, n);
+  D.reserve(Eigen::VectorXi::Constant(n, 1));
+  for (int i = 0; i < n; ++i) D.insert(i, i) = gamma_ * area_[i];
+  const SpMat A = K_ + D + SpMat(w * B_.transpose() * B_);
+  Eigen::SimplicialLDLT<SpMat> ldlt;
+  ldlt.analyzePattern(pattern_);
+  ldlt.factorize(A);
+  if (ldlt.info() != Eigen::Success) throw Error("", "interpolation", "the biharmonic system could not be factorised");
+  const Eigen::MatrixXd G = ldlt.solve(Eigen::MatrixXd(w * Eigen::MatrixXd(B_.transpose())));  // #V by k
+  // The soft constraints leave the bound points a little short: correct the columns so
+  // that B G = I exactly.
+  const Eigen::MatrixXd M = B_ * G;  // k by k
+  Eigen::MatrixXd out = G * M.partialPivLu().inverse();
+  (void)k;
+  return out;
+}
+
 RegisterResult register_scan(const Mesh& base, const MarkerFrame& base_markers, const MatX3& scan, const MarkerFrame& markers,
                              const RegisterOptions& opts) {
   return TemplateRegistration(base, base_markers, opts).fit(scan, markers);

@@ -100,6 +100,9 @@ public:
                          double patch_mm = 0);
   // points: positions of the bound points (rows as in binding; unseen ones skipped).
   MatX3 displacement(const MarkerFrame& points) const;
+  // With every point seen: G (#V by #points) such that D = G R moves each bound point by
+  // exactly its row of R (#points by 3) and the rest of the mesh smoothly, decaying away.
+  Eigen::MatrixXd exact_basis() const;
 
 private:
   using SpMat = Eigen::SparseMatrix<double>;
