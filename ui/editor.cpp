@@ -562,6 +562,16 @@ int run_editor(const EditorOptions& o) {
         update_pose(s);
       }
       draw_panels(s);
+      // Handles past the training range get a ring as well as their colour (colour-blind safe).
+      if (s.model && !(s.person.show && s.person.scan) && !s.show_capture) {
+        const Extrapolation ex = extrapolation(*s.model, s.d);
+        ImDrawList* dl = ImGui::GetBackgroundDrawList();
+        for (int k = 0; k < s.model->num_controls(); ++k) {
+          double px, py;
+          if (ex.per_control_mm[k] > 0.5 && project(g, handle_position(s, k), px, py))
+            dl->AddCircle(ImVec2(static_cast<float>(px), static_cast<float>(py)), 11.0f, IM_COL32(235, 30, 30, 255), 24, 2.5f);
+        }
+      }
       ImGui::Render();
 
       // The viewport: the posed model (or the capture frame, or the placeholder face).

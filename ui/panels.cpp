@@ -53,8 +53,10 @@ void pose_panel(EditorState& s) {
   if (ImGui::Checkbox("Soft limits", &s.soft_limits)) update_pose(s);
   if (s.soft_limits) ImGui::SliderFloat("margin (mm)", &s.soft_margin_mm, 0.0f, 10.0f);
   const Extrapolation ex = extrapolation(m, s.d);
-  ImGui::Text("Distance to the nearest training frame: %.2f mm/control", ex.nearest_frame_mm);
-  if (ex.outside) ImGui::TextColored(ImVec4(1, 0.4f, 0.3f, 1), "Outside the training range: the model extrapolates (red handles)");
+  ImGui::TextWrapped("Distance to the nearest training frame: %.2f mm per control", ex.nearest_frame_mm);
+  if (ex.outside)
+    ImGui::TextWrapped("! Outside the training range: the model continues its learned motion and the skin follows the handles "
+                       "(ringed in red)");
   if (ImGui::BeginTable("controls", 2)) {
     ImGui::TableSetupColumn("control", ImGuiTableColumnFlags_WidthStretch);
     ImGui::TableSetupColumn("range", ImGuiTableColumnFlags_WidthFixed, 90.0f);

@@ -7,10 +7,13 @@
 
 namespace facerig::ui {
 
+// Group colours: no red or orange, which mean "outside the training range" (drawn with
+// an outline as well), and apart for the common colour-blindnesses (after Okabe and Ito,
+// plus lighter and darker steps of its blues and greens).
 Eigen::Vector3f group_color(int g) {
-  static const Eigen::Vector3f palette[] = {{0.90f, 0.30f, 0.25f}, {0.95f, 0.60f, 0.15f}, {0.95f, 0.90f, 0.20f},
-                                            {0.45f, 0.80f, 0.30f}, {0.20f, 0.75f, 0.70f}, {0.25f, 0.50f, 0.95f},
-                                            {0.60f, 0.40f, 0.90f}, {0.90f, 0.40f, 0.75f}, {0.55f, 0.35f, 0.20f}};
+  static const Eigen::Vector3f palette[] = {{0.00f, 0.45f, 0.70f}, {0.34f, 0.71f, 0.91f}, {0.00f, 0.62f, 0.45f},
+                                            {0.94f, 0.89f, 0.26f}, {0.80f, 0.60f, 0.70f}, {0.55f, 0.40f, 0.85f},
+                                            {0.60f, 0.85f, 0.55f}, {0.10f, 0.25f, 0.55f}, {0.55f, 0.45f, 0.35f}};
   return palette[((g % 9) + 9) % 9];
 }
 
