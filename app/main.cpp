@@ -1,4 +1,5 @@
 // facerig: the command line and, with no arguments, the editor.
+#include <clocale>
 #include <cstdio>
 #include <string>
 #include <vector>
@@ -20,6 +21,10 @@ static void print_usage() {
 }
 
 int main(int argc, char** argv) {
+  // Numbers in every file are written and read with '.' decimals whatever the user's
+  // locale (a library that calls setlocale must not turn 0.5 into 0,5).
+  std::setlocale(LC_ALL, "");
+  std::setlocale(LC_NUMERIC, "C");
   std::vector<std::string> args(argv + 1, argv + argc);
   if (!args.empty() && (args[0] == "--help" || args[0] == "-h" || args[0] == "help")) {
     if (args.size() > 1) args = {args[1], "--help"};

@@ -6,6 +6,7 @@
 #include "core/face/face_model.h"
 #include "core/io/mesh_io.h"
 #include "core/model/regressor.h"
+#include "core/model/posing.h"
 #include "core/model/rig.h"
 #include "core/model/smo.h"
 #include "core/search/search.h"
@@ -253,6 +254,42 @@ TEST_F(ModelFile, TheSkinFollowsEveryHandleInAndPastTheRange) {
   const MatX3 got = model_->bound_points(p.V) - rest;
   for (int c = 0; c < model_->num_controls(); ++c)
     EXPECT_LE((got.row(c).transpose() - p.d.segment<3>(3 * c)).norm(), model_->marker_noise_mm + 1e-6);
+}
+
+// Pose documents: a round trip keeps everything; bad keyframe times and values are
+// refused naming the field; an absurd span is refused by the export, not allocated.
+TEST_F(ModelFile, PoseDocumentsRoundTripAndRefuseBadTimes) {
+  TempDir t;
+  PoseDocument doc;
+  doc.controls = control_names(*model_);
+  const VectorXd d = model_->train_inputs.row(4).transpose();
+  doc.current = d;
+  doc.poses.push_back({"smile-ish", 0.5 * d});
+  doc.keys = {{0.0, VectorXd::Zero(d.size())}, {1.5, d}};
+  save_pose_document(t / "p.json", doc);
+  const PoseDocument r = load_pose_document(t / "p.json", *model_);
+  EXPECT_TRUE(assert_near(r.current, d, 1e-12));
+  ASSERT_EQ(r.keys.size(), 2u);
+  EXPECT_DOUBLE_EQ(r.keys[1].time, 1.5);
+  EXPECT_TRUE(assert_near(sample_timeline(r.keys, 0.75), 0.5 * d, 1e-9));  // halfway
+  std::string text = read_text(t / "p.json");
+  const auto at = text.find("1.5");
+  ASSERT_NE(at, std::string::npos);
+  for (const char* bad : {"-2", "1e12"}) {
+    std::string b = text;
+    b.replace(at, 3, bad);
+    write_text(t / "bad.json", b);
+    EXPECT_TRUE(throws_error([&] { load_pose_document(t / "bad.json", *model_); }, {"bad.json", "keyframes[1].time"})) << bad;
+  }
+  std::string s = text;
+  s.replace(at, 3, "\"soon\"");
+  write_text(t / "str.json", s);
+  EXPECT_TRUE(throws_error([&] { load_pose_document(t / "str.json", *model_); }, {"str.json", "keyframes[1].time", "not a number"}));
+  std::vector<Keyframe> far = {{0.0, d}, {3599.0, d}};
+  EXPECT_TRUE(throws_error([&] { export_timeline_gltf(t / "far.glb", *model_, far, 240); }, {"far.glb", "GB"}));
+  EXPECT_FALSE(std::filesystem::exists(t / "far.glb"));
+  far[1].time = 1e9;
+  EXPECT_TRUE(throws_error([&] { export_timeline_gltf(t / "huge.glb", *model_, far, 30); }, {"huge.glb", "at most an hour"}));
 }
 
 // The base mesh is the face at rest: controls at rest give it exactly.

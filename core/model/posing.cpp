@@ -107,15 +107,35 @@ PoseDocument load_pose_document(const fs::path& p, const RigModel& m) {
   if (doc.controls != control_names(m)) throw Error(file, "controls", "the poses are for other control points than this model's");
   const size_t n = 3 * m.controls.size();
   auto vec = [&](const json& a, const std::string& field) {
-    const auto v = a.get<std::vector<double>>();
+    if (!a.is_array()) throw Error(file, field, "expected an array of " + std::to_string(n) + " numbers");
+    std::vector<double> v;
+    for (const auto& x : a) {
+      if (!x.is_number()) throw Error(file, field, "expected numbers, found " + std::string(x.type_name()));
+      v.push_back(x.get<double>());
+    }
     if (v.size() != n) throw Error(file, field, "expected " + std::to_string(n) + " numbers");
     for (double x : v)
       if (!std::isfinite(x)) throw Error(file, field, "non-finite value");
     return VectorXd(Eigen::Map<const VectorXd>(v.data(), v.size()));
   };
-  doc.current = j.contains("current") ? vec(j["current"], "current") : VectorXd::Zero(n);
-  for (const auto& pj : j.value("poses", json::array())) doc.poses.push_back({pj.value("name", ""), vec(pj["d"], "poses")});
-  for (const auto& kj : j.value("keyframes", json::array())) doc.keys.push_back({kj.value("time", 0.0), vec(kj["d"], "keyframes")});
+  try {
+    doc.current = j.contains("current") ? vec(j["current"], "current") : VectorXd::Zero(n);
+    for (const auto& pj : j.value("poses", json::array())) doc.poses.push_back({pj.value("name", ""), vec(pj.value("d", json()), "poses")});
+    int k = 0;
+    for (const auto& kj : j.value("keyframes", json::array())) {
+      const std::string field = "keyframes[" + std::to_string(k++) + "]";
+      const json t = kj.value("time", json());
+      if (!t.is_number()) throw Error(file, field + ".time", "missing or not a number");
+      const double time = t.get<double>();
+      // A timeline is seconds to minutes long; an hour is the limit (an absurd time would
+      // ask the glTF export for billions of frames).
+      if (!std::isfinite(time) || time < 0 || time > kMaxTimelineSeconds)
+        throw Error(file, field + ".time", "must be between 0 and " + std::to_string(static_cast<int>(kMaxTimelineSeconds)) + " seconds");
+      doc.keys.push_back({time, vec(kj.value("d", json()), field + ".d")});
+    }
+  } catch (const json::exception& e) {
+    throw Error(file, "", std::string("unexpected JSON structure: ") + e.what());
+  }
   std::sort(doc.keys.begin(), doc.keys.end(), [](const Keyframe& a, const Keyframe& b) { return a.time < b.time; });
   return doc;
 }
@@ -188,7 +208,15 @@ void export_pose(const fs::path& p, const RigModel& m, const MatX3& V, const std
 void export_timeline_gltf(const fs::path& p, const RigModel& m, const std::vector<Keyframe>& keys, int per_second) {
   if (keys.size() < 2) throw Error(p.string(), "timeline", "the timeline needs at least two keyframes");
   const double t0 = keys.front().time, t1 = keys.back().time;
+  if (!(t1 - t0 <= kMaxTimelineSeconds) || per_second < 1 || per_second > 240)
+    throw Error(p.string(), "timeline", "keyframes span " + std::to_string(t1 - t0) + " s at " + std::to_string(per_second) +
+                                            " samples a second: at most an hour, 1 to 240 a second");
   const int n = std::max(2, static_cast<int>(std::ceil((t1 - t0) * per_second)) + 1);
+  // Every sample is a morph target of the whole mesh: hold the file to about a gigabyte.
+  const double bytes = 12.0 * n * m.base.num_vertices();
+  if (bytes > 1e9)
+    throw Error(p.string(), "timeline", "would write " + std::to_string(n) + " frames (" + std::to_string(static_cast<int>(bytes / 1e9)) +
+                                            " GB): fewer samples a second or a shorter timeline");
   Mesh out;
   out.V = m.base.V * 1e-3;
   out.F = m.base.F;

@@ -65,6 +65,8 @@ std::filesystem::path default_sample_model_path();  // $XDG_CACHE_HOME/facerig o
 // OBJ and PLY in mm, saying so in a comment. model_name and pose: free text for the file.
 void export_pose(const std::filesystem::path& p, const RigModel& m, const MatX3& V, const std::string& model_name = "",
                  const std::string& pose = "");
+inline constexpr double kMaxTimelineSeconds = 3600;  // keyframe times: 0 to an hour
+
 // The timeline as a glTF animation: `samples` frames as morph targets of the base mesh
 // (metres) with weights animated in time, one target at full weight per sample.
 void export_timeline_gltf(const std::filesystem::path& p, const RigModel& m, const std::vector<Keyframe>& keys,
