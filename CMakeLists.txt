@@ -16,6 +16,19 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 option(FACERIG_BUILD_TESTS "Build the GoogleTest suite" ${PROJECT_IS_TOP_LEVEL})
 option(FACERIG_BUILD_BENCH "Build the benchmarks in bench/" ${PROJECT_IS_TOP_LEVEL})
+option(FACERIG_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(FACERIG_FUZZ "Build libFuzzer targets for every reader (clang; implies the sanitizers)" OFF)
+
+if(FACERIG_SANITIZE OR FACERIG_FUZZ)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+if(FACERIG_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "facerig: FACERIG_FUZZ needs clang (cmake -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_C_COMPILER=clang)")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 
 # Warnings for our own targets only; library headers come in as SYSTEM.
 add_library(facerig_warnings INTERFACE)

@@ -42,3 +42,23 @@ add_test(NAME cli.fit_base_meshmonk COMMAND sh -c "rm -rf fit_base_out && $<TARG
 set_tests_properties(cli.fit_base_meshmonk PROPERTIES PASS_REGULAR_EXPRESSION "base: +9409 vertices.*sequences: 0")
 add_test(NAME cli.fit_base_bad_landmarks COMMAND facerig fit-base ${CMAKE_CURRENT_SOURCE_DIR}/data/meshmonk/DemoFace_10K.obj --landmarks ${CMAKE_CURRENT_SOURCE_DIR}/data/meshmonk/LICENSE --out never_written)
 set_tests_properties(cli.fit_base_bad_landmarks PROPERTIES WILL_FAIL TRUE)
+
+# Fuzz targets for every reader: replayed over the seed corpus on every test run (any
+# compiler), and with FACERIG_FUZZ=ON (clang) also built as libFuzzer binaries
+# fuzz_TARGET: `build/tests/fuzz_ply tests/fuzz/corpus/ply -max_total_time=600`.
+add_library(facerig_fuzz_targets STATIC fuzz/targets.cpp)
+target_link_libraries(facerig_fuzz_targets PUBLIC facerig_core PRIVATE facerig_warnings)
+target_include_directories(facerig_fuzz_targets PUBLIC ${PROJECT_SOURCE_DIR})
+add_executable(facerig_fuzz_replay fuzz/replay_main.cpp)
+target_link_libraries(facerig_fuzz_replay PRIVATE facerig_fuzz_targets facerig_warnings)
+set(FACERIG_FUZZ_TARGETS ply obj glb gltf markers layout session model poses)
+foreach(t ${FACERIG_FUZZ_TARGETS})
+  add_test(NAME fuzz.replay_${t} COMMAND facerig_fuzz_replay ${t} ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/${t})
+  set_tests_properties(fuzz.replay_${t} PROPERTIES PASS_REGULAR_EXPRESSION " 0 findings")
+  if(FACERIG_FUZZ)
+    add_executable(fuzz_${t} fuzz/fuzz_main.cpp)
+    target_compile_definitions(fuzz_${t} PRIVATE FACERIG_FUZZ_TARGET="${t}")
+    target_link_libraries(fuzz_${t} PRIVATE facerig_fuzz_targets)
+    target_link_options(fuzz_${t} PRIVATE -fsanitize=fuzzer)
+  endif()
+endforeach()
