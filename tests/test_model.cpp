@@ -1,6 +1,9 @@
 // The face deformation model: regressors, the model file, the control-point search and
 // the evaluation's error measure.
+#include <csignal>
 #include <random>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include "core/eval/evaluate.h"
 #include "core/face/face_model.h"
@@ -290,6 +293,34 @@ TEST_F(ModelFile, PoseDocumentsRoundTripAndRefuseBadTimes) {
   EXPECT_FALSE(std::filesystem::exists(t / "far.glb"));
   far[1].time = 1e9;
   EXPECT_TRUE(throws_error([&] { export_timeline_gltf(t / "huge.glb", *model_, far, 30); }, {"huge.glb", "at most an hour"}));
+}
+
+// Nothing lost: a writer killed with SIGKILL in the middle of saving leaves the previous
+// model intact (temporary file in the same folder, flushed, renamed).
+TEST_F(ModelFile, AWriterKilledMidSaveLeavesTheLastGoodFile) {
+  TempDir t;
+  const auto path = t / "m.facerig";
+  save_model(path, *model_);
+  const VectorXd d = model_->train_inputs.row(2).transpose();
+  const MatX3 expect = model_->pose(d);
+  for (int round = 0; round < 6; ++round) {
+    const pid_t pid = ::fork();
+    ASSERT_GE(pid, 0);
+    if (pid == 0) {
+      for (;;) save_model(path, *model_);  // killed somewhere in here
+    }
+    ::usleep(30000 + 37000 * round);
+    ::kill(pid, SIGKILL);
+    int status = 0;
+    ::waitpid(pid, &status, 0);
+    ASSERT_TRUE(WIFSIGNALED(status));
+    const RigModel r = load_model(path);  // never half a file
+    EXPECT_TRUE(assert_near(r.pose(d), expect, 1e-9));
+  }
+  // A killed writer leaves at most its own temporary file, never under the final name,
+  // and the next save is unaffected by it.
+  save_model(path, *model_);
+  EXPECT_NO_THROW(load_model(path));
 }
 
 // The base mesh is the face at rest: controls at rest give it exactly.

@@ -1,3 +1,6 @@
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <fstream>
 #include <sstream>
 #include <unistd.h>
@@ -34,6 +37,12 @@ void write_file_atomically(const std::filesystem::path& path, const std::string&
       fs::remove(tmp, ec);
       throw Error(path.string(), "", "write failed (disk full?)");
     }
+  }
+  // On the disk before the rename, so that a crash of the machine, not only of facerig,
+  // leaves the old file or the new one.
+  if (const int fd = ::open(tmp.c_str(), O_RDONLY); fd >= 0) {
+    ::fsync(fd);
+    ::close(fd);
   }
   fs::rename(tmp, path, ec);
   if (ec) {
