@@ -43,14 +43,21 @@ TEST(Gui, EditorPosesTheSampleModelByDraggingAHandle) {
              "keyframe 1.5\n"
              "export " + out("pose.glb") + "\n"
              "export-timeline " + out("timeline.glb") + "\n"
+             "key ctrl+z\n"
+             "wait 2\n"
+             "grab lip_corner_L\n"
+             "drag 160 -110\n"
+             "wait 2\n"
+             "dump " + out("far.ply") + "\n"
+             "save-poses " + out("far.json") + "\n"
              "quit\n");
   const std::string cmd = env + facerig_exe().string() + " edit --size 1280x800 --script " + out("script.txt");
   ASSERT_EQ(run(cmd), 0) << cmd;
-  ASSERT_TRUE(std::filesystem::exists(t / "cache/facerig/sample-v1.facerig"));  // trained and cached
+  ASSERT_TRUE(std::filesystem::exists(t / "cache/facerig/sample-v2.facerig"));  // trained and cached
 
   const Mesh before = read_mesh(t / "before.ply"), after = read_mesh(t / "after.ply"), undone = read_mesh(t / "undone.ply");
   ASSERT_EQ(before.num_vertices(), after.num_vertices());
-  const RigModel model = load_model(t / "cache/facerig/sample-v1.facerig");
+  const RigModel model = load_model(t / "cache/facerig/sample-v2.facerig");
   int lc = -1;
   for (int k = 0; k < model.num_controls(); ++k)
     if (model.layout.markers[model.controls[k]].name == "lip_corner_L") lc = k;
@@ -78,6 +85,21 @@ TEST(Gui, EditorPosesTheSampleModelByDraggingAHandle) {
   std::printf("moved near the handle %.2f mm, at the back %.3f mm (max %.3f)\n", near / n_near, back / n_back, back_max);
   EXPECT_LT(back_max, 1.0);
   EXPECT_TRUE(assert_near(undone.V, before.V, 1e-9));  // Ctrl+Z took the drag back
+
+  // A drag far past the training range: the face keeps going and the skin point bound to
+  // each handle stays on it (the mirrored partner's too).
+  const Mesh far = read_mesh(t / "far.ply");
+  const Eigen::VectorXd d = load_pose_document(t / "far.json", model).current;
+  Eigen::VectorXd lo, hi;
+  model.control_ranges(lo, hi);
+  const double range = (hi.segment<3>(3 * lc) - lo.segment<3>(3 * lc)).norm(), dragged = d.segment<3>(3 * lc).norm();
+  EXPECT_GT(dragged, range) << "the drag should go past the training range";
+  const MatX3 rest = model.bound_points(model.base.V), bound = model.bound_points(far.V);
+  double worst = 0;
+  for (int k = 0; k < model.num_controls(); ++k)
+    worst = std::max(worst, (bound.row(k) - rest.row(k) - d.segment<3>(3 * k).transpose()).norm());
+  std::printf("dragged %.1f mm (training range %.1f mm): the skin is at most %.4f mm from its handle\n", dragged, range, worst);
+  EXPECT_LT(worst, 0.1);
 
   // The exported glTF passes the Khronos validator and reads back (in metres).
   const std::string validate = "node " + std::string(FACERIG_TEST_SOURCE_DIR) + "/tools/validate-gltf.js " + out("pose.glb") + " " + out("timeline.glb");

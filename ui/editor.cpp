@@ -405,6 +405,13 @@ void step_script(Script& sc, EditorState& s, const ViewGeometry& g, const std::f
   else if (cmd == "keyframe") { double t; ls >> t; s.keys.push_back({t, s.d}); std::sort(s.keys.begin(), s.keys.end(), [](auto& a, auto& b) { return a.time < b.time; }); }
   else if (cmd == "export-timeline") { ls >> arg; export_timeline_gltf(arg, *s.model, s.keys); }
   else if (cmd == "screenshot") { ls >> arg; screenshot(arg); }
+  else if (cmd == "save-poses") {  // the current pose as a pose document
+    ls >> arg;
+    PoseDocument doc;
+    doc.controls = control_names(*s.model);
+    doc.current = s.d;
+    save_pose_document(arg, doc);
+  }
   else if (cmd == "person-open") { ls >> arg; open_person_scan(s, arg); sc.wait = 2; }
   else if (cmd == "person-landmarks") { ls >> arg; load_person_landmarks(s, arg); }
   else if (cmd == "person-remove") { ls >> arg; remove_person_landmark(s, arg); }

@@ -153,9 +153,9 @@ std::vector<NamedPose> training_presets(const RigModel& m) {
 }
 
 fs::path default_sample_model_path() {
-  if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x) return fs::path(x) / "facerig" / "sample-v1.facerig";
-  if (const char* h = std::getenv("HOME"); h && *h) return fs::path(h) / ".cache" / "facerig" / "sample-v1.facerig";
-  return fs::temp_directory_path() / "facerig" / "sample-v1.facerig";
+  if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x) return fs::path(x) / "facerig" / "sample-v2.facerig";
+  if (const char* h = std::getenv("HOME"); h && *h) return fs::path(h) / ".cache" / "facerig" / "sample-v2.facerig";
+  return fs::temp_directory_path() / "facerig" / "sample-v2.facerig";
 }
 
 RigModel build_sample_model(const fs::path& assets, const fs::path& path, const std::function<void(double, const std::string&)>& progress) {
