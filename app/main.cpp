@@ -30,7 +30,7 @@ int main(int argc, char** argv) {
     if (args.size() > 1) args = {args[1], "--help"};
     else { print_usage(); return 0; }
   }
-  if (!args.empty() && args[0] == "--version") { std::printf("facerig 0.1.0\n"); return 0; }
+  if (!args.empty() && args[0] == "--version") { std::printf("facerig %s\n", FACERIG_VERSION); return 0; }
   const std::string name = args.empty() ? "edit" : args[0];
   if (!args.empty()) args.erase(args.begin());
   for (const auto& v : cli::verbs()) {

@@ -27,6 +27,8 @@ gtest_discover_tests(facerig_tests DISCOVERY_TIMEOUT 60)
 # The command line, end to end.
 add_test(NAME cli.help COMMAND facerig --help)
 set_tests_properties(cli.help PROPERTIES PASS_REGULAR_EXPRESSION "verbs:.*info.*make-sample")
+add_test(NAME cli.version COMMAND facerig --version)
+set_tests_properties(cli.version PROPERTIES PASS_REGULAR_EXPRESSION "^facerig ${PROJECT_VERSION}\n$")
 add_test(NAME cli.info_layout COMMAND facerig info ${FACERIG_ASSET_DIR}/layout.json)
 set_tests_properties(cli.info_layout PROPERTIES PASS_REGULAR_EXPRESSION "29 candidates in 9 groups, 3 reference, 171 dense")
 add_test(NAME cli.info_face COMMAND facerig info ${FACERIG_ASSET_DIR}/ict-face/face.glb)
