@@ -11,6 +11,7 @@
 #include "core/io/session.h"
 #include "core/model/posing.h"
 #include "core/model/rig.h"
+#include "tests/test_mesh.h"
 
 namespace facerig::fuzz {
 namespace fs = std::filesystem;
@@ -33,22 +34,7 @@ Layout tiny_layout() {
   return L;
 }
 
-Mesh tiny_grid() {
-  Mesh m;
-  const int n = 5;
-  m.V.resize(n * n, 3);
-  for (int i = 0; i < n; ++i)
-    for (int j = 0; j < n; ++j) m.V.row(i * n + j) << 10.0 * j, 10.0 * i, 0.5 * ((i * 7 + j * 3) % 5);
-  m.F.resize(2 * (n - 1) * (n - 1), 3);
-  int f = 0;
-  for (int i = 0; i + 1 < n; ++i)
-    for (int j = 0; j + 1 < n; ++j) {
-      const int a = i * n + j;
-      m.F.row(f++) << a, a + 1, a + n + 1;
-      m.F.row(f++) << a, a + n + 1, a + n;
-    }
-  return m;
-}
+Mesh tiny_grid() { return test::grid_mesh(5, 10.0); }
 
 // A tiny trained model (linear, on made-up displacements) for the pose files.
 const RigModel& tiny_model() {
