@@ -75,9 +75,15 @@ void validate_layout(const Layout& layout, const std::string& file) {
     throw Error(file, "markers", "at least 3 reference markers are needed for rigid alignment");
 }
 
-Layout read_layout(const std::filesystem::path& path) {
-  const std::string file = path.string();
-  const json j = parse_json_file(path);
+Layout read_layout(const std::filesystem::path& path) { return parse_layout(read_file_bytes(path), path.string()); }
+
+Layout parse_layout(const std::string& text, const std::string& file) {
+  json j;
+  try {
+    j = json::parse(text);
+  } catch (const json::parse_error& e) {
+    throw Error(file, "", std::string("invalid JSON: ") + e.what());
+  }
   if (!j.is_object()) throw Error(file, "", "not a JSON object");
   if (!j.contains("format") || j["format"] != "facerig-layout") throw Error(file, "format", "must be \"facerig-layout\"");
   if (!j.contains("version") || !j["version"].is_number_integer()) throw Error(file, "version", "missing or not an integer");
@@ -130,7 +136,9 @@ Layout read_layout(const std::filesystem::path& path) {
   return layout;
 }
 
-void write_layout(const std::filesystem::path& path, const Layout& layout) {
+void write_layout(const std::filesystem::path& path, const Layout& layout) { write_file_atomically(path, layout_json(layout)); }
+
+std::string layout_json(const Layout& layout) {
   json j;
   j["format"] = "facerig-layout";
   j["version"] = kLayoutFormatVersion;
@@ -146,7 +154,7 @@ void write_layout(const std::filesystem::path& path, const Layout& layout) {
     for (int i : g.markers) jg["markers"].push_back(layout.markers[i].name);
     j["groups"].push_back(jg);
   }
-  write_file_atomically(path, j.dump(2) + "\n");
+  return j.dump(2) + "\n";
 }
 
 // ===== marker CSV

@@ -43,6 +43,9 @@ struct Layout {
 
 Layout read_layout(const std::filesystem::path& path);
 void write_layout(const std::filesystem::path& path, const Layout& layout);
+// The same from and to text (a layout inside another file); file names the source in errors.
+Layout parse_layout(const std::string& text, const std::string& file);
+std::string layout_json(const Layout& layout);
 // Throws Error(file) unless every candidate is in exactly one group, names are unique and
 // there are at least 3 reference markers.
 void validate_layout(const Layout& layout, const std::string& file);

@@ -1,5 +1,6 @@
 #include "core/model/rig.h"
 
+#include <array>
 #include <chrono>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -297,16 +298,16 @@ namespace {
 const char kMagic[12] = {'F', 'A', 'C', 'E', 'R', 'I', 'G', '\x01', 'M', 'O', 'D', 'L'};
 
 uint32_t crc32(const char* data, size_t n) {
-  static uint32_t table[256];
-  static bool init = false;
-  if (!init) {
+  // Built once, thread-safely (a function-local static), however many threads save.
+  static const std::array<uint32_t, 256> table = [] {
+    std::array<uint32_t, 256> t{};
     for (uint32_t i = 0; i < 256; ++i) {
       uint32_t c = i;
       for (int k = 0; k < 8; ++k) c = c & 1 ? 0xEDB88320u ^ (c >> 1) : c >> 1;
-      table[i] = c;
+      t[i] = c;
     }
-    init = true;
-  }
+    return t;
+  }();
   uint32_t c = 0xFFFFFFFFu;
   for (size_t i = 0; i < n; ++i) c = table[(c ^ static_cast<unsigned char>(data[i])) & 0xFF] ^ (c >> 8);
   return c ^ 0xFFFFFFFFu;
@@ -349,10 +350,7 @@ void save_model(const fs::path& path, const RigModel& m) {
   w.put_matrix(m.base.F.cast<double>());
   w.put_matrix(m.base_markers.P);
   // The layout as its own JSON file would be, for the editor's names and groups.
-  const fs::path tmp = fs::temp_directory_path() / ("facerig_layout_" + std::to_string(::getpid()) + ".json");
-  write_layout(tmp, m.layout);
-  w.put_string(read_file_bytes(tmp));
-  fs::remove(tmp);
+  w.put_string(layout_json(m.layout));
   Eigen::VectorXd ctrl(m.controls.size());
   for (size_t k = 0; k < m.controls.size(); ++k) ctrl[k] = m.controls[k];
   w.put_matrix(ctrl);
@@ -399,16 +397,11 @@ RigModel load_model(const fs::path& path) {
   m.base.V = r.get_matrix();
   m.base.F = r.get_matrix().cast<int>();
   m.base_markers.P = r.get_matrix();
-  const std::string layout_json = r.get_string();
-  const fs::path tmp = fs::temp_directory_path() / ("facerig_layout_r" + std::to_string(::getpid()) + ".json");
-  write_file_atomically(tmp, layout_json);
   try {
-    m.layout = read_layout(tmp);
+    m.layout = parse_layout(r.get_string(), file);
   } catch (const Error& e) {
-    fs::remove(tmp);
     throw Error(file, "layout", e.reason());
   }
-  fs::remove(tmp);
   m.base_markers.seen.assign(m.base_markers.P.rows(), 1);
   const Eigen::VectorXd ctrl = r.get_matrix().col(0);
   for (Eigen::Index k = 0; k < ctrl.size(); ++k) m.controls.push_back(static_cast<int>(ctrl[k]));
