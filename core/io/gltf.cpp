@@ -207,9 +207,12 @@ Mesh read_gltf(const std::filesystem::path& path) {
       if (prim.indices >= 0) {
         const auto idx = read_accessor(model, prim.indices, 1, file, where + ".indices");
         if (idx.size() % 3) throw Error(file, where + ".indices", "count is not a multiple of 3");
-        for (double i : idx) F.push_back(static_cast<int>(i) + static_cast<int>(offset));
+        // Checked before any cast: an index past the vertices (or past int) is refused.
         for (double i : idx)
-          if (i >= p.size() / 3) throw Error(file, where + ".indices", "index " + std::to_string(static_cast<long>(i)) + " out of range (" + std::to_string(p.size() / 3) + " vertices)");
+          if (!(i >= 0) || i >= static_cast<double>(p.size() / 3))
+            throw Error(file, where + ".indices", "index " + std::to_string(static_cast<long long>(std::min(i, 9e18))) + " out of range (" +
+                                                      std::to_string(p.size() / 3) + " vertices)");
+        for (double i : idx) F.push_back(static_cast<int>(i) + static_cast<int>(offset));
       } else {
         for (size_t i = 0; i < p.size() / 3; ++i) F.push_back(static_cast<int>(offset + i));
       }

@@ -78,6 +78,15 @@ public:
     return 0;
   }
 
+  // A list's length: a whole number, not negative, and no more entries than bytes left
+  // (a float length of 1e30 must be refused, not cast).
+  long read_count(Type t, const std::string& where) {
+    const double n = read(t, where);
+    if (!(n >= 0) || n != std::floor(n) || n > static_cast<double>(remaining()) + 1)
+      throw Error(file_, where, "bad list length " + std::to_string(n));
+    return static_cast<long>(n);
+  }
+
   size_t remaining() const { return d_.size() - pos_; }
 
   // What is left after the last element: must be nothing (binary) or whitespace (ascii).
@@ -229,8 +238,8 @@ Mesh read_ply(const std::filesystem::path& path) {
         for (size_t k = 0; k < e.props.size(); ++k) {
           const auto& p = e.props[k];
           if (p.is_list) {
-            const double n = body.read(p.count_type, where);
-            for (long j = 0; j < static_cast<long>(n); ++j) body.read(p.type, where);
+            const long n = body.read_count(p.count_type, where);
+            for (long j = 0; j < n; ++j) body.read(p.type, where);
             row[k] = 0;
           } else {
             row[k] = body.read(p.type, where);
@@ -250,10 +259,10 @@ Mesh read_ply(const std::filesystem::path& path) {
         for (size_t k = 0; k < e.props.size(); ++k) {
           const auto& p = e.props[k];
           if (!p.is_list) { body.read(p.type, where); continue; }
-          const double n = body.read(p.count_type, where);
-          if (n < 0 || n > 1e6 || n != std::floor(n)) throw Error(file, where, "bad list length");
+          const long n = body.read_count(p.count_type, where);
+          if (n > 1000000) throw Error(file, where, "bad list length");
           poly.clear();
-          for (long j = 0; j < static_cast<long>(n); ++j) {
+          for (long j = 0; j < n; ++j) {
             const double v = body.read(p.type, where);
             if (static_cast<int>(k) == il) {
               if (v != std::floor(v) || v < -2147483648.0 || v > 2147483647.0) throw Error(file, where, "vertex index is not an integer");
@@ -273,8 +282,8 @@ Mesh read_ply(const std::filesystem::path& path) {
         for (const auto& p : e.props) {
           const std::string where = e.name + " " + std::to_string(r);
           if (p.is_list) {
-            const double n = body.read(p.count_type, where);
-            for (long j = 0; j < static_cast<long>(n); ++j) body.read(p.type, where);
+            const long n = body.read_count(p.count_type, where);
+            for (long j = 0; j < n; ++j) body.read(p.type, where);
           } else {
             body.read(p.type, where);
           }
