@@ -75,7 +75,7 @@ std::vector<double> read_accessor(const tinygltf::Model& m, int index, int want_
     read_view(m, a.sparse.values.bufferView, a.sparse.values.byteOffset, n, ncomp, a.componentType, a.normalized, 0,
               val.data(), file, where + " sparse values");
     for (size_t k = 0; k < n; ++k) {
-      if (idx[k] < 0 || idx[k] >= a.count) throw Error(file, where, "sparse index out of range");
+      if (!(idx[k] >= 0) || idx[k] >= static_cast<double>(a.count)) throw Error(file, where, "sparse index out of range");
       for (int c = 0; c < ncomp; ++c) out[static_cast<size_t>(idx[k]) * ncomp + c] = val[k * ncomp + c];
     }
   }
@@ -209,9 +209,11 @@ Mesh read_gltf(const std::filesystem::path& path) {
         if (idx.size() % 3) throw Error(file, where + ".indices", "count is not a multiple of 3");
         // Checked before any cast: an index past the vertices (or past int) is refused.
         for (double i : idx)
-          if (!(i >= 0) || i >= static_cast<double>(p.size() / 3))
-            throw Error(file, where + ".indices", "index " + std::to_string(static_cast<long long>(std::min(i, 9e18))) + " out of range (" +
-                                                      std::to_string(p.size() / 3) + " vertices)");
+          if (!(i >= 0) || i >= static_cast<double>(p.size() / 3)) {
+            char buf[48];
+            std::snprintf(buf, sizeof buf, "%.0f", i);  // as stored: also NaN or past int
+            throw Error(file, where + ".indices", std::string("index ") + buf + " out of range (" + std::to_string(p.size() / 3) + " vertices)");
+          }
         for (double i : idx) F.push_back(static_cast<int>(i) + static_cast<int>(offset));
       } else {
         for (size_t i = 0; i < p.size() / 3; ++i) F.push_back(static_cast<int>(offset + i));
