@@ -50,7 +50,7 @@ public:
     if (r > (1u << 28) || c > (1u << 28) || (r && c > (end_ - pos_) / 8 / r + 1)) throw Error(file_, "payload", "matrix size is corrupt");
     need(r * c * 8);
     Eigen::MatrixXd m(r, c);
-    if (r * c) std::memcpy(m.data(), b_.data() + pos_, r * c * 8);  // an empty matrix has no data pointer
+    if (r && c) std::memcpy(m.data(), b_.data() + pos_, r * c * 8);  // an empty matrix has no data pointer
     pos_ += r * c * 8;
     return m;
   }
