@@ -378,6 +378,32 @@ std::unique_ptr<Regressor> make_regressor(Method m, const Hyper& h) {
   return r;
 }
 
+namespace {
+
+// Fold f's training and test rows; unusable when it leaves fewer than 3 training frames
+// or tests none.
+struct FoldSplit {
+  std::vector<int> test;
+  MatrixXd Xtr, Ytr, Xte, Yte;
+  bool usable = false;
+};
+FoldSplit split_fold(const MatrixXd& X, const MatrixXd& Y, const std::vector<int>& fold, int f) {
+  FoldSplit sp;
+  std::vector<int> tr;
+  for (size_t i = 0; i < fold.size(); ++i) (fold[i] == f ? sp.test : tr).push_back(static_cast<int>(i));
+  sp.usable = tr.size() >= 3 && !sp.test.empty();
+  if (!sp.usable) return sp;
+  sp.Xtr.resize(tr.size(), X.cols());
+  sp.Ytr.resize(tr.size(), Y.cols());
+  sp.Xte.resize(sp.test.size(), X.cols());
+  sp.Yte.resize(sp.test.size(), Y.cols());
+  for (size_t i = 0; i < tr.size(); ++i) { sp.Xtr.row(i) = X.row(tr[i]); sp.Ytr.row(i) = Y.row(tr[i]); }
+  for (size_t i = 0; i < sp.test.size(); ++i) { sp.Xte.row(i) = X.row(sp.test[i]); sp.Yte.row(i) = Y.row(sp.test[i]); }
+  return sp;
+}
+
+}  // namespace
+
 CvResult choose_hyperparameters(Method m, const MatrixXd& X, const MatrixXd& Y, const std::vector<int>& fold, const Hyper& start,
                                 int threads) {
   const int nf = fold.empty() ? 0 : *std::max_element(fold.begin(), fold.end()) + 1;
@@ -403,15 +429,11 @@ CvResult choose_hyperparameters(Method m, const MatrixXd& X, const MatrixXd& Y, 
   if (cv_method == Method::SvrFast || cv_method == Method::Krr) {
     std::vector<double> sq(grid.size(), 0.0);
     for (int f = 0; f < nf; ++f) {
-      std::vector<int> tr, te;
-      for (size_t i = 0; i < fold.size(); ++i) (fold[i] == f ? te : tr).push_back(static_cast<int>(i));
-      if (tr.size() < 3 || te.empty()) continue;
-      MatrixXd Xtr(tr.size(), X.cols()), Ytr(tr.size(), Y.cols()), Xte(te.size(), X.cols()), Yte(te.size(), Y.cols());
-      for (size_t i = 0; i < tr.size(); ++i) { Xtr.row(i) = X.row(tr[i]); Ytr.row(i) = Y.row(tr[i]); }
-      for (size_t i = 0; i < te.size(); ++i) { Xte.row(i) = X.row(te[i]); Yte.row(i) = Y.row(te[i]); }
+      const FoldSplit sp = split_fold(X, Y, fold, f);
+      if (!sp.usable) continue;
       auto r = make_regressor(cv_method, grid.front());
       r->threads = threads > 0 ? threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-      const auto e = static_cast<KernelModel&>(*r).grid_squared_errors(Xtr, Ytr, Xte, Yte, grid);
+      const auto e = static_cast<KernelModel&>(*r).grid_squared_errors(sp.Xtr, sp.Ytr, sp.Xte, sp.Yte, grid);
       for (size_t g = 0; g < grid.size(); ++g) sq[g] += e[g];
     }
     for (size_t g = 0; g < grid.size(); ++g) {
@@ -434,17 +456,13 @@ MatrixXd out_of_fold_predictions(Method m, const Hyper& h, const MatrixXd& X, co
   // A frame whose fold leaves fewer than 3 training frames is predicted by the mean.
   MatrixXd pred = Y.colwise().mean().replicate(Y.rows(), 1);
   for (int f = 0; f < nf; ++f) {
-    std::vector<int> tr, te;
-    for (size_t i = 0; i < fold.size(); ++i) (fold[i] == f ? te : tr).push_back(static_cast<int>(i));
-    if (tr.size() < 3 || te.empty()) continue;
-    MatrixXd Xtr(tr.size(), X.cols()), Ytr(tr.size(), Y.cols()), Xte(te.size(), X.cols());
-    for (size_t i = 0; i < tr.size(); ++i) { Xtr.row(i) = X.row(tr[i]); Ytr.row(i) = Y.row(tr[i]); }
-    for (size_t i = 0; i < te.size(); ++i) Xte.row(i) = X.row(te[i]);
+    const FoldSplit sp = split_fold(X, Y, fold, f);
+    if (!sp.usable) continue;
     auto r = make_regressor(m, h);
     r->threads = threads > 0 ? threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-    r->fit(Xtr, Ytr);
-    const MatrixXd P = r->predict_all(Xte);
-    for (size_t i = 0; i < te.size(); ++i) pred.row(te[i]) = P.row(i);
+    r->fit(sp.Xtr, sp.Ytr);
+    const MatrixXd P = r->predict_all(sp.Xte);
+    for (size_t i = 0; i < sp.test.size(); ++i) pred.row(sp.test[i]) = P.row(i);
   }
   return pred;
 }

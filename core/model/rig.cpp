@@ -253,8 +253,7 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
     const int k = std::max(2, o.cv_blocks);
     for (size_t i = 0; i < ts.frames.size(); ++i) {
       const auto [si, fi] = ts.frames[i];
-      const int n = static_cast<int>(s.sequences[si].frames.size());
-      cv_fold[i] = std::min(k - 1, fi * k / std::max(1, n));
+      cv_fold[i] = time_block(fi, static_cast<int>(s.sequences[si].frames.size()), k);
     }
   }
   const int folds = cv_fold.empty() ? 0 : *std::max_element(cv_fold.begin(), cv_fold.end()) + 1;

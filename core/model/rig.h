@@ -1,6 +1,7 @@
 // The per-person face deformation model M (paper sections 2, 4.2, 5.3): training data
 // from a session, training, posing, and the model file.
 #pragma once
+#include <algorithm>
 #include <filesystem>
 #include <functional>
 #include <memory>
@@ -37,6 +38,10 @@ struct TrainingSet {
   int dropped_missing = 0;              // frames dropped for a missing control marker
   int dropped_unregistered = 0;         // frames without a registration (or truth)
 };
+
+// The stretch of time (0..blocks-1) a frame falls in: frame f of a sequence of n frames.
+// Cross validation inside training and the control search both fold by it.
+inline int time_block(int f, int n, int blocks) { return std::min(blocks - 1, f * blocks / std::max(1, n)); }
 
 // Control markers of the named groups, in layout order. Throws Error for unknown groups.
 std::vector<int> controls_from_groups(const Layout& layout, const std::vector<std::string>& groups);

@@ -79,8 +79,7 @@ SearchResult search_controls(const Session& s, const SearchOptions& o, const std
     splits.resize(k);
     for (Eigen::Index i = 0; i < ts.X.rows(); ++i) {
       const auto [si, fi] = ts.frames[i];
-      const int n = static_cast<int>(s.sequences[si].frames.size());
-      const int b = std::min(k - 1, fi * k / std::max(1, n));
+      const int b = time_block(fi, static_cast<int>(s.sequences[si].frames.size()), k);
       for (int f = 0; f < k; ++f) {
         if (f == b) splits[f].test.push_back(static_cast<int>(i));
         else if (ts.dense.row(i).allFinite()) splits[f].train.push_back(static_cast<int>(i));
