@@ -152,6 +152,8 @@ int run_register(const Args& a) {
   const SessionRegisterReport r = register_session(s, o, [](int d, int t) { progress("register frames", d, t); });
   const std::string report = o.shards > 1 ? "report-" + std::to_string(o.shard + 1) + "-of-" + std::to_string(o.shards) + ".csv" : "report.csv";
   std::fprintf(stderr, "%s", describe_register_report(r).c_str());
+  if (r.redone > 0)
+    std::fprintf(stderr, "%d frame(s) finished earlier with other options were registered again with these\n", r.redone);
   std::fprintf(stderr, "registered %d frame(s), kept %d finished earlier, %d refused; report: %s\n", r.done, r.kept, r.failed,
                (s.dir / "registered" / report).string().c_str());
   if (!r.trusted_markers.empty()) std::fprintf(stderr, "alignment trusted %zu rigid markers\n", r.trusted_markers.size());
@@ -175,9 +177,9 @@ int run_register_eval(const Args& a) {
     std::string csv = "sequence,frame,label,align_mm,align_refs_mm,covered_mean_mm,covered_p95_mm,all_mean_mm,unseen_mean_mm,flipped\n";
     for (const auto& f : ev.frames) {
       char buf[256];
-      std::snprintf(buf, sizeof buf, ",%d,\"%s\",%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%d\n", f.frame, f.label.c_str(), f.align_error_mm,
-                    f.align_error_refs_mm, f.covered_mean_mm, f.covered_p95_mm, f.all_mean_mm, f.unseen_mean_mm, f.flipped_triangles);
-      csv += f.sequence + buf;
+      std::snprintf(buf, sizeof buf, ",%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%d\n", f.align_error_mm, f.align_error_refs_mm, f.covered_mean_mm,
+                    f.covered_p95_mm, f.all_mean_mm, f.unseen_mean_mm, f.flipped_triangles);
+      csv += f.sequence + "," + std::to_string(f.frame) + ",\"" + f.label + "\"" + buf;
     }
     write_file_atomically(a.get("out"), csv);
   }
@@ -510,7 +512,8 @@ const std::vector<Verb>& verbs() {
        "rejection of outliers, boundaries and normal disagreement; markers as constraints; a\n"
        "membrane regulariser relaxed coarse to fine). Writes SESSION/registered/SEQ/NNNN.ply (base\n"
        "vertex order, base frame) and NNNN.json (rigid motion, trusted markers, residuals), and\n"
-       "SESSION/registered/report.csv. Finished frames are kept: an interrupted run resumes.\n"
+       "SESSION/registered/report.csv. Finished frames are kept: an interrupted run resumes; a\n"
+       "frame finished with other options (alignment, stiffness, ...) is registered again.\n"
        "Nothing is assumed about where the scanner was. Every frame that can be aligned is kept;\n"
        "one that deserves a look is flagged (high-marker-residual, no-marker-alignment,\n"
        "scan-unconfirmed, low-scan-agreement, few-rigid-markers, low-coverage). A frame is\n"

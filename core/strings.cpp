@@ -1,6 +1,8 @@
 #include "core/strings.h"
 
 #include <charconv>
+#include <clocale>
+#include <locale.h>
 
 namespace facerig {
 
@@ -32,6 +34,15 @@ bool parse_double(const std::string& s, double& v) {
 bool parse_int(const std::string& s, int& v) {
   auto [p, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
   return !s.empty() && ec == std::errc() && p == s.data() + s.size();
+}
+
+CNumbersInThisThread::CNumbersInThisThread() {
+  static const locale_t c = ::newlocale(LC_ALL_MASK, "C", locale_t(nullptr));
+  previous_ = c ? ::uselocale(c) : nullptr;
+}
+
+CNumbersInThisThread::~CNumbersInThisThread() {
+  if (previous_) ::uselocale(static_cast<locale_t>(previous_));
 }
 
 }  // namespace facerig

@@ -14,4 +14,19 @@ std::string trim(const std::string& s);
 bool parse_double(const std::string& s, double& v);
 bool parse_int(const std::string& s, int& v);
 
+// While it lives, this thread formats and reads numbers the C way ('.' decimals, no digit
+// grouping) whatever locale the process is in (POSIX uselocale): every text writer holds
+// one, so a host program's or a user's LC_NUMERIC never changes a file. C++ streams that
+// write files take std::locale::classic() instead (imbue).
+class CNumbersInThisThread {
+public:
+  CNumbersInThisThread();
+  ~CNumbersInThisThread();
+  CNumbersInThisThread(const CNumbersInThisThread&) = delete;
+  CNumbersInThisThread& operator=(const CNumbersInThisThread&) = delete;
+
+private:
+  void* previous_;
+};
+
 }  // namespace facerig

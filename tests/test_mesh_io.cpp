@@ -348,3 +348,80 @@ TEST_F(BadMesh, NotANumber) {
   write_text(t / "x.obj", "v 0 zero 0\n");
   EXPECT_TRUE(throws_error([&] { read_mesh(t / "x.obj"); }, {"x.obj", "line 1", "'zero' is not a number"}));
 }
+
+// A .gltf whose one buffer (three float positions) is read from `uri`.
+std::string external_gltf(const std::string& uri) {
+  return R"({"asset":{"version":"2.0"},"buffers":[{"byteLength":36,"uri":")" + uri +
+         R"("}],"bufferViews":[{"buffer":0,"byteLength":36}],"accessors":[{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3"}],)"
+         R"("meshes":[{"primitives":[{"attributes":{"POSITION":0},"mode":0}]}],"nodes":[{"mesh":0}],"scenes":[{"nodes":[0]}]})";
+}
+
+// Buffer URIs reach only files in the glTF's own folder, and nothing in them is expanded
+// (the cases of other glTF loaders' security reports: `..`, absolute paths, `~`, `$VAR`,
+// backticks, percent-encoded dots, a symbolic link out of the folder).
+TEST(HostileFiles, GltfBufferUrisStayInTheFilesFolder) {
+  TempDir t;
+  const float p[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+  const std::string bin(reinterpret_cast<const char*>(p), sizeof p);
+  std::filesystem::create_directories(t / "scan" / "home");
+  write_text(t / "outside.bin", bin);
+  write_text(t / "scan" / "pos.bin", bin);
+  write_text(t / "scan" / "home" / "pos.bin", bin);
+  write_text(t / "scan" / "ok.gltf", external_gltf("pos.bin"));
+  EXPECT_EQ(read_mesh(t / "scan" / "ok.gltf").num_vertices(), 3);
+  write_text(t / "scan" / "sub.gltf", external_gltf("home/pos.bin"));
+  EXPECT_EQ(read_mesh(t / "scan" / "sub.gltf").num_vertices(), 3);
+
+  auto refused = [&](const std::string& name, const std::string& uri, std::vector<std::string> words) {
+    write_text(t / "scan" / name, external_gltf(uri));
+    words.insert(words.begin(), name);
+    EXPECT_TRUE(throws_error([&] { read_mesh(t / "scan" / name); }, words)) << uri;
+  };
+  const std::vector<std::string> outside = {"outside the file's folder"};
+  refused("up.gltf", "../outside.bin", outside);
+  refused("abs.gltf", (t / "outside.bin").string(), outside);
+  refused("pct.gltf", "%2E%2E/outside.bin", outside);
+  std::filesystem::create_symlink(t / "outside.bin", t / "scan" / "link.bin");
+  refused("link.gltf", "link.bin", outside);
+
+  // `~` and `$VAR` would name scan/home/pos.bin if expanded; they are file names.
+  const std::string home = (t / "scan" / "home").string();
+  setenv("FACERIG_URI_TEST", home.c_str(), 1);
+  const char* old_home = std::getenv("HOME");
+  const std::string saved_home = old_home ? old_home : "";
+  setenv("HOME", home.c_str(), 1);
+  refused("tilde.gltf", "~/pos.bin", {"not found"});
+  refused("var.gltf", "$FACERIG_URI_TEST/pos.bin", {"not found"});
+  refused("brace.gltf", "${FACERIG_URI_TEST}/pos.bin", {"not found"});
+  setenv("HOME", saved_home.c_str(), 1);
+  // Backticks run nothing.
+  refused("tick.gltf", "`touch " + (t / "ran").string() + "`pos.bin", {"not found"});
+  EXPECT_FALSE(std::filesystem::exists(t / "ran"));
+
+  // The working directory is not searched either.
+  const auto cwd = std::filesystem::current_path();
+  std::filesystem::current_path(t.path());
+  refused("cwd.gltf", "outside.bin", {});
+  std::filesystem::current_path(cwd);
+}
+
+// Clean-up after a killed save removes facerig's own temporaries of dead processes on this
+// host, and nothing else: not a user's file with "tmp" in its name, not a temporary that a
+// running process (another shard) is writing, not one from another host.
+TEST(NothingLost, StaleTemporaryCleanupTouchesOnlyItsOwnFiles) {
+  TempDir t;
+  const auto own = temporary_path_for(t / "0001.ply");  // this process: alive
+  const std::string name = own.filename().string();
+  const std::string host_pid = name.substr(name.find(".facerig-tmp-") + 13);
+  const std::string host = host_pid.substr(0, host_pid.rfind('-'));
+  const std::string dead = ".0002.ply.facerig-tmp-" + host + "-999999999";
+  for (const std::string& f : std::vector<std::string>{name, dead, "notes.tmp", ".0003.ply.tmp123",
+                                                        ".0004.ply.facerig-tmp-otherhost-999999999"})
+    write_text(t / f, "x");
+  EXPECT_EQ(remove_stale_temporaries(t.path()), 1);
+  EXPECT_FALSE(std::filesystem::exists(t / dead));
+  EXPECT_TRUE(std::filesystem::exists(own));
+  EXPECT_TRUE(std::filesystem::exists(t / "notes.tmp"));
+  EXPECT_TRUE(std::filesystem::exists(t / ".0003.ply.tmp123"));
+  EXPECT_TRUE(std::filesystem::exists(t / ".0004.ply.facerig-tmp-otherhost-999999999"));
+}

@@ -323,6 +323,32 @@ TEST_F(ModelFile, AWriterKilledMidSaveLeavesTheLastGoodFile) {
   EXPECT_NO_THROW(load_model(path));
 }
 
+// A comma-decimal locale changes neither the model file nor the pose document, and both
+// read back in it.
+TEST_F(ModelFile, ACommaDecimalLocaleChangesNoFile) {
+  TempDir t;
+  PoseDocument doc;
+  doc.controls = control_names(*model_);
+  const VectorXd d = model_->train_inputs.row(4).transpose() / 3.0;
+  doc.current = d;
+  doc.poses.push_back({"third", d});
+  doc.keys = {{0.0, VectorXd::Zero(d.size())}, {1.25, d}};
+  save_model(t / "c.facerig", *model_);
+  save_pose_document(t / "c.json", doc);
+  {
+    CommaLocale de;
+    ASSERT_TRUE(de.ok) << "the de_DE.UTF-8 locale is missing (scripts/install-deps.sh generates it)";
+    save_model(t / "de.facerig", *model_);
+    save_pose_document(t / "de.json", doc);
+    EXPECT_TRUE(assert_near(load_model(t / "de.facerig").pose(d), model_->pose(d), 1e-12));
+    const PoseDocument r = load_pose_document(t / "de.json", *model_);
+    EXPECT_TRUE(assert_near(r.current, d, 1e-12));
+    EXPECT_DOUBLE_EQ(r.keys[1].time, 1.25);
+  }
+  EXPECT_TRUE(read_text(t / "c.facerig") == read_text(t / "de.facerig"));
+  EXPECT_EQ(read_text(t / "c.json"), read_text(t / "de.json"));
+}
+
 // The base mesh is the face at rest: controls at rest give it exactly.
 TEST_F(ModelFile, ControlsAtRestGiveTheBase) {
   ASSERT_TRUE(model_->anchored_at_rest);

@@ -310,7 +310,7 @@ TEST(Register, AKilledRunResumes) {
   EXPECT_EQ(rep.failed, 0);
   for (int f = 0; f < 6; ++f) EXPECT_NO_THROW(load_registered(s, s.sequences[0].name, f));
   for (const auto& e : std::filesystem::directory_iterator(t / "registered" / s.sequences[0].name))
-    EXPECT_EQ(e.path().filename().string().find(".tmp"), std::string::npos) << e.path();
+    EXPECT_EQ(e.path().filename().string().find("facerig-tmp"), std::string::npos) << e.path();
 }
 
 // Nothing may depend on where the scanner was: the same capture written in another frame
@@ -494,4 +494,33 @@ TEST(Parallel, AnErrorOnAWorkerComesBackAsTheError) {
   std::mutex mu;
   parallel_for(50, 3, [&](int k) { std::lock_guard<std::mutex> l(mu); sum += k; });
   EXPECT_EQ(sum, 49 * 50 / 2);
+}
+
+// A resumed run never mixes frames registered with other options into its own: those are
+// registered again, and come out as a fresh run with the new options gives them.
+TEST(Register, AResumedRunWithOtherOptionsRedoesItsFrames) {
+  TempDir t;
+  make_session(t / "a", 3, {"pucker"});
+  const Session s = read_session(t / "a");
+  SessionRegisterOptions first;
+  first.frames = "0-1";
+  EXPECT_EQ(register_session(s, first).done, 2);
+  SessionRegisterOptions stiffer;
+  stiffer.fit.stiffness = {60, 25, 12, 9, 6};
+  const SessionRegisterReport r = register_session(s, stiffer);
+  EXPECT_EQ(r.kept, 0);
+  EXPECT_EQ(r.done, 3);
+  EXPECT_EQ(r.redone, 2);
+  EXPECT_EQ(register_session(s, stiffer).kept, 3);  // same options: kept
+  // The same frames registered from scratch with the new options.
+  std::filesystem::copy(t / "a", t / "b", std::filesystem::copy_options::recursive);
+  std::filesystem::remove_all(t / "b" / "registered");
+  const Session b = read_session(t / "b");
+  EXPECT_EQ(register_session(b, stiffer).done, 3);
+  for (int f = 0; f < 3; ++f)
+    EXPECT_TRUE(assert_near(load_registered(s, s.sequences[0].name, f).V, load_registered(b, b.sequences[0].name, f).V, 1e-9)) << f;
+  // The alignment mode counts too.
+  SessionRegisterOptions refs = stiffer;
+  refs.align.mode = AlignMode::References;
+  EXPECT_EQ(register_session(s, refs).redone, 3);
 }

@@ -1,3 +1,5 @@
+#include <map>
+
 #include <nlohmann/json.hpp>
 
 #include "core/io/mesh_io.h"
@@ -226,4 +228,108 @@ TEST_F(BadSession, BaseMarkersMustBeComplete) {
   const Session s = read_session(t.path());
   write_text(t / "base_markers.csv", "name,x,y,z\nref_a,0,0,0\nref_b,1,0,1\nref_c,2,3,2\n");
   EXPECT_TRUE(throws_error([&] { load_base_markers(s); }, {"base_markers.csv", "lip_corner_R", "every layout marker"}));
+}
+
+// ===== text encodings and locales
+
+namespace {
+
+// Every text file a session holds, with its bytes.
+std::map<std::string, std::string> text_files(const std::filesystem::path& dir) {
+  std::map<std::string, std::string> out;
+  for (const auto& e : std::filesystem::recursive_directory_iterator(dir))
+    if (e.is_regular_file()) out[std::filesystem::relative(e.path(), dir).string()] = read_text(e.path());
+  return out;
+}
+
+}  // namespace
+
+// A UTF-8 byte-order mark (what Windows editors put first) is ignored by every text reader.
+TEST(TextFiles, AByteOrderMarkIsIgnoredByEveryTextReader) {
+  TempDir t;
+  make_session(t.path(), "cm");
+  const std::string bom = "\xEF\xBB\xBF";
+  const Session plain = read_session(t.path());
+  const MarkerFrame m0 = load_markers(plain, plain.sequences[0].frames[0]);
+  Mesh tri;
+  tri.V = grid_mesh().V;
+  tri.F = grid_mesh().F;
+  MeshWriteOptions ascii;
+  ascii.binary = false;
+  write_mesh(t / "a.ply", tri, ascii);
+  write_mesh(t / "a.obj", tri);
+  const std::vector<std::string> files = {"session.json", "layout.json", plain.sequences[0].frames[0].markers, "a.ply", "a.obj"};
+  for (const auto& f : files) write_text(t / f, bom + read_text(t / f));
+  const Session s = read_session(t.path());
+  EXPECT_EQ(s.layout.markers.size(), plain.layout.markers.size());
+  EXPECT_EQ(s.sequences[0].frames.size(), 2u);
+  const MarkerFrame m = load_markers(s, s.sequences[0].frames[0]);
+  EXPECT_EQ(m.count_seen(), m0.count_seen());
+  EXPECT_TRUE(assert_near(m.P, m0.P, 1e-12));
+  for (const char* f : {"a.ply", "a.obj"}) {
+    const Mesh r = read_mesh(t / f);
+    EXPECT_EQ(r.num_vertices(), tri.num_vertices()) << f;  // the first vertex is not lost
+    EXPECT_TRUE(assert_near(r.V, tri.V, 1e-5)) << f;
+  }
+}
+
+// In a comma-decimal locale (LC_NUMERIC=de_DE.UTF-8, as a host program or a user's
+// setlocale leaves it), every writer writes the same bytes and every reader reads them.
+TEST(TextFiles, ACommaDecimalLocaleChangesNoFile) {
+  TempDir c_dir, de_dir;
+  make_session(c_dir.path(), "cm");
+  Mesh m = grid_mesh();
+  m.V *= 1.0 / 3.0;  // digits after the point
+  MeshWriteOptions ascii;
+  ascii.binary = false;
+  auto write_meshes = [&](const std::filesystem::path& d) {
+    write_mesh(d / "m.ply", m, ascii);
+    write_mesh(d / "m.obj", m);
+    write_mesh(d / "m.glb", m);
+  };
+  write_meshes(c_dir.path());
+  const auto expect = text_files(c_dir.path());
+  {
+    CommaLocale de;
+    ASSERT_TRUE(de.ok) << "the de_DE.UTF-8 locale is missing (scripts/install-deps.sh generates it)";
+    char buf[16];
+    std::snprintf(buf, sizeof buf, "%.1f", 0.5);
+    ASSERT_STREQ(buf, "0,5");  // the locale is in force
+    make_session(de_dir.path(), "cm");
+    write_meshes(de_dir.path());
+    const Session s = read_session(de_dir.path());
+    EXPECT_DOUBLE_EQ(s.to_mm(), 10.0);
+    EXPECT_TRUE(assert_near(load_base_mesh(s).V, grid_mesh().V, 1e-5));
+    const MarkerFrame mk = load_markers(s, s.sequences[0].frames[1]);
+    EXPECT_EQ(mk.count_seen(), 5);
+    for (const char* f : {"m.ply", "m.obj", "m.glb"}) EXPECT_TRUE(assert_near(read_mesh(de_dir / f).V, m.V, 1e-5)) << f;
+    EXPECT_TRUE(assert_near(*s.sequences[0].frames[1].rigid, *read_session(c_dir.path()).sequences[0].frames[1].rigid, 1e-12));
+  }
+  const auto got = text_files(de_dir.path());
+  ASSERT_EQ(got.size(), expect.size());
+  for (const auto& [name, bytes] : expect) EXPECT_TRUE(got.at(name) == bytes) << name << " differs in the comma locale";
+}
+
+// Very long names (a 64 KiB marker name, a 1 MiB comment line, a file name past the
+// system's limit) are read, or refused with a message naming the file: never a crash.
+TEST(TextFiles, VeryLongNames) {
+  TempDir t;
+  Layout l = small_layout();
+  const std::string longname(65536, 'm');
+  l.markers[5].name = longname;
+  write_layout(t / "layout.json", l);
+  const Layout r = read_layout(t / "layout.json");
+  EXPECT_EQ(r.markers[5].name, longname);
+  MarkerFrame f = MarkerFrame::unseen(6);
+  f.P.row(5) << 1, 2, 3;
+  f.seen[5] = 1;
+  write_markers(t / "m.csv", r, f);
+  EXPECT_TRUE(assert_near(read_markers(t / "m.csv", r).P.row(5), f.P.row(5), 1e-9));
+  write_text(t / "c.obj", "# " + std::string(1 << 20, 'c') + "\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
+  EXPECT_EQ(read_mesh(t / "c.obj").num_vertices(), 3);
+  write_text(t / "p.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float " + std::string(1 << 16, 'x') +
+                              "\nproperty float y\nproperty float z\nend_header\n0 0 0\n");
+  EXPECT_TRUE(throws_error([&] { read_mesh(t / "p.ply"); }, {"p.ply"}));  // no x: named in the message
+  const std::string too_long = std::string(300, 'n') + ".ply";
+  EXPECT_TRUE(throws_error([&] { write_mesh(t / too_long, grid_mesh()); }, {"file name too long"}));
 }

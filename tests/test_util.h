@@ -3,8 +3,10 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Core>
+#include <clocale>
 #include <filesystem>
 #include <fstream>
+#include <locale>
 #include <random>
 #include <string>
 
@@ -78,7 +80,7 @@ template <typename A, typename B>
 
 // Expects `fn` to throw facerig::Error whose message contains every one of `parts`.
 template <typename Fn>
-::testing::AssertionResult throws_error(Fn&& fn, std::initializer_list<std::string> parts) {
+::testing::AssertionResult throws_error(Fn&& fn, const std::vector<std::string>& parts) {
   try {
     fn();
   } catch (const Error& e) {
@@ -92,5 +94,26 @@ template <typename Fn>
   return ::testing::AssertionFailure() << "did not throw";
 }
 
+
+// Sets the C and C++ global locales to a comma-decimal one for the scope (de_DE.UTF-8,
+// which scripts/install-deps.sh generates), and back.
+struct CommaLocale {
+  std::locale old_cpp;
+  std::string old_c;
+  bool ok = false;
+  CommaLocale() {
+    old_c = std::setlocale(LC_ALL, nullptr);
+    try {
+      std::locale::global(std::locale("de_DE.UTF-8"));
+      ok = std::setlocale(LC_ALL, "de_DE.UTF-8") != nullptr;
+    } catch (const std::runtime_error&) {
+      ok = false;
+    }
+  }
+  ~CommaLocale() {
+    std::locale::global(old_cpp);
+    std::setlocale(LC_ALL, old_c.c_str());
+  }
+};
 
 }  // namespace facerig::test

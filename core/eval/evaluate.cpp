@@ -1,6 +1,7 @@
 #include "core/eval/evaluate.h"
 
 #include <cmath>
+#include <locale>
 #include <map>
 #include <sstream>
 
@@ -276,6 +277,7 @@ EvalReport evaluate_cross_validation(const Session& s, const EvalOptions& o, con
 
 std::string eval_csv(const EvalReport& r) {
   std::ostringstream o;
+  o.imbue(std::locale::classic());
   o << "sequence,frame,label,model_scan_median_mm,biharmonic_scan_median_mm,no_motion_scan_median_mm,"
        "model_truth_mean_mm,model_truth_median_mm,model_truth_p95_mm,biharmonic_truth_mean_mm,no_motion_truth_mean_mm\n";
   for (const auto& f : r.frames)
@@ -287,6 +289,7 @@ std::string eval_csv(const EvalReport& r) {
 
 std::string eval_labels_csv(const EvalReport& r) {
   std::ostringstream o;
+  o.imbue(std::locale::classic());
   o << "label,frames,model_scan_median_mm,biharmonic_scan_median_mm,no_motion_scan_median_mm,model_truth_mean_mm,"
        "model_truth_median_mm,model_truth_p95_mm,biharmonic_truth_mean_mm,no_motion_truth_mean_mm\n";
   auto row = [&](const EvalSummary& s) {
@@ -302,6 +305,7 @@ std::string eval_labels_csv(const EvalReport& r) {
 
 std::string eval_regions_csv(const EvalReport& r) {
   std::ostringstream o;
+  o.imbue(std::locale::classic());
   o << "region,vertices,model_truth_mean_mm,biharmonic_truth_mean_mm,no_motion_truth_mean_mm\n";
   for (const auto& g : r.per_region)
     o << "\"" << g.name << "\"," << g.vertices << "," << g.model_mm << "," << g.biharmonic_mm << "," << g.no_motion_mm << "\n";

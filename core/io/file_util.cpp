@@ -1,9 +1,11 @@
 #include <fcntl.h>
+#include <signal.h>
 #include <unistd.h>
 
+#include <cerrno>
+#include <cstring>
 #include <fstream>
 #include <sstream>
-#include <unistd.h>
 
 #include "core/error.h"
 #include "core/io/mesh_io.h"
@@ -22,15 +24,70 @@ std::string read_file_bytes(const std::filesystem::path& path) {
   return std::move(ss).str();
 }
 
+std::string read_text_file(const std::filesystem::path& path) {
+  std::string s = read_file_bytes(path);
+  if (s.size() >= 3 && s.compare(0, 3, "\xEF\xBB\xBF") == 0) s.erase(0, 3);
+  return s;
+}
+
+namespace {
+
+const char kTmpTag[] = ".facerig-tmp-";
+
+const std::string& host_name() {
+  static const std::string h = [] {
+    char b[256] = {};
+    if (::gethostname(b, sizeof b - 1) != 0 || !b[0]) return std::string("host");
+    std::string s(b);
+    for (char& c : s)
+      if (c == '-' || c == '/') c = '_';
+    return s;
+  }();
+  return h;
+}
+
+}  // namespace
+
+std::filesystem::path temporary_path_for(const std::filesystem::path& path) {
+  const std::filesystem::path dir = path.has_parent_path() ? path.parent_path() : std::filesystem::path(".");
+  return dir / ("." + path.filename().string() + kTmpTag + host_name() + "-" + std::to_string(::getpid()));
+}
+
+int remove_stale_temporaries(const std::filesystem::path& dir) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  int removed = 0;
+  if (!fs::is_directory(dir, ec)) return 0;
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    const std::string n = e.path().filename().string();
+    const size_t at = n.rfind(kTmpTag);
+    if (n.empty() || n[0] != '.' || at == std::string::npos) continue;
+    const std::string tail = n.substr(at + sizeof kTmpTag - 1);  // HOST-PID
+    const size_t dash = tail.rfind('-');
+    if (dash == std::string::npos || tail.substr(0, dash) != host_name()) continue;
+    const std::string pid_text = tail.substr(dash + 1);
+    if (pid_text.empty() || pid_text.find_first_not_of("0123456789") != std::string::npos || pid_text.size() > 9) continue;
+    const pid_t pid = static_cast<pid_t>(std::stol(pid_text));
+    if (::kill(pid, 0) == 0 || errno != ESRCH) continue;  // still running (or not ours to ask)
+    if (e.is_regular_file(ec) && fs::remove(e.path(), ec)) ++removed;
+  }
+  return removed;
+}
+
 void write_file_atomically(const std::filesystem::path& path, const std::string& bytes) {
   namespace fs = std::filesystem;
   const fs::path dir = path.has_parent_path() ? path.parent_path() : fs::path(".");
   std::error_code ec;
   fs::create_directories(dir, ec);
-  const fs::path tmp = dir / ("." + path.filename().string() + ".tmp" + std::to_string(::getpid()));
+  const fs::path tmp = temporary_path_for(path);
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw Error(path.string(), "", "cannot be opened for writing");
+    if (!out) {
+      const int e = errno;
+      throw Error(path.string(), "", std::string("cannot be opened for writing (") +
+                                         (e == ENAMETOOLONG || path.filename().string().size() > 200 ? "file name too long"
+                                                                                                      : std::strerror(e)) + ")");
+    }
     out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
     out.flush();
     if (!out) {

@@ -2,6 +2,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <sstream>
 #include <tiny_gltf.h>
 
@@ -14,6 +15,56 @@ namespace {
 // Images are never needed: skip decoding them.
 bool ignore_image(tinygltf::Image*, const int, std::string*, std::string*, int, int, const unsigned char*, int, void*) {
   return true;
+}
+
+// Buffers a .gltf names by URI are read only from the file's own folder: a URI that leads
+// out of it (`..`, an absolute path, a symbolic link elsewhere) is refused, and nothing in
+// a URI is expanded (`~`, `$VAR` and backticks are plain characters of a file name).
+// tinygltf also looks in the working directory; that lookup is refused the same way.
+struct ConfinedFs {
+  std::filesystem::path folder;   // canonical
+  std::vector<std::string> refused;
+};
+
+bool inside(const ConfinedFs& fs, const std::string& p) {
+  std::error_code ec;
+  const auto c = std::filesystem::weakly_canonical(std::filesystem::absolute(p), ec);
+  if (ec) return false;
+  auto f = fs.folder.begin();
+  auto q = c.begin();
+  for (; f != fs.folder.end(); ++f, ++q)
+    if (q == c.end() || *f != *q) return false;
+  return true;
+}
+
+bool confined_exists(const std::string& p, void* user) {
+  auto& fs = *static_cast<ConfinedFs*>(user);
+  // tinygltf joins the folder and the URI: an absolute URI comes as "FOLDER//abs".
+  for (const std::string& prefix : {fs.folder.string() + "/", std::string("./")})
+    if (p.size() > prefix.size() && p.compare(0, prefix.size(), prefix) == 0 && p[prefix.size()] == '/') {
+      fs.refused.push_back(p.substr(prefix.size()));
+      return false;
+    }
+  if (!inside(fs, p)) {
+    if (std::filesystem::exists(p)) fs.refused.push_back(p);
+    return false;
+  }
+  return std::filesystem::is_regular_file(p);
+}
+
+std::string unexpanded(const std::string& p, void*) { return p; }
+
+bool confined_read(std::vector<unsigned char>* out, std::string* err, const std::string& p, void* user) {
+  if (!inside(*static_cast<ConfinedFs*>(user), p)) {
+    if (err) *err = "outside the file's folder";
+    return false;
+  }
+  return tinygltf::ReadWholeFile(out, err, p, nullptr);
+}
+
+bool no_write(std::string* err, const std::string&, const std::vector<unsigned char>&, void*) {
+  if (err) *err = "facerig's glTF reader writes nothing";
+  return false;
 }
 
 double read_component(const unsigned char* p, int type, bool normalized) {
@@ -162,19 +213,25 @@ bool mesh_world_matrix(const tinygltf::Model& m, Eigen::Matrix4d& world, std::st
 
 Mesh read_gltf(const std::filesystem::path& path) {
   const std::string file = path.string();
-  const std::string data = read_file_bytes(path);
+  const std::string data = read_text_file(path);
   const bool binary = data.size() >= 4 && data.compare(0, 4, "glTF") == 0;
   if (mesh_format_from_path(path) == MeshFormat::Glb && !binary) throw Error(file, "header", "not a GLB file (missing 'glTF' magic)");
   if (binary) check_glb_header(data, file);
   tinygltf::TinyGLTF loader;
   loader.SetImageLoader(ignore_image, nullptr);
+  std::error_code ec;
+  ConfinedFs confined{std::filesystem::weakly_canonical(std::filesystem::absolute(path.has_parent_path() ? path.parent_path() : "."), ec), {}};
+  loader.SetFsCallbacks({confined_exists, unexpanded, confined_read, no_write, &confined});
   tinygltf::Model model;
   std::string err, warn;
-  const std::string base_dir = path.has_parent_path() ? path.parent_path().string() : ".";
+  const std::string base_dir = confined.folder.string();
   const bool ok = binary ? loader.LoadBinaryFromMemory(&model, &err, &warn, reinterpret_cast<const unsigned char*>(data.data()),
                                                        static_cast<unsigned>(data.size()), base_dir)
                          : loader.LoadASCIIFromString(&model, &err, &warn, data.data(), static_cast<unsigned>(data.size()), base_dir);
   if (!ok) {
+    if (!confined.refused.empty())
+      throw Error(file, "buffers", "a buffer URI leads outside the file's folder (" + confined.refused.front() +
+                                       "); facerig reads only files in the folder of the glTF");
     while (!err.empty() && (err.back() == '\n' || err.back() == ' ')) err.pop_back();
     throw Error(file, "", "invalid glTF: " + (err.empty() ? std::string("unreadable") : err));
   }

@@ -1,7 +1,6 @@
 #include "core/io/landmarks.h"
 
 #include <cmath>
-#include <fstream>
 #include <sstream>
 
 #include "core/error.h"
@@ -13,14 +12,12 @@ namespace facerig {
 namespace fs = std::filesystem;
 
 std::vector<Landmark> read_landmarks(const fs::path& path) {
-  std::ifstream in(path);
-  if (!in) throw Error(path.string(), "", "cannot open the landmark file");
+  std::istringstream in(read_text_file(path));
   std::vector<Landmark> out;
   std::string line;
   int no = 0;
   while (std::getline(in, line)) {
     ++no;
-    if (no == 1 && line.size() >= 3 && static_cast<unsigned char>(line[0]) == 0xEF) line = line.substr(3);  // UTF-8 BOM
     while (!line.empty() && (line.back() == '\r' || line.back() == ' ')) line.pop_back();
     if (line.empty() || line[0] == '#') continue;
     std::vector<std::string> f;
@@ -45,6 +42,7 @@ std::vector<Landmark> read_landmarks(const fs::path& path) {
 }
 
 void write_landmarks(const fs::path& path, const std::vector<Landmark>& landmarks) {
+  const CNumbersInThisThread c_numbers;
   std::string out = "name,x,y,z\n";
   char buf[128];
   for (const auto& l : landmarks) {

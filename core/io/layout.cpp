@@ -5,6 +5,7 @@
 #include "core/error.h"
 #include "core/io/mesh_io.h"
 #include "core/io/session.h"
+#include "core/strings.h"
 
 namespace facerig {
 
@@ -39,7 +40,7 @@ std::vector<int> Layout::with_role(MarkerRole role) const {
 }
 
 json parse_json_file(const std::filesystem::path& path) {
-  const std::string text = read_file_bytes(path);
+  const std::string text = read_text_file(path);
   try {
     return json::parse(text);
   } catch (const json::parse_error& e) {
@@ -75,7 +76,7 @@ void validate_layout(const Layout& layout, const std::string& file) {
     throw Error(file, "markers", "at least 3 reference markers are needed for rigid alignment");
 }
 
-Layout read_layout(const std::filesystem::path& path) { return parse_layout(read_file_bytes(path), path.string()); }
+Layout read_layout(const std::filesystem::path& path) { return parse_layout(read_text_file(path), path.string()); }
 
 Layout parse_layout(const std::string& text, const std::string& file) {
   json j;
@@ -187,7 +188,7 @@ static std::vector<std::string> split_csv(const std::string& line) {
 
 MarkerFrame read_markers(const std::filesystem::path& path, const Layout& layout, double to_mm) {
   const std::string file = path.string();
-  const std::string text = read_file_bytes(path);
+  const std::string text = read_text_file(path);
   MarkerFrame frame = MarkerFrame::unseen(static_cast<int>(layout.markers.size()));
   std::vector<uint8_t> listed(layout.markers.size(), 0);
   size_t pos = 0;
@@ -234,13 +235,13 @@ MarkerFrame read_markers(const std::filesystem::path& path, const Layout& layout
 }
 
 void write_markers(const std::filesystem::path& path, const Layout& layout, const MarkerFrame& frame, double from_mm) {
+  const CNumbersInThisThread c_numbers;
   std::string out = "name,x,y,z\n";
   char buf[160];
   for (size_t i = 0; i < layout.markers.size(); ++i) {
     if (i < frame.seen.size() && frame.seen[i]) {
-      std::snprintf(buf, sizeof buf, "%s,%.6f,%.6f,%.6f\n", layout.markers[i].name.c_str(), frame.P(i, 0) * from_mm,
-                    frame.P(i, 1) * from_mm, frame.P(i, 2) * from_mm);
-      out += buf;
+      std::snprintf(buf, sizeof buf, ",%.6f,%.6f,%.6f\n", frame.P(i, 0) * from_mm, frame.P(i, 1) * from_mm, frame.P(i, 2) * from_mm);
+      out += layout.markers[i].name + buf;
     } else {
       out += layout.markers[i].name + ",,,\n";
     }

@@ -51,6 +51,15 @@ void validate_mesh(const Mesh& mesh, const std::filesystem::path& path);
 // Writes through a temporary file in the same folder and renames it into place, so that a
 // crash never leaves a half-written file under the final name.
 void write_file_atomically(const std::filesystem::path& path, const std::string& bytes);
+// The temporary name a save of `path` writes first: `.NAME.facerig-tmp-HOST-PID` beside it
+// (the host and process make it unique across the machines of a job array on one share).
+std::filesystem::path temporary_path_for(const std::filesystem::path& path);
+// Removes, in `dir`, the temporaries of saves that died: facerig's own names only, and
+// only those of this host whose process is gone (another run may be writing the others).
+// Returns how many it removed.
+int remove_stale_temporaries(const std::filesystem::path& dir);
 std::string read_file_bytes(const std::filesystem::path& path);
+// The bytes of a text file without a leading UTF-8 byte-order mark (Windows editors write one).
+std::string read_text_file(const std::filesystem::path& path);
 
 }  // namespace facerig

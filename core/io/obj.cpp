@@ -7,6 +7,7 @@
 
 #include "core/error.h"
 #include "core/io/mesh_io.h"
+#include "core/strings.h"
 
 namespace facerig {
 namespace {
@@ -53,7 +54,7 @@ int resolve(std::string_view t, size_t count, const char* kind, const std::strin
 
 Mesh read_obj(const std::filesystem::path& path) {
   const std::string file = path.string();
-  const std::string data = read_file_bytes(path);
+  const std::string data = read_text_file(path);
   if (data.find('\0') != std::string::npos) throw Error(file, "", "not a text OBJ file (binary data)");
   std::vector<Vec3> v, vn;
   std::vector<Eigen::Vector3i> tris;
@@ -132,6 +133,7 @@ void write_obj(const std::filesystem::path& path, const Mesh& mesh, const MeshWr
     for (std::string l; std::getline(lines, l);) out += "# " + l + "\n";
   }
   out.reserve(mesh.V.rows() * 80 + mesh.F.rows() * 40);
+  const CNumbersInThisThread c_numbers;
   char buf[128];
   for (Eigen::Index i = 0; i < mesh.V.rows(); ++i) {
     const int n = std::snprintf(buf, sizeof buf, "v %.9g %.9g %.9g\n", mesh.V(i, 0), mesh.V(i, 1), mesh.V(i, 2));

@@ -4,10 +4,12 @@
 #include <charconv>
 #include <cmath>
 #include <cstring>
+#include <locale>
 #include <sstream>
 
 #include "core/error.h"
 #include "core/io/mesh_io.h"
+#include "core/strings.h"
 
 namespace facerig {
 namespace {
@@ -136,7 +138,7 @@ int find_prop(const Element& e, std::initializer_list<const char*> names) {
 
 Mesh read_ply(const std::filesystem::path& path) {
   const std::string file = path.string();
-  const std::string data = read_file_bytes(path);
+  const std::string data = read_text_file(path);
   if (data.size() < 3 || data.compare(0, 3, "ply") != 0)
     throw Error(file, "header", "not a PLY file (missing 'ply' magic)");
 
@@ -302,7 +304,9 @@ void write_ply(const std::filesystem::path& path, const Mesh& mesh, const MeshWr
   const bool normals = opts.write_normals && (mesh.N.rows() == mesh.V.rows() || !mesh.is_point_cloud());
   const MatX3 N = !normals ? MatX3() : (mesh.N.rows() == mesh.V.rows() ? mesh.N : vertex_normals(mesh.V, mesh.F));
   const char* ptype = opts.double_precision ? "double" : "float";
+  const CNumbersInThisThread c_numbers;
   std::ostringstream h;
+  h.imbue(std::locale::classic());
   h << "ply\nformat " << (opts.binary ? "binary_little_endian" : "ascii") << " 1.0\n"
     << "comment written by facerig\n";
   {

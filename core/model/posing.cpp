@@ -97,7 +97,7 @@ PoseDocument load_pose_document(const fs::path& p, const RigModel& m) {
   const std::string file = p.string();
   json j;
   try {
-    j = json::parse(read_file_bytes(p));
+    j = json::parse(read_text_file(p));
   } catch (const json::parse_error& e) {
     throw Error(file, "", std::string("invalid JSON: ") + e.what());
   }

@@ -414,7 +414,7 @@ void write_base_session(const fs::path& dir, const FitBaseResult& fit, const Lay
     throw Error(dir.string(), "out", "exists and is not empty; fit-base writes a new session (choose another folder)");
   const fs::path parent = dir.has_parent_path() ? dir.parent_path() : fs::path(".");
   fs::create_directories(parent);
-  const fs::path tmp = parent / (dir.filename().string() + ".tmp-" + std::to_string(::getpid()));
+  const fs::path tmp = temporary_path_for(dir);  // facerig's own name: removing it touches nothing else
   fs::remove_all(tmp, ec);
   fs::create_directories(tmp);
   try {

@@ -1,9 +1,10 @@
 #include "core/register/session_register.h"
 
 #include <chrono>
+#include <locale>
 #include <mutex>
-#include <optional>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <sstream>
 #include <thread>
 
@@ -12,6 +13,7 @@
 #include "core/io/mesh_io.h"
 #include "core/parallel.h"
 #include "core/stats.h"
+#include "core/strings.h"
 
 namespace facerig {
 
@@ -348,8 +350,28 @@ FrameResult FrameRegistrar::run(const Mesh& scan_mesh, const MarkerFrame& marker
 
 namespace {
 
+// Every option that changes a frame's result, as JSON: a frame registered with other
+// options is redone on resume, never mixed with this run's frames. Threads, the frame
+// selection and sharding change nothing in a frame and are left out.
+json result_options(const SessionRegisterOptions& o) {
+  const AlignOptions& a = o.align;
+  const ScanRefineOptions& r = o.scan_refine;
+  const RegisterOptions& f = o.fit;
+  return {{"align", {a.mode == AlignMode::Robust ? "robust" : "references", a.inlier_mm, a.ransac_trials, a.tukey_c, a.min_scale_mm,
+                     a.max_residual_mm, a.seed}},
+          {"learn_rigidity", o.learn_rigidity},
+          {"refine_on_scan", o.refine_on_scan},
+          {"scan_refine", {r.iterations, r.stride, r.max_points, r.max_distance_mm, r.min_scale_mm, r.tukey_c, r.max_residual_mm,
+                           r.min_trusted_fraction}},
+          {"fit", {f.stiffness, f.max_distance_mm, f.iterations_per_level, f.marker_weight, f.rest_length_mm, f.guide_length_mm,
+                   f.marker_patch_mm, f.neighbours, f.max_normal_angle_deg, f.boundary_ratio, f.outlier_radius_mm,
+                   f.outlier_min_neighbours, f.untangle_margin, f.crop_mm}},
+          {"frame", {o.rigid_marker_mm, o.marker_scan_mm, o.agreement_flag, o.coverage_flag}}};
+}
+
 json frame_record(const Layout& layout, const SessionRegisterOptions& o, const FrameResult& fr, const AlignResult& a) {
   json j;
+  j["options"] = result_options(o);
   j["rigid"] = json::array();
   const Rigid m = fr.rigid.matrix();
   for (int q = 0; q < 12; ++q) j["rigid"].push_back(m(q / 4, q % 4));
@@ -385,6 +407,17 @@ json frame_record(const Layout& layout, const SessionRegisterOptions& o, const F
   return j;
 }
 
+// Whether the finished frame at `p` was registered with these options (a record from
+// before options were recorded was not, as far as anyone can tell).
+bool same_options(const fs::path& p, const json& options) {
+  try {
+    const json j = json::parse(read_file_bytes(p));
+    return j.contains("options") && j["options"] == options;
+  } catch (const json::exception&) {
+    return false;  // unreadable: register it again
+  }
+}
+
 void read_frame_record(const fs::path& p, FrameReport& fr) {
   json j;
   try {
@@ -414,7 +447,9 @@ std::string csv_quoted(std::string s) {
 }
 
 std::string report_csv(const SessionRegisterReport& rep) {
+  const CNumbersInThisThread c_numbers;
   std::ostringstream csv;
+  csv.imbue(std::locale::classic());
   csv << "sequence,frame,label,status,flags,align_residual_mm,trusted_markers,rigid_markers,marker_scan_mm,scan_residual_mm,"
          "trusted_scan_fraction,data_residual_mm,coverage,iterations,flipped_triangles,untangled_vertices,seconds,error\n";
   for (const auto& fr : rep.frames) {
@@ -437,6 +472,7 @@ void summarise(SessionRegisterReport& rep, const SessionRegisterOptions& o) {
   for (const auto& fr : rep.frames) {
     rep.done += fr.status == "done";
     rep.kept += fr.status == "kept";
+    rep.redone += fr.redone && fr.status == "done";
     rep.failed += fr.status == "failed";
     if (fr.status == "done" || fr.status == "kept") cov.push_back(fr.coverage);
   }
@@ -483,6 +519,7 @@ std::string frame_list(const std::vector<int>& v) {
 
 std::string describe_register_report(const SessionRegisterReport& r) {
   std::ostringstream o;
+  o.imbue(std::locale::classic());
   for (const auto& q : r.sequences) {
     o << "  " << q.sequence << ": " << q.registered << " of " << q.frames << " registered";
     if (!q.flagged.empty()) o << ", flagged " << frame_list(q.flagged);
@@ -513,26 +550,28 @@ SessionRegisterReport register_session(const Session& s, const SessionRegisterOp
   report.trusted_markers = mp.trusted;
 
   // Temporary files left by a killed run are debris: the finished files are whole.
-  std::error_code ec;
-  for (const auto& seq : s.sequences) {
-    const fs::path d = s.dir / "registered" / seq.name;
-    if (!fs::is_directory(d, ec)) continue;
-    for (const auto& e : fs::directory_iterator(d, ec))
-      if (e.path().filename().string().find(".tmp") != std::string::npos) fs::remove(e.path(), ec);
-  }
+  remove_stale_temporaries(s.dir / "registered");
+  for (const auto& seq : s.sequences) remove_stale_temporaries(s.dir / "registered" / seq.name);
 
   const FrameRegistrar registrar(base, base_markers, o);
+  const json options = result_options(o);
   std::mutex mu;
   int finished = 0;
   parallel_for(n, o.jobs, [&](int k) {
     const Job& jb = jobs[k];
+    std::error_code ec;
     const auto& seq = s.sequences[jb.seq];
     const Frame& f = seq.frames[jb.frame];
     FrameReport& fr = report.frames[k];
     try {
-      if (has_registered(s, seq.name, jb.frame)) {
+      const bool finished = has_registered(s, seq.name, jb.frame);
+      if (finished && same_options(registered_record_path(s, seq.name, jb.frame), options)) {
         read_frame_record(registered_record_path(s, seq.name, jb.frame), fr);
         fr.status = "kept";
+      } else if (finished && !fs::remove(registered_record_path(s, seq.name, jb.frame), ec)) {
+        // The old frame would stay marked finished and be mixed in with this run's.
+        throw Error(registered_record_path(s, seq.name, jb.frame).string(), "",
+                    "was registered with other options and cannot be removed to redo it");
       } else if (!mp.load_error[jb.seq][jb.frame].empty()) {
         fr.status = "failed";
         fr.error = mp.load_error[jb.seq][jb.frame];
@@ -542,6 +581,7 @@ SessionRegisterReport register_session(const Session& s, const SessionRegisterOp
         if (!in.marker_fit.ok) in.neighbour = neighbour_motion(mp, jb.seq, jb.frame);
         FrameResult r = registrar.run(load_scan(s, f), mp.markers[jb.seq][jb.frame], in, s.path(f.scan).string());
         fr = r.report;
+        fr.redone = finished;
         if (fr.status == "done") {
           Mesh out;
           out.V = r.V;

@@ -45,7 +45,8 @@ inline constexpr const char* kLowCoverage = "low-coverage";                 // f
 struct FrameReport {
   std::string sequence, label;
   int frame = 0;
-  std::string status;  // "done", "kept" (finished earlier), "failed"
+  std::string status;  // "done", "kept" (finished earlier, with the same options), "failed"
+  bool redone = false; // finished earlier with other options, registered again
   std::string error;   // why it failed
   std::vector<std::string> flags;     // see namespace flag
   std::vector<std::string> warnings;  // what the flags mean for this frame, in words
@@ -72,6 +73,7 @@ struct SequenceSummary {
 struct SessionRegisterReport {
   std::vector<FrameReport> frames;
   int done = 0, kept = 0, failed = 0;
+  int redone = 0;  // of done: finished earlier with other options (alignment, stiffness, ...)
   std::vector<std::string> trusted_markers;  // markers the learned rigidity trusts
   std::vector<SequenceSummary> sequences;
   double median_coverage = 0;
@@ -126,8 +128,9 @@ private:
 std::filesystem::path registered_mesh_path(const Session& s, const std::string& seq, int frame);
 std::filesystem::path registered_record_path(const Session& s, const std::string& seq, int frame);
 
-// Registers the selected frames. Frames already finished (record present) are kept, so an
-// interrupted run resumes; each file is written atomically. A frame that cannot be aligned
+// Registers the selected frames. Frames already finished (record present) with the same
+// options are kept, so an interrupted run resumes; one finished with other options is
+// registered again (never mixed in); each file is written atomically. A frame that cannot be aligned
 // or registered is reported with its error and the others go on. progress(done, total)
 // after each frame; cancel stops between frames. With shards > 1 the run does its share
 // of the frames and writes registered/report-K-of-N.csv; a later run over the whole

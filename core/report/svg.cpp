@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <locale>
 #include <sstream>
 
 namespace facerig {
@@ -62,6 +63,7 @@ void legend(std::ostringstream& o, const std::vector<Series>& series) {
 std::string line_chart_svg(const std::string& title, const std::string& xlabel, const std::string& ylabel,
                            const std::vector<double>& x, const std::vector<Series>& series) {
   std::ostringstream o;
+  o.imbue(std::locale::classic());
   const double ymax = nice_max(series);
   frame(o, title, xlabel, ylabel, ymax);
   const double xmin = x.empty() ? 0 : *std::min_element(x.begin(), x.end()), xmax = x.empty() ? 1 : *std::max_element(x.begin(), x.end());
@@ -85,6 +87,7 @@ std::string line_chart_svg(const std::string& title, const std::string& xlabel, 
 std::string bar_chart_svg(const std::string& title, const std::string& ylabel, const std::vector<std::string>& cats,
                           const std::vector<Series>& series) {
   std::ostringstream o;
+  o.imbue(std::locale::classic());
   const double ymax = nice_max(series);
   frame(o, title, "", ylabel, ymax);
   const double gw = (W - R - L) / std::max<size_t>(1, cats.size()), bw = gw * 0.8 / std::max<size_t>(1, series.size());

@@ -3,6 +3,7 @@
 #include <atomic>
 #include <cmath>
 #include <limits>
+#include <locale>
 #include <map>
 #include <sstream>
 #include <thread>
@@ -180,6 +181,7 @@ Combination recommend(const std::vector<Combination>& best_per_points, double to
 
 std::string search_csv(const Layout& layout, const SearchResult& r) {
   std::ostringstream o;
+  o.imbue(std::locale::classic());
   o << "mask,points,error_mm,groups\n";
   for (const auto& c : r.all) {
     o << c.groups << "," << c.points << "," << c.error_mm << ",\"";
