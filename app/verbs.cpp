@@ -9,6 +9,7 @@
 #include "core/eval/evaluate.h"
 #include "core/model/posing.h"
 #include "core/model/rig.h"
+#include "core/model/rig_export.h"
 #include "core/register/fit_base.h"
 #include "core/register/session_register.h"
 #include "core/search/search.h"
@@ -340,10 +341,25 @@ int run_evaluate(const Args& a) {
 }
 
 int run_pose(const Args& a) {
-  a.allow_only({"markers", "out", "session", "sequence", "out-dir"});
+  a.allow_only({"markers", "out", "session", "sequence", "out-dir", "pose", "name"});
   if (a.positional().empty()) throw Error("", "MODEL", "name the model file");
   const RigModel m = load_model(a.positional()[0]);
   const std::string model_name = std::filesystem::path(a.positional()[0]).filename().string();
+  if (a.has("pose")) {  // handle positions, as the editor saves them: exact, as the editor poses
+    if (!a.has("out")) throw Error("", "--out", "required with --pose");
+    const PoseDocument doc = load_pose_document(a.get("pose"), m);
+    Eigen::VectorXd d = doc.current;
+    std::string what = "the current pose of " + std::filesystem::path(a.get("pose")).filename().string();
+    if (a.has("name")) {
+      const auto it = std::find_if(doc.poses.begin(), doc.poses.end(), [&](const NamedPose& p) { return p.name == a.get("name"); });
+      if (it == doc.poses.end()) throw Error(a.get("pose"), "--name", "no pose named '" + a.get("name") + "'");
+      d = it->d;
+      what = "pose '" + it->name + "' of " + std::filesystem::path(a.get("pose")).filename().string();
+    }
+    export_pose(a.get("out"), m, m.pose(d), model_name, what);
+    std::fprintf(stderr, "wrote %s\n", a.get("out").c_str());
+    return 0;
+  }
   if (a.has("markers")) {
     if (!a.has("out")) throw Error("", "--out", "required with --markers");
     export_pose(a.get("out"), m, m.pose_from_markers(read_markers(a.get("markers"), m.layout)), model_name,
@@ -366,6 +382,16 @@ int run_pose(const Args& a) {
                 "from the markers of " + a.get("sequence") + " frame " + std::to_string(k));
     progress("pose frames", k + 1, frames.size());
   }
+  return 0;
+}
+
+int run_export_rig(const Args& a) {
+  a.allow_only({"out"});
+  if (a.positional().empty()) throw Error("", "MODEL", "name the model file");
+  if (!a.has("out")) throw Error("", "--out", "required: the rig file to write (e.g. person-rig.glb)");
+  const RigModel m = load_model(a.positional()[0]);
+  const auto data = export_rig(a.get("out"), m, std::filesystem::path(a.positional()[0]).filename().string());
+  std::fprintf(stderr, "wrote %s and %s\n", a.get("out").c_str(), data.string().c_str());
   return 0;
 }
 
@@ -573,12 +599,24 @@ const std::vector<Verb>& verbs() {
        run_evaluate, {"use-truth", "allow-training-data"}},
       {"pose", "reconstruct meshes from marker positions with a trained model",
        "usage: facerig pose MODEL --markers FRAME.csv --out MESH\n"
-       "       facerig pose MODEL --session SESSION --sequence SEQ --out-dir DIR\n\n"
+       "       facerig pose MODEL --session SESSION --sequence SEQ --out-dir DIR\n"
+       "       facerig pose MODEL --pose POSES.json [--name NAME] --out MESH\n\n"
+       "--pose takes handle positions as the editor saves them (its current pose, or the named\n"
+       "one) and poses exactly as the editor does: the skin follows every handle.\n"
        "Markers in scanner coordinates are aligned rigidly as in training; the mesh comes out in\n"
        "the base frame and base vertex order (by extension: GLB in metres, glTF's unit, saying\n"
        "in asset.extras what it holds; PLY and OBJ in mm, saying so in a comment). Missing control\n"
        "markers are filled with the mean of the 5 training frames nearest in the others.\n",
        run_pose, {}},
+      {"export-rig", "write the rig for Blender: the base mesh with shape keys, and the data that drives them",
+       "usage: facerig export-rig MODEL --out RIG.glb\n\n"
+       "Writes RIG.glb (the base mesh in metres with the model's output basis and its skin\n"
+       "correction as morph targets) and RIG.rig.json beside it (mm: the controls' rest points\n"
+       "and the small model that turns handle positions into the morph weights). In Blender,\n"
+       "tools/blender/facerig_rig.py imports both and drives the shape keys live from one empty\n"
+       "per control. docs/rig-format.md documents the two files. Needs a model with an output\n"
+       "basis (svr-fast, krr or linear; the default).\n",
+       run_export_rig, {}},
       {"render", "render a face, mesh, or session frame to PNG off-screen (OSMesa)",
        "usage: facerig render [MODEL [--pose POSE.json] | MESH | SESSION --sequence SEQ --frame K] --out FILE.png [options]\n\n"
        "Renders without a display through OSMesa, with the same renderer and shaders as the\n"

@@ -26,6 +26,7 @@ add_library(facerig_core STATIC
   model/regressor.cpp
   model/rig.cpp
   model/posing.cpp
+  model/rig_export.cpp
   search/search.cpp
   eval/evaluate.cpp
   report/svg.cpp

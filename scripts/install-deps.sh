@@ -11,6 +11,7 @@ packages=(
   libgtest-dev libbenchmark-dev
   xvfb xauth libgl1-mesa-dri libglx-mesa0
   locales
+  blender python3-numpy
 )
 
 # Node.js runs the Khronos glTF validator in the tests; any node >= 16 will do.

@@ -8,6 +8,8 @@
 
 #include "core/io/mesh_io.h"
 #include "core/io/session.h"
+#include "core/model/posing.h"
+#include "core/model/rig.h"
 #include "test_util.h"
 
 using namespace facerig;
@@ -191,3 +193,43 @@ TEST_F(CliModel, CrossValidationChoosesInsideEachFold) {
 }
 
 }  // namespace
+
+// The rig in Blender: `facerig export-rig` writes it, Blender (in the background, Debian's
+// 3.4) imports it with tools/blender/facerig_rig.py, the handle empties are moved to a pose
+// and the add-on drives the shape keys; the mesh must match `facerig pose` for the same
+// handles within 0.05 mm, in the training range and at twice it.
+TEST_F(CliModel, TheRigInBlenderPosesAsFacerigPoseDoes) {
+  ASSERT_EQ(std::system("command -v blender >/dev/null 2>&1"), 0) << "Blender is missing (scripts/install-deps.sh installs it)";
+  const RigModel m = load_model(model_);
+  const auto rig = dir_->path() / "rig.glb";
+  const CliRun e = run("export-rig " + model_ + " --out " + rig.string());
+  ASSERT_EQ(e.rc, 0) << e.out;
+  ASSERT_TRUE(std::filesystem::exists(dir_->path() / "rig.rig.json"));
+  Eigen::Index far = 0;
+  m.train_inputs.rowwise().norm().maxCoeff(&far);
+  for (double k : {1.0, 2.0}) {
+    PoseDocument doc;
+    doc.controls = control_names(m);
+    doc.current = k * m.train_inputs.row(far).transpose();
+    const std::string tag = std::to_string(static_cast<int>(k));
+    const auto poses = dir_->path() / ("blender-" + tag + ".json"), expected = dir_->path() / ("blender-" + tag + ".obj");
+    save_pose_document(poses, doc);
+    const CliRun p = run("pose " + model_ + " --pose " + poses.string() + " --out " + expected.string());
+    ASSERT_EQ(p.rc, 0) << p.out;
+    const std::string cmd = "blender --background --factory-startup --python-exit-code 1 --python " + std::string(FACERIG_TEST_SOURCE_DIR) +
+                            "/tests/blender/check_rig.py -- " + rig.string() + " " + poses.string() + " " + expected.string() + " 2>&1";
+    CliRun b;
+    FILE* pipe = ::popen(cmd.c_str(), "r");
+    ASSERT_TRUE(pipe);
+    char buf[4096];
+    size_t n;
+    while ((n = std::fread(buf, 1, sizeof buf, pipe)) > 0) b.out.append(buf, n);
+    const int status = ::pclose(pipe);
+    EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << b.out;
+    EXPECT_NE(b.out.find("check_rig: OK"), std::string::npos) << b.out;
+    std::printf("%s x training range:\n", tag.c_str());
+    std::istringstream lines(b.out);
+    for (std::string l; std::getline(lines, l);)
+      if (l.rfind("check_rig:", 0) == 0) std::printf("  %s\n", l.c_str());
+  }
+}

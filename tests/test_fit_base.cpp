@@ -102,6 +102,17 @@ TEST_F(FitBase, TheRealMeshMonkScanFitsAndWritesASession) {
   const std::string before = read_text(t / "person/base.ply");
   EXPECT_THROW(write_base_session(t / "person", r, *layout_), Error);
   EXPECT_EQ(read_text(t / "person/base.ply"), before);
+  // Killed mid-write, fit-base leaves a whole session or none: each folder the killed
+  // writer got to is complete (what it leaves besides is under a temporary name only).
+  kill_mid_save(4, [&](int k) { write_base_session(t / ("killed" + std::to_string(k)), r, *layout_); }, [&] {
+    for (const auto& e : std::filesystem::directory_iterator(t.path())) {
+      const std::string n = e.path().filename().string();
+      if (n.rfind("killed", 0) != 0) continue;
+      const Session k = read_session(e.path());
+      EXPECT_EQ(load_base_mesh(k).num_vertices(), model_->face_vertices) << n;
+      EXPECT_TRUE(std::filesystem::exists(e.path() / "fit.json")) << n;
+    }
+  });
 }
 
 TEST_F(FitBase, BadLandmarksAreRefusedWithTheReason) {

@@ -11,11 +11,13 @@
 #include "core/model/regressor.h"
 #include "core/model/posing.h"
 #include "core/model/rig.h"
+#include "core/model/rig_export.h"
 #include "core/model/smo.h"
 #include "core/search/search.h"
 #include "core/synth/synth.h"
 #include "core/synth/synth.h"
 #include <bit>
+#include <nlohmann/json.hpp>
 #include "test_util.h"
 
 using namespace facerig;
@@ -295,34 +297,6 @@ TEST_F(ModelFile, PoseDocumentsRoundTripAndRefuseBadTimes) {
   EXPECT_TRUE(throws_error([&] { export_timeline_gltf(t / "huge.glb", *model_, far, 30); }, {"huge.glb", "at most an hour"}));
 }
 
-// Nothing lost: a writer killed with SIGKILL in the middle of saving leaves the previous
-// model intact (temporary file in the same folder, flushed, renamed).
-TEST_F(ModelFile, AWriterKilledMidSaveLeavesTheLastGoodFile) {
-  TempDir t;
-  const auto path = t / "m.facerig";
-  save_model(path, *model_);
-  const VectorXd d = model_->train_inputs.row(2).transpose();
-  const MatX3 expect = model_->pose(d);
-  for (int round = 0; round < 6; ++round) {
-    const pid_t pid = ::fork();
-    ASSERT_GE(pid, 0);
-    if (pid == 0) {
-      for (;;) save_model(path, *model_);  // killed somewhere in here
-    }
-    ::usleep(30000 + 37000 * round);
-    ::kill(pid, SIGKILL);
-    int status = 0;
-    ::waitpid(pid, &status, 0);
-    ASSERT_TRUE(WIFSIGNALED(status));
-    const RigModel r = load_model(path);  // never half a file
-    EXPECT_TRUE(assert_near(r.pose(d), expect, 1e-9));
-  }
-  // A killed writer leaves at most its own temporary file, never under the final name,
-  // and the next save is unaffected by it.
-  save_model(path, *model_);
-  EXPECT_NO_THROW(load_model(path));
-}
-
 // A comma-decimal locale changes neither the model file nor the pose document, and both
 // read back in it.
 TEST_F(ModelFile, ACommaDecimalLocaleChangesNoFile) {
@@ -347,6 +321,69 @@ TEST_F(ModelFile, ACommaDecimalLocaleChangesNoFile) {
   }
   EXPECT_TRUE(read_text(t / "c.facerig") == read_text(t / "de.facerig"));
   EXPECT_EQ(read_text(t / "c.json"), read_text(t / "de.json"));
+}
+
+// Nothing lost: a writer killed with SIGKILL in the middle of saving leaves the previous
+// file intact (temporary file in the same folder, flushed, renamed): the model, the pose
+// document, the timeline export and a posed mesh.
+TEST_F(ModelFile, AWriterKilledMidSaveLeavesTheLastGoodFile) {
+  TempDir t;
+  const auto path = t / "m.facerig";
+  save_model(path, *model_);
+  const VectorXd d = model_->train_inputs.row(2).transpose();
+  const MatX3 expect = model_->pose(d);
+  kill_mid_save(6, [&](int) { save_model(path, *model_); }, [&] {
+    const RigModel r = load_model(path);  // never half a file
+    EXPECT_TRUE(assert_near(r.pose(d), expect, 1e-9));
+  });
+  // A killed writer leaves at most its own temporary file, never under the final name,
+  // and the next save is unaffected by it.
+  save_model(path, *model_);
+  EXPECT_NO_THROW(load_model(path));
+
+  PoseDocument doc;
+  doc.controls = control_names(*model_);
+  doc.current = d;
+  for (int k = 0; k < 400; ++k) doc.poses.push_back({"pose " + std::to_string(k), d * (k / 400.0)});
+  doc.keys = {{0.0, VectorXd::Zero(d.size())}, {2.0, d}};
+  save_pose_document(t / "p.json", doc);
+  kill_mid_save(4, [&](int) { save_pose_document(t / "p.json", doc); },
+                [&] { EXPECT_EQ(load_pose_document(t / "p.json", *model_).poses.size(), 400u); });
+
+  export_timeline_gltf(t / "tl.glb", *model_, doc.keys, 10);
+  const int frames = read_mesh(t / "tl.glb").targets.size();
+  kill_mid_save(4, [&](int) { export_timeline_gltf(t / "tl.glb", *model_, doc.keys, 10); },
+                [&] { EXPECT_EQ(static_cast<int>(read_mesh(t / "tl.glb").targets.size()), frames); });
+
+  export_pose(t / "pose.glb", *model_, expect, "m", "a pose");
+  kill_mid_save(4, [&](int) { export_pose(t / "pose.glb", *model_, expect, "m", "a pose"); },
+                [&] { EXPECT_TRUE(assert_near(MatX3(read_mesh(t / "pose.glb").V * 1000.0), expect, 1e-3)); });
+}
+
+// The rig for Blender says what the model says: its morph targets and weights rebuild
+// RigModel::pose (tolerance 0, as the editor poses) in range and at twice the range, and
+// the files hold what docs/rig-format.md promises.
+TEST_F(ModelFile, TheExportedRigPosesAsTheModelDoes) {
+  Eigen::Index far = 0;
+  model_->train_inputs.rowwise().norm().maxCoeff(&far);
+  const VectorXd d = model_->train_inputs.row(far).transpose();
+  for (double k : {0.0, 0.5, 1.0, 2.0})
+    EXPECT_TRUE(assert_near(pose_from_rig_terms(*model_, k * d), model_->pose(k * d), 1e-9)) << k << "x";
+  TempDir t;
+  const auto data = export_rig(t / "rig.glb", *model_, "m.facerig");
+  EXPECT_EQ(data, t / "rig.rig.json");
+  const Mesh g = read_mesh(t / "rig.glb");
+  EXPECT_TRUE(assert_near(MatX3(g.V * 1000.0), model_->base.V, 1e-3));  // metres
+  const nlohmann::json j = nlohmann::json::parse(read_text(data));
+  EXPECT_EQ(j["format"], "facerig-rig");
+  EXPECT_EQ(j["controls"].size(), static_cast<size_t>(model_->num_controls()));
+  ASSERT_EQ(j["targets"].size(), g.targets.size());
+  EXPECT_EQ(g.targets.size(), 1 + j["controls"][0]["bound_weights"].size() + 3 * model_->num_controls());
+  for (size_t i = 0; i < g.targets.size(); ++i) EXPECT_EQ(j["targets"][i]["name"], g.targets[i].name);
+  // Shape-key values (weight / scale) stay inside Blender's slider range of ±10 at twice the training range.
+  const OutputTerms terms = model_->regressor->output_terms();
+  const VectorXd w2 = output_weights(terms, 2 * d);
+  for (Eigen::Index q = 0; q < w2.size(); ++q) EXPECT_LE(std::abs(w2[q]) / j["targets"][q + 1]["scale"].get<double>(), 10.0) << q;
 }
 
 // The base mesh is the face at rest: controls at rest give it exactly.

@@ -285,8 +285,9 @@ TEST(Register, TheScanDecidesWhetherAFrameIsAligned) {
 }
 
 TEST(Register, AKilledRunResumes) {
-  TempDir t;
+  TempDir t, straight;
   make_session(t.path(), 6, {"pucker"});
+  std::filesystem::copy(t.path(), straight.path(), std::filesystem::copy_options::recursive);
   const pid_t pid = fork();
   if (pid == 0) {
     execl(facerig_exe().c_str(), "facerig", "register", t.path().c_str(), "--jobs", "1", static_cast<char*>(nullptr));
@@ -308,7 +309,11 @@ TEST(Register, AKilledRunResumes) {
   EXPECT_EQ(rep.kept, finished);
   EXPECT_EQ(rep.done, 6 - finished);
   EXPECT_EQ(rep.failed, 0);
-  for (int f = 0; f < 6; ++f) EXPECT_NO_THROW(load_registered(s, s.sequences[0].name, f));
+  // The same result as a run that was never killed.
+  const Session u = read_session(straight.path());
+  EXPECT_EQ(register_session(u).done, 6);
+  for (int f = 0; f < 6; ++f)
+    EXPECT_TRUE(assert_near(load_registered(s, s.sequences[0].name, f).V, load_registered(u, u.sequences[0].name, f).V, 1e-9)) << f;
   for (const auto& e : std::filesystem::directory_iterator(t / "registered" / s.sequences[0].name))
     EXPECT_EQ(e.path().filename().string().find("facerig-tmp"), std::string::npos) << e.path();
 }

@@ -1,11 +1,16 @@
 // Shared helpers for facerig's GoogleTest suite.
 #pragma once
 #include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <csignal>
 
 #include <Eigen/Core>
 #include <clocale>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <locale>
 #include <random>
 #include <string>
@@ -115,5 +120,28 @@ struct CommaLocale {
     std::setlocale(LC_ALL, old_c.c_str());
   }
 };
+
+// Nothing lost: a child process saves with `save(k)` over and over (k counts the saves,
+// unique over all rounds) and is killed with SIGKILL at `rounds` different moments; after each kill `check` must find the last good file
+// whole (and may throw or fail the test otherwise).
+inline void kill_mid_save(int rounds, const std::function<void(int)>& save, const std::function<void()>& check) {
+  for (int round = 0; round < rounds; ++round) {
+    const pid_t pid = ::fork();
+    ASSERT_GE(pid, 0);
+    if (pid == 0) {  // the child only saves: a failure ends it, it never goes on with the test
+      try {
+        for (int k = round * 1000000;; ++k) save(k);  // killed somewhere in here; k is unique
+      } catch (...) {
+        ::_exit(3);
+      }
+    }
+    ::usleep(20000 + 23000 * round);
+    ::kill(pid, SIGKILL);
+    int status = 0;
+    ::waitpid(pid, &status, 0);
+    ASSERT_TRUE(WIFSIGNALED(status));
+    check();
+  }
+}
 
 }  // namespace facerig::test

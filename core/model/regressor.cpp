@@ -147,6 +147,15 @@ public:
     W_ = A.ldlt().solve(Xs.transpose() * (Y.rowwise() - mean_.transpose()));
   }
   void predict(const VectorXd& x, VectorXd& y) const override { y = mean_ + W_.transpose() * in_.apply(x); }
+  OutputTerms output_terms() const override {
+    OutputTerms t;
+    t.kind = "linear";
+    t.constant = mean_;
+    t.basis = W_.transpose();
+    t.in_mean = in_.mean;
+    t.in_scale = in_.scale;
+    return t;
+  }
   void save(ByteWriter& w) const override { in_.save(w); w.put_matrix(mean_); w.put_matrix(W_); }
   void load(ByteReader& r, int) override { in_.load(r); mean_ = r.get_matrix().col(0); W_ = r.get_matrix(); }
 
@@ -168,6 +177,22 @@ public:
     VectorXd z = (A_.transpose() * k + offset_).cwiseProduct(zscale_);
     if (trend_.size()) z.noalias() += trend_.transpose() * xs;
     out_.expand(z, y);
+  }
+  OutputTerms output_terms() const override {
+    if (!out_.B.size()) return Regressor::output_terms();
+    OutputTerms t;
+    t.kind = "rbf";
+    t.constant = out_.mean;
+    t.basis = out_.B;
+    t.in_mean = in_.mean;
+    t.in_scale = in_.scale;
+    t.gamma = gamma_;
+    t.support = Xt_;
+    t.A = A_;
+    t.offset = offset_;
+    t.zscale = zscale_;
+    t.trend = trend_;
+    return t;
   }
   void save(ByteWriter& w) const override {
     in_.save(w);
@@ -465,6 +490,21 @@ MatrixXd out_of_fold_predictions(Method m, const Hyper& h, const MatrixXd& X, co
     for (size_t i = 0; i < sp.test.size(); ++i) pred.row(sp.test[i]) = P.row(i);
   }
   return pred;
+}
+
+OutputTerms Regressor::output_terms() const {
+  throw Error("", "method", std::string("a ") + to_string(method_) +
+                                " model without an output basis cannot be written as shape keys (train it with svr-fast, krr or linear)");
+}
+
+VectorXd output_weights(const OutputTerms& t, const VectorXd& x) {
+  const VectorXd xs = (x - t.in_mean) / t.in_scale;
+  if (t.kind == "linear") return xs;
+  VectorXd k;
+  rbf_vector(t.support, xs, t.gamma, k);
+  VectorXd w = (t.A.transpose() * k + t.offset).cwiseProduct(t.zscale);
+  if (t.trend.size()) w.noalias() += t.trend.transpose() * xs;
+  return w;
 }
 
 }  // namespace facerig

@@ -38,8 +38,29 @@ struct Hyper {
                              // inputs, the motion continues instead of falling back to the mean
 };
 
+// A trained model written as y(x) = constant + basis · w(x), for programs outside facerig
+// (the rig export, docs/rig-format.md): w(x) needs only the small data below. With
+// xs = (x - in_mean) / in_scale:
+//   kind "rbf":    w = (Aᵀ k + offset) ∘ zscale + trendᵀ xs, k_i = exp(-gamma |support_i - xs|²)
+//   kind "linear": w = xs
+struct OutputTerms {
+  std::string kind;
+  Eigen::VectorXd constant;  // outputs
+  Eigen::MatrixXd basis;     // outputs by weights
+  Eigen::VectorXd in_mean;
+  double in_scale = 1;
+  double gamma = 0;
+  Eigen::MatrixXd support, A, trend;  // rbf: frames by inputs, frames by weights, inputs by weights (or empty)
+  Eigen::VectorXd offset, zscale;     // rbf: per weight
+};
+// w(x) exactly as the formulas above say (the reference for other programs).
+Eigen::VectorXd output_weights(const OutputTerms& t, const Eigen::VectorXd& x);
+
 class Regressor {
 public:
+  // The model as OutputTerms; throws Error for one without a small output basis (svr per
+  // coordinate, or no PCA).
+  virtual OutputTerms output_terms() const;
   virtual ~Regressor() = default;
   // X: frames by inputs; Y: frames by outputs.
   virtual void fit(const Eigen::MatrixXd& X, const Eigen::MatrixXd& Y) = 0;
