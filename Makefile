@@ -18,8 +18,12 @@ build: configure
 run: build
 	@./scripts/run-editor.sh $(BUILD)/bin/facerig
 
+# The whole suite, then the readers, writers and model tests and the fuzz corpus again under
+# AddressSanitizer and UndefinedBehaviorSanitizer (their own build folder).
+SAN_BUILD ?= build-asan
 test: build
 	@./scripts/run-tests.sh $(BUILD)
+	@./scripts/run-sanitized-tests.sh $(SAN_BUILD)
 
 bench: build
 	@./scripts/run-bench.sh $(BUILD)

@@ -450,8 +450,12 @@ int run_render(const Args& a) {
 }
 
 int run_edit(const Args& a) {
-  a.allow_only({"size", "screenshot", "frames", "script"});
+  a.allow_only({"size", "screenshot", "frames", "script", "ui-scale"});
   ui::EditorOptions o;
+  if (a.has("ui-scale")) {
+    o.ui_scale = static_cast<float>(a.get_double("ui-scale", 1));
+    if (!(o.ui_scale >= 0.5f && o.ui_scale <= 4.0f)) throw Error("", "--ui-scale", "must be between 0.5 and 4 (e.g. 2 on a HiDPI monitor)");
+  }
   if (!a.positional().empty()) o.model_path = a.positional()[0];
   if (a.has("size") && std::sscanf(a.get("size").c_str(), "%dx%d", &o.width, &o.height) != 2)
     throw Error("", "--size", "expected WIDTHxHEIGHT, e.g. 1280x800");
@@ -466,7 +470,8 @@ int run_edit(const Args& a) {
 const std::vector<Verb>& verbs() {
   static const std::vector<Verb> table = {
       {"edit", "open the editor (default: the bundled sample person)",
-       "usage: facerig edit [MODEL] [--size WxH] [--screenshot FILE.png --frames N]\n\n"
+       "usage: facerig edit [MODEL] [--size WxH] [--ui-scale S] [--screenshot FILE.png --frames N]\n\n"
+       "Text and panels follow the monitor's content scale (HiDPI); --ui-scale S overrides it.\n"
        "Opens the face editor. Without MODEL it opens the bundled sample person, whose model\n"
        "is trained by facerig's own pipeline on first start (about 15 s, with progress) and\n"
        "cached in ~/.cache/facerig. Drag a handle to pose the face (Shift: in depth); drag\n"

@@ -164,3 +164,28 @@ TEST(Gui, NewPersonFromAScanWithAClickedLandmark) {
   std::filesystem::copy_file(t / "person.png", std::filesystem::path(FACERIG_TEST_OUTPUT_DIR).parent_path() / "new-person.png",
                              std::filesystem::copy_options::overwrite_existing);
 }
+
+// The UI follows the content scale (HiDPI): at --ui-scale 2 the side panel is twice as wide
+// as at 1 (and its font twice as tall), measured on the window's own pixels.
+TEST(Gui, TheInterfaceScalesWithTheContentScale) {
+  if (!std::getenv("DISPLAY")) GTEST_FAIL() << "no DISPLAY: run through scripts/run-tests.sh, which starts Xvfb";
+  TempDir t;
+  const std::string env = "XDG_CACHE_HOME=" + (t / "cache").string() + " ";
+  auto panel_edge = [&](const char* scale) {
+    const std::string png = (t / (std::string("s") + scale + ".png")).string();
+    const std::string cmd = env + facerig_exe().string() + " edit --size 1280x800 --ui-scale " + scale + " --screenshot " + png + " --frames 10";
+    EXPECT_EQ(run(cmd), 0) << cmd;
+    const Image im = read_png(png);
+    // Along the top row, the panel's title bar is dark; the 3D view's background
+    // (0.16, 0.17, 0.19) starts where the panel ends.
+    for (int x = 0; x < im.width; ++x) {
+      const unsigned char* p = &im.rgba[4 * (3 * im.width + x)];
+      if (std::abs(p[0] - 41) <= 6 && std::abs(p[1] - 43) <= 6 && std::abs(p[2] - 48) <= 6) return x;
+    }
+    return -1;
+  };
+  const int one = panel_edge("1"), two = panel_edge("2");
+  EXPECT_NEAR(one, 360, 12);
+  EXPECT_NEAR(two, 720, 12);
+  EXPECT_EQ(run(facerig_exe().string() + " edit --ui-scale 9 --frames 1 > /dev/null 2>&1"), 1);  // refused with a message
+}

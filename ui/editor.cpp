@@ -6,6 +6,8 @@
 #include <imgui_impl_glfw.h>
 #include <imgui_impl_opengl3.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <glm/gtc/matrix_transform.hpp>
@@ -211,6 +213,28 @@ void save_person(EditorState& s, const std::string& dir) {
 }
 
 namespace {
+
+constexpr int kPanelWidth = 360;  // at scale 1
+constexpr float kFontPixels = 13;  // ImGui's default font at scale 1
+
+// Text, spacing and panels at `scale` (a HiDPI monitor's content scale, 1.5 or 2): a
+// fresh style scaled, the default font rasterised at its size (sharp, not stretched).
+void apply_ui_scale(EditorState& s, float scale) {
+  scale = std::clamp(scale, 0.5f, 4.0f);
+  s.ui_scale = scale;
+  s.panel_width = static_cast<int>(std::lround(kPanelWidth * scale));
+  ImGuiStyle style;
+  ImGui::StyleColorsDark(&style);
+  style.ScaleAllSizes(scale);
+  ImGui::GetStyle() = style;
+  ImGuiIO& io = ImGui::GetIO();
+  io.Fonts->Clear();
+  ImFontConfig font;
+  font.SizePixels = kFontPixels * scale;
+  io.Fonts->AddFontDefault(&font);
+  ImGui_ImplOpenGL3_DestroyFontsTexture();
+  ImGui_ImplOpenGL3_CreateFontsTexture();
+}
 
 fs::path autosave_path() { return default_sample_model_path().parent_path() / "autosave.json"; }
 fs::path running_marker() { return default_sample_model_path().parent_path() / "editor.running"; }
@@ -485,10 +509,18 @@ int run_editor(const EditorOptions& o) {
   IMGUI_CHECKVERSION();
   ImGui::CreateContext();
   ImGui::GetIO().IniFilename = nullptr;
-  ImGui::StyleColorsDark();
   ImGui_ImplGlfw_InitForOpenGL(win, true);
   ImGui_ImplOpenGL3_Init("#version 330 core");
+  {
+    float sx = 1, sy = 1;
+    glfwGetWindowContentScale(win, &sx, &sy);
+    apply_ui_scale(s, o.ui_scale > 0 ? o.ui_scale : std::max(sx, sy));
+  }
   glfwSetWindowUserPointer(win, &s);
+  if (o.ui_scale <= 0)
+    glfwSetWindowContentScaleCallback(win, [](GLFWwindow* w, float sx, float sy) {
+      static_cast<EditorState*>(glfwGetWindowUserPointer(w))->pending_ui_scale = std::max(sx, sy);
+    });
   glfwSetScrollCallback(win, [](GLFWwindow* w, double dx, double dy) {
     ImGui_ImplGlfw_ScrollCallback(w, dx, dy);
     if (ImGui::GetIO().WantCaptureMouse) return;
@@ -530,6 +562,10 @@ int run_editor(const EditorOptions& o) {
     auto last = std::chrono::steady_clock::now();
     while (!glfwWindowShouldClose(win) && !s.quit) {
       glfwPollEvents();
+      if (s.pending_ui_scale > 0) {
+        apply_ui_scale(s, s.pending_ui_scale);
+        s.pending_ui_scale = 0;
+      }
       if (const std::string err = s.job.poll(); !err.empty()) s.error = err;
       int fw, fh, ww, wh;
       glfwGetFramebufferSize(win, &fw, &fh);

@@ -55,7 +55,9 @@ struct EditorState {
   bool mirror = true, soft_limits = false;
   float soft_margin_mm = 2.0f;
   Input input, last_input;
-  int panel_width = 360;
+  int panel_width = 360;  // window pixels: kPanelWidth times ui_scale
+  float ui_scale = 1;     // the monitor's content scale (or --ui-scale): fonts, spacing, panels
+  float pending_ui_scale = 0;  // set when the window moves to a monitor with another scale
   // poses and timeline
   std::vector<NamedPose> poses, presets;
   std::vector<Keyframe> keys;

@@ -359,7 +359,7 @@ void view_panel(EditorState& s) {
 void heat_legend(EditorState& s) {
   if (!s.heatmap || (s.show_capture && s.capture_error.size() == 0)) return;
   const ImGuiViewport* vp = ImGui::GetMainViewport();
-  ImGui::SetNextWindowPos(ImVec2(vp->Size.x - 90, 20));
+  ImGui::SetNextWindowPos(ImVec2(vp->Size.x - 90 * s.ui_scale, 20 * s.ui_scale));
   ImGui::Begin("legend", nullptr, ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_AlwaysAutoResize | ImGuiWindowFlags_NoInputs);
   ImDrawList* dl = ImGui::GetWindowDrawList();
   const ImVec2 p = ImGui::GetCursorScreenPos();
@@ -378,8 +378,9 @@ void heat_legend(EditorState& s) {
 
 void status_bar(EditorState& s) {
   const ImGuiViewport* vp = ImGui::GetMainViewport();
-  ImGui::SetNextWindowPos(ImVec2(static_cast<float>(s.panel_width), vp->Size.y - 26));
-  ImGui::SetNextWindowSize(ImVec2(vp->Size.x - s.panel_width, 26));
+  const float bar = 26 * s.ui_scale;
+  ImGui::SetNextWindowPos(ImVec2(static_cast<float>(s.panel_width), vp->Size.y - bar));
+  ImGui::SetNextWindowSize(ImVec2(vp->Size.x - s.panel_width, bar));
   ImGui::Begin("status", nullptr, ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_NoInputs);
   ImGui::Text("frame %.1f ms | model evaluation %.3f ms | %s", s.frame_ms, s.eval_ms, s.status.c_str());
   ImGui::End();

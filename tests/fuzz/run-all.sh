@@ -6,16 +6,19 @@
 #
 #   cmake -S . -B build-fuzz -DFACERIG_FUZZ=ON -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_C_COMPILER=clang
 #   cmake --build build-fuzz -j --target fuzz_ply fuzz_obj ...   (or the whole build)
-#   tests/fuzz/run-all.sh build-fuzz 600 /tmp/fuzz-out
+#   tests/fuzz/run-all.sh build-fuzz 600 /tmp/fuzz-out [ply,obj,...]
 set -euo pipefail
-build=${1:?usage: run-all.sh BUILD_DIR [SECONDS] [OUT]}
+build=$(cd "${1:?usage: run-all.sh BUILD_DIR [SECONDS] [OUT] [TARGETS]}" && pwd)
 seconds=${2:-600}
 out=${3:-/tmp/facerig-fuzz}
 here=$(cd "$(dirname "$0")" && pwd)
 mkdir -p "$out"
+out=$(cd "$out" && pwd)
+targets=${4:-}
 printf '%-8s %12s %8s %9s\n' target executions corpus findings
 for bin in "$build"/tests/fuzz_*; do
   t=${bin##*/fuzz_}
+  [[ -z "$targets" || ",$targets," == *",$t,"* ]] || continue
   work="$out/$t"
   mkdir -p "$work/corpus"
   cp -n "$here/corpus/$t"/* "$work/corpus/" 2>/dev/null || true

@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# The second half of the test command: the readers, writers, session, model and search
+# tests and the fuzz corpus replay, rebuilt with AddressSanitizer and
+# UndefinedBehaviorSanitizer (-DFACERIG_SANITIZE=ON) in their own build folder. Any
+# memory error, leak or undefined behaviour fails the run. (The registration and
+# fit-base tests are left out here: they take minutes each under the sanitizers.)
+set -euo pipefail
+build=${1:-build-asan}
+here=$(cd "$(dirname "$0")/.." && pwd)
+jobs=$(nproc)
+echo "sanitizers: building $build (AddressSanitizer + UndefinedBehaviorSanitizer)" >&2
+cmake -S "$here" -B "$build" -DCMAKE_BUILD_TYPE=Release -DFACERIG_SANITIZE=ON >/dev/null
+cmake --build "$build" -j "$jobs" --target facerig facerig_tests facerig_fuzz_replay 2>&1 | grep -E "error|Error" || true
+test -x "$build/tests/facerig_tests" || { echo "sanitizers: the build failed" >&2; exit 1; }
+export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1
+export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+suites='MeshIO|BadMesh|RealFiles|HostileFiles|NothingLost|TextFiles|Session|BadSession|Landmarks|ModelFile|Regressor|Search|Align|Parallel'
+cd "$build"
+ctest --output-on-failure -j "$jobs" --timeout 900 -R "^(($suites)\.|fuzz\.replay_)" -E "^Search\.FramesMissing"
