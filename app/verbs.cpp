@@ -203,17 +203,32 @@ SearchOptions search_options(const Args& a) {
   return so;
 }
 
-std::vector<int> parse_controls(const Args& a, const Session& s, bool allow_auto) {
+// checkpoint: where a finished search is kept until the model is saved ("" = nowhere), so
+// that a killed train resumes after the search.
+std::vector<int> parse_controls(const Args& a, const Session& s, bool allow_auto, const std::filesystem::path& checkpoint = {}) {
   const std::string c = a.get("controls", "auto");
   if (c == "auto") {
     if (!allow_auto) throw Error("", "--controls", "name the groups (auto is for train)");
-    std::fprintf(stderr, "choosing control points by the 511-combination search...\n");
     SearchOptions so = search_options(a);
     const auto excluded = a.has("exclude") ? split_list(a.get("exclude")) : std::vector<std::string>{};
     for (const auto& q : s.sequences)
       if (std::find(excluded.begin(), excluded.end(), q.name) == excluded.end()) so.sequences.push_back(q.name);
+    std::string fingerprint;
+    if (!checkpoint.empty()) {
+      std::string opts = "v1";
+      for (const char* k : {"exclude", "use-truth", "tolerance", "max-points"}) opts += std::string(" ") + k + "=" + (a.has(k) ? a.get(k, "on") : "-");
+      fingerprint = search_fingerprint(s, opts);
+      const auto kept = load_search_checkpoint(checkpoint, fingerprint);
+      if (!kept.empty()) {
+        std::fprintf(stderr, "resuming: the control-point search of an earlier run of this training chose %zu groups (%s)\n", kept.size(),
+                     checkpoint.string().c_str());
+        return controls_from_groups(s.layout, kept);
+      }
+    }
+    std::fprintf(stderr, "choosing control points by the 511-combination search...\n");
     const SearchResult r = search_controls(s, so, [](int d, int t) { progress("search combinations", d, t); });
     const auto names = group_names(s.layout, r.recommended.groups);
+    if (!checkpoint.empty()) save_search_checkpoint(checkpoint, fingerprint, names);
     std::string joined;
     for (const auto& n : names) joined += (joined.empty() ? "" : ",") + n;
     std::fprintf(stderr, "search chose %d points: %s (E(H) %.3f mm: the fewest points within %.0f %% of the best with at most %d, %.3f mm with %d points overall)\n",
@@ -244,9 +259,12 @@ int run_train(const Args& a) {
   if (a.positional().empty()) throw Error("", "SESSION", "name the session folder");
   if (!a.has("out")) throw Error("", "--out", "required: the model file to write (e.g. person.facerig)");
   const Session s = read_session(a.positional()[0]);
-  const auto controls = parse_controls(a, s, true);
+  const std::filesystem::path checkpoint = a.get("out") + ".search.json";
+  const auto controls = parse_controls(a, s, true, checkpoint);
   const RigModel m = train_model(s, controls, train_options(a), [](const std::string& l) { std::fprintf(stderr, "%s\n", l.c_str()); });
   save_model(a.get("out"), m);
+  std::error_code ec;
+  std::filesystem::remove(checkpoint, ec);  // the model holds it all now
   std::printf("%s", describe_model(a.get("out")).c_str());
   return 0;
 }
@@ -586,7 +604,9 @@ const std::vector<Verb>& verbs() {
        "--controls auto runs the control-point search first and takes its recommendation\n"
        "(the fewest points within --tolerance PERCENT, default 5, of the lowest E(H), with at\n"
        "most --max-points N, default 8). Posing aligns the head on the markers that training\n"
-       "found riding rigidly with it.\n",
+       "found riding rigidly with it. The search's choice is kept in MODEL.search.json until the\n"
+       "model is saved: a killed run started again with the same session and options resumes\n"
+       "after the search.\n",
        run_train, {"use-truth"}},
       {"evaluate", "leave-one-sequence-out evaluation beside two baselines",
        "usage: facerig evaluate SESSION [--method M] [--controls G,...|auto] [--out DIR]\n"

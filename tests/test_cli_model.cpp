@@ -1,6 +1,10 @@
 // select, train, evaluate and pose from the command line on a small synthetic session:
 // what each writes, that evaluate refuses a model's own training takes, and that
 // evaluate's figures are what pose plus a comparison with the truth gives.
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <csignal>
 #include <cstdio>
 #include <fstream>
 #include <map>
@@ -10,6 +14,7 @@
 #include "core/io/session.h"
 #include "core/model/posing.h"
 #include "core/model/rig.h"
+#include "core/search/search.h"
 #include "test_util.h"
 
 using namespace facerig;
@@ -232,4 +237,37 @@ TEST_F(CliModel, TheRigInBlenderPosesAsFacerigPoseDoes) {
     for (std::string l; std::getline(lines, l);)
       if (l.rfind("check_rig:", 0) == 0) std::printf("  %s\n", l.c_str());
   }
+}
+
+// A killed `train --controls auto` resumes after its search and ends with the same model
+// as a run that was never killed; the checkpoint goes once the model is saved.
+TEST_F(CliModel, AKilledTrainingResumesAfterItsSearch) {
+  const std::string out = (dir_->path() / "killed.facerig").string(), checkpoint = out + ".search.json";
+  const pid_t pid = ::fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    ::execl(facerig_exe().c_str(), "facerig", "train", session_.c_str(), "--controls", "auto", "--use-truth", "--exclude", "mouth",
+            "--jobs", "2", "--out", out.c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  for (int i = 0; i < 1200 && !std::filesystem::exists(checkpoint); ++i) ::usleep(50000);
+  ::kill(pid, SIGKILL);
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFSIGNALED(status)) << "the run finished before it could be killed";
+  ASSERT_TRUE(std::filesystem::exists(checkpoint));
+  EXPECT_FALSE(std::filesystem::exists(out));
+  EXPECT_TRUE(load_search_checkpoint(checkpoint, "another fingerprint").empty());  // other data or options: ignored
+  const CliRun r = run("train " + session_ + " --controls auto --use-truth --exclude mouth --jobs 2 --out " + out);
+  ASSERT_EQ(r.rc, 0) << r.out;
+  EXPECT_NE(r.out.find("resuming: the control-point search"), std::string::npos) << r.out;
+  EXPECT_EQ(r.out.find("search combinations"), std::string::npos) << r.out;  // no second search
+  // The same model as the one trained in one go (the files differ only in the training time they record).
+  const RigModel resumed = load_model(out), once = load_model(model_);
+  EXPECT_EQ(resumed.controls, once.controls);
+  EXPECT_DOUBLE_EQ(resumed.hyper.C, once.hyper.C);
+  EXPECT_DOUBLE_EQ(resumed.hyper.gamma, once.hyper.gamma);
+  for (Eigen::Index i = 0; i < once.train_inputs.rows(); i += 7)
+    EXPECT_TRUE(assert_near(resumed.pose(once.train_inputs.row(i).transpose()), once.pose(once.train_inputs.row(i).transpose()), 1e-12)) << i;
+  EXPECT_FALSE(std::filesystem::exists(checkpoint));
 }

@@ -5,12 +5,15 @@
 #include <limits>
 #include <locale>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <sstream>
 #include <thread>
 
 #include "core/error.h"
+#include "core/io/mesh_io.h"
 #include "core/model/rig.h"
 #include "core/parallel.h"
+#include "core/register/session_register.h"
 #include "core/report/svg.h"
 
 namespace facerig {
@@ -201,6 +204,42 @@ std::string search_chart_svg(const SearchResult& r) {
   }
   return line_chart_svg("Control-point search: best E(H) for each number of points", "control points",
                         "mean dense-marker error (mm)", x, {s});
+}
+
+std::string search_fingerprint(const Session& s, const std::string& options) {
+  uint64_t h = 1469598103934665603ull;  // FNV-1a, 64 bits
+  auto mix = [&h](const std::string& bytes) {
+    for (unsigned char c : bytes) h = (h ^ c) * 1099511628211ull;
+    h = (h ^ 0xFF) * 1099511628211ull;  // a separator: "ab"+"c" is not "a"+"bc"
+  };
+  mix(options);
+  mix(read_file_bytes(s.path("session.json")));
+  std::error_code ec;
+  for (const auto& q : s.sequences)
+    for (size_t f = 0; f < q.frames.size(); ++f) {
+      const auto r = registered_record_path(s, q.name, static_cast<int>(f));
+      mix(std::filesystem::exists(r, ec) ? read_file_bytes(r) : std::string("-"));
+    }
+  char b[24];
+  std::snprintf(b, sizeof b, "%016llx", static_cast<unsigned long long>(h));
+  return b;
+}
+
+void save_search_checkpoint(const std::filesystem::path& p, const std::string& fingerprint, const std::vector<std::string>& groups) {
+  const nlohmann::json j = {{"format", "facerig-search-checkpoint"}, {"fingerprint", fingerprint}, {"groups", groups}};
+  write_file_atomically(p, j.dump(1) + "\n");
+}
+
+std::vector<std::string> load_search_checkpoint(const std::filesystem::path& p, const std::string& fingerprint) {
+  std::error_code ec;
+  if (!std::filesystem::exists(p, ec)) return {};
+  try {
+    const nlohmann::json j = nlohmann::json::parse(read_file_bytes(p));
+    if (j.value("format", "") != "facerig-search-checkpoint" || j.value("fingerprint", "") != fingerprint) return {};
+    return j.value("groups", std::vector<std::string>{});
+  } catch (const std::exception&) {
+    return {};
+  }
 }
 
 }  // namespace facerig

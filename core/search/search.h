@@ -58,6 +58,17 @@ SearchResult search_controls(const Session& s, const SearchOptions& opts = {},
 
 std::vector<std::string> group_names(const Layout& layout, uint32_t mask);
 
+// A finished search kept on disk so that a killed `train --controls auto` resumes after it.
+// The fingerprint covers what the search result depends on: session.json, every frame's
+// registration record (rewritten whenever the frame is registered again) and `options`
+// (the caller's description of the search options). A checkpoint whose fingerprint
+// differs is ignored.
+std::string search_fingerprint(const Session& s, const std::string& options);
+void save_search_checkpoint(const std::filesystem::path& p, const std::string& fingerprint, const std::vector<std::string>& groups);
+// The groups of a matching checkpoint; empty when there is none, it does not match or
+// it cannot be read.
+std::vector<std::string> load_search_checkpoint(const std::filesystem::path& p, const std::string& fingerprint);
+
 // CSV of every combination and an SVG chart of the best error against number of points.
 std::string search_csv(const Layout& layout, const SearchResult& r);
 std::string search_chart_svg(const SearchResult& r);
