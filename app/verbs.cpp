@@ -296,7 +296,7 @@ int run_select(const Args& a) {
 
 int run_evaluate(const Args& a) {
   a.allow_only({"method", "controls", "out", "sequences", "use-truth", "exclude", "jobs", "C", "epsilon", "gamma", "lambda", "rank",
-                "tolerance", "max-points", "allow-training-data"});
+                "tolerance", "max-points", "allow-training-data", "without-skin-correction"});
   if (a.positional().empty()) throw Error("", "SESSION", "name the session folder (or MODEL SESSION)");
   EvalOptions eo;
   eo.train = train_options(a);
@@ -305,7 +305,11 @@ int run_evaluate(const Args& a) {
   std::filesystem::path out;
   auto log = [](const std::string& l) { std::fprintf(stderr, "%s\n", l.c_str()); };
   if (a.positional().size() >= 2) {
-    const RigModel m = load_model(a.positional()[0]);
+    RigModel m = load_model(a.positional()[0]);
+    if (a.has("without-skin-correction")) {  // the model alone: what the correction costs or gains
+      m.skin_basis.resize(0, 0);
+      m.skin_follows_handles = false;
+    }
     const Session s = read_session(a.positional()[1]);
     if (!a.has("sequences")) throw Error("", "--sequences", "name the sequences to reconstruct");
     const auto seqs = split_list(a.get("sequences"));
@@ -620,8 +624,9 @@ const std::vector<Verb>& verbs() {
        "points (--controls auto, the default) and hyperparameters on its own training\n"
        "sequences. The second refuses sequences the model was trained on unless\n"
        "--allow-training-data. Writes DIR/frames.csv, labels.csv, regions.csv and labels.svg\n"
-       "(default DIR: SESSION/evaluation).\n",
-       run_evaluate, {"use-truth", "allow-training-data"}},
+       "(default DIR: SESSION/evaluation). --without-skin-correction measures a model without\n"
+       "the correction that makes the skin follow each handle (the model alone).\n",
+       run_evaluate, {"use-truth", "allow-training-data", "without-skin-correction"}},
       {"pose", "reconstruct meshes from marker positions with a trained model",
        "usage: facerig pose MODEL --markers FRAME.csv --out MESH\n"
        "       facerig pose MODEL --session SESSION --sequence SEQ --out-dir DIR\n"
