@@ -8,6 +8,7 @@ add_library(facerig_core STATIC
   geom/closest.cpp
   geom/kdtree.cpp
   io/file_util.cpp
+  io/json.cpp
   io/mesh_io.cpp
   io/ply.cpp
   io/obj.cpp

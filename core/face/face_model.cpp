@@ -1,11 +1,11 @@
 #include "core/face/face_model.h"
 
 #include <cstdlib>
-#include <fstream>
 #include <nlohmann/json.hpp>
 #include <unistd.h>
 
 #include "core/error.h"
+#include "core/io/json.h"
 #include "core/io/mesh_io.h"
 
 #ifndef FACERIG_SOURCE_ASSET_DIR
@@ -42,14 +42,8 @@ MatX3i FaceModel::face_faces() const { return faces_within(head.F, face_vertices
 
 FaceModel load_face_model(const fs::path& dir) {
   const fs::path meta_path = dir / "face.json";
-  std::ifstream in(meta_path);
-  if (!in) throw Error(meta_path.string(), "", "cannot be opened (is the assets folder complete?)");
-  json meta;
-  try {
-    meta = json::parse(in);
-  } catch (const json::parse_error& e) {
-    throw Error(meta_path.string(), "", std::string("invalid JSON: ") + e.what());
-  }
+  if (!fs::exists(meta_path)) throw Error(meta_path.string(), "", "cannot be opened (is the assets folder complete?)");
+  const json meta = read_json_file(meta_path);
   FaceModel m;
   Mesh mesh = read_mesh(dir / "face.glb");
   const double to_mm = units_to_mm(meta.value("units", "mm"), meta_path.string());
@@ -104,12 +98,7 @@ void build_sample_assets(const fs::path& ict_dir, const fs::path& out_dir, const
     out.targets.push_back({name, ident.targets[i].delta * kCmToMm});
   }
 
-  json idx;
-  {
-    std::ifstream in(ict_dir / "vertex_indices.json");
-    if (!in) throw Error((ict_dir / "vertex_indices.json").string(), "", "cannot be opened");
-    idx = json::parse(in);
-  }
+  const json idx = read_json_file(ict_dir / "vertex_indices.json");
   std::vector<int> landmarks = idx.at("idx_to_landmark_verts").get<std::vector<int>>();
   const fs::path face_dir = out_dir / "ict-face";
   fs::create_directories(face_dir);

@@ -3,6 +3,7 @@
 #include <set>
 
 #include "core/error.h"
+#include "core/io/json.h"
 #include "core/io/mesh_io.h"
 #include "core/io/session.h"
 #include "core/strings.h"
@@ -39,15 +40,6 @@ std::vector<int> Layout::with_role(MarkerRole role) const {
   return out;
 }
 
-json parse_json_file(const std::filesystem::path& path) {
-  const std::string text = read_text_file(path);
-  try {
-    return json::parse(text);
-  } catch (const json::parse_error& e) {
-    throw Error(path.string(), "", std::string("invalid JSON: ") + e.what());
-  }
-}
-
 void validate_layout(const Layout& layout, const std::string& file) {
   std::set<std::string> names;
   for (const auto& m : layout.markers) {
@@ -79,12 +71,7 @@ void validate_layout(const Layout& layout, const std::string& file) {
 Layout read_layout(const std::filesystem::path& path) { return parse_layout(read_text_file(path), path.string()); }
 
 Layout parse_layout(const std::string& text, const std::string& file) {
-  json j;
-  try {
-    j = json::parse(text);
-  } catch (const json::parse_error& e) {
-    throw Error(file, "", std::string("invalid JSON: ") + e.what());
-  }
+  const json j = parse_json(text, file);
   if (!j.is_object()) throw Error(file, "", "not a JSON object");
   if (!j.contains("format") || j["format"] != "facerig-layout") throw Error(file, "format", "must be \"facerig-layout\"");
   if (!j.contains("version") || !j["version"].is_number_integer()) throw Error(file, "version", "missing or not an integer");

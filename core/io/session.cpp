@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "core/error.h"
+#include "core/io/json.h"
 #include "core/io/mesh_io.h"
 
 namespace facerig {
@@ -10,7 +11,6 @@ namespace facerig {
 using nlohmann::json;
 namespace fs = std::filesystem;
 
-json parse_json_file(const fs::path& path);  // layout.cpp
 
 double units_to_mm(const std::string& units, const std::string& file, const std::string& field) {
   if (units == "mm") return 1.0;
@@ -70,7 +70,7 @@ Session read_session(const fs::path& path) {
   std::error_code ec;
   const fs::path json_path = fs::is_directory(path, ec) ? path / "session.json" : path;
   const std::string file = json_path.string();
-  const json j = parse_json_file(json_path);
+  const json j = read_json_file(json_path);
   if (!j.is_object()) throw Error(file, "", "not a JSON object");
   Session s;
   s.dir = json_path.has_parent_path() ? json_path.parent_path() : fs::path(".");

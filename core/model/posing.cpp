@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/error.h"
+#include "core/io/json.h"
 #include "core/face/face_model.h"
 #include "core/io/mesh_io.h"
 #include "core/synth/synth.h"
@@ -95,12 +96,7 @@ void save_pose_document(const fs::path& p, const PoseDocument& doc) {
 
 PoseDocument load_pose_document(const fs::path& p, const RigModel& m) {
   const std::string file = p.string();
-  json j;
-  try {
-    j = json::parse(read_text_file(p));
-  } catch (const json::parse_error& e) {
-    throw Error(file, "", std::string("invalid JSON: ") + e.what());
-  }
+  const json j = read_json_file(p);
   if (j.value("format", "") != "facerig-poses") throw Error(file, "format", "not a facerig pose file");
   PoseDocument doc;
   doc.controls = j.value("controls", std::vector<std::string>{});

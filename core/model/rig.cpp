@@ -8,6 +8,7 @@
 #include <thread>
 
 #include "core/error.h"
+#include "core/io/json.h"
 #include "core/geom/closest.h"
 #include "core/io/mesh_io.h"
 #include "core/register/session_register.h"
@@ -386,12 +387,7 @@ RigModel load_model(const fs::path& path) {
   if (crc32(b.data(), b.size() - 4) != crc) throw Error(file, "checksum", "the file is damaged or truncated (CRC-32 mismatch)");
   ByteReader r(b, sizeof kMagic + 4, b.size() - 4, file);
   RigModel m;
-  json header;
-  try {
-    header = json::parse(r.get_string());
-  } catch (const json::parse_error& e) {
-    throw Error(file, "header", std::string("invalid JSON: ") + e.what());
-  }
+  const json header = parse_json(r.get_string(), file, "header");
   m.units = header.value("units", "mm");
   m.base.V = r.get_matrix();
   m.base.F = r.get_matrix().cast<int>();

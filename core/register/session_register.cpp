@@ -9,6 +9,7 @@
 #include <thread>
 
 #include "core/error.h"
+#include "core/io/json.h"
 #include "core/geom/kdtree.h"
 #include "core/io/mesh_io.h"
 #include "core/parallel.h"
@@ -68,12 +69,7 @@ bool has_registered(const Session& s, const std::string& seq, int frame) {
 
 RegisteredFrame load_registered(const Session& s, const std::string& seq, int frame) {
   const fs::path rp = registered_record_path(s, seq, frame);
-  json j;
-  try {
-    j = json::parse(read_file_bytes(rp));
-  } catch (const json::parse_error& e) {
-    throw Error(rp.string(), "", std::string("invalid JSON: ") + e.what());
-  }
+  const json j = read_json_file(rp);
   if (!j.contains("rigid") || !j["rigid"].is_array() || j["rigid"].size() != 12) throw Error(rp.string(), "rigid", "missing or not 12 numbers");
   RegisteredFrame r;
   Rigid m;
@@ -411,20 +407,15 @@ json frame_record(const Layout& layout, const SessionRegisterOptions& o, const F
 // before options were recorded was not, as far as anyone can tell).
 bool same_options(const fs::path& p, const json& options) {
   try {
-    const json j = json::parse(read_file_bytes(p));
+    const json j = read_json_file(p);
     return j.contains("options") && j["options"] == options;
-  } catch (const json::exception&) {
+  } catch (const Error&) {
     return false;  // unreadable: register it again
   }
 }
 
 void read_frame_record(const fs::path& p, FrameReport& fr) {
-  json j;
-  try {
-    j = json::parse(read_file_bytes(p));
-  } catch (const json::exception& e) {
-    throw Error(p.string(), "", std::string("invalid JSON: ") + e.what());
-  }
+  const json j = read_json_file(p);
   fr.align_residual_mm = j.value("align_residual_mm", 0.0);
   fr.trusted_markers = static_cast<int>(j.value("trusted", json::array()).size());
   fr.rigid_markers = j.value("rigid_markers", 0);

@@ -10,6 +10,7 @@
 #include <thread>
 
 #include "core/error.h"
+#include "core/io/json.h"
 #include "core/io/mesh_io.h"
 #include "core/model/rig.h"
 #include "core/parallel.h"
@@ -234,7 +235,7 @@ std::vector<std::string> load_search_checkpoint(const std::filesystem::path& p, 
   std::error_code ec;
   if (!std::filesystem::exists(p, ec)) return {};
   try {
-    const nlohmann::json j = nlohmann::json::parse(read_file_bytes(p));
+    const nlohmann::json j = read_json_file(p);
     if (j.value("format", "") != "facerig-search-checkpoint" || j.value("fingerprint", "") != fingerprint) return {};
     return j.value("groups", std::vector<std::string>{});
   } catch (const std::exception&) {

@@ -1,0 +1,15 @@
+// JSON text and files: the one place facerig parses JSON, so that every error names the
+// file (and the field) and no nlohmann exception (a syntax error, a number that overflows)
+// escapes as anything but facerig::Error.
+#pragma once
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <string>
+
+namespace facerig {
+
+nlohmann::json parse_json(const std::string& text, const std::string& file, const std::string& field = "");
+// read_text_file (a byte-order mark is dropped) and parse_json.
+nlohmann::json read_json_file(const std::filesystem::path& path);
+
+}  // namespace facerig
