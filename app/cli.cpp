@@ -98,4 +98,15 @@ void progress(const std::string& label, size_t done, size_t total) {
   std::fflush(stderr);
 }
 
+std::string cli_message(const Error& e) {
+  // The core's names of the options the command line has as flags.
+  static const std::map<std::string, std::string> flags = {
+      {"controls", "--controls"}, {"method", "--method"}, {"frames", "--frames"},       {"sequences", "--sequences"},
+      {"fps", "--fps"},           {"intensity", "--intensity"}, {"out", "--out"},     {"use_truth", "--use-truth"},
+      {"stiffness", "--stiffness"}, {"units", "--units"},   {"size", "--size"},       {"view", "--view"}};
+  const auto it = flags.find(e.field());
+  if (it == flags.end()) return e.what();
+  return (e.file().empty() ? std::string() : e.file() + ": ") + it->second + ": " + e.reason();
+}
+
 }  // namespace facerig::cli

@@ -7,6 +7,8 @@
 #include <string>
 #include <vector>
 
+#include "core/error.h"
+
 namespace facerig::cli {
 
 // Parsed "--name value", "--flag" and positional arguments. Flags must be declared so that
@@ -41,6 +43,10 @@ struct Verb {
 };
 
 const std::vector<Verb>& verbs();
+
+// An error as the command line says it: core names the option it refuses by its field
+// ("controls", "frames", "intensity"); on the command line that is the flag "--controls".
+std::string cli_message(const Error& e);
 
 // Prints progress "label: done/total" on stderr, overwriting the line on a terminal.
 void progress(const std::string& label, size_t done, size_t total);

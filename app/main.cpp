@@ -40,7 +40,7 @@ int main(int argc, char** argv) {
       if (parsed.help()) { std::printf("%s", v.help.c_str()); return 0; }
       return v.run(parsed);
     } catch (const Error& e) {
-      std::fprintf(stderr, "facerig %s: error: %s\n", name.c_str(), e.what());
+      std::fprintf(stderr, "facerig %s: error: %s\n", name.c_str(), cli::cli_message(e).c_str());
       return 1;
     } catch (const std::exception& e) {
       std::fprintf(stderr, "facerig %s: error: %s\n", name.c_str(), e.what());

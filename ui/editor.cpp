@@ -493,7 +493,7 @@ int run_editor(const EditorOptions& o) {
   if (!o.script.empty()) script = load_script(o.script);
 
   glfwSetErrorCallback([](int code, const char* msg) { std::fprintf(stderr, "GLFW error %d: %s\n", code, msg); });
-  if (!glfwInit()) throw std::runtime_error("cannot initialise GLFW (is there a display? set DISPLAY or run under Xvfb)");
+  if (!glfwInit()) throw Error("", "", "cannot initialise GLFW (is there a display? set DISPLAY or run under Xvfb)");
   glfwWindowHint(GLFW_CONTEXT_VERSION_MAJOR, 3);
   glfwWindowHint(GLFW_CONTEXT_VERSION_MINOR, 3);
   glfwWindowHint(GLFW_OPENGL_PROFILE, GLFW_OPENGL_CORE_PROFILE);
@@ -501,7 +501,7 @@ int run_editor(const EditorOptions& o) {
   GLFWwindow* win = glfwCreateWindow(o.width, o.height, "facerig", nullptr, nullptr);
   if (!win) {
     glfwTerminate();
-    throw std::runtime_error("cannot open an OpenGL 3.3 core window");
+    throw Error("", "", "cannot open an OpenGL 3.3 core window");
   }
   glfwMakeContextCurrent(win);
   glfwSwapInterval(script.active() || o.max_frames ? 0 : 1);

@@ -39,7 +39,7 @@ FACERIG_GL_FUNCTIONS(FACERIG_GL_DECLARE)
 using ProcLoader = void* (*)(const char* name);
 
 // Resolves every function through `loader` (e.g. glfwGetProcAddress, OSMesaGetProcAddress).
-// Throws std::runtime_error naming the first function the context lacks.
+// Throws facerig::Error naming the first function the context lacks.
 void load(ProcLoader loader);
 
 }  // namespace facerig::gl

@@ -2,6 +2,7 @@
 
 // glcorearb.h first: osmesa.h pulls in GL/gl.h, whose 1.1 guards would hide the core
 // typedefs our loader needs.
+#include "core/error.h"
 #include "ui/gl.h"
 
 #include <GL/osmesa.h>
@@ -19,16 +20,16 @@ struct OffscreenContext::Impl {
 };
 
 OffscreenContext::OffscreenContext(int width, int height) : impl_(std::make_unique<Impl>()), w_(width), h_(height) {
-  if (width <= 0 || height <= 0 || width > 16384 || height > 16384) throw std::runtime_error("image size out of range");
+  if (width <= 0 || height <= 0 || width > 16384 || height > 16384) throw Error("", "size", "image size out of range (1 to 16384 pixels a side)");
   const int attribs[] = {OSMESA_FORMAT, OSMESA_RGBA, OSMESA_DEPTH_BITS, 24, OSMESA_STENCIL_BITS, 0,
                          OSMESA_PROFILE, OSMESA_CORE_PROFILE, OSMESA_CONTEXT_MAJOR_VERSION, 3,
                          OSMESA_CONTEXT_MINOR_VERSION, 3, 0};
   impl_->ctx = OSMesaCreateContextAttribs(attribs, nullptr);
-  if (!impl_->ctx) throw std::runtime_error("OSMesa cannot create an OpenGL 3.3 core context (is libosmesa6 installed?)");
+  if (!impl_->ctx) throw Error("", "", "OSMesa cannot create an OpenGL 3.3 core context (is libosmesa6 installed?)");
   impl_->buffer.resize(static_cast<size_t>(width) * height * 4);
   if (!OSMesaMakeCurrent(impl_->ctx, impl_->buffer.data(), GL_UNSIGNED_BYTE, width, height)) {
     OSMesaDestroyContext(impl_->ctx);
-    throw std::runtime_error("OSMesaMakeCurrent failed");
+    throw Error("", "", "OSMesaMakeCurrent failed");
   }
   gl::load([](const char* name) { return reinterpret_cast<void*>(OSMesaGetProcAddress(name)); });
 }

@@ -9,7 +9,7 @@ namespace facerig::ui {
 class OffscreenContext {
 public:
   // Creates a context with a width x height RGBA + depth buffer and makes it current
-  // (gl::load included). Throws std::runtime_error when OSMesa cannot give GL 3.3 core.
+  // (gl::load included). Throws facerig::Error when OSMesa cannot give GL 3.3 core.
   OffscreenContext(int width, int height);
   ~OffscreenContext();
   OffscreenContext(const OffscreenContext&) = delete;

@@ -7,6 +7,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "core/error.h"
 #include "ui/gl.h"
 
 #ifndef FACERIG_SOURCE_SHADER_DIR
@@ -69,7 +70,7 @@ fs::path find_shader_dir() {
 
 static std::string read_text(const fs::path& p) {
   std::ifstream in(p);
-  if (!in) throw std::runtime_error(p.string() + ": cannot read shader");
+  if (!in) throw Error(p.string(), "", "cannot read the shader");
   std::ostringstream ss;
   ss << in.rdbuf();
   return ss.str();
@@ -86,7 +87,7 @@ static unsigned compile(GLenum type, const fs::path& path) {
   if (!ok) {
     char log[4096];
     gl::GetShaderInfoLog(sh, sizeof log, nullptr, log);
-    throw std::runtime_error(path.string() + ": shader does not compile: " + log);
+    throw Error(path.string(), "", std::string("shader does not compile: ") + log);
   }
   return sh;
 }
@@ -130,7 +131,7 @@ Renderer::Renderer(const fs::path& shader_dir) {
   if (!ok) {
     char log[4096];
     gl::GetProgramInfoLog(program_, sizeof log, nullptr, log);
-    throw std::runtime_error(std::string("shader program does not link: ") + log);
+    throw Error("", "shaders", std::string("the shader program does not link: ") + log);
   }
   gl::GenVertexArrays(1, &vao_);
   gl::GenBuffers(1, &vbo_pos_);

@@ -50,7 +50,7 @@ std::filesystem::path find_shader_dir();
 
 class Renderer {
 public:
-  // Needs a current context with gl::load done. Throws std::runtime_error on shader errors.
+  // Needs a current context with gl::load done. Throws facerig::Error on shader errors.
   explicit Renderer(const std::filesystem::path& shader_dir = find_shader_dir());
   ~Renderer();
   Renderer(const Renderer&) = delete;

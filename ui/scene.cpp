@@ -124,7 +124,7 @@ Image render_offscreen(const Scene& scene, int width, int height, const std::str
     Renderer r;
     Camera cam;
     cam.frame(bounds(scene.V.rows() ? scene.V : scene.points));
-    if (!cam.set_view(view)) throw std::runtime_error("unknown view '" + view + "' (front, left, right, three-quarter)");
+    if (!cam.set_view(view)) throw Error("", "view", "unknown view '" + view + "' (front, left, right, three-quarter)");
     if (scene.V.rows() && scene.F.rows()) r.set_mesh(scene.V, scene.F);
     if (scene.scalar) r.set_scalar(*scene.scalar);
     if (scene.points.rows()) r.set_points(scene.points);

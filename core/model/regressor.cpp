@@ -35,7 +35,7 @@ Method method_from_string(const std::string& s) {
   if (s == "svr-fast") return Method::SvrFast;
   if (s == "krr") return Method::Krr;
   if (s == "linear") return Method::Linear;
-  throw Error("", "--method", "unknown method '" + s + "' (svr, svr-fast, krr or linear)");
+  throw Error("", "method", "unknown method '" + s + "' (svr, svr-fast, krr or linear)");
 }
 
 MatrixXd Regressor::predict_all(const MatrixXd& X) const {

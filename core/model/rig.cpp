@@ -29,14 +29,14 @@ std::vector<int> controls_from_groups(const Layout& layout, const std::vector<st
     if (gi < 0) {
       std::string known;
       for (const auto& lg : layout.groups) known += (known.empty() ? "" : ", ") + lg.name;
-      throw Error("", "--controls", "no group named '" + g + "' (groups: " + known + ")");
+      throw Error("", "controls", "no group named '" + g + "' (groups: " + known + ")");
     }
     for (int m : layout.groups[gi].markers) use[m] = 1;
   }
   std::vector<int> out;
   for (size_t i = 0; i < use.size(); ++i)
     if (use[i]) out.push_back(static_cast<int>(i));
-  if (out.empty()) throw Error("", "--controls", "no control points chosen");
+  if (out.empty()) throw Error("", "controls", "no control points chosen");
   return out;
 }
 
@@ -62,7 +62,7 @@ TrainingSet build_training_set(const Session& s, const std::vector<int>& control
       MatX3 V;
       const bool reg = !o.use_truth && has_registered(s, seq.name, static_cast<int>(fi));
       if (o.use_truth) {
-        if (f.truth.empty() || !f.rigid) throw Error(s.path("session.json").string(), seq.name + " frame " + std::to_string(fi), "--use-truth needs truth meshes and rigid motion");
+        if (f.truth.empty() || !f.rigid) throw Error(s.path("session.json").string(), seq.name + " frame " + std::to_string(fi), "training on the truth meshes (use_truth) needs truth meshes and rigid motion");
         rigid = RigidTransform::from(*f.rigid);
         if (o.vertices) V = load_truth(s, f).V;
       } else if (reg) {
@@ -235,7 +235,7 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
   const TrainingSet ts = build_training_set(s, controls, o.data);
   if (ts.X.rows() < 5)
     throw Error(s.dir.string(), "frames", "only " + std::to_string(ts.X.rows()) + " usable training frames (" +
-                                              std::to_string(ts.dropped_unregistered) + " not registered: run facerig register, or --use-truth)");
+                                              std::to_string(ts.dropped_unregistered) + " not registered: register the session first, or train on the truth meshes)");
   say("training on " + std::to_string(ts.X.rows()) + " frames (" + std::to_string(ts.dropped_missing) + " dropped for a missing control)");
   RigModel m;
   m.base = load_base_mesh(s);

@@ -177,7 +177,7 @@ FitBaseResult fit_base(const Mesh& scan_in, const std::vector<Landmark>& lms, co
   const double s_mm = s_raw * res.unit_scale;
   if (s_mm < 0.6 || s_mm > 1.6) {
     char buf[240];
-    std::snprintf(buf, sizeof buf, "the landmarks span %.3g times a face at %s: not a face scan in these units (try --units)",
+    std::snprintf(buf, sizeof buf, "the landmarks span %.3g times a face at %s: not a face scan in these units (give the scan's units)",
                   s_mm, res.units.c_str());
     throw Error(scan_name, "units", buf);
   }

@@ -138,10 +138,10 @@ SynthReport synthesize_session(const FaceModel& model, const Layout& layout, con
                                const fs::path& out, const SynthOptions& o, const std::function<void(int, int)>& progress) {
   std::error_code ec;
   if (fs::exists(out, ec) && !fs::is_empty(out, ec))
-    throw Error(out.string(), "--out", "folder is not empty; synth writes a new session (choose another folder)");
-  if (o.sequences < 1 || o.frames < 1) throw Error("", "--sequences/--frames", "need at least one sequence of one frame");
-  if (o.fps <= 0) throw Error("", "--fps", "must be positive");
-  if (!(o.intensity > 0) || o.intensity > 3) throw Error("", "--intensity", "must be in (0, 3]");
+    throw Error(out.string(), "out", "folder is not empty; synth writes a new session (choose another folder)");
+  if (o.sequences < 1 || o.frames < 1) throw Error("", "sequences", "need at least one sequence of one frame");
+  if (o.fps <= 0) throw Error("", "fps", "must be positive");
+  if (!(o.intensity > 0) || o.intensity > 3) throw Error("", "intensity", "must be in (0, 3]");
   const RigidTransform place = scanner_placement(o.camera_position, o.camera_direction, o.camera_up);
   fs::create_directories(out);
 
