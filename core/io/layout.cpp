@@ -71,57 +71,59 @@ void validate_layout(const Layout& layout, const std::string& file) {
 Layout read_layout(const std::filesystem::path& path) { return parse_layout(read_text_file(path), path.string()); }
 
 Layout parse_layout(const std::string& text, const std::string& file) {
-  const json j = parse_json(text, file);
-  if (!j.is_object()) throw Error(file, "", "not a JSON object");
-  if (!j.contains("format") || j["format"] != "facerig-layout") throw Error(file, "format", "must be \"facerig-layout\"");
-  if (!j.contains("version") || !j["version"].is_number_integer()) throw Error(file, "version", "missing or not an integer");
-  if (j["version"].get<int>() > kLayoutFormatVersion)
-    throw Error(file, "version", "version " + std::to_string(j["version"].get<int>()) + " is newer than this facerig reads (" +
-                                     std::to_string(kLayoutFormatVersion) + ")");
-  if (!j.contains("markers") || !j["markers"].is_array()) throw Error(file, "markers", "missing or not an array");
-  Layout layout;
-  for (size_t i = 0; i < j["markers"].size(); ++i) {
-    const auto& m = j["markers"][i];
-    const std::string field = "markers[" + std::to_string(i) + "]";
-    if (!m.is_object() || !m.contains("name") || !m["name"].is_string()) throw Error(file, field, "needs a string 'name'");
-    if (!m.contains("role") || !m["role"].is_string()) throw Error(file, field + ".role", "missing");
-    LayoutMarker lm;
-    lm.name = m["name"];
-    const std::string role = m["role"];
-    if (role == "candidate") lm.role = MarkerRole::Candidate;
-    else if (role == "reference") lm.role = MarkerRole::Reference;
-    else if (role == "dense") lm.role = MarkerRole::Dense;
-    else throw Error(file, field + ".role", "unknown role '" + role + "' (candidate, reference or dense)");
-    if (lm.role == MarkerRole::Candidate) {
-      if (!m.contains("group") || !m["group"].is_string()) throw Error(file, field + ".group", "a candidate needs a group");
-      lm.group = m["group"];
-    }
-    layout.markers.push_back(lm);
-  }
-  if (j.contains("groups")) {
-    if (!j["groups"].is_array()) throw Error(file, "groups", "not an array");
-    for (size_t gi = 0; gi < j["groups"].size(); ++gi) {
-      const auto& g = j["groups"][gi];
-      const std::string field = "groups[" + std::to_string(gi) + "]";
-      if (!g.is_object() || !g.contains("name") || !g["name"].is_string()) throw Error(file, field, "needs a string 'name'");
-      if (!g.contains("markers") || !g["markers"].is_array()) throw Error(file, field + ".markers", "missing or not an array");
-      MarkerGroup mg;
-      mg.name = g["name"];
-      for (const auto& n : g["markers"]) {
-        if (!n.is_string()) throw Error(file, field + ".markers", "names must be strings");
-        const int idx = layout.index_of(n.get<std::string>());
-        if (idx < 0) throw Error(file, field + ".markers", "names marker '" + n.get<std::string>() + "' that the layout lacks");
-        mg.markers.push_back(idx);
+  return reading_json(file, [&] {
+    const json j = parse_json(text, file);
+    if (!j.is_object()) throw Error(file, "", "not a JSON object");
+    if (!j.contains("format") || j["format"] != "facerig-layout") throw Error(file, "format", "must be \"facerig-layout\"");
+    if (!j.contains("version") || !j["version"].is_number_integer()) throw Error(file, "version", "missing or not an integer");
+    if (j["version"].get<int>() > kLayoutFormatVersion)
+      throw Error(file, "version", "version " + std::to_string(j["version"].get<int>()) + " is newer than this facerig reads (" +
+                                       std::to_string(kLayoutFormatVersion) + ")");
+    if (!j.contains("markers") || !j["markers"].is_array()) throw Error(file, "markers", "missing or not an array");
+    Layout layout;
+    for (size_t i = 0; i < j["markers"].size(); ++i) {
+      const auto& m = j["markers"][i];
+      const std::string field = "markers[" + std::to_string(i) + "]";
+      if (!m.is_object() || !m.contains("name") || !m["name"].is_string()) throw Error(file, field, "needs a string 'name'");
+      if (!m.contains("role") || !m["role"].is_string()) throw Error(file, field + ".role", "missing");
+      LayoutMarker lm;
+      lm.name = m["name"];
+      const std::string role = m["role"];
+      if (role == "candidate") lm.role = MarkerRole::Candidate;
+      else if (role == "reference") lm.role = MarkerRole::Reference;
+      else if (role == "dense") lm.role = MarkerRole::Dense;
+      else throw Error(file, field + ".role", "unknown role '" + role + "' (candidate, reference or dense)");
+      if (lm.role == MarkerRole::Candidate) {
+        if (!m.contains("group") || !m["group"].is_string()) throw Error(file, field + ".group", "a candidate needs a group");
+        lm.group = m["group"];
       }
-      if (g.contains("action_units") && g["action_units"].is_array())
-        for (const auto& au : g["action_units"])
-          if (au.is_string()) mg.action_units.push_back(au);
-      if (layout.group_index(mg.name) >= 0) throw Error(file, field, "group name '" + mg.name + "' appears twice");
-      layout.groups.push_back(mg);
+      layout.markers.push_back(lm);
     }
-  }
-  validate_layout(layout, file);
-  return layout;
+    if (j.contains("groups")) {
+      if (!j["groups"].is_array()) throw Error(file, "groups", "not an array");
+      for (size_t gi = 0; gi < j["groups"].size(); ++gi) {
+        const auto& g = j["groups"][gi];
+        const std::string field = "groups[" + std::to_string(gi) + "]";
+        if (!g.is_object() || !g.contains("name") || !g["name"].is_string()) throw Error(file, field, "needs a string 'name'");
+        if (!g.contains("markers") || !g["markers"].is_array()) throw Error(file, field + ".markers", "missing or not an array");
+        MarkerGroup mg;
+        mg.name = g["name"];
+        for (const auto& n : g["markers"]) {
+          if (!n.is_string()) throw Error(file, field + ".markers", "names must be strings");
+          const int idx = layout.index_of(n.get<std::string>());
+          if (idx < 0) throw Error(file, field + ".markers", "names marker '" + n.get<std::string>() + "' that the layout lacks");
+          mg.markers.push_back(idx);
+        }
+        if (g.contains("action_units") && g["action_units"].is_array())
+          for (const auto& au : g["action_units"])
+            if (au.is_string()) mg.action_units.push_back(au);
+        if (layout.group_index(mg.name) >= 0) throw Error(file, field, "group name '" + mg.name + "' appears twice");
+        layout.groups.push_back(mg);
+      }
+    }
+    validate_layout(layout, file);
+    return layout;
+  });
 }
 
 void write_layout(const std::filesystem::path& path, const Layout& layout) { write_file_atomically(path, layout_json(layout)); }

@@ -67,72 +67,74 @@ json without(json j, std::initializer_list<const char*> keys) {
 }  // namespace
 
 Session read_session(const fs::path& path) {
-  std::error_code ec;
-  const fs::path json_path = fs::is_directory(path, ec) ? path / "session.json" : path;
-  const std::string file = json_path.string();
-  const json j = read_json_file(json_path);
-  if (!j.is_object()) throw Error(file, "", "not a JSON object");
-  Session s;
-  s.dir = json_path.has_parent_path() ? json_path.parent_path() : fs::path(".");
-  if (!j.contains("format")) throw Error(file, "format", "required key is missing");
-  if (j["format"] != "facerig-capture") throw Error(file, "format", "must be \"facerig-capture\", found " + j["format"].dump());
-  if (!j.contains("version") || !j["version"].is_number_integer()) throw Error(file, "version", "missing or not an integer");
-  const int version = j["version"];
-  if (version > kSessionFormatVersion)
-    throw Error(file, "version", "version " + std::to_string(version) + " is newer than this facerig reads (" +
-                                     std::to_string(kSessionFormatVersion) + ")");
-  if (version < 1) throw Error(file, "version", "invalid version " + std::to_string(version));
-  s.units = get_string(j, "units", file, "units");
-  units_to_mm(s.units, file, "units");
-  if (j.contains("subject") && j["subject"].is_string()) s.subject = j["subject"];
-  s.layout_file = checked_path(j, "layout", s.dir, file, "layout");
-  if (!j.contains("base") || !j["base"].is_object()) throw Error(file, "base", "required object is missing");
-  s.base_mesh = checked_path(j["base"], "mesh", s.dir, file, "base.mesh");
-  s.base_markers = checked_path(j["base"], "markers", s.dir, file, "base.markers");
-  if (!j.contains("sequences") || !j["sequences"].is_array()) throw Error(file, "sequences", "required array is missing");
-  const double to_mm = s.to_mm();
-  for (size_t si = 0; si < j["sequences"].size(); ++si) {
-    const json& js = j["sequences"][si];
-    const std::string sf = "sequences[" + std::to_string(si) + "]";
-    if (!js.is_object()) throw Error(file, sf, "must be an object");
-    Sequence seq;
-    seq.name = get_string(js, "name", file, sf + ".name");
-    if (s.sequence_index(seq.name) >= 0) throw Error(file, sf + ".name", "sequence name '" + seq.name + "' appears twice");
-    if (!js.contains("frames") || !js["frames"].is_array()) throw Error(file, sf + ".frames", "required array is missing");
-    for (size_t fi = 0; fi < js["frames"].size(); ++fi) {
-      const json& jf = js["frames"][fi];
-      const std::string ff = sf + ".frames[" + std::to_string(fi) + "]";
-      if (!jf.is_object()) throw Error(file, ff, "must be an object");
-      Frame fr;
-      fr.scan = checked_path(jf, "scan", s.dir, file, ff + ".scan");
-      fr.markers = checked_path(jf, "markers", s.dir, file, ff + ".markers");
-      if (jf.contains("label")) {
-        if (!jf["label"].is_string()) throw Error(file, ff + ".label", "must be a string");
-        fr.label = jf["label"];
-      }
-      if (jf.contains("truth")) fr.truth = checked_path(jf, "truth", s.dir, file, ff + ".truth");
-      if (jf.contains("rigid")) {
-        const json& r = jf["rigid"];
-        if (!r.is_array() || r.size() != 12) throw Error(file, ff + ".rigid", "must be 12 numbers (3x4 row-major [R|T])");
-        Rigid m;
-        for (int k = 0; k < 12; ++k) {
-          if (!r[k].is_number()) throw Error(file, ff + ".rigid", "must be 12 numbers");
-          m(k / 4, k % 4) = r[k].get<double>();
+  return reading_json(path.string(), [&] {
+    std::error_code ec;
+    const fs::path json_path = fs::is_directory(path, ec) ? path / "session.json" : path;
+    const std::string file = json_path.string();
+    const json j = read_json_file(json_path);
+    if (!j.is_object()) throw Error(file, "", "not a JSON object");
+    Session s;
+    s.dir = json_path.has_parent_path() ? json_path.parent_path() : fs::path(".");
+    if (!j.contains("format")) throw Error(file, "format", "required key is missing");
+    if (j["format"] != "facerig-capture") throw Error(file, "format", "must be \"facerig-capture\", found " + j["format"].dump());
+    if (!j.contains("version") || !j["version"].is_number_integer()) throw Error(file, "version", "missing or not an integer");
+    const int version = j["version"];
+    if (version > kSessionFormatVersion)
+      throw Error(file, "version", "version " + std::to_string(version) + " is newer than this facerig reads (" +
+                                       std::to_string(kSessionFormatVersion) + ")");
+    if (version < 1) throw Error(file, "version", "invalid version " + std::to_string(version));
+    s.units = get_string(j, "units", file, "units");
+    units_to_mm(s.units, file, "units");
+    if (j.contains("subject") && j["subject"].is_string()) s.subject = j["subject"];
+    s.layout_file = checked_path(j, "layout", s.dir, file, "layout");
+    if (!j.contains("base") || !j["base"].is_object()) throw Error(file, "base", "required object is missing");
+    s.base_mesh = checked_path(j["base"], "mesh", s.dir, file, "base.mesh");
+    s.base_markers = checked_path(j["base"], "markers", s.dir, file, "base.markers");
+    if (!j.contains("sequences") || !j["sequences"].is_array()) throw Error(file, "sequences", "required array is missing");
+    const double to_mm = s.to_mm();
+    for (size_t si = 0; si < j["sequences"].size(); ++si) {
+      const json& js = j["sequences"][si];
+      const std::string sf = "sequences[" + std::to_string(si) + "]";
+      if (!js.is_object()) throw Error(file, sf, "must be an object");
+      Sequence seq;
+      seq.name = get_string(js, "name", file, sf + ".name");
+      if (s.sequence_index(seq.name) >= 0) throw Error(file, sf + ".name", "sequence name '" + seq.name + "' appears twice");
+      if (!js.contains("frames") || !js["frames"].is_array()) throw Error(file, sf + ".frames", "required array is missing");
+      for (size_t fi = 0; fi < js["frames"].size(); ++fi) {
+        const json& jf = js["frames"][fi];
+        const std::string ff = sf + ".frames[" + std::to_string(fi) + "]";
+        if (!jf.is_object()) throw Error(file, ff, "must be an object");
+        Frame fr;
+        fr.scan = checked_path(jf, "scan", s.dir, file, ff + ".scan");
+        fr.markers = checked_path(jf, "markers", s.dir, file, ff + ".markers");
+        if (jf.contains("label")) {
+          if (!jf["label"].is_string()) throw Error(file, ff + ".label", "must be a string");
+          fr.label = jf["label"];
         }
-        m.col(3) *= to_mm;
-        if (!m.allFinite()) throw Error(file, ff + ".rigid", "non-finite value");
-        fr.rigid = m;
+        if (jf.contains("truth")) fr.truth = checked_path(jf, "truth", s.dir, file, ff + ".truth");
+        if (jf.contains("rigid")) {
+          const json& r = jf["rigid"];
+          if (!r.is_array() || r.size() != 12) throw Error(file, ff + ".rigid", "must be 12 numbers (3x4 row-major [R|T])");
+          Rigid m;
+          for (int k = 0; k < 12; ++k) {
+            if (!r[k].is_number()) throw Error(file, ff + ".rigid", "must be 12 numbers");
+            m(k / 4, k % 4) = r[k].get<double>();
+          }
+          m.col(3) *= to_mm;
+          if (!m.allFinite()) throw Error(file, ff + ".rigid", "non-finite value");
+          fr.rigid = m;
+        }
+        fr.extra = without(jf, {"scan", "markers", "label", "truth", "rigid"});
+        seq.frames.push_back(std::move(fr));
       }
-      fr.extra = without(jf, {"scan", "markers", "label", "truth", "rigid"});
-      seq.frames.push_back(std::move(fr));
+      seq.extra = without(js, {"name", "frames"});
+      s.sequences.push_back(std::move(seq));
     }
-    seq.extra = without(js, {"name", "frames"});
-    s.sequences.push_back(std::move(seq));
-  }
-  s.extra = without(j, {"format", "version", "units", "subject", "layout", "base", "sequences"});
-  if (j["base"].size() > 2) s.extra["base"] = without(j["base"], {"mesh", "markers"});
-  s.layout = read_layout(s.path(s.layout_file));
-  return s;
+    s.extra = without(j, {"format", "version", "units", "subject", "layout", "base", "sequences"});
+    if (j["base"].size() > 2) s.extra["base"] = without(j["base"], {"mesh", "markers"});
+    s.layout = read_layout(s.path(s.layout_file));
+    return s;
+  });
 }
 
 void write_session(const Session& s) {

@@ -95,45 +95,47 @@ void save_pose_document(const fs::path& p, const PoseDocument& doc) {
 }
 
 PoseDocument load_pose_document(const fs::path& p, const RigModel& m) {
-  const std::string file = p.string();
-  const json j = read_json_file(p);
-  if (j.value("format", "") != "facerig-poses") throw Error(file, "format", "not a facerig pose file");
-  PoseDocument doc;
-  doc.controls = j.value("controls", std::vector<std::string>{});
-  if (doc.controls != control_names(m)) throw Error(file, "controls", "the poses are for other control points than this model's");
-  const size_t n = 3 * m.controls.size();
-  auto vec = [&](const json& a, const std::string& field) {
-    if (!a.is_array()) throw Error(file, field, "expected an array of " + std::to_string(n) + " numbers");
-    std::vector<double> v;
-    for (const auto& x : a) {
-      if (!x.is_number()) throw Error(file, field, "expected numbers, found " + std::string(x.type_name()));
-      v.push_back(x.get<double>());
+  return reading_json(p.string(), [&] {
+    const std::string file = p.string();
+    const json j = read_json_file(p);
+    if (j.value("format", "") != "facerig-poses") throw Error(file, "format", "not a facerig pose file");
+    PoseDocument doc;
+    doc.controls = j.value("controls", std::vector<std::string>{});
+    if (doc.controls != control_names(m)) throw Error(file, "controls", "the poses are for other control points than this model's");
+    const size_t n = 3 * m.controls.size();
+    auto vec = [&](const json& a, const std::string& field) {
+      if (!a.is_array()) throw Error(file, field, "expected an array of " + std::to_string(n) + " numbers");
+      std::vector<double> v;
+      for (const auto& x : a) {
+        if (!x.is_number()) throw Error(file, field, "expected numbers, found " + std::string(x.type_name()));
+        v.push_back(x.get<double>());
+      }
+      if (v.size() != n) throw Error(file, field, "expected " + std::to_string(n) + " numbers");
+      for (double x : v)
+        if (!std::isfinite(x)) throw Error(file, field, "non-finite value");
+      return VectorXd(Eigen::Map<const VectorXd>(v.data(), v.size()));
+    };
+    try {
+      doc.current = j.contains("current") ? vec(j["current"], "current") : VectorXd::Zero(n);
+      for (const auto& pj : j.value("poses", json::array())) doc.poses.push_back({pj.value("name", ""), vec(pj.value("d", json()), "poses")});
+      int k = 0;
+      for (const auto& kj : j.value("keyframes", json::array())) {
+        const std::string field = "keyframes[" + std::to_string(k++) + "]";
+        const json t = kj.value("time", json());
+        if (!t.is_number()) throw Error(file, field + ".time", "missing or not a number");
+        const double time = t.get<double>();
+        // A timeline is seconds to minutes long; an hour is the limit (an absurd time would
+        // ask the glTF export for billions of frames).
+        if (!std::isfinite(time) || time < 0 || time > kMaxTimelineSeconds)
+          throw Error(file, field + ".time", "must be between 0 and " + std::to_string(static_cast<int>(kMaxTimelineSeconds)) + " seconds");
+        doc.keys.push_back({time, vec(kj.value("d", json()), field + ".d")});
+      }
+    } catch (const json::exception& e) {
+      throw Error(file, "", std::string("unexpected JSON structure: ") + e.what());
     }
-    if (v.size() != n) throw Error(file, field, "expected " + std::to_string(n) + " numbers");
-    for (double x : v)
-      if (!std::isfinite(x)) throw Error(file, field, "non-finite value");
-    return VectorXd(Eigen::Map<const VectorXd>(v.data(), v.size()));
-  };
-  try {
-    doc.current = j.contains("current") ? vec(j["current"], "current") : VectorXd::Zero(n);
-    for (const auto& pj : j.value("poses", json::array())) doc.poses.push_back({pj.value("name", ""), vec(pj.value("d", json()), "poses")});
-    int k = 0;
-    for (const auto& kj : j.value("keyframes", json::array())) {
-      const std::string field = "keyframes[" + std::to_string(k++) + "]";
-      const json t = kj.value("time", json());
-      if (!t.is_number()) throw Error(file, field + ".time", "missing or not a number");
-      const double time = t.get<double>();
-      // A timeline is seconds to minutes long; an hour is the limit (an absurd time would
-      // ask the glTF export for billions of frames).
-      if (!std::isfinite(time) || time < 0 || time > kMaxTimelineSeconds)
-        throw Error(file, field + ".time", "must be between 0 and " + std::to_string(static_cast<int>(kMaxTimelineSeconds)) + " seconds");
-      doc.keys.push_back({time, vec(kj.value("d", json()), field + ".d")});
-    }
-  } catch (const json::exception& e) {
-    throw Error(file, "", std::string("unexpected JSON structure: ") + e.what());
-  }
-  std::sort(doc.keys.begin(), doc.keys.end(), [](const Keyframe& a, const Keyframe& b) { return a.time < b.time; });
-  return doc;
+    std::sort(doc.keys.begin(), doc.keys.end(), [](const Keyframe& a, const Keyframe& b) { return a.time < b.time; });
+    return doc;
+  });
 }
 
 std::vector<NamedPose> training_presets(const RigModel& m) {

@@ -375,70 +375,72 @@ bool is_model_file(const fs::path& path) {
 }
 
 RigModel load_model(const fs::path& path) {
-  const std::string file = path.string();
-  const std::string b = read_file_bytes(path);
-  if (b.size() < sizeof kMagic + 8 || b.compare(0, sizeof kMagic, std::string(kMagic, sizeof kMagic)) != 0)
-    throw Error(file, "header", "not a facerig model (wrong magic)");
-  uint32_t version, crc;
-  std::memcpy(&version, b.data() + sizeof kMagic, 4);
-  if (version > kModelFormatVersion)
-    throw Error(file, "version", "model format " + std::to_string(version) + " is newer than this facerig reads (" + std::to_string(kModelFormatVersion) + ")");
-  std::memcpy(&crc, b.data() + b.size() - 4, 4);
-  if (crc32(b.data(), b.size() - 4) != crc) throw Error(file, "checksum", "the file is damaged or truncated (CRC-32 mismatch)");
-  ByteReader r(b, sizeof kMagic + 4, b.size() - 4, file);
-  RigModel m;
-  const json header = parse_json(r.get_string(), file, "header");
-  m.units = header.value("units", "mm");
-  m.base.V = r.get_matrix();
-  m.base.F = r.get_matrix().cast<int>();
-  m.base_markers.P = r.get_matrix();
-  try {
-    m.layout = parse_layout(r.get_string(), file);
-  } catch (const Error& e) {
-    throw Error(file, "layout", e.reason());
-  }
-  m.base_markers.seen.assign(m.base_markers.P.rows(), 1);
-  const Eigen::VectorXd ctrl = r.get_matrix().col(0);
-  for (Eigen::Index k = 0; k < ctrl.size(); ++k) m.controls.push_back(static_cast<int>(ctrl[k]));
-  m.train_inputs = r.get_matrix();
-  const int method = r.get<int32_t>();
-  if (method < 0 || method > 3) throw Error(file, "method", "unknown regressor");
-  m.regressor = make_regressor(static_cast<Method>(method));
-  m.regressor->load(r, static_cast<int>(version));
-  if (version >= 2) {
-    m.marker_prior = r.get_matrix().col(0);
-  }
-  const auto& hp = header["hyperparameters"];
-  m.hyper.C = hp.value("C", 0.0);
-  m.hyper.epsilon = hp.value("epsilon", 0.0);
-  m.hyper.gamma = hp.value("gamma", 0.0);
-  m.hyper.lambda = hp.value("lambda", 0.0);
-  m.hyper.pca_rank = hp.value("pca_rank", 0);
-  m.hyper.linear_trend = hp.value("linear_trend", false);
-  m.anchored_at_rest = header.value("anchored_at_rest", version >= 2);
-  m.skin_follows_handles = header.value("skin_follows_handles", false);
-  const auto& tr = header["training"];
-  m.summary.frames = tr.value("frames", 0);
-  m.summary.dropped_missing = tr.value("dropped_missing_controls", 0);
-  m.summary.cv_rms_mm = tr.value("cv_rms_mm", -1.0);
-  m.summary.train_rms_mm = tr.value("train_rms_mm", 0.0);
-  m.summary.seconds = tr.value("seconds", 0.0);
-  m.summary.source = tr.value("source", "");
-  m.summary.problems = tr.value("svr_problems", 0);
-  m.summary.unconverged = tr.value("svr_unconverged", 0);
-  m.train_sequences = tr.value("sequences", std::vector<std::string>{});
-  m.marker_noise_mm = tr.value("marker_noise_mm", 0.0);
-  m.train_labels = header.value("frame_labels", std::vector<std::string>{});
-  if (!m.train_labels.empty() && static_cast<Eigen::Index>(m.train_labels.size()) != m.train_inputs.rows())
-    throw Error(file, "frame_labels", "count differs from the training frames");
-  validate_mesh(m.base, path);
-  if (m.marker_prior.size() && m.marker_prior.size() != static_cast<Eigen::Index>(m.layout.markers.size()))
-    throw Error(file, "marker rigidity", "count differs from the layout");
-  for (int c : m.controls)
-    if (c < 0 || c >= static_cast<int>(m.layout.markers.size())) throw Error(file, "controls", "control index out of range");
-  if (m.base_markers.P.rows() != static_cast<Eigen::Index>(m.layout.markers.size())) throw Error(file, "markers", "count differs from the layout");
-  m.prepare_posing();
-  return m;
+  return reading_json(path.string(), [&] {
+    const std::string file = path.string();
+    const std::string b = read_file_bytes(path);
+    if (b.size() < sizeof kMagic + 8 || b.compare(0, sizeof kMagic, std::string(kMagic, sizeof kMagic)) != 0)
+      throw Error(file, "header", "not a facerig model (wrong magic)");
+    uint32_t version, crc;
+    std::memcpy(&version, b.data() + sizeof kMagic, 4);
+    if (version > kModelFormatVersion)
+      throw Error(file, "version", "model format " + std::to_string(version) + " is newer than this facerig reads (" + std::to_string(kModelFormatVersion) + ")");
+    std::memcpy(&crc, b.data() + b.size() - 4, 4);
+    if (crc32(b.data(), b.size() - 4) != crc) throw Error(file, "checksum", "the file is damaged or truncated (CRC-32 mismatch)");
+    ByteReader r(b, sizeof kMagic + 4, b.size() - 4, file);
+    RigModel m;
+    const json header = parse_json(r.get_string(), file, "header");
+    m.units = header.value("units", "mm");
+    m.base.V = r.get_matrix();
+    m.base.F = r.get_matrix().cast<int>();
+    m.base_markers.P = r.get_matrix();
+    try {
+      m.layout = parse_layout(r.get_string(), file);
+    } catch (const Error& e) {
+      throw Error(file, "layout", e.reason());
+    }
+    m.base_markers.seen.assign(m.base_markers.P.rows(), 1);
+    const Eigen::VectorXd ctrl = r.get_matrix().col(0);
+    for (Eigen::Index k = 0; k < ctrl.size(); ++k) m.controls.push_back(static_cast<int>(ctrl[k]));
+    m.train_inputs = r.get_matrix();
+    const int method = r.get<int32_t>();
+    if (method < 0 || method > 3) throw Error(file, "method", "unknown regressor");
+    m.regressor = make_regressor(static_cast<Method>(method));
+    m.regressor->load(r, static_cast<int>(version));
+    if (version >= 2) {
+      m.marker_prior = r.get_matrix().col(0);
+    }
+    const auto& hp = header["hyperparameters"];
+    m.hyper.C = hp.value("C", 0.0);
+    m.hyper.epsilon = hp.value("epsilon", 0.0);
+    m.hyper.gamma = hp.value("gamma", 0.0);
+    m.hyper.lambda = hp.value("lambda", 0.0);
+    m.hyper.pca_rank = hp.value("pca_rank", 0);
+    m.hyper.linear_trend = hp.value("linear_trend", false);
+    m.anchored_at_rest = header.value("anchored_at_rest", version >= 2);
+    m.skin_follows_handles = header.value("skin_follows_handles", false);
+    const auto& tr = header["training"];
+    m.summary.frames = tr.value("frames", 0);
+    m.summary.dropped_missing = tr.value("dropped_missing_controls", 0);
+    m.summary.cv_rms_mm = tr.value("cv_rms_mm", -1.0);
+    m.summary.train_rms_mm = tr.value("train_rms_mm", 0.0);
+    m.summary.seconds = tr.value("seconds", 0.0);
+    m.summary.source = tr.value("source", "");
+    m.summary.problems = tr.value("svr_problems", 0);
+    m.summary.unconverged = tr.value("svr_unconverged", 0);
+    m.train_sequences = tr.value("sequences", std::vector<std::string>{});
+    m.marker_noise_mm = tr.value("marker_noise_mm", 0.0);
+    m.train_labels = header.value("frame_labels", std::vector<std::string>{});
+    if (!m.train_labels.empty() && static_cast<Eigen::Index>(m.train_labels.size()) != m.train_inputs.rows())
+      throw Error(file, "frame_labels", "count differs from the training frames");
+    validate_mesh(m.base, path);
+    if (m.marker_prior.size() && m.marker_prior.size() != static_cast<Eigen::Index>(m.layout.markers.size()))
+      throw Error(file, "marker rigidity", "count differs from the layout");
+    for (int c : m.controls)
+      if (c < 0 || c >= static_cast<int>(m.layout.markers.size())) throw Error(file, "controls", "control index out of range");
+    if (m.base_markers.P.rows() != static_cast<Eigen::Index>(m.layout.markers.size())) throw Error(file, "markers", "count differs from the layout");
+    m.prepare_posing();
+    return m;
+  });
 }
 
 std::string describe_model(const fs::path& path) {
