@@ -18,7 +18,7 @@
 #include "core/io/image.h"
 #include "core/io/mesh_io.h"
 #include "ui/editor.h"
-#include "ui/scene.h"
+#include "ui/render/scene.h"
 
 namespace facerig::cli {
 

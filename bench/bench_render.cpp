@@ -2,7 +2,7 @@
 // creation and PNG readback included, as `facerig render` does it.
 #include <benchmark/benchmark.h>
 
-#include "ui/scene.h"
+#include "ui/render/scene.h"
 
 using namespace facerig;
 

@@ -8,7 +8,7 @@
 #include "core/register/session_register.h"
 #include "core/synth/synth.h"
 #include "test_util.h"
-#include "ui/scene.h"
+#include "ui/render/scene.h"
 
 using namespace facerig;
 using namespace facerig::test;

@@ -1,14 +1,11 @@
-# facerig_ui: renderer, viewport and ImGui panels over facerig_core.
+# facerig_ui: the editor window and its ImGui panels over facerig_render and facerig_core.
+add_subdirectory(render)
+
 add_library(facerig_ui STATIC
-  gl.cpp
-  renderer.cpp
   editor.cpp
   panels.cpp
-  offscreen.cpp
-  scene.cpp
 )
 target_include_directories(facerig_ui PUBLIC ${PROJECT_SOURCE_DIR})
-target_compile_definitions(facerig_ui PRIVATE FACERIG_SOURCE_SHADER_DIR="${FACERIG_SHADER_DIR}")
 target_link_libraries(facerig_ui
-  PUBLIC facerig_core glm::glm
-  PRIVATE facerig_warnings facerig::imgui facerig::osmesa glfw OpenGL::GL)
+  PUBLIC facerig_render facerig_core glm::glm
+  PRIVATE facerig_warnings facerig::imgui glfw OpenGL::GL)

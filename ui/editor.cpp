@@ -21,10 +21,10 @@
 #include "core/io/image.h"
 #include "core/io/mesh_io.h"
 #include "ui/editor_state.h"
-#include "ui/gl.h"
+#include "ui/render/gl.h"
 #include "ui/panels.h"
-#include "ui/renderer.h"
-#include "ui/scene.h"
+#include "ui/render/renderer.h"
+#include "ui/render/scene.h"
 
 namespace facerig::ui {
 

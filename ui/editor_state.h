@@ -15,7 +15,7 @@
 #include "core/register/session_register.h"
 #include "core/search/search.h"
 #include "ui/jobs.h"
-#include "ui/renderer.h"
+#include "ui/render/renderer.h"
 
 namespace facerig::ui {
 

@@ -12,7 +12,7 @@
 #include "core/geom/kdtree.h"
 #include "core/io/mesh_io.h"
 #include "core/register/session_register.h"
-#include "ui/scene.h"
+#include "ui/render/scene.h"
 
 namespace facerig::ui {
 

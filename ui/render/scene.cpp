@@ -1,9 +1,9 @@
-#include "ui/scene.h"
+#include "ui/render/scene.h"
 
 #include "core/error.h"
 #include "core/face/face_model.h"
 #include "core/register/session_register.h"
-#include "ui/offscreen.h"
+#include "ui/render/offscreen.h"
 
 namespace facerig::ui {
 

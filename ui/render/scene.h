@@ -7,7 +7,7 @@
 #include "core/io/image.h"
 #include "core/io/session.h"
 #include "core/model/rig.h"
-#include "ui/renderer.h"
+#include "ui/render/renderer.h"
 
 namespace facerig::ui {
 

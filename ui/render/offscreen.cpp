@@ -1,16 +1,16 @@
-#include "ui/offscreen.h"
+#include "ui/render/offscreen.h"
 
 // glcorearb.h first: osmesa.h pulls in GL/gl.h, whose 1.1 guards would hide the core
 // typedefs our loader needs.
 #include "core/error.h"
-#include "ui/gl.h"
+#include "ui/render/gl.h"
 
 #include <GL/osmesa.h>
 
 #include <stdexcept>
 #include <vector>
 
-#include "ui/renderer.h"
+#include "ui/render/renderer.h"
 
 namespace facerig::ui {
 

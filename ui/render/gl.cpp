@@ -1,4 +1,4 @@
-#include "ui/gl.h"
+#include "ui/render/gl.h"
 
 #include <stdexcept>
 #include <string>

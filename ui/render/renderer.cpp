@@ -1,4 +1,4 @@
-#include "ui/renderer.h"
+#include "ui/render/renderer.h"
 
 #include <cmath>
 #include <fstream>
@@ -8,7 +8,7 @@
 #include <stdexcept>
 
 #include "core/error.h"
-#include "ui/gl.h"
+#include "ui/render/gl.h"
 
 #ifndef FACERIG_SOURCE_SHADER_DIR
 #define FACERIG_SOURCE_SHADER_DIR ""
