@@ -23,6 +23,11 @@ if(FACERIG_SANITIZE OR FACERIG_FUZZ)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
+if(FACERIG_SANITIZE AND NOT FACERIG_FUZZ)
+  # After the build type's -O3: half the compile time under the sanitizers (Eigen), and
+  # the sanitized tests are few.
+  add_compile_options(-O1)
+endif()
 if(FACERIG_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
     message(FATAL_ERROR "facerig: FACERIG_FUZZ needs clang (cmake -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_C_COMPILER=clang)")
