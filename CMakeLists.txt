@@ -48,6 +48,16 @@ add_subdirectory(core)
 add_subdirectory(ui)
 add_subdirectory(app)
 
+# `cmake --install build --prefix P`: P/bin/facerig finds P/share/facerig/{assets,shaders}
+# (the search path of find_asset_dir and find_shader_dir); the Blender add-on and the
+# file-format documents go beside them.
+include(GNUInstallDirs)
+install(TARGETS facerig RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY assets/ DESTINATION ${CMAKE_INSTALL_DATADIR}/facerig/assets)
+install(DIRECTORY shaders/ DESTINATION ${CMAKE_INSTALL_DATADIR}/facerig/shaders)
+install(FILES tools/blender/facerig_rig.py DESTINATION ${CMAKE_INSTALL_DATADIR}/facerig/blender)
+install(FILES docs/capture-format.md docs/landmarks.md docs/rig-format.md DESTINATION ${CMAKE_INSTALL_DATADIR}/doc/facerig)
+
 if(FACERIG_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

@@ -4,7 +4,7 @@
 BUILD ?= build
 JOBS ?= $(shell nproc)
 
-.PHONY: deps configure build run test bench assets goldens clean
+.PHONY: deps configure build debug run test bench assets goldens clean
 
 deps:
 	@./scripts/install-deps.sh
@@ -14,6 +14,11 @@ configure: deps
 
 build: configure
 	@cmake --build $(BUILD) -j $(JOBS)
+
+# A debug build (-O0 -g, assertions on) in build-debug/ for stepping through in gdb.
+debug: deps
+	@cmake -S . -B build-debug -DCMAKE_BUILD_TYPE=Debug >/dev/null
+	@cmake --build build-debug -j $(JOBS)
 
 run: build
 	@./scripts/run-editor.sh $(BUILD)/bin/facerig

@@ -64,3 +64,10 @@ foreach(t ${FACERIG_FUZZ_TARGETS})
     target_link_options(fuzz_${t} PRIVATE -fsanitize=fuzzer)
   endif()
 endforeach()
+
+# install() puts the program where its asset and shader search finds them: a prefix of its
+# own, without the source tree's environment, renders the sample face.
+add_test(NAME cli.install
+         COMMAND sh -c "rm -rf install-test && ${CMAKE_COMMAND} --install ${PROJECT_BINARY_DIR} --prefix install-test >/dev/null && test -f install-test/share/facerig/assets/ict-face/face.json && test -f install-test/share/facerig/shaders/mesh.vert && test -f install-test/share/facerig/blender/facerig_rig.py && install-test/bin/facerig render --out install-test/face.png --size 64x64"
+         WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+set_tests_properties(cli.install PROPERTIES PASS_REGULAR_EXPRESSION "wrote .*face.png")
