@@ -386,6 +386,45 @@ TEST_F(ModelFile, TheExportedRigPosesAsTheModelDoes) {
   for (Eigen::Index q = 0; q < w2.size(); ++q) EXPECT_LE(std::abs(w2[q]) / j["targets"][q + 1]["scale"].get<double>(), 10.0) << q;
 }
 
+// Posing helpers the editor relies on: mirror partners pair _L with _R both ways, and the
+// soft limits bring any pose back inside the training ranges (plus their margin).
+TEST_F(ModelFile, MirrorPartnersAndSoftLimits) {
+  const auto names = control_names(*model_);
+  const auto partner = mirror_partners(*model_);
+  ASSERT_EQ(partner.size(), names.size());
+  for (size_t k = 0; k < names.size(); ++k) {
+    const std::string& n = names[k];
+    const bool left = n.size() > 2 && n.compare(n.size() - 2, 2, "_L") == 0;
+    const bool right = n.size() > 2 && n.compare(n.size() - 2, 2, "_R") == 0;
+    if (!left && !right) continue;
+    ASSERT_GE(partner[k], 0) << n;
+    EXPECT_EQ(names[partner[k]], n.substr(0, n.size() - 2) + (left ? "_R" : "_L"));
+    EXPECT_EQ(partner[partner[k]], static_cast<int>(k));
+  }
+  const VectorXd inside = model_->train_inputs.row(3).transpose();
+  EXPECT_FALSE(extrapolation(*model_, inside).outside);
+  EXPECT_TRUE(assert_near(clamp_to_training(*model_, inside, 0), inside, 1e-12));
+  const VectorXd far = 10 * inside + VectorXd::Constant(inside.size(), 5.0);
+  ASSERT_TRUE(extrapolation(*model_, far).outside);
+  for (double margin : {0.0, 2.0}) {
+    const Extrapolation e = extrapolation(*model_, clamp_to_training(*model_, far, margin));
+    for (double x : e.per_control_mm) EXPECT_LE(x, margin * std::sqrt(3.0) + 1e-9) << margin;  // the margin is per axis
+  }
+}
+
+// The timeline passes through its keyframes, follows a steady motion exactly between them
+// and holds the first and last pose outside its span. (Catmull-Rom: between two equal
+// keys it dips by under 1 % when the next key differs; see the README's known limits.)
+TEST(Posing, TimelineThroughItsKeysClampedAtTheEnds) {
+  const VectorXd v = (VectorXd(6) << 1, -2, 0.5, 0, 3, -1).finished();
+  std::vector<Keyframe> keys;
+  for (double t : {0.0, 1.0, 2.0, 3.0}) keys.push_back({t, t * v});
+  for (const auto& k : keys) EXPECT_TRUE(assert_near(sample_timeline(keys, k.time), k.d, 1e-12)) << k.time;
+  EXPECT_TRUE(assert_near(sample_timeline(keys, 1.5), 1.5 * v, 1e-12));  // a steady motion stays steady
+  EXPECT_TRUE(assert_near(sample_timeline(keys, -4.0), keys.front().d, 1e-12));
+  EXPECT_TRUE(assert_near(sample_timeline(keys, 9.0), keys.back().d, 1e-12));
+}
+
 // The base mesh is the face at rest: controls at rest give it exactly.
 TEST_F(ModelFile, ControlsAtRestGiveTheBase) {
   ASSERT_TRUE(model_->anchored_at_rest);
