@@ -4,6 +4,7 @@ add_subdirectory(render)
 add_library(facerig_ui STATIC
   editor.cpp
   panels.cpp
+  sample_person.cpp
 )
 target_include_directories(facerig_ui PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(facerig_ui

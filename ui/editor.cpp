@@ -17,14 +17,15 @@
 #include "core/error.h"
 #include "core/face/face_model.h"
 #include "core/geom/kdtree.h"
-#include "core/io/landmarks.h"
 #include "core/io/image.h"
+#include "core/io/landmarks.h"
 #include "core/io/mesh_io.h"
 #include "ui/editor_state.h"
-#include "ui/render/gl.h"
 #include "ui/panels.h"
+#include "ui/render/gl.h"
 #include "ui/render/renderer.h"
 #include "ui/render/scene.h"
+#include "ui/sample_person.h"
 
 namespace facerig::ui {
 
@@ -236,8 +237,7 @@ void apply_ui_scale(EditorState& s, float scale) {
   ImGui_ImplOpenGL3_CreateFontsTexture();
 }
 
-fs::path autosave_path() { return default_sample_model_path().parent_path() / "autosave.json"; }
-fs::path running_marker() { return default_sample_model_path().parent_path() / "editor.running"; }
+fs::path running_marker() { return cache_dir() / "editor.running"; }
 
 // ===== viewport geometry
 
@@ -535,7 +535,7 @@ int run_editor(const EditorOptions& o) {
 
   // The bundled sample person: trained by the pipeline on first start, then cached.
   if (!s.model) {
-    const fs::path cached = default_sample_model_path();
+    const fs::path cached = sample_model_path();
     bool loaded = false;
     if (fs::exists(cached, ec)) {
       try {

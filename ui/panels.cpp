@@ -8,11 +8,12 @@
 #include <thread>
 
 #include "core/error.h"
-#include "core/strings.h"
 #include "core/geom/kdtree.h"
 #include "core/io/mesh_io.h"
 #include "core/register/session_register.h"
+#include "core/strings.h"
 #include "ui/render/scene.h"
+#include "ui/sample_person.h"
 
 namespace facerig::ui {
 
@@ -410,7 +411,7 @@ void popups(EditorState& s) {
     ImGui::TextUnformatted("facerig did not close cleanly last time.\nRecover the autosaved pose and timeline?");
     if (ImGui::Button("Recover")) {
       guarded(s, [&] {
-        const PoseDocument doc = load_pose_document(default_sample_model_path().parent_path() / "autosave.json", *s.model);
+        const PoseDocument doc = load_pose_document(autosave_path(), *s.model);
         s.d = doc.current;
         s.poses = doc.poses;
         s.keys = doc.keys;

@@ -1,15 +1,12 @@
 #include "core/model/posing.h"
 
 #include <cmath>
-#include <cstdlib>
 #include <map>
 #include <nlohmann/json.hpp>
 
 #include "core/error.h"
 #include "core/io/json.h"
-#include "core/face/face_model.h"
 #include "core/io/mesh_io.h"
-#include "core/synth/synth.h"
 
 namespace facerig {
 
@@ -148,41 +145,6 @@ std::vector<NamedPose> training_presets(const RigModel& m) {
   std::vector<NamedPose> out;
   for (const auto& [label, b] : best) out.push_back({label, m.train_inputs.row(b.second).transpose()});
   return out;
-}
-
-fs::path default_sample_model_path() {
-  if (const char* x = std::getenv("XDG_CACHE_HOME"); x && *x) return fs::path(x) / "facerig" / "sample-v2.facerig";
-  if (const char* h = std::getenv("HOME"); h && *h) return fs::path(h) / ".cache" / "facerig" / "sample-v2.facerig";
-  return fs::temp_directory_path() / "facerig" / "sample-v2.facerig";
-}
-
-RigModel build_sample_model(const fs::path& assets, const fs::path& path, const std::function<void(double, const std::string&)>& progress) {
-  auto say = [&](double f, const std::string& s) { if (progress) progress(f, s); };
-  const FaceModel face = load_face_model(assets / "ict-face");
-  const Layout layout = read_layout(assets / "layout.json");
-  const MarkerFrame markers = read_markers(assets / "sample_markers.csv", layout);
-  const fs::path tmp = fs::temp_directory_path() / ("facerig_sample_" + std::to_string(::getpid()));
-  fs::remove_all(tmp);
-  SynthOptions so;
-  so.identity_scale = 0;  // the sample person is the bundled face itself
-  so.sequences = 4;
-  so.frames = 40;
-  so.marker_miss_rate = 0;
-  synthesize_session(face, layout, markers, tmp, so, [&](int d, int t) { say(0.8 * d / t, "recording the sample person"); });
-  const Session s = read_session(tmp);
-  TrainOptions to;
-  to.method = Method::SvrFast;
-  to.data.use_truth = true;
-  to.choose_hyper = false;
-  to.hyper.C = 30;
-  to.hyper.epsilon = 0.05;
-  say(0.85, "training the model");
-  RigModel m = train_model(s, controls_from_groups(layout, {"inner_brows", "cheeks", "lip_corners"}), to);
-  fs::create_directories(path.parent_path());
-  save_model(path, m);
-  fs::remove_all(tmp);
-  say(1.0, "done");
-  return m;
 }
 
 void export_pose(const fs::path& p, const RigModel& m, const MatX3& V, const std::string& model_name, const std::string& pose) {

@@ -1,6 +1,6 @@
 // What the editor needs of a model beyond posing: left/right partners, how far a pose is
 // from the training data, a timeline of keyframes in control space, named poses and
-// their files, presets from the training data, and the bundled sample model.
+// their files, presets from the training data, and the exports of a pose.
 #pragma once
 #include <filesystem>
 #include <functional>
@@ -53,12 +53,6 @@ std::vector<std::string> control_names(const RigModel& m);
 // For each training label, the frame that represents it best: the one with the largest
 // control displacement (the expression at its peak).
 std::vector<NamedPose> training_presets(const RigModel& m);
-
-// The bundled sample person's model: trained by the project's own pipeline (synth of the
-// sample identity, then train on its truth) and cached at `path`. Deterministic.
-RigModel build_sample_model(const std::filesystem::path& assets, const std::filesystem::path& path,
-                            const std::function<void(double, const std::string&)>& progress = {});
-std::filesystem::path default_sample_model_path();  // $XDG_CACHE_HOME/facerig or ~/.cache/facerig
 
 // A posed mesh for export, the one writer of the CLI and the editor: glTF in metres (its
 // convention) with normals, saying in asset.extras what it holds (units, model, pose);
