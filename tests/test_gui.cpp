@@ -184,6 +184,8 @@ TEST(Gui, TheInterfaceScalesWithTheContentScale) {
     }
     return -1;
   };
+  // First start builds the sample model under a modal that dims the window: build it first.
+  ASSERT_EQ(run(env + facerig_exe().string() + " edit --size 320x200 --frames 2 > /dev/null 2>&1"), 0);
   const int one = panel_edge("1"), two = panel_edge("2");
   EXPECT_NEAR(one, 360, 12);
   EXPECT_NEAR(two, 720, 12);

@@ -472,12 +472,11 @@ void keyboard(GLFWwindow* win, EditorState& s) {
 
 }  // namespace
 
-int run_editor(const EditorOptions& o) {
-  EditorState s;
-  s.export_path = (fs::temp_directory_path() / "facerig-pose.glb").string();
-  s.timeline_path = (fs::temp_directory_path() / "facerig-timeline.glb").string();
-  s.pose_file = (fs::temp_directory_path() / "facerig-poses.json").string();
-  // A bad model file fails before any window opens, with its message.
+namespace {
+
+// A model file named on the command line (a bad one fails before any window opens, with
+// its message), else the sample face as a placeholder while the sample model loads.
+void open_initial_model(EditorState& s, const EditorOptions& o) {
   if (!o.model_path.empty()) {
     const std::string ext = fs::path(o.model_path).extension().string();
     if (ext == ".ply" || ext == ".obj" || ext == ".glb" || ext == ".gltf")
@@ -489,9 +488,11 @@ int run_editor(const EditorOptions& o) {
     s.placeholder_F = face.face_faces();
     s.camera.frame(bounds(s.placeholder_V));
   }
-  Script script;
-  if (!o.script.empty()) script = load_script(o.script);
+}
 
+// The window, its OpenGL 3.3 core context, ImGui at the monitor's content scale, and the
+// callbacks that need the editor state.
+GLFWwindow* open_window(EditorState& s, const EditorOptions& o, bool vsync) {
   glfwSetErrorCallback([](int code, const char* msg) { std::fprintf(stderr, "GLFW error %d: %s\n", code, msg); });
   if (!glfwInit()) throw Error("", "", "cannot initialise GLFW (is there a display? set DISPLAY or run under Xvfb)");
   glfwWindowHint(GLFW_CONTEXT_VERSION_MAJOR, 3);
@@ -504,60 +505,183 @@ int run_editor(const EditorOptions& o) {
     throw Error("", "", "cannot open an OpenGL 3.3 core window");
   }
   glfwMakeContextCurrent(win);
-  glfwSwapInterval(script.active() || o.max_frames ? 0 : 1);
+  glfwSwapInterval(vsync ? 1 : 0);
   gl::load(reinterpret_cast<gl::ProcLoader>(glfwGetProcAddress));
   IMGUI_CHECKVERSION();
   ImGui::CreateContext();
   ImGui::GetIO().IniFilename = nullptr;
   ImGui_ImplGlfw_InitForOpenGL(win, true);
   ImGui_ImplOpenGL3_Init("#version 330 core");
-  {
-    float sx = 1, sy = 1;
-    glfwGetWindowContentScale(win, &sx, &sy);
-    apply_ui_scale(s, o.ui_scale > 0 ? o.ui_scale : std::max(sx, sy));
-  }
+  float sx = 1, sy = 1;
+  glfwGetWindowContentScale(win, &sx, &sy);
+  apply_ui_scale(s, o.ui_scale > 0 ? o.ui_scale : std::max(sx, sy));
   glfwSetWindowUserPointer(win, &s);
   if (o.ui_scale <= 0)
-    glfwSetWindowContentScaleCallback(win, [](GLFWwindow* w, float sx, float sy) {
-      static_cast<EditorState*>(glfwGetWindowUserPointer(w))->pending_ui_scale = std::max(sx, sy);
+    glfwSetWindowContentScaleCallback(win, [](GLFWwindow* w, float x, float y) {
+      static_cast<EditorState*>(glfwGetWindowUserPointer(w))->pending_ui_scale = std::max(x, y);
     });
   glfwSetScrollCallback(win, [](GLFWwindow* w, double dx, double dy) {
     ImGui_ImplGlfw_ScrollCallback(w, dx, dy);
     if (ImGui::GetIO().WantCaptureMouse) return;
     static_cast<EditorState*>(glfwGetWindowUserPointer(w))->camera.distance *= std::pow(0.9, dy);
   });
+  return win;
+}
+
+void close_window(GLFWwindow* win) {
+  ImGui_ImplOpenGL3_Shutdown();
+  ImGui_ImplGlfw_Shutdown();
+  ImGui::DestroyContext();
+  glfwDestroyWindow(win);
+  glfwTerminate();
+}
+
+// The bundled sample person: loaded from the cache, else trained by the pipeline in the
+// background (first start only).
+void start_sample_model(EditorState& s) {
+  std::error_code ec;
+  const fs::path cached = sample_model_path();
+  if (fs::exists(cached, ec)) {
+    try {
+      set_model(s, std::make_unique<RigModel>(load_model(cached)), cached.string());
+      return;
+    } catch (const Error& e) {
+      s.status = std::string("cached sample model unusable, rebuilding: ") + e.what();
+    }
+  }
+  s.job.start("Building the sample person's model (first start only)", [&s, cached](BackgroundJob& job) -> std::function<void()> {
+    auto m = std::make_shared<RigModel>(build_sample_model(find_asset_dir(), cached, [&job](double p, const std::string& w) { job.set_progress(p, w); }));
+    return [&s, m, cached] { set_model(s, std::make_unique<RigModel>(std::move(*m)), cached.string()); };
+  });
+}
+
+void read_mouse(GLFWwindow* win, EditorState& s) {
+  double x, y;
+  glfwGetCursorPos(win, &x, &y);
+  s.input.x = x;
+  s.input.y = y;
+  s.input.left = glfwGetMouseButton(win, GLFW_MOUSE_BUTTON_LEFT) == GLFW_PRESS;
+  s.input.right = glfwGetMouseButton(win, GLFW_MOUSE_BUTTON_RIGHT) == GLFW_PRESS;
+  s.input.shift = glfwGetKey(win, GLFW_KEY_LEFT_SHIFT) == GLFW_PRESS || glfwGetKey(win, GLFW_KEY_RIGHT_SHIFT) == GLFW_PRESS;
+}
+
+// Handles past the training range get a ring as well as their colour (colour-blind safe).
+void out_of_range_rings(const EditorState& s, const ViewGeometry& g) {
+  if (!s.model || (s.person.show && s.person.scan) || s.show_capture) return;
+  const Extrapolation ex = extrapolation(*s.model, s.d);
+  ImDrawList* dl = ImGui::GetBackgroundDrawList();
+  for (int k = 0; k < s.model->num_controls(); ++k) {
+    double px, py;
+    if (ex.per_control_mm[k] > 0.5 && project(g, handle_position(s, k), px, py))
+      dl->AddCircle(ImVec2(static_cast<float>(px), static_cast<float>(py)), 11.0f * s.ui_scale, IM_COL32(235, 30, 30, 255), 24, 2.5f);
+  }
+}
+
+// What the renderer holds now, so that a frame uploads only what changed.
+struct Shown {
+  enum class What { Nothing, Model, Capture, Placeholder, Person } what = What::Nothing;
+  int capture = -1, pose = -1, model = -1, person = -1;
+  bool heat = false;
+};
+
+// The viewport's content: the New person panel's scan (or the fit over it) and its
+// landmarks, or the capture frame, or the posed model and its handles, or the placeholder.
+std::vector<Sphere> update_viewport(const EditorState& s, Renderer& renderer, Shown& shown) {
+  std::vector<Sphere> spheres;
+  if (s.person.show && s.person.scan) {
+    const auto& p = s.person;
+    if (shown.what != Shown::What::Person || shown.person != p.version) {
+      const double to_scan = p.fit ? 1.0 / p.fit->unit_scale : 1.0;  // everything in the scan's units
+      if (p.fit) {
+        renderer.set_mesh(p.fit->base.V * to_scan, p.fit->base.F);
+        renderer.set_scalar(p.distance);
+        renderer.set_points(p.scan->V);
+      } else if (p.scan->F.rows()) {
+        renderer.set_mesh(p.scan->V, p.scan->F);
+        renderer.set_points(MatX3());
+      } else {
+        renderer.set_mesh(MatX3(), MatX3i());
+        renderer.set_points(p.scan->V);
+      }
+      shown.what = Shown::What::Person;
+      shown.person = p.version;
+    }
+    const double r = s.camera.distance * 0.005;
+    for (const auto& l : p.landmarks)
+      spheres.push_back({l.p, r, l.name == landmark_vocabulary()[p.next] ? Eigen::Vector3f(1.0f, 0.85f, 0.2f) : Eigen::Vector3f(0.2f, 0.8f, 0.9f)});
+  } else if (s.show_capture && s.capture_V.rows()) {
+    if (shown.what != Shown::What::Capture || shown.capture != s.capture_version) {
+      renderer.set_mesh(s.capture_V, s.capture_F);
+      renderer.set_points(s.show_scan ? s.capture_points : MatX3());
+      if (s.capture_error.size()) renderer.set_scalar(s.capture_error);
+      shown.what = Shown::What::Capture;
+      shown.capture = s.capture_version;
+    }
+  } else if (s.model) {
+    if (shown.what != Shown::What::Model || shown.model != s.model_version) {
+      renderer.set_mesh(s.V, s.model->base.F);
+      shown.model = s.model_version;
+      renderer.set_points(MatX3());
+      shown.what = Shown::What::Model;
+      shown.pose = s.pose_version;
+      shown.heat = false;
+    } else if (shown.pose != s.pose_version) {  // normals recomputed with every change
+      renderer.update_positions(s.V);
+      shown.pose = s.pose_version;
+      shown.heat = false;
+    }
+    if (s.heatmap && !shown.heat) {
+      renderer.set_scalar((s.V - s.model->base.V).rowwise().norm());
+      shown.heat = true;
+    }
+    const double r = s.camera.distance * 0.006;
+    const Extrapolation ex = extrapolation(*s.model, s.d);
+    for (int k = 0; k < s.model->num_controls(); ++k) {
+      Eigen::Vector3f c = k == s.selected ? Eigen::Vector3f(1.0f, 0.85f, 0.2f)
+                          : k == s.hovered ? Eigen::Vector3f(1.0f, 1.0f, 1.0f)
+                                           : group_color(s.model->layout.group_index(s.model->layout.markers[s.model->controls[k]].group));
+      if (ex.per_control_mm[k] > 0.5) c = Eigen::Vector3f(0.95f, 0.1f, 0.1f);  // beyond the training data
+      spheres.push_back({handle_position(s, k), r, c});
+    }
+    for (int m : s.model->layout.with_role(MarkerRole::Reference))  // drawn, never dragged
+      spheres.push_back({Vec3(s.model->base_markers.P.row(m)), r * 0.6, {0.95f, 0.95f, 0.95f}});
+  } else if (s.placeholder_V.rows() && shown.what != Shown::What::Placeholder) {
+    renderer.set_mesh(s.placeholder_V, s.placeholder_F);
+    shown.what = Shown::What::Placeholder;
+  }
+  return spheres;
+}
+
+void autosave(EditorState& s) {
+  try {
+    save_pose_document(autosave_path(), pose_document(s));
+  } catch (const Error& e) {
+    s.status = std::string("autosave failed: ") + e.what();
+  }
+}
+
+}  // namespace
+
+int run_editor(const EditorOptions& o) {
+  EditorState s;
+  s.export_path = (fs::temp_directory_path() / "facerig-pose.glb").string();
+  s.timeline_path = (fs::temp_directory_path() / "facerig-timeline.glb").string();
+  s.pose_file = (fs::temp_directory_path() / "facerig-poses.json").string();
+  open_initial_model(s, o);
+  Script script;
+  if (!o.script.empty()) script = load_script(o.script);
+  GLFWwindow* win = open_window(s, o, !(script.active() || o.max_frames));
 
   // Crash recovery: a marker left by a run that did not close cleanly.
   std::error_code ec;
   fs::create_directories(running_marker().parent_path(), ec);
   s.offer_recovery = o.script.empty() && fs::exists(running_marker(), ec) && fs::exists(autosave_path(), ec);
   std::ofstream(running_marker()) << "facerig editor\n";
+  if (!s.model) start_sample_model(s);
 
-  // The bundled sample person: trained by the pipeline on first start, then cached.
-  if (!s.model) {
-    const fs::path cached = sample_model_path();
-    bool loaded = false;
-    if (fs::exists(cached, ec)) {
-      try {
-        set_model(s, std::make_unique<RigModel>(load_model(cached)), cached.string());
-        loaded = true;
-      } catch (const Error& e) {
-        s.status = std::string("cached sample model unusable, rebuilding: ") + e.what();
-      }
-    }
-    if (!loaded)
-      s.job.start("Building the sample person's model (first start only)", [&s, cached](BackgroundJob& job) -> std::function<void()> {
-        auto m = std::make_shared<RigModel>(build_sample_model(find_asset_dir(), cached, [&job](double p, const std::string& w) { job.set_progress(p, w); }));
-        return [&s, m, cached] { set_model(s, std::make_unique<RigModel>(std::move(*m)), cached.string()); };
-      });
-  }
-
-  int status = 0;
   {
     Renderer renderer;
-    enum class Shown { Nothing, Model, Capture, Placeholder, Person } shown = Shown::Nothing;
-    int shown_capture = -1, shown_pose = -1, shown_model = -1, shown_person = -1;
-    bool shown_heat = false;
+    Shown shown;
     int frame = 0;
     auto last = std::chrono::steady_clock::now();
     while (!glfwWindowShouldClose(win) && !s.quit) {
@@ -571,21 +695,12 @@ int run_editor(const EditorOptions& o) {
       glfwGetFramebufferSize(win, &fw, &fh);
       glfwGetWindowSize(win, &ww, &wh);
       const ViewGeometry g = geometry(s, fw, fh, ww);
-      // Scripts wait for the model (the sample model may be building).
-      auto take_screenshot = [&](const std::string& path) {
-        write_png(path, Image{fw, fh, read_pixels_rgba(fw, fh)});
-      };
+      auto take_screenshot = [&](const std::string& path) { write_png(path, Image{fw, fh, read_pixels_rgba(fw, fh)}); };
       std::string pending_shot;
-      if (script.active()) {
+      if (script.active()) {  // scripts wait for the model (the sample model may be building)
         if (s.model && !s.job.busy()) step_script(script, s, g, [&](const std::string& p) { pending_shot = p; });
       } else {
-        double x, y;
-        glfwGetCursorPos(win, &x, &y);
-        s.input.x = x;
-        s.input.y = y;
-        s.input.left = glfwGetMouseButton(win, GLFW_MOUSE_BUTTON_LEFT) == GLFW_PRESS;
-        s.input.right = glfwGetMouseButton(win, GLFW_MOUSE_BUTTON_RIGHT) == GLFW_PRESS;
-        s.input.shift = glfwGetKey(win, GLFW_KEY_LEFT_SHIFT) == GLFW_PRESS || glfwGetKey(win, GLFW_KEY_RIGHT_SHIFT) == GLFW_PRESS;
+        read_mouse(win, s);
       }
       ImGui_ImplOpenGL3_NewFrame();
       ImGui_ImplGlfw_NewFrame();
@@ -605,82 +720,11 @@ int run_editor(const EditorOptions& o) {
         update_pose(s);
       }
       draw_panels(s);
-      // Handles past the training range get a ring as well as their colour (colour-blind safe).
-      if (s.model && !(s.person.show && s.person.scan) && !s.show_capture) {
-        const Extrapolation ex = extrapolation(*s.model, s.d);
-        ImDrawList* dl = ImGui::GetBackgroundDrawList();
-        for (int k = 0; k < s.model->num_controls(); ++k) {
-          double px, py;
-          if (ex.per_control_mm[k] > 0.5 && project(g, handle_position(s, k), px, py))
-            dl->AddCircle(ImVec2(static_cast<float>(px), static_cast<float>(py)), 11.0f, IM_COL32(235, 30, 30, 255), 24, 2.5f);
-        }
-      }
+      out_of_range_rings(s, g);
       ImGui::Render();
 
-      // The viewport: the posed model (or the capture frame, or the placeholder face).
-      std::vector<Sphere> spheres;
+      const std::vector<Sphere> spheres = update_viewport(s, renderer, shown);
       const bool person = s.person.show && s.person.scan;
-      if (person) {  // the New person panel: the scan (or the fit over it) and its landmarks
-        const auto& p = s.person;
-        if (shown != Shown::Person || shown_person != p.version) {
-          const double to_scan = p.fit ? 1.0 / p.fit->unit_scale : 1.0;  // everything in the scan's units
-          if (p.fit) {
-            renderer.set_mesh(p.fit->base.V * to_scan, p.fit->base.F);
-            renderer.set_scalar(p.distance);
-            renderer.set_points(p.scan->V);
-          } else if (p.scan->F.rows()) {
-            renderer.set_mesh(p.scan->V, p.scan->F);
-            renderer.set_points(MatX3());
-          } else {
-            renderer.set_mesh(MatX3(), MatX3i());
-            renderer.set_points(p.scan->V);
-          }
-          shown = Shown::Person;
-          shown_person = p.version;
-        }
-        const double r = s.camera.distance * 0.005;
-        for (const auto& l : p.landmarks)
-          spheres.push_back({l.p, r, l.name == landmark_vocabulary()[p.next] ? Eigen::Vector3f(1.0f, 0.85f, 0.2f) : Eigen::Vector3f(0.2f, 0.8f, 0.9f)});
-      } else if (s.show_capture && s.capture_V.rows()) {
-        if (shown != Shown::Capture || shown_capture != s.capture_version) {
-          renderer.set_mesh(s.capture_V, s.capture_F);
-          renderer.set_points(s.show_scan ? s.capture_points : MatX3());
-          if (s.capture_error.size()) renderer.set_scalar(s.capture_error);
-          shown = Shown::Capture;
-          shown_capture = s.capture_version;
-        }
-      } else if (s.model) {
-        if (shown != Shown::Model || shown_model != s.model_version) {
-          renderer.set_mesh(s.V, s.model->base.F);
-          shown_model = s.model_version;
-          renderer.set_points(MatX3());
-          shown = Shown::Model;
-          shown_pose = s.pose_version;
-          shown_heat = false;
-        } else if (shown_pose != s.pose_version) {  // normals recomputed with every change
-          renderer.update_positions(s.V);
-          shown_pose = s.pose_version;
-          shown_heat = false;
-        }
-        if (s.heatmap && !shown_heat) {
-          renderer.set_scalar((s.V - s.model->base.V).rowwise().norm());
-          shown_heat = true;
-        }
-        const double r = s.camera.distance * 0.006;
-        const Extrapolation ex = extrapolation(*s.model, s.d);
-        for (int k = 0; k < s.model->num_controls(); ++k) {
-          Eigen::Vector3f c = k == s.selected ? Eigen::Vector3f(1.0f, 0.85f, 0.2f)
-                              : k == s.hovered ? Eigen::Vector3f(1.0f, 1.0f, 1.0f)
-                                               : group_color(s.model->layout.group_index(s.model->layout.markers[s.model->controls[k]].group));
-          if (ex.per_control_mm[k] > 0.5) c = Eigen::Vector3f(0.95f, 0.1f, 0.1f);  // beyond the training data
-          spheres.push_back({handle_position(s, k), r, c});
-        }
-        for (int m : s.model->layout.with_role(MarkerRole::Reference))  // drawn, never dragged
-          spheres.push_back({Vec3(s.model->base_markers.P.row(m)), r * 0.6, {0.95f, 0.95f, 0.95f}});
-      } else if (s.placeholder_V.rows() && shown != Shown::Placeholder) {
-        renderer.set_mesh(s.placeholder_V, s.placeholder_F);
-        shown = Shown::Placeholder;
-      }
       RenderOptions ro = s.render;
       ro.heatmap = s.heatmap && (person ? s.person.fit.has_value()
                                         : s.show_capture && s.capture_V.rows() ? s.capture_error.size() > 0 : s.model != nullptr);
@@ -695,11 +739,7 @@ int run_editor(const EditorOptions& o) {
       last = now;
       s.last_input = s.input;
       if (s.model && now - s.last_autosave > std::chrono::seconds(60)) {
-        try {
-          save_pose_document(autosave_path(), pose_document(s));
-        } catch (const Error& e) {
-          s.status = std::string("autosave failed: ") + e.what();
-        }
+        autosave(s);
         s.last_autosave = now;
       }
       if (o.max_frames > 0 && frame >= o.max_frames && !script.active() && !s.job.busy()) {
@@ -714,19 +754,10 @@ int run_editor(const EditorOptions& o) {
     }
   }
   s.job.cancel();
-  if (s.model) {
-    try {
-      save_pose_document(autosave_path(), pose_document(s));
-    } catch (const Error&) {
-    }
-  }
+  if (s.model) autosave(s);
   fs::remove(running_marker(), ec);  // a clean exit: nothing to recover next time
-  ImGui_ImplOpenGL3_Shutdown();
-  ImGui_ImplGlfw_Shutdown();
-  ImGui::DestroyContext();
-  glfwDestroyWindow(win);
-  glfwTerminate();
-  return status;
+  close_window(win);
+  return 0;
 }
 
 }  // namespace facerig::ui
