@@ -64,17 +64,7 @@ FaceModel load_face_model(const fs::path& dir) {
   return m;
 }
 
-fs::path find_asset_dir() {
-  if (const char* env = std::getenv("FACERIG_ASSETS"); env && *env) return env;
-  std::error_code ec;
-  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
-  if (!ec)
-    for (const char* rel : {"../assets", "../../assets", "../share/facerig/assets"}) {
-      const fs::path p = (exe.parent_path() / rel).lexically_normal();
-      if (fs::exists(p / "ict-face" / "face.json", ec)) return p;
-    }
-  return FACERIG_SOURCE_ASSET_DIR;
-}
+fs::path find_asset_dir() { return find_data_dir("FACERIG_ASSETS", "assets", fs::path("ict-face") / "face.json", FACERIG_SOURCE_ASSET_DIR); }
 
 // ===== building the shipped assets from the original kit
 

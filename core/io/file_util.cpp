@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <sstream>
@@ -22,6 +23,20 @@ std::string read_file_bytes(const std::filesystem::path& path) {
   ss << in.rdbuf();
   if (in.bad()) throw Error(path.string(), "", "read failed");
   return std::move(ss).str();
+}
+
+std::filesystem::path find_data_dir(const char* env_var, const std::string& name, const std::filesystem::path& probe,
+                                    const std::filesystem::path& fallback) {
+  namespace fs = std::filesystem;
+  if (const char* env = std::getenv(env_var); env && *env) return env;
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec)
+    for (const std::string& rel : {"../" + name, "../../" + name, "../share/facerig/" + name}) {
+      const fs::path p = (exe.parent_path() / rel).lexically_normal();
+      if (fs::exists(p / probe, ec)) return p;
+    }
+  return fallback;
 }
 
 std::string read_text_file(const std::filesystem::path& path) {

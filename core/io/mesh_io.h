@@ -59,6 +59,11 @@ std::filesystem::path temporary_path_for(const std::filesystem::path& path);
 // Returns how many it removed.
 int remove_stale_temporaries(const std::filesystem::path& dir);
 std::string read_file_bytes(const std::filesystem::path& path);
+// A data folder shipped with the program: $ENV_VAR when set, else NAME beside the
+// executable's folder, two up (a build tree), or in ../share/facerig (an install), the
+// first that holds `probe`; else `fallback` (the source tree).
+std::filesystem::path find_data_dir(const char* env_var, const std::string& name, const std::filesystem::path& probe,
+                                    const std::filesystem::path& fallback);
 // The bytes of a text file without a leading UTF-8 byte-order mark (Windows editors write one).
 std::string read_text_file(const std::filesystem::path& path);
 

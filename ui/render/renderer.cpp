@@ -8,6 +8,7 @@
 #include <stdexcept>
 
 #include "core/error.h"
+#include "core/io/mesh_io.h"
 #include "ui/render/gl.h"
 
 #ifndef FACERIG_SOURCE_SHADER_DIR
@@ -56,17 +57,7 @@ bool Camera::set_view(const std::string& name) {
 
 // ===== shaders
 
-fs::path find_shader_dir() {
-  if (const char* env = std::getenv("FACERIG_SHADERS"); env && *env) return env;
-  std::error_code ec;
-  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
-  if (!ec)
-    for (const char* rel : {"../shaders", "../../shaders", "../share/facerig/shaders"}) {
-      const fs::path p = (exe.parent_path() / rel).lexically_normal();
-      if (fs::exists(p / "mesh.vert", ec)) return p;
-    }
-  return FACERIG_SOURCE_SHADER_DIR;
-}
+fs::path find_shader_dir() { return find_data_dir("FACERIG_SHADERS", "shaders", "mesh.vert", FACERIG_SOURCE_SHADER_DIR); }
 
 static std::string read_text(const fs::path& p) {
   std::ifstream in(p);
