@@ -10,9 +10,7 @@
 namespace facerig::cli {
 
 Args::Args(const std::vector<std::string>& argv, const std::vector<std::string>& flags) {
-  auto is_flag = [&](const std::string& n) {
-    return n == "help" || n == "h" || std::find(flags.begin(), flags.end(), n) != flags.end();
-  };
+  auto is_flag = [&](const std::string& n) { return n == "help" || n == "h" || std::find(flags.begin(), flags.end(), n) != flags.end(); };
   for (size_t i = 0; i < argv.size(); ++i) {
     const std::string& a = argv[i];
     if (a.size() > 1 && a[0] == '-' && !(a.size() > 1 && (std::isdigit(static_cast<unsigned char>(a[1])) || a[1] == '.'))) {
@@ -82,8 +80,7 @@ long Args::get_int(const std::string& name, long fallback) const {
 void Args::allow_only(const std::vector<std::string>& known) const {
   for (const auto& [k, v] : opts_) {
     if (k == "help" || k == "h") continue;
-    if (std::find(known.begin(), known.end(), k) == known.end())
-      throw Error("", "--" + k, "unknown option (see --help)");
+    if (std::find(known.begin(), known.end(), k) == known.end()) throw Error("", "--" + k, "unknown option (see --help)");
   }
 }
 
@@ -100,10 +97,18 @@ void progress(const std::string& label, size_t done, size_t total) {
 
 std::string cli_message(const Error& e) {
   // The core's names of the options the command line has as flags.
-  static const std::map<std::string, std::string> flags = {
-      {"controls", "--controls"}, {"method", "--method"}, {"frames", "--frames"},       {"sequences", "--sequences"},
-      {"fps", "--fps"},           {"intensity", "--intensity"}, {"out", "--out"},     {"use_truth", "--use-truth"},
-      {"stiffness", "--stiffness"}, {"units", "--units"},   {"size", "--size"},       {"view", "--view"}};
+  static const std::map<std::string, std::string> flags = {{"controls", "--controls"},
+                                                           {"method", "--method"},
+                                                           {"frames", "--frames"},
+                                                           {"sequences", "--sequences"},
+                                                           {"fps", "--fps"},
+                                                           {"intensity", "--intensity"},
+                                                           {"out", "--out"},
+                                                           {"use_truth", "--use-truth"},
+                                                           {"stiffness", "--stiffness"},
+                                                           {"units", "--units"},
+                                                           {"size", "--size"},
+                                                           {"view", "--view"}};
   const auto it = flags.find(e.field());
   if (it == flags.end()) return e.what();
   return (e.file().empty() ? std::string() : e.file() + ": ") + it->second + ": " + e.reason();

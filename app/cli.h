@@ -14,7 +14,7 @@ namespace facerig::cli {
 // Parsed "--name value", "--flag" and positional arguments. Flags must be declared so that
 // "--flag POSITIONAL" is not mistaken for an option with a value.
 class Args {
-public:
+ public:
   Args(const std::vector<std::string>& argv, const std::vector<std::string>& flags);
 
   bool has(const std::string& name) const { return opts_.count(name) > 0; }
@@ -29,7 +29,7 @@ public:
   // Throws facerig::Error for options not in `known`.
   void allow_only(const std::vector<std::string>& known) const;
 
-private:
+ private:
   std::map<std::string, std::string> opts_;
   std::vector<std::string> pos_;
 };

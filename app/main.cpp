@@ -27,17 +27,27 @@ int main(int argc, char** argv) {
   std::setlocale(LC_NUMERIC, "C");
   std::vector<std::string> args(argv + 1, argv + argc);
   if (!args.empty() && (args[0] == "--help" || args[0] == "-h" || args[0] == "help")) {
-    if (args.size() > 1) args = {args[1], "--help"};
-    else { print_usage(); return 0; }
+    if (args.size() > 1)
+      args = {args[1], "--help"};
+    else {
+      print_usage();
+      return 0;
+    }
   }
-  if (!args.empty() && args[0] == "--version") { std::printf("facerig %s\n", FACERIG_VERSION); return 0; }
+  if (!args.empty() && args[0] == "--version") {
+    std::printf("facerig %s\n", FACERIG_VERSION);
+    return 0;
+  }
   const std::string name = args.empty() ? "edit" : args[0];
   if (!args.empty()) args.erase(args.begin());
   for (const auto& v : cli::verbs()) {
     if (v.name != name) continue;
     try {
       const cli::Args parsed(args, v.flags);
-      if (parsed.help()) { std::printf("%s", v.help.c_str()); return 0; }
+      if (parsed.help()) {
+        std::printf("%s", v.help.c_str());
+        return 0;
+      }
       return v.run(parsed);
     } catch (const Error& e) {
       std::fprintf(stderr, "facerig %s: error: %s\n", name.c_str(), cli::cli_message(e).c_str());

@@ -41,10 +41,33 @@ int run_make_sample(const Args& a) {
 }
 
 int run_synth(const Args& a) {
-  a.allow_only({"out", "seed", "sequences", "frames", "fps", "identity-scale", "head-rotation", "head-translation",
-                "marker-noise", "miss-rate", "spacing", "noise", "holes", "outliers", "distance", "max-angle",
-                "grid-mesh", "no-truth", "labels", "layout", "layout-markers", "hole-size", "intensity",
-                "camera-position", "camera-direction", "camera-up", "projection"});
+  a.allow_only({"out",
+                "seed",
+                "sequences",
+                "frames",
+                "fps",
+                "identity-scale",
+                "head-rotation",
+                "head-translation",
+                "marker-noise",
+                "miss-rate",
+                "spacing",
+                "noise",
+                "holes",
+                "outliers",
+                "distance",
+                "max-angle",
+                "grid-mesh",
+                "no-truth",
+                "labels",
+                "layout",
+                "layout-markers",
+                "hole-size",
+                "intensity",
+                "camera-position",
+                "camera-direction",
+                "camera-up",
+                "projection"});
   if (!a.has("out")) throw Error("", "--out", "required: the session folder to write");
   SynthOptions o;
   o.seed = static_cast<uint64_t>(a.get_int("seed", static_cast<long>(o.seed)));
@@ -81,10 +104,10 @@ int run_synth(const Args& a) {
   const FaceModel model = load_face_model(assets / "ict-face");
   const Layout layout = read_layout(a.get("layout", (assets / "layout.json").string()));
   const MarkerFrame markers = read_markers(a.get("layout-markers", (assets / "sample_markers.csv").string()), layout);
-  const SynthReport r = synthesize_session(model, layout, markers, a.get("out"), o,
-                                           [](int done, int total) { progress("synth frames", done, total); });
-  std::fprintf(stderr, "wrote %s: %d frames, %.0f points a frame on average, %d missed candidate markers\n",
-               a.get("out").c_str(), r.frames, double(r.points) / std::max(1, r.frames), r.missed_markers);
+  const SynthReport r =
+      synthesize_session(model, layout, markers, a.get("out"), o, [](int done, int total) { progress("synth frames", done, total); });
+  std::fprintf(stderr, "wrote %s: %d frames, %.0f points a frame on average, %d missed candidate markers\n", a.get("out").c_str(), r.frames,
+               double(r.points) / std::max(1, r.frames), r.missed_markers);
   return 0;
 }
 
@@ -103,9 +126,9 @@ int run_fit_base(const Args& a) {
   o.units = a.get("units");
   const std::string scan_path = a.positional()[0];
   const Mesh scan = read_mesh(scan_path);
-  const FitBaseResult r = fit_base(scan, read_landmarks(a.get("landmarks")), model, layout, lm, o,
-                                   [](const std::string& stage, double f) { progress(stage, static_cast<size_t>(f * 100), 100); },
-                                   scan_path);
+  const FitBaseResult r = fit_base(
+      scan, read_landmarks(a.get("landmarks")), model, layout, lm, o,
+      [](const std::string& stage, double f) { progress(stage, static_cast<size_t>(f * 100), 100); }, scan_path);
   write_base_session(a.get("out"), r, layout, a.get("subject"));
   for (const auto& n : r.notes) std::fprintf(stderr, "%s\n", n.c_str());
   std::printf("fitted %s in %.1f s: scale %.3f, %zu identity modes\n", scan_path.c_str(), r.seconds, r.scale, r.identity.size());
@@ -140,8 +163,10 @@ SessionRegisterOptions register_options(const Args& a) {
     o.shards = n;
   }
   const std::string mode = a.get("align", "robust");
-  if (mode == "references") o.align.mode = AlignMode::References;
-  else if (mode != "robust") throw Error("", "--align", "'" + mode + "' is not an alignment mode (robust or references)");
+  if (mode == "references")
+    o.align.mode = AlignMode::References;
+  else if (mode != "robust")
+    throw Error("", "--align", "'" + mode + "' is not an alignment mode (robust or references)");
   return o;
 }
 
@@ -151,10 +176,10 @@ int run_register(const Args& a) {
   const Session s = read_session(a.positional()[0]);
   const SessionRegisterOptions o = register_options(a);
   const SessionRegisterReport r = register_session(s, o, [](int d, int t) { progress("register frames", d, t); });
-  const std::string report = o.shards > 1 ? "report-" + std::to_string(o.shard + 1) + "-of-" + std::to_string(o.shards) + ".csv" : "report.csv";
+  const std::string report =
+      o.shards > 1 ? "report-" + std::to_string(o.shard + 1) + "-of-" + std::to_string(o.shards) + ".csv" : "report.csv";
   std::fprintf(stderr, "%s", describe_register_report(r).c_str());
-  if (r.redone > 0)
-    std::fprintf(stderr, "%d frame(s) finished earlier with other options were registered again with these\n", r.redone);
+  if (r.redone > 0) std::fprintf(stderr, "%d frame(s) finished earlier with other options were registered again with these\n", r.redone);
   std::fprintf(stderr, "registered %d frame(s), kept %d finished earlier, %d refused; report: %s\n", r.done, r.kept, r.failed,
                (s.dir / "registered" / report).string().c_str());
   if (!r.trusted_markers.empty()) std::fprintf(stderr, "alignment trusted %zu rigid markers\n", r.trusted_markers.size());
@@ -216,7 +241,8 @@ std::vector<int> parse_controls(const Args& a, const Session& s, bool allow_auto
     std::string fingerprint;
     if (!checkpoint.empty()) {
       std::string opts = "v1";
-      for (const char* k : {"exclude", "use-truth", "tolerance", "max-points"}) opts += std::string(" ") + k + "=" + (a.has(k) ? a.get(k, "on") : "-");
+      for (const char* k : {"exclude", "use-truth", "tolerance", "max-points"})
+        opts += std::string(" ") + k + "=" + (a.has(k) ? a.get(k, "on") : "-");
       fingerprint = search_fingerprint(s, opts);
       const auto kept = load_search_checkpoint(checkpoint, fingerprint);
       if (!kept.empty()) {
@@ -231,8 +257,11 @@ std::vector<int> parse_controls(const Args& a, const Session& s, bool allow_auto
     if (!checkpoint.empty()) save_search_checkpoint(checkpoint, fingerprint, names);
     std::string joined;
     for (const auto& n : names) joined += (joined.empty() ? "" : ",") + n;
-    std::fprintf(stderr, "search chose %d points: %s (E(H) %.3f mm: the fewest points within %.0f %% of the best with at most %d, %.3f mm with %d points overall)\n",
-                 r.recommended.points, joined.c_str(), r.recommended.error_mm, 100 * so.tolerance, so.max_points, r.best.error_mm, r.best.points);
+    std::fprintf(stderr,
+                 "search chose %d points: %s (E(H) %.3f mm: the fewest points within %.0f %% of the best with at most %d, %.3f mm with %d "
+                 "points overall)\n",
+                 r.recommended.points, joined.c_str(), r.recommended.error_mm, 100 * so.tolerance, so.max_points, r.best.error_mm,
+                 r.best.points);
     return controls_from_groups(s.layout, names);
   }
   return controls_from_groups(s.layout, split_list(c));
@@ -255,7 +284,8 @@ TrainOptions train_options(const Args& a) {
 }
 
 int run_train(const Args& a) {
-  a.allow_only({"controls", "method", "exclude", "use-truth", "out", "jobs", "C", "epsilon", "gamma", "lambda", "rank", "tolerance", "max-points"});
+  a.allow_only(
+      {"controls", "method", "exclude", "use-truth", "out", "jobs", "C", "epsilon", "gamma", "lambda", "rank", "tolerance", "max-points"});
   if (a.positional().empty()) throw Error("", "SESSION", "name the session folder");
   if (!a.has("out")) throw Error("", "--out", "required: the model file to write (e.g. person.facerig)");
   const Session s = read_session(a.positional()[0]);
@@ -317,8 +347,10 @@ int run_evaluate(const Args& a) {
     if (!overlap.empty() && !eo.allow_training_data) {
       std::string names;
       for (const auto& q : overlap) names += (names.empty() ? "" : ", ") + q;
-      throw Error(a.positional()[0], "--sequences", "the model was trained on " + names +
-                  ": a figure there says how well it remembers, not how it holds on a new take (--allow-training-data to measure it anyway)");
+      throw Error(
+          a.positional()[0], "--sequences",
+          "the model was trained on " + names +
+              ": a figure there says how well it remembers, not how it holds on a new take (--allow-training-data to measure it anyway)");
     }
     rep = evaluate_model(m, s, seqs, eo);
     out = a.get("out", (s.dir / "evaluation").string());
@@ -339,7 +371,8 @@ int run_evaluate(const Args& a) {
   write_text_file(out / "labels.csv", eval_labels_csv(rep));
   write_text_file(out / "regions.csv", eval_regions_csv(rep));
   write_text_file(out / "labels.svg", eval_chart_svg(rep));
-  std::printf("%-24s %6s  %-28s %-28s %s\n", "label", "frames", "model scan/truth(mean) mm", "biharmonic scan/truth mm", "no motion scan/truth mm");
+  std::printf("%-24s %6s  %-28s %-28s %s\n", "label", "frames", "model scan/truth(mean) mm", "biharmonic scan/truth mm",
+              "no motion scan/truth mm");
   auto row = [](const EvalSummary& e) {
     std::printf("%-24s %6d  %7.3f / %-18.3f %7.3f / %-18.3f %7.3f / %.3f\n", e.label.empty() ? "(all)" : e.label.c_str(), e.frames,
                 e.model.scan_median_mm, e.model.truth_mean_mm, e.biharmonic.scan_median_mm, e.biharmonic.truth_mean_mm,
@@ -355,7 +388,8 @@ int run_evaluate(const Args& a) {
     std::printf("p95 vertex error (mean over frames): model %.3f mm\n", rep.overall.model.truth_p95_mm);
   }
   if (!rep.unposable.empty()) {
-    std::fprintf(stderr, "warning: %zu frame(s) could not be posed from their markers (as facerig pose would refuse them):\n", rep.unposable.size());
+    std::fprintf(stderr, "warning: %zu frame(s) could not be posed from their markers (as facerig pose would refuse them):\n",
+                 rep.unposable.size());
     for (const auto& u : rep.unposable) std::fprintf(stderr, "  %s\n", u.c_str());
   }
   std::printf("wrote %s/{frames.csv,labels.csv,regions.csv,labels.svg}\n", out.c_str());
@@ -418,7 +452,6 @@ int run_export_rig(const Args& a) {
 }
 
 // ===== render
-
 
 int parse_size(const Args& a, int& w, int& h) {
   if (a.has("size") && (std::sscanf(a.get("size").c_str(), "%dx%d", &w, &h) != 2 || w <= 0 || h <= 0))
@@ -491,7 +524,8 @@ int run_edit(const Args& a) {
 
 const std::vector<Verb>& verbs() {
   static const std::vector<Verb> table = {
-      {"edit", "open the editor (default: the bundled sample person)",
+      {"edit",
+       "open the editor (default: the bundled sample person)",
        "usage: facerig edit [MODEL] [--size WxH] [--ui-scale S] [--screenshot FILE.png --frames N]\n\n"
        "Text and panels follow the monitor's content scale (HiDPI); --ui-scale S overrides it.\n"
        "Opens the face editor. Without MODEL it opens the bundled sample person, whose model\n"
@@ -505,8 +539,10 @@ const std::vector<Verb>& verbs() {
        "  --screenshot FILE   save the window as PNG after --frames frames, then quit (tests, docs)\n"
        "  --frames N          frames to draw before quitting (default: run until closed)\n"
        "  --script FILE       scripted input for tests (see ui/editor.cpp)\n",
-       run_edit, {}},
-      {"synth", "write a synthetic capture session of a virtual person (known truth)",
+       run_edit,
+       {}},
+      {"synth",
+       "write a synthetic capture session of a virtual person (known truth)",
        "usage: facerig synth --out DIR [options]\n\n"
        "Writes a capture session (docs/capture-format.md) of a new person sampled from the\n"
        "bundled face's identity modes, performing the paper's expressions (raise brows, knit\n"
@@ -538,8 +574,10 @@ const std::vector<Verb>& verbs() {
        "  --camera-direction X,Y,Z  where it looks (default 0,0,-1); --camera-up X,Y,Z (default 0,1,0)\n"
        "  --no-truth            leave out truth meshes and rigid motion\n"
        "  --layout F --layout-markers F   another layout and its positions on the sample face\n",
-       run_synth, {"grid-mesh", "no-truth"}},
-      {"fit-base", "a new person's base mesh from one neutral scan and a few landmarks",
+       run_synth,
+       {"grid-mesh", "no-truth"}},
+      {"fit-base",
+       "a new person's base mesh from one neutral scan and a few landmarks",
        "usage: facerig fit-base SCAN --landmarks L.csv --out DIR [--units mm|cm|m] [--template FACE_DIR]\n\n"
        "Fits the sample face's topology to one neutral scan (PLY, OBJ or GLB; mesh or point cloud;\n"
        "neck, shoulders, hair and holes allowed; posed and placed anyhow): a similarity from the\n"
@@ -556,8 +594,10 @@ const std::vector<Verb>& verbs() {
        "  --units U           the scan's units (default: detected from the landmarks' size)\n"
        "  --template DIR      another template face folder (face.glb + face.json)\n"
        "  --subject NAME      the session's subject (default: DIR's name)\n",
-       run_fit_base, {}},
-      {"register", "align every frame rigidly and deform the base mesh onto its scan",
+       run_fit_base,
+       {}},
+      {"register",
+       "align every frame rigidly and deform the base mesh onto its scan",
        "usage: facerig register SESSION [--jobs N] [--sequences A,B] [--frames 0-9,20] [--align robust|references]\n\n"
        "For each frame: removes the head's rigid motion (default: a robust fit over every marker\n"
        "seen, with the rigid markers learned from the session, refined on the rigid parts of the\n"
@@ -577,15 +617,19 @@ const std::vector<Verb>& verbs() {
        "  --shard K/N     this job's share of a job array: every N-th frame from the K-th (1-based);\n"
        "                  a plain run afterwards keeps the finished frames and writes report.csv\n"
        "  --stiffness L,..  membrane weight per level, coarse to fine (default 40,15,8,6,4)\n",
-       run_register, {}},
-      {"register-eval", "compare registered frames with a synthetic session's truth",
+       run_register,
+       {}},
+      {"register-eval",
+       "compare registered frames with a synthetic session's truth",
        "usage: facerig register-eval SESSION [--sequences ...] [--frames ...] [--out FILE.csv]\n\n"
        "Alignment error (mean distance of base vertices between the found and the true rigid\n"
        "motion) for the default alignment and the paper's three-marker alignment; vertex error\n"
        "to truth in the true head frame (no re-fit) over the vertices the scan covers (mean,\n"
        "95th percentile), over all vertices and over the unseen ones; flipped triangles.\n",
-       run_register_eval, {}},
-      {"select", "choose the control points: score every combination of candidate groups",
+       run_register_eval,
+       {}},
+      {"select",
+       "choose the control points: score every combination of candidate groups",
        "usage: facerig select SESSION [--train SEQ,... --test SEQ,...] [--blocks N] [--out DIR] [--method krr]\n\n"
        "Paper section 4.4: every non-empty combination of the layout's candidate groups (511 for\n"
        "9 groups) is trained and scored by E(H) (eq. 8), the mean error of the layout's dense\n"
@@ -597,8 +641,10 @@ const std::vector<Verb>& verbs() {
        "each number of points. The recommendation is the paper's trade-off: the fewest points\n"
        "whose E(H) is within --tolerance PERCENT (default 5) of the lowest, among combinations\n"
        "of at most --max-points N (default 8, the paper's eight handles; 0 for no limit).\n",
-       run_select, {"use-truth"}},
-      {"train", "train the face deformation model from a session",
+       run_select,
+       {"use-truth"}},
+      {"train",
+       "train the face deformation model from a session",
        "usage: facerig train SESSION --controls GROUP,...|auto [--method svr|svr-fast|krr|linear]\n"
        "                     [--exclude SEQ,...] [--use-truth] --out MODEL\n\n"
        "Learns M: control displacements (eq. 6) to every vertex displacement (eq. 9) from the\n"
@@ -611,8 +657,10 @@ const std::vector<Verb>& verbs() {
        "found riding rigidly with it. The search's choice is kept in MODEL.search.json until the\n"
        "model is saved: a killed run started again with the same session and options resumes\n"
        "after the search.\n",
-       run_train, {"use-truth"}},
-      {"evaluate", "leave-one-sequence-out evaluation beside two baselines",
+       run_train,
+       {"use-truth"}},
+      {"evaluate",
+       "leave-one-sequence-out evaluation beside two baselines",
        "usage: facerig evaluate SESSION [--method M] [--controls G,...|auto] [--out DIR]\n"
        "       facerig evaluate MODEL SESSION --sequences SEQ,... [--allow-training-data] [--out DIR]\n\n"
        "Every test frame is reconstructed exactly as facerig pose does it: head motion from its\n"
@@ -626,8 +674,10 @@ const std::vector<Verb>& verbs() {
        "--allow-training-data. Writes DIR/frames.csv, labels.csv, regions.csv and labels.svg\n"
        "(default DIR: SESSION/evaluation). --without-skin-correction measures a model without\n"
        "the correction that makes the skin follow each handle (the model alone).\n",
-       run_evaluate, {"use-truth", "allow-training-data", "without-skin-correction"}},
-      {"pose", "reconstruct meshes from marker positions with a trained model",
+       run_evaluate,
+       {"use-truth", "allow-training-data", "without-skin-correction"}},
+      {"pose",
+       "reconstruct meshes from marker positions with a trained model",
        "usage: facerig pose MODEL --markers FRAME.csv --out MESH\n"
        "       facerig pose MODEL --session SESSION --sequence SEQ --out-dir DIR\n"
        "       facerig pose MODEL --pose POSES.json [--name NAME] --out MESH\n\n"
@@ -637,8 +687,10 @@ const std::vector<Verb>& verbs() {
        "the base frame and base vertex order (by extension: GLB in metres, glTF's unit, saying\n"
        "in asset.extras what it holds; PLY and OBJ in mm, saying so in a comment). Missing control\n"
        "markers are filled with the mean of the 5 training frames nearest in the others.\n",
-       run_pose, {}},
-      {"export-rig", "write the rig for Blender: the base mesh with shape keys, and the data that drives them",
+       run_pose,
+       {}},
+      {"export-rig",
+       "write the rig for Blender: the base mesh with shape keys, and the data that drives them",
        "usage: facerig export-rig MODEL --out RIG.glb\n\n"
        "Writes RIG.glb (the base mesh in metres with the model's output basis and its skin\n"
        "correction as morph targets) and RIG.rig.json beside it (mm: the controls' rest points\n"
@@ -646,8 +698,10 @@ const std::vector<Verb>& verbs() {
        "tools/blender/facerig_rig.py imports both and drives the shape keys live from one empty\n"
        "per control. docs/rig-format.md documents the two files. Needs a model with an output\n"
        "basis (svr-fast, krr or linear; the default).\n",
-       run_export_rig, {}},
-      {"render", "render a face, mesh, or session frame to PNG off-screen (OSMesa)",
+       run_export_rig,
+       {}},
+      {"render",
+       "render a face, mesh, or session frame to PNG off-screen (OSMesa)",
        "usage: facerig render [MODEL [--pose POSE.json] | MESH | SESSION --sequence SEQ --frame K] --out FILE.png [options]\n\n"
        "Renders without a display through OSMesa, with the same renderer and shaders as the\n"
        "editor. Without an input it renders the bundled sample face.\n\n"
@@ -660,15 +714,19 @@ const std::vector<Verb>& verbs() {
        "  --heatmap trusted   a registered frame's parts that the rigid alignment trusted (red)\n"
        "  --heat-max MM       top of the colour scale (default 5)\n"
        "  --wireframe, --flat shading options\n",
-       run_render, {"handles", "scan", "wireframe", "flat"}},
-      {"info", "summarise a mesh, point cloud, capture session or layout file",
+       run_render,
+       {"handles", "scan", "wireframe", "flat"}},
+      {"info",
+       "summarise a mesh, point cloud, capture session or layout file",
        "usage: facerig info FILE...\n\n"
        "Prints what each file holds: for meshes and point clouds (PLY, OBJ, GLB/glTF) the counts,\n"
        "topology (components, boundary loops), normals, morph targets and bounding box; for a\n"
        "capture session (its folder or session.json) the units, layout, base mesh, sequences,\n"
        "frames, labels and missing markers; for a layout.json its groups and action units.\n",
-       run_info, {}},
-      {"make-sample", "rebuild assets/ from the original ICT-FaceKit files",
+       run_info,
+       {}},
+      {"make-sample",
+       "rebuild assets/ from the original ICT-FaceKit files",
        "usage: facerig make-sample --ict DIR [--out assets] [--identity-modes 100]\n\n"
        "Converts the ICT-FaceKit GLBs (centimetres) into the shipped sample face in mm:\n"
        "assets/ict-face/face.glb (neutral head, 53 expressions, the first identity modes),\n"
@@ -678,7 +736,8 @@ const std::vector<Verb>& verbs() {
        "  --ict DIR              folder with face_expressions.glb, face_identities.glb, vertex_indices.json\n"
        "  --out DIR              assets folder to write (default: assets)\n"
        "  --identity-modes K     identity modes kept (default 100, all of the kit's)\n",
-       run_make_sample, {}},
+       run_make_sample,
+       {}},
   };
   return table;
 }

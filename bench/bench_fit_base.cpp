@@ -48,7 +48,10 @@ static void BM_FitBaseNewPeople(benchmark::State& st) {
       for (Eigen::Index i = 0; i < err.size(); ++i) {
         double d2;
         tree.nearest(c.truth.row(i), &d2);
-        if (d2 < 4) { cv += err[i]; ++m; }
+        if (d2 < 4) {
+          cv += err[i];
+          ++m;
+        }
       }
       covered += cv / std::max(1, m) / n;
       all += err.mean() / n;

@@ -53,7 +53,8 @@ const Data& data() {
         ShapeWeights w;
         for (int e = 0; e < 2; ++e) {
           const double k = u(rng);
-          for (const auto& [name, v] : cat[static_cast<size_t>(u(rng) * cat.size()) % cat.size()].weights) w[name] = std::min(1.0, w[name] + k * v);
+          for (const auto& [name, v] : cat[static_cast<size_t>(u(rng) * cat.size()) % cat.size()].weights)
+            w[name] = std::min(1.0, w[name] + k * v);
         }
         const MatX3 V = pf.shape(w).topRows(nv);
         const MatX3 D = V - base, Dp = surface_positions(V, F, bind) - bp;

@@ -7,7 +7,7 @@
 namespace facerig {
 
 class Error : public std::runtime_error {
-public:
+ public:
   // file: the file at fault ("" when none); field: the key, line or element ("" when none).
   Error(std::string file, std::string field, std::string reason);
 
@@ -15,13 +15,12 @@ public:
   const std::string& field() const { return field_; }
   const std::string& reason() const { return reason_; }
 
-private:
+ private:
   std::string file_, field_, reason_;
 };
 
 // Throws Error(file, field, reason) when cond is false.
-inline void require(bool cond, const std::filesystem::path& file, const std::string& field,
-                    const std::string& reason) {
+inline void require(bool cond, const std::filesystem::path& file, const std::string& field, const std::string& reason) {
   if (!cond) throw Error(file.string(), field, reason);
 }
 

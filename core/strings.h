@@ -19,13 +19,13 @@ bool parse_int(const std::string& s, int& v);
 // one, so a host program's or a user's LC_NUMERIC never changes a file. C++ streams that
 // write files take std::locale::classic() instead (imbue).
 class CNumbersInThisThread {
-public:
+ public:
   CNumbersInThisThread();
   ~CNumbersInThisThread();
   CNumbersInThisThread(const CNumbersInThisThread&) = delete;
   CNumbersInThisThread& operator=(const CNumbersInThisThread&) = delete;
 
-private:
+ private:
   void* previous_;
 };
 

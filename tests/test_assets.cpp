@@ -7,7 +7,7 @@ using namespace facerig;
 using namespace facerig::test;
 
 class SampleFace : public ::testing::Test {
-protected:
+ protected:
   static void SetUpTestSuite() { model_ = new FaceModel(load_face_model(asset_dir() / "ict-face")); }
   static void TearDownTestSuite() { delete model_; }
   static FaceModel* model_;

@@ -67,13 +67,13 @@ std::vector<std::map<std::string, std::string>> read_csv(const std::filesystem::
 }
 
 class CliModel : public ::testing::Test {
-protected:
+ protected:
   static void SetUpTestSuite() {
     dir_ = new TempDir;
     session_ = (dir_->path() / "session").string();
     // Three takes, every expression family in each (the default plan cycles per take).
     const CliRun s = run("synth --out " + session_ + " --seed 31 --sequences 3 --frames 40 --miss-rate 0.02 " +
-                      "--labels \"raise both brows,smile,open mouth wide,pucker,raise left cheek\"");
+                         "--labels \"raise both brows,smile,open mouth wide,pucker,raise left cheek\"");
     ASSERT_EQ(s.rc, 0) << s.out;
     model_ = (dir_->path() / "m.facerig").string();
     const CliRun t = run("train " + session_ + " --controls auto --use-truth --exclude mouth --jobs 2 --out " + model_);
@@ -128,7 +128,8 @@ TEST_F(CliModel, EvaluateRefusesTheModelsOwnTakesUnlessAsked) {
   EXPECT_NE(r.out.find("trained on cheeks_nose"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("--allow-training-data"), std::string::npos) << r.out;
   EXPECT_FALSE(std::filesystem::exists(dir_->path() / "ev_own" / "frames.csv"));
-  const CliRun ok = run("evaluate " + model_ + " " + session_ + " --sequences cheeks_nose --allow-training-data --out " + (dir_->path() / "ev_own").string());
+  const CliRun ok = run("evaluate " + model_ + " " + session_ + " --sequences cheeks_nose --allow-training-data --out " +
+                        (dir_->path() / "ev_own").string());
   EXPECT_EQ(ok.rc, 0) << ok.out;
   EXPECT_EQ(read_csv(dir_->path() / "ev_own" / "frames.csv").size(), 40u);
 }
@@ -268,6 +269,7 @@ TEST_F(CliModel, AKilledTrainingResumesAfterItsSearch) {
   EXPECT_DOUBLE_EQ(resumed.hyper.C, once.hyper.C);
   EXPECT_DOUBLE_EQ(resumed.hyper.gamma, once.hyper.gamma);
   for (Eigen::Index i = 0; i < once.train_inputs.rows(); i += 7)
-    EXPECT_TRUE(assert_near(resumed.pose(once.train_inputs.row(i).transpose()), once.pose(once.train_inputs.row(i).transpose()), 1e-12)) << i;
+    EXPECT_TRUE(assert_near(resumed.pose(once.train_inputs.row(i).transpose()), once.pose(once.train_inputs.row(i).transpose()), 1e-12))
+        << i;
   EXPECT_FALSE(std::filesystem::exists(checkpoint));
 }

@@ -14,7 +14,7 @@ using namespace facerig::test;
 namespace {
 
 class FitBase : public ::testing::Test {
-protected:
+ protected:
   static void SetUpTestSuite() {
     model_ = &sample_assets().model;
     layout_ = &sample_assets().layout;
@@ -55,7 +55,10 @@ TEST_F(FitBase, ANewPersonPlacedAnyhowIsFittedWithinTheTargets) {
     for (Eigen::Index i = 0; i < err.size(); ++i) {
       double d2;
       scan_tree.nearest(c.truth.row(i), &d2);
-      if (d2 < 4) { covered += err[i]; ++n; }
+      if (d2 < 4) {
+        covered += err[i];
+        ++n;
+      }
     }
     ASSERT_GT(n, 2000);
     EXPECT_LE(covered / n, 0.7) << "seed " << seed;
@@ -104,15 +107,17 @@ TEST_F(FitBase, TheRealMeshMonkScanFitsAndWritesASession) {
   EXPECT_EQ(read_text(t / "person/base.ply"), before);
   // Killed mid-write, fit-base leaves a whole session or none: each folder the killed
   // writer got to is complete (what it leaves besides is under a temporary name only).
-  kill_mid_save(4, [&](int k) { write_base_session(t / ("killed" + std::to_string(k)), r, *layout_); }, [&] {
-    for (const auto& e : std::filesystem::directory_iterator(t.path())) {
-      const std::string n = e.path().filename().string();
-      if (n.rfind("killed", 0) != 0) continue;
-      const Session k = read_session(e.path());
-      EXPECT_EQ(load_base_mesh(k).num_vertices(), model_->face_vertices) << n;
-      EXPECT_TRUE(std::filesystem::exists(e.path() / "fit.json")) << n;
-    }
-  });
+  kill_mid_save(
+      4, [&](int k) { write_base_session(t / ("killed" + std::to_string(k)), r, *layout_); },
+      [&] {
+        for (const auto& e : std::filesystem::directory_iterator(t.path())) {
+          const std::string n = e.path().filename().string();
+          if (n.rfind("killed", 0) != 0) continue;
+          const Session k = read_session(e.path());
+          EXPECT_EQ(load_base_mesh(k).num_vertices(), model_->face_vertices) << n;
+          EXPECT_TRUE(std::filesystem::exists(e.path() / "fit.json")) << n;
+        }
+      });
 }
 
 TEST_F(FitBase, BadLandmarksAreRefusedWithTheReason) {
@@ -120,9 +125,7 @@ TEST_F(FitBase, BadLandmarksAreRefusedWithTheReason) {
   auto message = [&](std::vector<Landmark> lms) {
     try {
       fit_base(c.scan, lms, *model_, *layout_, *markers_, {}, {}, "neutral.ply");
-    } catch (const Error& e) {
-      return std::string(e.what());
-    }
+    } catch (const Error& e) { return std::string(e.what()); }
     return std::string("no error");
   };
   std::vector<Landmark> four(c.landmarks.begin(), c.landmarks.begin() + 4);

@@ -29,28 +29,44 @@ TEST(Gui, EditorPosesTheSampleModelByDraggingAHandle) {
   const auto out = [&](const char* n) { return (t / n).string(); };
   write_text(t / "script.txt",
              "wait 3\n"
-             "dump " + out("before.ply") + "\n"
-             "grab lip_corner_L\n"
-             "drag 24 -16\n"
-             "wait 2\n"
-             "dump " + out("after.ply") + "\n"
-             "screenshot " + out("editor.png") + "\n"
-             "key ctrl+z\n"
-             "wait 2\n"
-             "dump " + out("undone.ply") + "\n"
-             "keyframe 0\n"
-             "key ctrl+shift+z\n"
-             "keyframe 1.5\n"
-             "export " + out("pose.glb") + "\n"
-             "export-timeline " + out("timeline.glb") + "\n"
-             "key ctrl+z\n"
-             "wait 2\n"
-             "grab lip_corner_L\n"
-             "drag 160 -110\n"
-             "wait 2\n"
-             "dump " + out("far.ply") + "\n"
-             "save-poses " + out("far.json") + "\n"
-             "quit\n");
+             "dump " +
+                 out("before.ply") +
+                 "\n"
+                 "grab lip_corner_L\n"
+                 "drag 24 -16\n"
+                 "wait 2\n"
+                 "dump " +
+                 out("after.ply") +
+                 "\n"
+                 "screenshot " +
+                 out("editor.png") +
+                 "\n"
+                 "key ctrl+z\n"
+                 "wait 2\n"
+                 "dump " +
+                 out("undone.ply") +
+                 "\n"
+                 "keyframe 0\n"
+                 "key ctrl+shift+z\n"
+                 "keyframe 1.5\n"
+                 "export " +
+                 out("pose.glb") +
+                 "\n"
+                 "export-timeline " +
+                 out("timeline.glb") +
+                 "\n"
+                 "key ctrl+z\n"
+                 "wait 2\n"
+                 "grab lip_corner_L\n"
+                 "drag 160 -110\n"
+                 "wait 2\n"
+                 "dump " +
+                 out("far.ply") +
+                 "\n"
+                 "save-poses " +
+                 out("far.json") +
+                 "\n"
+                 "quit\n");
   const std::string cmd = env + facerig_exe().string() + " edit --size 1280x800 --script " + out("script.txt");
   ASSERT_EQ(run(cmd), 0) << cmd;
   ASSERT_TRUE(std::filesystem::exists(t / "cache/facerig/sample-v2.facerig"));  // trained and cached
@@ -68,7 +84,10 @@ TEST(Gui, EditorPosesTheSampleModelByDraggingAHandle) {
   int n_near = 0, n_back = 0;
   const double zmin = before.V.col(2).minCoeff(), zmax = before.V.col(2).maxCoeff();
   for (int i = 0; i < before.num_vertices(); ++i) {
-    if ((Vec3(before.V.row(i)) - handle).norm() < 15) { near += moved[i]; ++n_near; }
+    if ((Vec3(before.V.row(i)) - handle).norm() < 15) {
+      near += moved[i];
+      ++n_near;
+    }
     // The back of the head: the rear quarter, above the ears' middle (not the neck).
     if (before.V(i, 2) < zmin + 0.25 * (zmax - zmin) && before.V(i, 1) > handle.y() + 60) {
       back += moved[i];
@@ -78,7 +97,7 @@ TEST(Gui, EditorPosesTheSampleModelByDraggingAHandle) {
   }
   ASSERT_GT(n_near, 10);
   ASSERT_GT(n_back, 100);
-  EXPECT_GT(near / n_near, 1.0);    // the mesh moved near the dragged handle...
+  EXPECT_GT(near / n_near, 1.0);  // the mesh moved near the dragged handle...
   // ...and little at the back of the head. Not zero: in the kit itself a full smile moves
   // the back of the scalp by 0.9 mm on average.
   EXPECT_LT(back / n_back, 0.1 * near / n_near);
@@ -102,7 +121,8 @@ TEST(Gui, EditorPosesTheSampleModelByDraggingAHandle) {
   EXPECT_LT(worst, 0.1);
 
   // The exported glTF passes the Khronos validator and reads back (in metres).
-  const std::string validate = "node " + std::string(FACERIG_TEST_SOURCE_DIR) + "/tools/validate-gltf.js " + out("pose.glb") + " " + out("timeline.glb");
+  const std::string validate =
+      "node " + std::string(FACERIG_TEST_SOURCE_DIR) + "/tools/validate-gltf.js " + out("pose.glb") + " " + out("timeline.glb");
   EXPECT_EQ(run(validate), 0) << validate;
   const Mesh pose = read_mesh(t / "pose.glb");
   ASSERT_EQ(pose.num_vertices(), after.num_vertices());
@@ -136,17 +156,26 @@ TEST(Gui, NewPersonFromAScanWithAClickedLandmark) {
   std::snprintf(move, sizeof move, "move-to %.3f %.3f %.3f\n", nose.x(), nose.y(), nose.z());
   write_text(t / "script.txt",
              "wait 2\n"
-             "person-open " + (data / "DemoFace_10K.obj").string() + "\n"
-             "person-landmarks " + (data / "DemoFaceLandmarks.csv").string() + "\n"
-             "person-remove ibug30\n"
-             "person-place ibug30\n" + std::string(move) +
-             "click\n"
-             "wait 2\n"
-             "person-fit\n"
-             "wait 3\n"
-             "screenshot " + (t / "person.png").string() + "\n"
-             "person-save " + (t / "S01").string() + "\n"
-             "quit\n");
+             "person-open " +
+                 (data / "DemoFace_10K.obj").string() +
+                 "\n"
+                 "person-landmarks " +
+                 (data / "DemoFaceLandmarks.csv").string() +
+                 "\n"
+                 "person-remove ibug30\n"
+                 "person-place ibug30\n" +
+                 std::string(move) +
+                 "click\n"
+                 "wait 2\n"
+                 "person-fit\n"
+                 "wait 3\n"
+                 "screenshot " +
+                 (t / "person.png").string() +
+                 "\n"
+                 "person-save " +
+                 (t / "S01").string() +
+                 "\n"
+                 "quit\n");
   const std::string cmd = env + facerig_exe().string() + " edit --size 1280x800 --script " + (t / "script.txt").string();
   ASSERT_EQ(run(cmd), 0) << cmd;
   const Session s = read_session(t / "S01");
@@ -173,7 +202,8 @@ TEST(Gui, TheInterfaceScalesWithTheContentScale) {
   const std::string env = "XDG_CACHE_HOME=" + (t / "cache").string() + " ";
   auto panel_edge = [&](const char* scale) {
     const std::string png = (t / (std::string("s") + scale + ".png")).string();
-    const std::string cmd = env + facerig_exe().string() + " edit --size 1280x800 --ui-scale " + scale + " --screenshot " + png + " --frames 10";
+    const std::string cmd =
+        env + facerig_exe().string() + " edit --size 1280x800 --ui-scale " + scale + " --screenshot " + png + " --frames 10";
     EXPECT_EQ(run(cmd), 0) << cmd;
     const Image im = read_png(png);
     // Along the top row, the panel's title bar is dark; the 3D view's background

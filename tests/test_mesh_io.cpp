@@ -28,10 +28,16 @@ std::string big_endian_ply(const Mesh& m) {
     for (size_t i = 0; i < n; ++i) s += c[n - 1 - i];
   };
   for (Eigen::Index i = 0; i < m.V.rows(); ++i)
-    for (int c = 0; c < 3; ++c) { float f = static_cast<float>(m.V(i, c)); put_be(&f, 4); }
+    for (int c = 0; c < 3; ++c) {
+      float f = static_cast<float>(m.V(i, c));
+      put_be(&f, 4);
+    }
   for (Eigen::Index f = 0; f < m.F.rows(); ++f) {
     s += char(3);
-    for (int c = 0; c < 3; ++c) { int32_t v = m.F(f, c); put_be(&v, 4); }
+    for (int c = 0; c < 3; ++c) {
+      int32_t v = m.F(f, c);
+      put_be(&v, 4);
+    }
   }
   return s;
 }
@@ -145,7 +151,7 @@ TEST(MeshIO, ReadersDoNotAssumeVertexOrder) {
 // ===== bad input: one clear message naming the file and the problem, never a crash
 
 class BadMesh : public ::testing::Test {
-protected:
+ protected:
   TempDir t;
   std::string good_binary() {
     write_mesh(t / "good.ply", grid_mesh());
@@ -175,22 +181,27 @@ TEST_F(BadMesh, CountsDisagreeWithBody) {
   std::string s = good_binary();
   write_text(t / "extra.ply", s + std::string(12, '\0'));
   EXPECT_TRUE(throws_error([&] { read_mesh(t / "extra.ply"); }, {"extra.ply", "disagree"}));
-  write_text(t / "few.ply", "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n1 1 1\n");
+  write_text(t / "few.ply",
+             "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n1 1 1\n");
   EXPECT_TRUE(throws_error([&] { read_mesh(t / "few.ply"); }, {"few.ply", "truncated"}));
-  write_text(t / "huge.ply", "ply\nformat binary_little_endian 1.0\nelement vertex 99999999999\nproperty float x\nproperty float y\nproperty float z\nend_header\n");
+  write_text(t / "huge.ply",
+             "ply\nformat binary_little_endian 1.0\nelement vertex 99999999999\nproperty float x\nproperty float y\nproperty float "
+             "z\nend_header\n");
   EXPECT_TRUE(throws_error([&] { read_mesh(t / "huge.ply"); }, {"huge.ply", "too short"}));
 }
 
 TEST_F(BadMesh, FaceIndexOutOfRange) {
-  write_text(t / "f.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
-                          "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n");
+  write_text(t / "f.ply",
+             "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+             "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n");
   EXPECT_TRUE(throws_error([&] { read_mesh(t / "f.ply"); }, {"f.ply", "face 0", "out of range"}));
   write_text(t / "f.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n");
   EXPECT_TRUE(throws_error([&] { read_mesh(t / "f.obj"); }, {"f.obj", "line 4", "vertex 9", "only 3"}));
 }
 
 TEST_F(BadMesh, NanAndInfCoordinates) {
-  write_text(t / "n.ply", "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n1 nan 0\n");
+  write_text(t / "n.ply",
+             "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n1 nan 0\n");
   EXPECT_TRUE(throws_error([&] { read_mesh(t / "n.ply"); }, {"n.ply", "vertex 1", "non-finite"}));
   Mesh m = grid_mesh();
   std::string s = good_binary();
@@ -251,9 +262,10 @@ TEST(RealFiles, KhronosSparseAccessorSubstitutes) {
 
 TEST(RealFiles, OldBlenderPlyHeaderLineIsSkippedWithANote) {
   TempDir t;
-  write_text(t / "b.ply", "ply\nformat ascii 1.0\nCreated by Blender3D 247 - www.blender.org, source file: ''\nelement vertex 3\n"
-                          "property float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar uint vertex_indices\n"
-                          "end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
+  write_text(t / "b.ply",
+             "ply\nformat ascii 1.0\nCreated by Blender3D 247 - www.blender.org, source file: ''\nelement vertex 3\n"
+             "property float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar uint vertex_indices\n"
+             "end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
   const Mesh m = read_mesh(t / "b.ply");
   EXPECT_EQ(m.num_vertices(), 3);
   EXPECT_EQ(m.num_faces(), 1);
@@ -286,8 +298,9 @@ std::string tiny_gltf(const std::string& view_extra, const std::string& accessor
     for (int k = 3; k >= 0; --k) enc += a64[(v >> (6 * k)) & 63];
   }
   return R"({"asset":{"version":"2.0"},"buffers":[{"byteLength":36,"uri":"data:application/octet-stream;base64,)" + enc +
-         R"("}],"bufferViews":[{"buffer":0,"byteLength":36)" + view_extra + R"(}],"accessors":[{"bufferView":0,"componentType":5126,"count":)" +
-         accessor_count + R"(,"type":"VEC3"}],"meshes":[{"primitives":[{"attributes":{"POSITION":0},"mode":0}]}],"nodes":[{"mesh":0}],"scenes":[{"nodes":[0]}]})";
+         R"("}],"bufferViews":[{"buffer":0,"byteLength":36)" + view_extra +
+         R"(}],"accessors":[{"bufferView":0,"componentType":5126,"count":)" + accessor_count +
+         R"(,"type":"VEC3"}],"meshes":[{"primitives":[{"attributes":{"POSITION":0},"mode":0}]}],"nodes":[{"mesh":0}],"scenes":[{"nodes":[0]}]})";
 }
 
 TEST(HostileFiles, GltfStridesAndCountsThatLie) {
@@ -415,8 +428,8 @@ TEST(NothingLost, StaleTemporaryCleanupTouchesOnlyItsOwnFiles) {
   const std::string host_pid = name.substr(name.find(".facerig-tmp-") + 13);
   const std::string host = host_pid.substr(0, host_pid.rfind('-'));
   const std::string dead = ".0002.ply.facerig-tmp-" + host + "-999999999";
-  for (const std::string& f : std::vector<std::string>{name, dead, "notes.tmp", ".0003.ply.tmp123",
-                                                        ".0004.ply.facerig-tmp-otherhost-999999999"})
+  for (const std::string& f :
+       std::vector<std::string>{name, dead, "notes.tmp", ".0003.ply.tmp123", ".0004.ply.facerig-tmp-otherhost-999999999"})
     write_text(t / f, "x");
   EXPECT_EQ(remove_stale_temporaries(t.path()), 1);
   EXPECT_FALSE(std::filesystem::exists(t / dead));

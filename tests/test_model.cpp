@@ -103,8 +103,14 @@ TEST(Regressor, CrossValidationPrefersTheBetterSetting) {
     std::vector<int> tr, te;
     for (int i = 0; i < 60; ++i) (fold[i] == f ? te : tr).push_back(i);
     MatrixXd a(tr.size(), 3), b(tr.size(), Y.cols()), c(te.size(), 3), d(te.size(), Y.cols());
-    for (size_t i = 0; i < tr.size(); ++i) { a.row(i) = X.row(tr[i]); b.row(i) = Y.row(tr[i]); }
-    for (size_t i = 0; i < te.size(); ++i) { c.row(i) = X.row(te[i]); d.row(i) = Y.row(te[i]); }
+    for (size_t i = 0; i < tr.size(); ++i) {
+      a.row(i) = X.row(tr[i]);
+      b.row(i) = Y.row(tr[i]);
+    }
+    for (size_t i = 0; i < te.size(); ++i) {
+      c.row(i) = X.row(te[i]);
+      d.row(i) = Y.row(te[i]);
+    }
     r->fit(a, b);
     sq += (r->predict_all(c) - d).squaredNorm();
   }
@@ -176,10 +182,10 @@ TEST(Evaluate, ScanErrorMatchesAHandComputedExample) {
       m.F.row(f++) << a, a + 5, a + 4;
     }
   MatX3 scan(4, 3);
-  scan << 15, 15, 2.0,   // over the centre cell: 2 mm
-      12, 17, -0.5,      // under it: 0.5 mm
-      2, 2, 1.0,         // over a boundary cell: left out
-      15, 15, 40.0;      // farther than 15 mm: left out
+  scan << 15, 15, 2.0,  // over the centre cell: 2 mm
+      12, 17, -0.5,     // under it: 0.5 mm
+      2, 2, 1.0,        // over a boundary cell: left out
+      15, 15, 40.0;     // farther than 15 mm: left out
   const auto e = scan_errors(scan, m.V, m.F);
   ASSERT_EQ(e.size(), 2u);
   EXPECT_NEAR(e[0], 2.0, 1e-12);
@@ -189,7 +195,7 @@ TEST(Evaluate, ScanErrorMatchesAHandComputedExample) {
 // ===== the model file and training end to end
 
 class ModelFile : public ::testing::Test {
-protected:
+ protected:
   static void SetUpTestSuite() {
     dir_ = new TempDir;
     const FaceModel face = load_face_model(asset_dir() / "ict-face");
@@ -332,10 +338,12 @@ TEST_F(ModelFile, AWriterKilledMidSaveLeavesTheLastGoodFile) {
   save_model(path, *model_);
   const VectorXd d = model_->train_inputs.row(2).transpose();
   const MatX3 expect = model_->pose(d);
-  kill_mid_save(6, [&](int) { save_model(path, *model_); }, [&] {
-    const RigModel r = load_model(path);  // never half a file
-    EXPECT_TRUE(assert_near(r.pose(d), expect, 1e-9));
-  });
+  kill_mid_save(
+      6, [&](int) { save_model(path, *model_); },
+      [&] {
+        const RigModel r = load_model(path);  // never half a file
+        EXPECT_TRUE(assert_near(r.pose(d), expect, 1e-9));
+      });
   // A killed writer leaves at most its own temporary file, never under the final name,
   // and the next save is unaffected by it.
   save_model(path, *model_);
@@ -347,17 +355,20 @@ TEST_F(ModelFile, AWriterKilledMidSaveLeavesTheLastGoodFile) {
   for (int k = 0; k < 400; ++k) doc.poses.push_back({"pose " + std::to_string(k), d * (k / 400.0)});
   doc.keys = {{0.0, VectorXd::Zero(d.size())}, {2.0, d}};
   save_pose_document(t / "p.json", doc);
-  kill_mid_save(4, [&](int) { save_pose_document(t / "p.json", doc); },
-                [&] { EXPECT_EQ(load_pose_document(t / "p.json", *model_).poses.size(), 400u); });
+  kill_mid_save(
+      4, [&](int) { save_pose_document(t / "p.json", doc); },
+      [&] { EXPECT_EQ(load_pose_document(t / "p.json", *model_).poses.size(), 400u); });
 
   export_timeline_gltf(t / "tl.glb", *model_, doc.keys, 10);
   const int frames = read_mesh(t / "tl.glb").targets.size();
-  kill_mid_save(4, [&](int) { export_timeline_gltf(t / "tl.glb", *model_, doc.keys, 10); },
-                [&] { EXPECT_EQ(static_cast<int>(read_mesh(t / "tl.glb").targets.size()), frames); });
+  kill_mid_save(
+      4, [&](int) { export_timeline_gltf(t / "tl.glb", *model_, doc.keys, 10); },
+      [&] { EXPECT_EQ(static_cast<int>(read_mesh(t / "tl.glb").targets.size()), frames); });
 
   export_pose(t / "pose.glb", *model_, expect, "m", "a pose");
-  kill_mid_save(4, [&](int) { export_pose(t / "pose.glb", *model_, expect, "m", "a pose"); },
-                [&] { EXPECT_TRUE(assert_near(MatX3(read_mesh(t / "pose.glb").V * 1000.0), expect, 1e-3)); });
+  kill_mid_save(
+      4, [&](int) { export_pose(t / "pose.glb", *model_, expect, "m", "a pose"); },
+      [&] { EXPECT_TRUE(assert_near(MatX3(read_mesh(t / "pose.glb").V * 1000.0), expect, 1e-3)); });
 }
 
 // The rig for Blender says what the model says: its morph targets and weights rebuild
@@ -493,7 +504,10 @@ TEST(Search, RanksThePlantedGroupFirst) {
   Mesh base = grid_mesh(8, 10.0);
   write_mesh(t / s.base_mesh, base);
   MarkerFrame bm = MarkerFrame::unseen(nm);
-  for (int i = 0; i < nm; ++i) { bm.P.row(i) = base.V.row((i * 5) % base.num_vertices()); bm.seen[i] = 1; }
+  for (int i = 0; i < nm; ++i) {
+    bm.P.row(i) = base.V.row((i * 5) % base.num_vertices());
+    bm.seen[i] = 1;
+  }
   write_markers(t / s.base_markers, L, bm);
   std::mt19937 rng(12);
   std::uniform_real_distribution<double> u(-1, 1);
@@ -506,9 +520,12 @@ TEST(Search, RanksThePlantedGroupFirst) {
       for (int i = 3; i < nm; ++i) {
         Vec3 d = Vec3::Zero();
         const std::string& g = L.markers[i].group;
-        if (g == "informative") d = Vec3(3 * a, 3 * b, 0) * (L.markers[i].name.back() == '0' ? 1.0 : -1.0);
-        else if (!g.empty()) d = Vec3(3 * u(rng), 3 * u(rng), 3 * u(rng));
-        else d = Vec3(2 * std::sin(2 * a + i), 2 * std::cos(1.5 * b - i), a * b);
+        if (g == "informative")
+          d = Vec3(3 * a, 3 * b, 0) * (L.markers[i].name.back() == '0' ? 1.0 : -1.0);
+        else if (!g.empty())
+          d = Vec3(3 * u(rng), 3 * u(rng), 3 * u(rng));
+        else
+          d = Vec3(2 * std::sin(2 * a + i), 2 * std::cos(1.5 * b - i), a * b);
         m.P.row(i) += d.transpose();
       }
       Frame fr;
@@ -545,9 +562,9 @@ TEST(Search, RanksThePlantedGroupFirst) {
 // The paper's trade-off: the fewest points near the minimum, not the minimum itself.
 TEST(Search, RecommendsTheFewestPointsWithinTheTolerance) {
   std::vector<Combination> best = {{1, 2, 1.00}, {3, 4, 0.70}, {7, 6, 0.52}, {15, 8, 0.505}, {31, 17, 0.50}, {63, 19, 0.51}};
-  EXPECT_EQ(recommend(best, 0.05).points, 6);   // 0.52 <= 1.05 x 0.50
-  EXPECT_EQ(recommend(best, 0.0).points, 17);   // the minimum itself
-  EXPECT_EQ(recommend(best, 0.5).points, 4);    // 0.70 <= 0.75
+  EXPECT_EQ(recommend(best, 0.05).points, 6);  // 0.52 <= 1.05 x 0.50
+  EXPECT_EQ(recommend(best, 0.0).points, 17);  // the minimum itself
+  EXPECT_EQ(recommend(best, 0.5).points, 4);   // 0.70 <= 0.75
   EXPECT_THROW(recommend({}, 0.05), Error);
   // At most 8 points: the best under the cap is 0.505 (8 points), and 6 points are within 5 %.
   EXPECT_EQ(recommend(best, 0.05, 8).points, 6);

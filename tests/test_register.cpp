@@ -170,7 +170,10 @@ TEST(Register, ShortSequenceMeetsTheAccuracyTargets) {
     const Frame& f = s.sequences[0].frames[k];
     if (f.label != "open mouth wide") continue;
     const double drop = (RigidTransform::from(*f.rigid).to_base(Vec3(load_markers(s, f).P.row(chin))) - Vec3(bm.P.row(chin))).norm();
-    if (drop > widest_drop) { widest_drop = drop; widest = k; }
+    if (drop > widest_drop) {
+      widest_drop = drop;
+      widest = k;
+    }
   }
   ASSERT_GT(widest_drop, 5.0);
   const RegisteredFrame reg = load_registered(s, s.sequences[0].name, widest);
@@ -179,7 +182,10 @@ TEST(Register, ShortSequenceMeetsTheAccuracyTargets) {
   auto trusted_share = [&](auto&& inside) {
     int in = 0, tr = 0;
     for (int v = 0; v < base.num_vertices(); ++v)
-      if (inside(Vec3(base.V.row(v)))) { ++in; tr += reg.trusted_scan[v]; }
+      if (inside(Vec3(base.V.row(v)))) {
+        ++in;
+        tr += reg.trusted_scan[v];
+      }
     return in ? double(tr) / in : -1.0;
   };
   const double jaw = trusted_share([&](const Vec3& p) { return (p - Vec3(bm.P.row(chin))).norm() < 10; });
@@ -205,7 +211,9 @@ TEST(Register, BadFramesGetTheirOwnErrorAndTheOthersComplete) {
   write_text(t / fr[1].markers, csv);
   // Frame 2: an empty scan. Frame 3: a NaN point.
   write_text(t / fr[2].scan, "ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\nproperty float z\nend_header\n");
-  write_text(t / fr[3].scan, "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 -600\nnan 1 -600\n");
+  write_text(
+      t / fr[3].scan,
+      "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 -600\nnan 1 -600\n");
   SessionRegisterOptions paper;
   paper.align.mode = AlignMode::References;
   const SessionRegisterReport rep = register_session(s, paper);
@@ -326,11 +334,13 @@ TEST(Register, TheSameCaptureInAnyScannerFrameRegistersTheSame) {
   TempDir t;
   const std::vector<std::string> labels = {"smile with open mouth"};
   make_session(t / "own", 4, labels);
-  struct Placement { Vec3 position, direction; };
+  struct Placement {
+    Vec3 position, direction;
+  };
   const std::vector<Placement> placements = {
-      {Vec3(0, 0, 600), Vec3(0, 0, -1)},    // translated: the head at the frame's origin
-      {Vec3::Zero(), Vec3(-1, 0, 0)},       // turned 90 degrees about the vertical
-      {Vec3(600, 0, 0), Vec3(-1, 0, 0)},    // both
+      {Vec3(0, 0, 600), Vec3(0, 0, -1)},  // translated: the head at the frame's origin
+      {Vec3::Zero(), Vec3(-1, 0, 0)},     // turned 90 degrees about the vertical
+      {Vec3(600, 0, 0), Vec3(-1, 0, 0)},  // both
   };
   const Session own = read_session(t / "own");
   register_session(own);
@@ -426,7 +436,7 @@ TEST(Register, MeshScansWithDefectsRegister) {
   scan.V.row(nv + 1) = scan.V.row(10);
   scan.V.row(nv + 2) = scan.V.row(10);
   scan.F.conservativeResize(nf + 4, 3);
-  scan.F.row(nf) << scan.F(0, 0), scan.F(0, 1), scan.F(0, 1);    // degenerate
+  scan.F.row(nf) << scan.F(0, 0), scan.F(0, 1), scan.F(0, 1);                  // degenerate
   scan.F.row(nf + 1) << scan.F(5, 0), scan.F(5, 1), static_cast<int>(nv + 1);  // a third face on edge 5
   scan.F.row(nf + 2) << scan.F(5, 1), scan.F(5, 0), static_cast<int>(nv + 2);  // and a fourth
   scan.F.row(nf + 3) << scan.F(7, 0), scan.F(7, 0), scan.F(7, 0);
@@ -463,8 +473,7 @@ TEST(Register, ShardsTogetherMatchOneRun) {
   const SessionRegisterReport final_run = register_session(sh);
   EXPECT_EQ(final_run.kept, 5);
   for (int f = 0; f < 5; ++f)
-    EXPECT_EQ(read_text(registered_mesh_path(one, one.sequences[0].name, f)),
-              read_text(registered_mesh_path(sh, sh.sequences[0].name, f)))
+    EXPECT_EQ(read_text(registered_mesh_path(one, one.sequences[0].name, f)), read_text(registered_mesh_path(sh, sh.sequences[0].name, f)))
         << "frame " << f;
   SessionRegisterOptions bad;
   bad.shard = 3;
@@ -491,13 +500,14 @@ TEST(Parallel, AnErrorOnAWorkerComesBackAsTheError) {
       if (k == 57) throw Error("frame 57", "", "bad frame");
     });
     FAIL() << "no exception";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("bad frame"), std::string::npos);
-  }
+  } catch (const Error& e) { EXPECT_NE(std::string(e.what()).find("bad frame"), std::string::npos); }
   EXPECT_LT(ran.load(), 200);  // the rest stopped
   int sum = 0;
   std::mutex mu;
-  parallel_for(50, 3, [&](int k) { std::lock_guard<std::mutex> l(mu); sum += k; });
+  parallel_for(50, 3, [&](int k) {
+    std::lock_guard<std::mutex> l(mu);
+    sum += k;
+  });
   EXPECT_EQ(sum, 49 * 50 / 2);
 }
 

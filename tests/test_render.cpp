@@ -16,8 +16,8 @@ using namespace facerig::test;
 namespace {
 
 constexpr int kSize = 256;
-constexpr int kThreshold = 24;         // per-pixel largest channel difference (0-255)
-constexpr double kAllowed = 0.005;     // fraction of pixels allowed to differ
+constexpr int kThreshold = 24;      // per-pixel largest channel difference (0-255)
+constexpr double kAllowed = 0.005;  // fraction of pixels allowed to differ
 
 std::filesystem::path golden_dir() { return FACERIG_TEST_GOLDEN_DIR; }
 std::filesystem::path output_dir() { return FACERIG_TEST_OUTPUT_DIR; }
@@ -37,13 +37,13 @@ std::filesystem::path output_dir() { return FACERIG_TEST_OUTPUT_DIR; }
   std::filesystem::create_directories(output_dir());
   write_png(output_dir() / (name + ".actual.png"), img);
   if (d.same_size) write_png(output_dir() / (name + ".diff.png"), diff_image(img, want, kThreshold));
-  return ::testing::AssertionFailure() << name << ": " << d.differing_fraction * 100 << "% of pixels differ (allowed "
-                                       << kAllowed * 100 << "%), largest difference " << d.max_difference << "; wrote "
+  return ::testing::AssertionFailure() << name << ": " << d.differing_fraction * 100 << "% of pixels differ (allowed " << kAllowed * 100
+                                       << "%), largest difference " << d.max_difference << "; wrote "
                                        << (output_dir() / (name + ".actual.png")) << " and .diff.png";
 }
 
 class Render : public ::testing::Test {
-protected:
+ protected:
   // One small synthetic session (fixed seed) for the posed, heatmap and scan pictures.
   static void SetUpTestSuite() {
     dir_ = new TempDir;
@@ -158,8 +158,8 @@ TEST_F(Render, ComparisonCatchesPoseCameraAndShadingChanges) {
   };
   EXPECT_FALSE(fails(ui::render_offscreen(ui::sample_face_scene(), kSize, kSize, "front")));  // itself passes
   ui::Scene posed = ui::session_frame_scene(*session_, 0, kPosedFrame);
-  EXPECT_TRUE(fails(ui::render_offscreen(posed, kSize, kSize, "front")));                     // another pose
-  EXPECT_TRUE(fails(ui::render_offscreen(ui::sample_face_scene(), kSize, kSize, "right")));   // another camera
+  EXPECT_TRUE(fails(ui::render_offscreen(posed, kSize, kSize, "front")));                    // another pose
+  EXPECT_TRUE(fails(ui::render_offscreen(ui::sample_face_scene(), kSize, kSize, "right")));  // another camera
   ui::RenderOptions wire;
   wire.wireframe = true;
   EXPECT_TRUE(fails(ui::render_offscreen(ui::sample_face_scene(), kSize, kSize, "front", wire)));  // drawn otherwise

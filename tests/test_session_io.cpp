@@ -14,8 +14,11 @@ namespace {
 
 Layout small_layout() {
   Layout l;
-  l.markers = {{"ref_a", MarkerRole::Reference, ""}, {"ref_b", MarkerRole::Reference, ""}, {"ref_c", MarkerRole::Reference, ""},
-               {"lip_corner_R", MarkerRole::Candidate, "lip_corners"}, {"lip_corner_L", MarkerRole::Candidate, "lip_corners"},
+  l.markers = {{"ref_a", MarkerRole::Reference, ""},
+               {"ref_b", MarkerRole::Reference, ""},
+               {"ref_c", MarkerRole::Reference, ""},
+               {"lip_corner_R", MarkerRole::Candidate, "lip_corners"},
+               {"lip_corner_L", MarkerRole::Candidate, "lip_corners"},
                {"dense_000", MarkerRole::Dense, ""}};
   l.groups = {{"lip_corners", {3, 4}, {"AU12"}}};
   return l;
@@ -34,7 +37,10 @@ Session make_session(const std::filesystem::path& dir, const std::string& units)
   write_mesh(dir / s.base_mesh, base);
   MarkerFrame bm = MarkerFrame::unseen(6);
   const MatX3 V = grid_mesh().V;
-  for (int i = 0; i < 6; ++i) { bm.P.row(i) = V.row(i * 6 + (i % 3)); bm.seen[i] = 1; }
+  for (int i = 0; i < 6; ++i) {
+    bm.P.row(i) = V.row(i * 6 + (i % 3));
+    bm.seen[i] = 1;
+  }
   write_markers(dir / s.base_markers, s.layout, bm, from_mm);
   Sequence seq;
   seq.name = "take1";
@@ -55,7 +61,10 @@ Session make_session(const std::filesystem::path& dir, const std::string& units)
     write_mesh(dir / fr.scan, scan);
     write_mesh(dir / fr.truth, base);
     MarkerFrame mf = bm;
-    if (f == 1) { mf.seen[4] = 0; mf.P.row(4).setConstant(std::nan("")); }
+    if (f == 1) {
+      mf.seen[4] = 0;
+      mf.P.row(4).setConstant(std::nan(""));
+    }
     write_markers(dir / fr.markers, s.layout, mf, from_mm);
     seq.frames.push_back(fr);
   }
@@ -128,7 +137,7 @@ TEST(Session, UnknownKeysAreKept) {
 // ===== refusals listed in capture-format.md
 
 class BadSession : public ::testing::Test {
-protected:
+ protected:
   TempDir t;
   void SetUp() override { make_session(t.path(), "mm"); }
   std::filesystem::path json_path() const { return t / "session.json"; }
@@ -184,7 +193,8 @@ TEST_F(BadSession, InvalidJson) {
 TEST_F(BadSession, MarkerNameTheLayoutLacks) {
   const Session s = read_session(t.path());
   write_text(t / "take1/0.csv", "name,x,y,z\nref_a,1,2,3\nnose_ring,1,2,3\n");
-  EXPECT_TRUE(throws_error([&] { load_markers(s, s.sequences[0].frames[0]); }, {"take1/0.csv", "line 3", "'nose_ring' is not in the layout"}));
+  EXPECT_TRUE(
+      throws_error([&] { load_markers(s, s.sequences[0].frames[0]); }, {"take1/0.csv", "line 3", "'nose_ring' is not in the layout"}));
 }
 
 TEST_F(BadSession, MarkerFileProblems) {
@@ -220,7 +230,8 @@ TEST_F(BadSession, LayoutRefusals) {
 
 TEST_F(BadSession, CollinearReferences) {
   const Session s = read_session(t.path());
-  write_text(t / "base_markers.csv", "name,x,y,z\nref_a,0,0,0\nref_b,1,1,1\nref_c,2,2,2\nlip_corner_R,0,0,1\nlip_corner_L,0,1,1\ndense_000,1,0,0\n");
+  write_text(t / "base_markers.csv",
+             "name,x,y,z\nref_a,0,0,0\nref_b,1,1,1\nref_c,2,2,2\nlip_corner_R,0,0,1\nlip_corner_L,0,1,1\ndense_000,1,0,0\n");
   EXPECT_TRUE(throws_error([&] { load_base_markers(s); }, {"base_markers.csv", "collinear"}));
 }
 

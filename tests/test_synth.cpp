@@ -15,7 +15,7 @@ using namespace facerig::test;
 namespace {
 
 class Synth : public ::testing::Test {
-protected:
+ protected:
   static void SetUpTestSuite() {
     model_ = &sample_assets().model;
     layout_ = &sample_assets().layout;
@@ -140,7 +140,10 @@ TEST_F(Synth, SpacingVisibilityAndRigidMotionMatchTheOptions) {
   for (Eigen::Index i = 0; i < P.rows(); ++i) {
     const Vec3 q = rot(f).transpose() * (Vec3(P.row(i)) - trans(f));
     const double d = dist.closest(q).distance;
-    if (d < 3) res.push_back(d); else ++beyond;
+    if (d < 3)
+      res.push_back(d);
+    else
+      ++beyond;
   }
   std::nth_element(res.begin(), res.begin() + res.size() * 95 / 100, res.end());
   EXPECT_LT(res[res.size() * 95 / 100], 0.01);
@@ -158,7 +161,10 @@ TEST_F(Synth, SpacingVisibilityAndRigidMotionMatchTheOptions) {
     scan_in_base.nearest(truth.V.row(v), &dd);
     const bool hit = dd < 1.5 * 1.5;
     seen += hit;
-    if (N(v, 2) > 0.7) { ++front; front_seen += hit; }
+    if (N(v, 2) > 0.7) {
+      ++front;
+      front_seen += hit;
+    }
   }
   const double visible = double(seen) / truth.V.rows();
   EXPECT_GT(visible, 0.35);
@@ -213,7 +219,10 @@ TEST_F(Synth, GrazingLimitAndHolesAndOutliers) {
         ++size;
         tm.radius(M.row(c), 3.0, nb);
         for (int n : nb)
-          if (comp[n] < 0) { comp[n] = clusters; stack.push_back(n); }
+          if (comp[n] < 0) {
+            comp[n] = clusters;
+            stack.push_back(n);
+          }
       }
       clusters += size >= 10;  // outliers leave single gaps, holes leave disks
     }
@@ -232,7 +241,7 @@ TEST_F(Synth, GrazingLimitAndHolesAndOutliers) {
   }
   EXPECT_LT(narrow_n, 0.9 * wide_n);  // a stricter grazing limit drops more
   EXPECT_GT(holes_recorded, 0);
-  EXPECT_LE(holes_measured, holes_recorded);         // overlapping holes merge
+  EXPECT_LE(holes_measured, holes_recorded);  // overlapping holes merge
   EXPECT_GE(holes_measured, 0.6 * holes_recorded);
 }
 
@@ -250,7 +259,10 @@ TEST_F(Synth, MarkersLieWithinTheirNoiseOfTheTruthSurface) {
       const MeshDistance dist(truth.V, truth.F);
       const MarkerFrame m = load_markers(s, f);
       for (size_t i = 0; i < m.seen.size(); ++i) {
-        if (s.layout.markers[i].role == MarkerRole::Candidate) { ++total; missed += !m.seen[i]; }
+        if (s.layout.markers[i].role == MarkerRole::Candidate) {
+          ++total;
+          missed += !m.seen[i];
+        }
         if (!m.seen[i]) continue;
         const Vec3 q = rot(f).transpose() * (Vec3(m.P.row(i)) - trans(f));
         const double d = dist.closest(q).distance;
@@ -271,7 +283,7 @@ TEST_F(Synth, JawRotatesAboutItsJointSoTheMapIsNotLinear) {
   const MatX3 open = face.shape({{"jawOpen", 1.0}}), half = face.shape({{"jawOpen", 0.5}});
   const Vec3 d1 = open.row(chin) - model_->head.V.row(chin), dh = half.row(chin) - model_->head.V.row(chin);
   EXPECT_NEAR(d1.norm(), model_->expression("jawOpen").delta.row(chin).norm(), 0.5);  // the kit's full opening
-  EXPECT_GT((dh - 0.5 * d1).norm(), 0.3);  // an arc, not a straight blend
+  EXPECT_GT((dh - 0.5 * d1).norm(), 0.3);                                             // an arc, not a straight blend
   // Interactions: pucker under an open jaw is not pucker plus jaw.
   const MatX3 both = face.shape({{"jawOpen", 0.8}, {"mouthPucker", 1.0}});
   const MatX3 sum = face.shape({{"jawOpen", 0.8}}) + face.shape({{"mouthPucker", 1.0}}) - model_->head.V;
@@ -320,9 +332,7 @@ TEST_F(Synth, ScannerPlacementMovesTheWholeCaptureRigidly) {
     EXPECT_LT((w.apply(A) - B).cwiseAbs().maxCoeff(), 1e-3);  // float storage
     const MarkerFrame ma = load_markers(own, a), mb = load_markers(placed, b);
     for (Eigen::Index m = 0; m < ma.P.rows(); ++m)
-      if (ma.seen[m]) {
-        EXPECT_LT((w.apply(Vec3(ma.P.row(m))) - Vec3(mb.P.row(m))).norm(), 1e-3);
-      }
+      if (ma.seen[m]) { EXPECT_LT((w.apply(Vec3(ma.P.row(m))) - Vec3(mb.P.row(m))).norm(), 1e-3); }
     const RigidTransform ra = RigidTransform::from(*a.rigid), rb = RigidTransform::from(*b.rigid);
     EXPECT_LT((w.R * ra.R - rb.R).norm(), 1e-9);
     EXPECT_LT((w.apply(ra.T) - rb.T).norm(), 1e-6);

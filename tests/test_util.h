@@ -42,11 +42,12 @@ inline const SampleAssets& sample_assets() {
 
 // A fresh empty folder per test, removed afterwards.
 class TempDir {
-public:
+ public:
   TempDir() {
     const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
     std::string name = info ? std::string(info->test_suite_name()) + "_" + info->name() : "facerig";
-    for (auto& c : name) if (c == '/') c = '_';
+    for (auto& c : name)
+      if (c == '/') c = '_';
     static int counter = 0;
     path_ = std::filesystem::temp_directory_path() /
             ("facerig_test_" + name + "_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
@@ -57,7 +58,7 @@ public:
   const std::filesystem::path& path() const { return path_; }
   std::filesystem::path operator/(const std::string& s) const { return path_ / s; }
 
-private:
+ private:
   std::filesystem::path path_;
 };
 
@@ -93,12 +94,9 @@ template <typename Fn>
     for (const auto& p : parts)
       if (msg.find(p) == std::string::npos) return ::testing::AssertionFailure() << "message '" << msg << "' lacks '" << p << "'";
     return ::testing::AssertionSuccess();
-  } catch (const std::exception& e) {
-    return ::testing::AssertionFailure() << "threw a non-facerig exception: " << e.what();
-  }
+  } catch (const std::exception& e) { return ::testing::AssertionFailure() << "threw a non-facerig exception: " << e.what(); }
   return ::testing::AssertionFailure() << "did not throw";
 }
-
 
 // Sets the C and C++ global locales to a comma-decimal one for the scope (de_DE.UTF-8,
 // which scripts/install-deps.sh generates), and back.
@@ -111,9 +109,7 @@ struct CommaLocale {
     try {
       std::locale::global(std::locale("de_DE.UTF-8"));
       ok = std::setlocale(LC_ALL, "de_DE.UTF-8") != nullptr;
-    } catch (const std::runtime_error&) {
-      ok = false;
-    }
+    } catch (const std::runtime_error&) { ok = false; }
   }
   ~CommaLocale() {
     std::locale::global(old_cpp);
@@ -131,9 +127,7 @@ inline void kill_mid_save(int rounds, const std::function<void(int)>& save, cons
     if (pid == 0) {  // the child only saves: a failure ends it, it never goes on with the test
       try {
         for (int k = round * 1000000;; ++k) save(k);  // killed somewhere in here; k is unique
-      } catch (...) {
-        ::_exit(3);
-      }
+      } catch (...) { ::_exit(3); }
     }
     ::usleep(20000 + 23000 * round);
     ::kill(pid, SIGKILL);

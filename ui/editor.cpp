@@ -138,13 +138,18 @@ void place_person_landmark(EditorState& s, const std::string& name, const Vec3& 
   p.undo.push_back(p.landmarks);
   if (p.undo.size() > 200) p.undo.pop_front();
   auto it = std::find_if(p.landmarks.begin(), p.landmarks.end(), [&](const Landmark& l) { return l.name == name; });
-  if (it != p.landmarks.end()) it->p = at;
-  else p.landmarks.push_back({name, at});
+  if (it != p.landmarks.end())
+    it->p = at;
+  else
+    p.landmarks.push_back({name, at});
   // The next name not placed yet.
   const auto& voc = landmark_vocabulary();
   for (size_t k = 0; k < voc.size(); ++k) {
     const int c = static_cast<int>((p.next + k) % voc.size());
-    if (std::none_of(p.landmarks.begin(), p.landmarks.end(), [&](const Landmark& l) { return l.name == voc[c]; })) { p.next = c; break; }
+    if (std::none_of(p.landmarks.begin(), p.landmarks.end(), [&](const Landmark& l) { return l.name == voc[c]; })) {
+      p.next = c;
+      break;
+    }
   }
   ++p.version;
 }
@@ -177,8 +182,8 @@ void start_person_fit(EditorState& s) {
     const FaceModel model = load_face_model(assets / "ict-face");
     const Layout layout = read_layout(assets / "layout.json");
     const MarkerFrame markers = read_markers(assets / "sample_markers.csv", layout);
-    FitBaseResult r = fit_base(scan, lms, model, layout, markers, fo,
-                               [&job](const std::string& stage, double f) { job.set_progress(f, stage); }, name);
+    FitBaseResult r = fit_base(
+        scan, lms, model, layout, markers, fo, [&job](const std::string& stage, double f) { job.set_progress(f, stage); }, name);
     // Heatmap: each fitted vertex's distance to the scan's surface (its points for a cloud), mm.
     const MatX3 P = scan.V * r.unit_scale;
     Eigen::VectorXd d(r.base.num_vertices());
@@ -215,7 +220,7 @@ void save_person(EditorState& s, const std::string& dir) {
 
 namespace {
 
-constexpr int kPanelWidth = 360;  // at scale 1
+constexpr int kPanelWidth = 360;   // at scale 1
 constexpr float kFontPixels = 13;  // ImGui's default font at scale 1
 
 // Text, spacing and panels at `scale` (a HiDPI monitor's content scale, 1.5 or 2): a
@@ -286,7 +291,10 @@ int pick_handle(const EditorState& s, const ViewGeometry& g, double x, double y)
     double px, py;
     if (!project(g, handle_position(s, k), px, py)) continue;
     const double d = std::hypot(px - x, py - y);
-    if (d < bd) { bd = d; best = k; }
+    if (d < bd) {
+      bd = d;
+      best = k;
+    }
   }
   return best;
 }
@@ -299,7 +307,10 @@ int pick_scan_point(const MatX3& P, const ViewGeometry& g, const Vec3& eye, doub
     double px, py;
     if (!project(g, P.row(i), px, py) || std::hypot(px - x, py - y) > 8) continue;
     const double depth = (Vec3(P.row(i)) - eye).norm();
-    if (depth < best_depth) { best_depth = depth; best = static_cast<int>(i); }
+    if (depth < best_depth) {
+      best_depth = depth;
+      best = static_cast<int>(i);
+    }
   }
   return best;
 }
@@ -324,7 +335,10 @@ void viewport_mouse(EditorState& s, const ViewGeometry& g, bool imgui_wants) {
     return;
   }
   if (s.drag.handle >= 0) {
-    if (released) { s.drag.handle = -1; return; }
+    if (released) {
+      s.drag.handle = -1;
+      return;
+    }
     const int k = s.drag.handle;
     Vec3 target = handle_position(s, k);
     if (in.shift) {  // depth: along the view direction, by vertical motion
@@ -393,15 +407,24 @@ void step_script(Script& sc, EditorState& s, const ViewGeometry& g, const std::f
     if (--sc.drag_steps == 0) sc.wait = -1;  // release on the next frame
     return;
   }
-  if (sc.wait == -1) { s.input.left = false; sc.wait = 2; return; }
-  if (sc.wait > 0) { --sc.wait; return; }
+  if (sc.wait == -1) {
+    s.input.left = false;
+    sc.wait = 2;
+    return;
+  }
+  if (sc.wait > 0) {
+    --sc.wait;
+    return;
+  }
   if (sc.next >= sc.lines.size()) return;
   std::istringstream ls(sc.lines[sc.next++]);
   std::string cmd, arg;
   ls >> cmd;
-  if (cmd == "wait") { ls >> sc.wait; }
-  else if (cmd == "move") { ls >> s.input.x >> s.input.y; }
-  else if (cmd == "grab") {
+  if (cmd == "wait") {
+    ls >> sc.wait;
+  } else if (cmd == "move") {
+    ls >> s.input.x >> s.input.y;
+  } else if (cmd == "grab") {
     ls >> arg;
     for (int k = 0; s.model && k < s.model->num_controls(); ++k)
       if (s.model->layout.markers[s.model->controls[k]].name == arg) project(g, handle_position(s, k), s.input.x, s.input.y);
@@ -415,8 +438,10 @@ void step_script(Script& sc, EditorState& s, const ViewGeometry& g, const std::f
     sc.drag_dy = dy / 10;
   } else if (cmd == "key") {
     ls >> arg;
-    if (arg == "ctrl+z") undo(s);
-    else if (arg == "ctrl+shift+z") redo(s);
+    if (arg == "ctrl+z")
+      undo(s);
+    else if (arg == "ctrl+shift+z")
+      redo(s);
   } else if (cmd == "dump") {
     ls >> arg;
     Mesh m;
@@ -425,21 +450,37 @@ void step_script(Script& sc, EditorState& s, const ViewGeometry& g, const std::f
     MeshWriteOptions o;
     o.double_precision = true;
     write_mesh(arg, m, o);
-  } else if (cmd == "export") { ls >> arg; export_pose(arg, *s.model, s.V, std::filesystem::path(s.model_path).filename().string(), "posed in the facerig editor"); }
-  else if (cmd == "keyframe") { double t; ls >> t; s.keys.push_back({t, s.d}); std::sort(s.keys.begin(), s.keys.end(), [](auto& a, auto& b) { return a.time < b.time; }); }
-  else if (cmd == "export-timeline") { ls >> arg; export_timeline_gltf(arg, *s.model, s.keys); }
-  else if (cmd == "screenshot") { ls >> arg; screenshot(arg); }
-  else if (cmd == "save-poses") {  // the current pose as a pose document
+  } else if (cmd == "export") {
+    ls >> arg;
+    export_pose(arg, *s.model, s.V, std::filesystem::path(s.model_path).filename().string(), "posed in the facerig editor");
+  } else if (cmd == "keyframe") {
+    double t;
+    ls >> t;
+    s.keys.push_back({t, s.d});
+    std::sort(s.keys.begin(), s.keys.end(), [](auto& a, auto& b) { return a.time < b.time; });
+  } else if (cmd == "export-timeline") {
+    ls >> arg;
+    export_timeline_gltf(arg, *s.model, s.keys);
+  } else if (cmd == "screenshot") {
+    ls >> arg;
+    screenshot(arg);
+  } else if (cmd == "save-poses") {  // the current pose as a pose document
     ls >> arg;
     PoseDocument doc;
     doc.controls = control_names(*s.model);
     doc.current = s.d;
     save_pose_document(arg, doc);
-  }
-  else if (cmd == "person-open") { ls >> arg; open_person_scan(s, arg); sc.wait = 2; }
-  else if (cmd == "person-landmarks") { ls >> arg; load_person_landmarks(s, arg); }
-  else if (cmd == "person-remove") { ls >> arg; remove_person_landmark(s, arg); }
-  else if (cmd == "person-place") {  // the next click places this name
+  } else if (cmd == "person-open") {
+    ls >> arg;
+    open_person_scan(s, arg);
+    sc.wait = 2;
+  } else if (cmd == "person-landmarks") {
+    ls >> arg;
+    load_person_landmarks(s, arg);
+  } else if (cmd == "person-remove") {
+    ls >> arg;
+    remove_person_landmark(s, arg);
+  } else if (cmd == "person-place") {  // the next click places this name
     ls >> arg;
     const auto& voc = landmark_vocabulary();
     s.person.next = static_cast<int>(std::find(voc.begin(), voc.end(), arg) - voc.begin()) % static_cast<int>(voc.size());
@@ -448,11 +489,19 @@ void step_script(Script& sc, EditorState& s, const ViewGeometry& g, const std::f
     Vec3 p;
     ls >> p.x() >> p.y() >> p.z();
     project(g, p, s.input.x, s.input.y);
-  } else if (cmd == "click") { s.input.left = true; sc.wait = -1; }
-  else if (cmd == "person-fit") { start_person_fit(s); sc.wait = 2; }
-  else if (cmd == "person-save") { ls >> arg; save_person(s, arg); }
-  else if (cmd == "quit") { s.quit = true; }
-  else throw Error("", "script", "unknown command '" + cmd + "'");
+  } else if (cmd == "click") {
+    s.input.left = true;
+    sc.wait = -1;
+  } else if (cmd == "person-fit") {
+    start_person_fit(s);
+    sc.wait = 2;
+  } else if (cmd == "person-save") {
+    ls >> arg;
+    save_person(s, arg);
+  } else if (cmd == "quit") {
+    s.quit = true;
+  } else
+    throw Error("", "script", "unknown command '" + cmd + "'");
 }
 
 void keyboard(GLFWwindow* win, EditorState& s) {
@@ -460,8 +509,10 @@ void keyboard(GLFWwindow* win, EditorState& s) {
   if (io.WantCaptureKeyboard || !s.model) return;
   const bool ctrl = io.KeyCtrl, shift = io.KeyShift;
   if (ImGui::IsKeyPressed(ImGui::GetKeyIndex(ImGuiKey_Z)) && ctrl) {
-    if (s.person.show && s.person.placing) undo_person_landmark(s);
-    else shift ? redo(s) : undo(s);
+    if (s.person.show && s.person.placing)
+      undo_person_landmark(s);
+    else
+      shift ? redo(s) : undo(s);
   }
   if (ImGui::IsKeyPressed('F', false)) s.camera.frame(bounds(s.V));
   if (ImGui::IsKeyPressed('1', false)) s.camera.set_view("front");
@@ -545,12 +596,11 @@ void start_sample_model(EditorState& s) {
     try {
       set_model(s, std::make_unique<RigModel>(load_model(cached)), cached.string());
       return;
-    } catch (const Error& e) {
-      s.status = std::string("cached sample model unusable, rebuilding: ") + e.what();
-    }
+    } catch (const Error& e) { s.status = std::string("cached sample model unusable, rebuilding: ") + e.what(); }
   }
   s.job.start("Building the sample person's model (first start only)", [&s, cached](BackgroundJob& job) -> std::function<void()> {
-    auto m = std::make_shared<RigModel>(build_sample_model(find_asset_dir(), cached, [&job](double p, const std::string& w) { job.set_progress(p, w); }));
+    auto m = std::make_shared<RigModel>(
+        build_sample_model(find_asset_dir(), cached, [&job](double p, const std::string& w) { job.set_progress(p, w); }));
     return [&s, m, cached] { set_model(s, std::make_unique<RigModel>(std::move(*m)), cached.string()); };
   });
 }
@@ -608,7 +658,8 @@ std::vector<Sphere> update_viewport(const EditorState& s, Renderer& renderer, Sh
     }
     const double r = s.camera.distance * 0.005;
     for (const auto& l : p.landmarks)
-      spheres.push_back({l.p, r, l.name == landmark_vocabulary()[p.next] ? Eigen::Vector3f(1.0f, 0.85f, 0.2f) : Eigen::Vector3f(0.2f, 0.8f, 0.9f)});
+      spheres.push_back(
+          {l.p, r, l.name == landmark_vocabulary()[p.next] ? Eigen::Vector3f(1.0f, 0.85f, 0.2f) : Eigen::Vector3f(0.2f, 0.8f, 0.9f)});
   } else if (s.show_capture && s.capture_V.rows()) {
     if (shown.what != Shown::What::Capture || shown.capture != s.capture_version) {
       renderer.set_mesh(s.capture_V, s.capture_F);
@@ -637,7 +688,7 @@ std::vector<Sphere> update_viewport(const EditorState& s, Renderer& renderer, Sh
     const double r = s.camera.distance * 0.006;
     const Extrapolation ex = extrapolation(*s.model, s.d);
     for (int k = 0; k < s.model->num_controls(); ++k) {
-      Eigen::Vector3f c = k == s.selected ? Eigen::Vector3f(1.0f, 0.85f, 0.2f)
+      Eigen::Vector3f c = k == s.selected  ? Eigen::Vector3f(1.0f, 0.85f, 0.2f)
                           : k == s.hovered ? Eigen::Vector3f(1.0f, 1.0f, 1.0f)
                                            : group_color(s.model->layout.group_index(s.model->layout.markers[s.model->controls[k]].group));
       if (ex.per_control_mm[k] > 0.5) c = Eigen::Vector3f(0.95f, 0.1f, 0.1f);  // beyond the training data
@@ -655,9 +706,7 @@ std::vector<Sphere> update_viewport(const EditorState& s, Renderer& renderer, Sh
 void autosave(EditorState& s) {
   try {
     save_pose_document(autosave_path(), pose_document(s));
-  } catch (const Error& e) {
-    s.status = std::string("autosave failed: ") + e.what();
-  }
+  } catch (const Error& e) { s.status = std::string("autosave failed: ") + e.what(); }
 }
 
 }  // namespace
@@ -726,8 +775,9 @@ int run_editor(const EditorOptions& o) {
       const std::vector<Sphere> spheres = update_viewport(s, renderer, shown);
       const bool person = s.person.show && s.person.scan;
       RenderOptions ro = s.render;
-      ro.heatmap = s.heatmap && (person ? s.person.fit.has_value()
-                                        : s.show_capture && s.capture_V.rows() ? s.capture_error.size() > 0 : s.model != nullptr);
+      ro.heatmap = s.heatmap && (person                                 ? s.person.fit.has_value()
+                                 : s.show_capture && s.capture_V.rows() ? s.capture_error.size() > 0
+                                                                        : s.model != nullptr);
       ro.heat_max_mm = s.heat_max;
       renderer.draw(s.camera, g.w, g.h, ro, spheres, g.x0, true);
       gl::Viewport(0, 0, fw, fh);

@@ -29,16 +29,16 @@ struct Drag {
   Vec3 plane_point, plane_normal;  // the plane facing the camera through the grabbed handle
   Vec3 grab_offset;                // handle minus the first hit point
   double last_y = 0;
-  bool depth = false;              // shift: move along the view direction
+  bool depth = false;  // shift: move along the view direction
 };
 
 struct EditorState {
   // model and pose
   std::unique_ptr<RigModel> model;
   std::string model_path;
-  Eigen::VectorXd d;     // control displacements (3·controls, mm)
-  MatX3 V;               // posed vertices
-  MatX3 placeholder_V;   // the neutral sample face shown while the sample model is built
+  Eigen::VectorXd d;    // control displacements (3·controls, mm)
+  MatX3 V;              // posed vertices
+  MatX3 placeholder_V;  // the neutral sample face shown while the sample model is built
   MatX3i placeholder_F;
   std::vector<int> partner;
   std::deque<Eigen::VectorXd> undo, redo;
@@ -55,8 +55,8 @@ struct EditorState {
   bool mirror = true, soft_limits = false;
   float soft_margin_mm = 2.0f;
   Input input, last_input;
-  int panel_width = 360;  // window pixels: kPanelWidth times ui_scale
-  float ui_scale = 1;     // the monitor's content scale (or --ui-scale): fonts, spacing, panels
+  int panel_width = 360;       // window pixels: kPanelWidth times ui_scale
+  float ui_scale = 1;          // the monitor's content scale (or --ui-scale): fonts, spacing, panels
   float pending_ui_scale = 0;  // set when the window moves to a monitor with another scale
   // poses and timeline
   std::vector<NamedPose> poses, presets;
@@ -71,18 +71,18 @@ struct EditorState {
   MatX3 capture_V, capture_points;
   MatX3i capture_F;
   Eigen::VectorXd capture_error;  // registered vs truth where both exist (mm), else empty
-  int capture_version = 0;  // bumped when the capture frame shown changes
+  int capture_version = 0;        // bumped when the capture frame shown changes
   // "New person": a neutral scan, its landmarks (placed by clicking or loaded), the fit
   struct NewPerson {
-    std::optional<Mesh> scan;                   // as read (the scan's units)
+    std::optional<Mesh> scan;                                    // as read (the scan's units)
     std::string scan_path, landmarks_path, out_dir, units = "";  // units "": detect
     std::vector<Landmark> landmarks;
-    std::deque<std::vector<Landmark>> undo;     // landmark edits
-    int next = 0;                               // index into landmark_vocabulary()
+    std::deque<std::vector<Landmark>> undo;  // landmark edits
+    int next = 0;                            // index into landmark_vocabulary()
     bool show = false, placing = false;
     std::optional<FitBaseResult> fit;
-    Eigen::VectorXd distance;                   // per fitted vertex: mm to the nearest scan point
-    int version = 0;                            // bumped when what the viewport shows changes
+    Eigen::VectorXd distance;  // per fitted vertex: mm to the nearest scan point
+    int version = 0;           // bumped when what the viewport shows changes
   } person;
   std::optional<SessionRegisterReport> registration;  // the last registration run: flagged and refused frames
   std::optional<SearchResult> search;

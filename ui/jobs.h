@@ -10,7 +10,7 @@
 namespace facerig::ui {
 
 class BackgroundJob {
-public:
+ public:
   ~BackgroundJob() {
     cancel_ = true;
     if (thread_.joinable()) thread_.join();
@@ -31,9 +31,7 @@ public:
       std::string err;
       try {
         done = work(*this);
-      } catch (const std::exception& e) {
-        err = e.what();
-      }
+      } catch (const std::exception& e) { err = e.what(); }
       std::lock_guard<std::mutex> lock(mu_);
       finish_ = std::move(done);
       error_ = err;
@@ -68,7 +66,7 @@ public:
   bool cancelled() const { return cancel_; }
   const std::atomic<bool>* cancel_flag() const { return &cancel_; }
 
-private:
+ private:
   std::thread thread_;
   std::atomic<bool> running_{false}, finished_{false}, cancel_{false};
   std::atomic<double> progress_{0};

@@ -25,9 +25,7 @@ int job_threads() { return std::max(1, static_cast<int>(std::thread::hardware_co
 void guarded(EditorState& s, const std::function<void()>& fn) {
   try {
     fn();
-  } catch (const std::exception& e) {
-    s.error = e.what();
-  }
+  } catch (const std::exception& e) { s.error = e.what(); }
 }
 
 void model_panel(EditorState& s) {
@@ -43,7 +41,10 @@ void model_panel(EditorState& s) {
     guarded(s, [&] { set_model(s, std::make_unique<RigModel>(load_model(s.model_file_path)), s.model_file_path); });
   ImGui::SameLine();
   if (ImGui::Button("Save model as") && s.model && !s.model_file_path.empty())
-    guarded(s, [&] { save_model(s.model_file_path, *s.model); s.status = "saved " + s.model_file_path; });
+    guarded(s, [&] {
+      save_model(s.model_file_path, *s.model);
+      s.status = "saved " + s.model_file_path;
+    });
 }
 
 void pose_panel(EditorState& s) {
@@ -56,8 +57,9 @@ void pose_panel(EditorState& s) {
   const Extrapolation ex = extrapolation(m, s.d);
   ImGui::TextWrapped("Distance to the nearest training frame: %.2f mm per control", ex.nearest_frame_mm);
   if (ex.outside)
-    ImGui::TextWrapped("! Outside the training range: the model continues its learned motion and the skin follows the handles "
-                       "(ringed in red)");
+    ImGui::TextWrapped(
+        "! Outside the training range: the model continues its learned motion and the skin follows the handles "
+        "(ringed in red)");
   if (ImGui::BeginTable("controls", 2)) {
     ImGui::TableSetupColumn("control", ImGuiTableColumnFlags_WidthStretch);
     ImGui::TableSetupColumn("range", ImGuiTableColumnFlags_WidthFixed, 90.0f);
@@ -67,8 +69,10 @@ void pose_panel(EditorState& s) {
       const std::string& name = m.layout.markers[m.controls[k]].name;
       if (ImGui::Selectable(name.c_str(), s.selected == k)) s.selected = k;
       ImGui::TableNextColumn();
-      if (ex.per_control_mm[k] > 0) ImGui::TextColored(ImVec4(1, 0.4f, 0.3f, 1), "+%.1f mm", ex.per_control_mm[k]);
-      else ImGui::TextDisabled("in range");
+      if (ex.per_control_mm[k] > 0)
+        ImGui::TextColored(ImVec4(1, 0.4f, 0.3f, 1), "+%.1f mm", ex.per_control_mm[k]);
+      else
+        ImGui::TextDisabled("in range");
     }
     ImGui::EndTable();
   }
@@ -77,9 +81,13 @@ void pose_panel(EditorState& s) {
     if (ImGui::DragFloat3("x y z (mm)", v, 0.05f)) set_control(s, s.selected, Vec3(v[0], v[1], v[2]));
     if (ImGui::IsItemActivated()) push_undo(s);
   }
-  if (ImGui::Button("Reset pose")) { push_undo(s); s.d.setZero(); update_pose(s); }
+  if (ImGui::Button("Reset pose")) {
+    push_undo(s);
+    s.d.setZero();
+    update_pose(s);
+  }
   ImGui::SameLine();
-  if (ImGui::Button("Undo") ) undo(s);
+  if (ImGui::Button("Undo")) undo(s);
   ImGui::SameLine();
   if (ImGui::Button("Redo")) redo(s);
   ImGui::TextDisabled("drag handles; Shift moves in depth; Ctrl+Z / Ctrl+Shift+Z");
@@ -91,7 +99,11 @@ void poses_panel(EditorState& s) {
   if (ImGui::Button("Save current pose")) s.poses.push_back({s.pose_name, s.d});
   for (size_t i = 0; i < s.poses.size(); ++i) {
     ImGui::PushID(static_cast<int>(i));
-    if (ImGui::Button("load")) { push_undo(s); s.d = s.poses[i].d; update_pose(s); }
+    if (ImGui::Button("load")) {
+      push_undo(s);
+      s.d = s.poses[i].d;
+      update_pose(s);
+    }
     ImGui::SameLine();
     ImGui::TextUnformatted(s.poses[i].name.c_str());
     ImGui::PopID();
@@ -100,22 +112,31 @@ void poses_panel(EditorState& s) {
   ImGui::TextUnformatted("Presets from the training data:");
   for (size_t i = 0; i < s.presets.size(); ++i) {
     ImGui::PushID(1000 + static_cast<int>(i));
-    if (ImGui::SmallButton(s.presets[i].name.c_str())) { push_undo(s); s.d = s.presets[i].d; update_pose(s); }
+    if (ImGui::SmallButton(s.presets[i].name.c_str())) {
+      push_undo(s);
+      s.d = s.presets[i].d;
+      update_pose(s);
+    }
     if (i % 3 != 2) ImGui::SameLine();
     ImGui::PopID();
   }
   ImGui::NewLine();
   ImGui::InputText("file##poses", &s.pose_file);
-  if (ImGui::Button("Save poses + timeline")) guarded(s, [&] { save_pose_document(s.pose_file, pose_document(s)); s.status = "saved " + s.pose_file; });
+  if (ImGui::Button("Save poses + timeline"))
+    guarded(s, [&] {
+      save_pose_document(s.pose_file, pose_document(s));
+      s.status = "saved " + s.pose_file;
+    });
   ImGui::SameLine();
-  if (ImGui::Button("Load")) guarded(s, [&] {
-    const PoseDocument doc = load_pose_document(s.pose_file, *s.model);
-    push_undo(s);
-    s.poses = doc.poses;
-    s.keys = doc.keys;
-    s.d = doc.current;
-    update_pose(s);
-  });
+  if (ImGui::Button("Load"))
+    guarded(s, [&] {
+      const PoseDocument doc = load_pose_document(s.pose_file, *s.model);
+      push_undo(s);
+      s.poses = doc.poses;
+      s.keys = doc.keys;
+      s.d = doc.current;
+      update_pose(s);
+    });
 }
 
 void timeline_panel(EditorState& s) {
@@ -124,7 +145,10 @@ void timeline_panel(EditorState& s) {
   const float end = s.keys.empty() ? 5.0f : std::max(1.0f, float(s.keys.back().time));
   if (ImGui::SliderFloat("time (s)", &t, 0.0f, end)) {
     s.time = t;
-    if (s.keys.size() >= 2) { s.d = sample_timeline(s.keys, s.time); update_pose(s); }
+    if (s.keys.size() >= 2) {
+      s.d = sample_timeline(s.keys, s.time);
+      update_pose(s);
+    }
   }
   if (ImGui::Button("Set keyframe")) {
     std::erase_if(s.keys, [&](const Keyframe& k) { return std::abs(k.time - s.time) < 1e-3; });
@@ -141,10 +165,17 @@ void timeline_panel(EditorState& s) {
 void export_panel(EditorState& s) {
   if (!s.model || !ImGui::CollapsingHeader("Export")) return;
   ImGui::InputText("pose file", &s.export_path);
-  if (ImGui::Button("Export pose (.glb/.obj/.ply)")) guarded(s, [&] { export_pose(s.export_path, *s.model, s.V, std::filesystem::path(s.model_path).filename().string(), "posed in the facerig editor"); s.status = "exported " + s.export_path; });
+  if (ImGui::Button("Export pose (.glb/.obj/.ply)"))
+    guarded(s, [&] {
+      export_pose(s.export_path, *s.model, s.V, std::filesystem::path(s.model_path).filename().string(), "posed in the facerig editor");
+      s.status = "exported " + s.export_path;
+    });
   ImGui::InputText("timeline file", &s.timeline_path);
   if (ImGui::Button("Export timeline as glTF animation"))
-    guarded(s, [&] { export_timeline_gltf(s.timeline_path, *s.model, s.keys); s.status = "exported " + s.timeline_path; });
+    guarded(s, [&] {
+      export_timeline_gltf(s.timeline_path, *s.model, s.keys);
+      s.status = "exported " + s.timeline_path;
+    });
 }
 
 void load_capture_frame(EditorState& s) {
@@ -165,12 +196,13 @@ void load_capture_frame(EditorState& s) {
 void capture_panel(EditorState& s) {
   if (!ImGui::CollapsingHeader("Capture")) return;
   ImGui::InputText("session", &s.session_path);
-  if (ImGui::Button("Open session")) guarded(s, [&] {
-    s.session = read_session(s.session_path);
-    s.cap_seq = s.cap_frame = 0;
-    load_capture_frame(s);
-    s.show_capture = true;
-  });
+  if (ImGui::Button("Open session"))
+    guarded(s, [&] {
+      s.session = read_session(s.session_path);
+      s.cap_seq = s.cap_frame = 0;
+      load_capture_frame(s);
+      s.show_capture = true;
+    });
   if (!s.session) return;
   const Session& ses = *s.session;
   ImGui::Text("%zu sequences, %zu frames", ses.sequences.size(), ses.frame_count());
@@ -196,7 +228,9 @@ void capture_panel(EditorState& s) {
     s.job.start("Registering frames", [&s, copy](BackgroundJob& job) -> std::function<void()> {
       SessionRegisterOptions ro;
       ro.jobs = job_threads();
-      const SessionRegisterReport r = register_session(copy, ro, [&job](int d, int t) { job.set_progress(double(d) / t, std::to_string(d) + "/" + std::to_string(t) + " frames"); }, job.cancel_flag());
+      const SessionRegisterReport r = register_session(
+          copy, ro, [&job](int d, int t) { job.set_progress(double(d) / t, std::to_string(d) + "/" + std::to_string(t) + " frames"); },
+          job.cancel_flag());
       return [&s, r] {
         s.status = "registered " + std::to_string(r.done) + ", kept " + std::to_string(r.kept) + ", refused " + std::to_string(r.failed);
         s.registration = r;
@@ -215,7 +249,8 @@ void capture_panel(EditorState& s) {
         if (fr.status != "failed" && fr.flags.empty()) continue;
         std::string what = fr.status == "failed" ? "refused" : "";
         for (const auto& f : fr.flags) what += (what.empty() ? "" : ", ") + f;
-        const std::string label = fr.sequence + " " + std::to_string(fr.frame) + ": " + what + "##" + fr.sequence + std::to_string(fr.frame);
+        const std::string label =
+            fr.sequence + " " + std::to_string(fr.frame) + ": " + what + "##" + fr.sequence + std::to_string(fr.frame);
         if (ImGui::Selectable(label.c_str())) {
           const int q = ses.sequence_index(fr.sequence);
           if (q >= 0) {
@@ -224,7 +259,8 @@ void capture_panel(EditorState& s) {
             guarded(s, [&] { load_capture_frame(s); });
           }
         }
-        if (ImGui::IsItemHovered()) ImGui::SetTooltip("%s", (fr.status == "failed" ? fr.error : fr.warnings.empty() ? std::string() : fr.warnings.back()).c_str());
+        if (ImGui::IsItemHovered())
+          ImGui::SetTooltip("%s", (fr.status == "failed" ? fr.error : fr.warnings.empty() ? std::string() : fr.warnings.back()).c_str());
       }
       ImGui::TreePop();
     }
@@ -245,7 +281,11 @@ void person_panel(EditorState& s) {
   ImGui::InputText("landmarks", &p.landmarks_path);
   if (ImGui::Button("Load landmarks")) guarded(s, [&] { load_person_landmarks(s, p.landmarks_path); });
   ImGui::SameLine();
-  if (ImGui::Button("Save landmarks")) guarded(s, [&] { write_landmarks(p.landmarks_path, p.landmarks); s.status = "wrote " + p.landmarks_path; });
+  if (ImGui::Button("Save landmarks"))
+    guarded(s, [&] {
+      write_landmarks(p.landmarks_path, p.landmarks);
+      s.status = "wrote " + p.landmarks_path;
+    });
   ImGui::Checkbox("click on the scan to place", &p.placing);
   const auto& voc = landmark_vocabulary();
   if (ImGui::BeginCombo("next", voc[p.next].c_str())) {
@@ -267,24 +307,30 @@ void person_panel(EditorState& s) {
   if (ImGui::Button("Fit base mesh") && !s.job.busy()) start_person_fit(s);
   if (!p.fit) return;
   const FitBaseResult& r = *p.fit;
-  ImGui::TextWrapped("units %s%s, scale %.3f; scan to face median %.2f mm (p95 %.2f); landmarks RMS %.2f mm; "
-                     "%d triangles turned; %.1f s. The heatmap is each vertex's distance to the scan.",
-                     r.units.c_str(), r.units_detected ? " (detected)" : "", r.scale, r.scan_median_mm, r.scan_p95_mm,
-                     r.landmark_rms_mm, r.flipped, r.seconds);
+  ImGui::TextWrapped(
+      "units %s%s, scale %.3f; scan to face median %.2f mm (p95 %.2f); landmarks RMS %.2f mm; "
+      "%d triangles turned; %.1f s. The heatmap is each vertex's distance to the scan.",
+      r.units.c_str(), r.units_detected ? " (detected)" : "", r.scale, r.scan_median_mm, r.scan_p95_mm, r.landmark_rms_mm, r.flipped,
+      r.seconds);
   ImGui::InputText("session folder", &p.out_dir);
   if (ImGui::Button("Save session")) guarded(s, [&] { save_person(s, p.out_dir); });
 }
 
 void training_panel(EditorState& s) {
   if (!ImGui::CollapsingHeader("Training")) return;
-  if (!s.session) { ImGui::TextDisabled("open a session in Capture first"); return; }
+  if (!s.session) {
+    ImGui::TextDisabled("open a session in Capture first");
+    return;
+  }
   const Session ses = *s.session;
   if (ImGui::Button("Search control points (511 combinations)") && !s.job.busy())
     s.job.start("Control-point search", [&s, ses](BackgroundJob& job) -> std::function<void()> {
       SearchOptions o;
       o.use_truth = s.train_use_truth;
       o.jobs = job_threads();
-      const SearchResult r = search_controls(ses, o, [&job](int d, int t) { job.set_progress(double(d) / t, std::to_string(d) + "/" + std::to_string(t)); }, job.cancel_flag());
+      const SearchResult r = search_controls(
+          ses, o, [&job](int d, int t) { job.set_progress(double(d) / t, std::to_string(d) + "/" + std::to_string(t)); },
+          job.cancel_flag());
       return [&s, r, ses] {
         s.search = r;
         std::string g;
@@ -316,7 +362,10 @@ void training_panel(EditorState& s) {
       const std::vector<std::string> names = split_list(groups);
       job.set_progress(0.1, "cross validation and fit (cannot be interrupted; cancel discards it)");
       auto m = std::make_shared<RigModel>(train_model(ses, controls_from_groups(ses.layout, names), to));
-      return [&s, m] { set_model(s, std::make_unique<RigModel>(std::move(*m)), "(trained in the editor)"); s.show_capture = false; };
+      return [&s, m] {
+        set_model(s, std::make_unique<RigModel>(std::move(*m)), "(trained in the editor)");
+        s.show_capture = false;
+      };
     });
   }
   ImGui::SameLine();
@@ -327,13 +376,15 @@ void training_panel(EditorState& s) {
     s.job.start("Evaluation", [&s, ses, eo, groups](BackgroundJob& job) mutable -> std::function<void()> {
       const std::vector<std::string> names = split_list(groups);
       eo.controls = controls_from_groups(ses.layout, names);
-      auto r = std::make_shared<EvalReport>(evaluate_cross_validation(ses, eo, [&job](const std::string& l) { job.set_progress(job.progress() + 0.2, l); }));
+      auto r = std::make_shared<EvalReport>(
+          evaluate_cross_validation(ses, eo, [&job](const std::string& l) { job.set_progress(job.progress() + 0.2, l); }));
       return [&s, r] { s.evaluation = *r; };
     });
   }
   if (s.evaluation) {
     std::vector<float> v;
-    for (const auto& l : s.evaluation->per_label) v.push_back(static_cast<float>(std::isfinite(l.model.truth_mean_mm) ? l.model.truth_mean_mm : l.model.scan_median_mm));
+    for (const auto& l : s.evaluation->per_label)
+      v.push_back(static_cast<float>(std::isfinite(l.model.truth_mean_mm) ? l.model.truth_mean_mm : l.model.scan_median_mm));
     ImGui::PlotHistogram("error per label (mm)", v.data(), static_cast<int>(v.size()), 0, nullptr, 0.0f, FLT_MAX, ImVec2(0, 80));
     ImGui::Text("all: model %.3f mm, biharmonic %.3f mm, no motion %.3f mm (vertex mean)", s.evaluation->overall.model.truth_mean_mm,
                 s.evaluation->overall.biharmonic.truth_mean_mm, s.evaluation->overall.no_motion.truth_mean_mm);
@@ -366,7 +417,8 @@ void heat_legend(EditorState& s) {
   const ImVec2 p = ImGui::GetCursorScreenPos();
   const ImU32 cols[] = {IM_COL32(41, 61, 158, 255), IM_COL32(26, 179, 204, 255), IM_COL32(250, 217, 64, 255), IM_COL32(217, 38, 31, 255)};
   for (int i = 0; i < 3; ++i)
-    dl->AddRectFilledMultiColor(ImVec2(p.x, p.y + 60 * (2 - i)), ImVec2(p.x + 16, p.y + 60 * (3 - i)), cols[i + 1], cols[i + 1], cols[i], cols[i]);
+    dl->AddRectFilledMultiColor(ImVec2(p.x, p.y + 60 * (2 - i)), ImVec2(p.x + 16, p.y + 60 * (3 - i)), cols[i + 1], cols[i + 1], cols[i],
+                                cols[i]);
   ImGui::Dummy(ImVec2(20, 180));
   ImGui::SameLine();
   ImGui::BeginGroup();
@@ -388,13 +440,14 @@ void status_bar(EditorState& s) {
 }
 
 void popups(EditorState& s) {
-  if (s.job.busy()) {
-    ImGui::OpenPopup("Working");
-  }
+  if (s.job.busy()) { ImGui::OpenPopup("Working"); }
   if (ImGui::BeginPopupModal("Working", nullptr, ImGuiWindowFlags_AlwaysAutoResize)) {
     ImGui::TextUnformatted(s.job.label().c_str());
     ImGui::ProgressBar(static_cast<float>(s.job.progress()), ImVec2(360, 0), s.job.detail().c_str());
-    if (ImGui::Button("Cancel")) { s.job.cancel(); s.status = s.job.label() + " cancelled"; }
+    if (ImGui::Button("Cancel")) {
+      s.job.cancel();
+      s.status = s.job.label() + " cancelled";
+    }
     if (!s.job.busy()) ImGui::CloseCurrentPopup();
     ImGui::EndPopup();
   }
@@ -403,7 +456,10 @@ void popups(EditorState& s) {
     ImGui::PushTextWrapPos(480);
     ImGui::TextUnformatted(s.error.c_str());
     ImGui::PopTextWrapPos();
-    if (ImGui::Button("OK")) { s.error.clear(); ImGui::CloseCurrentPopup(); }
+    if (ImGui::Button("OK")) {
+      s.error.clear();
+      ImGui::CloseCurrentPopup();
+    }
     ImGui::EndPopup();
   }
   if (s.offer_recovery && s.model) ImGui::OpenPopup("Recover");
@@ -421,7 +477,10 @@ void popups(EditorState& s) {
       ImGui::CloseCurrentPopup();
     }
     ImGui::SameLine();
-    if (ImGui::Button("Discard")) { s.offer_recovery = false; ImGui::CloseCurrentPopup(); }
+    if (ImGui::Button("Discard")) {
+      s.offer_recovery = false;
+      ImGui::CloseCurrentPopup();
+    }
     ImGui::EndPopup();
   }
 }

@@ -18,7 +18,9 @@ fs::path cache_dir() {
 }
 
 RigModel build_sample_model(const fs::path& assets, const fs::path& path, const std::function<void(double, const std::string&)>& progress) {
-  auto say = [&](double f, const std::string& s) { if (progress) progress(f, s); };
+  auto say = [&](double f, const std::string& s) {
+    if (progress) progress(f, s);
+  };
   const FaceModel face = load_face_model(assets / "ict-face");
   const Layout layout = read_layout(assets / "layout.json");
   const MarkerFrame markers = read_markers(assets / "sample_markers.csv", layout);

@@ -55,7 +55,6 @@ double flatness(const MatX3& P) {
   return s[0] > 0 ? s[1] / s[0] : 0;
 }
 
-
 }  // namespace
 
 AlignResult align_markers(const Layout& layout, const MarkerFrame& base, const MarkerFrame& frame, const AlignOptions& o,
@@ -110,7 +109,10 @@ AlignResult align_markers(const Layout& layout, const MarkerFrame& base, const M
       double score = 0;
       for (Eigen::Index k = 0; k < n; ++k)
         if (e[k] < o.inlier_mm) score += pw[k] * (1 - std::pow(e[k] / o.inlier_mm, 2));
-      if (score > best_score) { best_score = score; r = cand; }
+      if (score > best_score) {
+        best_score = score;
+        r = cand;
+      }
     }
     // Tukey IRLS from the RANSAC estimate.
     for (int it = 0; it < 30; ++it) {
@@ -154,8 +156,8 @@ AlignResult align_markers(const Layout& layout, const MarkerFrame& base, const M
   return res;
 }
 
-ScanRefineResult refine_on_scan(const MatX3& base_V, const MatX3& base_N, const KdTree& tree, const MatX3& scan,
-                                const RigidTransform& init, const ScanRefineOptions& o) {
+ScanRefineResult refine_on_scan(const MatX3& base_V, const MatX3& base_N, const KdTree& tree, const MatX3& scan, const RigidTransform& init,
+                                const ScanRefineOptions& o) {
   ScanRefineResult res;
   // M maps scanner to base: q = Rm p + tm.
   Eigen::Matrix3d Rm = init.R.transpose();
@@ -167,7 +169,10 @@ ScanRefineResult refine_on_scan(const MatX3& base_V, const MatX3& base_N, const 
     Eigen::Matrix<double, 6, 6> A = Eigen::Matrix<double, 6, 6>::Zero();
     Eigen::Matrix<double, 6, 1> b = Eigen::Matrix<double, 6, 1>::Zero();
     resid.clear();
-    struct Pair { Vec3 q, c, n; double r; };
+    struct Pair {
+      Vec3 q, c, n;
+      double r;
+    };
     std::vector<Pair> pairs;
     pairs.reserve(scan.rows() / stride + 1);
     for (Eigen::Index i = 0; i < scan.rows(); i += stride) {
@@ -223,8 +228,8 @@ ScanRefineResult refine_on_scan(const MatX3& base_V, const MatX3& base_N, const 
                   o.max_residual_mm);
     res.error = buf;
   } else if (res.trusted_fraction < o.min_trusted_fraction) {
-    std::snprintf(buf, sizeof buf, "only %.0f %% of the scan agrees on one rigid motion (%.0f %% needed)",
-                  100 * res.trusted_fraction, 100 * o.min_trusted_fraction);
+    std::snprintf(buf, sizeof buf, "only %.0f %% of the scan agrees on one rigid motion (%.0f %% needed)", 100 * res.trusted_fraction,
+                  100 * o.min_trusted_fraction);
     res.error = buf;
   }
   res.trusted_vertices.assign(base_V.rows(), 0);
@@ -244,7 +249,10 @@ Eigen::VectorXd learn_marker_rigidity(const Eigen::MatrixXd& residuals, double r
     std::vector<double> v;
     for (Eigen::Index f = 0; f < residuals.rows(); ++f)
       if (std::isfinite(residuals(f, m))) v.push_back(residuals(f, m));
-    if (v.empty()) { w[m] = 0; continue; }
+    if (v.empty()) {
+      w[m] = 0;
+      continue;
+    }
     // The 80th percentile: a marker that moves in a fifth of the frames is not rigid.
     std::nth_element(v.begin(), v.begin() + v.size() * 8 / 10, v.end());
     const double q = v[v.size() * 8 / 10];

@@ -45,17 +45,17 @@ struct AlignOptions {
 
 struct AlignResult {
   bool ok = false;
-  std::string error;           // why the frame could not be aligned
+  std::string error;  // why the frame could not be aligned
   RigidTransform rigid;
-  double residual_mm = 0;      // RMS over trusted markers
-  std::vector<int> trusted;    // layout indices of the markers the fit trusted
-  Eigen::VectorXd weights;     // final weight per layout marker (0 unseen or distrusted)
+  double residual_mm = 0;    // RMS over trusted markers
+  std::vector<int> trusted;  // layout indices of the markers the fit trusted
+  Eigen::VectorXd weights;   // final weight per layout marker (0 unseen or distrusted)
 };
 
 // Aligns one frame's markers to the base markers. prior: per layout marker weight from
 // learn_marker_rigidity (empty: all 1). Never throws for bad frames: ok=false and error.
-AlignResult align_markers(const Layout& layout, const MarkerFrame& base, const MarkerFrame& frame,
-                          const AlignOptions& opts = {}, const Eigen::VectorXd& prior = {});
+AlignResult align_markers(const Layout& layout, const MarkerFrame& base, const MarkerFrame& frame, const AlignOptions& opts = {},
+                          const Eigen::VectorXd& prior = {});
 
 // Refines a rigid motion on the parts of the scan that stay rigid: robust point-to-plane
 // ICP of the scan (scanner frame) against the base mesh (base frame), Tukey-weighted so
@@ -65,25 +65,25 @@ AlignResult align_markers(const Layout& layout, const MarkerFrame& base, const M
 // base mesh, its trusted residual is over the limit, or too little of it agrees.
 struct ScanRefineOptions {
   int iterations = 20;
-  int stride = 4;                // use every stride-th scan point
-  int max_points = 10000;        // and at most about this many
-  double max_distance_mm = 4.0;  // pairs farther apart are ignored
-  double min_scale_mm = 0.35;    // floor of the robust scale (scan noise)
-  double tukey_c = 2.0;           // Tukey cut-off in robust scales (tighter: less pull from skin that slid)
-  double max_residual_mm = 2.0;      // a fit whose trusted residual exceeds this is refused
-  double min_trusted_fraction = 0.25; // and one that less than this share of the scan carries
+  int stride = 4;                      // use every stride-th scan point
+  int max_points = 10000;              // and at most about this many
+  double max_distance_mm = 4.0;        // pairs farther apart are ignored
+  double min_scale_mm = 0.35;          // floor of the robust scale (scan noise)
+  double tukey_c = 2.0;                // Tukey cut-off in robust scales (tighter: less pull from skin that slid)
+  double max_residual_mm = 2.0;        // a fit whose trusted residual exceeds this is refused
+  double min_trusted_fraction = 0.25;  // and one that less than this share of the scan carries
 };
 struct ScanRefineResult {
   bool ok = false;
-  std::string error;             // why the scan does not confirm the motion
+  std::string error;  // why the scan does not confirm the motion
   RigidTransform rigid;
-  double residual_mm = 0;        // RMS point-to-plane residual of the trusted pairs
-  double trusted_fraction = 0;   // share of the used scan points that carried the fit
+  double residual_mm = 0;                 // RMS point-to-plane residual of the trusted pairs
+  double trusted_fraction = 0;            // share of the used scan points that carried the fit
   std::vector<uint8_t> trusted_vertices;  // base vertices matched by trusted scan points
 };
 class KdTree;
-ScanRefineResult refine_on_scan(const MatX3& base_V, const MatX3& base_normals, const KdTree& base_tree,
-                                const MatX3& scan, const RigidTransform& init, const ScanRefineOptions& opts = {});
+ScanRefineResult refine_on_scan(const MatX3& base_V, const MatX3& base_normals, const KdTree& base_tree, const MatX3& scan,
+                                const RigidTransform& init, const ScanRefineOptions& opts = {});
 
 // Rigidity learned from a session: markers whose residual after alignment stays small
 // over the frames are rigid. residuals: frames by markers (NaN where unseen). Returns a

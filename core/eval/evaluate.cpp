@@ -69,10 +69,18 @@ EvalSummary summarise(const std::string& label, const std::vector<const EvalFram
     for (const EvalFrame* f : fs) {
       const Reconstruction& r = get(*f);
       scan.push_back(r.scan_median_mm);
-      if (std::isfinite(r.truth_mean_mm)) { tm.push_back(r.truth_mean_mm); tmed.push_back(r.truth_median_mm); tp.push_back(r.truth_p95_mm); }
+      if (std::isfinite(r.truth_mean_mm)) {
+        tm.push_back(r.truth_mean_mm);
+        tmed.push_back(r.truth_median_mm);
+        tp.push_back(r.truth_p95_mm);
+      }
     }
     out.scan_median_mm = median_of(scan);
-    auto mean = [](const std::vector<double>& v) { double t = 0; for (double x : v) t += x; return v.empty() ? NAN : t / v.size(); };
+    auto mean = [](const std::vector<double>& v) {
+      double t = 0;
+      for (double x : v) t += x;
+      return v.empty() ? NAN : t / v.size();
+    };
     out.truth_mean_mm = mean(tm);
     out.truth_median_mm = mean(tmed);
     out.truth_p95_mm = mean(tp);
@@ -86,7 +94,10 @@ EvalSummary summarise(const std::string& label, const std::vector<const EvalFram
 void finish(EvalReport& r, const std::vector<std::string>& region_names, const std::vector<int>& region_sizes) {
   std::map<std::string, std::vector<const EvalFrame*>> by;
   std::vector<const EvalFrame*> all;
-  for (const auto& f : r.frames) { by[f.label].push_back(&f); all.push_back(&f); }
+  for (const auto& f : r.frames) {
+    by[f.label].push_back(&f);
+    all.push_back(&f);
+  }
   for (const auto& [l, v] : by) r.per_label.push_back(summarise(l, v));
   r.overall = summarise("", all);
   for (size_t g = 0; g < region_names.size(); ++g) {
@@ -102,7 +113,11 @@ void finish(EvalReport& r, const std::vector<std::string>& region_names, const s
       n += f.no_motion_region[g];
       ++cnt;
     }
-    if (cnt) { rs.model_mm = m / cnt; rs.biharmonic_mm = b / cnt; rs.no_motion_mm = n / cnt; }
+    if (cnt) {
+      rs.model_mm = m / cnt;
+      rs.biharmonic_mm = b / cnt;
+      rs.no_motion_mm = n / cnt;
+    }
     r.per_region.push_back(rs);
   }
 }
@@ -153,10 +168,15 @@ HeadRegions head_regions(const Mesh& base, const Layout& layout, const MarkerFra
       if (m >= bm.seen.size() || !bm.seen[m]) continue;
       const double d = (Vec3(bm.P.row(m)) - p).norm();
       dmin = std::min(dmin, d);
-      if (candidate_group[m] >= 0 && d < dcand) { dcand = d; gbest = candidate_group[m]; }
+      if (candidate_group[m] >= 0 && d < dcand) {
+        dcand = d;
+        gbest = candidate_group[m];
+      }
     }
-    if (dmin <= 20.0 && gbest >= 0) hr.of_vertex[v] = group_region[gbest];
-    else if (dmin <= 60.0) hr.of_vertex[v] = around;
+    if (dmin <= 20.0 && gbest >= 0)
+      hr.of_vertex[v] = group_region[gbest];
+    else if (dmin <= 60.0)
+      hr.of_vertex[v] = around;
   }
   return hr;
 }
@@ -281,9 +301,9 @@ std::string eval_csv(const EvalReport& r) {
   o << "sequence,frame,label,model_scan_median_mm,biharmonic_scan_median_mm,no_motion_scan_median_mm,"
        "model_truth_mean_mm,model_truth_median_mm,model_truth_p95_mm,biharmonic_truth_mean_mm,no_motion_truth_mean_mm\n";
   for (const auto& f : r.frames)
-    o << f.sequence << "," << f.frame << ",\"" << f.label << "\"," << f.model.scan_median_mm << "," << f.biharmonic.scan_median_mm
-      << "," << f.no_motion.scan_median_mm << "," << f.model.truth_mean_mm << "," << f.model.truth_median_mm << ","
-      << f.model.truth_p95_mm << "," << f.biharmonic.truth_mean_mm << "," << f.no_motion.truth_mean_mm << "\n";
+    o << f.sequence << "," << f.frame << ",\"" << f.label << "\"," << f.model.scan_median_mm << "," << f.biharmonic.scan_median_mm << ","
+      << f.no_motion.scan_median_mm << "," << f.model.truth_mean_mm << "," << f.model.truth_median_mm << "," << f.model.truth_p95_mm << ","
+      << f.biharmonic.truth_mean_mm << "," << f.no_motion.truth_mean_mm << "\n";
   return o.str();
 }
 
@@ -294,9 +314,8 @@ std::string eval_labels_csv(const EvalReport& r) {
        "model_truth_median_mm,model_truth_p95_mm,biharmonic_truth_mean_mm,no_motion_truth_mean_mm\n";
   auto row = [&](const EvalSummary& s) {
     o << "\"" << (s.label.empty() ? "(all)" : s.label) << "\"," << s.frames << "," << s.model.scan_median_mm << ","
-      << s.biharmonic.scan_median_mm << "," << s.no_motion.scan_median_mm << "," << s.model.truth_mean_mm << ","
-      << s.model.truth_median_mm << "," << s.model.truth_p95_mm << "," << s.biharmonic.truth_mean_mm << ","
-      << s.no_motion.truth_mean_mm << "\n";
+      << s.biharmonic.scan_median_mm << "," << s.no_motion.scan_median_mm << "," << s.model.truth_mean_mm << "," << s.model.truth_median_mm
+      << "," << s.model.truth_p95_mm << "," << s.biharmonic.truth_mean_mm << "," << s.no_motion.truth_mean_mm << "\n";
   };
   for (const auto& s : r.per_label) row(s);
   row(r.overall);
@@ -323,8 +342,10 @@ std::string eval_chart_svg(const EvalReport& r) {
     b.values.push_back(truth ? s.biharmonic.truth_mean_mm : s.biharmonic.scan_median_mm);
     n.values.push_back(truth ? s.no_motion.truth_mean_mm : s.no_motion.scan_median_mm);
   }
-  if (truth) return bar_chart_svg("Mean vertex error to the truth per expression, as facerig pose reconstructs", "mean error (mm)", cats, {m, b, n});
-  return bar_chart_svg("Median scan error E(t) per expression (eq. 10), as facerig pose reconstructs", "median error (mm)", cats, {m, b, n});
+  if (truth)
+    return bar_chart_svg("Mean vertex error to the truth per expression, as facerig pose reconstructs", "mean error (mm)", cats, {m, b, n});
+  return bar_chart_svg("Median scan error E(t) per expression (eq. 10), as facerig pose reconstructs", "median error (mm)", cats,
+                       {m, b, n});
 }
 
 }  // namespace facerig

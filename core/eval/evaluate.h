@@ -19,7 +19,7 @@ namespace facerig {
 std::vector<double> scan_errors(const MatX3& scan, const MatX3& V, const MatX3i& F, double max_mm = 15.0, int stride = 1);
 
 struct Reconstruction {
-  double scan_median_mm = 0;          // median E(t)_i over the frame's scan points
+  double scan_median_mm = 0;                                              // median E(t)_i over the frame's scan points
   double truth_mean_mm = NAN, truth_median_mm = NAN, truth_p95_mm = NAN;  // vertex error to truth
 };
 
@@ -67,13 +67,13 @@ struct EvalReport {
 };
 
 struct EvalOptions {
-  TrainOptions train;            // method, hyperparameters, data
-  std::vector<int> controls;     // layout indices (cross validation without choose_controls)
+  TrainOptions train;         // method, hyperparameters, data
+  std::vector<int> controls;  // layout indices (cross validation without choose_controls)
   // Cross validation: choose the control points inside each fold by the search, on the
   // fold's training sequences only, as `train --controls auto` does.
   bool choose_controls = false;
   SearchOptions search;
-  int scan_stride = 4;           // use every k-th scan point for E(t)_i
+  int scan_stride = 4;               // use every k-th scan point for E(t)_i
   bool allow_training_data = false;  // evaluate a model on sequences it was trained on
 };
 
@@ -84,12 +84,10 @@ std::vector<std::string> training_overlap(const RigModel& model, const Session& 
 // Leave-one-sequence-out: for each sequence, a model trained on the others reconstructs it.
 // With choose_hyper the hyperparameters are chosen inside each fold (nested), and with
 // choose_controls the control points too: nothing is picked by looking at the test take.
-EvalReport evaluate_cross_validation(const Session& s, const EvalOptions& opts,
-                                     const std::function<void(const std::string&)>& log = {});
+EvalReport evaluate_cross_validation(const Session& s, const EvalOptions& opts, const std::function<void(const std::string&)>& log = {});
 // A trained model reconstructing the given sequences. Throws Error for sequences the model
 // was trained on unless allow_training_data.
-EvalReport evaluate_model(const RigModel& model, const Session& s, const std::vector<std::string>& sequences,
-                          const EvalOptions& opts);
+EvalReport evaluate_model(const RigModel& model, const Session& s, const std::vector<std::string>& sequences, const EvalOptions& opts);
 
 std::string eval_csv(const EvalReport& r);
 std::string eval_labels_csv(const EvalReport& r);

@@ -38,7 +38,11 @@ DefaultLayout make_default_layout(const FaceModel& model, int dense) {
   auto mid = [&](int a, int b) -> Vec3 { return 0.5 * (pl.lm(a) + pl.lm(b)); };
   const double eye_w = (pl.lm(36) - pl.lm(39)).norm();  // ~30 mm
 
-  struct Spot { const char* name; const char* group; Vec3 p; };
+  struct Spot {
+    const char* name;
+    const char* group;
+    Vec3 p;
+  };
   // Subject's right is -x. Landmark numbers are Multi-PIE's (see assets/ict-face/README).
   const Vec3 down(0, -1, 0), out_r(-1, 0, 0), out_l(1, 0, 0);
   std::vector<Spot> cand = {
@@ -73,11 +77,9 @@ DefaultLayout make_default_layout(const FaceModel& model, int dense) {
       {"jaw_L", "jaw_chin", pl.lm(11)},
   };
   const std::vector<std::pair<const char*, std::vector<std::string>>> groups = {
-      {"inner_brows", {"AU1", "AU4"}},         {"outer_brows", {"AU2", "AU4"}},
-      {"eyelids", {"AU5", "AU7", "AU43", "AU45"}}, {"cheeks", {"AU6", "AU13", "AU33"}},
-      {"nose_wings", {"AU9", "AU38"}},           {"lip_corners", {"AU12", "AU15", "AU20"}},
-      {"upper_lip", {"AU10", "AU18", "AU22"}},    {"lower_lip", {"AU16", "AU18", "AU25"}},
-      {"jaw_chin", {"AU17", "AU26", "AU27"}},
+      {"inner_brows", {"AU1", "AU4"}},         {"outer_brows", {"AU2", "AU4"}},         {"eyelids", {"AU5", "AU7", "AU43", "AU45"}},
+      {"cheeks", {"AU6", "AU13", "AU33"}},     {"nose_wings", {"AU9", "AU38"}},         {"lip_corners", {"AU12", "AU15", "AU20"}},
+      {"upper_lip", {"AU10", "AU18", "AU22"}}, {"lower_lip", {"AU16", "AU18", "AU25"}}, {"jaw_chin", {"AU17", "AU26", "AU27"}},
   };
   // Cheekbone below each eye and the nose tip (the paper's reference markers).
   std::vector<Spot> refs = {

@@ -49,8 +49,10 @@ FaceModel load_face_model(const fs::path& dir) {
   const double to_mm = units_to_mm(meta.value("units", "mm"), meta_path.string());
   scale_mesh(mesh, to_mm);
   for (auto& t : mesh.targets) {
-    if (t.name.rfind(kIdentityPrefix, 0) == 0) m.identities.push_back(std::move(t));
-    else m.expressions.push_back(std::move(t));
+    if (t.name.rfind(kIdentityPrefix, 0) == 0)
+      m.identities.push_back(std::move(t));
+    else
+      m.expressions.push_back(std::move(t));
   }
   mesh.targets.clear();
   mesh.N.resize(0, 3);
@@ -64,18 +66,23 @@ FaceModel load_face_model(const fs::path& dir) {
   return m;
 }
 
-fs::path find_asset_dir() { return find_data_dir("FACERIG_ASSETS", "assets", fs::path("ict-face") / "face.json", FACERIG_SOURCE_ASSET_DIR); }
+fs::path find_asset_dir() {
+  return find_data_dir("FACERIG_ASSETS", "assets", fs::path("ict-face") / "face.json", FACERIG_SOURCE_ASSET_DIR);
+}
 
 // ===== building the shipped assets from the original kit
 
 void build_sample_assets(const fs::path& ict_dir, const fs::path& out_dir, const SampleAssetOptions& opts,
                          const std::function<void(const std::string&)>& log) {
-  auto say = [&](const std::string& s) { if (log) log(s); };
+  auto say = [&](const std::string& s) {
+    if (log) log(s);
+  };
   say("reading " + (ict_dir / "face_expressions.glb").string());
   Mesh expr = read_mesh(ict_dir / "face_expressions.glb");
   say("reading " + (ict_dir / "face_identities.glb").string());
   Mesh ident = read_mesh(ict_dir / "face_identities.glb");
-  if (expr.V.rows() != ident.V.rows()) throw Error((ict_dir / "face_identities.glb").string(), "", "vertex count differs from face_expressions.glb");
+  if (expr.V.rows() != ident.V.rows())
+    throw Error((ict_dir / "face_identities.glb").string(), "", "vertex count differs from face_expressions.glb");
   constexpr double kCmToMm = 10.0;  // the kit is in centimetres
   Mesh out;
   out.V = expr.V * kCmToMm;

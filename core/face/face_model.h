@@ -40,8 +40,7 @@ std::filesystem::path find_asset_dir();
 struct SampleAssetOptions {
   int identity_modes = 100;  // identity modes kept (all of the kit's; fit-base needs them for people beyond the first 30)
 };
-void build_sample_assets(const std::filesystem::path& ict_dir, const std::filesystem::path& out_dir,
-                         const SampleAssetOptions& opts = {},
+void build_sample_assets(const std::filesystem::path& ict_dir, const std::filesystem::path& out_dir, const SampleAssetOptions& opts = {},
                          const std::function<void(const std::string&)>& log = {});
 
 // The default marker layout bound to a face: 29 candidates in 9 groups, 3 references,

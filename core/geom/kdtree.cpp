@@ -14,7 +14,10 @@ struct Cloud {
   MatX3 P;
   size_t kdtree_get_point_count() const { return static_cast<size_t>(P.rows()); }
   double kdtree_get_pt(size_t i, size_t d) const { return P(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(d)); }
-  template <class B> bool kdtree_get_bbox(B&) const { return false; }
+  template <class B>
+  bool kdtree_get_bbox(B&) const {
+    return false;
+  }
 };
 using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, Cloud>, Cloud, 3, uint32_t>;
 }  // namespace

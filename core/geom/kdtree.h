@@ -8,7 +8,7 @@
 namespace facerig {
 
 class KdTree {
-public:
+ public:
   // P: #P by 3; it is copied, so the tree owns its points.
   explicit KdTree(const MatX3& P);
   ~KdTree();
@@ -24,7 +24,7 @@ public:
   const MatX3& points() const;
   int size() const;
 
-private:
+ private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
@@ -40,7 +40,7 @@ double median_spacing(const KdTree& tree, int samples = 500);
 // Closest points on a dense triangle mesh: looks at the triangles around the k nearest
 // vertices, which is exact wherever edges are shorter than the query distance scale.
 class MeshDistance {
-public:
+ public:
   MeshDistance(const MatX3& V, const MatX3i& F, int k = 8);
   struct Hit {
     Vec3 point;
@@ -50,7 +50,7 @@ public:
   };
   Hit closest(const Vec3& q) const;
 
-private:
+ private:
   MatX3 V_;
   MatX3i F_;
   int k_;

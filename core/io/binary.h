@@ -9,13 +9,17 @@
 namespace facerig {
 
 class ByteWriter {
-public:
-  template <typename T> void put(const T& v) { bytes_.append(reinterpret_cast<const char*>(&v), sizeof(T)); }
+ public:
+  template <typename T>
+  void put(const T& v) {
+    bytes_.append(reinterpret_cast<const char*>(&v), sizeof(T));
+  }
   void put_string(const std::string& s) {
     put<uint64_t>(s.size());
     bytes_ += s;
   }
-  template <typename M> void put_matrix(const M& m) {
+  template <typename M>
+  void put_matrix(const M& m) {
     put<uint64_t>(static_cast<uint64_t>(m.rows()));
     put<uint64_t>(static_cast<uint64_t>(m.cols()));
     for (Eigen::Index j = 0; j < m.cols(); ++j)
@@ -23,15 +27,16 @@ public:
   }
   const std::string& bytes() const { return bytes_; }
 
-private:
+ private:
   std::string bytes_;
 };
 
 class ByteReader {
-public:
+ public:
   ByteReader(const std::string& bytes, size_t pos, size_t end, std::string file)
       : b_(bytes), pos_(pos), end_(end), file_(std::move(file)) {}
-  template <typename T> T get() {
+  template <typename T>
+  T get() {
     need(sizeof(T));
     T v;
     std::memcpy(&v, b_.data() + pos_, sizeof(T));
@@ -56,7 +61,7 @@ public:
   }
   size_t position() const { return pos_; }
 
-private:
+ private:
   void need(size_t n) const {
     if (pos_ + n > end_ || pos_ + n < pos_) throw Error(file_, "payload", "ends early (truncated or damaged)");
   }

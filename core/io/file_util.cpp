@@ -99,9 +99,9 @@ void write_file_atomically(const std::filesystem::path& path, const std::string&
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
     if (!out) {
       const int e = errno;
-      throw Error(path.string(), "", std::string("cannot be opened for writing (") +
-                                         (e == ENAMETOOLONG || path.filename().string().size() > 200 ? "file name too long"
-                                                                                                      : std::strerror(e)) + ")");
+      throw Error(path.string(), "",
+                  std::string("cannot be opened for writing (") +
+                      (e == ENAMETOOLONG || path.filename().string().size() > 200 ? "file name too long" : std::strerror(e)) + ")");
     }
     out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
     out.flush();

@@ -13,16 +13,14 @@ namespace facerig {
 namespace {
 
 // Images are never needed: skip decoding them.
-bool ignore_image(tinygltf::Image*, const int, std::string*, std::string*, int, int, const unsigned char*, int, void*) {
-  return true;
-}
+bool ignore_image(tinygltf::Image*, const int, std::string*, std::string*, int, int, const unsigned char*, int, void*) { return true; }
 
 // Buffers a .gltf names by URI are read only from the file's own folder: a URI that leads
 // out of it (`..`, an absolute path, a symbolic link elsewhere) is refused, and nothing in
 // a URI is expanded (`~`, `$VAR` and backticks are plain characters of a file name).
 // tinygltf also looks in the working directory; that lookup is refused the same way.
 struct ConfinedFs {
-  std::filesystem::path folder;   // canonical
+  std::filesystem::path folder;  // canonical
   std::vector<std::string> refused;
 };
 
@@ -69,35 +67,58 @@ bool no_write(std::string* err, const std::string&, const std::vector<unsigned c
 
 double read_component(const unsigned char* p, int type, bool normalized) {
   switch (type) {
-    case TINYGLTF_COMPONENT_TYPE_FLOAT: { float v; std::memcpy(&v, p, 4); return v; }
-    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT: { uint32_t v; std::memcpy(&v, p, 4); return v; }
-    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: { uint16_t v; std::memcpy(&v, p, 2); return normalized ? v / 65535.0 : v; }
-    case TINYGLTF_COMPONENT_TYPE_SHORT: { int16_t v; std::memcpy(&v, p, 2); return normalized ? std::max(v / 32767.0, -1.0) : v; }
-    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: return normalized ? p[0] / 255.0 : p[0];
-    case TINYGLTF_COMPONENT_TYPE_BYTE: { int8_t v; std::memcpy(&v, p, 1); return normalized ? std::max(v / 127.0, -1.0) : v; }
+    case TINYGLTF_COMPONENT_TYPE_FLOAT: {
+      float v;
+      std::memcpy(&v, p, 4);
+      return v;
+    }
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT: {
+      uint32_t v;
+      std::memcpy(&v, p, 4);
+      return v;
+    }
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: {
+      uint16_t v;
+      std::memcpy(&v, p, 2);
+      return normalized ? v / 65535.0 : v;
+    }
+    case TINYGLTF_COMPONENT_TYPE_SHORT: {
+      int16_t v;
+      std::memcpy(&v, p, 2);
+      return normalized ? std::max(v / 32767.0, -1.0) : v;
+    }
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE:
+      return normalized ? p[0] / 255.0 : p[0];
+    case TINYGLTF_COMPONENT_TYPE_BYTE: {
+      int8_t v;
+      std::memcpy(&v, p, 1);
+      return normalized ? std::max(v / 127.0, -1.0) : v;
+    }
   }
   return 0;
 }
 
 // Reads `count` elements of `ncomp` components starting in a buffer view, with bounds checks.
-void read_view(const tinygltf::Model& m, int view_index, size_t offset, size_t count, int ncomp, int ctype,
-               bool normalized, size_t stride_hint, double* out, const std::string& file, const std::string& where) {
-  if (view_index < 0 || view_index >= static_cast<int>(m.bufferViews.size()))
-    throw Error(file, where, "refers to a missing bufferView");
+void read_view(const tinygltf::Model& m, int view_index, size_t offset, size_t count, int ncomp, int ctype, bool normalized,
+               size_t stride_hint, double* out, const std::string& file, const std::string& where) {
+  if (view_index < 0 || view_index >= static_cast<int>(m.bufferViews.size())) throw Error(file, where, "refers to a missing bufferView");
   const auto& view = m.bufferViews[view_index];
-  if (view.buffer < 0 || view.buffer >= static_cast<int>(m.buffers.size())) throw Error(file, where, "bufferView refers to a missing buffer");
+  if (view.buffer < 0 || view.buffer >= static_cast<int>(m.buffers.size()))
+    throw Error(file, where, "bufferView refers to a missing buffer");
   const auto& buf = m.buffers[view.buffer].data;
   const size_t csize = tinygltf::GetComponentSizeInBytes(ctype);
   if (csize == 0 || csize > 8) throw Error(file, where, "unknown component type " + std::to_string(ctype));
   const size_t elem = csize * ncomp;
   const size_t stride = view.byteStride ? view.byteStride : (stride_hint ? stride_hint : elem);
   if (view.byteStride && view.byteStride < elem)
-    throw Error(file, where, "bufferView byteStride " + std::to_string(view.byteStride) + " is smaller than its element (" + std::to_string(elem) +
-                                 " bytes): the elements would overlap");
+    throw Error(file, where,
+                "bufferView byteStride " + std::to_string(view.byteStride) + " is smaller than its element (" + std::to_string(elem) +
+                    " bytes): the elements would overlap");
   if (view.byteOffset > buf.size() || view.byteLength > buf.size() - view.byteOffset)
     throw Error(file, where, "bufferView runs past the end of its buffer (truncated?)");
   // count x stride checked by division first: a huge count must not wrap around.
-  if (count > 0 && (offset > view.byteLength || elem > view.byteLength - offset || (count - 1) > (view.byteLength - offset - elem) / stride))
+  if (count > 0 &&
+      (offset > view.byteLength || elem > view.byteLength - offset || (count - 1) > (view.byteLength - offset - elem) / stride))
     throw Error(file, where, "accessor runs past the end of its bufferView (counts disagree with the data)");
   const unsigned char* base = buf.data() + view.byteOffset + offset;
   for (size_t i = 0; i < count; ++i)
@@ -117,14 +138,15 @@ std::vector<double> read_accessor(const tinygltf::Model& m, int index, int want_
   if (a.count > (size_t{1} << 28) || (a.bufferView < 0 && a.count > (size_t{1} << 26)))
     throw Error(file, where, "accessor count " + std::to_string(a.count) + " is more than the file's data can hold");
   std::vector<double> out(a.count * ncomp, 0.0);
-  if (a.bufferView >= 0) read_view(m, a.bufferView, a.byteOffset, a.count, ncomp, a.componentType, a.normalized, 0, out.data(), file, where);
+  if (a.bufferView >= 0)
+    read_view(m, a.bufferView, a.byteOffset, a.count, ncomp, a.componentType, a.normalized, 0, out.data(), file, where);
   if (a.sparse.isSparse) {
     const size_t n = a.sparse.count;
     std::vector<double> idx(n), val(n * ncomp);
-    read_view(m, a.sparse.indices.bufferView, a.sparse.indices.byteOffset, n, 1, a.sparse.indices.componentType, false,
-              0, idx.data(), file, where + " sparse indices");
-    read_view(m, a.sparse.values.bufferView, a.sparse.values.byteOffset, n, ncomp, a.componentType, a.normalized, 0,
-              val.data(), file, where + " sparse values");
+    read_view(m, a.sparse.indices.bufferView, a.sparse.indices.byteOffset, n, 1, a.sparse.indices.componentType, false, 0, idx.data(), file,
+              where + " sparse indices");
+    read_view(m, a.sparse.values.bufferView, a.sparse.values.byteOffset, n, ncomp, a.componentType, a.normalized, 0, val.data(), file,
+              where + " sparse values");
     for (size_t k = 0; k < n; ++k) {
       if (!(idx[k] >= 0) || idx[k] >= static_cast<double>(a.count)) throw Error(file, where, "sparse index out of range");
       for (int c = 0; c < ncomp; ++c) out[static_cast<size_t>(idx[k]) * ncomp + c] = val[k * ncomp + c];
@@ -138,7 +160,8 @@ std::vector<std::string> target_names(const tinygltf::Mesh& mesh) {
   if (mesh.extras.IsObject() && mesh.extras.Has("targetNames")) {
     const auto& arr = mesh.extras.Get("targetNames");
     if (arr.IsArray())
-      for (size_t i = 0; i < arr.ArrayLen(); ++i) names.push_back(arr.Get(static_cast<int>(i)).IsString() ? arr.Get(static_cast<int>(i)).Get<std::string>() : "");
+      for (size_t i = 0; i < arr.ArrayLen(); ++i)
+        names.push_back(arr.Get(static_cast<int>(i)).IsString() ? arr.Get(static_cast<int>(i)).Get<std::string>() : "");
   }
   return names;
 }
@@ -146,18 +169,26 @@ std::vector<std::string> target_names(const tinygltf::Mesh& mesh) {
 // GLB container checks tinygltf leaves out: version 2 only (glTF 1.0 binaries differ),
 // lengths that agree with the file, chunks that fit.
 void check_glb_header(const std::string& data, const std::string& file) {
-  auto u32 = [&](size_t at) { uint32_t v; std::memcpy(&v, data.data() + at, 4); return v; };
+  auto u32 = [&](size_t at) {
+    uint32_t v;
+    std::memcpy(&v, data.data() + at, 4);
+    return v;
+  };
   if (data.size() < 20) throw Error(file, "header", "GLB shorter than its 12-byte header and first chunk header");
   const uint32_t version = u32(4), length = u32(8);
-  if (version != 2) throw Error(file, "header", "GLB version " + std::to_string(version) + " (facerig reads glTF 2.0; version 1 is the older, incompatible binary glTF)");
+  if (version != 2)
+    throw Error(file, "header",
+                "GLB version " + std::to_string(version) + " (facerig reads glTF 2.0; version 1 is the older, incompatible binary glTF)");
   if (length != data.size())
-    throw Error(file, "header", "GLB header says " + std::to_string(length) + " bytes but the file has " + std::to_string(data.size()) +
-                                    (length > data.size() ? " (truncated?)" : ""));
+    throw Error(file, "header",
+                "GLB header says " + std::to_string(length) + " bytes but the file has " + std::to_string(data.size()) +
+                    (length > data.size() ? " (truncated?)" : ""));
   size_t at = 12;
   for (int chunk = 0; at < data.size(); ++chunk) {
     if (data.size() - at < 8) throw Error(file, "chunk " + std::to_string(chunk), "chunk header cut short");
     const uint32_t clen = u32(at), ctype = u32(at + 4);
-    if (clen > data.size() - at - 8) throw Error(file, "chunk " + std::to_string(chunk), "chunk length " + std::to_string(clen) + " runs past the end of the file");
+    if (clen > data.size() - at - 8)
+      throw Error(file, "chunk " + std::to_string(chunk), "chunk length " + std::to_string(clen) + " runs past the end of the file");
     if (chunk == 0 && ctype != 0x4E4F534Au) throw Error(file, "chunk 0", "the first chunk is not JSON");
     at += 8 + clen;
   }
@@ -185,7 +216,8 @@ Eigen::Matrix4d node_matrix(const tinygltf::Node& n) {
 bool mesh_world_matrix(const tinygltf::Model& m, Eigen::Matrix4d& world, std::string& node_name) {
   std::vector<int> roots;
   const int scene = m.defaultScene >= 0 && m.defaultScene < static_cast<int>(m.scenes.size()) ? m.defaultScene : 0;
-  if (!m.scenes.empty()) roots = m.scenes[scene].nodes;
+  if (!m.scenes.empty())
+    roots = m.scenes[scene].nodes;
   else {
     std::vector<uint8_t> child(m.nodes.size(), 0);
     for (const auto& n : m.nodes)
@@ -203,7 +235,11 @@ bool mesh_world_matrix(const tinygltf::Model& m, Eigen::Matrix4d& world, std::st
     if (i < 0 || i >= static_cast<int>(m.nodes.size()) || seen[i]) continue;
     seen[i] = 1;
     const Eigen::Matrix4d M = parent * node_matrix(m.nodes[i]);
-    if (m.nodes[i].mesh == 0) { world = M; node_name = m.nodes[i].name; return true; }
+    if (m.nodes[i].mesh == 0) {
+      world = M;
+      node_name = m.nodes[i].name;
+      return true;
+    }
     for (auto c = m.nodes[i].children.rbegin(); c != m.nodes[i].children.rend(); ++c) stack.emplace_back(*c, M);
   }
   return false;
@@ -220,7 +256,8 @@ Mesh read_gltf(const std::filesystem::path& path) {
   tinygltf::TinyGLTF loader;
   loader.SetImageLoader(ignore_image, nullptr);
   std::error_code ec;
-  ConfinedFs confined{std::filesystem::weakly_canonical(std::filesystem::absolute(path.has_parent_path() ? path.parent_path() : "."), ec), {}};
+  ConfinedFs confined{std::filesystem::weakly_canonical(std::filesystem::absolute(path.has_parent_path() ? path.parent_path() : "."), ec),
+                      {}};
   loader.SetFsCallbacks({confined_exists, unexpanded, confined_read, no_write, &confined});
   tinygltf::Model model;
   std::string err, warn;
@@ -230,8 +267,9 @@ Mesh read_gltf(const std::filesystem::path& path) {
                          : loader.LoadASCIIFromString(&model, &err, &warn, data.data(), static_cast<unsigned>(data.size()), base_dir);
   if (!ok) {
     if (!confined.refused.empty())
-      throw Error(file, "buffers", "a buffer URI leads outside the file's folder (" + confined.refused.front() +
-                                       "); facerig reads only files in the folder of the glTF");
+      throw Error(file, "buffers",
+                  "a buffer URI leads outside the file's folder (" + confined.refused.front() +
+                      "); facerig reads only files in the folder of the glTF");
     while (!err.empty() && (err.back() == '\n' || err.back() == ' ')) err.pop_back();
     throw Error(file, "", "invalid glTF: " + (err.empty() ? std::string("unreadable") : err));
   }
@@ -269,7 +307,8 @@ Mesh read_gltf(const std::filesystem::path& path) {
           if (!(i >= 0) || i >= static_cast<double>(p.size() / 3)) {
             char buf[48];
             std::snprintf(buf, sizeof buf, "%.0f", i);  // as stored: also NaN or past int
-            throw Error(file, where + ".indices", std::string("index ") + buf + " out of range (" + std::to_string(p.size() / 3) + " vertices)");
+            throw Error(file, where + ".indices",
+                        std::string("index ") + buf + " out of range (" + std::to_string(p.size() / 3) + " vertices)");
           }
         for (double i : idx) F.push_back(static_cast<int>(i) + static_cast<int>(offset));
       } else {
@@ -284,8 +323,9 @@ Mesh read_gltf(const std::filesystem::path& path) {
     }
     for (size_t t = 0; t < ntargets; ++t) {
       auto it = prim.targets[t].find("POSITION");
-      std::vector<double> d = it == prim.targets[t].end() ? std::vector<double>(p.size(), 0.0)
-                                                          : read_accessor(model, it->second, 3, file, where + ".targets[" + std::to_string(t) + "]");
+      std::vector<double> d = it == prim.targets[t].end()
+                                  ? std::vector<double>(p.size(), 0.0)
+                                  : read_accessor(model, it->second, 3, file, where + ".targets[" + std::to_string(t) + "]");
       if (d.size() != p.size()) throw Error(file, where + ".targets[" + std::to_string(t) + "]", "count differs from POSITION");
       T[t].insert(T[t].end(), d.begin(), d.end());
     }
@@ -296,7 +336,8 @@ Mesh read_gltf(const std::filesystem::path& path) {
   if (normals && N.size() == V.size()) mesh.N = Eigen::Map<const MatX3>(N.data(), N.size() / 3, 3);
   const auto names = target_names(gm);
   for (size_t t = 0; t < ntargets; ++t)
-    mesh.targets.push_back({t < names.size() ? names[t] : "target" + std::to_string(t), Eigen::Map<const MatX3>(T[t].data(), V.size() / 3, 3)});
+    mesh.targets.push_back(
+        {t < names.size() ? names[t] : "target" + std::to_string(t), Eigen::Map<const MatX3>(T[t].data(), V.size() / 3, 3)});
   // Positions in the scene, as a viewer shows them: the node's world transform applied
   // (normals by its inverse transpose, morph offsets by its linear part), and said.
   Eigen::Matrix4d W;
@@ -305,7 +346,8 @@ Mesh read_gltf(const std::filesystem::path& path) {
     mesh.notes.push_back("no node instantiates the mesh: positions as stored");
   } else if (!W.isIdentity(1e-12)) {
     const Eigen::Matrix3d L = W.topLeftCorner<3, 3>();
-    if (!L.allFinite() || std::abs(L.determinant()) < 1e-300) throw Error(file, "nodes", "the mesh's node transform is singular or not finite");
+    if (!L.allFinite() || std::abs(L.determinant()) < 1e-300)
+      throw Error(file, "nodes", "the mesh's node transform is singular or not finite");
     const Eigen::Vector3d t = W.topRightCorner<3, 1>();
     mesh.V = (mesh.V * L.transpose()).rowwise() + t.transpose();
     if (mesh.N.rows()) {
@@ -316,8 +358,8 @@ Mesh read_gltf(const std::filesystem::path& path) {
     if (L.determinant() < 0) mesh.F.col(1).swap(mesh.F.col(2));  // a mirror keeps the faces facing out
     char buf[200];
     const Eigen::Vector3d sc(L.col(0).norm(), L.col(1).norm(), L.col(2).norm());
-    std::snprintf(buf, sizeof buf, "node '%s' transform applied (scale %.4g x %.4g x %.4g, translation %.4g %.4g %.4g)", node.c_str(), sc[0],
-                  sc[1], sc[2], t[0], t[1], t[2]);
+    std::snprintf(buf, sizeof buf, "node '%s' transform applied (scale %.4g x %.4g x %.4g, translation %.4g %.4g %.4g)", node.c_str(),
+                  sc[0], sc[1], sc[2], t[0], t[1], t[2]);
     mesh.notes.push_back(buf);
   }
   validate_mesh(mesh, path);
@@ -379,8 +421,10 @@ void write_glb(const std::filesystem::path& path, const Mesh& mesh, const MeshWr
     MatX3 N = mesh.N.rows() == mesh.V.rows() ? mesh.N : vertex_normals(mesh.V, mesh.F);
     for (Eigen::Index i = 0; i < N.rows(); ++i) {  // glTF requires unit normals everywhere
       const double len = N.row(i).norm();
-      if (len > 1e-12) N.row(i) /= len;
-      else N.row(i) << 0, 0, 1;
+      if (len > 1e-12)
+        N.row(i) /= len;
+      else
+        N.row(i) << 0, 0, 1;
     }
     prim.attributes["NORMAL"] = add_vec3(N, false, TINYGLTF_TARGET_ARRAY_BUFFER);
   }

@@ -24,9 +24,12 @@ Image read_png(const std::filesystem::path& path) {
   cv::Mat m = cv::imdecode(raw, cv::IMREAD_UNCHANGED);
   if (m.empty()) throw Error(path.string(), "", "not a readable PNG image");
   cv::Mat rgba;
-  if (m.channels() == 4) cv::cvtColor(m, rgba, cv::COLOR_BGRA2RGBA);
-  else if (m.channels() == 3) cv::cvtColor(m, rgba, cv::COLOR_BGR2RGBA);
-  else cv::cvtColor(m, rgba, cv::COLOR_GRAY2RGBA);
+  if (m.channels() == 4)
+    cv::cvtColor(m, rgba, cv::COLOR_BGRA2RGBA);
+  else if (m.channels() == 3)
+    cv::cvtColor(m, rgba, cv::COLOR_BGR2RGBA);
+  else
+    cv::cvtColor(m, rgba, cv::COLOR_GRAY2RGBA);
   Image img{rgba.cols, rgba.rows, {}};
   img.rgba.assign(rgba.data, rgba.data + rgba.total() * 4);
   return img;

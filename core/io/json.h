@@ -20,9 +20,7 @@ template <typename Fn>
 auto reading_json(const std::string& file, Fn&& fn) -> decltype(fn()) {
   try {
     return fn();
-  } catch (const nlohmann::json::exception& e) {
-    throw Error(file, "", std::string("unexpected JSON: ") + e.what());
-  }
+  } catch (const nlohmann::json::exception& e) { throw Error(file, "", std::string("unexpected JSON: ") + e.what()); }
 }
 
 }  // namespace facerig

@@ -25,7 +25,8 @@ std::vector<Landmark> read_landmarks(const fs::path& path) {
     std::string item;
     while (std::getline(ss, item, ',')) f.push_back(trim(item));
     if (f.size() == 4 && f[0] == "name") continue;  // header
-    if (f.size() != 4) throw Error(path.string(), "line " + std::to_string(no), "expected name,x,y,z (" + std::to_string(f.size()) + " fields)");
+    if (f.size() != 4)
+      throw Error(path.string(), "line " + std::to_string(no), "expected name,x,y,z (" + std::to_string(f.size()) + " fields)");
     Landmark l;
     l.name = f[0];
     for (int c = 0; c < 3; ++c) {

@@ -14,9 +14,12 @@ using nlohmann::json;
 
 const char* to_string(MarkerRole role) {
   switch (role) {
-    case MarkerRole::Candidate: return "candidate";
-    case MarkerRole::Reference: return "reference";
-    case MarkerRole::Dense: return "dense";
+    case MarkerRole::Candidate:
+      return "candidate";
+    case MarkerRole::Reference:
+      return "reference";
+    case MarkerRole::Dense:
+      return "dense";
   }
   return "?";
 }
@@ -60,8 +63,8 @@ void validate_layout(const Layout& layout, const std::string& file) {
       throw Error(file, "markers." + m.name,
                   "a candidate must belong to exactly one group (it is in " + std::to_string(membership[i]) + ")");
     const int g = layout.group_index(m.group);
-    if (g < 0 || std::find(layout.groups[g].markers.begin(), layout.groups[g].markers.end(), static_cast<int>(i)) ==
-                     layout.groups[g].markers.end())
+    if (g < 0 ||
+        std::find(layout.groups[g].markers.begin(), layout.groups[g].markers.end(), static_cast<int>(i)) == layout.groups[g].markers.end())
       throw Error(file, "markers." + m.name, "its group '" + m.group + "' does not list it");
   }
   if (layout.with_role(MarkerRole::Reference).size() < 3)
@@ -77,8 +80,9 @@ Layout parse_layout(const std::string& text, const std::string& file) {
     if (!j.contains("format") || j["format"] != "facerig-layout") throw Error(file, "format", "must be \"facerig-layout\"");
     if (!j.contains("version") || !j["version"].is_number_integer()) throw Error(file, "version", "missing or not an integer");
     if (j["version"].get<int>() > kLayoutFormatVersion)
-      throw Error(file, "version", "version " + std::to_string(j["version"].get<int>()) + " is newer than this facerig reads (" +
-                                       std::to_string(kLayoutFormatVersion) + ")");
+      throw Error(file, "version",
+                  "version " + std::to_string(j["version"].get<int>()) + " is newer than this facerig reads (" +
+                      std::to_string(kLayoutFormatVersion) + ")");
     if (!j.contains("markers") || !j["markers"].is_array()) throw Error(file, "markers", "missing or not an array");
     Layout layout;
     for (size_t i = 0; i < j["markers"].size(); ++i) {
@@ -89,10 +93,14 @@ Layout parse_layout(const std::string& text, const std::string& file) {
       LayoutMarker lm;
       lm.name = m["name"];
       const std::string role = m["role"];
-      if (role == "candidate") lm.role = MarkerRole::Candidate;
-      else if (role == "reference") lm.role = MarkerRole::Reference;
-      else if (role == "dense") lm.role = MarkerRole::Dense;
-      else throw Error(file, field + ".role", "unknown role '" + role + "' (candidate, reference or dense)");
+      if (role == "candidate")
+        lm.role = MarkerRole::Candidate;
+      else if (role == "reference")
+        lm.role = MarkerRole::Reference;
+      else if (role == "dense")
+        lm.role = MarkerRole::Dense;
+      else
+        throw Error(file, field + ".role", "unknown role '" + role + "' (candidate, reference or dense)");
       if (lm.role == MarkerRole::Candidate) {
         if (!m.contains("group") || !m["group"].is_string()) throw Error(file, field + ".group", "a candidate needs a group");
         lm.group = m["group"];
@@ -165,8 +173,10 @@ MarkerFrame MarkerFrame::unseen(int n) {
 static std::vector<std::string> split_csv(const std::string& line) {
   std::vector<std::string> out(1);
   for (char c : line) {
-    if (c == ',') out.emplace_back();
-    else if (c != '\r') out.back() += c;
+    if (c == ',')
+      out.emplace_back();
+    else if (c != '\r')
+      out.back() += c;
   }
   for (auto& s : out) {  // trim spaces
     size_t a = s.find_first_not_of(" \t"), b = s.find_last_not_of(" \t");
@@ -207,7 +217,10 @@ MarkerFrame read_markers(const std::filesystem::path& path, const Layout& layout
     Vec3 p;
     for (int c = 0; c < 3; ++c) {
       const std::string& s = cols[c + 1];
-      if (s.empty() || s == "nan" || s == "NaN" || s == "NAN") { ++empty; continue; }
+      if (s.empty() || s == "nan" || s == "NaN" || s == "NAN") {
+        ++empty;
+        continue;
+      }
       double v = 0;
       auto [ptr, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
       if (ec != std::errc() || ptr != s.data() + s.size()) throw Error(file, where, "'" + s + "' is not a number");

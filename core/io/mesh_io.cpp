@@ -19,20 +19,27 @@ MeshFormat mesh_format_from_path(const std::filesystem::path& path) {
 
 Mesh read_mesh(const std::filesystem::path& path) {
   switch (mesh_format_from_path(path)) {
-    case MeshFormat::Ply: return read_ply(path);
-    case MeshFormat::Obj: return read_obj(path);
+    case MeshFormat::Ply:
+      return read_ply(path);
+    case MeshFormat::Obj:
+      return read_obj(path);
     case MeshFormat::Glb:
-    case MeshFormat::Gltf: return read_gltf(path);
+    case MeshFormat::Gltf:
+      return read_gltf(path);
   }
   return {};
 }
 
 void write_mesh(const std::filesystem::path& path, const Mesh& mesh, const MeshWriteOptions& opts) {
   switch (mesh_format_from_path(path)) {
-    case MeshFormat::Ply: return write_ply(path, mesh, opts);
-    case MeshFormat::Obj: return write_obj(path, mesh, opts);
-    case MeshFormat::Glb: return write_glb(path, mesh, opts);
-    case MeshFormat::Gltf: throw Error(path.string(), "", "writing .gltf text is not supported; write .glb");
+    case MeshFormat::Ply:
+      return write_ply(path, mesh, opts);
+    case MeshFormat::Obj:
+      return write_obj(path, mesh, opts);
+    case MeshFormat::Glb:
+      return write_glb(path, mesh, opts);
+    case MeshFormat::Gltf:
+      throw Error(path.string(), "", "writing .gltf text is not supported; write .glb");
   }
 }
 

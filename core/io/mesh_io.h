@@ -22,13 +22,13 @@ struct MorphAnimation {
 };
 
 struct MeshWriteOptions {
-  bool binary = true;            // PLY: binary little endian (true) or ascii (false)
-  bool double_precision = false; // PLY: write positions as double instead of float
-  bool write_normals = true;     // write normals (computed from faces when the mesh has none)
-  std::string copyright;         // glTF asset.copyright ("" = none)
-  std::string comment;           // PLY comment / OBJ # line (e.g. the units), one per line of it
+  bool binary = true;                                             // PLY: binary little endian (true) or ascii (false)
+  bool double_precision = false;                                  // PLY: write positions as double instead of float
+  bool write_normals = true;                                      // write normals (computed from faces when the mesh has none)
+  std::string copyright;                                          // glTF asset.copyright ("" = none)
+  std::string comment;                                            // PLY comment / OBJ # line (e.g. the units), one per line of it
   std::vector<std::pair<std::string, std::string>> asset_extras;  // glTF asset.extras (string values)
-  const MorphAnimation* animation = nullptr;  // glTF: animate the morph target weights
+  const MorphAnimation* animation = nullptr;                      // glTF: animate the morph target weights
 };
 
 // Reads any supported format, chosen by extension. Positions in the file's own units.

@@ -45,8 +45,8 @@ int resolve(std::string_view t, size_t count, const char* kind, const std::strin
   if (v == 0) throw Error(file, where, "index 0 (OBJ indices start at 1)");
   const long i = v > 0 ? v - 1 : static_cast<long>(count) + v;
   if (i < 0 || i >= static_cast<long>(count))
-    throw Error(file, where, std::string("refers to ") + kind + " " + std::string(t) + " but only " + std::to_string(count) +
-                                 " are defined before it");
+    throw Error(file, where,
+                std::string("refers to ") + kind + " " + std::string(t) + " but only " + std::to_string(count) + " are defined before it");
   return static_cast<int>(i);
 }
 

@@ -18,22 +18,33 @@ enum class Type { I8, U8, I16, U16, I32, U32, F32, F64 };
 
 size_t type_size(Type t) {
   switch (t) {
-    case Type::I8: case Type::U8: return 1;
-    case Type::I16: case Type::U16: return 2;
-    case Type::I32: case Type::U32: case Type::F32: return 4;
-    case Type::F64: return 8;
+    case Type::I8:
+    case Type::U8:
+      return 1;
+    case Type::I16:
+    case Type::U16:
+      return 2;
+    case Type::I32:
+    case Type::U32:
+    case Type::F32:
+      return 4;
+    case Type::F64:
+      return 8;
   }
   return 0;
 }
 
 bool parse_type(const std::string& s, Type& t) {
   static const std::pair<const char*, Type> names[] = {
-      {"char", Type::I8},    {"int8", Type::I8},     {"uchar", Type::U8},   {"uint8", Type::U8},
-      {"short", Type::I16},  {"int16", Type::I16},   {"ushort", Type::U16}, {"uint16", Type::U16},
-      {"int", Type::I32},    {"int32", Type::I32},   {"uint", Type::U32},   {"uint32", Type::U32},
-      {"float", Type::F32},  {"float32", Type::F32}, {"double", Type::F64}, {"float64", Type::F64}};
+      {"char", Type::I8},   {"int8", Type::I8},     {"uchar", Type::U8},   {"uint8", Type::U8},
+      {"short", Type::I16}, {"int16", Type::I16},   {"ushort", Type::U16}, {"uint16", Type::U16},
+      {"int", Type::I32},   {"int32", Type::I32},   {"uint", Type::U32},   {"uint32", Type::U32},
+      {"float", Type::F32}, {"float32", Type::F32}, {"double", Type::F64}, {"float64", Type::F64}};
   for (auto& [n, v] : names)
-    if (s == n) { t = v; return true; }
+    if (s == n) {
+      t = v;
+      return true;
+    }
   return false;
 }
 
@@ -54,9 +65,8 @@ enum class Encoding { Ascii, LittleEndian, BigEndian };
 
 // Reads values one at a time from the body, in whichever encoding the header declared.
 class BodyReader {
-public:
-  BodyReader(const std::string& data, size_t pos, Encoding enc, const std::string& file)
-      : d_(data), pos_(pos), enc_(enc), file_(file) {}
+ public:
+  BodyReader(const std::string& data, size_t pos, Encoding enc, const std::string& file) : d_(data), pos_(pos), enc_(enc), file_(file) {}
 
   double read(Type t, const std::string& where) {
     if (enc_ == Encoding::Ascii) return read_ascii(where);
@@ -68,14 +78,43 @@ public:
     const bool swap = (enc_ == Encoding::BigEndian) == (std::endian::native == std::endian::little);
     if (swap) std::reverse(b, b + n);
     switch (t) {
-      case Type::I8: { int8_t v; std::memcpy(&v, b, 1); return v; }
-      case Type::U8: return b[0];
-      case Type::I16: { int16_t v; std::memcpy(&v, b, 2); return v; }
-      case Type::U16: { uint16_t v; std::memcpy(&v, b, 2); return v; }
-      case Type::I32: { int32_t v; std::memcpy(&v, b, 4); return v; }
-      case Type::U32: { uint32_t v; std::memcpy(&v, b, 4); return v; }
-      case Type::F32: { float v; std::memcpy(&v, b, 4); return v; }
-      case Type::F64: { double v; std::memcpy(&v, b, 8); return v; }
+      case Type::I8: {
+        int8_t v;
+        std::memcpy(&v, b, 1);
+        return v;
+      }
+      case Type::U8:
+        return b[0];
+      case Type::I16: {
+        int16_t v;
+        std::memcpy(&v, b, 2);
+        return v;
+      }
+      case Type::U16: {
+        uint16_t v;
+        std::memcpy(&v, b, 2);
+        return v;
+      }
+      case Type::I32: {
+        int32_t v;
+        std::memcpy(&v, b, 4);
+        return v;
+      }
+      case Type::U32: {
+        uint32_t v;
+        std::memcpy(&v, b, 4);
+        return v;
+      }
+      case Type::F32: {
+        float v;
+        std::memcpy(&v, b, 4);
+        return v;
+      }
+      case Type::F64: {
+        double v;
+        std::memcpy(&v, b, 8);
+        return v;
+      }
     }
     return 0;
   }
@@ -98,7 +137,7 @@ public:
     return true;
   }
 
-private:
+ private:
   double read_ascii(const std::string& where) {
     while (pos_ < d_.size() && std::isspace(static_cast<unsigned char>(d_[pos_]))) ++pos_;
     if (pos_ >= d_.size()) throw Error(file_, where, "file ends early (truncated body)");
@@ -112,10 +151,14 @@ private:
     if (ec != std::errc() || p != tok.data() + tok.size()) {
       std::string low(tok);
       std::transform(low.begin(), low.end(), low.begin(), ::tolower);
-      if (low == "nan" || low == "-nan") v = std::nan("");
-      else if (low == "inf" || low == "+inf") v = INFINITY;
-      else if (low == "-inf") v = -INFINITY;
-      else throw Error(file_, where, "'" + std::string(tok) + "' is not a number");
+      if (low == "nan" || low == "-nan")
+        v = std::nan("");
+      else if (low == "inf" || low == "+inf")
+        v = INFINITY;
+      else if (low == "-inf")
+        v = -INFINITY;
+      else
+        throw Error(file_, where, "'" + std::string(tok) + "' is not a number");
     }
     pos_ = end;
     return v;
@@ -139,8 +182,7 @@ int find_prop(const Element& e, std::initializer_list<const char*> names) {
 Mesh read_ply(const std::filesystem::path& path) {
   const std::string file = path.string();
   const std::string data = read_text_file(path);
-  if (data.size() < 3 || data.compare(0, 3, "ply") != 0)
-    throw Error(file, "header", "not a PLY file (missing 'ply' magic)");
+  if (data.size() < 3 || data.compare(0, 3, "ply") != 0) throw Error(file, "header", "not a PLY file (missing 'ply' magic)");
 
   // ---- header
   size_t pos = 0;
@@ -167,14 +209,21 @@ Mesh read_ply(const std::filesystem::path& path) {
     std::string kw;
     ls >> kw;
     if (kw.empty() || kw == "comment" || kw == "obj_info") continue;
-    if (kw == "end_header") { have_end = true; break; }
+    if (kw == "end_header") {
+      have_end = true;
+      break;
+    }
     if (kw == "format") {
       std::string f, ver;
       ls >> f >> ver;
-      if (f == "ascii") enc = Encoding::Ascii;
-      else if (f == "binary_little_endian") enc = Encoding::LittleEndian;
-      else if (f == "binary_big_endian") enc = Encoding::BigEndian;
-      else throw Error(file, where, "unknown PLY format '" + f + "'");
+      if (f == "ascii")
+        enc = Encoding::Ascii;
+      else if (f == "binary_little_endian")
+        enc = Encoding::LittleEndian;
+      else if (f == "binary_big_endian")
+        enc = Encoding::BigEndian;
+      else
+        throw Error(file, where, "unknown PLY format '" + f + "'");
       if (ver != "1.0") throw Error(file, where, "unsupported PLY version '" + ver + "' (1.0 is known)");
       have_format = true;
     } else if (kw == "element") {
@@ -192,8 +241,7 @@ Mesh read_ply(const std::filesystem::path& path) {
       if (t == "list") {
         std::string ct, it;
         ls >> ct >> it >> p.name;
-        if (!parse_type(ct, p.count_type) || !parse_type(it, p.type))
-          throw Error(file, where, "unknown list type in '" + line + "'");
+        if (!parse_type(ct, p.count_type) || !parse_type(it, p.type)) throw Error(file, where, "unknown list type in '" + line + "'");
         p.is_list = true;
       } else {
         if (!parse_type(t, p.type)) throw Error(file, where, "unknown property type '" + t + "'");
@@ -260,7 +308,10 @@ Mesh read_ply(const std::filesystem::path& path) {
         const std::string where = "face " + std::to_string(r);
         for (size_t k = 0; k < e.props.size(); ++k) {
           const auto& p = e.props[k];
-          if (!p.is_list) { body.read(p.type, where); continue; }
+          if (!p.is_list) {
+            body.read(p.type, where);
+            continue;
+          }
           const long n = body.read_count(p.count_type, where);
           if (n > 1000000) throw Error(file, where, "bad list length");
           poly.clear();
@@ -294,8 +345,9 @@ Mesh read_ply(const std::filesystem::path& path) {
   }
   if (!have_vertex) throw Error(file, "header", "no vertex element");
   if (enc == Encoding::Ascii ? !body.only_whitespace_left() : body.remaining() != 0)
-    throw Error(file, "body", "the header's element counts disagree with the body: " +
-                                  std::to_string(body.remaining()) + " bytes are left after the last element");
+    throw Error(file, "body",
+                "the header's element counts disagree with the body: " + std::to_string(body.remaining()) +
+                    " bytes are left after the last element");
   validate_mesh(mesh, path);
   return mesh;
 }
@@ -326,22 +378,33 @@ void write_ply(const std::filesystem::path& path, const Mesh& mesh, const MeshWr
     out.reserve(out.size() + mesh.V.rows() * (opts.double_precision ? 24 : 12) + mesh.F.rows() * 13);
     for (Eigen::Index i = 0; i < mesh.V.rows(); ++i) {
       for (int c = 0; c < 3; ++c) {
-        if (opts.double_precision) { double v = mesh.V(i, c); put(&v, 8); }
-        else { float v = static_cast<float>(mesh.V(i, c)); put(&v, 4); }
+        if (opts.double_precision) {
+          double v = mesh.V(i, c);
+          put(&v, 8);
+        } else {
+          float v = static_cast<float>(mesh.V(i, c));
+          put(&v, 4);
+        }
       }
       if (normals)
-        for (int c = 0; c < 3; ++c) { float v = static_cast<float>(N(i, c)); put(&v, 4); }
+        for (int c = 0; c < 3; ++c) {
+          float v = static_cast<float>(N(i, c));
+          put(&v, 4);
+        }
     }
     for (Eigen::Index f = 0; f < mesh.F.rows(); ++f) {
       const unsigned char n = 3;
       put(&n, 1);
-      for (int c = 0; c < 3; ++c) { int32_t v = mesh.F(f, c); put(&v, 4); }
+      for (int c = 0; c < 3; ++c) {
+        int32_t v = mesh.F(f, c);
+        put(&v, 4);
+      }
     }
   } else {
     char buf[160];
     for (Eigen::Index i = 0; i < mesh.V.rows(); ++i) {
-      int len = std::snprintf(buf, sizeof buf, opts.double_precision ? "%.17g %.17g %.17g" : "%.9g %.9g %.9g",
-                              mesh.V(i, 0), mesh.V(i, 1), mesh.V(i, 2));
+      int len = std::snprintf(buf, sizeof buf, opts.double_precision ? "%.17g %.17g %.17g" : "%.9g %.9g %.9g", mesh.V(i, 0), mesh.V(i, 1),
+                              mesh.V(i, 2));
       out.append(buf, len);
       if (normals) {
         len = std::snprintf(buf, sizeof buf, " %.7g %.7g %.7g", N(i, 0), N(i, 1), N(i, 2));

@@ -11,7 +11,6 @@ namespace facerig {
 using nlohmann::json;
 namespace fs = std::filesystem;
 
-
 double units_to_mm(const std::string& units, const std::string& file, const std::string& field) {
   if (units == "mm") return 1.0;
   if (units == "cm") return 10.0;
@@ -36,8 +35,8 @@ size_t Session::frame_count() const {
 namespace {
 
 // A relative path that stays inside the session folder and names an existing file.
-std::string checked_path(const json& j, const std::string& key, const fs::path& dir, const std::string& file,
-                         const std::string& field, bool must_exist = true) {
+std::string checked_path(const json& j, const std::string& key, const fs::path& dir, const std::string& file, const std::string& field,
+                         bool must_exist = true) {
   if (!j.contains(key)) throw Error(file, field, "required key is missing");
   if (!j[key].is_string()) throw Error(file, field, "must be a string path");
   const std::string rel = j[key];
@@ -45,11 +44,9 @@ std::string checked_path(const json& j, const std::string& key, const fs::path& 
   const fs::path p(rel);
   if (p.is_absolute()) throw Error(file, field, "path '" + rel + "' is absolute; paths must stay inside the session folder");
   const fs::path norm = p.lexically_normal();
-  if (!norm.empty() && *norm.begin() == "..")
-    throw Error(file, field, "path '" + rel + "' leaves the session folder");
+  if (!norm.empty() && *norm.begin() == "..") throw Error(file, field, "path '" + rel + "' leaves the session folder");
   std::error_code ec;
-  if (must_exist && !fs::is_regular_file(dir / norm, ec))
-    throw Error(file, field, "file '" + rel + "' does not exist or is unreadable");
+  if (must_exist && !fs::is_regular_file(dir / norm, ec)) throw Error(file, field, "file '" + rel + "' does not exist or is unreadable");
   return norm.generic_string();
 }
 
@@ -80,8 +77,9 @@ Session read_session(const fs::path& path) {
     if (!j.contains("version") || !j["version"].is_number_integer()) throw Error(file, "version", "missing or not an integer");
     const int version = j["version"];
     if (version > kSessionFormatVersion)
-      throw Error(file, "version", "version " + std::to_string(version) + " is newer than this facerig reads (" +
-                                       std::to_string(kSessionFormatVersion) + ")");
+      throw Error(
+          file, "version",
+          "version " + std::to_string(version) + " is newer than this facerig reads (" + std::to_string(kSessionFormatVersion) + ")");
     if (version < 1) throw Error(file, "version", "invalid version " + std::to_string(version));
     s.units = get_string(j, "units", file, "units");
     units_to_mm(s.units, file, "units");
@@ -183,7 +181,8 @@ static Mesh load_scaled(const Session& s, const std::string& rel) {
 
 Mesh load_base_mesh(const Session& s) {
   Mesh m = load_scaled(s, s.base_mesh);
-  if (m.is_point_cloud()) throw Error(s.path(s.base_mesh).string(), "base.mesh", "the base mesh must be a triangle mesh, not a point cloud");
+  if (m.is_point_cloud())
+    throw Error(s.path(s.base_mesh).string(), "base.mesh", "the base mesh must be a triangle mesh, not a point cloud");
   return m;
 }
 

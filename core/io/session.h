@@ -64,16 +64,15 @@ struct MarkerFrame {
 // to_mm: factor from the file's units to mm.
 MarkerFrame read_markers(const std::filesystem::path& path, const Layout& layout, double to_mm = 1.0);
 // from_mm: factor from mm to the file's units. Unseen markers are written with empty fields.
-void write_markers(const std::filesystem::path& path, const Layout& layout, const MarkerFrame& frame,
-                   double from_mm = 1.0);
+void write_markers(const std::filesystem::path& path, const Layout& layout, const MarkerFrame& frame, double from_mm = 1.0);
 
 // ===== session
 
 using Rigid = Eigen::Matrix<double, 3, 4, Eigen::RowMajor>;  // [R | T], scanner = R·base + T
 
 struct Frame {
-  std::string scan, markers, label, truth;  // paths relative to the session folder
-  std::optional<Rigid> rigid;               // T in mm once read
+  std::string scan, markers, label, truth;          // paths relative to the session folder
+  std::optional<Rigid> rigid;                       // T in mm once read
   nlohmann::json extra = nlohmann::json::object();  // unknown keys, kept on write
 };
 

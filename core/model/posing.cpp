@@ -11,8 +11,8 @@
 namespace facerig {
 
 namespace fs = std::filesystem;
-using nlohmann::json;
 using Eigen::VectorXd;
+using nlohmann::json;
 
 std::vector<int> mirror_partners(const RigModel& m) {
   const int n = m.num_controls();
@@ -29,7 +29,10 @@ std::vector<int> mirror_partners(const RigModel& m) {
     const Vec3 mirror(-P(a, 0), P(a, 1), P(a, 2));
     double best = 5;
     for (int b = 0; b < n; ++b)
-      if (b != a && (Vec3(P.row(b)) - mirror).norm() < best) { best = (Vec3(P.row(b)) - mirror).norm(); out[a] = b; }
+      if (b != a && (Vec3(P.row(b)) - mirror).norm() < best) {
+        best = (Vec3(P.row(b)) - mirror).norm();
+        out[a] = b;
+      }
   }
   return out;
 }
@@ -70,8 +73,7 @@ VectorXd sample_timeline(const std::vector<Keyframe>& keys, double t) {
   const VectorXd& p3 = i + 2 < keys.size() ? keys[i + 2].d : k2.d;
   const double u = (t - k1.time) / std::max(1e-9, k2.time - k1.time);
   // Uniform Catmull-Rom: passes through every key with a continuous tangent.
-  return 0.5 * ((2 * k1.d) + (-p0 + k2.d) * u + (2 * p0 - 5 * k1.d + 4 * k2.d - p3) * u * u +
-                (-p0 + 3 * k1.d - 3 * k2.d + p3) * u * u * u);
+  return 0.5 * ((2 * k1.d) + (-p0 + k2.d) * u + (2 * p0 - 5 * k1.d + 4 * k2.d - p3) * u * u + (-p0 + 3 * k1.d - 3 * k2.d + p3) * u * u * u);
 }
 
 std::vector<std::string> control_names(const RigModel& m) {
@@ -114,7 +116,8 @@ PoseDocument load_pose_document(const fs::path& p, const RigModel& m) {
     };
     try {
       doc.current = j.contains("current") ? vec(j["current"], "current") : VectorXd::Zero(n);
-      for (const auto& pj : j.value("poses", json::array())) doc.poses.push_back({pj.value("name", ""), vec(pj.value("d", json()), "poses")});
+      for (const auto& pj : j.value("poses", json::array()))
+        doc.poses.push_back({pj.value("name", ""), vec(pj.value("d", json()), "poses")});
       int k = 0;
       for (const auto& kj : j.value("keyframes", json::array())) {
         const std::string field = "keyframes[" + std::to_string(k++) + "]";
@@ -127,9 +130,7 @@ PoseDocument load_pose_document(const fs::path& p, const RigModel& m) {
           throw Error(file, field + ".time", "must be between 0 and " + std::to_string(static_cast<int>(kMaxTimelineSeconds)) + " seconds");
         doc.keys.push_back({time, vec(kj.value("d", json()), field + ".d")});
       }
-    } catch (const json::exception& e) {
-      throw Error(file, "", std::string("unexpected JSON structure: ") + e.what());
-    }
+    } catch (const json::exception& e) { throw Error(file, "", std::string("unexpected JSON structure: ") + e.what()); }
     std::sort(doc.keys.begin(), doc.keys.end(), [](const Keyframe& a, const Keyframe& b) { return a.time < b.time; });
     return doc;
   });
@@ -169,14 +170,16 @@ void export_timeline_gltf(const fs::path& p, const RigModel& m, const std::vecto
   if (keys.size() < 2) throw Error(p.string(), "timeline", "the timeline needs at least two keyframes");
   const double t0 = keys.front().time, t1 = keys.back().time;
   if (!(t1 - t0 <= kMaxTimelineSeconds) || per_second < 1 || per_second > 240)
-    throw Error(p.string(), "timeline", "keyframes span " + std::to_string(t1 - t0) + " s at " + std::to_string(per_second) +
-                                            " samples a second: at most an hour, 1 to 240 a second");
+    throw Error(p.string(), "timeline",
+                "keyframes span " + std::to_string(t1 - t0) + " s at " + std::to_string(per_second) +
+                    " samples a second: at most an hour, 1 to 240 a second");
   const int n = std::max(2, static_cast<int>(std::ceil((t1 - t0) * per_second)) + 1);
   // Every sample is a morph target of the whole mesh: hold the file to about a gigabyte.
   const double bytes = 12.0 * n * m.base.num_vertices();
   if (bytes > 1e9)
-    throw Error(p.string(), "timeline", "would write " + std::to_string(n) + " frames (" + std::to_string(static_cast<int>(bytes / 1e9)) +
-                                            " GB): fewer samples a second or a shorter timeline");
+    throw Error(p.string(), "timeline",
+                "would write " + std::to_string(n) + " frames (" + std::to_string(static_cast<int>(bytes / 1e9)) +
+                    " GB): fewer samples a second or a shorter timeline");
   Mesh out;
   out.V = m.base.V * 1e-3;
   out.F = m.base.F;

@@ -22,10 +22,14 @@ using Eigen::VectorXd;
 
 const char* to_string(Method m) {
   switch (m) {
-    case Method::Svr: return "svr";
-    case Method::SvrFast: return "svr-fast";
-    case Method::Krr: return "krr";
-    case Method::Linear: return "linear";
+    case Method::Svr:
+      return "svr";
+    case Method::SvrFast:
+      return "svr-fast";
+    case Method::Krr:
+      return "krr";
+    case Method::Linear:
+      return "linear";
   }
   return "?";
 }
@@ -72,8 +76,14 @@ struct InputScaler {
   }
   MatrixXd apply(const MatrixXd& X) const { return (X.rowwise() - mean.transpose()) / scale; }
   VectorXd apply(const VectorXd& x) const { return (x - mean) / scale; }
-  void save(ByteWriter& w) const { w.put_matrix(mean); w.put(scale); }
-  void load(ByteReader& r) { mean = r.get_matrix().col(0); scale = r.get<double>(); }
+  void save(ByteWriter& w) const {
+    w.put_matrix(mean);
+    w.put(scale);
+  }
+  void load(ByteReader& r) {
+    mean = r.get_matrix().col(0);
+    scale = r.get<double>();
+  }
 };
 
 // PCA of centred outputs: Y ≈ mean + Z Bᵀ, B orthonormal columns (outputs by rank).
@@ -82,7 +92,10 @@ struct OutputBasis {
   MatrixXd B;  // empty = identity (no PCA)
   void fit(const MatrixXd& Y, int rank) {
     mean = Y.colwise().mean().transpose();
-    if (rank < 0) { B.resize(0, 0); return; }
+    if (rank < 0) {
+      B.resize(0, 0);
+      return;
+    }
     const MatrixXd Yc = Y.rowwise() - mean.transpose();
     // Through the frames' Gram matrix: cheap when frames << outputs.
     const MatrixXd G = Yc * Yc.transpose();
@@ -109,12 +122,20 @@ struct OutputBasis {
     return B.size() ? MatrixXd(Yc * B) : Yc;
   }
   void expand(const VectorXd& z, VectorXd& y) const {
-    if (B.size()) y.noalias() = B * z;
-    else y = z;
+    if (B.size())
+      y.noalias() = B * z;
+    else
+      y = z;
     y += mean;
   }
-  void save(ByteWriter& w) const { w.put_matrix(mean); w.put_matrix(B); }
-  void load(ByteReader& r) { mean = r.get_matrix().col(0); B = r.get_matrix(); }
+  void save(ByteWriter& w) const {
+    w.put_matrix(mean);
+    w.put_matrix(B);
+  }
+  void load(ByteReader& r) {
+    mean = r.get_matrix().col(0);
+    B = r.get_matrix();
+  }
 };
 
 // Each SVR problem is standardised by its own standard deviation (1 for constant ones).
@@ -137,7 +158,7 @@ void rbf_vector(const MatrixXd& Xt, const VectorXd& x, double gamma, VectorXd& k
 // ===== linear
 
 class Linear : public Regressor {
-public:
+ public:
   Linear() : Regressor(Method::Linear) {}
   void fit(const MatrixXd& X, const MatrixXd& Y) override {
     in_.fit(X);
@@ -156,10 +177,18 @@ public:
     t.in_scale = in_.scale;
     return t;
   }
-  void save(ByteWriter& w) const override { in_.save(w); w.put_matrix(mean_); w.put_matrix(W_); }
-  void load(ByteReader& r, int) override { in_.load(r); mean_ = r.get_matrix().col(0); W_ = r.get_matrix(); }
+  void save(ByteWriter& w) const override {
+    in_.save(w);
+    w.put_matrix(mean_);
+    w.put_matrix(W_);
+  }
+  void load(ByteReader& r, int) override {
+    in_.load(r);
+    mean_ = r.get_matrix().col(0);
+    W_ = r.get_matrix();
+  }
 
-private:
+ private:
   InputScaler in_;
   VectorXd mean_;
   MatrixXd W_;
@@ -168,7 +197,7 @@ private:
 // ===== kernel methods sharing inputs, kernel and output basis
 
 class KernelModel : public Regressor {
-public:
+ public:
   using Regressor::Regressor;
   void predict(const VectorXd& x, VectorXd& y) const override {
     const VectorXd xs = in_.apply(x);
@@ -256,7 +285,7 @@ public:
     return err;
   }
 
-protected:
+ protected:
   // From the kernel matrix K and the targets Z (frames by problems): A_, offset_, zscale_.
   virtual void solve(const MatrixXd& K, const MatrixXd& Z, const Hyper& h) = 0;
   // Shared by fit(): scaled inputs, γ, output coefficients Z, the linear trend; returns
@@ -278,7 +307,7 @@ protected:
     return Z;
   }
   static constexpr double kTrendRidge = 1e-3;  // relative to the number of frames
-  MatrixXd trend_;   // inputs by problems (empty: no trend)
+  MatrixXd trend_;                             // inputs by problems (empty: no trend)
   InputScaler in_;
   OutputBasis out_;
   double gamma_ = 1;
@@ -289,10 +318,10 @@ protected:
 };
 
 class Krr : public KernelModel {
-public:
+ public:
   Krr() : KernelModel(Method::Krr) {}
 
-protected:
+ protected:
   void solve(const MatrixXd& K, const MatrixXd& Z, const Hyper& h) override {
     MatrixXd Kr = K;
     Kr.diagonal().array() += h.lambda * K.rows();
@@ -303,10 +332,10 @@ protected:
 };
 
 class SvrFast : public KernelModel {
-public:
+ public:
   SvrFast() : KernelModel(Method::SvrFast) {}
 
-protected:
+ protected:
   // One kernel matrix for every problem.
   void solve(const MatrixXd& K, const MatrixXd& Z, const Hyper& h) override {
     const int m = static_cast<int>(Z.cols());
@@ -333,15 +362,15 @@ protected:
 thread_local bool libsvm_hit_cap = false;
 
 class SvrLibsvm : public KernelModel {
-public:
+ public:
   SvrLibsvm() : KernelModel(Method::Svr) {}
 
-protected:
+ protected:
   void solve(const MatrixXd&, const MatrixXd&, const Hyper&) override {
     throw Error("", "svr", "libsvm computes its own kernel (cross validation runs svr-fast)");
   }
 
-public:
+ public:
   void fit(const MatrixXd& X, const MatrixXd& Y) override {
     // libsvm reports its iteration cap only through its print function, on the thread
     // that trains: a per-thread flag catches it.
@@ -394,10 +423,18 @@ public:
 std::unique_ptr<Regressor> make_regressor(Method m, const Hyper& h) {
   std::unique_ptr<Regressor> r;
   switch (m) {
-    case Method::Svr: r = std::make_unique<SvrLibsvm>(); break;
-    case Method::SvrFast: r = std::make_unique<SvrFast>(); break;
-    case Method::Krr: r = std::make_unique<Krr>(); break;
-    case Method::Linear: r = std::make_unique<Linear>(); break;
+    case Method::Svr:
+      r = std::make_unique<SvrLibsvm>();
+      break;
+    case Method::SvrFast:
+      r = std::make_unique<SvrFast>();
+      break;
+    case Method::Krr:
+      r = std::make_unique<Krr>();
+      break;
+    case Method::Linear:
+      r = std::make_unique<Linear>();
+      break;
   }
   r->hyper = h;
   return r;
@@ -422,8 +459,14 @@ FoldSplit split_fold(const MatrixXd& X, const MatrixXd& Y, const std::vector<int
   sp.Ytr.resize(tr.size(), Y.cols());
   sp.Xte.resize(sp.test.size(), X.cols());
   sp.Yte.resize(sp.test.size(), Y.cols());
-  for (size_t i = 0; i < tr.size(); ++i) { sp.Xtr.row(i) = X.row(tr[i]); sp.Ytr.row(i) = Y.row(tr[i]); }
-  for (size_t i = 0; i < sp.test.size(); ++i) { sp.Xte.row(i) = X.row(sp.test[i]); sp.Yte.row(i) = Y.row(sp.test[i]); }
+  for (size_t i = 0; i < tr.size(); ++i) {
+    sp.Xtr.row(i) = X.row(tr[i]);
+    sp.Ytr.row(i) = Y.row(tr[i]);
+  }
+  for (size_t i = 0; i < sp.test.size(); ++i) {
+    sp.Xte.row(i) = X.row(sp.test[i]);
+    sp.Yte.row(i) = Y.row(sp.test[i]);
+  }
   return sp;
 }
 
@@ -437,19 +480,38 @@ CvResult choose_hyperparameters(Method m, const MatrixXd& X, const MatrixXd& Y, 
   const double g0 = median_gamma(sc.apply(X));
   std::vector<Hyper> grid;
   if (m == Method::Linear) {
-    for (double l : {1e-4, 1e-3, 1e-2, 1e-1}) { Hyper h = start; h.lambda = l; grid.push_back(h); }
+    for (double l : {1e-4, 1e-3, 1e-2, 1e-1}) {
+      Hyper h = start;
+      h.lambda = l;
+      grid.push_back(h);
+    }
   } else if (m == Method::Krr) {
     for (double g : {0.25, 0.5, 1.0, 2.0})
-      for (double l : {1e-5, 1e-4, 1e-3, 1e-2}) { Hyper h = start; h.gamma = g * g0; h.lambda = l; grid.push_back(h); }
+      for (double l : {1e-5, 1e-4, 1e-3, 1e-2}) {
+        Hyper h = start;
+        h.gamma = g * g0;
+        h.lambda = l;
+        grid.push_back(h);
+      }
   } else {
     // svr and svr-fast share the model family: the grid is searched with svr-fast.
     for (double g : {0.25, 0.5, 1.0, 2.0})
       for (double c : {3.0, 10.0, 30.0, 100.0})
-        for (double e : {0.02, 0.05, 0.1}) { Hyper h = start; h.gamma = g * g0; h.C = c; h.epsilon = e; grid.push_back(h); }
+        for (double e : {0.02, 0.05, 0.1}) {
+          Hyper h = start;
+          h.gamma = g * g0;
+          h.C = c;
+          h.epsilon = e;
+          grid.push_back(h);
+        }
   }
   CvResult best;
   best.rms = std::numeric_limits<double>::infinity();
-  if (nf < 2) { best.best = grid[grid.size() / 2]; best.rms = std::nan(""); return best; }
+  if (nf < 2) {
+    best.best = grid[grid.size() / 2];
+    best.rms = std::nan("");
+    return best;
+  }
   const Method cv_method = m == Method::Svr ? Method::SvrFast : m;
   if (cv_method == Method::SvrFast || cv_method == Method::Krr) {
     std::vector<double> sq(grid.size(), 0.0);
@@ -463,14 +525,20 @@ CvResult choose_hyperparameters(Method m, const MatrixXd& X, const MatrixXd& Y, 
     }
     for (size_t g = 0; g < grid.size(); ++g) {
       const double rms = std::sqrt(sq[g] / std::max<Eigen::Index>(1, Y.size()));
-      if (rms < best.rms) { best.rms = rms; best.best = grid[g]; }
+      if (rms < best.rms) {
+        best.rms = rms;
+        best.best = grid[g];
+      }
     }
     return best;
   }
   for (const Hyper& h : grid) {
     const MatrixXd pred = out_of_fold_predictions(cv_method, h, X, Y, fold, threads);
     const double rms = std::sqrt((pred - Y).squaredNorm() / std::max<Eigen::Index>(1, Y.size()));
-    if (rms < best.rms) { best.rms = rms; best.best = h; }
+    if (rms < best.rms) {
+      best.rms = rms;
+      best.best = h;
+    }
   }
   return best;
 }
@@ -493,8 +561,9 @@ MatrixXd out_of_fold_predictions(Method m, const Hyper& h, const MatrixXd& X, co
 }
 
 OutputTerms Regressor::output_terms() const {
-  throw Error("", "method", std::string("a ") + to_string(method_) +
-                                " model without an output basis cannot be written as shape keys (train it with svr-fast, krr or linear)");
+  throw Error("", "method",
+              std::string("a ") + to_string(method_) +
+                  " model without an output basis cannot be written as shape keys (train it with svr-fast, krr or linear)");
 }
 
 VectorXd output_weights(const OutputTerms& t, const VectorXd& x) {

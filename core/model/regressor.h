@@ -28,11 +28,11 @@ const char* to_string(Method m);
 Method method_from_string(const std::string& s);  // throws Error for unknown names
 
 struct Hyper {
-  double C = 3.0;          // SVR box constraint (standardised outputs)
-  double epsilon = 0.05;   // SVR insensitive tube (standardised outputs)
-  double gamma = 0.0;      // RBF width on scaled inputs; 0 = the median heuristic
-  double lambda = 1e-3;    // ridge (krr, linear), relative to the number of frames
-  int pca_rank = 0;        // svr-fast, krr: 0 = 99.99 % of the variance (at most 64); -1 = no PCA
+  double C = 3.0;            // SVR box constraint (standardised outputs)
+  double epsilon = 0.05;     // SVR insensitive tube (standardised outputs)
+  double gamma = 0.0;        // RBF width on scaled inputs; 0 = the median heuristic
+  double lambda = 1e-3;      // ridge (krr, linear), relative to the number of frames
+  int pca_rank = 0;          // svr-fast, krr: 0 = 99.99 % of the variance (at most 64); -1 = no PCA
   bool linear_trend = true;  // kernel methods: a ridge-regression trend under the kernel model, so
                              // that combinations of motions add up and, far from the training
                              // inputs, the motion continues instead of falling back to the mean
@@ -57,7 +57,7 @@ struct OutputTerms {
 Eigen::VectorXd output_weights(const OutputTerms& t, const Eigen::VectorXd& x);
 
 class Regressor {
-public:
+ public:
   // The model as OutputTerms; throws Error for one without a small output basis (svr per
   // coordinate, or no PCA).
   virtual OutputTerms output_terms() const;
@@ -77,7 +77,7 @@ public:
   // iteration cap before reaching its tolerance (0 for closed-form methods).
   int problems = 0, unconverged = 0;
 
-protected:
+ protected:
   explicit Regressor(Method m) : method_(m) {}
   Method method_;
 };

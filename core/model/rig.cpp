@@ -18,9 +18,9 @@
 namespace facerig {
 
 namespace fs = std::filesystem;
-using nlohmann::json;
 using Eigen::MatrixXd;
 using Eigen::VectorXd;
+using nlohmann::json;
 
 std::vector<int> controls_from_groups(const Layout& layout, const std::vector<std::string>& groups) {
   std::vector<uint8_t> use(layout.markers.size(), 0);
@@ -57,12 +57,17 @@ TrainingSet build_training_set(const Session& s, const std::vector<int>& control
       const MarkerFrame mk = load_markers(s, f);
       bool missing = false;
       for (int c : controls) missing |= !mk.seen[c];
-      if (missing && !o.keep_missing_controls) { ++ts.dropped_missing; continue; }
+      if (missing && !o.keep_missing_controls) {
+        ++ts.dropped_missing;
+        continue;
+      }
       RigidTransform rigid;
       MatX3 V;
       const bool reg = !o.use_truth && has_registered(s, seq.name, static_cast<int>(fi));
       if (o.use_truth) {
-        if (f.truth.empty() || !f.rigid) throw Error(s.path("session.json").string(), seq.name + " frame " + std::to_string(fi), "training on the truth meshes (use_truth) needs truth meshes and rigid motion");
+        if (f.truth.empty() || !f.rigid)
+          throw Error(s.path("session.json").string(), seq.name + " frame " + std::to_string(fi),
+                      "training on the truth meshes (use_truth) needs truth meshes and rigid motion");
         rigid = RigidTransform::from(*f.rigid);
         if (o.vertices) V = load_truth(s, f).V;
       } else if (reg) {
@@ -70,9 +75,15 @@ TrainingSet build_training_set(const Session& s, const std::vector<int>& control
         rigid = rf.rigid;
         V = rf.V;
       } else {
-        if (o.vertices) { ++ts.dropped_unregistered; continue; }
+        if (o.vertices) {
+          ++ts.dropped_unregistered;
+          continue;
+        }
         const AlignResult a = align_markers(s.layout, bm, mk);
-        if (!a.ok) { ++ts.dropped_unregistered; continue; }
+        if (!a.ok) {
+          ++ts.dropped_unregistered;
+          continue;
+        }
         rigid = a.rigid;
       }
       VectorXd x(3 * nc);
@@ -81,8 +92,8 @@ TrainingSet build_training_set(const Session& s, const std::vector<int>& control
                                                    : Vec3::Constant(std::nan(""));
       VectorXd dd(3 * nd);
       for (int k = 0; k < nd; ++k)
-        dd.segment<3>(3 * k) = mk.seen[dense[k]] ? Vec3(rigid.to_base(Vec3(mk.P.row(dense[k]))) - Vec3(bm.P.row(dense[k])))
-                                                 : Vec3::Constant(std::nan(""));
+        dd.segment<3>(3 * k) =
+            mk.seen[dense[k]] ? Vec3(rigid.to_base(Vec3(mk.P.row(dense[k]))) - Vec3(bm.P.row(dense[k]))) : Vec3::Constant(std::nan(""));
       xs.push_back(x);
       ds.push_back(dd);
       if (o.vertices) {
@@ -103,7 +114,10 @@ TrainingSet build_training_set(const Session& s, const std::vector<int>& control
   for (int& f : ts.fold) f = static_cast<int>(std::lower_bound(ids.begin(), ids.end(), f) - ids.begin());
   ts.X.resize(xs.size(), 3 * nc);
   ts.dense.resize(ds.size(), 3 * nd);
-  for (size_t i = 0; i < xs.size(); ++i) { ts.X.row(i) = xs[i].transpose(); ts.dense.row(i) = ds[i].transpose(); }
+  for (size_t i = 0; i < xs.size(); ++i) {
+    ts.X.row(i) = xs[i].transpose();
+    ts.dense.row(i) = ds[i].transpose();
+  }
   if (o.vertices) {
     ts.Y.resize(ys.size(), 3 * nv);
     for (size_t i = 0; i < ys.size(); ++i) ts.Y.row(i) = ys[i].transpose();
@@ -188,7 +202,8 @@ MarkerPose RigModel::pose_markers(const MarkerFrame& mk) const {
   p.seen.resize(controls.size());
   for (size_t k = 0; k < controls.size(); ++k) {
     p.seen[k] = mk.seen[controls[k]];
-    d.segment<3>(3 * k) = p.seen[k] ? Vec3(a.rigid.to_base(Vec3(mk.P.row(controls[k]))) - Vec3(base_markers.P.row(controls[k]))) : Vec3::Zero();
+    d.segment<3>(3 * k) =
+        p.seen[k] ? Vec3(a.rigid.to_base(Vec3(mk.P.row(controls[k]))) - Vec3(base_markers.P.row(controls[k]))) : Vec3::Zero();
   }
   p.d = impute(d, p.seen);
   p.V = pose(p.d, marker_noise_mm);
@@ -223,19 +238,25 @@ VectorXd training_marker_prior(const Session& s, const TrainingSet& ts, const Ma
 }  // namespace
 
 void RigModel::control_ranges(VectorXd& lo, VectorXd& hi) const {
-  if (train_inputs.rows() == 0) { lo = hi = VectorXd::Zero(3 * controls.size()); return; }
+  if (train_inputs.rows() == 0) {
+    lo = hi = VectorXd::Zero(3 * controls.size());
+    return;
+  }
   lo = train_inputs.colwise().minCoeff().transpose();
   hi = train_inputs.colwise().maxCoeff().transpose();
 }
 
 RigModel train_model(const Session& s, const std::vector<int>& controls, const TrainOptions& o,
                      const std::function<void(const std::string&)>& log) {
-  auto say = [&](const std::string& m) { if (log) log(m); };
+  auto say = [&](const std::string& m) {
+    if (log) log(m);
+  };
   const auto t0 = std::chrono::steady_clock::now();
   const TrainingSet ts = build_training_set(s, controls, o.data);
   if (ts.X.rows() < 5)
-    throw Error(s.dir.string(), "frames", "only " + std::to_string(ts.X.rows()) + " usable training frames (" +
-                                              std::to_string(ts.dropped_unregistered) + " not registered: register the session first, or train on the truth meshes)");
+    throw Error(s.dir.string(), "frames",
+                "only " + std::to_string(ts.X.rows()) + " usable training frames (" + std::to_string(ts.dropped_unregistered) +
+                    " not registered: register the session first, or train on the truth meshes)");
   say("training on " + std::to_string(ts.X.rows()) + " frames (" + std::to_string(ts.dropped_missing) + " dropped for a missing control)");
   RigModel m;
   m.base = load_base_mesh(s);
@@ -247,8 +268,9 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
   for (const auto& [si, fi] : ts.frames)
     if (m.train_sequences.empty() || m.train_sequences.back() != s.sequences[si].name) m.train_sequences.push_back(s.sequences[si].name);
   m.marker_prior = training_marker_prior(s, ts, m.base_markers, &m.marker_noise_mm);
-  say(m.marker_prior.size() ? std::to_string((m.marker_prior.array() > 0.5).count()) + " markers ride rigidly with the head: posing aligns on them"
-                            : std::string("fewer than 6 markers ride rigidly with the head: posing aligns robustly on all"));
+  say(m.marker_prior.size()
+          ? std::to_string((m.marker_prior.array() > 0.5).count()) + " markers ride rigidly with the head: posing aligns on them"
+          : std::string("fewer than 6 markers ride rigidly with the head: posing aligns robustly on all"));
   std::vector<int> cv_fold = ts.fold;
   if (!o.cv_by_sequence) {
     const int k = std::max(2, o.cv_blocks);
@@ -260,8 +282,9 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
   const int folds = cv_fold.empty() ? 0 : *std::max_element(cv_fold.begin(), cv_fold.end()) + 1;
   Hyper h = o.hyper;
   if (o.choose_hyper && folds >= 2) {
-    say(o.cv_by_sequence ? "choosing hyperparameters by leave-one-sequence-out cross validation"
-                         : "choosing hyperparameters by " + std::to_string(folds) + "-fold cross validation over stretches of every sequence");
+    say(o.cv_by_sequence
+            ? "choosing hyperparameters by leave-one-sequence-out cross validation"
+            : "choosing hyperparameters by " + std::to_string(folds) + "-fold cross validation over stretches of every sequence");
     const CvResult cv = choose_hyperparameters(o.method, ts.X, ts.Y, cv_fold, o.hyper, o.threads);
     h = cv.best;
     m.summary.cv_rms_mm = cv.rms;
@@ -319,7 +342,8 @@ json model_header(const RigModel& m) {
   m.control_ranges(lo, hi);
   for (size_t k = 0; k < m.controls.size(); ++k) {
     const auto& lm = m.layout.markers[m.controls[k]];
-    ctrl.push_back({{"name", lm.name}, {"group", lm.group},
+    ctrl.push_back({{"name", lm.name},
+                    {"group", lm.group},
                     {"range_mm", {{lo[3 * k], hi[3 * k]}, {lo[3 * k + 1], hi[3 * k + 1]}, {lo[3 * k + 2], hi[3 * k + 2]}}}});
   }
   return {{"format", "facerig-model"},
@@ -329,14 +353,26 @@ json model_header(const RigModel& m) {
           {"vertices", m.base.num_vertices()},
           {"triangles", m.base.num_faces()},
           {"controls", ctrl},
-          {"hyperparameters", {{"C", m.hyper.C}, {"epsilon", m.hyper.epsilon}, {"gamma", m.hyper.gamma}, {"lambda", m.hyper.lambda}, {"pca_rank", m.hyper.pca_rank}, {"linear_trend", m.hyper.linear_trend}}},
+          {"hyperparameters",
+           {{"C", m.hyper.C},
+            {"epsilon", m.hyper.epsilon},
+            {"gamma", m.hyper.gamma},
+            {"lambda", m.hyper.lambda},
+            {"pca_rank", m.hyper.pca_rank},
+            {"linear_trend", m.hyper.linear_trend}}},
           {"anchored_at_rest", m.anchored_at_rest},
           {"skin_follows_handles", m.skin_follows_handles},
-          {"training", {{"frames", m.summary.frames}, {"dropped_missing_controls", m.summary.dropped_missing},
-                        {"cv_rms_mm", std::isfinite(m.summary.cv_rms_mm) ? m.summary.cv_rms_mm : -1.0},
-                        {"train_rms_mm", m.summary.train_rms_mm}, {"seconds", m.summary.seconds}, {"source", m.summary.source},
-                        {"svr_problems", m.summary.problems}, {"svr_unconverged", m.summary.unconverged},
-                        {"sequences", m.train_sequences}, {"marker_noise_mm", m.marker_noise_mm}}},
+          {"training",
+           {{"frames", m.summary.frames},
+            {"dropped_missing_controls", m.summary.dropped_missing},
+            {"cv_rms_mm", std::isfinite(m.summary.cv_rms_mm) ? m.summary.cv_rms_mm : -1.0},
+            {"train_rms_mm", m.summary.train_rms_mm},
+            {"seconds", m.summary.seconds},
+            {"source", m.summary.source},
+            {"svr_problems", m.summary.problems},
+            {"svr_unconverged", m.summary.unconverged},
+            {"sequences", m.train_sequences},
+            {"marker_noise_mm", m.marker_noise_mm}}},
           {"frame_labels", m.train_labels}};
 }
 
@@ -383,7 +419,9 @@ RigModel load_model(const fs::path& path) {
     uint32_t version, crc;
     std::memcpy(&version, b.data() + sizeof kMagic, 4);
     if (version > kModelFormatVersion)
-      throw Error(file, "version", "model format " + std::to_string(version) + " is newer than this facerig reads (" + std::to_string(kModelFormatVersion) + ")");
+      throw Error(
+          file, "version",
+          "model format " + std::to_string(version) + " is newer than this facerig reads (" + std::to_string(kModelFormatVersion) + ")");
     std::memcpy(&crc, b.data() + b.size() - 4, 4);
     if (crc32(b.data(), b.size() - 4) != crc) throw Error(file, "checksum", "the file is damaged or truncated (CRC-32 mismatch)");
     ByteReader r(b, sizeof kMagic + 4, b.size() - 4, file);
@@ -395,9 +433,7 @@ RigModel load_model(const fs::path& path) {
     m.base_markers.P = r.get_matrix();
     try {
       m.layout = parse_layout(r.get_string(), file);
-    } catch (const Error& e) {
-      throw Error(file, "layout", e.reason());
-    }
+    } catch (const Error& e) { throw Error(file, "layout", e.reason()); }
     m.base_markers.seen.assign(m.base_markers.P.rows(), 1);
     const Eigen::VectorXd ctrl = r.get_matrix().col(0);
     for (Eigen::Index k = 0; k < ctrl.size(); ++k) m.controls.push_back(static_cast<int>(ctrl[k]));
@@ -406,9 +442,7 @@ RigModel load_model(const fs::path& path) {
     if (method < 0 || method > 3) throw Error(file, "method", "unknown regressor");
     m.regressor = make_regressor(static_cast<Method>(method));
     m.regressor->load(r, static_cast<int>(version));
-    if (version >= 2) {
-      m.marker_prior = r.get_matrix().col(0);
-    }
+    if (version >= 2) { m.marker_prior = r.get_matrix().col(0); }
     const auto& hp = header["hyperparameters"];
     m.hyper.C = hp.value("C", 0.0);
     m.hyper.epsilon = hp.value("epsilon", 0.0);
@@ -437,7 +471,8 @@ RigModel load_model(const fs::path& path) {
       throw Error(file, "marker rigidity", "count differs from the layout");
     for (int c : m.controls)
       if (c < 0 || c >= static_cast<int>(m.layout.markers.size())) throw Error(file, "controls", "control index out of range");
-    if (m.base_markers.P.rows() != static_cast<Eigen::Index>(m.layout.markers.size())) throw Error(file, "markers", "count differs from the layout");
+    if (m.base_markers.P.rows() != static_cast<Eigen::Index>(m.layout.markers.size()))
+      throw Error(file, "markers", "count differs from the layout");
     m.prepare_posing();
     return m;
   });
@@ -448,23 +483,27 @@ std::string describe_model(const fs::path& path) {
   std::ostringstream o;
   std::error_code ec;
   o << path.string() << ": facerig model (format " << kModelFormatVersion << ", " << fs::file_size(path, ec) / 1024 << " KiB)\n"
-    << "  method:    " << to_string(m.method()) << " (C " << m.hyper.C << ", epsilon " << m.hyper.epsilon << ", gamma "
-    << m.hyper.gamma << ", lambda " << m.hyper.lambda << ")\n"
+    << "  method:    " << to_string(m.method()) << " (C " << m.hyper.C << ", epsilon " << m.hyper.epsilon << ", gamma " << m.hyper.gamma
+    << ", lambda " << m.hyper.lambda << ")\n"
     << "  base:      " << m.base.num_vertices() << " vertices, " << m.base.num_faces() << " triangles, " << m.units << "\n"
     << "  controls:  " << m.controls.size() << ":";
   for (int c : m.controls) o << " " << m.layout.markers[c].name;
   o << "\n  training:  " << m.summary.frames << " frames from " << m.summary.source << " (" << m.summary.dropped_missing
     << " dropped for a missing control), train RMS " << m.summary.train_rms_mm << " mm, ";
-  if (m.summary.cv_rms_mm >= 0) o << "CV RMS " << m.summary.cv_rms_mm << " mm, ";
-  else o << "hyperparameters given (no CV), ";
+  if (m.summary.cv_rms_mm >= 0)
+    o << "CV RMS " << m.summary.cv_rms_mm << " mm, ";
+  else
+    o << "hyperparameters given (no CV), ";
   o << m.summary.seconds << " s\n";
   if (!m.train_sequences.empty()) {
     o << "  sequences:";
     for (const auto& q : m.train_sequences) o << " " << q;
     o << "\n";
   }
-  if (m.marker_prior.size()) o << "  alignment: on the " << (m.marker_prior.array() > 0.5).count() << " markers that ride rigidly with the head\n";
-  if (m.summary.unconverged > 0) o << "  warning:   " << m.summary.unconverged << " of " << m.summary.problems << " SVR problems stopped at the iteration cap\n";
+  if (m.marker_prior.size())
+    o << "  alignment: on the " << (m.marker_prior.array() > 0.5).count() << " markers that ride rigidly with the head\n";
+  if (m.summary.unconverged > 0)
+    o << "  warning:   " << m.summary.unconverged << " of " << m.summary.problems << " SVR problems stopped at the iteration cap\n";
   return o.str();
 }
 

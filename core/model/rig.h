@@ -19,24 +19,24 @@ namespace facerig {
 // ===== training data
 
 struct DatasetOptions {
-  bool use_truth = false;               // truth meshes and rigid motion instead of registrations
-  std::vector<std::string> exclude;     // sequences left out
-  std::vector<std::string> only;        // if given, just these sequences
-  bool vertices = true;                 // build Y (vertex displacements); false: dense markers only
-  bool keep_missing_controls = false;   // keep frames with a control unseen (NaN in X) instead of dropping them
+  bool use_truth = false;              // truth meshes and rigid motion instead of registrations
+  std::vector<std::string> exclude;    // sequences left out
+  std::vector<std::string> only;       // if given, just these sequences
+  bool vertices = true;                // build Y (vertex displacements); false: dense markers only
+  bool keep_missing_controls = false;  // keep frames with a control unseen (NaN in X) instead of dropping them
 };
 
 struct TrainingSet {
-  std::vector<int> controls;            // layout indices of the control markers
-  Eigen::MatrixXd X;                    // frames by 3·controls: D_H, eq. 6 (mm)
-  Eigen::MatrixXd Y;                    // frames by 3N: D_S, eq. 9 (mm)
-  Eigen::MatrixXd dense;                // frames by 3·dense: aligned dense-marker displacements (NaN unseen)
-  std::vector<int> fold;                // the sequence of each frame
+  std::vector<int> controls;  // layout indices of the control markers
+  Eigen::MatrixXd X;          // frames by 3·controls: D_H, eq. 6 (mm)
+  Eigen::MatrixXd Y;          // frames by 3N: D_S, eq. 9 (mm)
+  Eigen::MatrixXd dense;      // frames by 3·dense: aligned dense-marker displacements (NaN unseen)
+  std::vector<int> fold;      // the sequence of each frame
   std::vector<std::string> labels;
   std::vector<std::pair<int, int>> frames;  // (sequence, frame)
-  std::vector<RigidTransform> rigid;    // the head motion used for each frame
-  int dropped_missing = 0;              // frames dropped for a missing control marker
-  int dropped_unregistered = 0;         // frames without a registration (or truth)
+  std::vector<RigidTransform> rigid;        // the head motion used for each frame
+  int dropped_missing = 0;                  // frames dropped for a missing control marker
+  int dropped_unregistered = 0;             // frames without a registration (or truth)
 };
 
 // The stretch of time (0..blocks-1) a frame falls in: frame f of a sequence of n frames.
@@ -57,7 +57,7 @@ struct TrainingSummary {
   double cv_rms_mm = -1;    // cross-validation RMS of vertex displacement (-1: not run)
   double train_rms_mm = 0;  // RMS on the training frames
   double seconds = 0;
-  std::string source;       // "registered" or "truth"
+  std::string source;                 // "registered" or "truth"
   int problems = 0, unconverged = 0;  // SVR problems solved, and those stopped at the iteration cap
 };
 
@@ -71,15 +71,15 @@ struct MarkerPose {
 };
 
 struct RigModel {
-  Mesh base;                      // S^b, mm
+  Mesh base;  // S^b, mm
   Layout layout;
-  MarkerFrame base_markers;       // H^b
-  std::vector<int> controls;      // layout indices of the control points
+  MarkerFrame base_markers;   // H^b
+  std::vector<int> controls;  // layout indices of the control points
   std::string units = "mm";
   Hyper hyper;
   TrainingSummary summary;
-  Eigen::MatrixXd train_inputs;   // frames by 3·controls: the training D_H (ranges, imputation)
-  std::vector<std::string> train_labels;  // the label of each training frame
+  Eigen::MatrixXd train_inputs;              // frames by 3·controls: the training D_H (ranges, imputation)
+  std::vector<std::string> train_labels;     // the label of each training frame
   std::vector<std::string> train_sequences;  // the sequences it was trained on
   // Per layout marker, 0..1: how rigidly it rides with the head, learned from the training
   // frames' own head motion (registration on the scan, or the truth). Posing from markers
@@ -130,17 +130,16 @@ struct RigModel {
 
 struct TrainOptions {
   Method method = Method::SvrFast;
-  // Hyperparameters are chosen by cross validation inside the training data. Folds: each sequence cut into cv_blocks stretches of time, fold k holding
-  // the k-th stretch of every sequence, so that every fold sees every kind of expression
-  // (a take of its own per expression family would otherwise be unpredictable from the
-  // others, and the choice would shrink the model); or, with cv_by_sequence, one fold per
+  // Hyperparameters are chosen by cross validation inside the training data. Folds: each sequence cut into cv_blocks stretches of time,
+  // fold k holding the k-th stretch of every sequence, so that every fold sees every kind of expression (a take of its own per expression
+  // family would otherwise be unpredictable from the others, and the choice would shrink the model); or, with cv_by_sequence, one fold per
   // sequence.
   bool choose_hyper = true;
   int cv_blocks = 5;
   bool cv_by_sequence = false;
-  Hyper hyper;               // used as given when choose_hyper is false
+  Hyper hyper;  // used as given when choose_hyper is false
   DatasetOptions data;
-  int threads = 0;           // 0 = all cores
+  int threads = 0;  // 0 = all cores
 };
 
 RigModel train_model(const Session& s, const std::vector<int>& controls, const TrainOptions& opts = {},
@@ -150,7 +149,7 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
 // want to read), a binary payload and a CRC-32 of it all; written atomically.
 inline constexpr int kModelFormatVersion = 2;  // 2: linear trend, marker rigidity, training sequences
 void save_model(const std::filesystem::path& path, const RigModel& model);
-bool is_model_file(const std::filesystem::path& path);  // starts with the model magic
+bool is_model_file(const std::filesystem::path& path);   // starts with the model magic
 RigModel load_model(const std::filesystem::path& path);  // throws Error for damaged or foreign files
 std::string describe_model(const std::filesystem::path& path);
 

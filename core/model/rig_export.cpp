@@ -21,10 +21,10 @@ constexpr double kSkinScaleMm = 10;  // a skin shape key at value 1 moves its co
 // + skin · R, R = d - (bound_constant + Σ w_j bound_j) per control (tolerance 0).
 struct RigTerms {
   OutputTerms t;
-  VectorXd constant;             // the model's constant less its value at rest
-  MatX3 bound_constant;          // controls by 3: what `constant` moves each bound point
-  std::vector<MatX3> bound;      // per weight: what basis_j moves each bound point
-  VectorXd scale;                // per weight: its largest size over the training frames
+  VectorXd constant;         // the model's constant less its value at rest
+  MatX3 bound_constant;      // controls by 3: what `constant` moves each bound point
+  std::vector<MatX3> bound;  // per weight: what basis_j moves each bound point
+  VectorXd scale;            // per weight: its largest size over the training frames
   bool skin = false;
 };
 
@@ -100,9 +100,7 @@ fs::path export_rig(const fs::path& glb, const RigModel& m, const std::string& m
   RigTerms r;
   try {
     r = rig_terms(m);
-  } catch (const Error& e) {
-    throw Error(glb.string(), "model", e.reason());
-  }
+  } catch (const Error& e) { throw Error(glb.string(), "model", e.reason()); }
   const Eigen::Index nv = m.base.V.rows(), J = r.t.basis.cols();
   const std::vector<std::string> names = control_names(m);
   const fs::path data = rig_data_path(glb);
@@ -124,7 +122,9 @@ fs::path export_rig(const fs::path& glb, const RigModel& m, const std::string& m
       for (int a = 0; a < 3; ++a) {
         MatX3 delta = MatX3::Zero(nv, 3);
         delta.col(a) = m.skin_basis.col(k) * kSkinScaleMm;
-        add("facerig_skin_" + names[k] + "_" + "xyz"[a], delta, {{"role", "skin"}, {"control", k}, {"axis", a}, {"scale", kSkinScaleMm}});
+        add("facerig_skin_" + names[k] + "_" + "xyz" [a], delta, {
+          {"role", "skin"}, {"control", k}, {"axis", a}, { "scale", kSkinScaleMm }
+        });
       }
 
   json controls = json::array();

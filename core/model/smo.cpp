@@ -6,8 +6,7 @@
 
 namespace facerig {
 
-SvrSolution solve_epsilon_svr(const Eigen::MatrixXd& K, const Eigen::VectorXd& y, double C, double eps, double tol,
-                              int max_iterations) {
+SvrSolution solve_epsilon_svr(const Eigen::MatrixXd& K, const Eigen::VectorXd& y, double C, double eps, double tol, int max_iterations) {
   const int l = static_cast<int>(y.size()), n = 2 * l;
   std::vector<double> alpha(n, 0.0), G(n), p(n);
   std::vector<signed char> s(n);
@@ -31,7 +30,10 @@ SvrSolution solve_epsilon_svr(const Eigen::MatrixXd& K, const Eigen::VectorXd& y
     double gmax = -std::numeric_limits<double>::infinity(), gmax2 = -std::numeric_limits<double>::infinity();
     int i = -1, j = -1;
     for (int t = 0; t < n; ++t)
-      if (in_up(t) && -s[t] * G[t] >= gmax) { gmax = -s[t] * G[t]; i = t; }
+      if (in_up(t) && -s[t] * G[t] >= gmax) {
+        gmax = -s[t] * G[t];
+        i = t;
+      }
     if (i < 0) break;
     double best = std::numeric_limits<double>::infinity();
     const double Qii = Q(i, i);
@@ -42,7 +44,10 @@ SvrSolution solve_epsilon_svr(const Eigen::MatrixXd& K, const Eigen::VectorXd& y
       if (b <= 0) continue;
       double a = Qii + Q(t, t) - 2.0 * s[i] * s[t] * Q(i, t);
       if (a <= 0) a = kTau;
-      if (-(b * b) / a <= best) { best = -(b * b) / a; j = t; }
+      if (-(b * b) / a <= best) {
+        best = -(b * b) / a;
+        j = t;
+      }
     }
     if (gmax + gmax2 < tol || j < 0) break;
     // Two-variable update, clipped to the box (as in libsvm's Solver::Solve).
@@ -54,20 +59,48 @@ SvrSolution solve_epsilon_svr(const Eigen::MatrixXd& K, const Eigen::VectorXd& y
       const double delta = (-G[i] - G[j]) / quad, diff = alpha[i] - alpha[j];
       alpha[i] += delta;
       alpha[j] += delta;
-      if (diff > 0) { if (alpha[j] < 0) { alpha[j] = 0; alpha[i] = diff; } }
-      else if (alpha[i] < 0) { alpha[i] = 0; alpha[j] = -diff; }
-      if (diff > 0) { if (alpha[i] > C) { alpha[i] = C; alpha[j] = C - diff; } }
-      else if (alpha[j] > C) { alpha[j] = C; alpha[i] = C + diff; }
+      if (diff > 0) {
+        if (alpha[j] < 0) {
+          alpha[j] = 0;
+          alpha[i] = diff;
+        }
+      } else if (alpha[i] < 0) {
+        alpha[i] = 0;
+        alpha[j] = -diff;
+      }
+      if (diff > 0) {
+        if (alpha[i] > C) {
+          alpha[i] = C;
+          alpha[j] = C - diff;
+        }
+      } else if (alpha[j] > C) {
+        alpha[j] = C;
+        alpha[i] = C + diff;
+      }
     } else {
       double quad = Qii + Qjj - 2 * Qij;
       if (quad <= 0) quad = kTau;
       const double delta = (G[i] - G[j]) / quad, sum = alpha[i] + alpha[j];
       alpha[i] -= delta;
       alpha[j] += delta;
-      if (sum > C) { if (alpha[i] > C) { alpha[i] = C; alpha[j] = sum - C; } }
-      else if (alpha[j] < 0) { alpha[j] = 0; alpha[i] = sum; }
-      if (sum > C) { if (alpha[j] > C) { alpha[j] = C; alpha[i] = sum - C; } }
-      else if (alpha[i] < 0) { alpha[i] = 0; alpha[j] = sum; }
+      if (sum > C) {
+        if (alpha[i] > C) {
+          alpha[i] = C;
+          alpha[j] = sum - C;
+        }
+      } else if (alpha[j] < 0) {
+        alpha[j] = 0;
+        alpha[i] = sum;
+      }
+      if (sum > C) {
+        if (alpha[j] > C) {
+          alpha[j] = C;
+          alpha[i] = sum - C;
+        }
+      } else if (alpha[i] < 0) {
+        alpha[i] = 0;
+        alpha[j] = sum;
+      }
     }
     const double di = alpha[i] - oi, dj = alpha[j] - oj;
     if (di == 0 && dj == 0) break;
@@ -80,9 +113,20 @@ SvrSolution solve_epsilon_svr(const Eigen::MatrixXd& K, const Eigen::VectorXd& y
   int free = 0;
   for (int t = 0; t < n; ++t) {
     const double yg = s[t] * G[t];
-    if (upper(t)) { if (s[t] < 0) ub = std::min(ub, yg); else lb = std::max(lb, yg); }
-    else if (lower(t)) { if (s[t] > 0) ub = std::min(ub, yg); else lb = std::max(lb, yg); }
-    else { ++free; sum += yg; }
+    if (upper(t)) {
+      if (s[t] < 0)
+        ub = std::min(ub, yg);
+      else
+        lb = std::max(lb, yg);
+    } else if (lower(t)) {
+      if (s[t] > 0)
+        ub = std::min(ub, yg);
+      else
+        lb = std::max(lb, yg);
+    } else {
+      ++free;
+      sum += yg;
+    }
   }
   sol.rho = free > 0 ? sum / free : 0.5 * (ub + lb);
   sol.beta.resize(l);

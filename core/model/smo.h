@@ -14,7 +14,7 @@ struct SvrSolution {
 };
 
 // K: l by l kernel matrix; y: l targets. Stops when the maximal KKT violation < tol.
-SvrSolution solve_epsilon_svr(const Eigen::MatrixXd& K, const Eigen::VectorXd& y, double C, double epsilon,
-                              double tol = 1e-3, int max_iterations = 200000);
+SvrSolution solve_epsilon_svr(const Eigen::MatrixXd& K, const Eigen::VectorXd& y, double C, double epsilon, double tol = 1e-3,
+                              int max_iterations = 200000);
 
 }  // namespace facerig

@@ -26,11 +26,14 @@ using nlohmann::json;
 namespace {
 
 // Weighted similarity (Umeyama): dst ≈ s R src + t.
-void umeyama(const std::vector<Vec3>& src, const std::vector<Vec3>& dst, const std::vector<double>& w, double& s,
-             RigidTransform& r) {
+void umeyama(const std::vector<Vec3>& src, const std::vector<Vec3>& dst, const std::vector<double>& w, double& s, RigidTransform& r) {
   double sw = 0;
   Vec3 ms = Vec3::Zero(), md = Vec3::Zero();
-  for (size_t i = 0; i < src.size(); ++i) { sw += w[i]; ms += w[i] * src[i]; md += w[i] * dst[i]; }
+  for (size_t i = 0; i < src.size(); ++i) {
+    sw += w[i];
+    ms += w[i] * src[i];
+    md += w[i] * dst[i];
+  }
   ms /= sw;
   md /= sw;
   Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
@@ -85,16 +88,25 @@ LandmarkBinding bind_landmarks(const std::vector<Landmark>& lms, const FaceModel
     SurfacePoint p;
     if (l.name.rfind("ibug", 0) == 0) {
       int k = -1;
-      if (!parse_int(l.name.substr(4), k) || k < 0 || k >= static_cast<int>(model.landmarks.size())) { unknown.push_back(l.name); continue; }
+      if (!parse_int(l.name.substr(4), k) || k < 0 || k >= static_cast<int>(model.landmarks.size())) {
+        unknown.push_back(l.name);
+        continue;
+      }
       p = vertex_point(F, model.landmarks[k]);
     } else {
       const int m = layout.index_of(l.name);
-      if (m < 0 || !layout_markers.seen[m]) { unknown.push_back(l.name); continue; }
+      if (m < 0 || !layout_markers.seen[m]) {
+        unknown.push_back(l.name);
+        continue;
+      }
       MatX3 q(1, 3);
       q.row(0) = layout_markers.P.row(m);
       p = bind_to_surface(faceV, F, q)[0];
     }
-    if (p.face < 0) { unknown.push_back(l.name); continue; }
+    if (p.face < 0) {
+      unknown.push_back(l.name);
+      continue;
+    }
     b.names.push_back(l.name);
     b.points.push_back(p);
     b.observed.push_back(l.p);
@@ -102,11 +114,14 @@ LandmarkBinding bind_landmarks(const std::vector<Landmark>& lms, const FaceModel
   if (!unknown.empty()) {
     std::string u;
     for (const auto& n : unknown) u += (u.empty() ? "" : ", ") + n;
-    throw Error(file, "landmarks", "unknown landmark name(s) " + u + ": use ibug0..ibug67 (docs/landmarks.md) or the layout's marker names");
+    throw Error(file, "landmarks",
+                "unknown landmark name(s) " + u + ": use ibug0..ibug67 (docs/landmarks.md) or the layout's marker names");
   }
   if (b.names.size() < 5)
-    throw Error(file, "landmarks", std::to_string(b.names.size()) + " landmark(s); at least 5 that fix the pose are needed "
-                                   "(e.g. ibug39, ibug42 inner eye corners, ibug30 nose tip, ibug48, ibug54 mouth corners)");
+    throw Error(file, "landmarks",
+                std::to_string(b.names.size()) +
+                    " landmark(s); at least 5 that fix the pose are needed "
+                    "(e.g. ibug39, ibug42 inner eye corners, ibug30 nose tip, ibug48, ibug54 mouth corners)");
   return b;
 }
 
@@ -130,14 +145,17 @@ FitBaseResult fit_base(const Mesh& scan_in, const std::vector<Landmark>& lms, co
                        const MarkerFrame& layout_markers, const FitBaseOptions& o,
                        const std::function<void(const std::string&, double)>& progress, const std::string& scan_name) {
   const auto t0 = std::chrono::steady_clock::now();
-  auto report = [&](const std::string& stage, double f) { if (progress) progress(stage, f); };
+  auto report = [&](const std::string& stage, double f) {
+    if (progress) progress(stage, f);
+  };
   FitBaseResult res;
   res.landmarks = lms;
   const int nf = model.face_vertices;
   const MatX3i F = model.face_faces();
   const MatX3 T0 = model.head.V.topRows(nf);
   const int K = std::min<int>(o.identity_modes, static_cast<int>(model.identities.size()));
-  if (scan_in.V.rows() < 100) throw Error(scan_name, "scan", "the scan has " + std::to_string(scan_in.V.rows()) + " points; a face scan has thousands");
+  if (scan_in.V.rows() < 100)
+    throw Error(scan_name, "scan", "the scan has " + std::to_string(scan_in.V.rows()) + " points; a face scan has thousands");
   for (Eigen::Index i = 0; i < scan_in.V.rows(); ++i)
     if (!scan_in.V.row(i).allFinite()) throw Error(scan_name, "point " + std::to_string(i), "non-finite coordinate");
   LandmarkBinding lb = bind_landmarks(lms, model, T0, F, layout, layout_markers, scan_name);
@@ -154,7 +172,8 @@ FitBaseResult fit_base(const Mesh& scan_in, const std::vector<Landmark>& lms, co
     Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
     for (const auto& p : lb.observed) cov += (p - c) * (p - c).transpose();
     const Eigen::Vector3d ev = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov).eigenvalues();
-    if (!(ev[2] > 0) || ev[1] < 1e-4 * ev[2]) throw Error(scan_name, "landmarks", "the landmarks lie on one line: they do not fix the head's pose");
+    if (!(ev[2] > 0) || ev[1] < 1e-4 * ev[2])
+      throw Error(scan_name, "landmarks", "the landmarks lie on one line: they do not fix the head's pose");
   }
   double s_raw = 1;
   RigidTransform r0;
@@ -162,7 +181,10 @@ FitBaseResult fit_base(const Mesh& scan_in, const std::vector<Landmark>& lms, co
   if (o.units.empty()) {
     double best = 1, err = 1e300;
     for (double f : {1.0, 10.0, 1000.0})
-      if (std::abs(std::log(s_raw * f)) < err) { err = std::abs(std::log(s_raw * f)); best = f; }
+      if (std::abs(std::log(s_raw * f)) < err) {
+        err = std::abs(std::log(s_raw * f));
+        best = f;
+      }
     res.unit_scale = best;
     res.units_detected = true;
     char buf[200];
@@ -241,7 +263,11 @@ FitBaseResult fit_base(const Mesh& scan_in, const std::vector<Landmark>& lms, co
     const MatX3 S = shape(w);
     MatX3 Y = (s * S * R.R.transpose()).rowwise() + R.T.transpose();
     const MatX3 YN = vertex_normals(Y, F);
-    struct Corr { int v; Vec3 n, p; double r; };
+    struct Corr {
+      int v;
+      Vec3 n, p;
+      double r;
+    };
     std::vector<Corr> corr;
     corr.reserve(nf);
     for (int v = 0; v < nf; ++v) {
@@ -256,8 +282,10 @@ FitBaseResult fit_base(const Mesh& scan_in, const std::vector<Landmark>& lms, co
       corr.push_back({v, n, scan.V.row(j), along});
     }
     if (corr.size() < 200) {
-      if (it == 0) throw Error(scan_name, "scan", "the scan hardly meets the face the landmarks place (" + std::to_string(corr.size()) +
-                                                     " vertices within " + std::to_string(int(tau)) + " mm): landmarks of another scan?");
+      if (it == 0)
+        throw Error(scan_name, "scan",
+                    "the scan hardly meets the face the landmarks place (" + std::to_string(corr.size()) + " vertices within " +
+                        std::to_string(int(tau)) + " mm): landmarks of another scan?");
       break;
     }
     std::vector<double> ar;
@@ -450,7 +478,7 @@ void write_base_session(const fs::path& dir, const FitBaseResult& fit, const Lay
     j["seconds"] = fit.seconds;
     j["notes"] = fit.notes;
     write_file_atomically(tmp / "fit.json", j.dump(1) + "\n");
-    write_session(s);  // writes session.json and layout.json
+    write_session(s);                              // writes session.json and layout.json
     if (fs::exists(dir, ec)) fs::remove(dir, ec);  // the empty folder it replaces
     fs::rename(tmp, dir);
   } catch (...) {

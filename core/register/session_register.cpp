@@ -53,8 +53,9 @@ std::vector<int> parse_frame_selection(const std::string& spec, int count) {
     }
     if (b < a) throw Error("", "frames", "'" + item + "' is a reversed range (write " + std::to_string(b) + "-" + std::to_string(a) + ")");
     if (a < 0 || a >= count)
-      throw Error("", "frames", "'" + item + "' is past the end: the sequence has " + std::to_string(count) + " frames (0-" +
-                                    std::to_string(count - 1) + ")");
+      throw Error(
+          "", "frames",
+          "'" + item + "' is past the end: the sequence has " + std::to_string(count) + " frames (0-" + std::to_string(count - 1) + ")");
     for (int f = a; f <= std::min(b, count - 1); ++f) out.push_back(f);
   }
   std::sort(out.begin(), out.end());
@@ -70,7 +71,8 @@ bool has_registered(const Session& s, const std::string& seq, int frame) {
 RegisteredFrame load_registered(const Session& s, const std::string& seq, int frame) {
   const fs::path rp = registered_record_path(s, seq, frame);
   const json j = read_json_file(rp);
-  if (!j.contains("rigid") || !j["rigid"].is_array() || j["rigid"].size() != 12) throw Error(rp.string(), "rigid", "missing or not 12 numbers");
+  if (!j.contains("rigid") || !j["rigid"].is_array() || j["rigid"].size() != 12)
+    throw Error(rp.string(), "rigid", "missing or not 12 numbers");
   RegisteredFrame r;
   Rigid m;
   for (int k = 0; k < 12; ++k) m(k / 4, k % 4) = j["rigid"][k].get<double>();
@@ -125,7 +127,7 @@ struct MarkerPass {
   std::vector<std::vector<MarkerFrame>> markers;  // [sequence][frame]
   std::vector<std::vector<std::string>> load_error;
   std::vector<std::vector<AlignResult>> fit;
-  Eigen::VectorXd prior;                           // per layout marker (empty: none learned)
+  Eigen::VectorXd prior;  // per layout marker (empty: none learned)
   std::vector<std::string> trusted;
 };
 
@@ -200,7 +202,10 @@ double spread(const MatX3& P, const std::vector<uint8_t>& seen) {
   Vec3 c = Vec3::Zero();
   int n = 0;
   for (Eigen::Index i = 0; i < P.rows(); ++i)
-    if (seen[i]) { c += Vec3(P.row(i)); ++n; }
+    if (seen[i]) {
+      c += Vec3(P.row(i));
+      ++n;
+    }
   if (n < 2) return 0;
   c /= n;
   double sq = 0;
@@ -247,12 +252,16 @@ FrameResult FrameRegistrar::run(const Mesh& scan_mesh, const MarkerFrame& marker
       if (!raw.row(i).allFinite()) throw Error(scan_name, "point " + std::to_string(i), "non-finite coordinate");
     const double size_ratio = bounds(raw).size().norm() / base_diagonal_;
     if (raw.rows() >= 100 && (size_ratio < 0.15 || size_ratio > 15))
-      throw Error(scan_name, "units", fmt("the scan is %.3g times the size of the base mesh: it is not in the session's "
-                                          "units (a scan in cm or m in a session in mm?), or not a scan of this head", size_ratio));
+      throw Error(scan_name, "units",
+                  fmt("the scan is %.3g times the size of the base mesh: it is not in the session's "
+                      "units (a scan in cm or m in a session in mm?), or not a scan of this head",
+                      size_ratio));
     const double base_spread = spread(base_markers_.P, markers.seen), frame_spread = spread(markers.P, markers.seen);
     if (markers.count_seen() >= 3 && base_spread > 0 && (frame_spread < base_spread / 3 || frame_spread > 3 * base_spread))
-      throw Error(scan_name, "markers", fmt("the markers spread %.3g times as far as the base markers: they are not in the "
-                                            "session's units (cm or m in a session in mm?), or of another layout", frame_spread / base_spread));
+      throw Error(scan_name, "markers",
+                  fmt("the markers spread %.3g times as far as the base markers: they are not in the "
+                      "session's units (cm or m in a session in mm?), or of another layout",
+                      frame_spread / base_spread));
 
     // ---- rigid alignment: the markers' fit, then the rigid parts of the scan
     const AlignResult& a = in.marker_fit;
@@ -290,7 +299,8 @@ FrameResult FrameRegistrar::run(const Mesh& scan_mesh, const MarkerFrame& marker
           add_flag(fr, flag::kLowScanAgreement, fmt("only %.0f %% of the scan agreed on the rigid motion", 100 * sr.trusted_fraction));
       } else if (a.ok) {
         scan_problem = sr.error;
-        add_flag(fr, flag::kScanUnconfirmed, "the scan did not confirm the markers' motion (" + sr.error + "); aligned by the markers alone");
+        add_flag(fr, flag::kScanUnconfirmed,
+                 "the scan did not confirm the markers' motion (" + sr.error + "); aligned by the markers alone");
       } else {
         throw Error(scan_name, "alignment", sr.error + fmt(" (the markers: residual %.2f mm)", a.residual_mm));
       }
@@ -311,16 +321,20 @@ FrameResult FrameRegistrar::run(const Mesh& scan_mesh, const MarkerFrame& marker
     fr.rigid_markers = rigid_markers;
     fr.marker_scan_mm = median(on_scan);
     if (on_scan.size() >= 5 && fr.marker_scan_mm > o.marker_scan_mm)
-      throw Error(scan_name, "alignment", fmt("the scan and the markers disagree on the head's motion: the markers lie %.2f mm "
-                                              "(median) off the scan's surface (limit %.2f mm); a scan of another moment, or a "
-                                              "shifted calibration", fr.marker_scan_mm, o.marker_scan_mm));
+      throw Error(scan_name, "alignment",
+                  fmt("the scan and the markers disagree on the head's motion: the markers lie %.2f mm "
+                      "(median) off the scan's surface (limit %.2f mm); a scan of another moment, or a "
+                      "shifted calibration",
+                      fr.marker_scan_mm, o.marker_scan_mm));
     if (on_scan.size() < 5 && !scan_problem.empty())
       throw Error(scan_name, "alignment", "the scan is not where its markers put the head: " + scan_problem);
     if (on_scan.size() < 5 && rigid_markers == 0 && markers.count_seen() >= 3)
-      throw Error(scan_name, "alignment", "the scan and the markers disagree on the head's motion: no marker lies near the scan "
-                                          "and none stays rigid under its motion");
+      throw Error(scan_name, "alignment",
+                  "the scan and the markers disagree on the head's motion: no marker lies near the scan "
+                  "and none stays rigid under its motion");
     if (rigid_markers < 3)
-      add_flag(fr, flag::kFewRigidMarkers, std::to_string(rigid_markers) + " markers stayed rigid in this frame; the scan carried the alignment");
+      add_flag(fr, flag::kFewRigidMarkers,
+               std::to_string(rigid_markers) + " markers stayed rigid in this frame; the scan carried the alignment");
 
     // ---- template deformation in the base frame
     MarkerFrame mb = markers;
@@ -353,15 +367,17 @@ json result_options(const SessionRegisterOptions& o) {
   const AlignOptions& a = o.align;
   const ScanRefineOptions& r = o.scan_refine;
   const RegisterOptions& f = o.fit;
-  return {{"align", {a.mode == AlignMode::Robust ? "robust" : "references", a.inlier_mm, a.ransac_trials, a.tukey_c, a.min_scale_mm,
-                     a.max_residual_mm, a.seed}},
+  return {{"align",
+           {a.mode == AlignMode::Robust ? "robust" : "references", a.inlier_mm, a.ransac_trials, a.tukey_c, a.min_scale_mm,
+            a.max_residual_mm, a.seed}},
           {"learn_rigidity", o.learn_rigidity},
           {"refine_on_scan", o.refine_on_scan},
-          {"scan_refine", {r.iterations, r.stride, r.max_points, r.max_distance_mm, r.min_scale_mm, r.tukey_c, r.max_residual_mm,
-                           r.min_trusted_fraction}},
-          {"fit", {f.stiffness, f.max_distance_mm, f.iterations_per_level, f.marker_weight, f.rest_length_mm, f.guide_length_mm,
-                   f.marker_patch_mm, f.neighbours, f.max_normal_angle_deg, f.boundary_ratio, f.outlier_radius_mm,
-                   f.outlier_min_neighbours, f.untangle_margin, f.crop_mm}},
+          {"scan_refine",
+           {r.iterations, r.stride, r.max_points, r.max_distance_mm, r.min_scale_mm, r.tukey_c, r.max_residual_mm, r.min_trusted_fraction}},
+          {"fit",
+           {f.stiffness, f.max_distance_mm, f.iterations_per_level, f.marker_weight, f.rest_length_mm, f.guide_length_mm, f.marker_patch_mm,
+            f.neighbours, f.max_normal_angle_deg, f.boundary_ratio, f.outlier_radius_mm, f.outlier_min_neighbours, f.untangle_margin,
+            f.crop_mm}},
           {"frame", {o.rigid_marker_mm, o.marker_scan_mm, o.agreement_flag, o.coverage_flag}}};
 }
 
@@ -470,15 +486,18 @@ void summarise(SessionRegisterReport& rep, const SessionRegisterOptions& o) {
   rep.median_coverage = median(cov);
   for (auto& fr : rep.frames)
     if ((fr.status == "done" || fr.status == "kept") && cov.size() >= 3 && fr.coverage < o.coverage_flag * rep.median_coverage)
-      add_flag(fr, flag::kLowCoverage, fmt("the scan covers %.0f %% of the base mesh, far below the session's median %.0f %%: "
-                                          "a partial or misplaced scan?", 100 * fr.coverage, 100 * rep.median_coverage));
+      add_flag(fr, flag::kLowCoverage,
+               fmt("the scan covers %.0f %% of the base mesh, far below the session's median %.0f %%: "
+                   "a partial or misplaced scan?",
+                   100 * fr.coverage, 100 * rep.median_coverage));
   if (!cov.empty() && rep.median_coverage < 0.25)
-    rep.warnings.push_back(fmt("the scans barely meet the base mesh: the median frame covers %.0f %% of it. Check the session's "
-                               "units against the scans, that the scans are of this person and this base mesh, and that the "
-                               "base mesh is a clean surface of the face", 100 * rep.median_coverage));
+    rep.warnings.push_back(
+        fmt("the scans barely meet the base mesh: the median frame covers %.0f %% of it. Check the session's "
+            "units against the scans, that the scans are of this person and this base mesh, and that the "
+            "base mesh is a clean surface of the face",
+            100 * rep.median_coverage));
   int unaligned_reason = 0;
-  for (const auto& fr : rep.frames)
-    unaligned_reason += fr.status == "failed" && fr.error.find("units") != std::string::npos;
+  for (const auto& fr : rep.frames) unaligned_reason += fr.status == "failed" && fr.error.find("units") != std::string::npos;
   if (unaligned_reason) rep.warnings.push_back(std::to_string(unaligned_reason) + " frame(s) refused for their units");
   for (const auto& fr : rep.frames) {
     if (fr.status.empty()) continue;
@@ -490,8 +509,13 @@ void summarise(SessionRegisterReport& rep, const SessionRegisterOptions& o) {
       it = rep.sequences.end() - 1;
     }
     ++it->frames;
-    if (fr.status == "failed") { ++it->failed; it->refused.push_back(fr.frame); }
-    else { ++it->registered; if (!fr.flags.empty()) it->flagged.push_back(fr.frame); }
+    if (fr.status == "failed") {
+      ++it->failed;
+      it->refused.push_back(fr.frame);
+    } else {
+      ++it->registered;
+      if (!fr.flags.empty()) it->flagged.push_back(fr.frame);
+    }
   }
 }
 
@@ -518,19 +542,21 @@ std::string describe_register_report(const SessionRegisterReport& r) {
     o << "\n";
   }
   for (const auto& fr : r.frames) {
-    if (fr.status == "failed") o << "  " << fr.sequence << " frame " << fr.frame << " refused: " << fr.error << "\n";
+    if (fr.status == "failed")
+      o << "  " << fr.sequence << " frame " << fr.frame << " refused: " << fr.error << "\n";
     else if (!fr.flags.empty()) {
       std::string f;
       for (const auto& x : fr.flags) f += (f.empty() ? "" : ", ") + x;
-      o << "  " << fr.sequence << " frame " << fr.frame << " flagged (" << f << ")" << (fr.warnings.empty() ? "" : ": " + fr.warnings.back()) << "\n";
+      o << "  " << fr.sequence << " frame " << fr.frame << " flagged (" << f << ")"
+        << (fr.warnings.empty() ? "" : ": " + fr.warnings.back()) << "\n";
     }
   }
   for (const auto& w : r.warnings) o << "WARNING: " << w << "\n";
   return o.str();
 }
 
-SessionRegisterReport register_session(const Session& s, const SessionRegisterOptions& o,
-                                       const std::function<void(int, int)>& progress, const std::atomic<bool>* cancel) {
+SessionRegisterReport register_session(const Session& s, const SessionRegisterOptions& o, const std::function<void(int, int)>& progress,
+                                       const std::atomic<bool>* cancel) {
   const Mesh base = load_base_mesh(s);
   const MarkerFrame base_markers = load_base_markers(s);
   const std::vector<Job> jobs = select_jobs(s, o);
@@ -548,56 +574,61 @@ SessionRegisterReport register_session(const Session& s, const SessionRegisterOp
   const json options = result_options(o);
   std::mutex mu;
   int finished = 0;
-  parallel_for(n, o.jobs, [&](int k) {
-    const Job& jb = jobs[k];
-    std::error_code ec;
-    const auto& seq = s.sequences[jb.seq];
-    const Frame& f = seq.frames[jb.frame];
-    FrameReport& fr = report.frames[k];
-    try {
-      const bool finished = has_registered(s, seq.name, jb.frame);
-      if (finished && same_options(registered_record_path(s, seq.name, jb.frame), options)) {
-        read_frame_record(registered_record_path(s, seq.name, jb.frame), fr);
-        fr.status = "kept";
-      } else if (finished && !fs::remove(registered_record_path(s, seq.name, jb.frame), ec)) {
-        // The old frame would stay marked finished and be mixed in with this run's.
-        throw Error(registered_record_path(s, seq.name, jb.frame).string(), "",
-                    "was registered with other options and cannot be removed to redo it");
-      } else if (!mp.load_error[jb.seq][jb.frame].empty()) {
-        fr.status = "failed";
-        fr.error = mp.load_error[jb.seq][jb.frame];
-      } else {
-        FrameAlignInput in;
-        in.marker_fit = mp.fit[jb.seq][jb.frame];
-        if (!in.marker_fit.ok) in.neighbour = neighbour_motion(mp, jb.seq, jb.frame);
-        FrameResult r = registrar.run(load_scan(s, f), mp.markers[jb.seq][jb.frame], in, s.path(f.scan).string());
-        fr = r.report;
-        fr.redone = finished;
-        if (fr.status == "done") {
-          Mesh out;
-          out.V = r.V;
-          out.F = base.F;
-          MeshWriteOptions wo;
-          wo.double_precision = true;
-          write_mesh(registered_mesh_path(s, seq.name, jb.frame), out, wo);
-          // The record last: its presence marks the frame finished.
-          write_file_atomically(registered_record_path(s, seq.name, jb.frame), frame_record(s.layout, o, r, in.marker_fit).dump(1) + "\n");
+  parallel_for(
+      n, o.jobs,
+      [&](int k) {
+        const Job& jb = jobs[k];
+        std::error_code ec;
+        const auto& seq = s.sequences[jb.seq];
+        const Frame& f = seq.frames[jb.frame];
+        FrameReport& fr = report.frames[k];
+        try {
+          const bool finished = has_registered(s, seq.name, jb.frame);
+          if (finished && same_options(registered_record_path(s, seq.name, jb.frame), options)) {
+            read_frame_record(registered_record_path(s, seq.name, jb.frame), fr);
+            fr.status = "kept";
+          } else if (finished && !fs::remove(registered_record_path(s, seq.name, jb.frame), ec)) {
+            // The old frame would stay marked finished and be mixed in with this run's.
+            throw Error(registered_record_path(s, seq.name, jb.frame).string(), "",
+                        "was registered with other options and cannot be removed to redo it");
+          } else if (!mp.load_error[jb.seq][jb.frame].empty()) {
+            fr.status = "failed";
+            fr.error = mp.load_error[jb.seq][jb.frame];
+          } else {
+            FrameAlignInput in;
+            in.marker_fit = mp.fit[jb.seq][jb.frame];
+            if (!in.marker_fit.ok) in.neighbour = neighbour_motion(mp, jb.seq, jb.frame);
+            FrameResult r = registrar.run(load_scan(s, f), mp.markers[jb.seq][jb.frame], in, s.path(f.scan).string());
+            fr = r.report;
+            fr.redone = finished;
+            if (fr.status == "done") {
+              Mesh out;
+              out.V = r.V;
+              out.F = base.F;
+              MeshWriteOptions wo;
+              wo.double_precision = true;
+              write_mesh(registered_mesh_path(s, seq.name, jb.frame), out, wo);
+              // The record last: its presence marks the frame finished.
+              write_file_atomically(registered_record_path(s, seq.name, jb.frame),
+                                    frame_record(s.layout, o, r, in.marker_fit).dump(1) + "\n");
+            }
+          }
+        } catch (const std::exception& e) {
+          fr.status = "failed";
+          fr.error = e.what();
         }
-      }
-    } catch (const std::exception& e) {
-      fr.status = "failed";
-      fr.error = e.what();
-    }
-    fr.sequence = seq.name;
-    fr.frame = jb.frame;
-    fr.label = f.label;
-    std::lock_guard<std::mutex> lock(mu);
-    ++finished;
-    if (progress) progress(finished, n);
-  }, cancel);
+        fr.sequence = seq.name;
+        fr.frame = jb.frame;
+        fr.label = f.label;
+        std::lock_guard<std::mutex> lock(mu);
+        ++finished;
+        if (progress) progress(finished, n);
+      },
+      cancel);
 
   summarise(report, o);
-  const std::string name = o.shards > 1 ? "report-" + std::to_string(o.shard + 1) + "-of-" + std::to_string(o.shards) + ".csv" : "report.csv";
+  const std::string name =
+      o.shards > 1 ? "report-" + std::to_string(o.shard + 1) + "-of-" + std::to_string(o.shards) + ".csv" : "report.csv";
   write_file_atomically(s.dir / "registered" / name, report_csv(report));
   return report;
 }
@@ -641,8 +672,12 @@ RegistrationEval evaluate_registration(const Session& s, const SessionRegisterOp
     for (Eigen::Index i = 0; i < truth.rows(); ++i) {
       double d2;
       scan_tree.nearest(truth.row(i), &d2);
-      if (d2 < 2.0 * 2.0) cov.push_back(err[i]);
-      else { unseen += err[i]; ++nu; }
+      if (d2 < 2.0 * 2.0)
+        cov.push_back(err[i]);
+      else {
+        unseen += err[i];
+        ++nu;
+      }
     }
     fe.all_mean_mm = err.mean();
     fe.unseen_mean_mm = nu ? unseen / nu : 0;

@@ -16,10 +16,10 @@
 namespace facerig {
 
 struct SessionRegisterOptions {
-  AlignOptions align;                  // mode Robust (default) or References (the paper)
-  bool learn_rigidity = true;          // robust mode: learn which markers are rigid from the session
-  bool refine_on_scan = true;          // robust mode: refine on the rigid parts of the scan (ICP)
-  ScanRefineOptions scan_refine;       // its limits
+  AlignOptions align;             // mode Robust (default) or References (the paper)
+  bool learn_rigidity = true;     // robust mode: learn which markers are rigid from the session
+  bool refine_on_scan = true;     // robust mode: refine on the rigid parts of the scan (ICP)
+  ScanRefineOptions scan_refine;  // its limits
   RegisterOptions fit;
   double rigid_marker_mm = 1.5;        // a marker within this of its rigid position is rigid in that frame
   double marker_scan_mm = 2.0;         // median distance of the markers to the scan above which the two
@@ -45,22 +45,22 @@ inline constexpr const char* kLowCoverage = "low-coverage";                 // f
 struct FrameReport {
   std::string sequence, label;
   int frame = 0;
-  std::string status;  // "done", "kept" (finished earlier, with the same options), "failed"
-  bool redone = false; // finished earlier with other options, registered again
-  std::string error;   // why it failed
+  std::string status;                 // "done", "kept" (finished earlier, with the same options), "failed"
+  bool redone = false;                // finished earlier with other options, registered again
+  std::string error;                  // why it failed
   std::vector<std::string> flags;     // see namespace flag
   std::vector<std::string> warnings;  // what the flags mean for this frame, in words
-  double align_residual_mm = 0;   // the markers' own fit (RMS over the markers it trusted)
-  int trusted_markers = 0;        // markers that fit trusted
-  int rigid_markers = 0;          // markers that stayed rigid under the final motion
-  double marker_scan_mm = 0;      // median distance of the seen markers to the scan
-  double scan_residual_mm = 0;    // robust ICP residual on the rigid parts of the scan
-  double trusted_scan = 0;        // share of the scan that the rigid refinement trusted
+  double align_residual_mm = 0;       // the markers' own fit (RMS over the markers it trusted)
+  int trusted_markers = 0;            // markers that fit trusted
+  int rigid_markers = 0;              // markers that stayed rigid under the final motion
+  double marker_scan_mm = 0;          // median distance of the seen markers to the scan
+  double scan_residual_mm = 0;        // robust ICP residual on the rigid parts of the scan
+  double trusted_scan = 0;            // share of the scan that the rigid refinement trusted
   double data_residual_mm = 0;
   double coverage = 0;
   int iterations = 0;
   int flipped_triangles = 0;
-  int untangled_vertices = 0;     // vertices moved to turn triangles back over
+  int untangled_vertices = 0;  // vertices moved to turn triangles back over
   double seconds = 0;
 };
 
@@ -73,11 +73,11 @@ struct SequenceSummary {
 struct SessionRegisterReport {
   std::vector<FrameReport> frames;
   int done = 0, kept = 0, failed = 0;
-  int redone = 0;  // of done: finished earlier with other options (alignment, stiffness, ...)
+  int redone = 0;                            // of done: finished earlier with other options (alignment, stiffness, ...)
   std::vector<std::string> trusted_markers;  // markers the learned rigidity trusts
   std::vector<SequenceSummary> sequences;
   double median_coverage = 0;
-  std::vector<std::string> warnings;         // about the whole session (e.g. scans that barely meet the base)
+  std::vector<std::string> warnings;  // about the whole session (e.g. scans that barely meet the base)
 };
 
 // The summary that `facerig register` prints: per sequence, what was registered, flagged
@@ -94,9 +94,9 @@ struct FrameAlignInput {
 };
 
 struct FrameResult {
-  FrameReport report;               // status "done" or "failed", flags, figures
-  RigidTransform rigid;             // scanner = R · base + T
-  MatX3 V;                          // registered mesh, base frame
+  FrameReport report;                     // status "done" or "failed", flags, figures
+  RigidTransform rigid;                   // scanner = R · base + T
+  MatX3 V;                                // registered mesh, base frame
   std::vector<uint8_t> trusted_vertices;  // base vertices the scan's rigid fit trusted (empty without it)
   int scan_outliers = 0;
 };
@@ -105,16 +105,15 @@ struct FrameResult {
 // aligns (markers, then the rigid parts of the scan), and deforms the base onto the scan.
 // Thread-safe; what register_session runs for every frame and what the benchmark times.
 class FrameRegistrar {
-public:
+ public:
   FrameRegistrar(const Mesh& base, const MarkerFrame& base_markers, const SessionRegisterOptions& opts = {});
   ~FrameRegistrar();
   // scan: the frame's scan as read (scanner frame, mm); markers: its markers (same frame);
   // scan_name: for messages. Never throws for bad data: status "failed" and the error.
-  FrameResult run(const Mesh& scan, const MarkerFrame& markers, const FrameAlignInput& align,
-                  const std::string& scan_name = "scan") const;
+  FrameResult run(const Mesh& scan, const MarkerFrame& markers, const FrameAlignInput& align, const std::string& scan_name = "scan") const;
   const Mesh& base() const { return base_; }
 
-private:
+ private:
   Mesh base_;
   MarkerFrame base_markers_;
   SessionRegisterOptions opts_;
@@ -136,8 +135,7 @@ std::filesystem::path registered_record_path(const Session& s, const std::string
 // of the frames and writes registered/report-K-of-N.csv; a later run over the whole
 // session keeps every finished frame and writes registered/report.csv.
 SessionRegisterReport register_session(const Session& s, const SessionRegisterOptions& opts = {},
-                                       const std::function<void(int, int)>& progress = {},
-                                       const std::atomic<bool>* cancel = nullptr);
+                                       const std::function<void(int, int)>& progress = {}, const std::atomic<bool>* cancel = nullptr);
 
 // A registered frame read back: mesh in the base frame and the head motion found for it.
 struct RegisteredFrame {
@@ -158,14 +156,14 @@ std::vector<int> parse_frame_selection(const std::string& spec, int count);
 struct FrameEval {
   std::string sequence, label;
   int frame = 0;
-  double align_error_mm = 0;        // mean over base vertices, the default alignment
-  double align_error_refs_mm = 0;   // the same for the paper's three-marker alignment
+  double align_error_mm = 0;                       // mean over base vertices, the default alignment
+  double align_error_refs_mm = 0;                  // the same for the paper's three-marker alignment
   double covered_mean_mm = 0, covered_p95_mm = 0;  // vertices the scan covers, true head frame
-  double all_mean_mm = 0;           // every base vertex
-  double unseen_mean_mm = 0;        // vertices no scan point sees
-  int flipped_triangles = 0;       // registered against truth
-  int flipped_vs_base = 0;         // registered against the base mesh
-  int truth_flipped_vs_base = 0;   // the truth's own folds against the base
+  double all_mean_mm = 0;                          // every base vertex
+  double unseen_mean_mm = 0;                       // vertices no scan point sees
+  int flipped_triangles = 0;                       // registered against truth
+  int flipped_vs_base = 0;                         // registered against the base mesh
+  int truth_flipped_vs_base = 0;                   // the truth's own folds against the base
 };
 
 struct RegistrationEval {

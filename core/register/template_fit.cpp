@@ -127,8 +127,8 @@ TemplateRegistration::TemplateRegistration(const Mesh& base, const MarkerFrame& 
 namespace {
 
 struct ScanData {
-  MatX3 P;   // inlier points near the face
-  MatX3 N;   // unit normals, oriented like the guide mesh's surface
+  MatX3 P;  // inlier points near the face
+  MatX3 N;  // unit normals, oriented like the guide mesh's surface
   std::unique_ptr<KdTree> tree;
   int outliers = 0;
 };
@@ -138,8 +138,7 @@ struct ScanData {
 // Nothing here knows where the scanner was: the normals come from the scan's own faces
 // where it has them, else from local PCA, and their sign from the nearest vertex of the
 // guide (the base mesh already moved by the markers), whose outside is known.
-ScanData prepare_scan(const MatX3& scan, const MatX3& scan_normals, const MatX3& guide, const MatX3& guide_N,
-                      const RegisterOptions& o) {
+ScanData prepare_scan(const MatX3& scan, const MatX3& scan_normals, const MatX3& guide, const MatX3& guide_N, const RegisterOptions& o) {
   ScanData sd;
   const KdTree guide_tree(guide);
   std::vector<int> near, near_vertex;
@@ -148,7 +147,10 @@ ScanData prepare_scan(const MatX3& scan, const MatX3& scan_normals, const MatX3&
   for (Eigen::Index i = 0; i < scan.rows(); ++i) {
     double d2;
     const int v = guide_tree.nearest(scan.row(i), &d2);
-    if (v >= 0 && d2 <= crop2) { near.push_back(static_cast<int>(i)); near_vertex.push_back(v); }
+    if (v >= 0 && d2 <= crop2) {
+      near.push_back(static_cast<int>(i));
+      near_vertex.push_back(v);
+    }
   }
   MatX3 C(near.size(), 3);
   for (size_t k = 0; k < near.size(); ++k) C.row(k) = scan.row(near[k]);
@@ -190,8 +192,9 @@ RegisterResult TemplateRegistration::fit(const MatX3& scan, const MarkerFrame& m
   const MatX3 P = base_.V + guide_->displacement(markers);
   ScanData sd = prepare_scan(scan, scan_normals, P, vertex_normals(P, base_.F), o);
   if (sd.P.rows() < 100)
-    throw Error("", "scan", "hardly any of the scan lies near the face once outliers are removed (" +
-                                std::to_string(sd.P.rows()) + " points within " + std::to_string(int(o.crop_mm)) + " mm)");
+    throw Error("", "scan",
+                "hardly any of the scan lies near the face once outliers are removed (" + std::to_string(sd.P.rows()) + " points within " +
+                    std::to_string(int(o.crop_mm)) + " mm)");
 
   // Seen markers and their targets.
   Eigen::VectorXd mw = Eigen::VectorXd::Zero(B_.rows());
@@ -241,7 +244,10 @@ RegisterResult TemplateRegistration::fit(const MatX3& scan, const MarkerFrame& m
         sd.tree->knn(x, o.neighbours, idx, d2);
         if (idx.empty() || d2[0] > 4 * tau * tau) continue;
         Vec3 c = Vec3::Zero(), nn = Vec3::Zero();
-        for (int j : idx) { c += Vec3(sd.P.row(j)); nn += Vec3(sd.N.row(j)); }
+        for (int j : idx) {
+          c += Vec3(sd.P.row(j));
+          nn += Vec3(sd.N.row(j));
+        }
         c /= idx.size();
         if (nn.norm() < 1e-9) continue;
         nn.normalize();
@@ -275,7 +281,10 @@ RegisterResult TemplateRegistration::fit(const MatX3& scan, const MarkerFrame& m
       const Vec3 x = X.row(i);
       sd.tree->knn(x, o.neighbours, idx, d2);
       Vec3 c = Vec3::Zero(), nn = Vec3::Zero();
-      for (int j : idx) { c += Vec3(sd.P.row(j)); nn += Vec3(sd.N.row(j)); }
+      for (int j : idx) {
+        c += Vec3(sd.P.row(j));
+        nn += Vec3(sd.N.row(j));
+      }
       c /= idx.size();
       nn.normalize();
       sq += std::pow((c - x).dot(nn), 2);
@@ -301,8 +310,7 @@ static Eigen::VectorXd vertex_areas(const Mesh& m) {
   return a.cwiseMax(1e-6);
 }
 
-BiharmonicInterpolator::BiharmonicInterpolator(const Mesh& base, const std::vector<SurfacePoint>& binding, double decay_mm,
-                                               double patch_mm)
+BiharmonicInterpolator::BiharmonicInterpolator(const Mesh& base, const std::vector<SurfacePoint>& binding, double decay_mm, double patch_mm)
     : base_(base) {
   const int n = base.num_vertices();
   area_ = vertex_areas(base);

@@ -29,30 +29,30 @@
 namespace facerig {
 
 struct RegisterOptions {
-  std::vector<double> stiffness = {40, 15, 8, 6, 4};  // λ per level, coarse to fine
+  std::vector<double> stiffness = {40, 15, 8, 6, 4};         // λ per level, coarse to fine
   std::vector<double> max_distance_mm = {10, 6, 4, 3, 2.5};  // data rejection per level
   int iterations_per_level = 3;
-  double marker_weight = 20;          // μ: one marker against one vertex's data term
-  double rest_length_mm = 80;       // L: distance over which unseen departures decay
+  double marker_weight = 20;         // μ: one marker against one vertex's data term
+  double rest_length_mm = 80;        // L: distance over which unseen departures decay
   double guide_length_mm = 20;       // the guide's own decay away from the markers
-  double marker_patch_mm = 0;         // >0: a marker pulls on the vertices within ~2x this (mm)
-  int neighbours = 8;                 // scan points in a vertex's plane fit
-  double max_normal_angle_deg = 60;   // vertex and scan normals must agree this well
-  double boundary_ratio = 0.6;        // lateral offset / neighbourhood radius: off the scan's edge
-  double outlier_radius_mm = 2.5;     // a scan point with fewer than
-  int outlier_min_neighbours = 5;     //   this many others within the radius is an outlier
-  double untangle_margin = 0.1;       // a turned-over face is raised to this share of its base area
-  double crop_mm = 25;                // scan points farther than this from the guide mesh are not used
+  double marker_patch_mm = 0;        // >0: a marker pulls on the vertices within ~2x this (mm)
+  int neighbours = 8;                // scan points in a vertex's plane fit
+  double max_normal_angle_deg = 60;  // vertex and scan normals must agree this well
+  double boundary_ratio = 0.6;       // lateral offset / neighbourhood radius: off the scan's edge
+  double outlier_radius_mm = 2.5;    // a scan point with fewer than
+  int outlier_min_neighbours = 5;    //   this many others within the radius is an outlier
+  double untangle_margin = 0.1;      // a turned-over face is raised to this share of its base area
+  double crop_mm = 25;               // scan points farther than this from the guide mesh are not used
 };
 
 struct RegisterResult {
-  MatX3 V;                     // #V by 3, base vertex order, base frame (mm)
-  double data_residual_mm = 0; // RMS distance of inlier vertices to their scan planes
-  double coverage = 0;         // fraction of vertices with a scan correspondence at the end
+  MatX3 V;                      // #V by 3, base vertex order, base frame (mm)
+  double data_residual_mm = 0;  // RMS distance of inlier vertices to their scan planes
+  double coverage = 0;          // fraction of vertices with a scan correspondence at the end
   int iterations = 0;
-  int flipped_triangles = 0;   // faces whose normal turned by more than 90° from the base
-  int scan_outliers = 0;       // scan points dropped as outliers
-  int untangled = 0;           // vertices moved to turn triangles back over
+  int flipped_triangles = 0;     // faces whose normal turned by more than 90° from the base
+  int scan_outliers = 0;         // scan points dropped as outliers
+  int untangled = 0;             // vertices moved to turn triangles back over
   std::vector<uint8_t> covered;  // per vertex: had a correspondence at the end
 };
 
@@ -61,7 +61,7 @@ class BiharmonicInterpolator;
 // Precomputes on the base mesh once (Laplacian, marker binding, sparsity analysis), then
 // registers any number of frames; fit() is const and safe to call from several threads.
 class TemplateRegistration {
-public:
+ public:
   TemplateRegistration(const Mesh& base, const MarkerFrame& base_markers, const RegisterOptions& opts = {});
   ~TemplateRegistration();
 
@@ -73,16 +73,16 @@ public:
 
   const Mesh& base() const { return base_; }
 
-private:
+ private:
   using SpMat = Eigen::SparseMatrix<double>;
   Mesh base_;
   RegisterOptions opts_;
   std::vector<SurfacePoint> binding_;
-  SpMat C_;                 // cotangent Laplacian (positive semi-definite)
-  SpMat B_;                 // markers by vertices, barycentric rows
-  Eigen::VectorXd area_;    // vertex areas (one third of the incident faces)
+  SpMat C_;               // cotangent Laplacian (positive semi-definite)
+  SpMat B_;               // markers by vertices, barycentric rows
+  Eigen::VectorXd area_;  // vertex areas (one third of the incident faces)
   double mean_area_ = 1;
-  SpMat pattern_;           // sparsity of every system matrix: C + I + BᵀB
+  SpMat pattern_;  // sparsity of every system matrix: C + I + BᵀB
   std::unique_ptr<BiharmonicInterpolator> guide_;
 };
 
@@ -94,17 +94,16 @@ RegisterResult register_scan(const Mesh& base, const MarkerFrame& base_markers, 
 // training-free "handle deformation" baseline): D (#V by 3) with B D ≈ H - B X_b at the
 // seen points, smooth elsewhere (minimal ∫|ΔD|²), decaying to zero over decay_mm away.
 class BiharmonicInterpolator {
-public:
+ public:
   // patch_mm: each point's constraint is spread over the vertices around it (0: its triangle).
-  BiharmonicInterpolator(const Mesh& base, const std::vector<SurfacePoint>& binding, double decay_mm = 25,
-                         double patch_mm = 0);
+  BiharmonicInterpolator(const Mesh& base, const std::vector<SurfacePoint>& binding, double decay_mm = 25, double patch_mm = 0);
   // points: positions of the bound points (rows as in binding; unseen ones skipped).
   MatX3 displacement(const MarkerFrame& points) const;
   // With every point seen: G (#V by #points) such that D = G R moves each bound point by
   // exactly its row of R (#points by 3) and the rest of the mesh smoothly, decaying away.
   Eigen::MatrixXd exact_basis() const;
 
-private:
+ private:
   using SpMat = Eigen::SparseMatrix<double>;
   Mesh base_;
   SpMat K_, B_, pattern_;

@@ -25,7 +25,10 @@ MeshTopology mesh_topology(const Mesh& mesh) {
   for (Eigen::Index f = 0; f < mesh.F.rows(); ++f) {
     const int a = mesh.F(f, 0), b = mesh.F(f, 1), c = mesh.F(f, 2);
     // A face naming a vertex twice is degenerate; OpenMesh asserts on it, so it never sees one.
-    if (a == b || b == c || a == c) { ++t.faces_rejected; continue; }
+    if (a == b || b == c || a == c) {
+      ++t.faces_rejected;
+      continue;
+    }
     if (!om.add_face(vh[a], vh[b], vh[c]).is_valid()) ++t.faces_rejected;
   }
   omerr().enable();
@@ -52,7 +55,10 @@ MeshTopology mesh_topology(const Mesh& mesh) {
       auto g = stack.back();
       stack.pop_back();
       for (auto n : om.ff_range(g))
-        if (comp[n.idx()] < 0) { comp[n.idx()] = t.components; stack.push_back(n); }
+        if (comp[n.idx()] < 0) {
+          comp[n.idx()] = t.components;
+          stack.push_back(n);
+        }
     }
     ++t.components;
   }
@@ -62,8 +68,8 @@ MeshTopology mesh_topology(const Mesh& mesh) {
 static std::string fmt_bounds(const MatX3& V, const std::string& unit) {
   const Bounds b = bounds(V);
   char buf[256];
-  std::snprintf(buf, sizeof buf, "[%.2f, %.2f, %.2f] .. [%.2f, %.2f, %.2f] %s (size %.2f x %.2f x %.2f)", b.min.x(), b.min.y(),
-                b.min.z(), b.max.x(), b.max.y(), b.max.z(), unit.c_str(), b.size().x(), b.size().y(), b.size().z());
+  std::snprintf(buf, sizeof buf, "[%.2f, %.2f, %.2f] .. [%.2f, %.2f, %.2f] %s (size %.2f x %.2f x %.2f)", b.min.x(), b.min.y(), b.min.z(),
+                b.max.x(), b.max.y(), b.max.z(), unit.c_str(), b.size().x(), b.size().y(), b.size().z());
   return buf;
 }
 
@@ -75,8 +81,7 @@ static std::string describe_mesh(const fs::path& path) {
   if (!m.is_point_cloud()) {
     const MeshTopology t = mesh_topology(m);
     o << "  triangles: " << m.num_faces() << "\n"
-      << "  topology:  " << t.components << " component(s), " << t.boundary_loops << " boundary loop(s) ("
-      << t.boundary_edges << " edges)";
+      << "  topology:  " << t.components << " component(s), " << t.boundary_loops << " boundary loop(s) (" << t.boundary_edges << " edges)";
     if (t.faces_rejected) o << ", " << t.faces_rejected << " non-manifold or degenerate face(s) rejected";
     o << "\n";
   }
@@ -124,8 +129,8 @@ static std::string describe_session(const fs::path& path) {
     << "  units:    " << s.units << " (read as mm)\n"
     << "  layout:   " << describe_layout_counts(s.layout) << "\n";
   const Mesh base = load_base_mesh(s);
-  o << "  base:     " << base.num_vertices() << " vertices, " << base.num_faces() << " triangles, bounds "
-    << fmt_bounds(base.V, "mm") << "\n"
+  o << "  base:     " << base.num_vertices() << " vertices, " << base.num_faces() << " triangles, bounds " << fmt_bounds(base.V, "mm")
+    << "\n"
     << "  sequences: " << s.sequences.size() << ", frames: " << s.frame_count() << "\n";
   const auto cand = s.layout.with_role(MarkerRole::Candidate);
   for (const auto& seq : s.sequences) {

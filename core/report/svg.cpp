@@ -15,10 +15,14 @@ constexpr double W = 760, H = 420, L = 70, R = 170, T = 40, B = 60;
 std::string esc(const std::string& s) {
   std::string o;
   for (char c : s) {
-    if (c == '<') o += "&lt;";
-    else if (c == '>') o += "&gt;";
-    else if (c == '&') o += "&amp;";
-    else o += c;
+    if (c == '<')
+      o += "&lt;";
+    else if (c == '>')
+      o += "&gt;";
+    else if (c == '&')
+      o += "&amp;";
+    else
+      o += c;
   }
   return o;
 }
@@ -60,8 +64,8 @@ void legend(std::ostringstream& o, const std::vector<Series>& series) {
 
 }  // namespace
 
-std::string line_chart_svg(const std::string& title, const std::string& xlabel, const std::string& ylabel,
-                           const std::vector<double>& x, const std::vector<Series>& series) {
+std::string line_chart_svg(const std::string& title, const std::string& xlabel, const std::string& ylabel, const std::vector<double>& x,
+                           const std::vector<Series>& series) {
   std::ostringstream o;
   o.imbue(std::locale::classic());
   const double ymax = nice_max(series);
@@ -93,12 +97,14 @@ std::string bar_chart_svg(const std::string& title, const std::string& ylabel, c
   const double gw = (W - R - L) / std::max<size_t>(1, cats.size()), bw = gw * 0.8 / std::max<size_t>(1, series.size());
   for (size_t c = 0; c < cats.size(); ++c) {
     const double x0 = L + gw * c + gw * 0.1;
-    o << "<text transform='translate(" << x0 + gw * 0.4 << "," << H - B + 12 << ") rotate(20)' font-size='10'>" << esc(cats[c]) << "</text>\n";
+    o << "<text transform='translate(" << x0 + gw * 0.4 << "," << H - B + 12 << ") rotate(20)' font-size='10'>" << esc(cats[c])
+      << "</text>\n";
     for (size_t s = 0; s < series.size(); ++s) {
       const double v = c < series[s].values.size() ? series[s].values[c] : NAN;
       if (!std::isfinite(v)) continue;
       const double h = (H - B - T) * v / ymax;
-      o << "<rect x='" << x0 + bw * s << "' y='" << H - B - h << "' width='" << bw * 0.95 << "' height='" << h << "' fill='" << kColors[s % 5] << "'/>\n";
+      o << "<rect x='" << x0 + bw * s << "' y='" << H - B - h << "' width='" << bw * 0.95 << "' height='" << h << "' fill='"
+        << kColors[s % 5] << "'/>\n";
     }
   }
   legend(o, series);

@@ -12,8 +12,8 @@ struct Series {
 };
 
 // A line chart of series over x positions.
-std::string line_chart_svg(const std::string& title, const std::string& xlabel, const std::string& ylabel,
-                           const std::vector<double>& x, const std::vector<Series>& series);
+std::string line_chart_svg(const std::string& title, const std::string& xlabel, const std::string& ylabel, const std::vector<double>& x,
+                           const std::vector<Series>& series);
 // Grouped bars: one group per category, one bar per series.
 std::string bar_chart_svg(const std::string& title, const std::string& ylabel, const std::vector<std::string>& categories,
                           const std::vector<Series>& series);

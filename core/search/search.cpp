@@ -34,9 +34,12 @@ SearchResult search_controls(const Session& s, const SearchOptions& o, const std
   const int ng = static_cast<int>(L.groups.size());
   if (ng == 0 || ng > 16) throw Error(s.path(s.layout_file).string(), "groups", "the search needs 1 to 16 candidate groups");
   const std::string session_file = s.path("session.json").string();
-  for (const auto& n : o.train) if (s.sequence_index(n) < 0) throw Error(session_file, "train", "no sequence '" + n + "'");
-  for (const auto& n : o.test) if (s.sequence_index(n) < 0) throw Error(session_file, "test", "no sequence '" + n + "'");
-  for (const auto& n : o.sequences) if (s.sequence_index(n) < 0) throw Error(session_file, "sequences", "no sequence '" + n + "'");
+  for (const auto& n : o.train)
+    if (s.sequence_index(n) < 0) throw Error(session_file, "train", "no sequence '" + n + "'");
+  for (const auto& n : o.test)
+    if (s.sequence_index(n) < 0) throw Error(session_file, "test", "no sequence '" + n + "'");
+  for (const auto& n : o.sequences)
+    if (s.sequence_index(n) < 0) throw Error(session_file, "sequences", "no sequence '" + n + "'");
   const bool explicit_split = !o.train.empty() || !o.test.empty();
   std::vector<std::string> use = o.sequences;
   if (use.empty())
@@ -56,8 +59,9 @@ SearchResult search_controls(const Session& s, const SearchOptions& o, const std
 
   const std::vector<int> cand = L.with_role(MarkerRole::Candidate);
   if (L.with_role(MarkerRole::Dense).empty())
-    throw Error(s.path(s.layout_file).string(), "markers", "the layout has no dense markers: the search scores each combination by "
-                                                           "E(H) on them (eq. 8), so it cannot rank any");
+    throw Error(s.path(s.layout_file).string(), "markers",
+                "the layout has no dense markers: the search scores each combination by "
+                "E(H) on them (eq. 8), so it cannot rank any");
   // Every frame is kept: one that misses a candidate is left out only of the combinations
   // that use it (at a 1 % miss rate a quarter of the frames miss one of 29).
   DatasetOptions d;
@@ -68,7 +72,9 @@ SearchResult search_controls(const Session& s, const SearchOptions& o, const std
   const TrainingSet ts = build_training_set(s, cand, d);
   // The splits: the given train and test sequences, or each sequence cut into `blocks`
   // stretches of time, every stretch tested once by a model trained on the others.
-  struct Split { std::vector<int> train, test; };
+  struct Split {
+    std::vector<int> train, test;
+  };
   std::vector<Split> splits;
   if (explicit_split) {
     splits.resize(1);
@@ -76,8 +82,10 @@ SearchResult search_controls(const Session& s, const SearchOptions& o, const std
       const std::string& name = s.sequences[ts.frames[i].first].name;
       const bool is_test = std::find(test.begin(), test.end(), name) != test.end();
       // Training targets need every dense marker; a test frame scores the ones it saw.
-      if (is_test) splits[0].test.push_back(static_cast<int>(i));
-      else if (ts.dense.row(i).allFinite()) splits[0].train.push_back(static_cast<int>(i));
+      if (is_test)
+        splits[0].test.push_back(static_cast<int>(i));
+      else if (ts.dense.row(i).allFinite())
+        splits[0].train.push_back(static_cast<int>(i));
     }
   } else {
     const int k = std::max(2, o.blocks);
@@ -86,8 +94,10 @@ SearchResult search_controls(const Session& s, const SearchOptions& o, const std
       const auto [si, fi] = ts.frames[i];
       const int b = time_block(fi, static_cast<int>(s.sequences[si].frames.size()), k);
       for (int f = 0; f < k; ++f) {
-        if (f == b) splits[f].test.push_back(static_cast<int>(i));
-        else if (ts.dense.row(i).allFinite()) splits[f].train.push_back(static_cast<int>(i));
+        if (f == b)
+          splits[f].test.push_back(static_cast<int>(i));
+        else if (ts.dense.row(i).allFinite())
+          splits[f].train.push_back(static_cast<int>(i));
       }
     }
   }
@@ -105,64 +115,73 @@ SearchResult search_controls(const Session& s, const SearchOptions& o, const std
   const int total = (1 << ng) - 1;
   res.all.resize(total);
   std::atomic<int> done{0};
-  parallel_for(total, o.jobs, [&](int k) {
-    {
-      const int mask = k + 1;
-      std::vector<int> cols;
-      for (int g = 0; g < ng; ++g)
-        if (mask & (1 << g))
-          for (int m : L.groups[g].markers)
-            for (int c = 0; c < 3; ++c) cols.push_back(3 * col_of[m] + c);
-      auto seen = [&](int row) {
-        for (int c : cols)
-          if (!std::isfinite(ts.X(row, c))) return false;
-        return true;
-      };
-      Combination& c = res.all[mask - 1];
-      c.groups = static_cast<uint32_t>(mask);
-      c.points = static_cast<int>(cols.size() / 3);
-      c.error_mm = std::numeric_limits<double>::infinity();  // unless enough frames saw its markers
-      double sum = 0;
-      long n = 0;
-      bool every_split = true;
-      for (const auto& sp : splits) {
-        std::vector<int> use_tr, use_te;
-        for (int i : sp.train) if (seen(i)) use_tr.push_back(i);
-        for (int i : sp.test) if (seen(i)) use_te.push_back(i);
-        c.train_frames = std::max(c.train_frames, static_cast<int>(use_tr.size()));
-        c.test_frames += static_cast<int>(use_te.size());
-        if (use_tr.size() < 5) { every_split = false; continue; }
-        if (use_te.empty()) continue;
-        MatrixXd Xtr(use_tr.size(), cols.size()), Ytr(use_tr.size(), ts.dense.cols()), Xte(use_te.size(), cols.size());
-        for (size_t i = 0; i < use_tr.size(); ++i) {
-          for (size_t q = 0; q < cols.size(); ++q) Xtr(i, q) = ts.X(use_tr[i], cols[q]);
-          Ytr.row(i) = ts.dense.row(use_tr[i]);
-        }
-        for (size_t i = 0; i < use_te.size(); ++i)
-          for (size_t q = 0; q < cols.size(); ++q) Xte(i, q) = ts.X(use_te[i], cols[q]);
-        auto reg = make_regressor(o.method, o.hyper);
-        reg->fit(Xtr, Ytr);
-        const MatrixXd P = reg->predict_all(Xte);
-        for (size_t i = 0; i < use_te.size(); ++i)
-          for (Eigen::Index q = 0; q < P.cols() / 3; ++q) {
-            const Eigen::Vector3d truth = ts.dense.row(use_te[i]).segment<3>(3 * q).transpose();
-            if (!truth.allFinite()) continue;  // a dense marker this frame missed
-            sum += (P.row(i).segment<3>(3 * q).transpose() - truth).norm();  // eq. 8
-            ++n;
+  parallel_for(
+      total, o.jobs,
+      [&](int k) {
+        {
+          const int mask = k + 1;
+          std::vector<int> cols;
+          for (int g = 0; g < ng; ++g)
+            if (mask & (1 << g))
+              for (int m : L.groups[g].markers)
+                for (int c = 0; c < 3; ++c) cols.push_back(3 * col_of[m] + c);
+          auto seen = [&](int row) {
+            for (int c : cols)
+              if (!std::isfinite(ts.X(row, c))) return false;
+            return true;
+          };
+          Combination& c = res.all[mask - 1];
+          c.groups = static_cast<uint32_t>(mask);
+          c.points = static_cast<int>(cols.size() / 3);
+          c.error_mm = std::numeric_limits<double>::infinity();  // unless enough frames saw its markers
+          double sum = 0;
+          long n = 0;
+          bool every_split = true;
+          for (const auto& sp : splits) {
+            std::vector<int> use_tr, use_te;
+            for (int i : sp.train)
+              if (seen(i)) use_tr.push_back(i);
+            for (int i : sp.test)
+              if (seen(i)) use_te.push_back(i);
+            c.train_frames = std::max(c.train_frames, static_cast<int>(use_tr.size()));
+            c.test_frames += static_cast<int>(use_te.size());
+            if (use_tr.size() < 5) {
+              every_split = false;
+              continue;
+            }
+            if (use_te.empty()) continue;
+            MatrixXd Xtr(use_tr.size(), cols.size()), Ytr(use_tr.size(), ts.dense.cols()), Xte(use_te.size(), cols.size());
+            for (size_t i = 0; i < use_tr.size(); ++i) {
+              for (size_t q = 0; q < cols.size(); ++q) Xtr(i, q) = ts.X(use_tr[i], cols[q]);
+              Ytr.row(i) = ts.dense.row(use_tr[i]);
+            }
+            for (size_t i = 0; i < use_te.size(); ++i)
+              for (size_t q = 0; q < cols.size(); ++q) Xte(i, q) = ts.X(use_te[i], cols[q]);
+            auto reg = make_regressor(o.method, o.hyper);
+            reg->fit(Xtr, Ytr);
+            const MatrixXd P = reg->predict_all(Xte);
+            for (size_t i = 0; i < use_te.size(); ++i)
+              for (Eigen::Index q = 0; q < P.cols() / 3; ++q) {
+                const Eigen::Vector3d truth = ts.dense.row(use_te[i]).segment<3>(3 * q).transpose();
+                if (!truth.allFinite()) continue;                                // a dense marker this frame missed
+                sum += (P.row(i).segment<3>(3 * q).transpose() - truth).norm();  // eq. 8
+                ++n;
+              }
           }
-      }
-      if (every_split && n) c.error_mm = sum / n;
-      const int d_ = ++done;
-      if (progress) progress(d_, total);
-    }
-  }, cancel);
+          if (every_split && n) c.error_mm = sum / n;
+          const int d_ = ++done;
+          if (progress) progress(d_, total);
+        }
+      },
+      cancel);
   if (cancel && *cancel) throw Error("", "search", "cancelled");
 
   std::map<int, Combination> best;
   for (const auto& c : res.all)
     if (std::isfinite(c.error_mm) && (!best.count(c.points) || c.error_mm < best[c.points].error_mm)) best[c.points] = c;
   for (const auto& [n, c] : best) res.best_per_points.push_back(c);
-  res.best = *std::min_element(res.all.begin(), res.all.end(), [](const Combination& a, const Combination& b) { return a.error_mm < b.error_mm; });
+  res.best =
+      *std::min_element(res.all.begin(), res.all.end(), [](const Combination& a, const Combination& b) { return a.error_mm < b.error_mm; });
   res.recommended = recommend(res.best_per_points, o.tolerance, o.max_points);
   return res;
 }
@@ -179,7 +198,10 @@ Combination recommend(const std::vector<Combination>& best_per_points, double to
   Combination pick = best_per_points[0];
   bool found = false;
   for (const auto& c : best_per_points)  // ascending by points
-    if (allowed(c) && c.error_mm <= (1 + tolerance) * lowest && (!found || c.points < pick.points)) { pick = c; found = true; }
+    if (allowed(c) && c.error_mm <= (1 + tolerance) * lowest && (!found || c.points < pick.points)) {
+      pick = c;
+      found = true;
+    }
   return pick;
 }
 
@@ -203,8 +225,8 @@ std::string search_chart_svg(const SearchResult& r) {
     x.push_back(c.points);
     s.values.push_back(c.error_mm);
   }
-  return line_chart_svg("Control-point search: best E(H) for each number of points", "control points",
-                        "mean dense-marker error (mm)", x, {s});
+  return line_chart_svg("Control-point search: best E(H) for each number of points", "control points", "mean dense-marker error (mm)", x,
+                        {s});
 }
 
 std::string search_fingerprint(const Session& s, const std::string& options) {
@@ -238,9 +260,7 @@ std::vector<std::string> load_search_checkpoint(const std::filesystem::path& p, 
     const nlohmann::json j = read_json_file(p);
     if (j.value("format", "") != "facerig-search-checkpoint" || j.value("fingerprint", "") != fingerprint) return {};
     return j.value("groups", std::vector<std::string>{});
-  } catch (const std::exception&) {
-    return {};
-  }
+  } catch (const std::exception&) { return {}; }
 }
 
 }  // namespace facerig

@@ -21,28 +21,28 @@ struct SearchOptions {
   std::vector<std::string> train, test;
   std::vector<std::string> sequences;
   int blocks = 5;
-  Method method = Method::Krr;           // closed form: the whole search in seconds
-  Hyper hyper;                           // γ: median heuristic per combination
-  int jobs = 0;                          // threads (0 = all cores)
-  bool use_truth = false;                // rigid motion from the truth (else registration or markers)
-  double tolerance = 0.05;               // recommend the fewest points within this share of the best E(H)
-  int max_points = 8;                    // ... among combinations of at most this many (the paper's 8 handles; 0: any)
+  Method method = Method::Krr;  // closed form: the whole search in seconds
+  Hyper hyper;                  // γ: median heuristic per combination
+  int jobs = 0;                 // threads (0 = all cores)
+  bool use_truth = false;       // rigid motion from the truth (else registration or markers)
+  double tolerance = 0.05;      // recommend the fewest points within this share of the best E(H)
+  int max_points = 8;           // ... among combinations of at most this many (the paper's 8 handles; 0: any)
 };
 
 struct Combination {
-  uint32_t groups = 0;   // bit g set: layout group g used
-  int points = 0;        // control points in the combination
-  double error_mm = 0;   // E(H) per dense marker and test frame (mean distance, mm)
+  uint32_t groups = 0;                    // bit g set: layout group g used
+  int points = 0;                         // control points in the combination
+  double error_mm = 0;                    // E(H) per dense marker and test frame (mean distance, mm)
   int train_frames = 0, test_frames = 0;  // frames that had every marker of the combination
 };
 
 struct SearchResult {
-  std::vector<Combination> all;             // every combination, in mask order
-  std::vector<Combination> best_per_points; // the best for each number of points, ascending
-  Combination recommended;                  // the fewest points within the tolerance of the best
-  Combination best;                         // the lowest error overall
-  int train_frames = 0, test_frames = 0;  // frames in the training and test sequences (a
-                                          // combination uses those where its markers were seen)
+  std::vector<Combination> all;              // every combination, in mask order
+  std::vector<Combination> best_per_points;  // the best for each number of points, ascending
+  Combination recommended;                   // the fewest points within the tolerance of the best
+  Combination best;                          // the lowest error overall
+  int train_frames = 0, test_frames = 0;     // frames in the training and test sequences (a
+                                             // combination uses those where its markers were seen)
 };
 
 // The paper's trade-off: of the best combination for each number of points, the one with
@@ -52,8 +52,7 @@ struct SearchResult {
 Combination recommend(const std::vector<Combination>& best_per_points, double tolerance, int max_points = 0);
 
 // cancel: checked between combinations; a cancelled search throws Error("cancelled").
-SearchResult search_controls(const Session& s, const SearchOptions& opts = {},
-                             const std::function<void(int, int)>& progress = {},
+SearchResult search_controls(const Session& s, const SearchOptions& opts = {}, const std::function<void(int, int)>& progress = {},
                              const std::atomic<bool>* cancel = nullptr);
 
 std::vector<std::string> group_names(const Layout& layout, uint32_t mask);

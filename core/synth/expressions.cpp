@@ -19,13 +19,26 @@ const std::vector<ExpressionPreset>& expression_catalogue() {
       {"pucker", {{"mouthPucker", 1}, {"mouthFunnel", 0.3}}},
       {"open eyes wide", {{"eyeWide_L", 1}, {"eyeWide_R", 1}, {"browInnerUp_L", 0.3}, {"browInnerUp_R", 0.3}}},
       {"shut eyes tight",
-       {{"eyeBlink_L", 1}, {"eyeBlink_R", 1}, {"eyeSquint_L", 0.6}, {"eyeSquint_R", 0.6}, {"cheekSquint_L", 0.3},
-        {"cheekSquint_R", 0.3}, {"noseSneer_L", 0.3}, {"noseSneer_R", 0.3}}},
+       {{"eyeBlink_L", 1},
+        {"eyeBlink_R", 1},
+        {"eyeSquint_L", 0.6},
+        {"eyeSquint_R", 0.6},
+        {"cheekSquint_L", 0.3},
+        {"cheekSquint_R", 0.3},
+        {"noseSneer_L", 0.3},
+        {"noseSneer_R", 0.3}}},
       {"smile", {{"mouthSmile_L", 1}, {"mouthSmile_R", 1}, {"cheekSquint_L", 0.3}, {"cheekSquint_R", 0.3}}},
       {"wrinkle nose", {{"noseSneer_L", 1}, {"noseSneer_R", 1}, {"mouthUpperUp_L", 0.3}, {"mouthUpperUp_R", 0.3}}},
-      {"smile with open mouth", {{"mouthSmile_L", 0.9}, {"mouthSmile_R", 0.9}, {"jawOpen", 0.5}, {"cheekSquint_L", 0.3}, {"cheekSquint_R", 0.3}}},
-      {"surprise", {{"browInnerUp_L", 1}, {"browInnerUp_R", 1}, {"browOuterUp_L", 0.8}, {"browOuterUp_R", 0.8},
-                    {"eyeWide_L", 0.8}, {"eyeWide_R", 0.8}, {"jawOpen", 0.5}}},
+      {"smile with open mouth",
+       {{"mouthSmile_L", 0.9}, {"mouthSmile_R", 0.9}, {"jawOpen", 0.5}, {"cheekSquint_L", 0.3}, {"cheekSquint_R", 0.3}}},
+      {"surprise",
+       {{"browInnerUp_L", 1},
+        {"browInnerUp_R", 1},
+        {"browOuterUp_L", 0.8},
+        {"browOuterUp_R", 0.8},
+        {"eyeWide_L", 0.8},
+        {"eyeWide_R", 0.8},
+        {"jawOpen", 0.5}}},
       {"frown", {{"browDown_L", 0.8}, {"browDown_R", 0.8}, {"mouthFrown_L", 1}, {"mouthFrown_R", 1}, {"mouthShrugLower", 0.5}}},
   };
   return c;
@@ -66,7 +79,10 @@ PosedFace::PosedFace(const FaceModel& model, MatX3 identity) : model_(model), id
 
 MatX3 PosedFace::shape(const ShapeWeights& w_in) const {
   ShapeWeights w = w_in;
-  auto get = [&](const char* n) { auto it = w.find(n); return it == w.end() ? 0.0 : it->second; };
+  auto get = [&](const char* n) {
+    auto it = w.find(n);
+    return it == w.end() ? 0.0 : it->second;
+  };
   // Weights stay within [0, 1] unless the caller asks for stronger expressions (weights
   // past 1 extrapolate the kit's shapes, as `facerig synth --intensity` does).
   double cap = 1.0;

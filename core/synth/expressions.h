@@ -14,8 +14,8 @@ namespace facerig {
 using ShapeWeights = std::map<std::string, double>;
 
 struct ExpressionPreset {
-  std::string label;      // e.g. "raise both brows" (the paper's Table 1 names)
-  ShapeWeights weights;   // at full intensity
+  std::string label;     // e.g. "raise both brows" (the paper's Table 1 names)
+  ShapeWeights weights;  // at full intensity
 };
 
 // The catalogue: raise both brows, raise one brow (left/right), knit brows, raise one
@@ -26,7 +26,7 @@ const ExpressionPreset& expression_preset(const std::string& label);  // throws 
 
 // One person's face: identity shape plus expression, with a jaw that rotates.
 class PosedFace {
-public:
+ public:
   // identity: full-head vertex positions (mm) of the person, same topology as model.head.
   PosedFace(const FaceModel& model, MatX3 identity);
 
@@ -35,7 +35,7 @@ public:
   MatX3 shape(const ShapeWeights& w) const;
   const MatX3& identity() const { return identity_; }
 
-private:
+ private:
   const FaceModel& model_;
   MatX3 identity_;
   Eigen::VectorXd jaw_mask_;  // 0..1 how much each vertex follows the jaw bone

@@ -15,16 +15,14 @@ struct HitBuffer {
   bool ortho = false;
   double pitch = 0, jitter_u = 0, jitter_v = 0;
   int u0 = 0, v0 = 0, w = 0, h = 0;
-  std::vector<double> t;    // distance along the (unnormalised) ray; inf = no hit
+  std::vector<double> t;  // distance along the (unnormalised) ray; inf = no hit
   std::vector<int> face;
   std::vector<Vec3> bary;
 
   Vec3 ray_origin(int i, int j) const {
     return ortho ? Vec3(origin + Vec3((u0 + i + jitter_u) * pitch, (v0 + j + jitter_v) * pitch, 0)) : origin;
   }
-  Vec3 ray(int i, int j) const {
-    return ortho ? Vec3(0, 0, -1) : Vec3((u0 + i + jitter_u) * pitch, (v0 + j + jitter_v) * pitch, -1.0);
-  }
+  Vec3 ray(int i, int j) const { return ortho ? Vec3(0, 0, -1) : Vec3((u0 + i + jitter_u) * pitch, (v0 + j + jitter_v) * pitch, -1.0); }
   bool project(const Vec3& p, double& u, double& v) const {
     const Vec3 d = p - origin;
     if (d.z() > -1.0) return false;
@@ -67,8 +65,10 @@ HitBuffer rasterize(const MatX3& V, const MatX3i& F, const Vec3& origin, bool or
     ok[i] = hb.project(V.row(i), u, v);
     uv[i] = {u, v};
     if (!ok[i]) continue;
-    umin = std::min(umin, u); umax = std::max(umax, u);
-    vmin = std::min(vmin, v); vmax = std::max(vmax, v);
+    umin = std::min(umin, u);
+    umax = std::max(umax, u);
+    vmin = std::min(vmin, v);
+    vmax = std::max(vmax, v);
   }
   if (umin > umax) return hb;
   hb.u0 = static_cast<int>(std::floor(umin)) - 1;
@@ -93,7 +93,11 @@ HitBuffer rasterize(const MatX3& V, const MatX3i& F, const Vec3& origin, bool or
         Vec3 bary;
         if (!intersect(hb.ray_origin(i, j), hb.ray(i, j), pa, pb, pc, t, bary)) continue;
         const size_t k = static_cast<size_t>(j) * hb.w + i;
-        if (t < hb.t[k]) { hb.t[k] = t; hb.face[k] = static_cast<int>(f); hb.bary[k] = bary; }
+        if (t < hb.t[k]) {
+          hb.t[k] = t;
+          hb.face[k] = static_cast<int>(f);
+          hb.bary[k] = bary;
+        }
       }
   }
   return hb;
@@ -115,7 +119,10 @@ Mesh simulate_scan(const MatX3& V, const MatX3i& F, const ScannerOptions& o, uin
   const double cos_max = std::cos(o.max_angle_deg * M_PI / 180);
 
   ScanStats st;
-  struct Sample { Vec3 p, ray; int i, j; };  // ray: unit viewing direction
+  struct Sample {
+    Vec3 p, ray;
+    int i, j;
+  };  // ray: unit viewing direction
   std::vector<Sample> samples;
   samples.reserve(cam.t.size() / 2);
   for (int j = 0; j < cam.h; ++j)
@@ -130,7 +137,10 @@ Mesh simulate_scan(const MatX3& V, const MatX3i& F, const ScannerOptions& o, uin
       const Vec3 to_cam = -ray, to_proj = (proj_origin - p).normalized();
       // Back faces (seen through the open mouth or eyes) return nothing, like dark cavities.
       if (n.dot(to_cam) <= 0) continue;
-      if (n.dot(to_cam) < cos_max || n.dot(to_proj) < cos_max) { ++st.grazing; continue; }
+      if (n.dot(to_cam) < cos_max || n.dot(to_proj) < cos_max) {
+        ++st.grazing;
+        continue;
+      }
       double u = 0, v = 0;
       bool lit = false;
       if (proj.w > 0 && proj.project(p, u, v)) {
@@ -141,7 +151,10 @@ Mesh simulate_scan(const MatX3& V, const MatX3i& F, const ScannerOptions& o, uin
           lit = proj.face[pk] >= 0 && (p - proj_origin).norm() <= proj.t[pk] * pr.norm() + 1.0;
         }
       }
-      if (!lit) { ++st.shadowed; continue; }
+      if (!lit) {
+        ++st.shadowed;
+        continue;
+      }
       samples.push_back({p, ray, i, j});
     }
 
@@ -190,7 +203,9 @@ Mesh simulate_scan(const MatX3& V, const MatX3i& F, const ScannerOptions& o, uin
   if (o.grid_mesh) {
     std::vector<Eigen::Vector3i> tris;
     const double max_edge = 4 * o.spacing_mm;
-    auto idx = [&](int i, int j) { return (i < 0 || j < 0 || i >= cam.w || j >= cam.h) ? -1 : index_of[static_cast<size_t>(j) * cam.w + i]; };
+    auto idx = [&](int i, int j) {
+      return (i < 0 || j < 0 || i >= cam.w || j >= cam.h) ? -1 : index_of[static_cast<size_t>(j) * cam.w + i];
+    };
     auto add = [&](int a, int b, int c) {
       if (a < 0 || b < 0 || c < 0) return;
       const Vec3 pa = pts[a], pb = pts[b], pc = pts[c];

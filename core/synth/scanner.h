@@ -20,9 +20,9 @@ struct ScannerOptions {
   double holes_per_frame = 3;      // mean count of random holes (Poisson)
   double hole_radius_min_mm = 3;   // hole radius range
   double hole_radius_max_mm = 8;
-  double outlier_fraction = 0.002; // share of samples thrown along the ray by 5-40 mm
-  bool grid_mesh = false;          // also return the grid's triangles
-  bool orthographic = false;       // parallel viewing rays along -z (spacing_mm apart)
+  double outlier_fraction = 0.002;  // share of samples thrown along the ray by 5-40 mm
+  bool grid_mesh = false;           // also return the grid's triangles
+  bool orthographic = false;        // parallel viewing rays along -z (spacing_mm apart)
 };
 
 struct ScanStats {
@@ -36,7 +36,6 @@ struct ScanStats {
 // V: #V by 3 surface positions in the scanner frame (mm); F: its triangles. The same seed
 // gives the same scan; noise has its own random stream, so changing noise_mm moves the
 // same samples along their rays and changes nothing else.
-Mesh simulate_scan(const MatX3& V, const MatX3i& F, const ScannerOptions& opts, uint64_t seed,
-                   ScanStats* stats = nullptr);
+Mesh simulate_scan(const MatX3& V, const MatX3i& F, const ScannerOptions& opts, uint64_t seed, ScanStats* stats = nullptr);
 
 }  // namespace facerig

@@ -33,8 +33,8 @@ struct PlannedFrame {
 };
 
 // Rest, onset, hold, release, in turn, for each expression of the sequence (cycled).
-std::vector<PlannedFrame> plan_sequence(const std::vector<std::string>& labels, int frames, const ShapeWeights& base,
-                                        double strength, std::mt19937_64& rng) {
+std::vector<PlannedFrame> plan_sequence(const std::vector<std::string>& labels, int frames, const ShapeWeights& base, double strength,
+                                        std::mt19937_64& rng) {
   const double cap = std::max(1.0, strength);
   std::uniform_int_distribution<int> rest(1, 3), ramp(4, 6), hold(3, 7);
   std::uniform_real_distribution<double> intensity(0.7, 1.0);
@@ -64,7 +64,10 @@ struct HeadMotion {
   explicit HeadMotion(uint64_t seed) {
     std::mt19937_64 rng(seed);
     std::uniform_real_distribution<double> u(0, 2 * M_PI);
-    for (auto& p : phase) { p[0] = u(rng); p[1] = u(rng); }
+    for (auto& p : phase) {
+      p[0] = u(rng);
+      p[1] = u(rng);
+    }
   }
   double wave(int axis, double t) const {
     return 0.65 * std::sin(2 * M_PI * freq[0] * t + phase[axis][0]) + 0.35 * std::sin(2 * M_PI * freq[1] * t + phase[axis][1]);
@@ -84,7 +87,10 @@ std::vector<std::vector<std::string>> default_sequence_plan(int sequences) {
   };
   std::vector<std::vector<std::string>> plan;
   for (int s = 0; s < sequences; ++s) {
-    if (s < 4) { plan.push_back(base[s]); continue; }
+    if (s < 4) {
+      plan.push_back(base[s]);
+      continue;
+    }
     std::vector<std::string> all;
     for (const auto& e : expression_catalogue()) all.push_back(e.label);
     std::mt19937_64 rng(static_cast<uint64_t>(s));
@@ -116,7 +122,8 @@ NeutralScan synthesize_neutral_scan(const FaceModel& model, uint64_t seed, const
   const MatX3 id = model.identity_shape(w);
   const double deg = M_PI / 180;
   const Eigen::Matrix3d turn = (Eigen::AngleAxisd(o.yaw_sigma_deg * deg * g(rng), Vec3::UnitY()) *
-                                Eigen::AngleAxisd(o.pitch_sigma_deg * deg * g(rng), Vec3::UnitX())).toRotationMatrix();
+                                Eigen::AngleAxisd(o.pitch_sigma_deg * deg * g(rng), Vec3::UnitX()))
+                                   .toRotationMatrix();
   const Vec3 nose = id.row(model.landmarks[30]);
   // The scanner's frame: the nose tip distance_mm in front of the camera.
   const MatX3 cam = ((id.rowwise() - nose.transpose()) * turn.transpose()).rowwise() + Vec3(0, 0, -o.scanner.distance_mm).transpose();
@@ -134,8 +141,8 @@ NeutralScan synthesize_neutral_scan(const FaceModel& model, uint64_t seed, const
   return out;
 }
 
-SynthReport synthesize_session(const FaceModel& model, const Layout& layout, const MarkerFrame& layout_markers,
-                               const fs::path& out, const SynthOptions& o, const std::function<void(int, int)>& progress) {
+SynthReport synthesize_session(const FaceModel& model, const Layout& layout, const MarkerFrame& layout_markers, const fs::path& out,
+                               const SynthOptions& o, const std::function<void(int, int)>& progress) {
   std::error_code ec;
   if (fs::exists(out, ec) && !fs::is_empty(out, ec))
     throw Error(out.string(), "out", "folder is not empty; synth writes a new session (choose another folder)");
@@ -197,10 +204,10 @@ SynthReport synthesize_session(const FaceModel& model, const Layout& layout, con
     for (int fi = 0; fi < o.frames; ++fi, ++global) {
       const double t = global / o.fps;
       const double deg = M_PI / 180 * o.head_rotation_deg;
-      const Eigen::Matrix3d R = (Eigen::AngleAxisd(deg * motion.wave(0, t), Vec3::UnitY()) *
-                                 Eigen::AngleAxisd(deg * motion.wave(1, t), Vec3::UnitX()) *
-                                 Eigen::AngleAxisd(0.5 * deg * motion.wave(2, t), Vec3::UnitZ()))
-                                    .toRotationMatrix();
+      const Eigen::Matrix3d R =
+          (Eigen::AngleAxisd(deg * motion.wave(0, t), Vec3::UnitY()) * Eigen::AngleAxisd(deg * motion.wave(1, t), Vec3::UnitX()) *
+           Eigen::AngleAxisd(0.5 * deg * motion.wave(2, t), Vec3::UnitZ()))
+              .toRotationMatrix();
       const Vec3 T = T0 + o.head_translation_mm * Vec3(motion.wave(3, t), motion.wave(4, t), motion.wave(5, t));
 
       const MatX3 full = face.shape(frames[fi].weights);

@@ -37,7 +37,7 @@ struct SynthOptions {
   Vec3 camera_position = Vec3::Zero();
   Vec3 camera_direction = Vec3(0, 0, -1);
   Vec3 camera_up = Vec3(0, 1, 0);
-  std::vector<std::string> labels; // expressions to cycle through ("" = the default plan)
+  std::vector<std::string> labels;  // expressions to cycle through ("" = the default plan)
 };
 
 struct SynthReport {
@@ -58,12 +58,12 @@ SynthReport synthesize_session(const FaceModel& model, const Layout& layout, con
 // neck, holes, noise), then placed anyhow in a rig frame, with a few noisy landmarks.
 // Deterministic for a seed. For `facerig fit-base` tests and benchmarks.
 struct NeutralScanOptions {
-  double identity_scale = 0.8;      // σ of the identity weights (every mode the model holds)
-  double yaw_sigma_deg = 20;        // σ of the head's turn about the vertical
-  double pitch_sigma_deg = 8;       // and about the ear-to-ear axis
+  double identity_scale = 0.8;  // σ of the identity weights (every mode the model holds)
+  double yaw_sigma_deg = 20;    // σ of the head's turn about the vertical
+  double pitch_sigma_deg = 8;   // and about the ear-to-ear axis
   RigidTransform placement = RigidTransform::from((Rigid() << 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0).finished());  // scanner -> output frame
   std::vector<int> landmarks = {39, 42, 30, 48, 54};  // iBUG indices: inner eye corners, nose tip, mouth corners
-  double landmark_noise_mm = 1.0;   // σ per coordinate
+  double landmark_noise_mm = 1.0;                     // σ per coordinate
   ScannerOptions scanner;
 };
 struct NeutralScan {

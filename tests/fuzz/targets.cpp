@@ -44,7 +44,10 @@ const RigModel& tiny_model() {
     r->layout = tiny_layout();
     const int nm = static_cast<int>(r->layout.markers.size());
     r->base_markers = MarkerFrame::unseen(nm);
-    for (int i = 0; i < nm; ++i) { r->base_markers.P.row(i) = r->base.V.row((i * 3) % r->base.num_vertices()); r->base_markers.seen[i] = 1; }
+    for (int i = 0; i < nm; ++i) {
+      r->base_markers.P.row(i) = r->base.V.row((i * 3) % r->base.num_vertices());
+      r->base_markers.seen[i] = 1;
+    }
     r->controls = {3, 4, 5, 6};
     Eigen::MatrixXd X(12, 12), Y(12, 3 * r->base.num_vertices());
     for (int i = 0; i < X.rows(); ++i) {
@@ -104,15 +107,16 @@ void run_target(const std::string& t, const uint8_t* data, size_t size) {
     }
   } catch (const Error&) {
     // a refusal with a message: what a reader should do with a bad file
-  } catch (const std::invalid_argument&) {
-    throw;
-  } catch (const std::exception& e) {
+  } catch (const std::invalid_argument&) { throw; } catch (const std::exception& e) {
     throw std::runtime_error("finding: " + t + " reader failed with a non-facerig exception: " + e.what());
   }
 }
 
 void write_seeds(const fs::path& dir) {
-  auto sub = [&](const std::string& t) { fs::create_directories(dir / t); return dir / t; };
+  auto sub = [&](const std::string& t) {
+    fs::create_directories(dir / t);
+    return dir / t;
+  };
   const Mesh g = tiny_grid();
   Mesh gt = g;
   gt.targets.push_back({"lift", Eigen::MatrixXd::Constant(g.V.rows(), 3, 0.25)});

@@ -20,10 +20,21 @@ struct OffscreenContext::Impl {
 };
 
 OffscreenContext::OffscreenContext(int width, int height) : impl_(std::make_unique<Impl>()), w_(width), h_(height) {
-  if (width <= 0 || height <= 0 || width > 16384 || height > 16384) throw Error("", "size", "image size out of range (1 to 16384 pixels a side)");
-  const int attribs[] = {OSMESA_FORMAT, OSMESA_RGBA, OSMESA_DEPTH_BITS, 24, OSMESA_STENCIL_BITS, 0,
-                         OSMESA_PROFILE, OSMESA_CORE_PROFILE, OSMESA_CONTEXT_MAJOR_VERSION, 3,
-                         OSMESA_CONTEXT_MINOR_VERSION, 3, 0};
+  if (width <= 0 || height <= 0 || width > 16384 || height > 16384)
+    throw Error("", "size", "image size out of range (1 to 16384 pixels a side)");
+  const int attribs[] = {OSMESA_FORMAT,
+                         OSMESA_RGBA,
+                         OSMESA_DEPTH_BITS,
+                         24,
+                         OSMESA_STENCIL_BITS,
+                         0,
+                         OSMESA_PROFILE,
+                         OSMESA_CORE_PROFILE,
+                         OSMESA_CONTEXT_MAJOR_VERSION,
+                         3,
+                         OSMESA_CONTEXT_MINOR_VERSION,
+                         3,
+                         0};
   impl_->ctx = OSMesaCreateContextAttribs(attribs, nullptr);
   if (!impl_->ctx) throw Error("", "", "OSMesa cannot create an OpenGL 3.3 core context (is libosmesa6 installed?)");
   impl_->buffer.resize(static_cast<size_t>(width) * height * 4);

@@ -7,7 +7,7 @@
 namespace facerig::ui {
 
 class OffscreenContext {
-public:
+ public:
   // Creates a context with a width x height RGBA + depth buffer and makes it current
   // (gl::load included). Throws facerig::Error when OSMesa cannot give GL 3.3 core.
   OffscreenContext(int width, int height);
@@ -19,7 +19,7 @@ public:
   int height() const { return h_; }
   Image read() const;  // what has been drawn, top row first
 
-private:
+ private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
   int w_, h_;

@@ -47,11 +47,17 @@ void Camera::frame(const Bounds& b) {
 
 bool Camera::set_view(const std::string& name) {
   pitch = 0;
-  if (name == "front") yaw = 0;
-  else if (name == "left") yaw = 90;     // the subject's left side (+x)
-  else if (name == "right") yaw = -90;
-  else if (name == "three-quarter") { yaw = 35; pitch = 10; }
-  else return false;
+  if (name == "front")
+    yaw = 0;
+  else if (name == "left")
+    yaw = 90;  // the subject's left side (+x)
+  else if (name == "right")
+    yaw = -90;
+  else if (name == "three-quarter") {
+    yaw = 35;
+    pitch = 10;
+  } else
+    return false;
   return true;
 }
 
@@ -86,11 +92,11 @@ static unsigned compile(GLenum type, const fs::path& path) {
 // A unit icosphere (2 subdivisions) for handles.
 static void icosphere(std::vector<float>& pos, std::vector<unsigned>& idx) {
   const float t = (1.0f + std::sqrt(5.0f)) / 2.0f;
-  std::vector<Eigen::Vector3f> v = {{-1, t, 0}, {1, t, 0}, {-1, -t, 0}, {1, -t, 0}, {0, -1, t}, {0, 1, t},
-                                    {0, -1, -t}, {0, 1, -t}, {t, 0, -1}, {t, 0, 1}, {-t, 0, -1}, {-t, 0, 1}};
-  std::vector<Eigen::Vector3i> f = {{0, 11, 5}, {0, 5, 1}, {0, 1, 7}, {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
-                                    {11, 10, 2}, {10, 7, 6}, {7, 1, 8}, {3, 9, 4}, {3, 4, 2}, {3, 2, 6}, {3, 6, 8},
-                                    {3, 8, 9}, {4, 9, 5}, {2, 4, 11}, {6, 2, 10}, {8, 6, 7}, {9, 8, 1}};
+  std::vector<Eigen::Vector3f> v = {{-1, t, 0},  {1, t, 0},  {-1, -t, 0}, {1, -t, 0}, {0, -1, t},  {0, 1, t},
+                                    {0, -1, -t}, {0, 1, -t}, {t, 0, -1},  {t, 0, 1},  {-t, 0, -1}, {-t, 0, 1}};
+  std::vector<Eigen::Vector3i> f = {{0, 11, 5},  {0, 5, 1},  {0, 1, 7},  {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
+                                    {11, 10, 2}, {10, 7, 6}, {7, 1, 8},  {3, 9, 4},  {3, 4, 2},   {3, 2, 6}, {3, 6, 8},
+                                    {3, 8, 9},   {4, 9, 5},  {2, 4, 11}, {6, 2, 10}, {8, 6, 7},   {9, 8, 1}};
   for (auto& p : v) p.normalize();
   for (int level = 0; level < 2; ++level) {
     std::vector<Eigen::Vector3i> nf;
@@ -221,8 +227,8 @@ void Renderer::set_points(const MatX3& P) {
   gl::BindVertexArray(0);
 }
 
-void Renderer::draw(const Camera& cam, int width, int height, const RenderOptions& o, const std::vector<Sphere>& spheres,
-                    int x, bool clear) {
+void Renderer::draw(const Camera& cam, int width, int height, const RenderOptions& o, const std::vector<Sphere>& spheres, int x,
+                    bool clear) {
   if (clear) {
     gl::ClearColor(o.background.x(), o.background.y(), o.background.z(), 1.0f);
     gl::Clear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);

@@ -13,8 +13,8 @@ namespace facerig::ui {
 // An orbit camera around `target`; angles in degrees, distance in mm.
 struct Camera {
   Vec3 target = Vec3::Zero();
-  double yaw = 0;       // about +y; 0 looks at the face from the front (+z)
-  double pitch = 0;     // about the camera's x axis
+  double yaw = 0;    // about +y; 0 looks at the face from the front (+z)
+  double pitch = 0;  // about the camera's x axis
   double distance = 600;
   double fov_deg = 30;
   Vec3 pan = Vec3::Zero();
@@ -29,13 +29,13 @@ struct Camera {
 };
 
 struct RenderOptions {
-  Eigen::Vector3f color{0.80f, 0.66f, 0.58f};        // skin tone
+  Eigen::Vector3f color{0.80f, 0.66f, 0.58f};  // skin tone
   Eigen::Vector3f background{0.16f, 0.17f, 0.19f};
   bool flat = false;
   bool wireframe = false;
-  bool heatmap = false;     // needs set_scalar
+  bool heatmap = false;  // needs set_scalar
   float heat_max_mm = 5.0f;
-  float point_size_px = 2.0f;                        // scan points
+  float point_size_px = 2.0f;  // scan points
   Eigen::Vector3f point_color{0.20f, 0.55f, 0.95f};
 };
 
@@ -49,7 +49,7 @@ struct Sphere {
 std::filesystem::path find_shader_dir();
 
 class Renderer {
-public:
+ public:
   // Needs a current context with gl::load done. Throws facerig::Error on shader errors.
   explicit Renderer(const std::filesystem::path& shader_dir = find_shader_dir());
   ~Renderer();
@@ -66,10 +66,10 @@ public:
 
   // Draws into the viewport (x, 0, width, height) of the framebuffer; clears the whole
   // framebuffer first when clear is set.
-  void draw(const Camera& cam, int width, int height, const RenderOptions& opts,
-            const std::vector<Sphere>& spheres = {}, int x = 0, bool clear = true);
+  void draw(const Camera& cam, int width, int height, const RenderOptions& opts, const std::vector<Sphere>& spheres = {}, int x = 0,
+            bool clear = true);
 
-private:
+ private:
   unsigned program_ = 0, vao_ = 0, vbo_pos_ = 0, vbo_nrm_ = 0, vbo_scalar_ = 0, ebo_ = 0;
   unsigned sphere_vao_ = 0, sphere_vbo_ = 0, sphere_ebo_ = 0;
   unsigned points_vao_ = 0, points_vbo_ = 0;

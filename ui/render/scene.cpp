@@ -24,8 +24,12 @@ std::vector<Sphere> marker_spheres(const Layout& layout, const MarkerFrame& mark
     const auto& m = layout.markers[i];
     const Vec3 c = markers.P.row(i);
     switch (m.role) {
-      case MarkerRole::Candidate: out.push_back({c, r, group_color(layout.group_index(m.group))}); break;
-      case MarkerRole::Reference: out.push_back({c, r * 1.1, {0.97f, 0.97f, 0.97f}}); break;
+      case MarkerRole::Candidate:
+        out.push_back({c, r, group_color(layout.group_index(m.group))});
+        break;
+      case MarkerRole::Reference:
+        out.push_back({c, r * 1.1, {0.97f, 0.97f, 0.97f}});
+        break;
       case MarkerRole::Dense:
         if (with_dense) out.push_back({c, r * 0.45, {0.35f, 0.35f, 0.38f}});
         break;
@@ -51,8 +55,8 @@ Scene session_frame_scene(const Session& s, int si, int fi, const SceneOptions& 
   const std::string file = s.path("session.json").string();
   if (si < 0 || si >= static_cast<int>(s.sequences.size())) throw Error(file, "sequence", "no such sequence");
   if (fi < 0 || fi >= static_cast<int>(s.sequences[si].frames.size()))
-    throw Error(file, "frame", "frame " + std::to_string(fi) + " is out of range (" +
-                                   std::to_string(s.sequences[si].frames.size()) + " frames)");
+    throw Error(file, "frame",
+                "frame " + std::to_string(fi) + " is out of range (" + std::to_string(s.sequences[si].frames.size()) + " frames)");
   const Frame& f = s.sequences[si].frames[fi];
   const Mesh base = load_base_mesh(s);
   Scene scene;
@@ -71,7 +75,8 @@ Scene session_frame_scene(const Session& s, int si, int fi, const SceneOptions& 
     }
     if (o.trusted) {
       if (reg.trusted_scan.empty()) throw Error(file, "registered", "this frame was aligned without the scan: nothing to show as trusted");
-      scene.scalar = Eigen::Map<const Eigen::Matrix<uint8_t, Eigen::Dynamic, 1>>(reg.trusted_scan.data(), reg.trusted_scan.size()).cast<double>();
+      scene.scalar =
+          Eigen::Map<const Eigen::Matrix<uint8_t, Eigen::Dynamic, 1>>(reg.trusted_scan.data(), reg.trusted_scan.size()).cast<double>();
     }
     rigid = reg.rigid;
   } else {
@@ -104,7 +109,8 @@ Scene model_scene(const RigModel& m, const Eigen::VectorXd& d_in, const SceneOpt
       const Vec3 p = Vec3(m.base_markers.P.row(m.controls[k])) + d.segment<3>(3 * k);
       scene.spheres.push_back({p, 2.4, group_color(m.layout.group_index(m.layout.markers[m.controls[k]].group))});
     }
-    for (int r : m.layout.with_role(MarkerRole::Reference)) scene.spheres.push_back({Vec3(m.base_markers.P.row(r)), 1.5, {0.97f, 0.97f, 0.97f}});
+    for (int r : m.layout.with_role(MarkerRole::Reference))
+      scene.spheres.push_back({Vec3(m.base_markers.P.row(r)), 1.5, {0.97f, 0.97f, 0.97f}});
   }
   return scene;
 }

@@ -12,11 +12,11 @@
 namespace facerig::ui {
 
 struct Scene {
-  MatX3 V;                                 // #V by 3 mm
-  MatX3i F;                                // #F by 3
-  std::optional<Eigen::VectorXd> scalar;   // per-vertex heatmap values (mm)
-  MatX3 points;                            // scan points drawn over the mesh
-  std::vector<Sphere> spheres;             // markers and handles
+  MatX3 V;                                // #V by 3 mm
+  MatX3i F;                               // #F by 3
+  std::optional<Eigen::VectorXd> scalar;  // per-vertex heatmap values (mm)
+  MatX3 points;                           // scan points drawn over the mesh
+  std::vector<Sphere> spheres;            // markers and handles
 };
 
 // Scenes the CLI, the tests and the editor all show.
@@ -40,14 +40,12 @@ Scene mesh_scene(const Mesh& m);
 
 // Spheres for a layout's markers: candidates coloured by group, references white,
 // dense markers small and grey. radius_mm sizes the candidates.
-std::vector<Sphere> marker_spheres(const Layout& layout, const MarkerFrame& markers, double radius_mm = 2.2,
-                                   bool with_dense = true);
+std::vector<Sphere> marker_spheres(const Layout& layout, const MarkerFrame& markers, double radius_mm = 2.2, bool with_dense = true);
 
 // A colour per group index (stable, distinct).
 Eigen::Vector3f group_color(int group);
 
 // Renders the scene into an image through OSMesa. `view`: front, left, right, three-quarter.
-Image render_offscreen(const Scene& scene, int width, int height, const std::string& view,
-                       const RenderOptions& opts = {});
+Image render_offscreen(const Scene& scene, int width, int height, const std::string& view, const RenderOptions& opts = {});
 
 }  // namespace facerig::ui
