@@ -711,6 +711,53 @@ void autosave(EditorState& s) {
 
 }  // namespace
 
+namespace {
+
+// Crash recovery: a marker left by a run that did not close cleanly offers the autosave.
+void mark_running(EditorState& s, const EditorOptions& o) {
+  std::error_code ec;
+  fs::create_directories(running_marker().parent_path(), ec);
+  s.offer_recovery = o.script.empty() && fs::exists(running_marker(), ec) && fs::exists(autosave_path(), ec);
+  std::ofstream(running_marker()) << "facerig editor\n";
+}
+
+// Starts ImGui's frame; scripted input goes to ImGui first, as real input does.
+void begin_imgui_frame(const EditorState& s, bool scripted) {
+  ImGui_ImplOpenGL3_NewFrame();
+  ImGui_ImplGlfw_NewFrame();
+  if (scripted) {
+    ImGuiIO& io = ImGui::GetIO();
+    io.MousePos = ImVec2(static_cast<float>(s.input.x), static_cast<float>(s.input.y));
+    io.MouseDown[0] = s.input.left;
+  }
+  ImGui::NewFrame();
+}
+
+// The timeline plays in a loop.
+void advance_playback(EditorState& s) {
+  if (!s.playing || s.keys.size() < 2) return;
+  s.time += ImGui::GetIO().DeltaTime;
+  if (s.time > s.keys.back().time) s.time = s.keys.front().time;
+  s.d = sample_timeline(s.keys, s.time);
+  update_pose(s);
+}
+
+// The 3D view (the heat map where there is an error to show), then the panels over it.
+void render_frame(EditorState& s, Renderer& renderer, Shown& shown, const ViewGeometry& g, int fw, int fh) {
+  const std::vector<Sphere> spheres = update_viewport(s, renderer, shown);
+  const bool person = s.person.show && s.person.scan;
+  RenderOptions ro = s.render;
+  ro.heatmap = s.heatmap && (person                                 ? s.person.fit.has_value()
+                             : s.show_capture && s.capture_V.rows() ? s.capture_error.size() > 0
+                                                                    : s.model != nullptr);
+  ro.heat_max_mm = s.heat_max;
+  renderer.draw(s.camera, g.w, g.h, ro, spheres, g.x0, true);
+  gl::Viewport(0, 0, fw, fh);
+  ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
+}
+
+}  // namespace
+
 int run_editor(const EditorOptions& o) {
   EditorState s;
   s.export_path = (fs::temp_directory_path() / "facerig-pose.glb").string();
@@ -720,12 +767,7 @@ int run_editor(const EditorOptions& o) {
   Script script;
   if (!o.script.empty()) script = load_script(o.script);
   GLFWwindow* win = open_window(s, o, !(script.active() || o.max_frames));
-
-  // Crash recovery: a marker left by a run that did not close cleanly.
-  std::error_code ec;
-  fs::create_directories(running_marker().parent_path(), ec);
-  s.offer_recovery = o.script.empty() && fs::exists(running_marker(), ec) && fs::exists(autosave_path(), ec);
-  std::ofstream(running_marker()) << "facerig editor\n";
+  mark_running(s, o);
   if (!s.model) start_sample_model(s);
 
   {
@@ -751,37 +793,15 @@ int run_editor(const EditorOptions& o) {
       } else {
         read_mouse(win, s);
       }
-      ImGui_ImplOpenGL3_NewFrame();
-      ImGui_ImplGlfw_NewFrame();
-      if (!o.script.empty()) {  // scripted input goes to ImGui first, as real input does
-        ImGuiIO& io = ImGui::GetIO();
-        io.MousePos = ImVec2(static_cast<float>(s.input.x), static_cast<float>(s.input.y));
-        io.MouseDown[0] = s.input.left;
-      }
-      ImGui::NewFrame();
+      begin_imgui_frame(s, !o.script.empty());
       const bool imgui_wants = ImGui::GetIO().WantCaptureMouse;
       if (s.model) viewport_mouse(s, g, imgui_wants);
       keyboard(win, s);
-      if (s.playing && s.keys.size() >= 2) {
-        s.time += ImGui::GetIO().DeltaTime;
-        if (s.time > s.keys.back().time) s.time = s.keys.front().time;
-        s.d = sample_timeline(s.keys, s.time);
-        update_pose(s);
-      }
+      advance_playback(s);
       draw_panels(s);
       out_of_range_rings(s, g);
       ImGui::Render();
-
-      const std::vector<Sphere> spheres = update_viewport(s, renderer, shown);
-      const bool person = s.person.show && s.person.scan;
-      RenderOptions ro = s.render;
-      ro.heatmap = s.heatmap && (person                                 ? s.person.fit.has_value()
-                                 : s.show_capture && s.capture_V.rows() ? s.capture_error.size() > 0
-                                                                        : s.model != nullptr);
-      ro.heat_max_mm = s.heat_max;
-      renderer.draw(s.camera, g.w, g.h, ro, spheres, g.x0, true);
-      gl::Viewport(0, 0, fw, fh);
-      ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
+      render_frame(s, renderer, shown, g, fw, fh);
       if (!pending_shot.empty()) take_screenshot(pending_shot);
       ++frame;
       const auto now = std::chrono::steady_clock::now();
@@ -804,6 +824,7 @@ int run_editor(const EditorOptions& o) {
     }
   }
   s.job.cancel();
+  std::error_code ec;
   if (s.model) autosave(s);
   fs::remove(running_marker(), ec);  // a clean exit: nothing to recover next time
   close_window(win);

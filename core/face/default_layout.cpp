@@ -31,21 +31,19 @@ struct Placer {
   int at(const Vec3& p) const { return front_vertex(p.x(), p.y()); }
 };
 
-}  // namespace
+struct Spot {
+  const char* name;
+  const char* group;
+  Vec3 p;
+};
 
-DefaultLayout make_default_layout(const FaceModel& model, int dense) {
-  const Placer pl(model);
+// The 29 candidates, where the Action Units act. Subject's right is -x. Landmark numbers
+// are Multi-PIE's (see assets/ict-face/README).
+std::vector<Spot> candidate_spots(const Placer& pl) {
   auto mid = [&](int a, int b) -> Vec3 { return 0.5 * (pl.lm(a) + pl.lm(b)); };
   const double eye_w = (pl.lm(36) - pl.lm(39)).norm();  // ~30 mm
-
-  struct Spot {
-    const char* name;
-    const char* group;
-    Vec3 p;
-  };
-  // Subject's right is -x. Landmark numbers are Multi-PIE's (see assets/ict-face/README).
-  const Vec3 down(0, -1, 0), out_r(-1, 0, 0), out_l(1, 0, 0);
-  std::vector<Spot> cand = {
+  const Vec3 up(0, 1, 0), out_r(-1, 0, 0), out_l(1, 0, 0);
+  return {
       {"brow_inner_R", "inner_brows", pl.lm(21)},
       {"brow_inner_L", "inner_brows", pl.lm(22)},
       {"brow_outer_R", "outer_brows", pl.lm(17)},
@@ -57,9 +55,9 @@ DefaultLayout make_default_layout(const FaceModel& model, int dense) {
       {"lid_upper_L", "eyelids", mid(43, 44)},
       {"lid_lower_L", "eyelids", mid(46, 47)},
       {"cheek_R", "cheeks", Vec3(pl.lm(36).x(), pl.lm(31).y(), 0) + 0.15 * eye_w * out_r},
-      {"cheek_low_R", "cheeks", pl.lm(48) + 0.45 * eye_w * out_r + 0.3 * eye_w * -down},
+      {"cheek_low_R", "cheeks", pl.lm(48) + 0.45 * eye_w * out_r + 0.3 * eye_w * up},
       {"cheek_L", "cheeks", Vec3(pl.lm(45).x(), pl.lm(35).y(), 0) + 0.15 * eye_w * out_l},
-      {"cheek_low_L", "cheeks", pl.lm(54) + 0.45 * eye_w * out_l + 0.3 * eye_w * -down},
+      {"cheek_low_L", "cheeks", pl.lm(54) + 0.45 * eye_w * out_l + 0.3 * eye_w * up},
       {"nose_wing_R", "nose_wings", pl.lm(31)},
       {"nose_wing_L", "nose_wings", pl.lm(35)},
       {"lip_corner_R", "lip_corners", pl.lm(48)},
@@ -76,37 +74,35 @@ DefaultLayout make_default_layout(const FaceModel& model, int dense) {
       {"chin_L", "jaw_chin", pl.lm(9)},
       {"jaw_L", "jaw_chin", pl.lm(11)},
   };
-  const std::vector<std::pair<const char*, std::vector<std::string>>> groups = {
-      {"inner_brows", {"AU1", "AU4"}},         {"outer_brows", {"AU2", "AU4"}},         {"eyelids", {"AU5", "AU7", "AU43", "AU45"}},
-      {"cheeks", {"AU6", "AU13", "AU33"}},     {"nose_wings", {"AU9", "AU38"}},         {"lip_corners", {"AU12", "AU15", "AU20"}},
-      {"upper_lip", {"AU10", "AU18", "AU22"}}, {"lower_lip", {"AU16", "AU18", "AU25"}}, {"jaw_chin", {"AU17", "AU26", "AU27"}},
-  };
-  // Cheekbone below each eye and the nose tip (the paper's reference markers).
-  std::vector<Spot> refs = {
+}
+
+// Cheekbone below each eye and the nose tip (the paper's reference markers).
+std::vector<Spot> reference_spots(const Placer& pl) {
+  auto mid = [&](int a, int b) -> Vec3 { return 0.5 * (pl.lm(a) + pl.lm(b)); };
+  const double eye_w = (pl.lm(36) - pl.lm(39)).norm();
+  const Vec3 down(0, -1, 0);
+  return {
       {"ref_cheekbone_R", "", mid(40, 41) + 0.4 * eye_w * down},
       {"ref_cheekbone_L", "", mid(46, 47) + 0.4 * eye_w * down},
       {"ref_nose_tip", "", pl.lm(30)},
   };
+}
 
-  DefaultLayout out;
-  std::vector<int> verts;
-  for (const auto& [gname, aus] : groups) out.layout.groups.push_back({gname, {}, aus});
-  for (const auto& s : cand) {
-    const int g = out.layout.group_index(s.group);
-    out.layout.groups[g].markers.push_back(static_cast<int>(out.layout.markers.size()));
-    out.layout.markers.push_back({s.name, MarkerRole::Candidate, s.group});
-    // Landmarks are vertices already; in-between spots are projected onto the front.
-    verts.push_back(pl.at(s.p));
-  }
-  for (const auto& s : refs) {
-    out.layout.markers.push_back({s.name, MarkerRole::Reference, ""});
-    verts.push_back(pl.at(s.p));
-  }
+// The groups and the Action Units each serves.
+const std::vector<std::pair<const char*, std::vector<std::string>>>& au_groups() {
+  static const std::vector<std::pair<const char*, std::vector<std::string>>> groups = {
+      {"inner_brows", {"AU1", "AU4"}},         {"outer_brows", {"AU2", "AU4"}},         {"eyelids", {"AU5", "AU7", "AU43", "AU45"}},
+      {"cheeks", {"AU6", "AU13", "AU33"}},     {"nose_wings", {"AU9", "AU38"}},         {"lip_corners", {"AU12", "AU15", "AU20"}},
+      {"upper_lip", {"AU10", "AU18", "AU22"}}, {"lower_lip", {"AU16", "AU18", "AU25"}}, {"jaw_chin", {"AU17", "AU26", "AU27"}},
+  };
+  return groups;
+}
 
-  // Dense markers: farthest-point sampling over the front of the narrow face area,
-  // seeded at the nose tip, which spreads them evenly and deterministically.
-  // The face proper: from just below the chin to a hand's width above the brows, between
-  // the ends of the jaw line (no scalp, no ears).
+// Dense markers: farthest-point sampling over the front of the narrow face area, seeded
+// at the nose tip, which spreads them evenly and deterministically. The face proper: from
+// just below the chin to a hand's width above the brows, between the ends of the jaw line
+// (no scalp, no ears).
+std::vector<int> dense_vertices(const FaceModel& model, const Placer& pl, int dense) {
   const double top = std::max(pl.lm(19).y(), pl.lm(24).y()) + 40, bottom = pl.lm(8).y() - 5;
   const double half_width = 0.5 * (pl.lm(16).x() - pl.lm(0).x());
   std::vector<int> pool;
@@ -115,6 +111,7 @@ DefaultLayout make_default_layout(const FaceModel& model, int dense) {
     if (pl.N(v, 2) > 0.2 && p.y() < top && p.y() > bottom && std::abs(p.x()) < half_width) pool.push_back(v);
   }
   std::vector<double> dist(pool.size(), std::numeric_limits<double>::infinity());
+  std::vector<int> out;
   int current = model.landmarks[30];
   for (int k = 0; k < dense; ++k) {
     const Vec3 c = model.head.V.row(current);
@@ -124,10 +121,35 @@ DefaultLayout make_default_layout(const FaceModel& model, int dense) {
       if (dist[i] > dist[far]) far = i;
     }
     current = pool[far];
+    out.push_back(current);
+  }
+  return out;
+}
+
+}  // namespace
+
+DefaultLayout make_default_layout(const FaceModel& model, int dense) {
+  const Placer pl(model);
+  DefaultLayout out;
+  std::vector<int> verts;
+  for (const auto& [gname, aus] : au_groups()) out.layout.groups.push_back({gname, {}, aus});
+  for (const auto& s : candidate_spots(pl)) {
+    const int g = out.layout.group_index(s.group);
+    out.layout.groups[g].markers.push_back(static_cast<int>(out.layout.markers.size()));
+    out.layout.markers.push_back({s.name, MarkerRole::Candidate, s.group});
+    // Landmarks are vertices already; in-between spots are projected onto the front.
+    verts.push_back(pl.at(s.p));
+  }
+  for (const auto& s : reference_spots(pl)) {
+    out.layout.markers.push_back({s.name, MarkerRole::Reference, ""});
+    verts.push_back(pl.at(s.p));
+  }
+  const std::vector<int> dv = dense_vertices(model, pl, dense);
+  for (size_t k = 0; k < dv.size(); ++k) {
     char name[32];
-    std::snprintf(name, sizeof name, "dense_%03d", k);
+    std::snprintf(name, sizeof name, "dense_%03zu", k);
     out.layout.markers.push_back({name, MarkerRole::Dense, ""});
-    verts.push_back(current);
+    verts.push_back(dv[k]);
   }
   out.markers = MarkerFrame::unseen(static_cast<int>(verts.size()));
   for (size_t i = 0; i < verts.size(); ++i) {

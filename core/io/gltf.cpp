@@ -245,11 +245,9 @@ bool mesh_world_matrix(const tinygltf::Model& m, Eigen::Matrix4d& world, std::st
   return false;
 }
 
-}  // namespace
-
-Mesh read_gltf(const std::filesystem::path& path) {
+// Parses the file with tinygltf, buffer URIs confined to the file's folder.
+tinygltf::Model load_model(const std::filesystem::path& path, const std::string& data) {
   const std::string file = path.string();
-  const std::string data = read_text_file(path);
   const bool binary = data.size() >= 4 && data.compare(0, 4, "glTF") == 0;
   if (mesh_format_from_path(path) == MeshFormat::Glb && !binary) throw Error(file, "header", "not a GLB file (missing 'glTF' magic)");
   if (binary) check_glb_header(data, file);
@@ -273,113 +271,130 @@ Mesh read_gltf(const std::filesystem::path& path) {
     while (!err.empty() && (err.back() == '\n' || err.back() == ' ')) err.pop_back();
     throw Error(file, "", "invalid glTF: " + (err.empty() ? std::string("unreadable") : err));
   }
-  if (model.meshes.empty()) throw Error(file, "meshes", "the file holds no mesh");
-  const auto& gm = model.meshes[0];
-  Mesh mesh;
+  return model;
+}
+
+// The primitives of mesh 0, concatenated: flat arrays, as read.
+struct Gathered {
   std::vector<double> V, N;
   std::vector<int> F;
-  std::vector<std::vector<double>> T;
-  bool normals = true;
+  std::vector<std::vector<double>> T;  // per morph target, like V
+  bool normals = true;                 // every primitive had NORMAL
   size_t ntargets = 0;
-  for (size_t pi = 0; pi < gm.primitives.size(); ++pi) {
-    const auto& prim = gm.primitives[pi];
-    const std::string where = "meshes[0].primitives[" + std::to_string(pi) + "]";
-    if (prim.mode != TINYGLTF_MODE_TRIANGLES && prim.mode != TINYGLTF_MODE_POINTS && prim.mode != -1) continue;
-    auto pos_it = prim.attributes.find("POSITION");
-    if (pos_it == prim.attributes.end()) throw Error(file, where, "no POSITION attribute");
-    const size_t offset = V.size() / 3;
-    const auto p = read_accessor(model, pos_it->second, 3, file, where + ".POSITION");
-    V.insert(V.end(), p.begin(), p.end());
-    auto n_it = prim.attributes.find("NORMAL");
-    if (n_it != prim.attributes.end() && normals) {
-      const auto n = read_accessor(model, n_it->second, 3, file, where + ".NORMAL");
-      if (n.size() != p.size()) throw Error(file, where + ".NORMAL", "count differs from POSITION");
-      N.insert(N.end(), n.begin(), n.end());
-    } else {
-      normals = false;
-    }
-    if (prim.mode != TINYGLTF_MODE_POINTS) {
-      if (prim.indices >= 0) {
-        const auto idx = read_accessor(model, prim.indices, 1, file, where + ".indices");
-        if (idx.size() % 3) throw Error(file, where + ".indices", "count is not a multiple of 3");
-        // Checked before any cast: an index past the vertices (or past int) is refused.
-        for (double i : idx)
-          if (!(i >= 0) || i >= static_cast<double>(p.size() / 3)) {
-            char buf[48];
-            std::snprintf(buf, sizeof buf, "%.0f", i);  // as stored: also NaN or past int
-            throw Error(file, where + ".indices",
-                        std::string("index ") + buf + " out of range (" + std::to_string(p.size() / 3) + " vertices)");
-          }
-        for (double i : idx) F.push_back(static_cast<int>(i) + static_cast<int>(offset));
-      } else {
-        for (size_t i = 0; i < p.size() / 3; ++i) F.push_back(static_cast<int>(offset + i));
-      }
-    }
-    if (pi == 0) {
-      ntargets = prim.targets.size();
-      T.assign(ntargets, {});
-    } else if (prim.targets.size() != ntargets) {
-      throw Error(file, where + ".targets", "primitives disagree on the number of morph targets");
-    }
-    for (size_t t = 0; t < ntargets; ++t) {
-      auto it = prim.targets[t].find("POSITION");
-      std::vector<double> d = it == prim.targets[t].end()
-                                  ? std::vector<double>(p.size(), 0.0)
-                                  : read_accessor(model, it->second, 3, file, where + ".targets[" + std::to_string(t) + "]");
-      if (d.size() != p.size()) throw Error(file, where + ".targets[" + std::to_string(t) + "]", "count differs from POSITION");
-      T[t].insert(T[t].end(), d.begin(), d.end());
-    }
+};
+
+// Appends the triangles of a primitive whose `nverts` vertices start at `offset`.
+void append_indices(const tinygltf::Model& model, const tinygltf::Primitive& prim, size_t offset, size_t nverts, const std::string& file,
+                    const std::string& where, std::vector<int>& F) {
+  if (prim.indices < 0) {
+    for (size_t i = 0; i < nverts; ++i) F.push_back(static_cast<int>(offset + i));
+    return;
   }
-  if (V.empty()) throw Error(file, "meshes[0]", "no triangle or point primitive with vertices");
-  mesh.V = Eigen::Map<const MatX3>(V.data(), V.size() / 3, 3);
-  mesh.F = Eigen::Map<const MatX3i>(F.data(), F.size() / 3, 3);
-  if (normals && N.size() == V.size()) mesh.N = Eigen::Map<const MatX3>(N.data(), N.size() / 3, 3);
-  const auto names = target_names(gm);
-  for (size_t t = 0; t < ntargets; ++t)
-    mesh.targets.push_back(
-        {t < names.size() ? names[t] : "target" + std::to_string(t), Eigen::Map<const MatX3>(T[t].data(), V.size() / 3, 3)});
-  // Positions in the scene, as a viewer shows them: the node's world transform applied
-  // (normals by its inverse transpose, morph offsets by its linear part), and said.
+  const auto idx = read_accessor(model, prim.indices, 1, file, where + ".indices");
+  if (idx.size() % 3) throw Error(file, where + ".indices", "count is not a multiple of 3");
+  // Checked before any cast: an index past the vertices (or past int) is refused.
+  for (double i : idx)
+    if (!(i >= 0) || i >= static_cast<double>(nverts)) {
+      char buf[48];
+      std::snprintf(buf, sizeof buf, "%.0f", i);  // as stored: also NaN or past int
+      throw Error(file, where + ".indices", std::string("index ") + buf + " out of range (" + std::to_string(nverts) + " vertices)");
+    }
+  for (double i : idx) F.push_back(static_cast<int>(i) + static_cast<int>(offset));
+}
+
+void append_primitive(const tinygltf::Model& model, size_t pi, const std::string& file, Gathered& g) {
+  const auto& prim = model.meshes[0].primitives[pi];
+  const std::string where = "meshes[0].primitives[" + std::to_string(pi) + "]";
+  if (prim.mode != TINYGLTF_MODE_TRIANGLES && prim.mode != TINYGLTF_MODE_POINTS && prim.mode != -1) return;
+  auto pos_it = prim.attributes.find("POSITION");
+  if (pos_it == prim.attributes.end()) throw Error(file, where, "no POSITION attribute");
+  const size_t offset = g.V.size() / 3;
+  const auto p = read_accessor(model, pos_it->second, 3, file, where + ".POSITION");
+  g.V.insert(g.V.end(), p.begin(), p.end());
+  auto n_it = prim.attributes.find("NORMAL");
+  if (n_it != prim.attributes.end() && g.normals) {
+    const auto n = read_accessor(model, n_it->second, 3, file, where + ".NORMAL");
+    if (n.size() != p.size()) throw Error(file, where + ".NORMAL", "count differs from POSITION");
+    g.N.insert(g.N.end(), n.begin(), n.end());
+  } else {
+    g.normals = false;
+  }
+  if (prim.mode != TINYGLTF_MODE_POINTS) append_indices(model, prim, offset, p.size() / 3, file, where, g.F);
+  if (pi == 0) {
+    g.ntargets = prim.targets.size();
+    g.T.assign(g.ntargets, {});
+  } else if (prim.targets.size() != g.ntargets) {
+    throw Error(file, where + ".targets", "primitives disagree on the number of morph targets");
+  }
+  for (size_t t = 0; t < g.ntargets; ++t) {
+    const std::string twhere = where + ".targets[" + std::to_string(t) + "]";
+    auto it = prim.targets[t].find("POSITION");
+    std::vector<double> d =
+        it == prim.targets[t].end() ? std::vector<double>(p.size(), 0.0) : read_accessor(model, it->second, 3, file, twhere);
+    if (d.size() != p.size()) throw Error(file, twhere, "count differs from POSITION");
+    g.T[t].insert(g.T[t].end(), d.begin(), d.end());
+  }
+}
+
+// Positions in the scene, as a viewer shows them: the node's world transform applied
+// (normals by its inverse transpose, morph offsets by its linear part), and said.
+void apply_node_transform(const tinygltf::Model& model, const std::string& file, Mesh& mesh) {
   Eigen::Matrix4d W;
   std::string node;
   if (!mesh_world_matrix(model, W, node)) {
     mesh.notes.push_back("no node instantiates the mesh: positions as stored");
-  } else if (!W.isIdentity(1e-12)) {
-    const Eigen::Matrix3d L = W.topLeftCorner<3, 3>();
-    if (!L.allFinite() || std::abs(L.determinant()) < 1e-300)
-      throw Error(file, "nodes", "the mesh's node transform is singular or not finite");
-    const Eigen::Vector3d t = W.topRightCorner<3, 1>();
-    mesh.V = (mesh.V * L.transpose()).rowwise() + t.transpose();
-    if (mesh.N.rows()) {
-      mesh.N = mesh.N * L.inverse();  // rows: n' = L^-T n
-      mesh.N.rowwise().normalize();
-    }
-    for (auto& tg : mesh.targets) tg.delta = tg.delta * L.transpose();
-    if (L.determinant() < 0) mesh.F.col(1).swap(mesh.F.col(2));  // a mirror keeps the faces facing out
-    char buf[200];
-    const Eigen::Vector3d sc(L.col(0).norm(), L.col(1).norm(), L.col(2).norm());
-    std::snprintf(buf, sizeof buf, "node '%s' transform applied (scale %.4g x %.4g x %.4g, translation %.4g %.4g %.4g)", node.c_str(),
-                  sc[0], sc[1], sc[2], t[0], t[1], t[2]);
-    mesh.notes.push_back(buf);
+    return;
   }
+  if (W.isIdentity(1e-12)) return;
+  const Eigen::Matrix3d L = W.topLeftCorner<3, 3>();
+  if (!L.allFinite() || std::abs(L.determinant()) < 1e-300)
+    throw Error(file, "nodes", "the mesh's node transform is singular or not finite");
+  const Eigen::Vector3d t = W.topRightCorner<3, 1>();
+  mesh.V = (mesh.V * L.transpose()).rowwise() + t.transpose();
+  if (mesh.N.rows()) {
+    mesh.N = mesh.N * L.inverse();  // rows: n' = L^-T n
+    mesh.N.rowwise().normalize();
+  }
+  for (auto& tg : mesh.targets) tg.delta = tg.delta * L.transpose();
+  if (L.determinant() < 0) mesh.F.col(1).swap(mesh.F.col(2));  // a mirror keeps the faces facing out
+  char buf[200];
+  const Eigen::Vector3d sc(L.col(0).norm(), L.col(1).norm(), L.col(2).norm());
+  std::snprintf(buf, sizeof buf, "node '%s' transform applied (scale %.4g x %.4g x %.4g, translation %.4g %.4g %.4g)", node.c_str(), sc[0],
+                sc[1], sc[2], t[0], t[1], t[2]);
+  mesh.notes.push_back(buf);
+}
+
+}  // namespace
+
+Mesh read_gltf(const std::filesystem::path& path) {
+  const std::string file = path.string();
+  const tinygltf::Model model = load_model(path, read_text_file(path));
+  if (model.meshes.empty()) throw Error(file, "meshes", "the file holds no mesh");
+  Gathered g;
+  for (size_t pi = 0; pi < model.meshes[0].primitives.size(); ++pi) append_primitive(model, pi, file, g);
+  if (g.V.empty()) throw Error(file, "meshes[0]", "no triangle or point primitive with vertices");
+  Mesh mesh;
+  const Eigen::Index nv = static_cast<Eigen::Index>(g.V.size() / 3);
+  mesh.V = Eigen::Map<const MatX3>(g.V.data(), nv, 3);
+  mesh.F = Eigen::Map<const MatX3i>(g.F.data(), g.F.size() / 3, 3);
+  if (g.normals && g.N.size() == g.V.size()) mesh.N = Eigen::Map<const MatX3>(g.N.data(), nv, 3);
+  const auto names = target_names(model.meshes[0]);
+  for (size_t t = 0; t < g.ntargets; ++t)
+    mesh.targets.push_back({t < names.size() ? names[t] : "target" + std::to_string(t), Eigen::Map<const MatX3>(g.T[t].data(), nv, 3)});
+  apply_node_transform(model, file, mesh);
   validate_mesh(mesh, path);
   return mesh;
 }
 
-void write_glb(const std::filesystem::path& path, const Mesh& mesh, const MeshWriteOptions& opts) {
-  tinygltf::Model model;
-  model.asset.version = "2.0";
-  model.asset.generator = "facerig";
-  model.asset.copyright = opts.copyright;
-  if (!opts.asset_extras.empty()) {
-    tinygltf::Value::Object ex;
-    for (const auto& [k, v] : opts.asset_extras) ex[k] = tinygltf::Value(v);
-    model.asset.extras = tinygltf::Value(ex);
-  }
-  model.buffers.emplace_back();
-  auto& buf = model.buffers[0].data;
+namespace {
 
-  auto add_view = [&](const void* data, size_t bytes, int target) {
+// Appends buffer views and accessors to one buffer, 4-byte aligned.
+class GlbBuilder {
+ public:
+  explicit GlbBuilder(tinygltf::Model& m) : m_(m) { m_.buffers.emplace_back(); }
+
+  int add_view(const void* data, size_t bytes, int target) {
+    auto& buf = m_.buffers[0].data;
     while (buf.size() % 4) buf.push_back(0);
     tinygltf::BufferView v;
     v.buffer = 0;
@@ -388,10 +403,17 @@ void write_glb(const std::filesystem::path& path, const Mesh& mesh, const MeshWr
     if (target) v.target = target;
     const auto* p = static_cast<const unsigned char*>(data);
     buf.insert(buf.end(), p, p + bytes);
-    model.bufferViews.push_back(v);
-    return static_cast<int>(model.bufferViews.size() - 1);
-  };
-  auto add_vec3 = [&](const MatX3& M, bool minmax, int target) {
+    m_.bufferViews.push_back(v);
+    return static_cast<int>(m_.bufferViews.size() - 1);
+  }
+
+  int add_accessor(tinygltf::Accessor a) {
+    m_.accessors.push_back(std::move(a));
+    return static_cast<int>(m_.accessors.size() - 1);
+  }
+
+  // float VEC3 rows; min and max where glTF requires them (positions, morph targets).
+  int add_vec3(const MatX3& M, bool minmax, int target) {
     std::vector<float> f(M.size());
     for (Eigen::Index i = 0; i < M.rows(); ++i)
       for (int c = 0; c < 3; ++c) f[i * 3 + c] = static_cast<float>(M(i, c));
@@ -409,43 +431,64 @@ void write_glb(const std::filesystem::path& path, const Mesh& mesh, const MeshWr
         a.maxValues[i % 3] = std::max<double>(a.maxValues[i % 3], f[i]);
       }
     }
-    model.accessors.push_back(a);
-    return static_cast<int>(model.accessors.size() - 1);
-  };
-
-  tinygltf::Primitive prim;
-  prim.mode = mesh.is_point_cloud() ? TINYGLTF_MODE_POINTS : TINYGLTF_MODE_TRIANGLES;
-  prim.attributes["POSITION"] = add_vec3(mesh.V, true, TINYGLTF_TARGET_ARRAY_BUFFER);
-  const bool normals = opts.write_normals && (mesh.N.rows() == mesh.V.rows() || !mesh.is_point_cloud());
-  if (normals) {
-    MatX3 N = mesh.N.rows() == mesh.V.rows() ? mesh.N : vertex_normals(mesh.V, mesh.F);
-    for (Eigen::Index i = 0; i < N.rows(); ++i) {  // glTF requires unit normals everywhere
-      const double len = N.row(i).norm();
-      if (len > 1e-12)
-        N.row(i) /= len;
-      else
-        N.row(i) << 0, 0, 1;
-    }
-    prim.attributes["NORMAL"] = add_vec3(N, false, TINYGLTF_TARGET_ARRAY_BUFFER);
+    return add_accessor(a);
   }
-  if (!mesh.is_point_cloud()) {
-    std::vector<uint32_t> idx(mesh.F.size());
-    for (Eigen::Index f = 0; f < mesh.F.rows(); ++f)
-      for (int c = 0; c < 3; ++c) idx[f * 3 + c] = static_cast<uint32_t>(mesh.F(f, c));
+
+  int add_indices(const MatX3i& F) {
+    std::vector<uint32_t> idx(F.size());
+    for (Eigen::Index f = 0; f < F.rows(); ++f)
+      for (int c = 0; c < 3; ++c) idx[f * 3 + c] = static_cast<uint32_t>(F(f, c));
     tinygltf::Accessor a;
     a.bufferView = add_view(idx.data(), idx.size() * 4, TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER);
     a.componentType = TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT;
     a.count = idx.size();
     a.type = TINYGLTF_TYPE_SCALAR;
-    model.accessors.push_back(a);
-    prim.indices = static_cast<int>(model.accessors.size() - 1);
+    return add_accessor(a);
   }
+
+  int add_floats(const std::vector<float>& v, bool minmax) {
+    tinygltf::Accessor a;
+    a.bufferView = add_view(v.data(), v.size() * 4, 0);
+    a.componentType = TINYGLTF_COMPONENT_TYPE_FLOAT;
+    a.count = v.size();
+    a.type = TINYGLTF_TYPE_SCALAR;
+    if (minmax && !v.empty()) {
+      a.minValues = {*std::min_element(v.begin(), v.end())};
+      a.maxValues = {*std::max_element(v.begin(), v.end())};
+    }
+    return add_accessor(a);
+  }
+
+ private:
+  tinygltf::Model& m_;
+};
+
+// Normals as glTF requires them: unit length everywhere (a degenerate one points +z).
+MatX3 unit_normals(const Mesh& mesh) {
+  MatX3 N = mesh.N.rows() == mesh.V.rows() ? mesh.N : vertex_normals(mesh.V, mesh.F);
+  for (Eigen::Index i = 0; i < N.rows(); ++i) {
+    const double len = N.row(i).norm();
+    if (len > 1e-12)
+      N.row(i) /= len;
+    else
+      N.row(i) << 0, 0, 1;
+  }
+  return N;
+}
+
+tinygltf::Mesh make_mesh(GlbBuilder& b, const Mesh& mesh, const MeshWriteOptions& opts) {
+  tinygltf::Primitive prim;
+  prim.mode = mesh.is_point_cloud() ? TINYGLTF_MODE_POINTS : TINYGLTF_MODE_TRIANGLES;
+  prim.attributes["POSITION"] = b.add_vec3(mesh.V, true, TINYGLTF_TARGET_ARRAY_BUFFER);
+  if (opts.write_normals && (mesh.N.rows() == mesh.V.rows() || !mesh.is_point_cloud()))
+    prim.attributes["NORMAL"] = b.add_vec3(unit_normals(mesh), false, TINYGLTF_TARGET_ARRAY_BUFFER);
+  if (!mesh.is_point_cloud()) prim.indices = b.add_indices(mesh.F);
   tinygltf::Mesh gm;
   gm.name = "face";
   if (!mesh.targets.empty()) {
     tinygltf::Value::Array names;
     for (const auto& t : mesh.targets) {
-      prim.targets.push_back({{"POSITION", add_vec3(t.delta, true, TINYGLTF_TARGET_ARRAY_BUFFER)}});
+      prim.targets.push_back({{"POSITION", b.add_vec3(t.delta, true, TINYGLTF_TARGET_ARRAY_BUFFER)}});
       names.emplace_back(t.name);
       gm.weights.push_back(0.0);
     }
@@ -454,42 +497,48 @@ void write_glb(const std::filesystem::path& path, const Mesh& mesh, const MeshWr
     gm.extras = tinygltf::Value(extras);
   }
   gm.primitives.push_back(prim);
-  model.meshes.push_back(gm);
+  return gm;
+}
+
+// The morph weights of node 0 over time, one LINEAR sampler.
+tinygltf::Animation make_animation(GlbBuilder& b, const MorphAnimation& an) {
+  tinygltf::AnimationSampler sampler;
+  sampler.input = b.add_floats(an.times, true);
+  sampler.output = b.add_floats(an.weights, false);
+  sampler.interpolation = "LINEAR";
+  tinygltf::AnimationChannel ch;
+  ch.sampler = 0;
+  ch.target_node = 0;
+  ch.target_path = "weights";
+  tinygltf::Animation anim;
+  anim.name = "timeline";
+  anim.samplers.push_back(sampler);
+  anim.channels.push_back(ch);
+  return anim;
+}
+
+}  // namespace
+
+void write_glb(const std::filesystem::path& path, const Mesh& mesh, const MeshWriteOptions& opts) {
+  tinygltf::Model model;
+  model.asset.version = "2.0";
+  model.asset.generator = "facerig";
+  model.asset.copyright = opts.copyright;
+  if (!opts.asset_extras.empty()) {
+    tinygltf::Value::Object ex;
+    for (const auto& [k, v] : opts.asset_extras) ex[k] = tinygltf::Value(v);
+    model.asset.extras = tinygltf::Value(ex);
+  }
+  GlbBuilder builder(model);
+  model.meshes.push_back(make_mesh(builder, mesh, opts));
   tinygltf::Node node;
   node.mesh = 0;
   node.name = "face";
   model.nodes.push_back(node);
   if (opts.animation && !mesh.targets.empty() && !opts.animation->times.empty()) {
-    const MorphAnimation& an = *opts.animation;
-    if (an.weights.size() != an.times.size() * mesh.targets.size())
+    if (opts.animation->weights.size() != opts.animation->times.size() * mesh.targets.size())
       throw Error(path.string(), "animation", "weights must be times x targets");
-    tinygltf::Accessor in;
-    in.bufferView = add_view(an.times.data(), an.times.size() * 4, 0);
-    in.componentType = TINYGLTF_COMPONENT_TYPE_FLOAT;
-    in.count = an.times.size();
-    in.type = TINYGLTF_TYPE_SCALAR;
-    in.minValues = {*std::min_element(an.times.begin(), an.times.end())};
-    in.maxValues = {*std::max_element(an.times.begin(), an.times.end())};
-    model.accessors.push_back(in);
-    tinygltf::Accessor out;
-    out.bufferView = add_view(an.weights.data(), an.weights.size() * 4, 0);
-    out.componentType = TINYGLTF_COMPONENT_TYPE_FLOAT;
-    out.count = an.weights.size();
-    out.type = TINYGLTF_TYPE_SCALAR;
-    model.accessors.push_back(out);
-    tinygltf::Animation anim;
-    anim.name = "timeline";
-    tinygltf::AnimationSampler sampler;
-    sampler.input = static_cast<int>(model.accessors.size() - 2);
-    sampler.output = static_cast<int>(model.accessors.size() - 1);
-    sampler.interpolation = "LINEAR";
-    anim.samplers.push_back(sampler);
-    tinygltf::AnimationChannel ch;
-    ch.sampler = 0;
-    ch.target_node = 0;
-    ch.target_path = "weights";
-    anim.channels.push_back(ch);
-    model.animations.push_back(anim);
+    model.animations.push_back(make_animation(builder, *opts.animation));
   }
   tinygltf::Scene scene;
   scene.nodes = {0};

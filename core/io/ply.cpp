@@ -177,33 +177,74 @@ int find_prop(const Element& e, std::initializer_list<const char*> names) {
   return -1;
 }
 
-}  // namespace
-
-Mesh read_ply(const std::filesystem::path& path) {
-  const std::string file = path.string();
-  const std::string data = read_text_file(path);
-  if (data.size() < 3 || data.compare(0, 3, "ply") != 0) throw Error(file, "header", "not a PLY file (missing 'ply' magic)");
-
-  // ---- header
-  size_t pos = 0;
-  auto next_line = [&](std::string& line) {
-    if (pos >= data.size()) return false;
-    size_t end = data.find('\n', pos);
-    if (end == std::string::npos) end = data.size();
-    line = data.substr(pos, end - pos);
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    pos = std::min(end + 1, data.size() + 1);
-    return true;
-  };
-  std::string line;
-  next_line(line);
+struct Header {
   Encoding enc = Encoding::Ascii;
-  bool have_format = false, have_end = false;
   std::vector<Element> elements;
-  std::vector<std::string> mesh_notes;
-  int line_no = 1;
-  while (next_line(line)) {
-    ++line_no;
+  std::vector<std::string> notes;  // lines skipped, for Mesh::notes
+  size_t body_start = 0;           // byte offset of the first body byte
+};
+
+// Splits the file into lines, one at a time, from a byte offset; drops a trailing '\r'.
+class LineCursor {
+ public:
+  explicit LineCursor(const std::string& data) : d_(data) {}
+  bool next(std::string& line) {
+    if (pos_ >= d_.size()) return false;
+    size_t end = d_.find('\n', pos_);
+    if (end == std::string::npos) end = d_.size();
+    line = d_.substr(pos_, end - pos_);
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    pos_ = std::min(end + 1, d_.size());
+    return true;
+  }
+  size_t pos() const { return pos_; }
+
+ private:
+  const std::string& d_;
+  size_t pos_ = 0;
+};
+
+Encoding parse_format(std::istringstream& ls, const std::string& file, const std::string& where) {
+  std::string f, ver;
+  ls >> f >> ver;
+  Encoding enc;
+  if (f == "ascii")
+    enc = Encoding::Ascii;
+  else if (f == "binary_little_endian")
+    enc = Encoding::LittleEndian;
+  else if (f == "binary_big_endian")
+    enc = Encoding::BigEndian;
+  else
+    throw Error(file, where, "unknown PLY format '" + f + "'");
+  if (ver != "1.0") throw Error(file, where, "unsupported PLY version '" + ver + "' (1.0 is known)");
+  return enc;
+}
+
+Property parse_property(std::istringstream& ls, const std::string& line, const std::string& file, const std::string& where) {
+  Property p;
+  std::string t;
+  ls >> t;
+  if (t == "list") {
+    std::string ct, it;
+    ls >> ct >> it >> p.name;
+    if (!parse_type(ct, p.count_type) || !parse_type(it, p.type)) throw Error(file, where, "unknown list type in '" + line + "'");
+    p.is_list = true;
+  } else {
+    if (!parse_type(t, p.type)) throw Error(file, where, "unknown property type '" + t + "'");
+    ls >> p.name;
+  }
+  if (p.name.empty()) throw Error(file, where, "property without a name");
+  return p;
+}
+
+Header parse_header(const std::string& data, const std::string& file) {
+  if (data.size() < 3 || data.compare(0, 3, "ply") != 0) throw Error(file, "header", "not a PLY file (missing 'ply' magic)");
+  Header h;
+  LineCursor lines(data);
+  std::string line;
+  lines.next(line);
+  bool have_format = false, have_end = false;
+  for (int line_no = 2; lines.next(line); ++line_no) {
     const std::string where = "header line " + std::to_string(line_no);
     std::istringstream ls(line);
     std::string kw;
@@ -214,17 +255,7 @@ Mesh read_ply(const std::filesystem::path& path) {
       break;
     }
     if (kw == "format") {
-      std::string f, ver;
-      ls >> f >> ver;
-      if (f == "ascii")
-        enc = Encoding::Ascii;
-      else if (f == "binary_little_endian")
-        enc = Encoding::LittleEndian;
-      else if (f == "binary_big_endian")
-        enc = Encoding::BigEndian;
-      else
-        throw Error(file, where, "unknown PLY format '" + f + "'");
-      if (ver != "1.0") throw Error(file, where, "unsupported PLY version '" + ver + "' (1.0 is known)");
+      h.enc = parse_format(ls, file, where);
       have_format = true;
     } else if (kw == "element") {
       Element e;
@@ -232,119 +263,123 @@ Mesh read_ply(const std::filesystem::path& path) {
       ls >> e.name >> count;
       if (e.name.empty() || count < 0 || ls.fail()) throw Error(file, where, "malformed element line '" + line + "'");
       e.count = static_cast<size_t>(count);
-      elements.push_back(std::move(e));
+      h.elements.push_back(std::move(e));
     } else if (kw == "property") {
-      if (elements.empty()) throw Error(file, where, "property before any element");
-      Property p;
-      std::string t;
-      ls >> t;
-      if (t == "list") {
-        std::string ct, it;
-        ls >> ct >> it >> p.name;
-        if (!parse_type(ct, p.count_type) || !parse_type(it, p.type)) throw Error(file, where, "unknown list type in '" + line + "'");
-        p.is_list = true;
-      } else {
-        if (!parse_type(t, p.type)) throw Error(file, where, "unknown property type '" + t + "'");
-        ls >> p.name;
-      }
-      if (p.name.empty()) throw Error(file, where, "property without a name");
-      elements.back().props.push_back(p);
+      if (h.elements.empty()) throw Error(file, where, "property before any element");
+      h.elements.back().props.push_back(parse_property(ls, line, file, where));
     } else {
       // Old exporters write free text without `comment` (Blender 2.47: "Created by
       // Blender3D 247 ..."); other readers skip such lines, and so do we, saying so.
-      mesh_notes.push_back(where + ": skipped a line that is not PLY ('" + line.substr(0, 60) + "')");
+      h.notes.push_back(where + ": skipped a line that is not PLY ('" + line.substr(0, 60) + "')");
     }
   }
   if (!have_end) throw Error(file, "header", "no end_header (truncated or not a PLY file)");
   if (!have_format) throw Error(file, "header", "no format line");
-  if (pos > data.size()) pos = data.size();
+  h.body_start = lines.pos();
+  return h;
+}
 
-  // ---- sizes: refuse counts that cannot fit in the file before allocating for them
-  BodyReader body(data, pos, enc, file);
-  for (const auto& e : elements) {
+// Refuses row counts that cannot fit in the file, before allocating for them.
+void check_row_counts(const Header& h, const BodyReader& body, const std::string& file) {
+  for (const auto& e : h.elements) {
     size_t min_row = 0;
-    for (const auto& p : e.props) min_row += enc == Encoding::Ascii ? 2 : type_size(p.is_list ? p.count_type : p.type);
+    for (const auto& p : e.props) min_row += h.enc == Encoding::Ascii ? 2 : type_size(p.is_list ? p.count_type : p.type);
     if (min_row > 0 && e.count > body.remaining() / min_row + 1)
       throw Error(file, "element " + e.name,
                   "header declares " + std::to_string(e.count) + " rows but the file is too short for them (truncated?)");
   }
+}
+
+// Reads one property value, or past a list; a list reads as 0.
+double read_scalar_or_skip(BodyReader& body, const Property& p, const std::string& where) {
+  if (!p.is_list) return body.read(p.type, where);
+  const long n = body.read_count(p.count_type, where);
+  for (long j = 0; j < n; ++j) body.read(p.type, where);
+  return 0;
+}
+
+void read_vertices(const Element& e, BodyReader& body, Mesh& mesh, const std::string& file) {
+  const int ix = find_prop(e, {"x"}), iy = find_prop(e, {"y"}), iz = find_prop(e, {"z"});
+  if (ix < 0 || iy < 0 || iz < 0) throw Error(file, "element vertex", "needs properties x, y and z");
+  const int inx = find_prop(e, {"nx"}), iny = find_prop(e, {"ny"}), inz = find_prop(e, {"nz"});
+  const bool normals = inx >= 0 && iny >= 0 && inz >= 0;
+  mesh.V.resize(e.count, 3);
+  if (normals) mesh.N.resize(e.count, 3);
+  std::vector<double> row(e.props.size());
+  for (size_t r = 0; r < e.count; ++r) {
+    const std::string where = "vertex " + std::to_string(r);
+    for (size_t k = 0; k < e.props.size(); ++k) row[k] = read_scalar_or_skip(body, e.props[k], where);
+    mesh.V.row(r) << row[ix], row[iy], row[iz];
+    if (normals) mesh.N.row(r) << row[inx], row[iny], row[inz];
+  }
+}
+
+// Reads one face's index list and appends it to `tris` as a triangle fan.
+void read_polygon(BodyReader& body, const Property& p, const std::string& file, const std::string& where, std::vector<int>& poly,
+                  std::vector<Eigen::Vector3i>& tris) {
+  const long n = body.read_count(p.count_type, where);
+  if (n > 1000000) throw Error(file, where, "bad list length");
+  poly.clear();
+  for (long j = 0; j < n; ++j) {
+    const double v = body.read(p.type, where);
+    if (v != std::floor(v) || v < -2147483648.0 || v > 2147483647.0) throw Error(file, where, "vertex index is not an integer");
+    poly.push_back(static_cast<int>(v));
+  }
+  if (poly.size() < 3) throw Error(file, where, "has " + std::to_string(poly.size()) + " vertices (at least 3 needed)");
+  for (size_t j = 1; j + 1 < poly.size(); ++j) tris.emplace_back(poly[0], poly[j], poly[j + 1]);
+}
+
+void read_faces(const Element& e, BodyReader& body, Mesh& mesh, const std::string& file) {
+  const int il = find_prop(e, {"vertex_indices", "vertex_index"});
+  if (il < 0 || !e.props[il].is_list) throw Error(file, "element face", "needs a list property vertex_indices");
+  std::vector<Eigen::Vector3i> tris;
+  tris.reserve(e.count);
+  std::vector<int> poly;
+  for (size_t r = 0; r < e.count; ++r) {
+    const std::string where = "face " + std::to_string(r);
+    for (size_t k = 0; k < e.props.size(); ++k) {
+      if (static_cast<int>(k) == il)
+        read_polygon(body, e.props[k], file, where, poly, tris);
+      else
+        read_scalar_or_skip(body, e.props[k], where);
+    }
+  }
+  mesh.F.resize(tris.size(), 3);
+  for (size_t t = 0; t < tris.size(); ++t) mesh.F.row(t) = tris[t].transpose();
+}
+
+// Other elements (edges, materials, ...) are read past and dropped.
+void skip_element(const Element& e, BodyReader& body) {
+  for (size_t r = 0; r < e.count; ++r) {
+    const std::string where = e.name + " " + std::to_string(r);
+    for (const auto& p : e.props) read_scalar_or_skip(body, p, where);
+  }
+}
+
+}  // namespace
+
+Mesh read_ply(const std::filesystem::path& path) {
+  const std::string file = path.string();
+  const std::string data = read_text_file(path);
+  Header header = parse_header(data, file);
+  BodyReader body(data, header.body_start, header.enc, file);
+  check_row_counts(header, body, file);
 
   Mesh mesh;
-  mesh.notes = std::move(mesh_notes);
+  mesh.notes = std::move(header.notes);
   bool have_vertex = false;
-  std::vector<double> row;
-  for (const auto& e : elements) {
+  for (const auto& e : header.elements) {
     if (e.name == "vertex") {
       have_vertex = true;
-      const int ix = find_prop(e, {"x"}), iy = find_prop(e, {"y"}), iz = find_prop(e, {"z"});
-      if (ix < 0 || iy < 0 || iz < 0) throw Error(file, "element vertex", "needs properties x, y and z");
-      const int inx = find_prop(e, {"nx"}), iny = find_prop(e, {"ny"}), inz = find_prop(e, {"nz"});
-      const bool normals = inx >= 0 && iny >= 0 && inz >= 0;
-      mesh.V.resize(e.count, 3);
-      if (normals) mesh.N.resize(e.count, 3);
-      row.resize(e.props.size());
-      for (size_t r = 0; r < e.count; ++r) {
-        const std::string where = "vertex " + std::to_string(r);
-        for (size_t k = 0; k < e.props.size(); ++k) {
-          const auto& p = e.props[k];
-          if (p.is_list) {
-            const long n = body.read_count(p.count_type, where);
-            for (long j = 0; j < n; ++j) body.read(p.type, where);
-            row[k] = 0;
-          } else {
-            row[k] = body.read(p.type, where);
-          }
-        }
-        mesh.V.row(r) << row[ix], row[iy], row[iz];
-        if (normals) mesh.N.row(r) << row[inx], row[iny], row[inz];
-      }
+      read_vertices(e, body, mesh, file);
     } else if (e.name == "face") {
-      const int il = find_prop(e, {"vertex_indices", "vertex_index"});
-      if (il < 0 || !e.props[il].is_list) throw Error(file, "element face", "needs a list property vertex_indices");
-      std::vector<Eigen::Vector3i> tris;
-      tris.reserve(e.count);
-      std::vector<int> poly;
-      for (size_t r = 0; r < e.count; ++r) {
-        const std::string where = "face " + std::to_string(r);
-        for (size_t k = 0; k < e.props.size(); ++k) {
-          const auto& p = e.props[k];
-          if (!p.is_list) {
-            body.read(p.type, where);
-            continue;
-          }
-          const long n = body.read_count(p.count_type, where);
-          if (n > 1000000) throw Error(file, where, "bad list length");
-          poly.clear();
-          for (long j = 0; j < n; ++j) {
-            const double v = body.read(p.type, where);
-            if (static_cast<int>(k) == il) {
-              if (v != std::floor(v) || v < -2147483648.0 || v > 2147483647.0) throw Error(file, where, "vertex index is not an integer");
-              poly.push_back(static_cast<int>(v));
-            }
-          }
-          if (static_cast<int>(k) != il) continue;
-          if (poly.size() < 3) throw Error(file, where, "has " + std::to_string(poly.size()) + " vertices (at least 3 needed)");
-          for (size_t j = 1; j + 1 < poly.size(); ++j) tris.emplace_back(poly[0], poly[j], poly[j + 1]);  // fan
-        }
-      }
-      mesh.F.resize(tris.size(), 3);
-      for (size_t t = 0; t < tris.size(); ++t) mesh.F.row(t) = tris[t].transpose();
+      read_faces(e, body, mesh, file);
     } else {
-      // Other elements (edges, materials, ...) are read past and dropped.
-      for (size_t r = 0; r < e.count; ++r)
-        for (const auto& p : e.props) {
-          const std::string where = e.name + " " + std::to_string(r);
-          if (p.is_list) {
-            const long n = body.read_count(p.count_type, where);
-            for (long j = 0; j < n; ++j) body.read(p.type, where);
-          } else {
-            body.read(p.type, where);
-          }
-        }
+      skip_element(e, body);
     }
   }
   if (!have_vertex) throw Error(file, "header", "no vertex element");
-  if (enc == Encoding::Ascii ? !body.only_whitespace_left() : body.remaining() != 0)
+  if (header.enc == Encoding::Ascii ? !body.only_whitespace_left() : body.remaining() != 0)
     throw Error(file, "body",
                 "the header's element counts disagree with the body: " + std::to_string(body.remaining()) +
                     " bytes are left after the last element");

@@ -6,131 +6,178 @@
 
 namespace facerig {
 
-SvrSolution solve_epsilon_svr(const Eigen::MatrixXd& K, const Eigen::VectorXd& y, double C, double eps, double tol, int max_iterations) {
-  const int l = static_cast<int>(y.size()), n = 2 * l;
-  std::vector<double> alpha(n, 0.0), G(n), p(n);
-  std::vector<signed char> s(n);
-  for (int i = 0; i < l; ++i) {
-    s[i] = 1;
-    s[i + l] = -1;
-    p[i] = eps - y[i];
-    p[i + l] = eps + y[i];
+namespace {
+
+constexpr double kTau = 1e-12;  // stands in for a non-positive curvature
+
+// The dual of ε-SVR with 2l variables: α₁..α_l for y above the tube (s = +1), α_l+1..α_2l
+// below it (s = -1). Q(a, b) = s_a s_b K(a mod l, b mod l).
+class SvrDual {
+ public:
+  SvrDual(const Eigen::MatrixXd& K, const Eigen::VectorXd& y, double C, double eps)
+      : K_(K), C_(C), l_(static_cast<int>(y.size())), n_(2 * l_), alpha_(n_, 0.0), G_(n_), s_(n_) {
+    for (int i = 0; i < l_; ++i) {
+      s_[i] = 1;
+      s_[i + l_] = -1;
+      G_[i] = eps - y[i];  // the gradient of 0.5 αᵀQα + pᵀα at α = 0 is p
+      G_[i + l_] = eps + y[i];
+    }
   }
-  G = p;  // gradient of 0.5 αᵀQα + pᵀα at α = 0
-  auto Q = [&](int a, int b) { return s[a] * s[b] * K(a % l, b % l); };
-  auto upper = [&](int t) { return alpha[t] >= C; };
-  auto lower = [&](int t) { return alpha[t] <= 0; };
-  auto in_up = [&](int t) { return s[t] > 0 ? !upper(t) : !lower(t); };
-  auto in_low = [&](int t) { return s[t] > 0 ? !lower(t) : !upper(t); };
-  constexpr double kTau = 1e-12;
-  SvrSolution sol;
-  int it = 0;
-  for (; it < max_iterations; ++it) {
-    // Working set: i maximises -s G over I_up; j by the second-order gain over I_low.
+
+  // Working set: i maximises -s G over I_up; j by the second-order gain over I_low. False
+  // when the maximal violation is below tol (or nothing is left to move).
+  bool select(double tol, int& i, int& j) const {
     double gmax = -std::numeric_limits<double>::infinity(), gmax2 = -std::numeric_limits<double>::infinity();
-    int i = -1, j = -1;
-    for (int t = 0; t < n; ++t)
-      if (in_up(t) && -s[t] * G[t] >= gmax) {
-        gmax = -s[t] * G[t];
+    i = -1;
+    j = -1;
+    for (int t = 0; t < n_; ++t)
+      if (in_up(t) && -s_[t] * G_[t] >= gmax) {
+        gmax = -s_[t] * G_[t];
         i = t;
       }
-    if (i < 0) break;
+    if (i < 0) return false;
     double best = std::numeric_limits<double>::infinity();
     const double Qii = Q(i, i);
-    for (int t = 0; t < n; ++t) {
+    for (int t = 0; t < n_; ++t) {
       if (!in_low(t)) continue;
-      gmax2 = std::max(gmax2, s[t] * G[t]);
-      const double b = gmax + s[t] * G[t];
+      gmax2 = std::max(gmax2, s_[t] * G_[t]);
+      const double b = gmax + s_[t] * G_[t];
       if (b <= 0) continue;
-      double a = Qii + Q(t, t) - 2.0 * s[i] * s[t] * Q(i, t);
+      double a = Qii + Q(t, t) - 2.0 * s_[i] * s_[t] * Q(i, t);
       if (a <= 0) a = kTau;
       if (-(b * b) / a <= best) {
         best = -(b * b) / a;
         j = t;
       }
     }
-    if (gmax + gmax2 < tol || j < 0) break;
-    // Two-variable update, clipped to the box (as in libsvm's Solver::Solve).
-    const double oi = alpha[i], oj = alpha[j];
-    const double Qij = Q(i, j), Qjj = Q(j, j);
-    if (s[i] != s[j]) {
-      double quad = Qii + Qjj + 2 * Qij;
-      if (quad <= 0) quad = kTau;
-      const double delta = (-G[i] - G[j]) / quad, diff = alpha[i] - alpha[j];
-      alpha[i] += delta;
-      alpha[j] += delta;
-      if (diff > 0) {
-        if (alpha[j] < 0) {
-          alpha[j] = 0;
-          alpha[i] = diff;
-        }
-      } else if (alpha[i] < 0) {
-        alpha[i] = 0;
-        alpha[j] = -diff;
-      }
-      if (diff > 0) {
-        if (alpha[i] > C) {
-          alpha[i] = C;
-          alpha[j] = C - diff;
-        }
-      } else if (alpha[j] > C) {
-        alpha[j] = C;
-        alpha[i] = C + diff;
-      }
-    } else {
-      double quad = Qii + Qjj - 2 * Qij;
-      if (quad <= 0) quad = kTau;
-      const double delta = (G[i] - G[j]) / quad, sum = alpha[i] + alpha[j];
-      alpha[i] -= delta;
-      alpha[j] += delta;
-      if (sum > C) {
-        if (alpha[i] > C) {
-          alpha[i] = C;
-          alpha[j] = sum - C;
-        }
-      } else if (alpha[j] < 0) {
-        alpha[j] = 0;
-        alpha[i] = sum;
-      }
-      if (sum > C) {
-        if (alpha[j] > C) {
-          alpha[j] = C;
-          alpha[i] = sum - C;
-        }
-      } else if (alpha[i] < 0) {
-        alpha[i] = 0;
-        alpha[j] = sum;
+    return !(gmax + gmax2 < tol || j < 0);
+  }
+
+  // The two-variable update, clipped to the box (as in libsvm's Solver::Solve), and the
+  // gradient after it. False when neither variable moved.
+  bool update(int i, int j) {
+    const double oi = alpha_[i], oj = alpha_[j];
+    const double Qii = Q(i, i), Qij = Q(i, j), Qjj = Q(j, j);
+    if (s_[i] != s_[j])
+      update_opposite(i, j, Qii + Qjj + 2 * Qij);
+    else
+      update_same(i, j, Qii + Qjj - 2 * Qij);
+    const double di = alpha_[i] - oi, dj = alpha_[j] - oj;
+    if (di == 0 && dj == 0) return false;
+    for (int t = 0; t < n_; ++t) G_[t] += Q(t, i) * di + Q(t, j) * dj;
+    return true;
+  }
+
+  // rho: the mean of s G over free variables, else the middle of the feasible interval.
+  double rho() const {
+    double ub = std::numeric_limits<double>::infinity(), lb = -ub, sum = 0;
+    int free = 0;
+    for (int t = 0; t < n_; ++t) {
+      const double yg = s_[t] * G_[t];
+      if (upper(t)) {
+        if (s_[t] < 0)
+          ub = std::min(ub, yg);
+        else
+          lb = std::max(lb, yg);
+      } else if (lower(t)) {
+        if (s_[t] > 0)
+          ub = std::min(ub, yg);
+        else
+          lb = std::max(lb, yg);
+      } else {
+        ++free;
+        sum += yg;
       }
     }
-    const double di = alpha[i] - oi, dj = alpha[j] - oj;
-    if (di == 0 && dj == 0) break;
-    for (int t = 0; t < n; ++t) G[t] += Q(t, i) * di + Q(t, j) * dj;
+    return free > 0 ? sum / free : 0.5 * (ub + lb);
   }
+
+  Eigen::VectorXd beta() const {
+    Eigen::VectorXd b(l_);
+    for (int i = 0; i < l_; ++i) b[i] = alpha_[i] - alpha_[i + l_];
+    return b;
+  }
+
+ private:
+  double Q(int a, int b) const { return s_[a] * s_[b] * K_(a % l_, b % l_); }
+  bool upper(int t) const { return alpha_[t] >= C_; }
+  bool lower(int t) const { return alpha_[t] <= 0; }
+  bool in_up(int t) const { return s_[t] > 0 ? !upper(t) : !lower(t); }
+  bool in_low(int t) const { return s_[t] > 0 ? !lower(t) : !upper(t); }
+
+  // s_i ≠ s_j: α_i - α_j stays fixed.
+  void update_opposite(int i, int j, double quad) {
+    double* a = alpha_.data();
+    if (quad <= 0) quad = kTau;
+    const double delta = (-G_[i] - G_[j]) / quad, diff = a[i] - a[j];
+    a[i] += delta;
+    a[j] += delta;
+    if (diff > 0) {
+      if (a[j] < 0) {
+        a[j] = 0;
+        a[i] = diff;
+      }
+    } else if (a[i] < 0) {
+      a[i] = 0;
+      a[j] = -diff;
+    }
+    if (diff > 0) {
+      if (a[i] > C_) {
+        a[i] = C_;
+        a[j] = C_ - diff;
+      }
+    } else if (a[j] > C_) {
+      a[j] = C_;
+      a[i] = C_ + diff;
+    }
+  }
+
+  // s_i = s_j: α_i + α_j stays fixed.
+  void update_same(int i, int j, double quad) {
+    double* a = alpha_.data();
+    if (quad <= 0) quad = kTau;
+    const double delta = (G_[i] - G_[j]) / quad, sum = a[i] + a[j];
+    a[i] -= delta;
+    a[j] += delta;
+    if (sum > C_) {
+      if (a[i] > C_) {
+        a[i] = C_;
+        a[j] = sum - C_;
+      }
+    } else if (a[j] < 0) {
+      a[j] = 0;
+      a[i] = sum;
+    }
+    if (sum > C_) {
+      if (a[j] > C_) {
+        a[j] = C_;
+        a[i] = sum - C_;
+      }
+    } else if (a[i] < 0) {
+      a[i] = 0;
+      a[j] = sum;
+    }
+  }
+
+  const Eigen::MatrixXd& K_;
+  const double C_;
+  const int l_, n_;
+  std::vector<double> alpha_, G_;
+  std::vector<signed char> s_;
+};
+
+}  // namespace
+
+SvrSolution solve_epsilon_svr(const Eigen::MatrixXd& K, const Eigen::VectorXd& y, double C, double eps, double tol, int max_iterations) {
+  SvrDual dual(K, y, C, eps);
+  int it = 0;
+  for (int i, j; it < max_iterations; ++it)
+    if (!dual.select(tol, i, j) || !dual.update(i, j)) break;
+  SvrSolution sol;
   sol.iterations = it;
   sol.converged = it < max_iterations;
-  // rho: the mean of s G over free variables, else the middle of the feasible interval.
-  double ub = std::numeric_limits<double>::infinity(), lb = -ub, sum = 0;
-  int free = 0;
-  for (int t = 0; t < n; ++t) {
-    const double yg = s[t] * G[t];
-    if (upper(t)) {
-      if (s[t] < 0)
-        ub = std::min(ub, yg);
-      else
-        lb = std::max(lb, yg);
-    } else if (lower(t)) {
-      if (s[t] > 0)
-        ub = std::min(ub, yg);
-      else
-        lb = std::max(lb, yg);
-    } else {
-      ++free;
-      sum += yg;
-    }
-  }
-  sol.rho = free > 0 ? sum / free : 0.5 * (ub + lb);
-  sol.beta.resize(l);
-  for (int i = 0; i < l; ++i) sol.beta[i] = alpha[i] - alpha[i + l];
+  sol.rho = dual.rho();
+  sol.beta = dual.beta();
   return sol;
 }
 

@@ -1,6 +1,7 @@
 #include "core/register/template_fit.h"
 
 #include <Eigen/Eigenvalues>
+#include <algorithm>
 #include <cmath>
 
 #include "core/error.h"
@@ -182,6 +183,107 @@ ScanData prepare_scan(const MatX3& scan, const MatX3& scan_normals, const MatX3&
   return sd;
 }
 
+// The k nearest scan points of x: their centroid and mean unit normal; false where the
+// normals cancel out.
+bool scan_patch(const ScanData& sd, const Vec3& x, int k, std::vector<int>& idx, std::vector<double>& d2, Vec3& c, Vec3& nn) {
+  sd.tree->knn(x, k, idx, d2);
+  if (idx.empty()) return false;
+  c.setZero();
+  nn.setZero();
+  for (int j : idx) {
+    c += Vec3(sd.P.row(j));
+    nn += Vec3(sd.N.row(j));
+  }
+  c /= idx.size();
+  if (nn.norm() < 1e-9) return false;
+  nn.normalize();
+  return true;
+}
+
+// Point-to-plane correspondences of every vertex of X: its target T.row(i) on the plane
+// of the nearby scan and weight w[i] (the vertex area), or weight 0 where the scan does
+// not hold it (too far, normals disagree, beyond the scan's edge or a hole).
+void find_correspondences(const MatX3& X, const MatX3i& F, const ScanData& sd, const Eigen::VectorXd& area, double tau,
+                          const RegisterOptions& o, Eigen::VectorXd& w, MatX3& T) {
+  const double cos_max = std::cos(o.max_normal_angle_deg * M_PI / 180);
+  const MatX3 VN = vertex_normals(X, F);
+  std::vector<int> idx;
+  std::vector<double> d2;
+  for (Eigen::Index i = 0; i < X.rows(); ++i) {
+    const Vec3 x = X.row(i);
+    w[i] = 0;
+    T.row(i) = x.transpose();
+    Vec3 c, nn;
+    if (!scan_patch(sd, x, o.neighbours, idx, d2, c, nn) || d2[0] > 4 * tau * tau) continue;
+    if (VN.row(i).dot(nn) < cos_max) continue;  // normals disagree (other side, fold)
+    double r2 = 0;
+    for (int j : idx) r2 += (Vec3(sd.P.row(j)) - c).squaredNorm();
+    const double radius = std::sqrt(r2 / idx.size());
+    const Vec3 d = c - x;
+    const double along = d.dot(nn);
+    const Vec3 lateral = d - along * nn;
+    if (std::abs(along) > tau) continue;
+    if (lateral.norm() > o.boundary_ratio * radius + 0.5) continue;  // beyond the scan's edge or a hole
+    w[i] = area[i];
+    T.row(i) = (x + along * nn).transpose();
+  }
+}
+
+// The system of one stiffness step, λ C + D(w) + BᵀWB, whose pattern is the same at every
+// iteration: ordered and analysed once a frame.
+class StepSolver {
+ public:
+  using SpMat = Eigen::SparseMatrix<double>;
+  StepSolver(const SpMat& C, const SpMat& B, const Eigen::VectorXd& area, const SpMat& pattern, const Eigen::VectorXd& marker_w,
+             const MatX3& marker_targets, const MatX3& guide, double rest_length_mm)
+      : C_(C), area_(area), P_(guide), rest_length_(rest_length_mm) {
+    BtWB_ = B.transpose() * marker_w.asDiagonal() * B;
+    BtWH_ = B.transpose() * marker_w.asDiagonal() * marker_targets;
+    ldlt_.analyzePattern(pattern);
+  }
+
+  // X minimising λ|X - P|²_C + Σ w|X - T|² + marker terms + a weak pull to P.
+  void solve(double lambda, const Eigen::VectorXd& w, const MatX3& T, MatX3& X) {
+    const Eigen::Index n = P_.rows();
+    // The decay keeps its length as the stiffness relaxes; it also keeps A definite.
+    const double rest = std::max(lambda / (rest_length_ * rest_length_), 1e-9);
+    SpMat D(n, n);
+    D.reserve(Eigen::VectorXi::Constant(n, 1));
+    for (Eigen::Index i = 0; i < n; ++i) D.insert(i, i) = w[i] + rest * area_[i];
+    const SpMat A = lambda * C_ + D + BtWB_;
+    ldlt_.factorize(A);
+    if (ldlt_.info() != Eigen::Success) throw Error("", "registration", "the linear system could not be factorised");
+    MatX3 rhs = lambda * (C_ * P_) + BtWH_;
+    for (Eigen::Index i = 0; i < n; ++i) rhs.row(i) += w[i] * T.row(i) + rest * area_[i] * P_.row(i);
+    X = ldlt_.solve(Eigen::MatrixXd(rhs));
+  }
+
+ private:
+  const SpMat& C_;
+  const Eigen::VectorXd& area_;
+  const MatX3& P_;
+  double rest_length_;
+  SpMat BtWB_;
+  MatX3 BtWH_;
+  Eigen::SimplicialLDLT<SpMat> ldlt_;
+};
+
+// RMS point-to-plane distance of the covered vertices to the scan.
+double data_residual(const MatX3& X, const ScanData& sd, const std::vector<uint8_t>& covered, int k) {
+  std::vector<int> idx;
+  std::vector<double> d2;
+  double sq = 0;
+  int cnt = 0;
+  for (Eigen::Index i = 0; i < X.rows(); ++i) {
+    if (!covered[i]) continue;
+    ++cnt;
+    const Vec3 x = X.row(i);
+    Vec3 c, nn;
+    if (scan_patch(sd, x, k, idx, d2, c, nn)) sq += std::pow((c - x).dot(nn), 2);
+  }
+  return cnt ? std::sqrt(sq / cnt) : 0;
+}
+
 }  // namespace
 
 RegisterResult TemplateRegistration::fit(const MatX3& scan, const MarkerFrame& markers, const MatX3& scan_normals) const {
@@ -204,67 +306,18 @@ RegisterResult TemplateRegistration::fit(const MatX3& scan, const MarkerFrame& m
       mw[m] = o.marker_weight * mean_area_;
       H.row(m) = markers.P.row(m);
     }
-  const SpMat BtWB = B_.transpose() * mw.asDiagonal() * B_;
-  // The system's pattern is the same at every iteration: order and analyse it once a frame.
-  Eigen::SimplicialLDLT<SpMat> ldlt;
-  ldlt.analyzePattern(pattern_);
-  const MatX3 BtWH = B_.transpose() * mw.asDiagonal() * H;
+  StepSolver solver(C_, B_, area_, pattern_, mw, H, P, o.rest_length_mm);
 
-  auto solve = [&](double lambda, const Eigen::VectorXd& w, const MatX3& T, MatX3& X) {
-    // The decay keeps its length as the stiffness relaxes; it also keeps A definite.
-    const double rest = std::max(lambda / (o.rest_length_mm * o.rest_length_mm), 1e-9);
-    SpMat D(n, n);
-    D.reserve(Eigen::VectorXi::Constant(n, 1));
-    for (int i = 0; i < n; ++i) D.insert(i, i) = w[i] + rest * area_[i];
-    const SpMat A = lambda * C_ + D + BtWB;
-    ldlt.factorize(A);
-    if (ldlt.info() != Eigen::Success) throw Error("", "registration", "the linear system could not be factorised");
-    MatX3 rhs = lambda * (C_ * P) + BtWH;
-    for (int i = 0; i < n; ++i) rhs.row(i) += w[i] * T.row(i) + rest * area_[i] * P.row(i);
-    X = ldlt.solve(Eigen::MatrixXd(rhs));
-  };
-
+  // Non-rigid ICP: stiffness relaxes level by level, the distance gate with it.
   RegisterResult res;
   MatX3 X = P;
-
-  const double cos_max = std::cos(o.max_normal_angle_deg * M_PI / 180);
   Eigen::VectorXd w(n);
   MatX3 T(n, 3);
-  std::vector<int> idx;
-  std::vector<double> d2;
-  std::vector<double> plane_d(n, 0.0);
   for (size_t level = 0; level < o.stiffness.size(); ++level) {
     const double tau = o.max_distance_mm[std::min(level, o.max_distance_mm.size() - 1)];
     for (int it = 0; it < o.iterations_per_level; ++it) {
-      const MatX3 VN = vertex_normals(X, base_.F);
-      for (int i = 0; i < n; ++i) {
-        const Vec3 x = X.row(i);
-        w[i] = 0;
-        T.row(i) = x.transpose();
-        sd.tree->knn(x, o.neighbours, idx, d2);
-        if (idx.empty() || d2[0] > 4 * tau * tau) continue;
-        Vec3 c = Vec3::Zero(), nn = Vec3::Zero();
-        for (int j : idx) {
-          c += Vec3(sd.P.row(j));
-          nn += Vec3(sd.N.row(j));
-        }
-        c /= idx.size();
-        if (nn.norm() < 1e-9) continue;
-        nn.normalize();
-        if (VN.row(i).dot(nn) < cos_max) continue;  // normals disagree (other side, fold)
-        double r2 = 0;
-        for (int j : idx) r2 += (Vec3(sd.P.row(j)) - c).squaredNorm();
-        const double radius = std::sqrt(r2 / idx.size());
-        const Vec3 d = c - x;
-        const double along = d.dot(nn);
-        const Vec3 lateral = d - along * nn;
-        if (std::abs(along) > tau) continue;
-        if (lateral.norm() > o.boundary_ratio * radius + 0.5) continue;  // beyond the scan's edge or a hole
-        w[i] = area_[i];
-        T.row(i) = (x + along * nn).transpose();
-        plane_d[i] = along;
-      }
-      solve(o.stiffness[level], w, T, X);
+      find_correspondences(X, base_.F, sd, area_, tau, o, w, T);
+      solver.solve(o.stiffness[level], w, T, X);
       ++res.iterations;
     }
   }
@@ -272,25 +325,10 @@ RegisterResult TemplateRegistration::fit(const MatX3& scan, const MarkerFrame& m
   // lid margin) that the marker guide dragged across where no scan point holds it.
   res.untangled = untangle_faces(X, base_.V, base_.F, o.untangle_margin);
   // Report on the final correspondences.
-  double sq = 0;
-  int cnt = 0;
   res.covered.assign(n, 0);
-  for (int i = 0; i < n; ++i)
-    if (w[i] > 0) {
-      res.covered[i] = 1;
-      const Vec3 x = X.row(i);
-      sd.tree->knn(x, o.neighbours, idx, d2);
-      Vec3 c = Vec3::Zero(), nn = Vec3::Zero();
-      for (int j : idx) {
-        c += Vec3(sd.P.row(j));
-        nn += Vec3(sd.N.row(j));
-      }
-      c /= idx.size();
-      nn.normalize();
-      sq += std::pow((c - x).dot(nn), 2);
-      ++cnt;
-    }
-  res.data_residual_mm = cnt ? std::sqrt(sq / cnt) : 0;
+  for (int i = 0; i < n; ++i) res.covered[i] = w[i] > 0;
+  const int cnt = static_cast<int>(std::count(res.covered.begin(), res.covered.end(), 1));
+  res.data_residual_mm = data_residual(X, sd, res.covered, o.neighbours);
   res.coverage = double(cnt) / n;
   res.scan_outliers = sd.outliers;
   res.flipped_triangles = static_cast<int>(flipped_faces(X, base_.V, base_.F).size());

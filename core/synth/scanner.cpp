@@ -103,26 +103,16 @@ HitBuffer rasterize(const MatX3& V, const MatX3i& F, const Vec3& origin, bool or
   return hb;
 }
 
-}  // namespace
+// A camera pixel that sees lit, front-facing skin.
+struct Sample {
+  Vec3 p, ray;  // ray: unit viewing direction
+  int i, j;     // pixel in the camera's hit buffer
+};
 
-Mesh simulate_scan(const MatX3& V, const MatX3i& F, const ScannerOptions& o, uint64_t seed, ScanStats* stats) {
-  // Separate streams: geometry (jitter, holes), noise, outliers.
-  std::mt19937_64 rng_geom(seed * 0x9E3779B97F4A7C15ull + 1), rng_noise(seed * 0x9E3779B97F4A7C15ull + 2),
-      rng_out(seed * 0x9E3779B97F4A7C15ull + 3);
-  std::uniform_real_distribution<double> unit(0.0, 1.0);
-  const double pitch = o.spacing_mm / o.distance_mm;
-  const double ju = unit(rng_geom), jv = unit(rng_geom);
-  const HitBuffer cam = rasterize(V, F, Vec3::Zero(), o.orthographic, o.orthographic ? o.spacing_mm : pitch, ju, jv);
-  // The projector grid is twice as fine, so the shadow test does not alias.
-  const Vec3 proj_origin(o.baseline_mm, 0, 0);
-  const HitBuffer proj = rasterize(V, F, proj_origin, false, pitch / 2, 0.5, 0.5);
-  const double cos_max = std::cos(o.max_angle_deg * M_PI / 180);
-
-  ScanStats st;
-  struct Sample {
-    Vec3 p, ray;
-    int i, j;
-  };  // ray: unit viewing direction
+// The camera pixels whose surface point faces both camera and projector closely enough
+// and lies in the projector's light (not shadowed by the nose, say).
+std::vector<Sample> lit_samples(const MatX3& V, const MatX3i& F, const HitBuffer& cam, const HitBuffer& proj, double cos_max,
+                                ScanStats& st) {
   std::vector<Sample> samples;
   samples.reserve(cam.t.size() / 2);
   for (int j = 0; j < cam.h; ++j)
@@ -134,7 +124,7 @@ Mesh simulate_scan(const MatX3& V, const MatX3i& F, const ScannerOptions& o, uin
       const Vec3 n = (b - a).cross(c - a).normalized();
       const Vec3 p = cam.ray_origin(i, j) + cam.t[k] * cam.ray(i, j);
       const Vec3 ray = cam.ray(i, j).normalized();
-      const Vec3 to_cam = -ray, to_proj = (proj_origin - p).normalized();
+      const Vec3 to_cam = -ray, to_proj = (proj.origin - p).normalized();
       // Back faces (seen through the open mouth or eyes) return nothing, like dark cavities.
       if (n.dot(to_cam) <= 0) continue;
       if (n.dot(to_cam) < cos_max || n.dot(to_proj) < cos_max) {
@@ -148,7 +138,7 @@ Mesh simulate_scan(const MatX3& V, const MatX3i& F, const ScannerOptions& o, uin
         if (pi >= 0 && pj >= 0 && pi < proj.w && pj < proj.h) {
           const size_t pk = static_cast<size_t>(pj) * proj.w + pi;
           const Vec3 pr = proj.ray(pi, pj);
-          lit = proj.face[pk] >= 0 && (p - proj_origin).norm() <= proj.t[pk] * pr.norm() + 1.0;
+          lit = proj.face[pk] >= 0 && (p - proj.origin).norm() <= proj.t[pk] * pr.norm() + 1.0;
         }
       }
       if (!lit) {
@@ -157,21 +147,64 @@ Mesh simulate_scan(const MatX3& V, const MatX3i& F, const ScannerOptions& o, uin
       }
       samples.push_back({p, ray, i, j});
     }
+  return samples;
+}
 
-  // Holes: Poisson-many disks around random samples.
+// Holes: Poisson-many disks around random samples. Returns which samples stay.
+std::vector<uint8_t> punch_holes(const std::vector<Sample>& samples, const ScannerOptions& o, std::mt19937_64& rng, ScanStats& st) {
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
   std::vector<uint8_t> keep(samples.size(), 1);
-  if (!samples.empty() && o.holes_per_frame > 0) {
-    std::poisson_distribution<int> count(o.holes_per_frame);
-    st.holes = count(rng_geom);
-    for (int h = 0; h < st.holes; ++h) {
-      const Vec3 c = samples[std::min(samples.size() - 1, static_cast<size_t>(unit(rng_geom) * samples.size()))].p;
-      const double r = o.hole_radius_min_mm + unit(rng_geom) * (o.hole_radius_max_mm - o.hole_radius_min_mm);
-      for (size_t s = 0; s < samples.size(); ++s)
-        if ((samples[s].p - c).squaredNorm() < r * r) keep[s] = 0;
-    }
+  if (samples.empty() || o.holes_per_frame <= 0) return keep;
+  std::poisson_distribution<int> count(o.holes_per_frame);
+  st.holes = count(rng);
+  for (int h = 0; h < st.holes; ++h) {
+    const Vec3 c = samples[std::min(samples.size() - 1, static_cast<size_t>(unit(rng) * samples.size()))].p;
+    const double r = o.hole_radius_min_mm + unit(rng) * (o.hole_radius_max_mm - o.hole_radius_min_mm);
+    for (size_t s = 0; s < samples.size(); ++s)
+      if ((samples[s].p - c).squaredNorm() < r * r) keep[s] = 0;
   }
+  return keep;
+}
 
-  Mesh scan;
+// The triangles of the camera grid between neighbouring points, none longer than 4 grid
+// spacings (so depth jumps stay open).
+MatX3i grid_triangles(const HitBuffer& cam, const std::vector<int>& index_of, const std::vector<Vec3>& pts, double max_edge) {
+  std::vector<Eigen::Vector3i> tris;
+  auto idx = [&](int i, int j) { return (i < 0 || j < 0 || i >= cam.w || j >= cam.h) ? -1 : index_of[static_cast<size_t>(j) * cam.w + i]; };
+  auto add = [&](int a, int b, int c) {
+    if (a < 0 || b < 0 || c < 0) return;
+    const Vec3 pa = pts[a], pb = pts[b], pc = pts[c];
+    if ((pa - pb).norm() > max_edge || (pb - pc).norm() > max_edge || (pc - pa).norm() > max_edge) return;
+    tris.emplace_back(a, b, c);  // counter-clockwise in the image: facing the camera
+  };
+  for (int j = 0; j + 1 < cam.h; ++j)
+    for (int i = 0; i + 1 < cam.w; ++i) {
+      add(idx(i, j), idx(i + 1, j), idx(i, j + 1));
+      add(idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1));
+    }
+  MatX3i F(tris.size(), 3);
+  for (size_t t = 0; t < tris.size(); ++t) F.row(t) = tris[t].transpose();
+  return F;
+}
+
+}  // namespace
+
+Mesh simulate_scan(const MatX3& V, const MatX3i& F, const ScannerOptions& o, uint64_t seed, ScanStats* stats) {
+  // Separate streams: geometry (jitter, holes), noise, outliers.
+  std::mt19937_64 rng_geom(seed * 0x9E3779B97F4A7C15ull + 1), rng_noise(seed * 0x9E3779B97F4A7C15ull + 2),
+      rng_out(seed * 0x9E3779B97F4A7C15ull + 3);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  const double pitch = o.spacing_mm / o.distance_mm;
+  const double ju = unit(rng_geom), jv = unit(rng_geom);
+  const HitBuffer cam = rasterize(V, F, Vec3::Zero(), o.orthographic, o.orthographic ? o.spacing_mm : pitch, ju, jv);
+  // The projector grid is twice as fine, so the shadow test does not alias.
+  const HitBuffer proj = rasterize(V, F, Vec3(o.baseline_mm, 0, 0), false, pitch / 2, 0.5, 0.5);
+
+  ScanStats st;
+  const std::vector<Sample> samples = lit_samples(V, F, cam, proj, std::cos(o.max_angle_deg * M_PI / 180), st);
+  const std::vector<uint8_t> keep = punch_holes(samples, o, rng_geom, st);
+
+  // Noise along and across each ray.
   std::vector<int> index_of(static_cast<size_t>(cam.w) * cam.h, -1);
   std::vector<Vec3> pts, rays;
   pts.reserve(samples.size());
@@ -196,30 +229,11 @@ Mesh simulate_scan(const MatX3& V, const MatX3i& F, const ScannerOptions& o, uin
       pts[s] += jump * rays[s];
     }
   }
+  Mesh scan;
   scan.V.resize(pts.size(), 3);
   for (size_t k = 0; k < pts.size(); ++k) scan.V.row(k) = pts[k].transpose();
   st.points = static_cast<int>(pts.size());
-
-  if (o.grid_mesh) {
-    std::vector<Eigen::Vector3i> tris;
-    const double max_edge = 4 * o.spacing_mm;
-    auto idx = [&](int i, int j) {
-      return (i < 0 || j < 0 || i >= cam.w || j >= cam.h) ? -1 : index_of[static_cast<size_t>(j) * cam.w + i];
-    };
-    auto add = [&](int a, int b, int c) {
-      if (a < 0 || b < 0 || c < 0) return;
-      const Vec3 pa = pts[a], pb = pts[b], pc = pts[c];
-      if ((pa - pb).norm() > max_edge || (pb - pc).norm() > max_edge || (pc - pa).norm() > max_edge) return;
-      tris.emplace_back(a, b, c);  // counter-clockwise in the image: facing the camera
-    };
-    for (int j = 0; j + 1 < cam.h; ++j)
-      for (int i = 0; i + 1 < cam.w; ++i) {
-        add(idx(i, j), idx(i + 1, j), idx(i, j + 1));
-        add(idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1));
-      }
-    scan.F.resize(tris.size(), 3);
-    for (size_t t = 0; t < tris.size(); ++t) scan.F.row(t) = tris[t].transpose();
-  }
+  if (o.grid_mesh) scan.F = grid_triangles(cam, index_of, pts, 4 * o.spacing_mm);
   if (stats) *stats = st;
   return scan;
 }
