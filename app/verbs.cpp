@@ -273,6 +273,7 @@ TrainOptions train_options(const Args& a) {
   o.data.use_truth = a.has("use-truth");
   if (a.has("exclude")) o.data.exclude = split_list(a.get("exclude"));
   o.threads = static_cast<int>(a.get_int("jobs", 0));
+  o.denoise_controls = !a.has("raw-controls");
   for (const char* k : {"C", "epsilon", "gamma", "lambda", "rank"})
     if (a.has(k)) o.choose_hyper = false;
   o.hyper.C = a.get_double("C", o.hyper.C);
@@ -284,8 +285,8 @@ TrainOptions train_options(const Args& a) {
 }
 
 int run_train(const Args& a) {
-  a.allow_only(
-      {"controls", "method", "exclude", "use-truth", "out", "jobs", "C", "epsilon", "gamma", "lambda", "rank", "tolerance", "max-points"});
+  a.allow_only({"controls", "method", "exclude", "use-truth", "out", "jobs", "C", "epsilon", "gamma", "lambda", "rank", "tolerance",
+                "max-points", "raw-controls"});
   if (a.positional().empty()) throw Error("", "SESSION", "name the session folder");
   if (!a.has("out")) throw Error("", "--out", "required: the model file to write (e.g. person.facerig)");
   const Session s = read_session(a.positional()[0]);
@@ -326,7 +327,7 @@ int run_select(const Args& a) {
 
 int run_evaluate(const Args& a) {
   a.allow_only({"method", "controls", "out", "sequences", "use-truth", "exclude", "jobs", "C", "epsilon", "gamma", "lambda", "rank",
-                "tolerance", "max-points", "allow-training-data", "without-skin-correction"});
+                "tolerance", "max-points", "allow-training-data", "without-skin-correction", "raw-controls"});
   if (a.positional().empty()) throw Error("", "SESSION", "name the session folder (or MODEL SESSION)");
   EvalOptions eo;
   eo.train = train_options(a);
@@ -656,9 +657,12 @@ const std::vector<Verb>& verbs() {
        "most --max-points N, default 8). Posing aligns the head on the markers that training\n"
        "found riding rigidly with it. The search's choice is kept in MODEL.search.json until the\n"
        "model is saved: a killed run started again with the same session and options resumes\n"
-       "after the search.\n",
+       "after the search. A control that moves no more than the markers' noise (learned from\n"
+       "the markers riding rigidly with the head) counts as at rest, in training and when\n"
+       "posing from markers, so a face at rest poses as the base mesh; --raw-controls takes\n"
+       "the displacements as measured.\n",
        run_train,
-       {"use-truth"}},
+       {"use-truth", "raw-controls"}},
       {"evaluate",
        "leave-one-sequence-out evaluation beside two baselines",
        "usage: facerig evaluate SESSION [--method M] [--controls G,...|auto] [--out DIR]\n"
@@ -673,9 +677,10 @@ const std::vector<Verb>& verbs() {
        "sequences. The second refuses sequences the model was trained on unless\n"
        "--allow-training-data. Writes DIR/frames.csv, labels.csv, regions.csv and labels.svg\n"
        "(default DIR: SESSION/evaluation). --without-skin-correction measures a model without\n"
-       "the correction that makes the skin follow each handle (the model alone).\n",
+       "the correction that makes the skin follow each handle (the model alone); --raw-controls\n"
+       "trains each fold on the control displacements as measured (see train --help).\n",
        run_evaluate,
-       {"use-truth", "allow-training-data", "without-skin-correction"}},
+       {"use-truth", "allow-training-data", "without-skin-correction", "raw-controls"}},
       {"pose",
        "reconstruct meshes from marker positions with a trained model",
        "usage: facerig pose MODEL --markers FRAME.csv --out MESH\n"

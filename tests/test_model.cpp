@@ -445,6 +445,50 @@ TEST_F(ModelFile, ControlsAtRestGiveTheBase) {
   EXPECT_GT((model_->pose(model_->train_inputs.row(5).transpose()) - model_->base.V).cwiseAbs().maxCoeff(), 0.5);
 }
 
+TEST(Posing, AFaceWithinTheNoiseSnapsToRestAndAMovingOneIsLeftAlone) {
+  const double tau = 0.4;
+  VectorXd still(6), moving(6), between(6);
+  still << 0.3, 0.1, 0, -0.2, 0.2, 0.1;  // every control within tau
+  moving << 0.3, 0.1, 0, 0, 0.9, 0;      // one past 2 tau: all kept, the small one too
+  between << 0.3, 0.1, 0, 0.6, 0, 0;     // the largest at 1.5 tau: scaled by one half
+  EXPECT_EQ(snap_to_rest(still, tau).norm(), 0.0);
+  EXPECT_TRUE(snap_to_rest(moving, tau) == moving);
+  EXPECT_TRUE(assert_near(snap_to_rest(between, tau), VectorXd(0.5 * between), 1e-12));
+  // Continuous at both ends of the ramp, and off for tau 0.
+  VectorXd a = VectorXd::Zero(3), b = VectorXd::Zero(3);
+  a[0] = tau * (1 + 1e-9);
+  b[0] = 2 * tau * (1 - 1e-9);
+  EXPECT_LT(snap_to_rest(a, tau).norm(), 1e-8);
+  EXPECT_NEAR(snap_to_rest(b, tau).norm(), 2 * tau, 1e-8);
+  EXPECT_TRUE(snap_to_rest(still, 0.0) == still);
+}
+
+// A face at rest poses as the base mesh from its noisy markers (the truth there is the
+// base), and a model that takes the controls as measured does not: it adds their noise.
+TEST_F(ModelFile, AFaceAtRestPosesAsTheBaseFromItsMarkers) {
+  ASSERT_TRUE(model_->denoise_controls);
+  ASSERT_GT(model_->marker_noise_mm, 0.1);
+  TempDir t;
+  save_model(t / "m.facerig", *model_);
+  RigModel raw = load_model(t / "m.facerig");
+  ASSERT_TRUE(raw.denoise_controls);  // kept in the file
+  raw.denoise_controls = false;
+  int rest_frames = 0;
+  double denoised = 0, measured = 0;
+  for (const auto& seq : session_->sequences)
+    for (const auto& f : seq.frames) {
+      if (f.label != "neutral") continue;
+      const MarkerFrame mk = load_markers(*session_, f);
+      const MatX3 truth = load_truth(*session_, f).V;
+      denoised += (model_->pose_from_markers(mk) - truth).rowwise().norm().mean();
+      measured += (raw.pose_from_markers(mk) - truth).rowwise().norm().mean();
+      ++rest_frames;
+    }
+  ASSERT_GE(rest_frames, 2);
+  EXPECT_LT(denoised / rest_frames, 0.01);
+  EXPECT_GT(measured / rest_frames, 2 * denoised / rest_frames + 0.01);
+}
+
 TEST_F(ModelFile, DamagedTruncatedAndForeignFilesAreRefused) {
   TempDir t;
   save_model(t / "m.facerig", *model_);

@@ -191,6 +191,21 @@ VectorXd RigModel::impute(const VectorXd& d, const std::vector<uint8_t>& seen) c
   return out;
 }
 
+VectorXd snap_to_rest(const VectorXd& d, double tau) {
+  if (!(tau > 0)) return d;
+  double largest = 0;
+  for (Eigen::Index k = 0; k + 2 < d.size(); k += 3) largest = std::max(largest, d.segment<3>(k).norm());
+  return d * std::clamp((largest - tau) / tau, 0.0, 1.0);
+}
+
+MatrixXd snap_to_rest(const MatrixXd& D, double tau) {
+  MatrixXd out(D.rows(), D.cols());
+  for (Eigen::Index i = 0; i < D.rows(); ++i) out.row(i) = snap_to_rest(VectorXd(D.row(i).transpose()), tau).transpose();
+  return out;
+}
+
+double RigModel::control_noise_mm() const { return denoise_controls ? marker_noise_mm : 0.0; }
+
 MarkerPose RigModel::pose_markers(const MarkerFrame& mk) const {
   if (mk.seen.size() != layout.markers.size()) throw Error("", "markers", "marker frame does not match the model's layout");
   AlignResult a = align_markers(layout, base_markers, mk, {}, marker_prior);
@@ -205,7 +220,7 @@ MarkerPose RigModel::pose_markers(const MarkerFrame& mk) const {
     d.segment<3>(3 * k) =
         p.seen[k] ? Vec3(a.rigid.to_base(Vec3(mk.P.row(controls[k]))) - Vec3(base_markers.P.row(controls[k]))) : Vec3::Zero();
   }
-  p.d = impute(d, p.seen);
+  p.d = snap_to_rest(impute(d, p.seen), control_noise_mm());
   p.V = pose(p.d, marker_noise_mm);
   return p;
 }
@@ -271,6 +286,14 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
   say(m.marker_prior.size()
           ? std::to_string((m.marker_prior.array() > 0.5).count()) + " markers ride rigidly with the head: posing aligns on them"
           : std::string("fewer than 6 markers ride rigidly with the head: posing aligns robustly on all"));
+  // What the regressor learns from: the control displacements as pose_markers will see them.
+  m.denoise_controls = o.denoise_controls;
+  const MatrixXd X = snap_to_rest(ts.X, m.control_noise_mm());
+  if (m.denoise_controls) {
+    char buf[160];
+    std::snprintf(buf, sizeof buf, "a face whose controls all move within %.2f mm (the markers' noise) is at rest", m.control_noise_mm());
+    say(buf);
+  }
   std::vector<int> cv_fold = ts.fold;
   if (!o.cv_by_sequence) {
     const int k = std::max(2, o.cv_blocks);
@@ -285,7 +308,7 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
     say(o.cv_by_sequence
             ? "choosing hyperparameters by leave-one-sequence-out cross validation"
             : "choosing hyperparameters by " + std::to_string(folds) + "-fold cross validation over stretches of every sequence");
-    const CvResult cv = choose_hyperparameters(o.method, ts.X, ts.Y, cv_fold, o.hyper, o.threads);
+    const CvResult cv = choose_hyperparameters(o.method, X, ts.Y, cv_fold, o.hyper, o.threads);
     h = cv.best;
     m.summary.cv_rms_mm = cv.rms;
   } else if (o.choose_hyper) {
@@ -295,7 +318,7 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
   m.regressor = make_regressor(o.method, h);
   m.regressor->threads = o.threads > 0 ? o.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   say(std::string("fitting ") + to_string(o.method));
-  m.regressor->fit(ts.X, ts.Y);
+  m.regressor->fit(X, ts.Y);
   m.prepare_posing();
   m.summary.problems = m.regressor->problems;
   m.summary.unconverged = m.regressor->unconverged;
@@ -305,7 +328,7 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
   m.summary.frames = static_cast<int>(ts.X.rows());
   m.summary.dropped_missing = ts.dropped_missing;
   {
-    MatrixXd P = m.regressor->predict_all(ts.X);
+    MatrixXd P = m.regressor->predict_all(X);
     if (m.rest_offset.size()) P.rowwise() -= m.rest_offset.transpose();
     m.summary.train_rms_mm = std::sqrt((P - ts.Y).squaredNorm() / ts.Y.size());
   }
@@ -362,6 +385,7 @@ json model_header(const RigModel& m) {
             {"linear_trend", m.hyper.linear_trend}}},
           {"anchored_at_rest", m.anchored_at_rest},
           {"skin_follows_handles", m.skin_follows_handles},
+          {"denoise_controls", m.denoise_controls},
           {"training",
            {{"frames", m.summary.frames},
             {"dropped_missing_controls", m.summary.dropped_missing},
@@ -452,6 +476,7 @@ RigModel load_model(const fs::path& path) {
     m.hyper.linear_trend = hp.value("linear_trend", false);
     m.anchored_at_rest = header.value("anchored_at_rest", version >= 2);
     m.skin_follows_handles = header.value("skin_follows_handles", false);
+    m.denoise_controls = header.value("denoise_controls", false);  // older files: inputs as measured
     const auto& tr = header["training"];
     m.summary.frames = tr.value("frames", 0);
     m.summary.dropped_missing = tr.value("dropped_missing_controls", 0);
@@ -502,6 +527,12 @@ std::string describe_model(const fs::path& path) {
   }
   if (m.marker_prior.size())
     o << "  alignment: on the " << (m.marker_prior.array() > 0.5).count() << " markers that ride rigidly with the head\n";
+  if (m.control_noise_mm() > 0) {
+    char buf[120];
+    std::snprintf(buf, sizeof buf, "  rest:      a face whose controls move within %.2f mm (the markers' noise) is at rest\n",
+                  m.control_noise_mm());
+    o << buf;
+  }
   if (m.summary.unconverged > 0)
     o << "  warning:   " << m.summary.unconverged << " of " << m.summary.problems << " SVR problems stopped at the iteration cap\n";
   return o.str();

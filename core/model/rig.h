@@ -102,6 +102,13 @@ struct RigModel {
   // pulled only by the part of a residual the noise cannot explain.
   MatX3 pose(const Eigen::VectorXd& d, double tolerance_mm = 0) const;
   double marker_noise_mm = 0;  // twice the median residual of the rigid markers in training
+  // A face whose controls all move within the markers' noise is at rest: its control
+  // displacements measured from markers become 0 before the regressor sees them
+  // (snap_to_rest with marker_noise_mm), in training and in pose_markers alike, so
+  // a face at rest poses as the base mesh instead of the noise the markers carry. Handles
+  // an artist places (pose()) are taken as they are.
+  bool denoise_controls = true;
+  double control_noise_mm() const;  // the shrinkage's tau: marker_noise_mm, or 0 when off
   bool anchored_at_rest = true;
   Eigen::VectorXd rest_offset;  // f(0); set by prepare_posing()
   // The skin follows the handles: the surface point bound to each control moves by
@@ -128,6 +135,13 @@ struct RigModel {
   void control_ranges(Eigen::VectorXd& lo, Eigen::VectorXd& hi) const;
 };
 
+// The face at rest, within the markers' noise tau: when no control (3 coordinates) moves
+// more than tau, every displacement becomes 0; when one moves 2 tau or more, d stays as it
+// is; in between d is scaled down linearly (continuous, and nothing changes once the face
+// clearly moves, so combinations and the trend keep their proportions).
+Eigen::VectorXd snap_to_rest(const Eigen::VectorXd& d, double tau);
+Eigen::MatrixXd snap_to_rest(const Eigen::MatrixXd& D, double tau);  // each row
+
 struct TrainOptions {
   Method method = Method::SvrFast;
   // Hyperparameters are chosen by cross validation inside the training data. Folds: each sequence cut into cv_blocks stretches of time,
@@ -139,7 +153,8 @@ struct TrainOptions {
   bool cv_by_sequence = false;
   Hyper hyper;  // used as given when choose_hyper is false
   DatasetOptions data;
-  int threads = 0;  // 0 = all cores
+  int threads = 0;               // 0 = all cores
+  bool denoise_controls = true;  // RigModel::denoise_controls
 };
 
 RigModel train_model(const Session& s, const std::vector<int>& controls, const TrainOptions& opts = {},
