@@ -2,6 +2,7 @@
 #include <cstdio>
 
 #include "app/cli.h"
+#include "core/capture/markers_from_images.h"
 #include "core/error.h"
 #include "core/strings.h"
 #include "core/face/face_model.h"
@@ -67,7 +68,10 @@ int run_synth(const Args& a) {
                 "camera-position",
                 "camera-direction",
                 "camera-up",
-                "projection"});
+                "projection",
+                "images",
+                "cameras",
+                "image-size"});
   if (!a.has("out")) throw Error("", "--out", "required: the session folder to write");
   SynthOptions o;
   o.seed = static_cast<uint64_t>(a.get_int("seed", static_cast<long>(o.seed)));
@@ -97,6 +101,14 @@ int run_synth(const Args& a) {
     throw Error("", "--projection", "'" + proj + "' is not a projection (perspective or orthographic)");
   o.scanner.orthographic = proj == "orthographic";
   o.truth = !a.has("no-truth");
+  o.images = a.has("images");
+  o.image_cameras = static_cast<int>(a.get_int("cameras", o.image_cameras));
+  if (a.has("image-size")) {
+    const std::string sz = a.get("image-size");
+    const auto x = sz.find('x');
+    if (x == std::string::npos || !parse_int(sz.substr(0, x), o.image_width) || !parse_int(sz.substr(x + 1), o.image_height))
+      throw Error("", "--image-size", "'" + sz + "' is not WIDTHxHEIGHT (e.g. 1280x1024)");
+  }
   if (a.has("labels")) o.labels = split_list(a.get("labels"));
   for (const auto& l : o.labels) expression_preset(l);  // unknown labels fail before any work
 
@@ -209,6 +221,34 @@ int run_register_eval(const Args& a) {
     }
     write_file_atomically(a.get("out"), csv);
   }
+  return 0;
+}
+
+// ===== markers from camera images
+
+int run_markers(const Args& a) {
+  a.allow_only({"sequences", "jobs", "use"});
+  if (a.positional().empty()) throw Error("", "SESSION", "name the session folder (see 'facerig markers --help')");
+  Session s = read_session(a.positional()[0]);
+  MarkersFromImagesOptions o;
+  if (a.has("sequences")) o.sequences = split_list(a.get("sequences"));
+  o.threads = static_cast<int>(a.get_int("jobs", 0));
+  o.use = a.has("use");
+  const auto reps = markers_from_images(s, o, [](int d, int t) { progress("markers frames", d, t); });
+  long found = 0, missing = 0, ambiguous = 0, lost = 0;
+  double reproj = 0;
+  for (const auto& r : reps) {
+    found += r.found;
+    missing += r.missing;
+    ambiguous += r.ambiguous;
+    lost += !r.flags.empty() && r.flags.front() == "lost";
+    reproj += r.mean_reprojection_px;
+  }
+  std::fprintf(stderr, "%zu frame(s): %ld markers found, %ld missing (%ld left missing as unsure), mean reprojection %.3f px%s\n",
+               reps.size(), found, missing, ambiguous, reps.empty() ? 0.0 : reproj / reps.size(),
+               lost ? (", " + std::to_string(lost) + " frame(s) lost").c_str() : "");
+  std::fprintf(stderr, "wrote %s/markers-from-images/SEQ/NNNN.csv and report.csv%s\n", s.dir.string().c_str(),
+               o.use ? "; the session's frames now point to them" : "");
   return 0;
 }
 
@@ -574,9 +614,30 @@ const std::vector<Verb>& verbs() {
        "  --camera-position X,Y,Z   where the scanner sits in the session's frame (default 0,0,0)\n"
        "  --camera-direction X,Y,Z  where it looks (default 0,0,-1); --camera-up X,Y,Z (default 0,1,0)\n"
        "  --no-truth            leave out truth meshes and rigid motion\n"
-       "  --layout F --layout-markers F   another layout and its positions on the sample face\n",
+       "  --layout F --layout-markers F   another layout and its positions on the sample face\n"
+       "  --images              also camera images as the paper's rig takes them (capture-format.md,\n"
+       "                        camera images): --cameras N (default 8) on an arc around the scanner,\n"
+       "                        --image-size WxH (default 1280x1024), the face under UV light with\n"
+       "                        green dots at the markers' true positions; rig.yml holds the cameras\n",
        run_synth,
-       {"grid-mesh", "no-truth"}},
+       {"grid-mesh", "no-truth", "images"}},
+      {"markers",
+       "markers from the rig's camera images: detection, triangulation, naming",
+       "usage: facerig markers SESSION [--sequences A,B] [--jobs N] [--use]\n\n"
+       "For a session with camera images (capture-format.md, camera images: rig.yml and one\n"
+       "image per camera a frame), as the paper's capture has them: green marker dots found in\n"
+       "every image (colour in HSV relative to the image's brightest green, so exposure does not\n"
+       "matter; connected components within area and shape limits; sub-pixel centres; lens\n"
+       "distortion removed), matched across views along epipolar lines and triangulated (DLT,\n"
+       "then least reprojection error; views that disagree are dropped; 2 views at least), then\n"
+       "named: the first frame by aligning the base markers to the points, every later one by\n"
+       "tracking from the frame before, as an optimal assignment within a gate. A name that two\n"
+       "points could carry is left missing, never swapped. Writes\n"
+       "SESSION/markers-from-images/SEQ/NNNN.csv and SEQ/report.csv (per frame: spots, points,\n"
+       "found, missing, unsure, mean reprojection error, flags). --use points the session's\n"
+       "frames to the new files (the old ones stay). Sequences run in parallel (--jobs).\n",
+       run_markers,
+       {"use"}},
       {"fit-base",
        "a new person's base mesh from one neutral scan and a few landmarks",
        "usage: facerig fit-base SCAN --landmarks L.csv --out DIR [--units mm|cm|m] [--template FACE_DIR]\n\n"

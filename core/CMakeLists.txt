@@ -35,6 +35,10 @@ add_library(facerig_core STATIC
   synth/expressions.cpp
   synth/scanner.cpp
   synth/synth.cpp
+  capture/camera_rig.cpp
+  capture/marker_images.cpp
+  capture/detect_markers.cpp
+  capture/markers_from_images.cpp
 )
 target_include_directories(facerig_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_definitions(facerig_core PRIVATE FACERIG_SOURCE_ASSET_DIR="${FACERIG_ASSET_DIR}")

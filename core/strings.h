@@ -8,6 +8,9 @@ namespace facerig {
 // "a,b,,c" -> {"a", "b", "c"}: comma-separated items, empty ones dropped.
 std::vector<std::string> split_list(const std::string& s);
 
+// The items with `sep` between them.
+std::string join(const std::vector<std::string>& items, const std::string& sep);
+
 // Leading and trailing blanks (spaces, tabs, CR) removed.
 std::string trim(const std::string& s);
 // The whole string as a number, whatever the locale (from_chars); false when it is not one.

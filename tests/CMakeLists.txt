@@ -11,8 +11,9 @@ add_executable(facerig_tests
   test_model.cpp
   test_fit_base.cpp
   test_cli_model.cpp
+  test_capture.cpp
 )
-target_link_libraries(facerig_tests PRIVATE facerig_core facerig_ui facerig_warnings GTest::gtest GTest::gtest_main)
+target_link_libraries(facerig_tests PRIVATE facerig_core facerig_ui facerig_warnings facerig::opencv GTest::gtest GTest::gtest_main)
 target_include_directories(facerig_tests PRIVATE ${PROJECT_SOURCE_DIR})
 target_compile_definitions(facerig_tests PRIVATE
   FACERIG_TEST_ASSET_DIR="${FACERIG_ASSET_DIR}"

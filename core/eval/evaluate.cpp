@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "core/error.h"
+#include "core/strings.h"
 #include "core/geom/closest.h"
 #include "core/geom/kdtree.h"
 #include "core/register/session_register.h"
@@ -137,12 +138,6 @@ std::vector<int> region_sizes(const HeadRegions& hr) {
   std::vector<int> n(hr.names.size(), 0);
   for (int g : hr.of_vertex) n[g]++;
   return n;
-}
-
-std::string join(const std::vector<std::string>& v, const char* sep) {
-  std::string out;
-  for (const auto& x : v) out += (out.empty() ? "" : sep) + x;
-  return out;
 }
 
 }  // namespace

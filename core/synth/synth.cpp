@@ -1,5 +1,7 @@
 #include "core/synth/synth.h"
 
+#include "core/capture/markers_from_images.h"
+
 #include <cmath>
 #include <random>
 
@@ -191,6 +193,19 @@ SynthReport synthesize_session(const FaceModel& model, const Layout& layout, con
   const Vec3 T0 = Vec3(0, 0, -o.scanner.distance_mm) - nose;
   const auto candidates = layout.with_role(MarkerRole::Candidate);
 
+  // The camera rig around the scanner, looking at the face.
+  CameraRig rig;
+  if (o.images) {
+    if (o.image_cameras < 2 || o.image_width < 64 || o.image_height < 64)
+      throw Error("", "image_cameras", "camera images need at least 2 cameras of at least 64 x 64 pixels");
+    rig = ring_rig(o.image_cameras, place.apply(Vec3(0, 0, -o.scanner.distance_mm)), place.R * Vec3(0, 0, -1), o.scanner.distance_mm, 100,
+                   o.image_width, o.image_height, 260);
+    write_rig(out / "rig.yml", rig);
+    nlohmann::json names = nlohmann::json::array();
+    for (const auto& c : rig.cameras) names.push_back(c.name);
+    s.extra["camera_images"] = {{"version", kCameraImagesVersion}, {"rig", "rig.yml"}, {"cameras", names}};
+  }
+
   SynthReport report;
   const int total = o.sequences * o.frames;
   int global = 0;
@@ -255,6 +270,19 @@ SynthReport synthesize_session(const FaceModel& model, const Layout& layout, con
         rg.leftCols<3>() = place.R * R;  // session frame = placement of the scanner frame
         rg.col(3) = place.apply(T);
         fr.rigid = rg;
+      }
+      if (o.images) {
+        // The face and its dots in the session's frame, seen by every camera.
+        const MatX3 face_V = place.apply(MatX3((truth_face * R.transpose()).rowwise() + T.transpose()));
+        const MatX3 dots = place.apply(MatX3((P * R.transpose()).rowwise() + T.transpose()));
+        nlohmann::json images = nlohmann::json::array();
+        for (size_t c = 0; c < rig.cameras.size(); ++c) {
+          const std::string rel = seq.name + "/" + rig.cameras[c].name + "/" + stem + ".png";
+          fs::create_directories((out / rel).parent_path());
+          write_png(out / rel, render_marker_image(rig.cameras[c], face_V, faceF, dots, o.image, mix(fseed, 6, c)));
+          images.push_back(rel);
+        }
+        fr.extra["images"] = images;
       }
       fr.extra["synth"] = {{"points", st.points}, {"holes", st.holes}, {"outliers", st.outliers}};
       seq.frames.push_back(std::move(fr));

@@ -11,6 +11,7 @@
 #include "core/face/face_model.h"
 #include "core/io/landmarks.h"
 #include "core/io/session.h"
+#include "core/capture/marker_images.h"
 #include "core/synth/scanner.h"
 
 namespace facerig {
@@ -38,6 +39,13 @@ struct SynthOptions {
   Vec3 camera_direction = Vec3(0, 0, -1);
   Vec3 camera_up = Vec3(0, 1, 0);
   std::vector<std::string> labels;  // expressions to cycle through ("" = the default plan)
+  // Camera images as the paper's rig takes them (the camera-images extension of the capture
+  // format): image_cameras cameras on an arc around the scanner, one PNG each a frame, of
+  // the face with its dots (the markers' true positions, noise-free), and rig.yml.
+  bool images = false;
+  int image_cameras = 8;
+  int image_width = 1280, image_height = 1024;
+  MarkerImageOptions image;
 };
 
 struct SynthReport {

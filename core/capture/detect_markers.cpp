@@ -1,0 +1,378 @@
+#include "core/capture/detect_markers.h"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+
+namespace facerig {
+
+// ===== detection
+
+std::vector<Spot> detect_spots(const Image& img, const Camera& cam, const DetectOptions& o) {
+  std::vector<Spot> out;
+  if (img.width <= 0 || img.height <= 0) return out;
+  const cv::Mat rgba(img.height, img.width, CV_8UC4, const_cast<unsigned char*>(img.rgba.data()));
+  cv::Mat bgr, hsv;
+  cv::cvtColor(rgba, bgr, cv::COLOR_RGBA2BGR);
+  cv::cvtColor(bgr, hsv, cv::COLOR_BGR2HSV);
+  // Green pixels, and how bright the brightest of them are.
+  cv::Mat green;
+  cv::inRange(hsv, cv::Scalar(o.hue_min, o.saturation_min, o.value_floor), cv::Scalar(o.hue_max, 255, 255), green);
+  std::vector<int> hist(256, 0);
+  int n_green = 0;
+  for (int y = 0; y < hsv.rows; ++y)
+    for (int x = 0; x < hsv.cols; ++x)
+      if (green.at<uint8_t>(y, x)) {
+        ++hist[hsv.at<cv::Vec3b>(y, x)[2]];
+        ++n_green;
+      }
+  if (n_green == 0) return out;
+  int top = 255;
+  for (int acc = 0; top > 0 && acc + hist[top] <= n_green / 200; --top) acc += hist[top];
+  const int thr = std::max(o.value_floor, static_cast<int>(o.value_fraction * top));
+  cv::Mat mask;
+  cv::inRange(hsv, cv::Scalar(o.hue_min, o.saturation_min, thr), cv::Scalar(o.hue_max, 255, 255), mask);
+  cv::Mat labels, stats, centroids;
+  const int n = cv::connectedComponentsWithStats(mask, labels, stats, centroids, 8, CV_32S);
+  std::vector<cv::Point2d> px;
+  std::vector<int> areas;
+  for (int i = 1; i < n; ++i) {
+    const int area = stats.at<int>(i, cv::CC_STAT_AREA), w = stats.at<int>(i, cv::CC_STAT_WIDTH), h = stats.at<int>(i, cv::CC_STAT_HEIGHT);
+    if (area < o.min_area || area > o.max_area) continue;
+    if (double(area) / (w * h) < o.min_fill || std::max(w, h) > o.max_aspect * std::min(w, h)) continue;
+    // Sub-pixel centre: the green excess (G over the larger of R and B) weighted over the
+    // component's box grown by a pixel, so the blurred rim counts too.
+    const int x0 = std::max(0, stats.at<int>(i, cv::CC_STAT_LEFT) - 1), y0 = std::max(0, stats.at<int>(i, cv::CC_STAT_TOP) - 1);
+    const int x1 = std::min(bgr.cols - 1, x0 + w + 1), y1 = std::min(bgr.rows - 1, y0 + h + 1);
+    double sw = 0, sx = 0, sy = 0;
+    for (int y = y0; y <= y1; ++y)
+      for (int x = x0; x <= x1; ++x) {
+        const int l = labels.at<int>(y, x);
+        if (l != 0 && l != i) continue;  // another spot's pixels
+        const cv::Vec3b c = bgr.at<cv::Vec3b>(y, x);
+        const double g = std::max(0, int(c[1]) - std::max(int(c[0]), int(c[2])));
+        sw += g;
+        sx += g * (x + 0.5);
+        sy += g * (y + 0.5);
+      }
+    if (sw <= 0) continue;
+    px.emplace_back(sx / sw, sy / sw);
+    areas.push_back(area);
+  }
+  if (px.empty()) return out;
+  // Lens distortion removed: normalised coordinates.
+  cv::Mat K, D;
+  cv::Mat(3, 3, CV_64F, const_cast<double*>(Eigen::Matrix3d(cam.K.transpose()).data())).copyTo(K);
+  D = (cv::Mat_<double>(1, 5) << cam.dist[0], cam.dist[1], cam.dist[2], cam.dist[3], cam.dist[4]);
+  std::vector<cv::Point2d> und;
+  cv::undistortPoints(px, und, K, D, cv::noArray(), cv::noArray(),
+                      cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 30, 1e-10));
+  for (size_t i = 0; i < px.size(); ++i) out.push_back({{px[i].x, px[i].y}, {und[i].x, und[i].y}, areas[i]});
+  return out;
+}
+
+// ===== triangulation
+
+namespace {
+
+// Pixel residual of X in camera c against a spot.
+double reprojection_px(const Camera& cam, const Vec3& X, const Spot& s) {
+  Eigen::Vector2d p;
+  if (!cam.project(X, p)) return std::numeric_limits<double>::infinity();
+  return (p - s.px).norm();
+}
+
+double rms_of(const CameraRig& rig, const std::vector<std::vector<Spot>>& spots, const Vec3& X, const std::vector<View>& views) {
+  double s = 0;
+  for (const View& v : views) s += std::pow(reprojection_px(rig.cameras[v.camera], X, spots[v.camera][v.spot]), 2);
+  return std::sqrt(s / views.size());
+}
+
+}  // namespace
+
+Vec3 triangulate_views(const CameraRig& rig, const std::vector<std::vector<Spot>>& spots, const std::vector<View>& views) {
+  // DLT on undistorted normalised coordinates: x × (R X + t) = 0, two rows a view.
+  Eigen::MatrixXd A(2 * views.size(), 4);
+  for (size_t i = 0; i < views.size(); ++i) {
+    const Camera& c = rig.cameras[views[i].camera];
+    const Eigen::Vector2d x = spots[views[i].camera][views[i].spot].xn;
+    Eigen::Matrix<double, 3, 4> P;
+    P << c.R, c.t;
+    A.row(2 * i) = x.x() * P.row(2) - P.row(0);
+    A.row(2 * i + 1) = x.y() * P.row(2) - P.row(1);
+  }
+  Eigen::JacobiSVD<Eigen::MatrixXd> svd(A, Eigen::ComputeFullV);
+  const Eigen::Vector4d h = svd.matrixV().col(3);
+  Vec3 X = h.head<3>() / h[3];
+  // Gauss-Newton on the normalised residuals, each weighted by its camera's focal length
+  // (so it is the pixel error, the distortion's local scale aside).
+  for (int it = 0; it < 8; ++it) {
+    Eigen::Matrix3d H = Eigen::Matrix3d::Zero();
+    Vec3 g = Vec3::Zero();
+    for (const View& v : views) {
+      const Camera& c = rig.cameras[v.camera];
+      const Vec3 q = c.to_camera(X);
+      if (q.z() <= 1e-9) continue;
+      const Eigen::Vector2d x = spots[v.camera][v.spot].xn;
+      const double f = c.K(0, 0);
+      const Eigen::Vector2d r = f * (Eigen::Vector2d(q.x() / q.z(), q.y() / q.z()) - x);
+      Eigen::Matrix<double, 2, 3> dq;
+      dq << 1 / q.z(), 0, -q.x() / (q.z() * q.z()), 0, 1 / q.z(), -q.y() / (q.z() * q.z());
+      const Eigen::Matrix<double, 2, 3> J = f * dq * c.R;
+      H += J.transpose() * J;
+      g += J.transpose() * r;
+    }
+    const Vec3 step = H.ldlt().solve(-g);
+    if (!step.allFinite()) break;
+    X += step;
+    if (step.norm() < 1e-7) break;
+  }
+  return X;
+}
+
+std::vector<TriangulatedPoint> triangulate_spots(const CameraRig& rig, const std::vector<std::vector<Spot>>& spots,
+                                                 const TriangulateOptions& o) {
+  const int nc = static_cast<int>(rig.cameras.size());
+  // Hypotheses from every pair of views whose spots lie on each other's epipolar line,
+  // each grown by every other view with a spot at its projection.
+  struct Hypothesis {
+    std::vector<View> views;
+    Vec3 X;
+    double rms;
+  };
+  std::vector<Hypothesis> hyp;
+  for (int a = 0; a < nc; ++a)
+    for (int b = a + 1; b < nc; ++b) {
+      const Camera &ca = rig.cameras[a], &cb = rig.cameras[b];
+      const Eigen::Matrix3d Rab = cb.R * ca.R.transpose();
+      const Vec3 tab = cb.t - Rab * ca.t;
+      Eigen::Matrix3d tx;
+      tx << 0, -tab.z(), tab.y(), tab.z(), 0, -tab.x(), -tab.y(), tab.x(), 0;
+      const Eigen::Matrix3d E = tx * Rab;  // x_bᵀ E x_a = 0
+      for (size_t i = 0; i < spots[a].size(); ++i) {
+        const Vec3 l = E * Vec3(spots[a][i].xn.x(), spots[a][i].xn.y(), 1);
+        const double ln = l.head<2>().norm();
+        if (ln < 1e-12) continue;
+        for (size_t j = 0; j < spots[b].size(); ++j) {
+          const double d = std::abs(l.dot(Vec3(spots[b][j].xn.x(), spots[b][j].xn.y(), 1))) / ln * cb.K(0, 0);
+          if (d > o.epipolar_px) continue;
+          Hypothesis h;
+          h.views = {{a, static_cast<int>(i)}, {b, static_cast<int>(j)}};
+          h.X = triangulate_views(rig, spots, h.views);
+          if (ca.to_camera(h.X).z() <= 0 || cb.to_camera(h.X).z() <= 0) continue;
+          for (int c = 0; c < nc; ++c) {
+            if (c == a || c == b) continue;
+            Eigen::Vector2d p;
+            if (!rig.cameras[c].project(h.X, p)) continue;
+            int best = -1;
+            double bd = o.support_px;
+            for (size_t k = 0; k < spots[c].size(); ++k) {
+              const double dk = (spots[c][k].px - p).norm();
+              if (dk < bd) {
+                bd = dk;
+                best = static_cast<int>(k);
+              }
+            }
+            if (best >= 0) h.views.push_back({c, best});
+          }
+          if (h.views.size() > 2) h.X = triangulate_views(rig, spots, h.views);
+          h.rms = rms_of(rig, spots, h.X, h.views);
+          hyp.push_back(std::move(h));
+        }
+      }
+    }
+  // The best supported first; each spot belongs to one point.
+  std::sort(hyp.begin(), hyp.end(), [](const Hypothesis& x, const Hypothesis& y) {
+    return x.views.size() != y.views.size() ? x.views.size() > y.views.size() : x.rms < y.rms;
+  });
+  std::vector<std::vector<uint8_t>> used(nc);
+  for (int c = 0; c < nc; ++c) used[c].assign(spots[c].size(), 0);
+  std::vector<TriangulatedPoint> out;
+  for (auto& h : hyp) {
+    std::vector<View> free_views;
+    for (const View& v : h.views)
+      if (!used[v.camera][v.spot]) free_views.push_back(v);
+    if (free_views.size() < 2) continue;
+    // The two views the hypothesis came from must both be free: otherwise it is a ghost
+    // made of another point's spot.
+    if (used[h.views[0].camera][h.views[0].spot] || used[h.views[1].camera][h.views[1].spot]) continue;
+    Vec3 X = free_views.size() == h.views.size() ? h.X : triangulate_views(rig, spots, free_views);
+    // Outlier views: dropped one at a time, worst first, while the rest keep two views.
+    while (true) {
+      double worst = 0;
+      size_t wi = 0;
+      for (size_t k = 0; k < free_views.size(); ++k) {
+        const double e = reprojection_px(rig.cameras[free_views[k].camera], X, spots[free_views[k].camera][free_views[k].spot]);
+        if (e > worst) {
+          worst = e;
+          wi = k;
+        }
+      }
+      if (worst <= o.max_rms_px || free_views.size() <= 2) break;
+      free_views.erase(free_views.begin() + wi);
+      X = triangulate_views(rig, spots, free_views);
+    }
+    const double rms = rms_of(rig, spots, X, free_views);
+    if (rms > o.max_rms_px) continue;
+    for (const View& v : free_views) used[v.camera][v.spot] = 1;
+    out.push_back({X, free_views, rms});
+  }
+  return out;
+}
+
+// ===== naming
+
+std::vector<int> min_cost_assignment(const Eigen::MatrixXd& cost) {
+  // Shortest augmenting paths with potentials (Kuhn-Munkres), O(rows² cols).
+  const int n = static_cast<int>(cost.rows()), m = static_cast<int>(cost.cols());
+  const double inf = std::numeric_limits<double>::infinity();
+  std::vector<double> u(n + 1, 0), v(m + 1, 0);
+  std::vector<int> match(m + 1, 0), way(m + 1, 0);  // match[j]: row (1-based) holding column j
+  for (int i = 1; i <= n; ++i) {
+    match[0] = i;
+    int j0 = 0;
+    std::vector<double> minv(m + 1, inf);
+    std::vector<uint8_t> done(m + 1, 0);
+    do {
+      done[j0] = 1;
+      const int i0 = match[j0];
+      double delta = inf;
+      int j1 = 0;
+      for (int j = 1; j <= m; ++j) {
+        if (done[j]) continue;
+        const double cur = cost(i0 - 1, j - 1) - u[i0] - v[j];
+        if (cur < minv[j]) {
+          minv[j] = cur;
+          way[j] = j0;
+        }
+        if (minv[j] < delta) {
+          delta = minv[j];
+          j1 = j;
+        }
+      }
+      for (int j = 0; j <= m; ++j)
+        if (done[j]) {
+          u[match[j]] += delta;
+          v[j] -= delta;
+        } else {
+          minv[j] -= delta;
+        }
+      j0 = j1;
+    } while (match[j0] != 0);
+    do {
+      const int j1 = way[j0];
+      match[j0] = match[j1];
+      j0 = j1;
+    } while (j0);
+  }
+  std::vector<int> col(n, -1);
+  for (int j = 1; j <= m; ++j)
+    if (match[j] > 0) col[match[j] - 1] = j - 1;
+  return col;
+}
+
+LabelResult label_points(const std::vector<Vec3>& points, const MatX3& predicted, const LabelOptions& o) {
+  const int nm = static_cast<int>(predicted.rows()), np = static_cast<int>(points.size());
+  LabelResult r;
+  r.markers = MarkerFrame::unseen(nm);
+  r.point_of_marker.assign(nm, -1);
+  r.unsure.assign(nm, 0);
+  if (np == 0 || nm == 0) {
+    r.unassigned_points = np;
+    return r;
+  }
+  // Markers by points plus one "missing" column per marker, each at the gate's cost: a
+  // marker takes a point only when it is nearer than the gate.
+  const double big = 1e6;
+  Eigen::MatrixXd cost = Eigen::MatrixXd::Constant(nm, np + nm, big);
+  for (int m = 0; m < nm; ++m) {
+    const Vec3 p = predicted.row(m);
+    if (p.allFinite())
+      for (int k = 0; k < np; ++k) {
+        const double d = (points[k] - p).norm();
+        if (d <= o.gate_mm) cost(m, k) = d;
+      }
+    cost(m, np + m) = o.gate_mm;
+  }
+  const std::vector<int> col = min_cost_assignment(cost);
+  std::vector<uint8_t> taken(np, 0);
+  for (int m = 0; m < nm; ++m) {
+    const int k = col[m];
+    if (k < 0 || k >= np || cost(m, k) >= big) continue;
+    // Unsure: another point nearly as near as the one taken.
+    const double d = cost(m, k);
+    bool unsure = false;
+    for (int q = 0; q < np && !unsure; ++q)
+      if (q != k && (points[q] - Vec3(predicted.row(m))).norm() < o.ambiguity_ratio * d + 0.5) unsure = true;
+    if (unsure) {
+      ++r.ambiguous;
+      r.unsure[m] = 1;
+      continue;
+    }
+    r.point_of_marker[m] = k;
+    r.markers.P.row(m) = points[k].transpose();
+    r.markers.seen[m] = 1;
+    taken[k] = 1;
+  }
+  for (int k = 0; k < np; ++k) r.unassigned_points += !taken[k];
+  return r;
+}
+
+RigidTransform align_base_to_points(const MatX3& base, const std::vector<Vec3>& points) {
+  RigidTransform best;
+  if (points.size() < 3 || base.rows() < 3) return best;
+  MatX3 Q(points.size(), 3);
+  for (size_t k = 0; k < points.size(); ++k) Q.row(k) = points[k].transpose();
+  const Vec3 cb = base.colwise().mean(), cq = Q.colwise().mean();
+  // The 24 rotations that map the axes onto the axes.
+  std::vector<Eigen::Matrix3d> starts;
+  for (int p = 0; p < 6; ++p) {
+    const int perm[6][3] = {{0, 1, 2}, {0, 2, 1}, {1, 0, 2}, {1, 2, 0}, {2, 0, 1}, {2, 1, 0}};
+    for (int s = 0; s < 8; ++s) {
+      Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
+      for (int r = 0; r < 3; ++r) M(r, perm[p][r]) = (s >> r & 1) ? -1 : 1;
+      if (M.determinant() > 0) starts.push_back(M);
+    }
+  }
+  int best_inliers = -1;
+  double best_err = std::numeric_limits<double>::infinity();
+  for (const auto& R0 : starts) {
+    RigidTransform T;
+    T.R = R0;
+    T.T = cq - R0 * cb;
+    int inliers = 0;
+    double err = 0;
+    for (double gate : {30.0, 20.0, 12.0, 8.0, 6.0, 5.0, 4.0, 4.0, 4.0, 4.0}) {
+      std::vector<int> bi, qi;
+      for (Eigen::Index m = 0; m < base.rows(); ++m) {
+        const Vec3 p = T.apply(Vec3(base.row(m)));
+        Eigen::Index k;
+        const double d2 = (Q.rowwise() - p.transpose()).rowwise().squaredNorm().minCoeff(&k);
+        if (d2 <= gate * gate) {
+          bi.push_back(static_cast<int>(m));
+          qi.push_back(static_cast<int>(k));
+        }
+      }
+      if (bi.size() < 3) break;
+      MatX3 A(bi.size(), 3), B(bi.size(), 3);
+      for (size_t k = 0; k < bi.size(); ++k) {
+        A.row(k) = base.row(bi[k]);
+        B.row(k) = Q.row(qi[k]);
+      }
+      T = kabsch(A, B);
+      inliers = static_cast<int>(bi.size());
+      err = (T.apply(A) - B).rowwise().norm().mean();
+    }
+    if (inliers > best_inliers || (inliers == best_inliers && err < best_err)) {
+      best_inliers = inliers;
+      best_err = err;
+      best = T;
+    }
+  }
+  return best;
+}
+
+}  // namespace facerig

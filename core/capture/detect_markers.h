@@ -1,0 +1,84 @@
+// From camera images to 3D markers (the paper's section 4.3): green spots found in every
+// image, matched across the calibrated views, triangulated, then named by tracking.
+#pragma once
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+#include "core/capture/camera_rig.h"
+#include "core/io/image.h"
+#include "core/align/rigid.h"
+#include "core/io/session.h"
+
+namespace facerig {
+
+// ---- detection in one image
+
+struct Spot {
+  Eigen::Vector2d px;  // sub-pixel centroid, distorted image
+  Eigen::Vector2d xn;  // undistorted normalised coordinates (x/z, y/z in the camera)
+  int area = 0;        // pixels
+};
+
+struct DetectOptions {
+  // Green by hue (OpenCV's 0-180 scale) and saturation; brightness relative to the image's
+  // brightest green (so that a darker or brighter exposure finds the same spots).
+  int hue_min = 35, hue_max = 90, saturation_min = 70;
+  double value_fraction = 0.45;  // of the 99.5th percentile of green pixels' value
+  int value_floor = 25;          // never below this (noise)
+  int min_area = 3, max_area = 900;
+  double min_fill = 0.25;   // area / bounding box
+  double max_aspect = 6.0;  // bounding box sides (a dot seen at 80° is 5 times longer than wide)
+};
+
+std::vector<Spot> detect_spots(const Image& img, const Camera& cam, const DetectOptions& o = {});
+
+// ---- matching and triangulation over the views
+
+struct View {
+  int camera = -1, spot = -1;
+};
+struct TriangulatedPoint {
+  Vec3 X = Vec3::Zero();
+  std::vector<View> views;  // at least 2
+  double rms_px = 0;        // reprojection error over its views
+};
+struct TriangulateOptions {
+  double epipolar_px = 2.0;  // a pair's match: the spot within this of the epipolar line
+  double support_px = 2.0;   // a further view supports a point when a spot is this close to its projection
+  double max_rms_px = 1.5;   // views farther off are rejected and the point solved again
+};
+// spots[c]: the spots of camera c.
+std::vector<TriangulatedPoint> triangulate_spots(const CameraRig& rig, const std::vector<std::vector<Spot>>& spots,
+                                                 const TriangulateOptions& o = {});
+
+// Multi-view DLT, then Gauss-Newton on the reprojection error in pixels.
+Vec3 triangulate_views(const CameraRig& rig, const std::vector<std::vector<Spot>>& spots, const std::vector<View>& views);
+
+// ---- naming: which layout marker each point is
+
+struct LabelOptions {
+  double gate_mm = 4.0;          // a point farther than this from a marker's prediction is not it
+  double ambiguity_ratio = 1.6;  // a second point this close (relative) makes the name unsure: missing
+};
+struct LabelResult {
+  MarkerFrame markers;               // layout order; unseen where not found or unsure
+  std::vector<int> point_of_marker;  // -1 where unseen
+  std::vector<uint8_t> unsure;       // per marker: left missing because two points were close
+  int ambiguous = 0;                 // how many are unsure
+  int unassigned_points = 0;         // points no marker took (ghosts, stray spots)
+  RigidTransform head;               // base markers -> these points
+};
+// predicted: every marker's expected position (the previous frame's, or the base markers
+// aligned rigidly to the points); optimal one-to-one assignment within the gate.
+LabelResult label_points(const std::vector<Vec3>& points, const MatX3& predicted, const LabelOptions& o = {});
+
+// The base markers aligned rigidly to unlabelled points, from no prior pose: ICP from
+// every 90° turn of the base about its centre (24 starts), the pose most points agree on.
+RigidTransform align_base_to_points(const MatX3& base, const std::vector<Vec3>& points);
+
+// Optimal assignment (Hungarian method) for a rows <= cols cost matrix: the column of each
+// row, minimising the total cost.
+std::vector<int> min_cost_assignment(const Eigen::MatrixXd& cost);
+
+}  // namespace facerig

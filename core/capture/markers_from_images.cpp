@@ -1,0 +1,229 @@
+#include "core/capture/markers_from_images.h"
+
+#include <atomic>
+#include <cmath>
+#include <fstream>
+#include <locale>
+#include <mutex>
+#include <sstream>
+
+#include "core/error.h"
+#include "core/io/mesh_io.h"
+#include "core/parallel.h"
+#include "core/strings.h"
+
+namespace facerig {
+
+namespace fs = std::filesystem;
+
+CameraImages camera_images(const Session& s) {
+  CameraImages c;
+  const std::string file = s.path("session.json").string();
+  if (!s.extra.contains("camera_images")) return c;
+  const auto& j = s.extra["camera_images"];
+  if (!j.is_object()) throw Error(file, "camera_images", "must be an object");
+  c.version = j.value("version", 0);
+  if (c.version < 1) throw Error(file, "camera_images.version", "missing or not a positive number");
+  if (c.version > kCameraImagesVersion)
+    throw Error(
+        file, "camera_images.version",
+        "version " + std::to_string(c.version) + " is newer than this facerig reads (" + std::to_string(kCameraImagesVersion) + ")");
+  if (!j.contains("rig") || !j["rig"].is_string()) throw Error(file, "camera_images.rig", "missing: the rig file");
+  c.rig = j["rig"].get<std::string>();
+  if (!j.contains("cameras") || !j["cameras"].is_array() || j["cameras"].empty())
+    throw Error(file, "camera_images.cameras", "missing: the camera names");
+  for (const auto& n : j["cameras"]) {
+    if (!n.is_string()) throw Error(file, "camera_images.cameras", "names must be strings");
+    c.cameras.push_back(n.get<std::string>());
+  }
+  return c;
+}
+
+FrameMarkers frame_markers(const CameraRig& rig, const std::vector<Image>& images, const MatX3& base_markers, const MatX3* predicted,
+                           const MarkersFromImagesOptions& o) {
+  FrameMarkers fm;
+  fm.spots.resize(rig.cameras.size());
+  for (size_t c = 0; c < rig.cameras.size() && c < images.size(); ++c) fm.spots[c] = detect_spots(images[c], rig.cameras[c], o.detect);
+  fm.points = triangulate_spots(rig, fm.spots, o.triangulate);
+  std::vector<Vec3> pts;
+  for (const auto& p : fm.points) pts.push_back(p.X);
+  MatX3 pred;
+  if (predicted) {
+    pred = *predicted;
+  } else {
+    pred = align_base_to_points(base_markers, pts).apply(base_markers);
+  }
+  fm.labels = label_points(pts, pred, o.label);
+  // The head's pose: the base markers onto the names found.
+  std::vector<int> seen;
+  for (Eigen::Index m = 0; m < base_markers.rows(); ++m)
+    if (fm.labels.markers.seen[m]) seen.push_back(static_cast<int>(m));
+  if (seen.size() >= 3) {
+    MatX3 A(seen.size(), 3), B(seen.size(), 3);
+    for (size_t k = 0; k < seen.size(); ++k) {
+      A.row(k) = base_markers.row(seen[k]);
+      B.row(k) = fm.labels.markers.P.row(seen[k]);
+    }
+    fm.labels.head = kabsch(A, B);
+  }
+  return fm;
+}
+
+namespace {
+
+// Markers the first assignment left missing while points stay unclaimed (a brow that rose
+// faster than the last frame's offset predicts): predicted again by how their named
+// neighbours moved against their own predictions, and assigned among what is left.
+void second_chance(FrameMarkers& fm, const MatX3& pred, const MatX3& base, const LabelOptions& o) {
+  LabelResult& L = fm.labels;
+  if (L.unassigned_points == 0) return;
+  std::vector<uint8_t> taken(fm.points.size(), 0);
+  for (int k : L.point_of_marker)
+    if (k >= 0) taken[k] = 1;
+  std::vector<int> missing, free_points;
+  for (Eigen::Index m = 0; m < base.rows(); ++m)
+    if (!L.markers.seen[m]) missing.push_back(static_cast<int>(m));
+  for (size_t k = 0; k < taken.size(); ++k)
+    if (!taken[k]) free_points.push_back(static_cast<int>(k));
+  if (missing.empty()) return;
+  MatX3 repred(missing.size(), 3);
+  for (size_t i = 0; i < missing.size(); ++i) {
+    const int m = missing[i];
+    Vec3 shift = Vec3::Zero();
+    double wsum = 0;
+    for (Eigen::Index j = 0; j < base.rows(); ++j) {
+      if (!L.markers.seen[j] || !pred.row(j).allFinite()) continue;
+      const double w = std::exp(-(base.row(j) - base.row(m)).squaredNorm() / (2 * 15.0 * 15.0));
+      shift += w * (L.markers.P.row(j) - pred.row(j)).transpose();
+      wsum += w;
+    }
+    repred.row(i) = pred.row(m) + (wsum > 1e-6 ? Vec3(shift / wsum) : Vec3::Zero()).transpose();
+  }
+  std::vector<Vec3> pts;
+  for (int k : free_points) pts.push_back(fm.points[k].X);
+  const LabelResult second = label_points(pts, repred, o);
+  for (size_t i = 0; i < missing.size(); ++i) {
+    if (!second.markers.seen[i]) continue;
+    const int m = missing[i];
+    L.markers.P.row(m) = second.markers.P.row(i);
+    L.markers.seen[m] = 1;
+    L.point_of_marker[m] = free_points[second.point_of_marker[i]];
+    --L.unassigned_points;
+    if (L.unsure[m]) {
+      L.unsure[m] = 0;
+      --L.ambiguous;
+    }
+  }
+}
+
+// One sequence, in order: each frame's prediction is the head's last pose applied to the
+// base markers plus each marker's last offset from it.
+std::vector<FrameMarkersReport> run_sequence(const Session& s, const Sequence& seq, const CameraRig& rig, const CameraImages& ci,
+                                             const MatX3& base, const MarkersFromImagesOptions& o, const std::function<void()>& tick) {
+  const fs::path out_dir = s.path("markers-from-images") / seq.name;
+  fs::create_directories(out_dir);
+  std::vector<FrameMarkersReport> reps;
+  MatX3 offset = MatX3::Zero(base.rows(), 3);
+  RigidTransform head;
+  bool have_prior = false;
+  for (size_t fi = 0; fi < seq.frames.size(); ++fi) {
+    const Frame& f = seq.frames[fi];
+    FrameMarkersReport r;
+    r.sequence = seq.name;
+    r.frame = static_cast<int>(fi);
+    const std::string where = seq.name + " frame " + std::to_string(fi);
+    if (!f.extra.contains("images") || !f.extra["images"].is_array() || f.extra["images"].size() != ci.cameras.size())
+      throw Error(s.path("session.json").string(), where + " images",
+                  "needs one image per camera (" + std::to_string(ci.cameras.size()) + ")");
+    std::vector<Image> images;
+    for (const auto& p : f.extra["images"]) images.push_back(read_png(s.path(p.get<std::string>())));
+    MatX3 pred;
+    if (have_prior) pred = head.apply(base) + offset;
+    FrameMarkers fm = frame_markers(rig, images, base, have_prior ? &pred : nullptr, o);
+    if (have_prior) second_chance(fm, pred, base, o.label);
+    for (const auto& sp : fm.spots) r.spots += static_cast<int>(sp.size());
+    r.points = static_cast<int>(fm.points.size());
+    r.found = fm.labels.markers.count_seen();
+    r.missing = static_cast<int>(base.rows()) - r.found;
+    r.ambiguous = fm.labels.ambiguous;
+    r.unassigned_points = fm.labels.unassigned_points;
+    double e = 0;
+    for (const auto& p : fm.points) e += p.rms_px;
+    r.mean_reprojection_px = fm.points.empty() ? 0 : e / fm.points.size();
+    if (r.found < 3) r.flags.push_back("lost");
+    if (r.ambiguous > 0) r.flags.push_back("ambiguous names left missing");
+    if (r.found >= 3) {
+      head = fm.labels.head;
+      have_prior = true;
+      const MatX3 rigid = head.apply(base);
+      for (Eigen::Index m = 0; m < base.rows(); ++m)
+        if (fm.labels.markers.seen[m]) offset.row(m) = fm.labels.markers.P.row(m) - rigid.row(m);
+    }
+    char stem[32];
+    std::snprintf(stem, sizeof stem, "%04zu.csv", fi);
+    write_markers(out_dir / stem, s.layout, fm.labels.markers);
+    reps.push_back(r);
+    if (tick) tick();
+  }
+  // The per-frame report.
+  const CNumbersInThisThread c_numbers;
+  std::ostringstream csv;
+  csv.imbue(std::locale::classic());
+  csv << "frame,spots,points,found,missing,ambiguous,unassigned_points,mean_reprojection_px,flags\n";
+  for (const auto& r : reps) {
+    csv << r.frame << "," << r.spots << "," << r.points << "," << r.found << "," << r.missing << "," << r.ambiguous << ","
+        << r.unassigned_points << "," << r.mean_reprojection_px << ",\"" << join(r.flags, "; ") << "\"\n";
+  }
+  write_file_atomically(out_dir / "report.csv", csv.str());
+  return reps;
+}
+
+}  // namespace
+
+std::vector<FrameMarkersReport> markers_from_images(Session& s, const MarkersFromImagesOptions& o,
+                                                    const std::function<void(int, int)>& progress) {
+  const CameraImages ci = camera_images(s);
+  if (ci.version == 0)
+    throw Error(s.path("session.json").string(), "camera_images",
+                "the session has no camera images (the camera-images extension of the capture format)");
+  const CameraRig rig = read_rig(s.path(ci.rig));
+  for (const auto& name : ci.cameras)
+    if (rig.index(name) < 0) throw Error(s.path(ci.rig).string(), "cameras", "no camera named '" + name + "' (session.json names it)");
+  CameraRig ordered;
+  for (const auto& name : ci.cameras) ordered.cameras.push_back(rig.cameras[rig.index(name)]);
+  const MatX3 base = load_base_markers(s).P;
+  std::vector<int> seqs;
+  for (size_t i = 0; i < s.sequences.size(); ++i)
+    if (o.sequences.empty() || std::find(o.sequences.begin(), o.sequences.end(), s.sequences[i].name) != o.sequences.end())
+      seqs.push_back(static_cast<int>(i));
+  for (const auto& q : o.sequences)
+    if (s.sequence_index(q) < 0) throw Error(s.path("session.json").string(), "sequences", "no sequence named '" + q + "'");
+  int total = 0;
+  for (int i : seqs) total += static_cast<int>(s.sequences[i].frames.size());
+  std::atomic<int> done{0};
+  std::mutex mu;
+  std::vector<std::vector<FrameMarkersReport>> per(seqs.size());
+  parallel_for(static_cast<int>(seqs.size()), o.threads, [&](int k) {
+    per[k] = run_sequence(s, s.sequences[seqs[k]], ordered, ci, base, o, [&] {
+      const int d = ++done;
+      if (progress) {
+        std::lock_guard<std::mutex> lock(mu);
+        progress(d, total);
+      }
+    });
+  });
+  std::vector<FrameMarkersReport> all;
+  for (auto& p : per) all.insert(all.end(), p.begin(), p.end());
+  if (o.use) {
+    for (int i : seqs)
+      for (size_t fi = 0; fi < s.sequences[i].frames.size(); ++fi) {
+        char stem[32];
+        std::snprintf(stem, sizeof stem, "%04zu.csv", fi);
+        s.sequences[i].frames[fi].markers = "markers-from-images/" + s.sequences[i].name + "/" + stem;
+      }
+    write_session(s);
+  }
+  return all;
+}
+
+}  // namespace facerig

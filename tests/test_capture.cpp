@@ -1,0 +1,230 @@
+// Markers from camera images: the rig file, the lens model against OpenCV's, detection,
+// assignment, and the whole step on synthetic images against the markers' truth.
+#include <opencv2/calib3d.hpp>
+#include <random>
+
+#include "core/capture/markers_from_images.h"
+#include "core/io/mesh_io.h"
+#include "core/synth/synth.h"
+#include "test_util.h"
+
+using namespace facerig;
+using namespace facerig::test;
+
+namespace {
+
+CameraRig small_rig() { return ring_rig(4, Vec3(0, 0, -600), Vec3(0, 0, -1), 600, 100, 640, 512, 260); }
+
+TEST(Capture, TheRigFileIsOpenCvYamlAndRoundTrips) {
+  TempDir t;
+  const CameraRig rig = small_rig();
+  write_rig(t / "rig.yml", rig);
+  const std::string text = read_text(t / "rig.yml");
+  EXPECT_EQ(text.rfind("%YAML:1.0", 0), 0u) << text.substr(0, 40);
+  // Any OpenCV program reads it.
+  cv::FileStorage fs((t / "rig.yml").string(), cv::FileStorage::READ);
+  ASSERT_TRUE(fs.isOpened());
+  EXPECT_EQ(static_cast<int>(fs["camera_count"]), 4);
+  cv::Mat K;
+  fs["camera_2_K"] >> K;
+  EXPECT_NEAR(K.at<double>(0, 0), rig.cameras[2].K(0, 0), 1e-9);
+  const CameraRig back = read_rig(t / "rig.yml");
+  ASSERT_EQ(back.cameras.size(), 4u);
+  for (size_t c = 0; c < 4; ++c) {
+    EXPECT_EQ(back.cameras[c].name, rig.cameras[c].name);
+    EXPECT_TRUE(assert_near(back.cameras[c].K, rig.cameras[c].K, 1e-9));
+    EXPECT_TRUE(assert_near(back.cameras[c].R, rig.cameras[c].R, 1e-9));
+    EXPECT_TRUE(assert_near(back.cameras[c].t, rig.cameras[c].t, 1e-9));
+    EXPECT_TRUE(assert_near(back.cameras[c].dist, rig.cameras[c].dist, 1e-12));
+    EXPECT_EQ(back.cameras[c].width, 640);
+  }
+  // A missing key is named, with the file.
+  std::string broken = text;
+  broken.replace(broken.find("camera_1_R"), 10, "camera_1_Q");
+  write_text(t / "broken.yml", broken);
+  EXPECT_TRUE(throws_error([&] { read_rig(t / "broken.yml"); }, {"broken.yml", "camera_1_R", "missing"}));
+}
+
+// Our projection (used to render and to triangulate) is OpenCV's, distortion included.
+TEST(Capture, ProjectionIsOpenCvs) {
+  const CameraRig rig = small_rig();
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(-80, 80);
+  for (const Camera& c : rig.cameras) {
+    std::vector<cv::Point3d> X;
+    for (int i = 0; i < 50; ++i) X.emplace_back(u(rng), u(rng), -600 + u(rng));
+    cv::Mat K(3, 3, CV_64F), R(3, 3, CV_64F), D(1, 5, CV_64F), rvec, t(3, 1, CV_64F);
+    for (int r = 0; r < 3; ++r) {
+      for (int k = 0; k < 3; ++k) {
+        K.at<double>(r, k) = c.K(r, k);
+        R.at<double>(r, k) = c.R(r, k);
+      }
+      t.at<double>(r) = c.t[r];
+    }
+    for (int k = 0; k < 5; ++k) D.at<double>(k) = c.dist[k];
+    cv::Rodrigues(R, rvec);
+    std::vector<cv::Point2d> px;
+    cv::projectPoints(X, rvec, t, K, D, px);
+    for (size_t i = 0; i < X.size(); ++i) {
+      Eigen::Vector2d p;
+      ASSERT_TRUE(c.project(Vec3(X[i].x, X[i].y, X[i].z), p));
+      EXPECT_NEAR(p.x(), px[i].x, 1e-6);
+      EXPECT_NEAR(p.y(), px[i].y, 1e-6);
+    }
+  }
+}
+
+TEST(Capture, AssignmentIsOptimal) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(0, 10);
+  for (int trial = 0; trial < 30; ++trial) {
+    const int n = 1 + trial % 5, m = n + trial % 3;
+    Eigen::MatrixXd C(n, m);
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; j < m; ++j) C(i, j) = u(rng);
+    const std::vector<int> a = min_cost_assignment(C);
+    double got = 0;
+    std::vector<int> used(m, 0);
+    for (int i = 0; i < n; ++i) {
+      ASSERT_GE(a[i], 0);
+      EXPECT_EQ(used[a[i]]++, 0);
+      got += C(i, a[i]);
+    }
+    // Brute force over every injective choice.
+    std::vector<int> cols(m);
+    for (int j = 0; j < m; ++j) cols[j] = j;
+    double best = 1e300;
+    do {
+      double s = 0;
+      for (int i = 0; i < n; ++i) s += C(i, cols[i]);
+      best = std::min(best, s);
+    } while (std::next_permutation(cols.begin(), cols.end()));
+    EXPECT_NEAR(got, best, 1e-9) << "trial " << trial;
+  }
+}
+
+TEST(Capture, AnUnsureNameIsLeftMissingNotGuessed) {
+  MatX3 pred(2, 3);
+  pred << 0, 0, 0, 20, 0, 0;
+  // Two points equally near the first marker's prediction; the second marker's is clear.
+  const std::vector<Vec3> pts = {Vec3(1, 0, 0), Vec3(-1, 0, 0), Vec3(20.5, 0, 0)};
+  const LabelResult r = label_points(pts, pred);
+  EXPECT_EQ(r.markers.seen[0], 0);
+  EXPECT_EQ(r.markers.seen[1], 1);
+  EXPECT_EQ(r.point_of_marker[1], 2);
+  EXPECT_EQ(r.ambiguous, 1);
+  // Nothing within the gate: missing, not the nearest far point.
+  const LabelResult far = label_points({Vec3(30, 0, 0)}, pred);
+  EXPECT_EQ(far.markers.count_seen(), 0);
+}
+
+// The whole step on a short synthetic capture: spots in 8 images, triangulated, named by
+// tracking, against the dots' true positions (marker noise 0, nothing missed).
+class CaptureImages : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new TempDir;
+    SynthOptions o;
+    o.seed = 17;
+    o.sequences = 1;
+    o.frames = 8;
+    o.marker_noise_mm = 0;
+    o.marker_miss_rate = 0;
+    o.images = true;
+    const auto& a = sample_assets();
+    synthesize_session(a.model, a.layout, a.markers, dir_->path(), o);
+    session_ = new Session(read_session(dir_->path()));
+  }
+  static void TearDownTestSuite() {
+    delete session_;
+    delete dir_;
+  }
+  static TempDir* dir_;
+  static Session* session_;
+};
+TempDir* CaptureImages::dir_ = nullptr;
+Session* CaptureImages::session_ = nullptr;
+
+TEST_F(CaptureImages, SynthWritesTheExtensionTheRigAndTheImages) {
+  const CameraImages ci = camera_images(*session_);
+  EXPECT_EQ(ci.version, 1);
+  EXPECT_EQ(ci.cameras.size(), 8u);
+  const CameraRig rig = read_rig(session_->path(ci.rig));
+  EXPECT_EQ(rig.cameras[0].width, 1280);
+  const Frame& f = session_->sequences[0].frames[3];
+  ASSERT_EQ(f.extra["images"].size(), 8u);
+  const Image img = read_png(session_->path(f.extra["images"][5].get<std::string>()));
+  EXPECT_EQ(img.width, 1280);
+  EXPECT_EQ(img.height, 1024);
+}
+
+TEST_F(CaptureImages, MarkersFromImagesMatchTheTruth) {
+  Session s = read_session(dir_->path());
+  MarkersFromImagesOptions o;
+  o.use = true;
+  const auto reps = markers_from_images(s, o);
+  ASSERT_EQ(reps.size(), 8u);
+  const CameraImages ci = camera_images(s);
+  const CameraRig rig = read_rig(s.path(ci.rig));
+  const Session truth_session = read_session(dir_->path());  // re-read: frames now point to the new files
+  EXPECT_EQ(truth_session.sequences[0].frames[0].markers.rfind("markers-from-images/", 0), 0u);
+  double sq = 0;
+  long n = 0, visible2 = 0, named_right = 0, wrong = 0;
+  for (size_t fi = 0; fi < s.sequences[0].frames.size(); ++fi) {
+    char stem[32];
+    std::snprintf(stem, sizeof stem, "%04zu.csv", fi);
+    const MarkerFrame got = read_markers(s.path("markers-from-images/" + s.sequences[0].name + "/" + stem), s.layout);
+    // The truth: the synth's marker file (noise 0), written before --use rewrote the paths.
+    const MarkerFrame truth = read_markers(s.path(s.sequences[0].name + "/" + std::string(stem)), s.layout);
+    // Which markers 2 or more cameras see, from the renderer's own visibility.
+    const Frame& f = truth_session.sequences[0].frames[fi];
+    const Mesh tm = load_truth(truth_session, f);
+    const RigidTransform rt = RigidTransform::from(*f.rigid);
+    std::vector<int> views(truth.P.rows(), 0);
+    for (const Camera& c : rig.cameras) {
+      std::vector<uint8_t> vis;
+      MarkerImageOptions mo;
+      mo.blur_px = 0;
+      render_marker_image(c, rt.apply(tm.V), tm.F, truth.P, mo, 1, &vis);
+      for (size_t m = 0; m < vis.size(); ++m) views[m] += vis[m];
+    }
+    for (Eigen::Index m = 0; m < truth.P.rows(); ++m) {
+      if (views[m] >= 2) ++visible2;
+      if (!got.seen[m]) continue;
+      const double e = (Vec3(got.P.row(m)) - Vec3(truth.P.row(m))).norm();
+      if (e > 2.0) {
+        ++wrong;  // a swapped or misplaced name
+        continue;
+      }
+      sq += e * e;
+      ++n;
+      if (views[m] >= 2) ++named_right;
+    }
+  }
+  const double rms = std::sqrt(sq / std::max(1L, n));
+  std::printf("markers from images: %ld named right of %ld seen by 2+ cameras, %ld wrong, RMS %.3f mm\n", named_right, visible2, wrong,
+              rms);
+  EXPECT_EQ(wrong, 0);
+  EXPECT_LE(rms, 0.3);
+  EXPECT_GE(named_right, 0.99 * visible2);
+}
+
+TEST_F(CaptureImages, DetectionDoesNotDependOnExposure) {
+  const CameraImages ci = camera_images(*session_);
+  const CameraRig rig = read_rig(session_->path(ci.rig));
+  const Frame& f = session_->sequences[0].frames[0];
+  const Mesh tm = load_truth(*session_, f);
+  const RigidTransform rt = RigidTransform::from(*f.rigid);
+  const MarkerFrame truth = load_markers(*session_, f);
+  std::vector<size_t> counts;
+  for (double exposure : {0.5, 1.0, 1.8}) {
+    MarkerImageOptions mo;
+    mo.exposure = exposure;
+    const Image img = render_marker_image(rig.cameras[0], rt.apply(tm.V), tm.F, truth.P, mo, 7);
+    counts.push_back(detect_spots(img, rig.cameras[0]).size());
+  }
+  EXPECT_GT(counts[1], 60u);
+  for (size_t c : counts) EXPECT_NEAR(double(c), double(counts[1]), 0.02 * counts[1]);
+}
+
+}  // namespace
