@@ -2,6 +2,7 @@
 #include <cstdio>
 
 #include "app/cli.h"
+#include "core/capture/calibrate.h"
 #include "core/capture/markers_from_images.h"
 #include "core/error.h"
 #include "core/strings.h"
@@ -71,7 +72,8 @@ int run_synth(const Args& a) {
                 "projection",
                 "images",
                 "cameras",
-                "image-size"});
+                "image-size",
+                "calibration-views"});
   if (!a.has("out")) throw Error("", "--out", "required: the session folder to write");
   SynthOptions o;
   o.seed = static_cast<uint64_t>(a.get_int("seed", static_cast<long>(o.seed)));
@@ -103,6 +105,8 @@ int run_synth(const Args& a) {
   o.truth = !a.has("no-truth");
   o.images = a.has("images");
   o.image_cameras = static_cast<int>(a.get_int("cameras", o.image_cameras));
+  o.calibration_views = static_cast<int>(a.get_int("calibration-views", o.calibration_views));
+  if (o.calibration_views < 0) throw Error("", "--calibration-views", "must be 0 or more");
   if (a.has("image-size")) {
     const std::string sz = a.get("image-size");
     const auto x = sz.find('x');
@@ -227,13 +231,15 @@ int run_register_eval(const Args& a) {
 // ===== markers from camera images
 
 int run_markers(const Args& a) {
-  a.allow_only({"sequences", "jobs", "use"});
+  a.allow_only({"sequences", "jobs", "use", "overlay"});
   if (a.positional().empty()) throw Error("", "SESSION", "name the session folder (see 'facerig markers --help')");
   Session s = read_session(a.positional()[0]);
   MarkersFromImagesOptions o;
   if (a.has("sequences")) o.sequences = split_list(a.get("sequences"));
   o.threads = static_cast<int>(a.get_int("jobs", 0));
   o.use = a.has("use");
+  o.overlay_every = static_cast<int>(a.get_int("overlay", 0));
+  if (o.overlay_every < 0) throw Error("", "--overlay", "must be a number of frames (every n-th frame drawn)");
   const auto reps = markers_from_images(s, o, [](int d, int t) { progress("markers frames", d, t); });
   long found = 0, missing = 0, ambiguous = 0, lost = 0;
   double reproj = 0;
@@ -249,6 +255,27 @@ int run_markers(const Args& a) {
                lost ? (", " + std::to_string(lost) + " frame(s) lost").c_str() : "");
   std::fprintf(stderr, "wrote %s/markers-from-images/SEQ/NNNN.csv and report.csv%s\n", s.dir.string().c_str(),
                o.use ? "; the session's frames now point to them" : "");
+  return 0;
+}
+
+int run_calibrate(const Args& a) {
+  a.allow_only({"board", "square", "out"});
+  if (a.positional().empty()) throw Error("", "IMAGES_DIR", "name the folder of board images (one subfolder per camera)");
+  if (!a.has("out")) throw Error("", "--out", "required: the rig file to write (e.g. rig.yml)");
+  Checkerboard b;
+  if (a.has("board")) {
+    const std::string s = a.get("board");
+    const auto x = s.find('x');
+    if (x == std::string::npos || !parse_int(s.substr(0, x), b.cols) || !parse_int(s.substr(x + 1), b.rows))
+      throw Error("", "--board", "'" + s + "' is not COLSxROWS of inner corners (e.g. 9x6)");
+  }
+  b.square_mm = a.get_double("square", b.square_mm);
+  const CalibrationResult r = calibrate_rig(a.positional()[0], b, [](const std::string& l) { std::fprintf(stderr, "%s\n", l.c_str()); });
+  write_rig(a.get("out"), r.rig);
+  std::printf("camera  views  reprojection (px)\n");
+  for (const auto& c : r.cameras) std::printf("%-7s %2d/%-3d %.3f\n", c.name.c_str(), c.views, c.images, c.reprojection_px);
+  std::printf("rig as a whole (every shared view through the cameras' poses): %.3f px\n", r.rig_reprojection_px);
+  std::printf("wrote %s (in %s's frame)\n", a.get("out").c_str(), r.rig.cameras.front().name.c_str());
   return 0;
 }
 
@@ -618,12 +645,14 @@ const std::vector<Verb>& verbs() {
        "  --images              also camera images as the paper's rig takes them (capture-format.md,\n"
        "                        camera images): --cameras N (default 8) on an arc around the scanner,\n"
        "                        --image-size WxH (default 1280x1024), the face under UV light with\n"
-       "                        green dots at the markers' true positions; rig.yml holds the cameras\n",
+       "                        green dots at the markers' true positions; rig.yml holds the cameras;\n"
+       "                        calibration/CAM/NN.png: --calibration-views N (default 12) views of a\n"
+       "                        9x6 checkerboard of 20 mm squares, for facerig calibrate\n",
        run_synth,
        {"grid-mesh", "no-truth", "images"}},
       {"markers",
        "markers from the rig's camera images: detection, triangulation, naming",
-       "usage: facerig markers SESSION [--sequences A,B] [--jobs N] [--use]\n\n"
+       "usage: facerig markers SESSION [--sequences A,B] [--jobs N] [--use] [--overlay N]\n\n"
        "For a session with camera images (capture-format.md, camera images: rig.yml and one\n"
        "image per camera a frame), as the paper's capture has them: green marker dots found in\n"
        "every image (colour in HSV relative to the image's brightest green, so exposure does not\n"
@@ -635,9 +664,25 @@ const std::vector<Verb>& verbs() {
        "points could carry is left missing, never swapped. Writes\n"
        "SESSION/markers-from-images/SEQ/NNNN.csv and SEQ/report.csv (per frame: spots, points,\n"
        "found, missing, unsure, mean reprojection error, flags). --use points the session's\n"
-       "frames to the new files (the old ones stay). Sequences run in parallel (--jobs).\n",
+       "frames to the new files (the old ones stay). Sequences run in parallel (--jobs).\n"
+       "--overlay N draws every N-th frame's detections over its images (SEQ/overlay/CAM/):\n"
+       "named spots green with their names, spots no marker took red.\n",
        run_markers,
        {"use"}},
+      {"calibrate",
+       "the camera rig from checkerboard views: intrinsics, distortion, relative poses",
+       "usage: facerig calibrate IMAGES_DIR --board COLSxROWS --square MM --out rig.yml\n\n"
+       "IMAGES_DIR holds one folder per camera (its name), each with PNG views of a\n"
+       "checkerboard; views with the same file name were taken at the same instant. Per camera:\n"
+       "the board's inner corners (findChessboardCorners, cornerSubPix), then intrinsics and\n"
+       "lens distortion (calibrateCamera, k1 k2 p1 p2 k3); then every camera's pose relative to\n"
+       "the first through the views they share (through other cameras where two share none).\n"
+       "Prints each camera's reprojection error and the rig's as a whole, and writes the rig\n"
+       "file (capture-format.md, camera images) in the first camera's frame, in mm.\n\n"
+       "  --board COLSxROWS   inner corners (default 9x6)\n"
+       "  --square MM         side of a square (default 20)\n",
+       run_calibrate,
+       {}},
       {"fit-base",
        "a new person's base mesh from one neutral scan and a few landmarks",
        "usage: facerig fit-base SCAN --landmarks L.csv --out DIR [--units mm|cm|m] [--template FACE_DIR]\n\n"

@@ -22,3 +22,7 @@ trap 'rm -rf "$tmp"' EXIT
 cp "$tmp/d/search/best_by_points.svg" "$out/search.svg"
 "$exe" evaluate "$tmp/d" --controls inner_brows,cheeks,lip_corners --C 30 --gamma 0.0105 --out "$tmp/d/evaluation" 2>/dev/null
 cp "$tmp/d/evaluation/labels.svg" "$out/evaluation.svg"
+# Markers from camera images: the detections drawn over one camera's image, cropped.
+"$exe" synth --out "$tmp/c" --seed 5 --sequences 1 --frames 1 --images --calibration-views 0 2>/dev/null
+"$exe" markers "$tmp/c" --overlay 1 2>/dev/null
+python3 scripts/crop-png.py "$tmp/c/markers-from-images/brows_eyes/overlay/cam3/0000.png" "$out/markers-overlay.png" 470 430 400 330

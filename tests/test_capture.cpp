@@ -3,6 +3,7 @@
 #include <opencv2/calib3d.hpp>
 #include <random>
 
+#include "core/capture/calibrate.h"
 #include "core/capture/markers_from_images.h"
 #include "core/io/mesh_io.h"
 #include "core/synth/synth.h"
@@ -118,6 +119,54 @@ TEST(Capture, AnUnsureNameIsLeftMissingNotGuessed) {
   EXPECT_EQ(far.markers.count_seen(), 0);
 }
 
+// Checkerboard views rendered through a known rig come back as that rig: intrinsics,
+// distortion's effect and the poses relative to the first camera.
+TEST(Capture, CalibrationRecoversTheRig) {
+  TempDir t;
+  const CameraRig truth = small_rig();
+  const Checkerboard board{9, 6, 20};
+  const auto poses = board_poses(16, Vec3(0, 0, -600), Vec3(0, 0, 1), board, 11);
+  for (size_t c = 0; c < truth.cameras.size(); ++c) {
+    const CheckerboardRenderer renderer(truth.cameras[c]);
+    for (size_t v = 0; v < poses.size(); ++v) {
+      const auto p = t / truth.cameras[c].name / (std::to_string(10 + v) + ".png");
+      std::filesystem::create_directories(p.parent_path());
+      write_png(p, renderer.render(board, poses[v], 100 * v + c));
+    }
+  }
+  const CalibrationResult r = calibrate_rig(t.path(), board);
+  ASSERT_EQ(r.rig.cameras.size(), 4u);
+  EXPECT_LE(r.rig_reprojection_px, 0.3);
+  const Camera& ref = truth.cameras[0];
+  for (size_t c = 0; c < 4; ++c) {
+    const Camera &got = r.rig.cameras[c], &want = truth.cameras[c];
+    EXPECT_EQ(got.name, want.name);
+    EXPECT_GE(r.cameras[c].views, 8) << want.name;  // the board leaves some views
+    EXPECT_LE(r.cameras[c].reprojection_px, 0.3) << want.name;
+    EXPECT_NEAR(got.K(0, 0), want.K(0, 0), 0.005 * want.K(0, 0)) << want.name;
+    EXPECT_NEAR(got.K(0, 2), want.K(0, 2), 6.0) << want.name;
+    // Relative to the first camera: x_c = R x_0 + t.
+    const Eigen::Matrix3d R = want.R * ref.R.transpose();
+    const Vec3 tr = want.t - R * ref.t;
+    const double angle = Eigen::AngleAxisd(got.R.transpose() * R).angle() * 180 / M_PI;
+    EXPECT_LT(angle, 0.5) << want.name;  // no joint bundle adjustment yet: README
+    EXPECT_LT((got.t - tr).norm(), 6.0) << want.name;
+    std::printf("%s: %.3f px, %d views, fx %.1f (true %.1f), pose %.3f deg %.2f mm\n", want.name.c_str(), r.cameras[c].reprojection_px,
+                r.cameras[c].views, got.K(0, 0), want.K(0, 0), angle, (got.t - tr).norm());
+    // The lens: a point near the image's corner projects where the true lens puts it.
+    const Vec3 X = ref.R.transpose() * (Vec3(-70, 60, 600) - ref.t);  // in the first camera's frame
+    Eigen::Vector2d pg, pw;
+    ASSERT_TRUE(got.project(ref.to_camera(X), pg));
+    ASSERT_TRUE(want.project(X, pw));
+    EXPECT_LT((pg - pw).norm(), 3.0) << want.name;
+  }
+  // Too few views of the board: refused, naming the camera's folder.
+  TempDir few;
+  std::filesystem::create_directories(few / "lonely_cam");
+  std::filesystem::copy_file(t / "cam0" / "10.png", few / "lonely_cam" / "10.png");
+  EXPECT_TRUE(throws_error([&] { calibrate_rig(few.path(), board); }, {"lonely_cam", "at least 3"}));
+}
+
 // The whole step on a short synthetic capture: spots in 8 images, triangulated, named by
 // tracking, against the dots' true positions (marker noise 0, nothing missed).
 class CaptureImages : public ::testing::Test {
@@ -131,6 +180,7 @@ class CaptureImages : public ::testing::Test {
     o.marker_noise_mm = 0;
     o.marker_miss_rate = 0;
     o.images = true;
+    o.calibration_views = 0;  // calibration has its own test
     const auto& a = sample_assets();
     synthesize_session(a.model, a.layout, a.markers, dir_->path(), o);
     session_ = new Session(read_session(dir_->path()));

@@ -55,8 +55,8 @@ std::vector<Spot> detect_spots(const Image& img, const Camera& cam, const Detect
         const cv::Vec3b c = bgr.at<cv::Vec3b>(y, x);
         const double g = std::max(0, int(c[1]) - std::max(int(c[0]), int(c[2])));
         sw += g;
-        sx += g * (x + 0.5);
-        sy += g * (y + 0.5);
+        sx += g * x;  // pixel centres at whole numbers, as OpenCV has them
+        sy += g * y;
       }
     if (sw <= 0) continue;
     px.emplace_back(sx / sw, sy / sw);

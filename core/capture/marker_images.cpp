@@ -51,7 +51,7 @@ Raster rasterize(const Camera& cam, const MatX3& V, const MatX3i& F) {
               y1 = std::min(r.h - 1, static_cast<int>(std::ceil(std::max({A.y(), B.y(), Cc.y()}))));
     for (int y = y0; y <= y1; ++y)
       for (int x = x0; x <= x1; ++x) {
-        const Eigen::Vector2d p(x + 0.5, y + 0.5);
+        const Eigen::Vector2d p(x, y);  // pixel centres at whole numbers, as OpenCV has them
         const double w0 = ((B - p).x() * (Cc - p).y() - (B - p).y() * (Cc - p).x()) / area;
         const double w1 = ((Cc - p).x() * (A - p).y() - (Cc - p).y() * (A - p).x()) / area;
         const double w2 = 1 - w0 - w1;
@@ -96,7 +96,7 @@ Image render_marker_image(const Camera& cam, const MatX3& V, const MatX3i& F, co
     if (!P.allFinite()) continue;
     Eigen::Vector2d c;
     if (!cam.project(P, c)) continue;
-    const int cx = static_cast<int>(std::floor(c.x())), cy = static_cast<int>(std::floor(c.y()));
+    const int cx = static_cast<int>(std::lround(c.x())), cy = static_cast<int>(std::lround(c.y()));
     if (cx < 2 || cy < 2 || cx >= r.w - 2 || cy >= r.h - 2) continue;
     const Vec3 n = nearest_normal(V, N, P);
     const Vec3 view = (C - P).normalized();
@@ -123,7 +123,7 @@ Image render_marker_image(const Camera& cam, const MatX3& V, const MatX3i& F, co
         int inside = 0;
         for (int sy = 0; sy < 4; ++sy)
           for (int sx = 0; sx < 4; ++sx) {
-            const Eigen::Vector2d u = Ji * (Eigen::Vector2d(x + (sx + 0.5) / 4, y + (sy + 0.5) / 4) - c);
+            const Eigen::Vector2d u = Ji * (Eigen::Vector2d(x - 0.5 + (sx + 0.5) / 4, y - 0.5 + (sy + 0.5) / 4) - c);
             inside += u.squaredNorm() <= o.dot_radius_mm * o.dot_radius_mm;
           }
         if (!inside) continue;

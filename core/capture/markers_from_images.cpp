@@ -7,6 +7,8 @@
 #include <mutex>
 #include <sstream>
 
+#include <opencv2/imgproc.hpp>
+
 #include "core/error.h"
 #include "core/io/mesh_io.h"
 #include "core/parallel.h"
@@ -67,6 +69,35 @@ FrameMarkers frame_markers(const CameraRig& rig, const std::vector<Image>& image
     fm.labels.head = kabsch(A, B);
   }
   return fm;
+}
+
+Image detection_overlay(const Image& img, const std::vector<Spot>& spots, const FrameMarkers& fm, int camera, const Layout& layout) {
+  cv::Mat rgba(img.height, img.width, CV_8UC4, const_cast<unsigned char*>(img.rgba.data()));
+  cv::Mat draw;
+  cv::cvtColor(rgba, draw, cv::COLOR_RGBA2BGR);
+  draw *= 2.5;  // the UV-lit skin is dark; brighten for the eye
+  // Which marker, if any, each spot of this camera became.
+  std::vector<int> marker_of_spot(spots.size(), -1);
+  for (size_t m = 0; m < fm.labels.point_of_marker.size(); ++m) {
+    const int k = fm.labels.point_of_marker[m];
+    if (k < 0) continue;
+    for (const View& v : fm.points[k].views)
+      if (v.camera == camera) marker_of_spot[v.spot] = static_cast<int>(m);
+  }
+  for (size_t i = 0; i < spots.size(); ++i) {
+    const cv::Point c(static_cast<int>(std::lround(spots[i].px.x())), static_cast<int>(std::lround(spots[i].px.y())));
+    const int m = marker_of_spot[i];
+    const cv::Scalar colour = m >= 0 ? cv::Scalar(80, 255, 80) : cv::Scalar(60, 60, 255);
+    cv::circle(draw, c, 9, colour, 1, cv::LINE_AA);
+    if (m >= 0) cv::putText(draw, layout.markers[m].name, c + cv::Point(11, 4), cv::FONT_HERSHEY_SIMPLEX, 0.38, colour, 1, cv::LINE_AA);
+  }
+  Image out;
+  out.width = img.width;
+  out.height = img.height;
+  out.rgba.resize(img.rgba.size());
+  cv::Mat o(img.height, img.width, CV_8UC4, out.rgba.data());
+  cv::cvtColor(draw, o, cv::COLOR_BGR2RGBA);
+  return out;
 }
 
 namespace {
@@ -162,6 +193,14 @@ std::vector<FrameMarkersReport> run_sequence(const Session& s, const Sequence& s
     char stem[32];
     std::snprintf(stem, sizeof stem, "%04zu.csv", fi);
     write_markers(out_dir / stem, s.layout, fm.labels.markers);
+    if (o.overlay_every > 0 && fi % o.overlay_every == 0)
+      for (size_t c = 0; c < rig.cameras.size(); ++c) {
+        char png[32];
+        std::snprintf(png, sizeof png, "%04zu.png", fi);
+        const fs::path p = out_dir / "overlay" / rig.cameras[c].name / png;
+        fs::create_directories(p.parent_path());
+        write_png(p, detection_overlay(images[c], fm.spots[c], fm, static_cast<int>(c), s.layout));
+      }
     reps.push_back(r);
     if (tick) tick();
   }

@@ -34,6 +34,7 @@ struct MarkersFromImagesOptions {
   std::vector<std::string> sequences;  // empty: all
   int threads = 0;                     // sequences in parallel; 0: all cores
   bool use = false;                    // point the session's frames to the new files
+  int overlay_every = 0;               // > 0: every n-th frame's images with the detections drawn (overlay/CAM/NNNN.png)
   DetectOptions detect;
   TriangulateOptions triangulate;
   LabelOptions label;
@@ -52,5 +53,9 @@ struct FrameMarkers {
 };
 FrameMarkers frame_markers(const CameraRig& rig, const std::vector<Image>& images, const MatX3& base_markers, const MatX3* predicted,
                            const MarkersFromImagesOptions& o);
+
+// A camera image with what was found drawn over it: every spot circled, each named
+// marker's spot in green with its name, spots no marker took in red.
+Image detection_overlay(const Image& img, const std::vector<Spot>& spots, const FrameMarkers& fm, int camera, const Layout& layout);
 
 }  // namespace facerig

@@ -204,6 +204,19 @@ SynthReport synthesize_session(const FaceModel& model, const Layout& layout, con
     nlohmann::json names = nlohmann::json::array();
     for (const auto& c : rig.cameras) names.push_back(c.name);
     s.extra["camera_images"] = {{"version", kCameraImagesVersion}, {"rig", "rig.yml"}, {"cameras", names}};
+    // Checkerboard views for calibration, held where the face will be.
+    const auto poses =
+        board_poses(o.calibration_views, place.apply(Vec3(0, 0, -o.scanner.distance_mm)), place.R * Vec3(0, 0, 1), o.board, mix(o.seed, 7));
+    for (size_t c = 0; c < rig.cameras.size() && !poses.empty(); ++c) {
+      const CheckerboardRenderer renderer(rig.cameras[c]);
+      for (size_t v = 0; v < poses.size(); ++v) {
+        char name[32];
+        std::snprintf(name, sizeof name, "%02zu.png", v);
+        const fs::path p = out / "calibration" / rig.cameras[c].name / name;
+        fs::create_directories(p.parent_path());
+        write_png(p, renderer.render(o.board, poses[v], mix(o.seed, 8, v * 64 + c)));
+      }
+    }
   }
 
   SynthReport report;

@@ -11,6 +11,7 @@
 #include "core/face/face_model.h"
 #include "core/io/landmarks.h"
 #include "core/io/session.h"
+#include "core/capture/calibrate.h"
 #include "core/capture/marker_images.h"
 #include "core/synth/scanner.h"
 
@@ -46,6 +47,8 @@ struct SynthOptions {
   int image_cameras = 8;
   int image_width = 1280, image_height = 1024;
   MarkerImageOptions image;
+  int calibration_views = 12;  // with images: checkerboard views for facerig calibrate (calibration/CAM/NN.png)
+  Checkerboard board;          // 9 x 6 inner corners, 20 mm squares
 };
 
 struct SynthReport {

@@ -1,0 +1,319 @@
+#include "core/capture/calibrate.h"
+
+#include <Eigen/Dense>
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+#include <queue>
+#include <random>
+
+#include "core/error.h"
+
+namespace facerig {
+
+namespace fs = std::filesystem;
+
+// ===== synthetic views
+
+std::vector<BoardPose> board_poses(int n, const Vec3& target, const Vec3& toward, const Checkerboard& b, uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(-1, 1);
+  const Vec3 z = -toward.normalized();  // the board's z points away from the cameras
+  Vec3 y = Vec3::UnitY() - Vec3::UnitY().dot(z) * z;
+  if (y.norm() < 1e-6) y = Vec3::UnitX() - Vec3::UnitX().dot(z) * z;
+  y = -y.normalized();  // board y down, like an image's
+  const Vec3 x = y.cross(z);
+  Eigen::Matrix3d R0;
+  R0.col(0) = x;
+  R0.col(1) = y;
+  R0.col(2) = z;
+  const Vec3 centre_b(0.5 * (b.cols - 1) * b.square_mm, 0.5 * (b.rows - 1) * b.square_mm, 0);
+  std::vector<BoardPose> out;
+  for (int k = 0; k < n; ++k) {
+    const Vec3 axis = Vec3(u(rng), u(rng), 0.3 * u(rng)).normalized();
+    const double angle = 35.0 * M_PI / 180 * std::abs(u(rng));
+    BoardPose p;
+    p.R = R0 * Eigen::AngleAxisd(angle, axis).toRotationMatrix() * Eigen::AngleAxisd(0.3 * u(rng), Vec3::UnitZ()).toRotationMatrix();
+    const Vec3 centre = target + 60 * u(rng) * x + 45 * u(rng) * y + 60 * u(rng) * z;  // over most of the field of view
+    p.t = centre - p.R * centre_b;
+    out.push_back(p);
+  }
+  return out;
+}
+
+namespace {
+
+// Undistorted normalised coordinates of a distorted one (fixed-point iteration, as
+// OpenCV's undistortPoints does).
+Eigen::Vector2d undistort_normalized(const Camera& cam, const Eigen::Vector2d& xd) {
+  Eigen::Vector2d x = xd;
+  for (int it = 0; it < 5; ++it) {
+    const Eigen::Vector2d d = cam.distort(x);
+    x += xd - d;
+  }
+  return x;
+}
+
+}  // namespace
+
+CheckerboardRenderer::CheckerboardRenderer(const Camera& cam) : cam_(cam) {
+  // The undistorted ray of 2 x 2 samples a pixel (pixel centres at whole numbers, as
+  // OpenCV has them), computed once for every view.
+  const double fx = cam.K(0, 0), fy = cam.K(1, 1), cx = cam.K(0, 2), cy = cam.K(1, 2), skew = cam.K(0, 1);
+  rays_.resize(static_cast<size_t>(cam.width) * cam.height * 4);
+  for (int y = 0; y < cam.height; ++y)
+    for (int x = 0; x < cam.width; ++x)
+      for (int s = 0; s < 4; ++s) {
+        const double py = (y - 0.25 + 0.5 * (s / 2) - cy) / fy;
+        const double px = (x - 0.25 + 0.5 * (s % 2) - cx - skew * py) / fx;
+        rays_[(static_cast<size_t>(y) * cam.width + x) * 4 + s] = undistort_normalized(cam, {px, py});
+      }
+}
+
+Image CheckerboardRenderer::render(const Checkerboard& b, const BoardPose& pose, uint64_t seed) const {
+  const int w = cam_.width, h = cam_.height;
+  cv::Mat img(h, w, CV_32F, cv::Scalar(70));
+  // The board plane in the camera: n·X = d.
+  const Eigen::Matrix3d Rc = cam_.R * pose.R;
+  const Vec3 tc = cam_.R * pose.t + cam_.t;
+  const Vec3 n = Rc.col(2);
+  const double d = n.dot(tc);
+  const double sq = b.square_mm;
+  auto value = [&](const Eigen::Vector2d& xn) -> float {
+    const Vec3 ray(xn.x(), xn.y(), 1);
+    const double denom = n.dot(ray);
+    if (std::abs(denom) < 1e-9) return 70;
+    const double s = d / denom;
+    if (s <= 0) return 70;
+    const Vec3 pb = Rc.transpose() * (s * ray - tc);  // board coordinates, mm
+    const double i = std::floor(pb.x() / sq) + 1, j = std::floor(pb.y() / sq) + 1;
+    if (i < -1 || j < -1 || i > b.cols + 1 || j > b.rows + 1) return 70;           // beyond the board
+    if (i < 0 || j < 0 || i > b.cols || j > b.rows) return 205;                    // the white border
+    return (static_cast<long>(i) + static_cast<long>(j)) % 2 == 0 ? 205.f : 25.f;  // squares
+  };
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const Eigen::Vector2d* r = &rays_[(static_cast<size_t>(y) * w + x) * 4];
+      img.at<float>(y, x) = (value(r[0]) + value(r[1]) + value(r[2]) + value(r[3])) / 4;
+    }
+  cv::GaussianBlur(img, img, cv::Size(0, 0), 0.7);
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<float> noise(0.f, 2.f);
+  Image out;
+  out.width = w;
+  out.height = h;
+  out.rgba.resize(static_cast<size_t>(w) * h * 4);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const auto v = static_cast<unsigned char>(std::clamp(std::lround(img.at<float>(y, x) + noise(rng)), 0L, 255L));
+      unsigned char* q = &out.rgba[(static_cast<size_t>(y) * w + x) * 4];
+      q[0] = q[1] = q[2] = v;
+      q[3] = 255;
+    }
+  return out;
+}
+
+// ===== calibration
+
+namespace {
+
+struct Pose {
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+  Vec3 t = Vec3::Zero();
+  Pose operator*(const Pose& o) const { return {R * o.R, R * o.t + t}; }
+  Pose inverse() const { return {R.transpose(), -(R.transpose() * t)}; }
+};
+
+Pose from_cv(const cv::Mat& rvec, const cv::Mat& tvec) {
+  cv::Mat Rm;
+  cv::Rodrigues(rvec, Rm);
+  Pose p;
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) p.R(r, c) = Rm.at<double>(r, c);
+    p.t[r] = tvec.at<double>(r);
+  }
+  return p;
+}
+
+// The rotation nearest the mean of several.
+Eigen::Matrix3d mean_rotation(const std::vector<Eigen::Matrix3d>& Rs) {
+  Eigen::Matrix3d S = Eigen::Matrix3d::Zero();
+  for (const auto& R : Rs) S += R;
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(S, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
+  D(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1 : 1;
+  return svd.matrixU() * D * svd.matrixV().transpose();
+}
+
+struct CameraViews {
+  std::string name;
+  cv::Size size;
+  std::map<std::string, std::vector<cv::Point2f>> corners;  // by file name
+  cv::Mat K, D;
+  std::map<std::string, Pose> board;  // board -> camera, per view
+  double rms = 0;
+  int images = 0;
+};
+
+}  // namespace
+
+CalibrationResult calibrate_rig(const fs::path& dir, const Checkerboard& b, const std::function<void(const std::string&)>& log) {
+  if (!fs::is_directory(dir)) throw Error(dir.string(), "", "not a folder (one subfolder of board images per camera expected)");
+  if (b.cols < 2 || b.rows < 2 || !(b.square_mm > 0)) throw Error("", "board", "needs at least 2 x 2 inner corners and a square size > 0");
+  std::vector<fs::path> cam_dirs;
+  for (const auto& e : fs::directory_iterator(dir))
+    if (e.is_directory()) cam_dirs.push_back(e.path());
+  std::sort(cam_dirs.begin(), cam_dirs.end());
+  if (cam_dirs.size() < 1) throw Error(dir.string(), "", "no camera folders inside");
+  std::vector<cv::Point3f> object;
+  for (int r = 0; r < b.rows; ++r)
+    for (int c = 0; c < b.cols; ++c) object.emplace_back(static_cast<float>(c * b.square_mm), static_cast<float>(r * b.square_mm), 0.f);
+
+  std::vector<CameraViews> cams;
+  for (const auto& cd : cam_dirs) {
+    CameraViews cv_;
+    cv_.name = cd.filename().string();
+    std::vector<fs::path> files;
+    for (const auto& e : fs::directory_iterator(cd)) {
+      const std::string ext = e.path().extension().string();
+      if (e.is_regular_file() && (ext == ".png" || ext == ".PNG")) files.push_back(e.path());
+    }
+    std::sort(files.begin(), files.end());
+    cv_.images = static_cast<int>(files.size());
+    std::vector<std::vector<cv::Point3f>> obj;
+    std::vector<std::vector<cv::Point2f>> img;
+    std::vector<std::string> names;
+    for (const auto& f : files) {
+      const Image im = read_png(f);
+      const cv::Mat rgba(im.height, im.width, CV_8UC4, const_cast<unsigned char*>(im.rgba.data()));
+      cv::Mat grey;
+      cv::cvtColor(rgba, grey, cv::COLOR_RGBA2GRAY);
+      if (cv_.size.width == 0) cv_.size = grey.size();
+      if (grey.size() != cv_.size) throw Error(f.string(), "", "image size differs from the camera's other images");
+      std::vector<cv::Point2f> corners;
+      if (!cv::findChessboardCorners(grey, cv::Size(b.cols, b.rows), corners, cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE))
+        continue;
+      cv::cornerSubPix(grey, corners, cv::Size(5, 5), cv::Size(-1, -1),
+                       cv::TermCriteria(cv::TermCriteria::EPS | cv::TermCriteria::COUNT, 40, 0.001));
+      cv_.corners[f.filename().string()] = corners;
+      obj.push_back(object);
+      img.push_back(corners);
+      names.push_back(f.filename().string());
+    }
+    if (obj.size() < 3)
+      throw Error(cd.string(), "",
+                  "the board was found in " + std::to_string(obj.size()) + " of " + std::to_string(files.size()) +
+                      " images (at least 3 needed): check --board (inner corners, columns x rows)");
+    std::vector<cv::Mat> rvecs, tvecs;
+    cv_.rms = cv::calibrateCamera(obj, img, cv_.size, cv_.K, cv_.D, rvecs, tvecs, cv::CALIB_FIX_K3,
+                                  cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 100, 1e-12));
+    for (size_t k = 0; k < names.size(); ++k) cv_.board[names[k]] = from_cv(rvecs[k], tvecs[k]);
+    if (log) {
+      char buf[200];
+      std::snprintf(buf, sizeof buf, "%s: board in %zu of %d images, reprojection %.3f px", cv_.name.c_str(), obj.size(), cv_.images,
+                    cv_.rms);
+      log(buf);
+    }
+    cams.push_back(std::move(cv_));
+  }
+
+  // Poses relative to the first camera, through shared views (breadth first over the
+  // cameras that share views, so a camera that never sees the board with the first one
+  // is reached through another).
+  const int nc = static_cast<int>(cams.size());
+  // Camera c from camera a: the board's pose in each, composed, over every view both found
+  // the board in (rotations averaged by SVD, translations by the mean).
+  auto relative = [&](int a, int c, Pose& out) {
+    std::vector<Eigen::Matrix3d> Rs;
+    Vec3 tsum = Vec3::Zero();
+    int n = 0;
+    for (const auto& [name, Pb] : cams[c].board) {
+      auto it = cams[a].board.find(name);
+      if (it == cams[a].board.end()) continue;
+      const Pose rel = Pb * it->second.inverse();
+      Rs.push_back(rel.R);
+      tsum += rel.t;
+      ++n;
+    }
+    if (n == 0) return 0;
+    out.R = mean_rotation(Rs);
+    out.t = tsum / n;
+    return n;
+  };
+  std::vector<Pose> from_ref(nc);
+  std::vector<uint8_t> reached(nc, 0);
+  reached[0] = 1;
+  std::queue<int> q;
+  q.push(0);
+  while (!q.empty()) {
+    const int a = q.front();
+    q.pop();
+    for (int c = 0; c < nc; ++c) {
+      if (reached[c]) continue;
+      Pose rel;
+      if (relative(a, c, rel) == 0) continue;
+      from_ref[c] = rel * from_ref[a];
+      reached[c] = 1;
+      q.push(c);
+    }
+  }
+  for (int c = 0; c < nc; ++c)
+    if (!reached[c])
+      throw Error(cam_dirs[c].string(), "", "shares no view of the board with the other cameras (same file name, board found in both)");
+
+  CalibrationResult res;
+  for (int c = 0; c < nc; ++c) {
+    Camera cam;
+    cam.name = cams[c].name;
+    for (int r = 0; r < 3; ++r)
+      for (int k = 0; k < 3; ++k) cam.K(r, k) = cams[c].K.at<double>(r, k);
+    for (int k = 0; k < 5 && k < static_cast<int>(cams[c].D.total()); ++k) cam.dist[k] = cams[c].D.at<double>(k);
+    cam.R = from_ref[c].R;
+    cam.t = from_ref[c].t;
+    cam.width = cams[c].size.width;
+    cam.height = cams[c].size.height;
+    res.rig.cameras.push_back(cam);
+    CameraCalibration cc;
+    cc.name = cam.name;
+    cc.views = static_cast<int>(cams[c].board.size());
+    cc.images = cams[c].images;
+    cc.reprojection_px = cams[c].rms;
+    for (const auto& [name, p] : cams[c].board) cc.found.push_back(name);
+    res.cameras.push_back(cc);
+  }
+  // The rig as a whole: each shared view's board placed once in the reference frame (the
+  // mean over its cameras), its corners reprojected into every camera that found them.
+  std::map<std::string, std::vector<int>> seen_by;
+  for (int c = 0; c < nc; ++c)
+    for (const auto& [name, p] : cams[c].board) seen_by[name].push_back(c);
+  double sq = 0;
+  long n = 0;
+  for (const auto& [name, cs] : seen_by) {
+    if (cs.size() < 2) continue;
+    std::vector<Eigen::Matrix3d> Rs;
+    Vec3 tsum = Vec3::Zero();
+    for (int c : cs) {
+      const Pose in_ref = from_ref[c].inverse() * cams[c].board.at(name);
+      Rs.push_back(in_ref.R);
+      tsum += in_ref.t;
+    }
+    const Pose board{mean_rotation(Rs), tsum / static_cast<double>(cs.size())};
+    for (int c : cs) {
+      const auto& corners = cams[c].corners.at(name);
+      for (size_t k = 0; k < object.size(); ++k) {
+        const Vec3 X = board.R * Vec3(object[k].x, object[k].y, 0) + board.t;
+        Eigen::Vector2d p;
+        if (!res.rig.cameras[c].project(X, p)) continue;
+        sq += (p - Eigen::Vector2d(corners[k].x, corners[k].y)).squaredNorm();
+        ++n;
+      }
+    }
+  }
+  res.rig_reprojection_px = n ? std::sqrt(sq / n) : 0;
+  return res;
+}
+
+}  // namespace facerig
