@@ -18,6 +18,10 @@ namespace facerig {
 
 namespace fs = std::filesystem;
 
+namespace {
+constexpr double kFirstGateMm = 1.5;  // tracking's first, tight gate
+}  // namespace
+
 CameraImages camera_images(const Session& s) {
   CameraImages c;
   const std::string file = s.path("session.json").string();
@@ -55,7 +59,10 @@ FrameMarkers frame_markers(const CameraRig& rig, const std::vector<Image>& image
   } else {
     pred = align_base_to_points(base_markers, pts).apply(base_markers);
   }
-  fm.labels = label_points(pts, pred, o.label);
+  // Tracking: a tight gate first; what it leaves gets a second chance (see run_sequence).
+  LabelOptions first = o.label;
+  if (predicted) first.gate_mm = std::min(o.label.gate_mm, kFirstGateMm);
+  fm.labels = label_points(pts, pred, first);
   // The head's pose: the base markers onto the names found.
   std::vector<int> seen;
   for (Eigen::Index m = 0; m < base_markers.rows(); ++m)
@@ -102,6 +109,20 @@ Image detection_overlay(const Image& img, const std::vector<Spot>& spots, const 
 
 namespace {
 
+// How the named markers near marker m moved against their predictions (a Gaussian of
+// 15 mm over the base), for a marker whose own point is not known.
+Vec3 neighbour_shift(const MarkerFrame& named, const MatX3& pred, const MatX3& base, int m) {
+  Vec3 shift = Vec3::Zero();
+  double wsum = 0;
+  for (Eigen::Index j = 0; j < base.rows(); ++j) {
+    if (!named.seen[j] || !pred.row(j).allFinite()) continue;
+    const double w = std::exp(-(base.row(j) - base.row(m)).squaredNorm() / (2 * 15.0 * 15.0));
+    shift += w * (named.P.row(j) - pred.row(j)).transpose();
+    wsum += w;
+  }
+  return wsum > 1e-6 ? Vec3(shift / wsum) : Vec3::Zero();
+}
+
 // Markers the first assignment left missing while points stay unclaimed (a brow that rose
 // faster than the last frame's offset predicts): predicted again by how their named
 // neighbours moved against their own predictions, and assigned among what is left.
@@ -118,18 +139,8 @@ void second_chance(FrameMarkers& fm, const MatX3& pred, const MatX3& base, const
     if (!taken[k]) free_points.push_back(static_cast<int>(k));
   if (missing.empty()) return;
   MatX3 repred(missing.size(), 3);
-  for (size_t i = 0; i < missing.size(); ++i) {
-    const int m = missing[i];
-    Vec3 shift = Vec3::Zero();
-    double wsum = 0;
-    for (Eigen::Index j = 0; j < base.rows(); ++j) {
-      if (!L.markers.seen[j] || !pred.row(j).allFinite()) continue;
-      const double w = std::exp(-(base.row(j) - base.row(m)).squaredNorm() / (2 * 15.0 * 15.0));
-      shift += w * (L.markers.P.row(j) - pred.row(j)).transpose();
-      wsum += w;
-    }
-    repred.row(i) = pred.row(m) + (wsum > 1e-6 ? Vec3(shift / wsum) : Vec3::Zero()).transpose();
-  }
+  for (size_t i = 0; i < missing.size(); ++i)
+    repred.row(i) = pred.row(missing[i]) + neighbour_shift(L.markers, pred, base, missing[i]).transpose();
   std::vector<Vec3> pts;
   for (int k : free_points) pts.push_back(fm.points[k].X);
   const LabelResult second = label_points(pts, repred, o);
@@ -154,7 +165,7 @@ std::vector<FrameMarkersReport> run_sequence(const Session& s, const Sequence& s
   const fs::path out_dir = s.path("markers-from-images") / seq.name;
   fs::create_directories(out_dir);
   std::vector<FrameMarkersReport> reps;
-  MatX3 offset = MatX3::Zero(base.rows(), 3);
+  MatX3 offset = MatX3::Zero(base.rows(), 3), velocity = MatX3::Zero(base.rows(), 3);
   RigidTransform head;
   bool have_prior = false;
   for (size_t fi = 0; fi < seq.frames.size(); ++fi) {
@@ -168,10 +179,18 @@ std::vector<FrameMarkersReport> run_sequence(const Session& s, const Sequence& s
                   "needs one image per camera (" + std::to_string(ci.cameras.size()) + ")");
     std::vector<Image> images;
     for (const auto& p : f.extra["images"]) images.push_back(read_png(s.path(p.get<std::string>())));
+    // Constant velocity: each marker's offset from the rigid head, moved on by its last change.
     MatX3 pred;
-    if (have_prior) pred = head.apply(base) + offset;
+    if (have_prior) pred = head.apply(base) + offset + velocity;
     FrameMarkers fm = frame_markers(rig, images, base, have_prior ? &pred : nullptr, o);
-    if (have_prior) second_chance(fm, pred, base, o.label);
+    // Markers the tight gate left: predicted again from their named neighbours' motion,
+    // with a wider gate each round, so a fast region is named from its edges inwards.
+    if (have_prior)
+      for (double gate : {0.5 * (kFirstGateMm + o.label.gate_mm), o.label.gate_mm}) {
+        LabelOptions lo = o.label;
+        lo.gate_mm = gate;
+        second_chance(fm, pred, base, lo);
+      }
     for (const auto& sp : fm.spots) r.spots += static_cast<int>(sp.size());
     r.points = static_cast<int>(fm.points.size());
     r.found = fm.labels.markers.count_seen();
@@ -187,8 +206,17 @@ std::vector<FrameMarkersReport> run_sequence(const Session& s, const Sequence& s
       head = fm.labels.head;
       have_prior = true;
       const MatX3 rigid = head.apply(base);
-      for (Eigen::Index m = 0; m < base.rows(); ++m)
-        if (fm.labels.markers.seen[m]) offset.row(m) = fm.labels.markers.P.row(m) - rigid.row(m);
+      for (Eigen::Index m = 0; m < base.rows(); ++m) {
+        if (fm.labels.markers.seen[m]) {
+          const Vec3 now = fm.labels.markers.P.row(m) - rigid.row(m);
+          velocity.row(m) = pred.rows() ? Eigen::RowVector3d((now - Vec3(offset.row(m))).transpose()) : Eigen::RowVector3d::Zero();
+          offset.row(m) = now.transpose();
+        } else if (pred.rows()) {  // not found: carried along with its named neighbours, no momentum of its own
+          offset.row(m) =
+              (Vec3(pred.row(m) - rigid.row(m)) + neighbour_shift(fm.labels.markers, pred, base, static_cast<int>(m))).transpose();
+          velocity.row(m).setZero();
+        }
+      }
     }
     char stem[32];
     std::snprintf(stem, sizeof stem, "%04zu.csv", fi);
