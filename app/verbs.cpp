@@ -1,4 +1,5 @@
 // The verb table: each verb parses its options and calls core/ (or ui/ for the editor).
+#include <Eigen/Geometry>
 #include <cstdio>
 
 #include "app/cli.h"
@@ -231,7 +232,7 @@ int run_register_eval(const Args& a) {
 // ===== markers from camera images
 
 int run_markers(const Args& a) {
-  a.allow_only({"sequences", "jobs", "use", "overlay"});
+  a.allow_only({"sequences", "jobs", "use", "overlay", "keep-rig-frame"});
   if (a.positional().empty()) throw Error("", "SESSION", "name the session folder (see 'facerig markers --help')");
   Session s = read_session(a.positional()[0]);
   MarkersFromImagesOptions o;
@@ -240,7 +241,26 @@ int run_markers(const Args& a) {
   o.use = a.has("use");
   o.overlay_every = static_cast<int>(a.get_int("overlay", 0));
   if (o.overlay_every < 0) throw Error("", "--overlay", "must be a number of frames (every n-th frame drawn)");
-  const auto reps = markers_from_images(s, o, [](int d, int t) { progress("markers frames", d, t); });
+  o.keep_rig_frame = a.has("keep-rig-frame");
+  const MarkersFromImagesResult res = markers_from_images(s, o, [](int d, int t) { progress("markers frames", d, t); });
+  const auto& reps = res.frames;
+  const RigPlacement& pl = res.placement;
+  if (pl.moved) {
+    std::fprintf(stderr,
+                 "the rig's frame is not the scans': its markers lay %.1f mm (median) from the scans of %d frame(s); placed it "
+                 "by the motion that puts them on the scans (turned %.1f deg, moved %.1f mm; now %.2f mm median, %.0f %% within "
+                 "1.5 mm) and wrote %s\n",
+                 pl.median_before_mm, pl.frames, Eigen::AngleAxisd(pl.session_from_rig.R).angle() * 180 / M_PI,
+                 pl.session_from_rig.T.norm(), pl.median_after_mm, 100 * pl.inlier_fraction, pl.rig_file.c_str());
+    if (pl.runner_up_fraction > 0.9 * pl.inlier_fraction)
+      std::fprintf(stderr, "warning: another placement fits almost as well (%.0f %% within 1.5 mm): check the overlays (--overlay)\n",
+                   100 * pl.runner_up_fraction);
+  } else if (pl.frames > 0) {
+    std::fprintf(stderr, "the rig is in the scans' frame: markers %.2f mm (median) from the scans of %d frame(s)\n", pl.median_before_mm,
+                 pl.frames);
+  } else if (!o.keep_rig_frame) {
+    std::fprintf(stderr, "warning: no scans to check the rig's frame against; the rig is taken to be in the session's frame\n");
+  }
   long found = 0, missing = 0, ambiguous = 0, lost = 0;
   double reproj = 0;
   for (const auto& r : reps) {
@@ -272,9 +292,11 @@ int run_calibrate(const Args& a) {
   b.square_mm = a.get_double("square", b.square_mm);
   const CalibrationResult r = calibrate_rig(a.positional()[0], b, [](const std::string& l) { std::fprintf(stderr, "%s\n", l.c_str()); });
   write_rig(a.get("out"), r.rig);
-  std::printf("camera  views  reprojection (px)\n");
-  for (const auto& c : r.cameras) std::printf("%-7s %2d/%-3d %.3f\n", c.name.c_str(), c.views, c.images, c.reprojection_px);
-  std::printf("rig as a whole (every shared view through the cameras' poses): %.3f px\n", r.rig_reprojection_px);
+  std::printf("camera  views  reprojection (px): rig, camera alone\n");
+  for (const auto& c : r.cameras)
+    std::printf("%-7s %2d/%-3d %.3f  %.3f\n", c.name.c_str(), c.views, c.images, c.reprojection_px, c.single_camera_px);
+  std::printf("rig as a whole (every view through the adjusted rig): %.3f px%s\n", r.rig_reprojection_px,
+              r.converged ? "" : " (the adjustment stopped at its iteration cap)");
   std::printf("wrote %s (in %s's frame)\n", a.get("out").c_str(), r.rig.cameras.front().name.c_str());
   return 0;
 }
@@ -652,7 +674,7 @@ const std::vector<Verb>& verbs() {
        {"grid-mesh", "no-truth", "images"}},
       {"markers",
        "markers from the rig's camera images: detection, triangulation, naming",
-       "usage: facerig markers SESSION [--sequences A,B] [--jobs N] [--use] [--overlay N]\n\n"
+       "usage: facerig markers SESSION [--sequences A,B] [--jobs N] [--use] [--overlay N] [--keep-rig-frame]\n\n"
        "For a session with camera images (capture-format.md, camera images: rig.yml and one\n"
        "image per camera a frame), as the paper's capture has them: green marker dots found in\n"
        "every image (colour in HSV relative to the image's brightest green, so exposure does not\n"
@@ -666,18 +688,26 @@ const std::vector<Verb>& verbs() {
        "found, missing, unsure, mean reprojection error, flags). --use points the session's\n"
        "frames to the new files (the old ones stay). Sequences run in parallel (--jobs).\n"
        "--overlay N draws every N-th frame's detections over its images (SEQ/overlay/CAM/):\n"
-       "named spots green with their names, spots no marker took red.\n",
+       "named spots green with their names, spots no marker took red.\n\n"
+       "The rig must be in the session's frame (capture-format.md). First the markers of a few\n"
+       "frames are checked against their scans; a rig in another frame (one from facerig\n"
+       "calibrate is in its first camera's) is placed by the rigid motion that puts its markers\n"
+       "on the scans, searched over all rotations, and written to markers-from-images/rig.yml\n"
+       "(the session's rig.yml is left as it is). --keep-rig-frame skips the check.\n",
        run_markers,
-       {"use"}},
+       {"use", "keep-rig-frame"}},
       {"calibrate",
        "the camera rig from checkerboard views: intrinsics, distortion, relative poses",
        "usage: facerig calibrate IMAGES_DIR --board COLSxROWS --square MM --out rig.yml\n\n"
        "IMAGES_DIR holds one folder per camera (its name), each with PNG views of a\n"
        "checkerboard; views with the same file name were taken at the same instant. Per camera:\n"
        "the board's inner corners (findChessboardCorners, cornerSubPix), then intrinsics and\n"
-       "lens distortion (calibrateCamera, k1 k2 p1 p2 k3); then every camera's pose relative to\n"
-       "the first through the views they share (through other cameras where two share none).\n"
-       "Prints each camera's reprojection error and the rig's as a whole, and writes the rig\n"
+       "lens distortion (calibrateCamera, k1 k2 p1 p2; k3 held at 0); then every camera's pose\n"
+       "relative to the first through the views they share (through other cameras where two\n"
+       "share none); then a bundle adjustment refines every camera's intrinsics, lens and pose\n"
+       "and every view's board pose together on all corners at once (Levenberg-Marquardt,\n"
+       "Huber weights past 1 px). Prints each camera's reprojection error through the adjusted\n"
+       "rig and alone, and the rig's as a whole, and writes the rig\n"
        "file (capture-format.md, camera images) in the first camera's frame, in mm.\n\n"
        "  --board COLSxROWS   inner corners (default 9x6)\n"
        "  --square MM         side of a square (default 20)\n",

@@ -21,6 +21,7 @@ add_library(facerig_core STATIC
   face/default_layout.cpp
   register/fit_base.cpp
   align/rigid.cpp
+  align/global_fit.cpp
   register/template_fit.cpp
   register/session_register.cpp
   model/smo.cpp
@@ -40,6 +41,7 @@ add_library(facerig_core STATIC
   capture/detect_markers.cpp
   capture/markers_from_images.cpp
   capture/calibrate.cpp
+  capture/bundle_adjust.cpp
 )
 target_include_directories(facerig_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_definitions(facerig_core PRIVATE FACERIG_SOURCE_ASSET_DIR="${FACERIG_ASSET_DIR}")

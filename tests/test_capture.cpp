@@ -3,6 +3,7 @@
 #include <opencv2/calib3d.hpp>
 #include <random>
 
+#include "core/capture/bundle_adjust.h"
 #include "core/capture/calibrate.h"
 #include "core/capture/markers_from_images.h"
 #include "core/io/mesh_io.h"
@@ -149,8 +150,8 @@ TEST(Capture, CalibrationRecoversTheRig) {
     const Eigen::Matrix3d R = want.R * ref.R.transpose();
     const Vec3 tr = want.t - R * ref.t;
     const double angle = Eigen::AngleAxisd(got.R.transpose() * R).angle() * 180 / M_PI;
-    EXPECT_LT(angle, 0.5) << want.name;  // no joint bundle adjustment yet: README
-    EXPECT_LT((got.t - tr).norm(), 6.0) << want.name;
+    EXPECT_LT(angle, 0.2) << want.name;  // 640 x 512 images, 0.1 px corner noise
+    EXPECT_LT((got.t - tr).norm(), 2.0) << want.name;
     std::printf("%s: %.3f px, %d views, fx %.1f (true %.1f), pose %.3f deg %.2f mm\n", want.name.c_str(), r.cameras[c].reprojection_px,
                 r.cameras[c].views, got.K(0, 0), want.K(0, 0), angle, (got.t - tr).norm());
     // The lens: a point near the image's corner projects where the true lens puts it.
@@ -165,6 +166,100 @@ TEST(Capture, CalibrationRecoversTheRig) {
   std::filesystem::create_directories(few / "lonely_cam");
   std::filesystem::copy_file(t / "cam0" / "10.png", few / "lonely_cam" / "10.png");
   EXPECT_TRUE(throws_error([&] { calibrate_rig(few.path(), board); }, {"lonely_cam", "at least 3"}));
+}
+
+// The joint adjustment from a rig and board poses put off by up to 1° and 10 mm (and the
+// intrinsics by 1 %, 4 px and 0.02 in k1): on exact corners, back to the truth; on corners
+// with 0.05 px noise, one of them misdetected by 36 px, where the same corners without it
+// lead (the corner is found and dropped).
+TEST(Capture, BundleAdjustmentRecoversAPerturbedRig) {
+  const CameraRig truth = small_rig();
+  const Checkerboard board{9, 6, 20};
+  const auto poses = board_poses(10, Vec3(0, 0, -600), Vec3(0, 0, 1), board, 5);
+  std::vector<Vec3> target;
+  for (int r = 0; r < board.rows; ++r)
+    for (int c = 0; c < board.cols; ++c) target.emplace_back(c * board.square_mm, r * board.square_mm, 0);
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> u(-1, 1);
+  auto sightings_with = [&](double noise_px) {
+    std::normal_distribution<double> noise(0, noise_px);
+    std::vector<TargetSighting> out;
+    for (int c = 0; c < 4; ++c)
+      for (int v = 0; v < static_cast<int>(poses.size()); ++v) {
+        TargetSighting s;
+        s.camera = c;
+        s.view = v;
+        bool inside = true;
+        for (const auto& p : target) {
+          Eigen::Vector2d px;
+          inside = inside && truth.cameras[c].project(poses[v].R * p + poses[v].t, px) && px.x() > 0 && px.y() > 0 &&
+                   px.x() < truth.cameras[c].width && px.y() < truth.cameras[c].height;
+          s.pixels.push_back(px + Eigen::Vector2d(noise(rng), noise(rng)));
+        }
+        if (inside) out.push_back(std::move(s));
+      }
+    return out;
+  };
+  // The truth relative to camera 0 (the gauge), then a start put off from it.
+  const Camera ref = truth.cameras[0];
+  std::vector<Camera> want;
+  for (const auto& c : truth.cameras) {
+    Camera o = c;
+    o.R = c.R * ref.R.transpose();
+    o.t = c.t - o.R * ref.t;
+    want.push_back(o);
+  }
+  std::vector<TargetPose> views_want;
+  for (const auto& p : poses) views_want.push_back({ref.R * p.R, ref.R * p.t + ref.t});
+  auto turn = [&](double deg) { return Eigen::AngleAxisd(deg * M_PI / 180, Vec3(u(rng), u(rng), u(rng)).normalized()).toRotationMatrix(); };
+  std::vector<Camera> start = want;
+  for (size_t c = 0; c < start.size(); ++c) {
+    if (c > 0) {
+      start[c].R = turn(1.0) * start[c].R;
+      start[c].t += 10 * Vec3(u(rng), u(rng), u(rng)).normalized();
+    }
+    start[c].K(0, 0) *= 1.01;
+    start[c].K(1, 2) += 4;
+    start[c].dist[0] += 0.02;
+  }
+  std::vector<TargetPose> views_start = views_want;
+  for (auto& v : views_start) {
+    v.R = turn(1.0) * v.R;
+    v.t += 10 * Vec3(u(rng), u(rng), u(rng)).normalized();
+  }
+  auto angle = [](const Camera& a, const Camera& b) { return Eigen::AngleAxisd(a.R.transpose() * b.R).angle() * 180 / M_PI; };
+
+  const auto exact = sightings_with(1e-12);
+  ASSERT_GT(exact.size(), 20u);
+  std::vector<Camera> cams = start;
+  std::vector<TargetPose> views = views_start;
+  const BundleReport rep = adjust_rig(cams, views, target, exact);
+  EXPECT_TRUE(rep.converged);
+  EXPECT_LT(rep.rms_px, 1e-4);
+  for (size_t c = 0; c < cams.size(); ++c) {
+    EXPECT_LT(angle(cams[c], want[c]), 1e-4) << c;
+    EXPECT_LT((cams[c].center() - want[c].center()).norm(), 1e-3) << c;
+    EXPECT_NEAR(cams[c].K(0, 0), want[c].K(0, 0), 1e-3) << c;
+    EXPECT_NEAR(cams[c].dist[0], want[c].dist[0], 1e-6) << c;
+  }
+  EXPECT_LT((views[0].t - views_want[0].t).norm(), 1e-3);
+
+  const auto noisy = sightings_with(0.05);
+  auto spoiled = noisy;
+  spoiled[3].pixels[10] += Eigen::Vector2d(30, -20);
+  std::vector<Camera> clean_cams = start, spoiled_cams = start;
+  std::vector<TargetPose> clean_views = views_start, spoiled_views = views_start;
+  const BundleReport clean = adjust_rig(clean_cams, clean_views, target, noisy);
+  const BundleReport bad = adjust_rig(spoiled_cams, spoiled_views, target, spoiled);
+  EXPECT_NEAR(clean.rms_px, 0.05 * std::sqrt(2.0), 0.01);
+  EXPECT_EQ(clean.rejected, 0);
+  EXPECT_EQ(bad.rejected, 1);  // the misdetected corner, found and dropped
+  for (size_t c = 0; c < cams.size(); ++c) {
+    EXPECT_LT(angle(spoiled_cams[c], clean_cams[c]), 0.01) << c;
+    EXPECT_LT((spoiled_cams[c].center() - clean_cams[c].center()).norm(), 0.1) << c;
+    EXPECT_LT(angle(clean_cams[c], want[c]), 0.25) << c;
+    EXPECT_LT((clean_cams[c].center() - want[c].center()).norm(), 1.5) << c;
+  }
 }
 
 // The whole step on a short synthetic capture: spots in 8 images, triangulated, named by
@@ -212,8 +307,12 @@ TEST_F(CaptureImages, MarkersFromImagesMatchTheTruth) {
   Session s = read_session(dir_->path());
   MarkersFromImagesOptions o;
   o.use = true;
-  const auto reps = markers_from_images(s, o);
-  ASSERT_EQ(reps.size(), 8u);
+  const MarkersFromImagesResult res = markers_from_images(s, o);
+  ASSERT_EQ(res.frames.size(), 8u);
+  // The true rig is in the session's frame: checked against the scans, left where it is.
+  EXPECT_EQ(res.placement.frames, 4);
+  EXPECT_FALSE(res.placement.moved);
+  EXPECT_LE(res.placement.median_before_mm, 1.0);
   const CameraImages ci = camera_images(s);
   const CameraRig rig = read_rig(s.path(ci.rig));
   const Session truth_session = read_session(dir_->path());  // re-read: frames now point to the new files
@@ -257,6 +356,63 @@ TEST_F(CaptureImages, MarkersFromImagesMatchTheTruth) {
   EXPECT_EQ(wrong, 0);
   EXPECT_LE(rms, 0.3);
   EXPECT_GE(named_right, 0.99 * visible2);
+}
+
+// A rig in another frame (as calibrate writes it: its first camera's, turned 50° and half
+// a metre away from the scanner's) is placed on the scans, and the markers come out where
+// the true rig puts them.
+TEST_F(CaptureImages, ARigInItsFirstCamerasFrameIsPlacedOnTheScans) {
+  TempDir t;
+  std::filesystem::copy(dir_->path(), t.path(), std::filesystem::copy_options::recursive);
+  Session s = read_session(t.path());
+  const CameraImages ci = camera_images(s);
+  const CameraRig truth = read_rig(s.path(ci.rig));
+  CameraRig in_cam0 = truth;
+  const Camera c0 = truth.cameras[0];
+  for (auto& c : in_cam0.cameras) {  // x = R X + t with X = c0.R^T (Y - c0.t), Y in cam0's frame
+    c.R = c.R * c0.R.transpose();
+    c.t = c.t - c.R * c0.t;
+  }
+  write_rig(s.path(ci.rig), in_cam0);
+  MarkersFromImagesOptions o;
+  const MarkersFromImagesResult res = markers_from_images(s, o);
+  const RigPlacement& pl = res.placement;
+  ASSERT_TRUE(pl.moved);
+  EXPECT_GT(pl.median_before_mm, 50.0);
+  EXPECT_LE(pl.median_after_mm, 1.0);
+  EXPECT_GE(pl.inlier_fraction, 0.6);  // markers where the scanner sees no skin (grazing) count out
+  EXPECT_LT(pl.runner_up_fraction, 0.7 * pl.inlier_fraction);
+  // The placed rig is the true one.
+  const CameraRig placed = read_rig(t / pl.rig_file);
+  for (size_t c = 0; c < truth.cameras.size(); ++c) {
+    EXPECT_LT((placed.cameras[c].center() - truth.cameras[c].center()).norm(), 0.5) << c;
+    EXPECT_LT(Eigen::AngleAxisd(placed.cameras[c].R.transpose() * truth.cameras[c].R).angle() * 180 / M_PI, 0.05) << c;
+  }
+  // And so are the markers.
+  long wrong = 0, n = 0, found = 0;
+  double sq = 0;
+  for (size_t fi = 0; fi < s.sequences[0].frames.size(); ++fi) {
+    char stem[32];
+    std::snprintf(stem, sizeof stem, "%04zu.csv", fi);
+    const MarkerFrame got = read_markers(s.path("markers-from-images/" + s.sequences[0].name + "/" + stem), s.layout);
+    const MarkerFrame want = read_markers(s.path(s.sequences[0].name + "/" + std::string(stem)), s.layout);
+    for (Eigen::Index m = 0; m < want.P.rows(); ++m) {
+      if (!got.seen[m]) continue;
+      ++found;
+      const double e = (Vec3(got.P.row(m)) - Vec3(want.P.row(m))).norm();
+      if (e > 2.0) ++wrong;
+      else sq += e * e, ++n;
+    }
+  }
+  EXPECT_EQ(wrong, 0);
+  EXPECT_GE(found, 0.95 * 8 * s.layout.markers.size());
+  EXPECT_LE(std::sqrt(sq / std::max(1L, n)), 0.3);
+  // A rig in other units (cm where the session has mm: every marker ten times as far
+  // apart) fits the scans in no pose: refused, naming the file and the likely cause.
+  CameraRig cm = in_cam0;
+  for (auto& c : cm.cameras) c.t *= 10;
+  write_rig(s.path(ci.rig), cm);
+  EXPECT_TRUE(throws_error([&] { markers_from_images(s, o); }, {"rig.yml", "no rigid motion", "units"}));
 }
 
 TEST_F(CaptureImages, DetectionDoesNotDependOnExposure) {

@@ -10,6 +10,7 @@
 #include <queue>
 #include <random>
 
+#include "core/capture/bundle_adjust.h"
 #include "core/error.h"
 
 namespace facerig {
@@ -264,9 +265,11 @@ CalibrationResult calibrate_rig(const fs::path& dir, const Checkerboard& b, cons
     if (!reached[c])
       throw Error(cam_dirs[c].string(), "", "shares no view of the board with the other cameras (same file name, board found in both)");
 
-  CalibrationResult res;
+  // Every view placed once in the reference frame (the mean over the cameras that found
+  // it), then everything refined together.
+  std::vector<Camera> rig(nc);
   for (int c = 0; c < nc; ++c) {
-    Camera cam;
+    Camera& cam = rig[c];
     cam.name = cams[c].name;
     for (int r = 0; r < 3; ++r)
       for (int k = 0; k < 3; ++k) cam.K(r, k) = cams[c].K.at<double>(r, k);
@@ -275,24 +278,13 @@ CalibrationResult calibrate_rig(const fs::path& dir, const Checkerboard& b, cons
     cam.t = from_ref[c].t;
     cam.width = cams[c].size.width;
     cam.height = cams[c].size.height;
-    res.rig.cameras.push_back(cam);
-    CameraCalibration cc;
-    cc.name = cam.name;
-    cc.views = static_cast<int>(cams[c].board.size());
-    cc.images = cams[c].images;
-    cc.reprojection_px = cams[c].rms;
-    for (const auto& [name, p] : cams[c].board) cc.found.push_back(name);
-    res.cameras.push_back(cc);
   }
-  // The rig as a whole: each shared view's board placed once in the reference frame (the
-  // mean over its cameras), its corners reprojected into every camera that found them.
   std::map<std::string, std::vector<int>> seen_by;
   for (int c = 0; c < nc; ++c)
     for (const auto& [name, p] : cams[c].board) seen_by[name].push_back(c);
-  double sq = 0;
-  long n = 0;
+  std::vector<TargetPose> views;
+  std::vector<TargetSighting> sightings;
   for (const auto& [name, cs] : seen_by) {
-    if (cs.size() < 2) continue;
     std::vector<Eigen::Matrix3d> Rs;
     Vec3 tsum = Vec3::Zero();
     for (int c : cs) {
@@ -300,19 +292,42 @@ CalibrationResult calibrate_rig(const fs::path& dir, const Checkerboard& b, cons
       Rs.push_back(in_ref.R);
       tsum += in_ref.t;
     }
-    const Pose board{mean_rotation(Rs), tsum / static_cast<double>(cs.size())};
+    views.push_back({mean_rotation(Rs), tsum / static_cast<double>(cs.size())});
     for (int c : cs) {
-      const auto& corners = cams[c].corners.at(name);
-      for (size_t k = 0; k < object.size(); ++k) {
-        const Vec3 X = board.R * Vec3(object[k].x, object[k].y, 0) + board.t;
-        Eigen::Vector2d p;
-        if (!res.rig.cameras[c].project(X, p)) continue;
-        sq += (p - Eigen::Vector2d(corners[k].x, corners[k].y)).squaredNorm();
-        ++n;
-      }
+      TargetSighting s;
+      s.camera = c;
+      s.view = static_cast<int>(views.size()) - 1;
+      for (const auto& p : cams[c].corners.at(name)) s.pixels.emplace_back(p.x, p.y);
+      sightings.push_back(std::move(s));
     }
   }
-  res.rig_reprojection_px = n ? std::sqrt(sq / n) : 0;
+  std::vector<Vec3> target;
+  for (const auto& p : object) target.emplace_back(p.x, p.y, p.z);
+  if (log) log("adjusting the rig: " + std::to_string(nc) + " cameras, " + std::to_string(views.size()) + " views, every corner at once");
+  const BundleReport ba = adjust_rig(rig, views, target, sightings);
+  if (log) {
+    char buf[200];
+    std::snprintf(buf, sizeof buf, "rig reprojection %.3f px after %d iterations%s%s", ba.rms_px, ba.iterations,
+                  ba.converged ? "" : " (not converged: the iteration cap)",
+                  ba.rejected ? (", " + std::to_string(ba.rejected) + " misdetected corner(s) dropped").c_str() : "");
+    log(buf);
+  }
+
+  CalibrationResult res;
+  res.converged = ba.converged;
+  res.rejected_corners = ba.rejected;
+  for (int c = 0; c < nc; ++c) {
+    res.rig.cameras.push_back(rig[c]);
+    CameraCalibration cc;
+    cc.name = rig[c].name;
+    cc.views = static_cast<int>(cams[c].board.size());
+    cc.images = cams[c].images;
+    cc.single_camera_px = cams[c].rms;
+    cc.reprojection_px = ba.camera_rms_px[c];
+    for (const auto& [name, p] : cams[c].board) cc.found.push_back(name);
+    res.cameras.push_back(cc);
+  }
+  res.rig_reprojection_px = ba.rms_px;
   return res;
 }
 

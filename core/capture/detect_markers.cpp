@@ -1,11 +1,14 @@
 #include "core/capture/detect_markers.h"
 
 #include <Eigen/Dense>
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
+
+#include "core/align/global_fit.h"
 
 namespace facerig {
 
@@ -322,33 +325,21 @@ LabelResult label_points(const std::vector<Vec3>& points, const MatX3& predicted
 }
 
 RigidTransform align_base_to_points(const MatX3& base, const std::vector<Vec3>& points) {
-  RigidTransform best;
-  if (points.size() < 3 || base.rows() < 3) return best;
+  if (points.size() < 3 || base.rows() < 3) return {};
   MatX3 Q(points.size(), 3);
   for (size_t k = 0; k < points.size(); ++k) Q.row(k) = points[k].transpose();
   const Vec3 cb = base.colwise().mean(), cq = Q.colwise().mean();
-  // The 24 rotations that map the axes onto the axes.
-  std::vector<Eigen::Matrix3d> starts;
-  for (int p = 0; p < 6; ++p) {
-    const int perm[6][3] = {{0, 1, 2}, {0, 2, 1}, {1, 0, 2}, {1, 2, 0}, {2, 0, 1}, {2, 1, 0}};
-    for (int s = 0; s < 8; ++s) {
-      Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
-      for (int r = 0; r < 3; ++r) M(r, perm[p][r]) = (s >> r & 1) ? -1 : 1;
-      if (M.determinant() > 0) starts.push_back(M);
-    }
-  }
-  int best_inliers = -1;
-  double best_err = std::numeric_limits<double>::infinity();
-  for (const auto& R0 : starts) {
+  struct Start {
     RigidTransform T;
-    T.R = R0;
-    T.T = cq - R0 * cb;
     int inliers = 0;
-    double err = 0;
-    for (double gate : {30.0, 20.0, 12.0, 8.0, 6.0, 5.0, 4.0, 4.0, 4.0, 4.0}) {
+    double err = std::numeric_limits<double>::infinity();
+  };
+  // ICP through a schedule of gates: every base marker to its nearest point within the gate.
+  auto icp = [&](Start& st, std::initializer_list<double> gates) {
+    for (double gate : gates) {
       std::vector<int> bi, qi;
       for (Eigen::Index m = 0; m < base.rows(); ++m) {
-        const Vec3 p = T.apply(Vec3(base.row(m)));
+        const Vec3 p = st.T.apply(Vec3(base.row(m)));
         Eigen::Index k;
         const double d2 = (Q.rowwise() - p.transpose()).rowwise().squaredNorm().minCoeff(&k);
         if (d2 <= gate * gate) {
@@ -356,23 +347,42 @@ RigidTransform align_base_to_points(const MatX3& base, const std::vector<Vec3>& 
           qi.push_back(static_cast<int>(k));
         }
       }
-      if (bi.size() < 3) break;
+      if (bi.size() < 3) return;
       MatX3 A(bi.size(), 3), B(bi.size(), 3);
       for (size_t k = 0; k < bi.size(); ++k) {
         A.row(k) = base.row(bi[k]);
         B.row(k) = Q.row(qi[k]);
       }
-      T = kabsch(A, B);
-      inliers = static_cast<int>(bi.size());
-      err = (T.apply(A) - B).rowwise().norm().mean();
+      st.T = kabsch(A, B);
+      st.inliers = static_cast<int>(bi.size());
+      st.err = (st.T.apply(A) - B).rowwise().norm().mean();
     }
-    if (inliers > best_inliers || (inliers == best_inliers && err < best_err)) {
-      best_inliers = inliers;
-      best_err = err;
-      best = T;
-    }
+  };
+  auto better = [](const Start& a, const Start& b) { return a.inliers > b.inliers || (a.inliers == b.inliers && a.err < b.err); };
+  // Coarse: rotations over all of SO(3) (the points may be in any frame), a few wide steps.
+  std::vector<Start> coarse;
+  for (const auto& R0 : rotation_samples()) {
+    Start st;
+    st.T.R = R0;
+    st.T.T = cq - R0 * cb;
+    icp(st, {30.0, 20.0, 12.0, 8.0});
+    coarse.push_back(st);
   }
-  return best;
+  std::sort(coarse.begin(), coarse.end(), better);
+  // Fine: the best eight starts at least 15° apart, down to a 4 mm gate.
+  Start best;
+  std::vector<RigidTransform> tried;
+  for (const auto& c : coarse) {
+    if (tried.size() >= 8) break;
+    if (std::any_of(tried.begin(), tried.end(),
+                    [&](const RigidTransform& t) { return Eigen::AngleAxisd(t.R.transpose() * c.T.R).angle() < 15 * M_PI / 180; }))
+      continue;
+    tried.push_back(c.T);
+    Start st = c;
+    icp(st, {8.0, 6.0, 5.0, 4.0, 4.0, 4.0, 4.0});
+    if (better(st, best)) best = st;
+  }
+  return best.T;
 }
 
 }  // namespace facerig

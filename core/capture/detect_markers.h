@@ -73,8 +73,9 @@ struct LabelResult {
 // aligned rigidly to the points); optimal one-to-one assignment within the gate.
 LabelResult label_points(const std::vector<Vec3>& points, const MatX3& predicted, const LabelOptions& o = {});
 
-// The base markers aligned rigidly to unlabelled points, from no prior pose: ICP from
-// every 90° turn of the base about its centre (24 starts), the pose most points agree on.
+// The base markers aligned rigidly to unlabelled points, from no prior pose (the points
+// may be in any frame): ICP from 512 rotations spread over SO(3), the best eight refined,
+// the pose most points agree on.
 RigidTransform align_base_to_points(const MatX3& base, const std::vector<Vec3>& points);
 
 // Optimal assignment (Hungarian method) for a rows <= cols cost matrix: the column of each

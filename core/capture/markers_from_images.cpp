@@ -1,15 +1,18 @@
 #include "core/capture/markers_from_images.h"
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
-#include <fstream>
 #include <locale>
+#include <memory>
 #include <mutex>
 #include <sstream>
 
 #include <opencv2/imgproc.hpp>
 
+#include "core/align/global_fit.h"
 #include "core/error.h"
+#include "core/geom/kdtree.h"
 #include "core/io/mesh_io.h"
 #include "core/parallel.h"
 #include "core/strings.h"
@@ -107,7 +110,135 @@ Image detection_overlay(const Image& img, const std::vector<Spot>& spots, const 
   return out;
 }
 
+std::vector<Image> frame_images(const Session& s, const Sequence& seq, size_t fi, const CameraImages& ci) {
+  const Frame& f = seq.frames[fi];
+  if (!f.extra.contains("images") || !f.extra["images"].is_array() || f.extra["images"].size() != ci.cameras.size())
+    throw Error(s.path("session.json").string(), seq.name + " frame " + std::to_string(fi) + " images",
+                "needs one image per camera (" + std::to_string(ci.cameras.size()) + ")");
+  std::vector<Image> images;
+  for (const auto& p : f.extra["images"]) images.push_back(read_png(s.path(p.get<std::string>())));
+  return images;
+}
+
+fs::path image_markers_file(const Session& s, const std::string& sequence, size_t frame) {
+  char stem[32];
+  std::snprintf(stem, sizeof stem, "%04zu.csv", frame);
+  return s.path("markers-from-images") / sequence / stem;
+}
+
 namespace {
+
+// The rig file's cameras in the order of the frames' images, in mm.
+CameraRig ordered_rig(const Session& s, const CameraImages& ci, const fs::path& file) {
+  const CameraRig rig = read_rig(file);
+  CameraRig ordered;
+  for (const auto& name : ci.cameras) {
+    if (rig.index(name) < 0) throw Error(file.string(), "cameras", "no camera named '" + name + "' (session.json names it)");
+    ordered.cameras.push_back(rig.cameras[rig.index(name)]);
+  }
+  for (auto& c : ordered.cameras) c.t *= s.to_mm();  // the rig is in the session's units; facerig works in mm
+  return ordered;
+}
+
+constexpr const char* kPlacedRig = "markers-from-images/rig.yml";
+
+}  // namespace
+
+CameraRig session_camera_rig(const Session& s, const CameraImages& ci) {
+  return ordered_rig(s, ci, fs::exists(s.path(kPlacedRig)) ? s.path(kPlacedRig) : s.path(ci.rig));
+}
+
+void set_marker_by_hand(MarkerFrame& f, int m, const Vec3& X) {
+  for (Eigen::Index j = 0; j < f.P.rows(); ++j)
+    if (j != m && f.seen[j] && (Vec3(f.P.row(j)) - X).norm() < 0.5) f.seen[j] = 0;
+  f.P.row(m) = X.transpose();
+  f.seen[m] = 1;
+}
+
+namespace {
+
+// The rig moved by `m`: a point the old rig saw at X is seen by the new one at m(X).
+CameraRig moved_rig(const CameraRig& rig, const RigidTransform& m) {
+  CameraRig out = rig;
+  for (auto& c : out.cameras) {
+    c.R = c.R * m.R.transpose();
+    c.t = c.t - c.R * m.T;
+  }
+  return out;
+}
+
+double median_distance(const std::vector<MatX3>& pts, const std::vector<const KdTree*>& trees) {
+  std::vector<double> d;
+  for (size_t k = 0; k < pts.size(); ++k)
+    for (Eigen::Index i = 0; i < pts[k].rows(); ++i) {
+      double d2 = 0;
+      if (trees[k]->nearest(pts[k].row(i), &d2) >= 0) d.push_back(std::sqrt(d2));
+    }
+  if (d.empty()) return 0;
+  std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+  return d[d.size() / 2];
+}
+
+// Checks the rig against the scans of up to four frames (the first of each sequence, then
+// more of the first) and places it on them when its markers lie off them.
+RigPlacement place_rig(const Session& s, const std::vector<int>& seqs, const CameraImages& ci, CameraRig& rig,
+                       const MarkersFromImagesOptions& o) {
+  constexpr double kOnScanMm = 1.0;  // markers are dots on the skin the scan sees
+  std::vector<std::pair<int, size_t>> picks;
+  for (int i : seqs)
+    if (!s.sequences[i].frames.empty() && picks.size() < 4) picks.push_back({i, 0});
+  if (!seqs.empty()) {
+    const size_t n = s.sequences[seqs[0]].frames.size();
+    for (size_t k = 1; picks.size() < 4 && k < 4 && n > 3; ++k) picks.push_back({seqs[0], k * n / 4});
+  }
+  std::vector<MatX3> pts;
+  std::vector<std::unique_ptr<KdTree>> trees;
+  for (const auto& [si, fi] : picks) {
+    const Sequence& seq = s.sequences[si];
+    if (seq.frames[fi].scan.empty() || !fs::exists(s.path(seq.frames[fi].scan))) continue;
+    const std::vector<Image> images = frame_images(s, seq, fi, ci);
+    std::vector<std::vector<Spot>> spots(rig.cameras.size());
+    for (size_t c = 0; c < rig.cameras.size() && c < images.size(); ++c) spots[c] = detect_spots(images[c], rig.cameras[c], o.detect);
+    const auto points = triangulate_spots(rig, spots, o.triangulate);
+    if (points.size() < 6) continue;
+    MatX3 P(points.size(), 3);
+    for (size_t k = 0; k < points.size(); ++k) P.row(k) = points[k].X.transpose();
+    const Mesh scan = load_scan(s, seq.frames[fi]);
+    if (scan.V.rows() < 6) continue;
+    pts.push_back(std::move(P));
+    trees.push_back(std::make_unique<KdTree>(scan.V));
+  }
+  RigPlacement pl;
+  pl.frames = static_cast<int>(pts.size());
+  if (pts.empty()) return pl;
+  std::vector<const KdTree*> tp;
+  for (const auto& t : trees) tp.push_back(t.get());
+  pl.median_before_mm = pl.median_after_mm = median_distance(pts, tp);
+  if (pl.median_before_mm <= kOnScanMm) return pl;
+  const CloudFit fit = fit_points_to_clouds(pts, tp);
+  if (!fit.ok) {
+    char buf[300];
+    std::snprintf(buf, sizeof buf,
+                  "the markers triangulated with this rig lie %.1f mm (median) from the scans, and no rigid motion puts "
+                  "them on the scans (at best %.0f %% within 1.5 mm): the rig, the images and the scans do not belong "
+                  "together (or the rig is in other units than the session)",
+                  pl.median_before_mm, 100 * fit.inlier_fraction);
+    throw Error(s.path(ci.rig).string(), "", buf);
+  }
+  pl.moved = true;
+  pl.session_from_rig = fit.T;
+  pl.median_after_mm = fit.median_mm;
+  pl.inlier_fraction = fit.inlier_fraction;
+  pl.runner_up_fraction = fit.runner_up_fraction;
+  rig = moved_rig(rig, fit.T);
+  // The placed rig, in the session's units, for other tools and later runs.
+  CameraRig out = rig;
+  for (auto& c : out.cameras) c.t /= s.to_mm();
+  fs::create_directories(s.path("markers-from-images"));
+  pl.rig_file = kPlacedRig;
+  write_rig(s.path(pl.rig_file), out);
+  return pl;
+}
 
 // How the named markers near marker m moved against their predictions (a Gaussian of
 // 15 mm over the base), for a marker whose own point is not known.
@@ -169,16 +300,10 @@ std::vector<FrameMarkersReport> run_sequence(const Session& s, const Sequence& s
   RigidTransform head;
   bool have_prior = false;
   for (size_t fi = 0; fi < seq.frames.size(); ++fi) {
-    const Frame& f = seq.frames[fi];
     FrameMarkersReport r;
     r.sequence = seq.name;
     r.frame = static_cast<int>(fi);
-    const std::string where = seq.name + " frame " + std::to_string(fi);
-    if (!f.extra.contains("images") || !f.extra["images"].is_array() || f.extra["images"].size() != ci.cameras.size())
-      throw Error(s.path("session.json").string(), where + " images",
-                  "needs one image per camera (" + std::to_string(ci.cameras.size()) + ")");
-    std::vector<Image> images;
-    for (const auto& p : f.extra["images"]) images.push_back(read_png(s.path(p.get<std::string>())));
+    const std::vector<Image> images = frame_images(s, seq, fi, ci);
     // Constant velocity: each marker's offset from the rigid head, moved on by its last change.
     MatX3 pred;
     if (have_prior) pred = head.apply(base) + offset + velocity;
@@ -218,9 +343,7 @@ std::vector<FrameMarkersReport> run_sequence(const Session& s, const Sequence& s
         }
       }
     }
-    char stem[32];
-    std::snprintf(stem, sizeof stem, "%04zu.csv", fi);
-    write_markers(out_dir / stem, s.layout, fm.labels.markers);
+    write_markers(image_markers_file(s, seq.name, fi), s.layout, fm.labels.markers, 1.0 / s.to_mm());
     if (o.overlay_every > 0 && fi % o.overlay_every == 0)
       for (size_t c = 0; c < rig.cameras.size(); ++c) {
         char png[32];
@@ -247,17 +370,13 @@ std::vector<FrameMarkersReport> run_sequence(const Session& s, const Sequence& s
 
 }  // namespace
 
-std::vector<FrameMarkersReport> markers_from_images(Session& s, const MarkersFromImagesOptions& o,
-                                                    const std::function<void(int, int)>& progress) {
+MarkersFromImagesResult markers_from_images(Session& s, const MarkersFromImagesOptions& o,
+                                            const std::function<void(int, int)>& progress) {
   const CameraImages ci = camera_images(s);
   if (ci.version == 0)
     throw Error(s.path("session.json").string(), "camera_images",
                 "the session has no camera images (the camera-images extension of the capture format)");
-  const CameraRig rig = read_rig(s.path(ci.rig));
-  for (const auto& name : ci.cameras)
-    if (rig.index(name) < 0) throw Error(s.path(ci.rig).string(), "cameras", "no camera named '" + name + "' (session.json names it)");
-  CameraRig ordered;
-  for (const auto& name : ci.cameras) ordered.cameras.push_back(rig.cameras[rig.index(name)]);
+  CameraRig ordered = ordered_rig(s, ci, s.path(ci.rig));  // the session's own; checked against the scans below
   const MatX3 base = load_base_markers(s).P;
   std::vector<int> seqs;
   for (size_t i = 0; i < s.sequences.size(); ++i)
@@ -265,6 +384,10 @@ std::vector<FrameMarkersReport> markers_from_images(Session& s, const MarkersFro
       seqs.push_back(static_cast<int>(i));
   for (const auto& q : o.sequences)
     if (s.sequence_index(q) < 0) throw Error(s.path("session.json").string(), "sequences", "no sequence named '" + q + "'");
+  MarkersFromImagesResult res;
+  if (!o.keep_rig_frame) res.placement = place_rig(s, seqs, ci, ordered, o);
+  std::error_code ec;
+  if (!res.placement.moved) fs::remove(s.path(kPlacedRig), ec);  // an earlier run's placement no longer holds
   int total = 0;
   for (int i : seqs) total += static_cast<int>(s.sequences[i].frames.size());
   std::atomic<int> done{0};
@@ -279,8 +402,7 @@ std::vector<FrameMarkersReport> markers_from_images(Session& s, const MarkersFro
       }
     });
   });
-  std::vector<FrameMarkersReport> all;
-  for (auto& p : per) all.insert(all.end(), p.begin(), p.end());
+  for (auto& p : per) res.frames.insert(res.frames.end(), p.begin(), p.end());
   if (o.use) {
     for (int i : seqs)
       for (size_t fi = 0; fi < s.sequences[i].frames.size(); ++fi) {
@@ -290,7 +412,7 @@ std::vector<FrameMarkersReport> markers_from_images(Session& s, const MarkersFro
       }
     write_session(s);
   }
-  return all;
+  return res;
 }
 
 }  // namespace facerig

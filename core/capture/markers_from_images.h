@@ -35,15 +35,50 @@ struct MarkersFromImagesOptions {
   int threads = 0;                     // sequences in parallel; 0: all cores
   bool use = false;                    // point the session's frames to the new files
   int overlay_every = 0;               // > 0: every n-th frame's images with the detections drawn (overlay/CAM/NNNN.png)
+  bool keep_rig_frame = false;         // trust the rig's frame to be the scans' (no check, no placement)
   DetectOptions detect;
   TriangulateOptions triangulate;
   LabelOptions label;
 };
 
-// Writes SESSION/markers-from-images/SEQ/NNNN.csv and SEQ/report.csv; returns every
-// frame's report. progress(done, total) after each frame.
-std::vector<FrameMarkersReport> markers_from_images(Session& s, const MarkersFromImagesOptions& o,
-                                                    const std::function<void(int, int)>& progress = {});
+// Where the rig was found to sit against the scans. The format wants the rig in the
+// session's frame; a rig calibrated in its first camera's frame is not, so its markers
+// are checked against the scans of a few frames and, when they lie off them, the rig is
+// placed by the rigid motion that puts them on the scans (searched over all rotations).
+struct RigPlacement {
+  int frames = 0;                    // frames checked (0: no scans to check against)
+  double median_before_mm = 0;       // markers to the scans, the rig as given
+  bool moved = false;                // the rig was placed on the scans
+  RigidTransform session_from_rig;   // the motion applied
+  double median_after_mm = 0;        // markers to the scans, as used
+  double inlier_fraction = 0;        // share of markers within 1.5 mm of the scans, as used
+  double runner_up_fraction = 0;     // the best other placement's share (a symmetric doubt)
+  std::string rig_file;              // the placed rig, relative to the session ("" when not moved)
+};
+struct MarkersFromImagesResult {
+  std::vector<FrameMarkersReport> frames;
+  RigPlacement placement;
+};
+
+// Writes SESSION/markers-from-images/SEQ/NNNN.csv and SEQ/report.csv (and rig.yml when the
+// rig was placed); returns every frame's report. progress(done, total) after each frame.
+// Throws Error when the markers lie off the scans however the rig is placed.
+MarkersFromImagesResult markers_from_images(Session& s, const MarkersFromImagesOptions& o,
+                                            const std::function<void(int, int)>& progress = {});
+
+// The rig a session's images are seen through, cameras in the order of every frame's
+// images, in mm: markers-from-images/rig.yml where facerig markers placed the rig on the
+// scans, else the session's own.
+CameraRig session_camera_rig(const Session& s, const CameraImages& ci);
+// One frame's images, one per camera; throws Error naming the frame when they are not there.
+std::vector<Image> frame_images(const Session& s, const Sequence& seq, size_t frame, const CameraImages& ci);
+// Where facerig markers writes a frame's markers (SESSION/markers-from-images/SEQ/NNNN.csv).
+std::filesystem::path image_markers_file(const Session& s, const std::string& sequence, size_t frame);
+
+// A name fixed by hand, as the paper's capture has a person correct what detection got
+// wrong: marker m is at X (mm), and any other marker on the same point (within 0.5 mm)
+// loses its name, so that no point carries two.
+void set_marker_by_hand(MarkerFrame& f, int m, const Vec3& X);
 
 // One frame: spots in each camera's image, points, names. `predicted` as label_points takes it.
 struct FrameMarkers {
