@@ -2,6 +2,7 @@
 // by scripted mouse and key input that goes through ImGui first, as real input does.
 #include <cstdlib>
 
+#include "core/capture/camera_rig.h"
 #include "core/io/image.h"
 #include "core/io/mesh_io.h"
 #include "core/model/posing.h"
@@ -220,4 +221,53 @@ TEST(Gui, TheInterfaceScalesWithTheContentScale) {
   EXPECT_NEAR(one, 360, 12);
   EXPECT_NEAR(two, 720, 12);
   EXPECT_EQ(run(facerig_exe().string() + " edit --ui-scale 9 --frames 1 > /dev/null 2>&1"), 1);  // refused with a message
+}
+
+// A name fixed by hand over the camera images, as the paper's capture has a person correct
+// detection: in a frame whose file names the wrong point brow_inner_R (the spot of
+// brow_inner_L) and leaves brow_inner_L missing, a click on brow_inner_L's dot in one
+// camera's image and the right name put it back; the point loses its wrong name, and the
+// file is saved in the session's units, every other marker as it was.
+TEST(Gui, ANameFixedByHandOverTheCameraImages) {
+  if (!std::getenv("DISPLAY")) GTEST_FAIL() << "no DISPLAY: run through scripts/run-tests.sh, which starts Xvfb";
+  TempDir t;
+  const std::string env = "XDG_CACHE_HOME=" + (t / "cache").string() + " ";
+  const std::string S = (t / "S").string();
+  ASSERT_EQ(run(facerig_exe().string() + " synth --out " + S +
+                " --seed 17 --sequences 1 --frames 2 --images --cameras 4 --image-size 640x512 --calibration-views 0"
+                " --marker-noise 0 --miss-rate 0 2>/dev/null"),
+            0);
+  ASSERT_EQ(run(facerig_exe().string() + " markers " + S + " 2>/dev/null"), 0);
+  const Session s = read_session(S);
+  const auto file = t / "S/markers-from-images" / s.sequences[0].name / "0001.csv";
+  const MarkerFrame found = read_markers(file, s.layout);
+  const MarkerFrame truth = read_markers(s.path(s.sequences[0].frames[1].markers), s.layout);
+  const int right = s.layout.index_of("brow_inner_R"), left = s.layout.index_of("brow_inner_L");
+  ASSERT_TRUE(found.seen[left] && found.seen[right]);
+  MarkerFrame wrong = found;  // the left brow's point named as the right one; the left one missing
+  wrong.P.row(right) = found.P.row(left);
+  wrong.seen[left] = 0;
+  write_markers(file, s.layout, wrong);
+  // Where the left brow's dot is in the image of cam1 (the true rig, the true position).
+  const CameraRig rig = read_rig(s.path("rig.yml"));
+  Eigen::Vector2d px;
+  ASSERT_TRUE(rig.cameras[1].project(truth.P.row(left).transpose(), px));
+  char click[64];
+  std::snprintf(click, sizeof click, "images-click %.2f %.2f\n", px.x(), px.y());
+  write_text(t / "script.txt", "wait 2\ncapture-open " + S + "\ncapture-frame 0 1\nimages-camera cam1\nwait 3\n" + click +
+                                   "wait 2\nimages-name brow_inner_L\nscreenshot " + (t / "images.png").string() + "\nimages-save\nquit\n");
+  const std::string cmd = env + facerig_exe().string() + " edit --size 1280x800 --script " + (t / "script.txt").string();
+  ASSERT_EQ(run(cmd), 0) << cmd;
+  const MarkerFrame fixed = read_markers(file, s.layout);
+  ASSERT_TRUE(fixed.seen[left]) << "the click selected no point";
+  EXPECT_LT((Vec3(fixed.P.row(left)) - Vec3(truth.P.row(left))).norm(), 0.1);
+  EXPECT_FALSE(fixed.seen[right]);  // the point's wrong name is gone: one point, one name
+  for (Eigen::Index m = 0; m < fixed.P.rows(); ++m) {
+    if (m == left || m == right) continue;
+    EXPECT_EQ(fixed.seen[m], found.seen[m]) << s.layout.markers[m].name;
+    if (fixed.seen[m]) EXPECT_LT((Vec3(fixed.P.row(m)) - Vec3(found.P.row(m))).norm(), 1e-4) << s.layout.markers[m].name;
+  }
+  EXPECT_EQ(read_png(t / "images.png").width, 1280);
+  std::filesystem::copy_file(t / "images.png", std::filesystem::path(FACERIG_TEST_OUTPUT_DIR).parent_path() / "camera-images.png",
+                             std::filesystem::copy_options::overwrite_existing);
 }

@@ -2,6 +2,7 @@
 add_subdirectory(render)
 
 add_library(facerig_ui STATIC
+  capture_images.cpp
   editor.cpp
   panels.cpp
   sample_person.cpp

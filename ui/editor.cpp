@@ -380,6 +380,8 @@ void viewport_mouse(EditorState& s, const ViewGeometry& g, bool imgui_wants) {
 //   export FILE | keyframe T | export-timeline FILE | screenshot FILE.png | quit
 //   person-open SCAN | person-landmarks CSV | person-remove NAME | person-place NAME |
 //   move-to X Y Z | click | person-fit | person-save DIR
+//   capture-open SESSION | capture-frame SEQ_INDEX FRAME | images-camera NAME |
+//   images-click X Y (image pixels) | images-name MARKER | images-clear MARKER | images-save
 struct Script {
   std::vector<std::string> lines;
   size_t next = 0;
@@ -498,6 +500,33 @@ void step_script(Script& sc, EditorState& s, const ViewGeometry& g, const std::f
   } else if (cmd == "person-save") {
     ls >> arg;
     save_person(s, arg);
+  } else if (cmd == "capture-open") {
+    ls >> arg;
+    open_capture_session(s, arg);
+  } else if (cmd == "capture-frame") {  // sequence index, frame
+    ls >> s.cap_seq >> s.cap_frame;
+    load_capture_frame(s);
+  } else if (cmd == "images-camera") {
+    ls >> arg;
+    const auto it = std::find(s.images.cameras.begin(), s.images.cameras.end(), arg);
+    if (it == s.images.cameras.end()) throw Error("", "script", "no camera named '" + arg + "'");
+    s.images.camera = static_cast<int>(it - s.images.cameras.begin());
+    sc.wait = 2;
+  } else if (cmd == "images-click") {  // a click on the image window at image pixel (x, y)
+    double x, y;
+    ls >> x >> y;
+    s.input.x = s.images.origin_x + x * s.images.scale;
+    s.input.y = s.images.origin_y + y * s.images.scale;
+    s.input.left = true;
+    sc.wait = -1;
+  } else if (cmd == "images-name") {
+    ls >> arg;
+    name_selected_point(s, arg);
+  } else if (cmd == "images-clear") {
+    ls >> arg;
+    clear_marker_name(s, arg);
+  } else if (cmd == "images-save") {
+    save_image_markers(s);
   } else if (cmd == "quit") {
     s.quit = true;
   } else

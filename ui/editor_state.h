@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "core/capture/markers_from_images.h"
 #include "core/eval/evaluate.h"
 #include "core/model/posing.h"
 #include "core/model/rig.h"
@@ -72,6 +73,23 @@ struct EditorState {
   MatX3i capture_F;
   Eigen::VectorXd capture_error;  // registered vs truth where both exist (mm), else empty
   int capture_version = 0;        // bumped when the capture frame shown changes
+  // The frame's camera images (the capture format's camera-images extension): spots,
+  // points, and the names facerig markers gave them, which a person can fix by hand.
+  struct CameraImagesView {
+    bool available = false, show = true, all_names = false;
+    std::vector<std::string> cameras;
+    CameraRig rig;                                // as session_camera_rig gives it (mm)
+    std::vector<Image> images;                    // the frame's, one per camera
+    std::vector<std::vector<Spot>> spots;         // per camera
+    std::vector<TriangulatedPoint> points;        // the frame's triangulated spots
+    MarkerFrame markers;                          // the frame's names (markers-from-images), mm
+    bool have_markers = false, edited = false;    // the file exists; unsaved fixes
+    int seq = -1, frame = -1;                     // the frame these belong to
+    int camera = 0, selected = -1, name = 0;      // camera shown, point selected, name to give
+    unsigned texture = 0;                         // GL texture of the camera shown
+    int uploaded = -1, version = 0;               // which version the texture holds
+    float origin_x = 0, origin_y = 0, scale = 1;  // where the image was drawn (window pixels per image pixel)
+  } images;
   // "New person": a neutral scan, its landmarks (placed by clicking or loaded), the fit
   struct NewPerson {
     std::optional<Mesh> scan;                                    // as read (the scan's units)
@@ -125,5 +143,19 @@ void undo_person_landmark(EditorState& s);
 // Runs fit_base off the UI thread; the result shows as a heatmap of the scan distance.
 void start_person_fit(EditorState& s);
 void save_person(EditorState& s, const std::string& dir);
+
+// ===== Capture (panels.cpp, capture_images.cpp)
+void open_capture_session(EditorState& s, const std::string& dir);
+// Shows frame s.cap_frame of sequence s.cap_seq: its scan, registration and camera images.
+void load_capture_frame(EditorState& s);
+// Reads the frame's images, finds spots and points, reads its markers-from-images names.
+// Names fixed by hand on the frame shown before are saved first (nothing is lost).
+void load_capture_images(EditorState& s);
+// Selects the point whose spot in the camera shown is nearest image pixel (x, y), within 12 px.
+void select_image_spot(EditorState& s, double x, double y);
+// Gives the selected point the layout marker's name (by hand; undone by reloading the frame).
+void name_selected_point(EditorState& s, const std::string& marker);
+void clear_marker_name(EditorState& s, const std::string& marker);
+void save_image_markers(EditorState& s);
 
 }  // namespace facerig::ui

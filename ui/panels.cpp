@@ -12,6 +12,7 @@
 #include "core/io/mesh_io.h"
 #include "core/register/session_register.h"
 #include "core/strings.h"
+#include "ui/capture_images.h"
 #include "ui/render/scene.h"
 #include "ui/sample_person.h"
 
@@ -178,31 +179,10 @@ void export_panel(EditorState& s) {
     });
 }
 
-void load_capture_frame(EditorState& s) {
-  const Session& ses = *s.session;
-  const auto& seq = ses.sequences[s.cap_seq];
-  const Frame& f = seq.frames[s.cap_frame];
-  SceneOptions so;
-  so.scan = true;
-  so.error = has_registered(ses, seq.name, s.cap_frame) && !f.truth.empty() && f.rigid;
-  const Scene scene = session_frame_scene(ses, s.cap_seq, s.cap_frame, so);
-  s.capture_V = scene.V;
-  s.capture_F = scene.F;
-  s.capture_points = scene.points;
-  s.capture_error = scene.scalar ? *scene.scalar : Eigen::VectorXd();
-  ++s.capture_version;
-}
-
 void capture_panel(EditorState& s) {
   if (!ImGui::CollapsingHeader("Capture")) return;
   ImGui::InputText("session", &s.session_path);
-  if (ImGui::Button("Open session"))
-    guarded(s, [&] {
-      s.session = read_session(s.session_path);
-      s.cap_seq = s.cap_frame = 0;
-      load_capture_frame(s);
-      s.show_capture = true;
-    });
+  if (ImGui::Button("Open session")) guarded(s, [&] { open_capture_session(s, s.session_path); });
   if (!s.session) return;
   const Session& ses = *s.session;
   ImGui::Text("%zu sequences, %zu frames", ses.sequences.size(), ses.frame_count());
@@ -223,6 +203,7 @@ void capture_panel(EditorState& s) {
   if (ImGui::SliderInt("frame", &s.cap_frame, 0, nfr - 1)) guarded(s, [&] { load_capture_frame(s); });
   ImGui::TextUnformatted(ses.sequences[s.cap_seq].frames[s.cap_frame].label.c_str());
   if (s.capture_error.size()) ImGui::Text("registration error to truth: mean %.3f mm (Heatmap shows it)", s.capture_error.mean());
+  camera_images_section(s);
   if (ImGui::Button("Register session") && !s.job.busy()) {
     const Session copy = ses;
     s.job.start("Registering frames", [&s, copy](BackgroundJob& job) -> std::function<void()> {
@@ -487,6 +468,33 @@ void popups(EditorState& s) {
 
 }  // namespace
 
+void load_capture_frame(EditorState& s) {
+  const Session& ses = *s.session;
+  const auto& seq = ses.sequences[s.cap_seq];
+  const Frame& f = seq.frames[s.cap_frame];
+  SceneOptions so;
+  so.scan = true;
+  so.error = has_registered(ses, seq.name, s.cap_frame) && !f.truth.empty() && f.rigid;
+  const Scene scene = session_frame_scene(ses, s.cap_seq, s.cap_frame, so);
+  s.capture_V = scene.V;
+  s.capture_F = scene.F;
+  s.capture_points = scene.points;
+  s.capture_error = scene.scalar ? *scene.scalar : Eigen::VectorXd();
+  ++s.capture_version;
+  load_capture_images(s);
+}
+
+void open_capture_session(EditorState& s, const std::string& dir) {
+  Session next = read_session(dir);
+  if (s.images.available && s.images.edited) save_image_markers(s);  // the session left behind keeps its fixes
+  s.images.available = false;
+  s.session = std::move(next);
+  s.session_path = dir;
+  s.cap_seq = s.cap_frame = 0;
+  load_capture_frame(s);
+  s.show_capture = true;
+}
+
 void draw_panels(EditorState& s) {
   const ImGuiViewport* vp = ImGui::GetMainViewport();
   ImGui::SetNextWindowPos(ImVec2(0, 0));
@@ -505,6 +513,7 @@ void draw_panels(EditorState& s) {
   ImGui::End();
   if (s.model && s.hovered >= 0 && !ImGui::GetIO().WantCaptureMouse)
     ImGui::SetTooltip("%s", s.model->layout.markers[s.model->controls[s.hovered]].name.c_str());
+  camera_images_window(s);
   heat_legend(s);
   status_bar(s);
   popups(s);

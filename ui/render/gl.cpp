@@ -19,4 +19,17 @@ void load(ProcLoader loader) {
 #undef FACERIG_GL_LOAD
 }
 
+GLuint upload_rgba_texture(GLuint texture, int width, int height, const unsigned char* rgba) {
+  if (texture == 0) GenTextures(1, &texture);
+  BindTexture(GL_TEXTURE_2D, texture);
+  TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+  TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+  TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+  TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+  PixelStorei(GL_UNPACK_ALIGNMENT, 1);
+  TexImage2D(GL_TEXTURE_2D, 0, GL_RGBA8, width, height, 0, GL_RGBA, GL_UNSIGNED_BYTE, rgba);
+  BindTexture(GL_TEXTURE_2D, 0);
+  return texture;
+}
+
 }  // namespace facerig::gl

@@ -26,7 +26,11 @@
                                                           X(PFNGLUNIFORMMATRIX3FVPROC, UniformMatrix3fv)                                  \
                                                               X(PFNGLUNIFORM3FVPROC, Uniform3fv) X(PFNGLUNIFORM4FVPROC, Uniform4fv)       \
                                                                   X(PFNGLUNIFORM1FPROC, Uniform1f) X(PFNGLUNIFORM1IPROC, Uniform1i)       \
-                                                                      X(PFNGLUNIFORM2FPROC, Uniform2f)
+                                                                      X(PFNGLUNIFORM2FPROC, Uniform2f) X(PFNGLGENTEXTURESPROC, GenTextures) \
+                                                                          X(PFNGLBINDTEXTUREPROC, BindTexture)                            \
+                                                                              X(PFNGLTEXIMAGE2DPROC, TexImage2D)                          \
+                                                                                  X(PFNGLTEXPARAMETERIPROC, TexParameteri)                \
+                                                                                      X(PFNGLDELETETEXTURESPROC, DeleteTextures)
 
 namespace facerig::gl {
 
@@ -39,5 +43,9 @@ using ProcLoader = void* (*)(const char* name);
 // Resolves every function through `loader` (e.g. glfwGetProcAddress, OSMesaGetProcAddress).
 // Throws facerig::Error naming the first function the context lacks.
 void load(ProcLoader loader);
+
+// An RGBA8 image as a 2D texture (linear filtering), into `texture` when it is one already
+// (0: a new one); returns the texture.
+GLuint upload_rgba_texture(GLuint texture, int width, int height, const unsigned char* rgba);
 
 }  // namespace facerig::gl
