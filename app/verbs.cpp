@@ -294,7 +294,8 @@ int run_calibrate(const Args& a) {
   write_rig(a.get("out"), r.rig);
   std::printf("camera  views  reprojection (px): rig, camera alone\n");
   for (const auto& c : r.cameras)
-    std::printf("%-7s %2d/%-3d %.3f  %.3f\n", c.name.c_str(), c.views, c.images, c.reprojection_px, c.single_camera_px);
+    std::printf("%-7s %2d/%-3d %.3f  %.3f%s\n", c.name.c_str(), c.views, c.images, c.reprojection_px, c.single_camera_px,
+                c.dropped ? ("  (" + std::to_string(c.dropped) + " misdetected view(s) left out)").c_str() : "");
   std::printf("rig as a whole (every view through the adjusted rig): %.3f px%s\n", r.rig_reprojection_px,
               r.converged ? "" : " (the adjustment stopped at its iteration cap)");
   std::printf("wrote %s (in %s's frame)\n", a.get("out").c_str(), r.rig.cameras.front().name.c_str());
@@ -701,7 +702,8 @@ const std::vector<Verb>& verbs() {
        "usage: facerig calibrate IMAGES_DIR --board COLSxROWS --square MM --out rig.yml\n\n"
        "IMAGES_DIR holds one folder per camera (its name), each with PNG views of a\n"
        "checkerboard; views with the same file name were taken at the same instant. Per camera:\n"
-       "the board's inner corners (findChessboardCorners, cornerSubPix), then intrinsics and\n"
+       "the board's inner corners (findChessboardCorners, cornerSubPix; a view that fits 4 times\n"
+       "worse than the camera's median view is left out as misdetected, and named), then intrinsics and\n"
        "lens distortion (calibrateCamera, k1 k2 p1 p2; k3 held at 0); then every camera's pose\n"
        "relative to the first through the views they share (through other cameras where two\n"
        "share none); then a bundle adjustment refines every camera's intrinsics, lens and pose\n"

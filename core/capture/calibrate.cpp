@@ -12,6 +12,7 @@
 
 #include "core/capture/bundle_adjust.h"
 #include "core/error.h"
+#include "core/strings.h"
 
 namespace facerig {
 
@@ -157,6 +158,7 @@ struct CameraViews {
   std::map<std::string, Pose> board;  // board -> camera, per view
   double rms = 0;
   int images = 0;
+  size_t dropped = 0;  // views whose corners were misfound
 };
 
 }  // namespace
@@ -209,15 +211,35 @@ CalibrationResult calibrate_rig(const fs::path& dir, const Checkerboard& b, cons
                   "the board was found in " + std::to_string(obj.size()) + " of " + std::to_string(files.size()) +
                       " images (at least 3 needed): check --board (inner corners, columns x rows)");
     std::vector<cv::Mat> rvecs, tvecs;
-    cv_.rms = cv::calibrateCamera(obj, img, cv_.size, cv_.K, cv_.D, rvecs, tvecs, cv::CALIB_FIX_K3,
-                                  cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 100, 1e-12));
+    std::vector<std::string> dropped;
+    for (;;) {
+      cv::Mat dev_in, dev_ex, per_view;
+      cv_.rms = cv::calibrateCamera(obj, img, cv_.size, cv_.K, cv_.D, rvecs, tvecs, dev_in, dev_ex, per_view, cv::CALIB_FIX_K3,
+                                    cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 100, 1e-12));
+      // A view whose corners were found wrongly (a corner on the wrong square, the order
+      // reversed) fits far worse than the others: dropped, and the camera calibrated again.
+      std::vector<double> errs(per_view.begin<double>(), per_view.end<double>());
+      std::vector<double> sorted = errs;
+      std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+      const double cut = std::max(1.0, 4 * sorted[sorted.size() / 2]);
+      const size_t worst = std::max_element(errs.begin(), errs.end()) - errs.begin();
+      if (errs[worst] <= cut || obj.size() <= 3) break;
+      char buf[160];
+      std::snprintf(buf, sizeof buf, "%s (%.2f px)", names[worst].c_str(), errs[worst]);
+      dropped.push_back(buf);
+      obj.erase(obj.begin() + worst);
+      img.erase(img.begin() + worst);
+      cv_.corners.erase(names[worst]);
+      names.erase(names.begin() + worst);
+    }
     for (size_t k = 0; k < names.size(); ++k) cv_.board[names[k]] = from_cv(rvecs[k], tvecs[k]);
     if (log) {
       char buf[200];
-      std::snprintf(buf, sizeof buf, "%s: board in %zu of %d images, reprojection %.3f px", cv_.name.c_str(), obj.size(), cv_.images,
-                    cv_.rms);
-      log(buf);
+      std::snprintf(buf, sizeof buf, "%s: board in %zu of %d images, reprojection %.3f px", cv_.name.c_str(), obj.size() + dropped.size(),
+                    cv_.images, cv_.rms);
+      log(buf + (dropped.empty() ? std::string() : "; views dropped as misdetected: " + join(dropped, ", ")));
     }
+    cv_.dropped = dropped.size();
     cams.push_back(std::move(cv_));
   }
 
@@ -321,6 +343,7 @@ CalibrationResult calibrate_rig(const fs::path& dir, const Checkerboard& b, cons
     CameraCalibration cc;
     cc.name = rig[c].name;
     cc.views = static_cast<int>(cams[c].board.size());
+    cc.dropped = static_cast<int>(cams[c].dropped);
     cc.images = cams[c].images;
     cc.single_camera_px = cams[c].rms;
     cc.reprojection_px = ba.camera_rms_px[c];

@@ -45,7 +45,8 @@ class CheckerboardRenderer {
 
 struct CameraCalibration {
   std::string name;
-  int views = 0;                   // images where the board was found
+  int views = 0;                   // images where the board was found and used
+  int dropped = 0;                 // images where its corners were found wrongly (left out)
   int images = 0;                  // images offered
   double reprojection_px = 0;      // RMS over its views through the adjusted rig
   double single_camera_px = 0;     // RMS of calibrateCamera on its views alone
