@@ -4,6 +4,8 @@
 # UndefinedBehaviorSanitizer (-DFACERIG_SANITIZE=ON) in their own build folder. Any
 # memory error, leak or undefined behaviour fails the run. (The registration and
 # fit-base tests are left out here: they take minutes each under the sanitizers.)
+# The suites run in one test process per core (gtest shards), so a suite's fixture (the
+# model file tests train a model) is built once a process, not once a test.
 set -euo pipefail
 build=${1:-build-asan}
 here=$(cd "$(dirname "$0")/.." && pwd)
@@ -14,6 +16,27 @@ cmake --build "$build" -j "$jobs" --target facerig facerig_tests facerig_fuzz_re
 test -x "$build/tests/facerig_tests" || { echo "sanitizers: the build failed" >&2; exit 1; }
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1
 export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
-suites='MeshIO|BadMesh|RealFiles|HostileFiles|NothingLost|TextFiles|Session|BadSession|Landmarks|ModelFile|Regressor|Search|Align|Parallel'
-cd "$build"
-ctest --output-on-failure -j "$jobs" --timeout 900 -R "^(($suites)\.|fuzz\.replay_)" -E "^Search\.FramesMissing"
+suites="MeshIO BadMesh RealFiles HostileFiles NothingLost TextFiles Session BadSession Landmarks ModelFile Regressor Search Align Parallel"
+filter=$(printf '%s.*:' $suites)
+filter="${filter%:}:-Search.FramesMissing*"
+cd "$build/tests"
+logs=$(mktemp -d)
+trap 'rm -rf "$logs"' EXIT
+pids=()
+for ((i = 0; i < jobs; ++i)); do
+  GTEST_TOTAL_SHARDS=$jobs GTEST_SHARD_INDEX=$i ./facerig_tests --gtest_filter="$filter" --gtest_brief=1 >"$logs/$i.log" 2>&1 &
+  pids+=($!)
+done
+failed=0
+for ((i = 0; i < jobs; ++i)); do
+  if wait "${pids[$i]}"; then
+    grep -h "tests from .* test suites ran\|PASSED" "$logs/$i.log" | sed "s/^/sanitizers, shard $i: /"
+  else
+    echo "sanitizers, shard $i FAILED:" >&2
+    cat "$logs/$i.log" >&2
+    failed=1
+  fi
+done
+cd ..
+ctest --output-on-failure -j "$jobs" --timeout 900 -R '^fuzz\.replay_' || failed=1
+exit $failed
