@@ -262,16 +262,17 @@ TEST(Capture, BundleAdjustmentRecoversAPerturbedRig) {
   }
 }
 
-// The whole step on a short synthetic capture: spots in 8 images, triangulated, named by
-// tracking, against the dots' true positions (marker noise 0, nothing missed).
-class CaptureImages : public ::testing::Test {
+// A short synthetic capture with camera images (8 cameras, marker noise 0, nothing
+// missed), made once a test process: `Frames` frames of one sequence.
+template <int Frames>
+class CaptureSession : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     dir_ = new TempDir;
     SynthOptions o;
     o.seed = 17;
     o.sequences = 1;
-    o.frames = 8;
+    o.frames = Frames;
     o.marker_noise_mm = 0;
     o.marker_miss_rate = 0;
     o.images = true;
@@ -284,19 +285,22 @@ class CaptureImages : public ::testing::Test {
     delete session_;
     delete dir_;
   }
-  static TempDir* dir_;
-  static Session* session_;
+  static inline TempDir* dir_ = nullptr;
+  static inline Session* session_ = nullptr;
 };
-TempDir* CaptureImages::dir_ = nullptr;
-Session* CaptureImages::session_ = nullptr;
+// One frame, for what one frame shows (what synth writes, detection under other exposures).
+using CaptureImage = CaptureSession<1>;
+// Eight, for the whole step: spots in 8 images, triangulated, named by tracking, against
+// the dots' true positions.
+using CaptureImages = CaptureSession<8>;
 
-TEST_F(CaptureImages, SynthWritesTheExtensionTheRigAndTheImages) {
+TEST_F(CaptureImage, SynthWritesTheExtensionTheRigAndTheImages) {
   const CameraImages ci = camera_images(*session_);
   EXPECT_EQ(ci.version, 1);
   EXPECT_EQ(ci.cameras.size(), 8u);
   const CameraRig rig = read_rig(session_->path(ci.rig));
   EXPECT_EQ(rig.cameras[0].width, 1280);
-  const Frame& f = session_->sequences[0].frames[3];
+  const Frame& f = session_->sequences[0].frames[0];
   ASSERT_EQ(f.extra["images"].size(), 8u);
   const Image img = read_png(session_->path(f.extra["images"][5].get<std::string>()));
   EXPECT_EQ(img.width, 1280);
@@ -415,7 +419,7 @@ TEST_F(CaptureImages, ARigInItsFirstCamerasFrameIsPlacedOnTheScans) {
   EXPECT_TRUE(throws_error([&] { markers_from_images(s, o); }, {"rig.yml", "no rigid motion", "units"}));
 }
 
-TEST_F(CaptureImages, DetectionDoesNotDependOnExposure) {
+TEST_F(CaptureImage, DetectionDoesNotDependOnExposure) {
   const CameraImages ci = camera_images(*session_);
   const CameraRig rig = read_rig(session_->path(ci.rig));
   const Frame& f = session_->sequences[0].frames[0];
