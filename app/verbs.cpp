@@ -273,6 +273,10 @@ int run_markers(const Args& a) {
   std::fprintf(stderr, "%zu frame(s): %ld markers found, %ld missing (%ld left missing as unsure), mean reprojection %.3f px%s\n",
                reps.size(), found, missing, ambiguous, reps.empty() ? 0.0 : reproj / reps.size(),
                lost ? (", " + std::to_string(lost) + " frame(s) lost").c_str() : "");
+  if (!reps.empty())
+    std::fprintf(stderr, "%zu frames in %.1f s (%.2f s a frame, %d sequence(s) at once); checking the rig %.1f s\n", reps.size(),
+                 res.frames_seconds, res.frames_seconds * std::max(1, res.threads) / reps.size(), std::max(1, res.threads),
+                 res.placement_seconds);
   std::fprintf(stderr, "wrote %s/markers-from-images/SEQ/NNNN.csv and report.csv%s\n", s.dir.string().c_str(),
                o.use ? "; the session's frames now point to them" : "");
   return 0;

@@ -2,11 +2,13 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <locale>
 #include <memory>
 #include <mutex>
 #include <sstream>
+#include <thread>
 
 #include <opencv2/imgproc.hpp>
 
@@ -385,7 +387,10 @@ MarkersFromImagesResult markers_from_images(Session& s, const MarkersFromImagesO
   for (const auto& q : o.sequences)
     if (s.sequence_index(q) < 0) throw Error(s.path("session.json").string(), "sequences", "no sequence named '" + q + "'");
   MarkersFromImagesResult res;
+  const auto t0 = std::chrono::steady_clock::now();
   if (!o.keep_rig_frame) res.placement = place_rig(s, seqs, ci, ordered, o);
+  const auto t1 = std::chrono::steady_clock::now();
+  res.placement_seconds = std::chrono::duration<double>(t1 - t0).count();
   std::error_code ec;
   if (!res.placement.moved) fs::remove(s.path(kPlacedRig), ec);  // an earlier run's placement no longer holds
   int total = 0;
@@ -402,6 +407,8 @@ MarkersFromImagesResult markers_from_images(Session& s, const MarkersFromImagesO
       }
     });
   });
+  res.frames_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+  res.threads = std::min(static_cast<int>(seqs.size()), o.threads > 0 ? o.threads : static_cast<int>(std::thread::hardware_concurrency()));
   for (auto& p : per) res.frames.insert(res.frames.end(), p.begin(), p.end());
   if (o.use) {
     for (int i : seqs)

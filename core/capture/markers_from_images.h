@@ -58,6 +58,8 @@ struct RigPlacement {
 struct MarkersFromImagesResult {
   std::vector<FrameMarkersReport> frames;
   RigPlacement placement;
+  double placement_seconds = 0, frames_seconds = 0;  // wall time: checking the rig, then the frames
+  int threads = 1;                                   // sequences run at once
 };
 
 // Writes SESSION/markers-from-images/SEQ/NNNN.csv and SEQ/report.csv (and rig.yml when the
