@@ -7,6 +7,7 @@
 #include "core/capture/calibrate.h"
 #include "core/capture/markers_from_images.h"
 #include "core/io/mesh_io.h"
+#include "core/register/session_register.h"
 #include "core/synth/synth.h"
 #include "test_util.h"
 
@@ -307,7 +308,7 @@ TEST_F(CaptureImage, SynthWritesTheExtensionTheRigAndTheImages) {
   EXPECT_EQ(img.height, 1024);
 }
 
-TEST_F(CaptureImages, MarkersFromImagesMatchTheTruth) {
+TEST_F(CaptureImages, MarkersFromImagesMatchTheTruthAndRegisterAsTheyDo) {
   Session s = read_session(dir_->path());
   MarkersFromImagesOptions o;
   o.use = true;
@@ -360,6 +361,34 @@ TEST_F(CaptureImages, MarkersFromImagesMatchTheTruth) {
   EXPECT_EQ(wrong, 0);
   EXPECT_LE(rms, 0.3);
   EXPECT_GE(named_right, 0.99 * visible2);
+
+  // Registration from these markers against registration from the true markers where the
+  // images found them (the same markers, only their positions differ): within 0.02 mm.
+  auto register_all = [&](const Session& ses) {
+    register_session(ses);
+    std::vector<MatX3> out;
+    for (size_t fi = 0; fi < ses.sequences[0].frames.size(); ++fi) out.push_back(load_registered(ses, ses.sequences[0].name, static_cast<int>(fi)).V);
+    std::filesystem::remove_all(ses.path("registered"));
+    return out;
+  };
+  const auto from_images = register_all(truth_session);
+  Session seen = truth_session;
+  for (size_t fi = 0; fi < seen.sequences[0].frames.size(); ++fi) {
+    char stem[32];
+    std::snprintf(stem, sizeof stem, "%04zu.csv", fi);
+    const std::string seq = seen.sequences[0].name;
+    MarkerFrame truth = read_markers(s.path(seq + "/" + stem), s.layout);
+    truth.seen = read_markers(s.path("markers-from-images/" + seq + "/" + stem), s.layout).seen;
+    const std::string rel = "true-markers-seen/" + seq + "/" + stem;
+    std::filesystem::create_directories(seen.path(rel).parent_path());
+    write_markers(seen.path(rel), s.layout, truth);
+    seen.sequences[0].frames[fi].markers = rel;
+  }
+  const auto from_truth = register_all(seen);
+  double sum = 0;
+  for (size_t fi = 0; fi < from_truth.size(); ++fi) sum += (from_images[fi] - from_truth[fi]).rowwise().norm().mean();
+  std::printf("registration from image markers: %.4f mm from registration from the true markers\n", sum / from_truth.size());
+  EXPECT_LE(sum / from_truth.size(), 0.02);
 }
 
 // A rig in another frame (as calibrate writes it: its first camera's, turned 50° and half
