@@ -1,0 +1,38 @@
+"""Markers found from images against the true marker files of the same frames.
+
+usage: marker_difference.py FOUND_DIR SESSION   (FOUND_DIR/SEQ/NNNN.csv against SESSION/SEQ/NNNN.csv)
+A name is wrong when its point lies more than 2 mm from that marker's true position.
+"""
+import glob
+import os
+import sys
+
+import numpy as np
+
+
+def read(path):
+    out = {}
+    for line in open(path).read().splitlines()[1:]:
+        f = line.split(",")
+        if len(f) == 4 and f[1] != "":
+            out[f[0]] = np.array([float(x) for x in f[1:]])
+    return out
+
+
+found_dir, session = sys.argv[1], sys.argv[2]
+errors, wrong, frames, total = [], 0, 0, 0
+for path in sorted(glob.glob(os.path.join(found_dir, "*", "[0-9]*.csv"))):
+    seq, stem = path.split(os.sep)[-2], os.path.basename(path)
+    got, truth = read(path), read(os.path.join(session, seq, stem))
+    frames += 1
+    total += len(truth)
+    for name, p in got.items():
+        e = np.linalg.norm(p - truth[name])
+        if e > 2.0:
+            wrong += 1
+        else:
+            errors.append(e)
+e = np.array(errors)
+print("%d frames: %d of %d markers named (%.1f %%), %d wrong names; error RMS %.3f mm, p95 %.3f mm, max %.3f mm"
+      % (frames, len(e) + wrong, total, 100.0 * (len(e) + wrong) / max(total, 1), wrong, np.sqrt((e ** 2).mean()),
+         np.percentile(e, 95), e.max()))
