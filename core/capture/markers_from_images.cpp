@@ -227,6 +227,7 @@ RigPlacement place_rig(const Session& s, const std::vector<int>& seqs, const Cam
                   pl.median_before_mm, 100 * fit.inlier_fraction);
     throw Error(s.path(ci.rig).string(), "", buf);
   }
+  if (pl.median_before_mm - fit.median_mm < 0.25) return pl;  // no better than as given: the markers stand off the skin, not the rig
   pl.moved = true;
   pl.session_from_rig = fit.T;
   pl.median_after_mm = fit.median_mm;
