@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
 # The second half of the test command: the readers, writers, session, model and search
-# tests and the fuzz corpus replay, rebuilt with AddressSanitizer and
+# tests, the camera rig file and bundle adjustment tests, and the fuzz corpus replay,
+# rebuilt with AddressSanitizer and
 # UndefinedBehaviorSanitizer (-DFACERIG_SANITIZE=ON) in their own build folder. Any
 # memory error, leak or undefined behaviour fails the run. (The registration and
-# fit-base tests are left out here: they take minutes each under the sanitizers.)
+# fit-base tests, calibration from images and the camera-image tests are left out here:
+# they take minutes each under the sanitizers.)
 # The suites run in one test process per core (gtest shards), so a suite's fixture (the
 # model file tests train a model) is built once a process, not once a test.
 set -euo pipefail
@@ -16,9 +18,9 @@ cmake --build "$build" -j "$jobs" --target facerig facerig_tests facerig_fuzz_re
 test -x "$build/tests/facerig_tests" || { echo "sanitizers: the build failed" >&2; exit 1; }
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1
 export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
-suites="MeshIO BadMesh RealFiles HostileFiles NothingLost TextFiles Session BadSession Landmarks ModelFile Regressor Search Align Parallel"
+suites="MeshIO BadMesh RealFiles HostileFiles NothingLost TextFiles Session BadSession Landmarks ModelFile Regressor Search Align Parallel Capture"
 filter=$(printf '%s.*:' $suites)
-filter="${filter%:}:-Search.FramesMissing*"
+filter="${filter%:}:-Search.FramesMissing*:Capture.Calibration*"
 cd "$build/tests"
 logs=$(mktemp -d)
 trap 'rm -rf "$logs"' EXIT
