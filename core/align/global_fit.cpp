@@ -4,9 +4,11 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numeric>
 
 #include "core/geom/kdtree.h"
+#include "core/stats.h"
 
 namespace facerig {
 
@@ -81,12 +83,6 @@ void shift_step(const Pairs& pr, double keep, RigidTransform& T) {
   Vec3 s = Vec3::Zero();
   for (size_t k = 0; k < n; ++k) s += pr.q[order[k]] - T.apply(pr.p[order[k]]);
   T.T += s / static_cast<double>(n);
-}
-
-double median(std::vector<double> v) {
-  if (v.empty()) return std::numeric_limits<double>::infinity();
-  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-  return v[v.size() / 2];
 }
 
 // Point-to-plane refinement over every set (pairs within `gate`), small-angle steps.
@@ -227,7 +223,7 @@ CloudFit fit_points_to_clouds(const std::vector<MatX3>& points, const std::vecto
     nearest_pairs(points[s], *clouds[s], fit.T, pr);
     d.insert(d.end(), pr.d.begin(), pr.d.end());
   }
-  fit.median_mm = median(d);
+  fit.median_mm = median(d, std::numeric_limits<double>::infinity());
   fit.ok = fit.median_mm <= o.inlier_mm && fit.inlier_fraction >= 0.6;
   return fit;
 }

@@ -6,6 +6,8 @@
 #include <cmath>
 #include <limits>
 
+#include "core/stats.h"
+
 namespace facerig {
 
 namespace {
@@ -245,9 +247,7 @@ BundleReport adjust_rig(std::vector<Camera>& cameras, std::vector<TargetPose>& v
       if (ok[i]) e.push_back(r.segment<2>(2 * i).norm());
   }
   if (e.empty()) return rep;
-  std::vector<double> sorted = e;
-  std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
-  const double cut = std::max(o.huber_px, 6 * 1.4826 * sorted[sorted.size() / 2]);
+  const double cut = std::max(o.huber_px, 6 * 1.4826 * median(e));
   std::vector<TargetSighting> kept = sightings;
   int rejected = 0;
   for (auto& s : kept) {

@@ -12,6 +12,7 @@
 
 #include "core/capture/bundle_adjust.h"
 #include "core/error.h"
+#include "core/stats.h"
 #include "core/strings.h"
 
 namespace facerig {
@@ -219,9 +220,7 @@ CalibrationResult calibrate_rig(const fs::path& dir, const Checkerboard& b, cons
       // A view whose corners were found wrongly (a corner on the wrong square, the order
       // reversed) fits far worse than the others: dropped, and the camera calibrated again.
       std::vector<double> errs(per_view.begin<double>(), per_view.end<double>());
-      std::vector<double> sorted = errs;
-      std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
-      const double cut = std::max(1.0, 4 * sorted[sorted.size() / 2]);
+      const double cut = std::max(1.0, 4 * median(errs));
       const size_t worst = std::max_element(errs.begin(), errs.end()) - errs.begin();
       if (errs[worst] <= cut || obj.size() <= 3) break;
       char buf[160];

@@ -17,6 +17,7 @@
 #include "core/geom/kdtree.h"
 #include "core/io/mesh_io.h"
 #include "core/parallel.h"
+#include "core/stats.h"
 #include "core/strings.h"
 
 namespace facerig {
@@ -176,9 +177,7 @@ double median_distance(const std::vector<MatX3>& pts, const std::vector<const Kd
       double d2 = 0;
       if (trees[k]->nearest(pts[k].row(i), &d2) >= 0) d.push_back(std::sqrt(d2));
     }
-  if (d.empty()) return 0;
-  std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
-  return d[d.size() / 2];
+  return median(d);
 }
 
 // Checks the rig against the scans of up to four frames (the first of each sequence, then
