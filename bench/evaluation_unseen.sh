@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
-# The whole pipeline on people used nowhere in development (seeds 202, 303 and 404; the
-# defaults were tuned on seeds 1, 3, 11 and 101), each captured differently: per person
+# The whole pipeline on people used nowhere in development (seeds 202, 303, 404 and 616;
+# the defaults were tuned on seeds 1, 3, 11, 77 and 101; 616 was added when 303's training
+# log had shown a fault, so that one person stays unseen), each captured differently: per person
 # synth -> register -> train --controls auto on three takes -> evaluate the fourth take
 # (`mixed`) exactly as `facerig pose` reconstructs it, against the truth over every base
 # vertex. Then leave-one-sequence-out on the first person, per label, beside the two
 # baselines (every fold chooses its own controls and hyperparameters). Writes the README's
 # tables to OUT/tables.md and the per-label chart to OUT/evaluation.svg.
-# About 25 minutes on 2 cores.
+# About 30 minutes on 2 cores.
 # usage: bench/evaluation_unseen.sh [build/bin/facerig] [OUT]
 set -euo pipefail
 exe=${1:-build/bin/facerig}
@@ -44,6 +45,7 @@ person() {  # label, seed, synth options...
 person "202: defaults" 202
 person "303: --intensity 1.3, scanner turned 90°" 303 --intensity 1.3 --camera-position 600,0,0 --camera-direction -1,0,0
 person "404: --identity-scale 1.2, rig frame" 404 --identity-scale 1.2 --camera-position 250,-400,1800 --camera-direction 0.2,0.3,-1 --camera-up 0.1,1,0
+person "616: --intensity 1.25, --identity-scale 0.9, scanner above and left" 616 --intensity 1.25 --identity-scale 0.9 --camera-position -300,200,900 --camera-direction 0.3,-0.2,-1
 
 # Leave one sequence out on the first person, per label.
 "$exe" evaluate "$work/p202" --out "$out/cv-202" >"$out/cv-202.txt" 2>&1

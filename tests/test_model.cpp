@@ -284,16 +284,17 @@ TEST_F(ModelFile, PoseDocumentsRoundTripAndRefuseBadTimes) {
   EXPECT_DOUBLE_EQ(r.keys[1].time, 1.5);
   EXPECT_TRUE(assert_near(sample_timeline(r.keys, 0.75), 0.5 * d, 1e-9));  // halfway
   std::string text = read_text(t / "p.json");
-  const auto at = text.find("1.5");
-  ASSERT_NE(at, std::string::npos);
+  const std::string key = "\"time\": 1.5";  // the second key's time, not a digit string inside a displacement
+  const auto at = text.find(key);
+  ASSERT_NE(at, std::string::npos) << text;
   for (const char* bad : {"-2", "1e12"}) {
     std::string b = text;
-    b.replace(at, 3, bad);
+    b.replace(at + key.size() - 3, 3, bad);
     write_text(t / "bad.json", b);
     EXPECT_TRUE(throws_error([&] { load_pose_document(t / "bad.json", *model_); }, {"bad.json", "keyframes[1].time"})) << bad;
   }
   std::string s = text;
-  s.replace(at, 3, "\"soon\"");
+  s.replace(at + key.size() - 3, 3, "\"soon\"");
   write_text(t / "str.json", s);
   EXPECT_TRUE(throws_error([&] { load_pose_document(t / "str.json", *model_); }, {"str.json", "keyframes[1].time", "not a number"}));
   std::vector<Keyframe> far = {{0.0, d}, {3599.0, d}};
@@ -487,6 +488,32 @@ TEST_F(ModelFile, AFaceAtRestPosesAsTheBaseFromItsMarkers) {
   ASSERT_GE(rest_frames, 2);
   EXPECT_LT(denoised / rest_frames, 0.01);
   EXPECT_GT(measured / rest_frames, 2 * denoised / rest_frames + 0.01);
+}
+
+// The regressor learns from the control displacements as pose_markers measures them (head
+// frame from the markers alone), not in the head frame training had (here the truth's):
+// the same inputs at training and at posing.
+TEST_F(ModelFile, TrainsOnTheControlsAsPosingMeasuresThem) {
+  ASSERT_EQ(model_->train_inputs.rows(), 20);  // 2 takes x 10 frames, none missing a control
+  const MarkerFrame bm = load_base_markers(*session_);
+  int i = 0;
+  double head_frame_shift = 0;
+  for (const auto& seq : session_->sequences)
+    for (const auto& f : seq.frames) {
+      const MarkerFrame mk = load_markers(*session_, f);
+      RigidTransform rigid;
+      std::vector<uint8_t> seen;
+      const VectorXd d = model_->measure_controls(mk, &rigid, &seen);
+      EXPECT_TRUE(assert_near(VectorXd(model_->train_inputs.row(i).transpose()), d, 1e-9)) << seq.name << " frame " << i;
+      const RigidTransform truth = RigidTransform::from(*f.rigid);
+      for (size_t k = 0; k < model_->controls.size(); ++k) {
+        const int c = model_->controls[k];
+        const Vec3 in_true_frame = truth.to_base(Vec3(mk.P.row(c))) - Vec3(bm.P.row(c));
+        head_frame_shift = std::max(head_frame_shift, (in_true_frame - d.segment<3>(3 * k)).norm());
+      }
+      ++i;
+    }
+  EXPECT_GT(head_frame_shift, 1e-3);  // the two frames differ, so the test can tell them apart
 }
 
 TEST_F(ModelFile, DamagedTruncatedAndForeignFilesAreRefused) {

@@ -102,6 +102,36 @@ TEST(Align, RobustFitIgnoresMovingMarkers) {
   EXPECT_GT((rr.rigid.T - truth.T).norm(), 0.5);
 }
 
+// Which markers ride rigidly is read from their residuals over a session. A noisier capture
+// (more marker noise, a looser alignment) raises every residual; the relative rule follows
+// the steadiest markers' level, so the rigid ones stay rigid and the moving ones stay out.
+TEST(Align, RigidityFollowsTheNoiseOfTheSteadiestMarkers) {
+  for (const double sigma : {0.12, 0.25}) {
+    std::mt19937 rng(11);
+    std::normal_distribution<double> g(0, sigma);
+    std::uniform_real_distribution<double> u(0, 1);
+    const int frames = 200, rigid = 20, moving = 10;
+    Eigen::MatrixXd resid(frames, rigid + moving);
+    for (int f = 0; f < frames; ++f)
+      for (int m = 0; m < rigid + moving; ++m) {
+        Vec3 e(g(rng), g(rng), g(rng));
+        if (m >= rigid && u(rng) < 0.3) e.x() += 2.5;  // rides an expression in 30 % of the frames
+        resid(f, m) = m == 3 && f % 4 == 0 ? std::nan("") : e.norm();
+      }
+    const Eigen::VectorXd fixed = learn_marker_rigidity(resid), relative = learn_marker_rigidity(resid, 0.6, true);
+    for (int m = 0; m < rigid; ++m) EXPECT_GT(relative[m], 0.5) << "rigid marker " << m << ", sigma " << sigma;
+    for (int m = rigid; m < rigid + moving; ++m) {
+      EXPECT_LT(relative[m], 0.05) << "moving marker " << m << ", sigma " << sigma;
+      EXPECT_LT(fixed[m], 0.05);
+    }
+    if (sigma < 0.2) {  // quiet: both rules agree
+      EXPECT_TRUE(assert_near(relative, fixed, 1e-12));
+    } else {  // noisy: the fixed 0.6 mm scale loses most of the rigid markers
+      EXPECT_LT((fixed.head(rigid).array() > 0.5).count(), rigid / 2);
+    }
+  }
+}
+
 TEST(Align, RefusesFramesItCannotAlign) {
   const Layout layout = markers_only_layout(5);
   MarkerFrame base = MarkerFrame::unseen(5), frame = MarkerFrame::unseen(5);

@@ -243,21 +243,30 @@ ScanRefineResult refine_on_scan(const MatX3& base_V, const MatX3& base_N, const 
   return res;
 }
 
-Eigen::VectorXd learn_marker_rigidity(const Eigen::MatrixXd& residuals, double rigid_mm) {
-  Eigen::VectorXd w(residuals.cols());
+Eigen::VectorXd learn_marker_rigidity(const Eigen::MatrixXd& residuals, double rigid_mm, bool relative) {
+  // The 80th percentile of each marker's residual: a marker that moves in a fifth of the
+  // frames is not rigid.
+  Eigen::VectorXd q = Eigen::VectorXd::Constant(residuals.cols(), std::nan(""));
+  std::vector<double> seen_q;
   for (Eigen::Index m = 0; m < residuals.cols(); ++m) {
     std::vector<double> v;
     for (Eigen::Index f = 0; f < residuals.rows(); ++f)
       if (std::isfinite(residuals(f, m))) v.push_back(residuals(f, m));
-    if (v.empty()) {
-      w[m] = 0;
-      continue;
-    }
-    // The 80th percentile: a marker that moves in a fifth of the frames is not rigid.
+    if (v.empty()) continue;
     std::nth_element(v.begin(), v.begin() + v.size() * 8 / 10, v.end());
-    const double q = v[v.size() * 8 / 10];
-    w[m] = std::exp(-std::pow(q / rigid_mm, 2));
+    q[m] = v[v.size() * 8 / 10];
+    seen_q.push_back(q[m]);
   }
+  if (relative && seen_q.size() >= 8) {
+    // What noise and the alignment's own error leave on the markers that ride most
+    // rigidly (the median of the 8 lowest): a marker is rigid up to 1.2 times that, and
+    // never needs to be tighter than rigid_mm says.
+    std::sort(seen_q.begin(), seen_q.end());
+    const double floor_mm = 0.5 * (seen_q[3] + seen_q[4]);
+    rigid_mm = std::max(rigid_mm, 1.2 * floor_mm / std::sqrt(std::log(2.0)));
+  }
+  Eigen::VectorXd w(residuals.cols());
+  for (Eigen::Index m = 0; m < residuals.cols(); ++m) w[m] = std::isfinite(q[m]) ? std::exp(-std::pow(q[m] / rigid_mm, 2)) : 0.0;
   return w;
 }
 

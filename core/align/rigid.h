@@ -87,7 +87,9 @@ ScanRefineResult refine_on_scan(const MatX3& base_V, const MatX3& base_normals, 
 
 // Rigidity learned from a session: markers whose residual after alignment stays small
 // over the frames are rigid. residuals: frames by markers (NaN where unseen). Returns a
-// weight in [0, 1] per marker.
-Eigen::VectorXd learn_marker_rigidity(const Eigen::MatrixXd& residuals, double rigid_mm = 0.6);
+// weight in [0, 1] per marker, 0.5 where the 80th percentile of the residual is
+// rigid_mm * sqrt(ln 2). relative: the scale grows with the residual of the markers that
+// ride most rigidly (noisier markers or a looser alignment), never below rigid_mm.
+Eigen::VectorXd learn_marker_rigidity(const Eigen::MatrixXd& residuals, double rigid_mm = 0.6, bool relative = false);
 
 }  // namespace facerig

@@ -206,20 +206,24 @@ MatrixXd snap_to_rest(const MatrixXd& D, double tau) {
 
 double RigModel::control_noise_mm() const { return denoise_controls ? marker_noise_mm : 0.0; }
 
-MarkerPose RigModel::pose_markers(const MarkerFrame& mk) const {
+VectorXd RigModel::measure_controls(const MarkerFrame& mk, RigidTransform* rigid, std::vector<uint8_t>* seen) const {
   if (mk.seen.size() != layout.markers.size()) throw Error("", "markers", "marker frame does not match the model's layout");
   AlignResult a = align_markers(layout, base_markers, mk, {}, marker_prior);
   if (!a.ok && marker_prior.size()) a = align_markers(layout, base_markers, mk);  // too few rigid markers seen
   if (!a.ok) throw Error("", "markers", "cannot align the markers: " + a.error);
-  MarkerPose p;
-  p.rigid = a.rigid;
-  VectorXd d(3 * controls.size());
-  p.seen.resize(controls.size());
+  *rigid = a.rigid;
+  VectorXd d = VectorXd::Zero(3 * controls.size());
+  seen->assign(controls.size(), 0);
   for (size_t k = 0; k < controls.size(); ++k) {
-    p.seen[k] = mk.seen[controls[k]];
-    d.segment<3>(3 * k) =
-        p.seen[k] ? Vec3(a.rigid.to_base(Vec3(mk.P.row(controls[k]))) - Vec3(base_markers.P.row(controls[k]))) : Vec3::Zero();
+    (*seen)[k] = mk.seen[controls[k]];
+    if ((*seen)[k]) d.segment<3>(3 * k) = a.rigid.to_base(Vec3(mk.P.row(controls[k]))) - Vec3(base_markers.P.row(controls[k]));
   }
+  return d;
+}
+
+MarkerPose RigModel::pose_markers(const MarkerFrame& mk) const {
+  MarkerPose p;
+  const VectorXd d = measure_controls(mk, &p.rigid, &p.seen);
   p.d = snap_to_rest(impute(d, p.seen), control_noise_mm());
   p.V = pose(p.d, marker_noise_mm);
   return p;
@@ -238,7 +242,7 @@ VectorXd training_marker_prior(const Session& s, const TrainingSet& ts, const Ma
     for (int m = 0; m < nm; ++m)
       resid(i, m) = mk.seen[m] && bm.seen[m] ? (ts.rigid[i].apply(Vec3(bm.P.row(m))) - Vec3(mk.P.row(m))).norm() : std::nan("");
   }
-  VectorXd prior = learn_marker_rigidity(resid);
+  VectorXd prior = learn_marker_rigidity(resid, 0.6, true);
   std::vector<double> rigid;
   for (Eigen::Index i = 0; i < resid.rows(); ++i)
     for (int m = 0; m < nm; ++m)
@@ -286,9 +290,32 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
   say(m.marker_prior.size()
           ? std::to_string((m.marker_prior.array() > 0.5).count()) + " markers ride rigidly with the head: posing aligns on them"
           : std::string("fewer than 6 markers ride rigidly with the head: posing aligns robustly on all"));
-  // What the regressor learns from: the control displacements as pose_markers will see them.
+  // What the regressor learns from: the control displacements as pose_markers will see
+  // them, head frame from the markers alone, not the registration's (which also had the
+  // scan). The targets stay in the registration's frame, so the regressor learns to look
+  // past the head-frame error of its inputs (development person 77, --intensity 1.3,
+  // scanner turned: held-out take 0.455 -> 0.425 mm).
   m.denoise_controls = o.denoise_controls;
-  const MatrixXd X = snap_to_rest(ts.X, m.control_noise_mm());
+  MatrixXd Xa = ts.X;
+  int measured = 0;
+  for (size_t i = 0; i < ts.frames.size(); ++i) {
+    const auto [si, fi] = ts.frames[i];
+    RigidTransform rigid;
+    std::vector<uint8_t> seen;
+    VectorXd d;
+    try {
+      d = m.measure_controls(load_markers(s, s.sequences[si].frames[fi]), &rigid, &seen);
+    } catch (const Error&) {
+      continue;  // markers that cannot be aligned: the registration's head frame
+    }
+    if (std::find(seen.begin(), seen.end(), 0) != seen.end()) continue;
+    Xa.row(i) = d.transpose();
+    ++measured;
+  }
+  if (measured < Xa.rows())
+    say(std::to_string(Xa.rows() - measured) + " training frames keep the registration's head frame (markers that do not align or miss a control)");
+  m.train_inputs = Xa;
+  const MatrixXd X = snap_to_rest(Xa, m.control_noise_mm());
   if (m.denoise_controls) {
     char buf[160];
     std::snprintf(buf, sizeof buf, "a face whose controls all move within %.2f mm (the markers' noise) is at rest", m.control_noise_mm());

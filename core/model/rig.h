@@ -126,9 +126,15 @@ struct RigModel {
   // Missing controls (seen[k] = 0) are filled by the documented rule: the mean of the 5
   // training frames nearest in the controls that are present.
   Eigen::VectorXd impute(const Eigen::VectorXd& d, const std::vector<uint8_t>& seen) const;
-  // From marker positions in scanner coordinates: robust rigid alignment on every marker
-  // seen (as in training), then eq. 6, imputation, and pose. Throws Error when the
-  // markers cannot be aligned.
+  // The head motion from the markers alone (on the markers that ride rigidly, weighted by
+  // marker_prior; robustly on all when too few of those are seen) and the control
+  // displacements in that head frame (eq. 6; 0 where unseen, seen says which). Nothing
+  // imputed or snapped. Training measures its inputs with it too, so the regressor learns
+  // from the displacements pose_markers will give it, head-frame error included.
+  // Throws Error when the markers cannot be aligned.
+  Eigen::VectorXd measure_controls(const MarkerFrame& scanner_markers, RigidTransform* rigid, std::vector<uint8_t>* seen) const;
+  // From marker positions in scanner coordinates: measure_controls, imputation, snap to
+  // rest and pose.
   MarkerPose pose_markers(const MarkerFrame& scanner_markers) const;
   MatX3 pose_from_markers(const MarkerFrame& scanner_markers) const { return pose_markers(scanner_markers).V; }
   // Per control coordinate, min and max of the training displacements.
