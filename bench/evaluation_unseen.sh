@@ -7,7 +7,7 @@
 # vertex. Then leave-one-sequence-out on the first person, per label, beside the two
 # baselines (every fold chooses its own controls and hyperparameters). Writes the README's
 # tables to OUT/tables.md and the per-label chart to OUT/evaluation.svg.
-# About 30 minutes on 2 cores.
+# About 20 minutes on 2 cores.
 # usage: bench/evaluation_unseen.sh [build/bin/facerig] [OUT]
 set -euo pipefail
 exe=${1:-build/bin/facerig}
