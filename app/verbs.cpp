@@ -487,6 +487,11 @@ int run_evaluate(const Args& a) {
                  rep.unposable.size());
     for (const auto& u : rep.unposable) std::fprintf(stderr, "  %s\n", u.c_str());
   }
+  if (!rep.flagged.empty()) {
+    std::fprintf(stderr, "warning: %zu frame(s) posed with a flag (counted in the figures above; as facerig pose warns):\n",
+                 rep.flagged.size());
+    for (const auto& u : rep.flagged) std::fprintf(stderr, "  %s\n", u.c_str());
+  }
   std::printf("wrote %s/{frames.csv,labels.csv,regions.csv,labels.svg}\n", out.c_str());
   return 0;
 }
@@ -513,8 +518,15 @@ int run_pose(const Args& a) {
   }
   if (a.has("markers")) {
     if (!a.has("out")) throw Error("", "--out", "required with --markers");
-    export_pose(a.get("out"), m, m.pose_from_markers(read_markers(a.get("markers"), m.layout)), model_name,
-                "from the markers of " + std::filesystem::path(a.get("markers")).filename().string());
+    const MarkerFrame mk = read_markers(a.get("markers"), m.layout);
+    MarkerPose p;
+    try {
+      p = m.pose_markers(mk);
+    } catch (const Error& e) {
+      throw Error(a.get("markers"), e.field(), e.reason());
+    }
+    if (!p.warning.empty()) std::fprintf(stderr, "warning: %s: %s\n", a.get("markers").c_str(), p.warning.c_str());
+    export_pose(a.get("out"), m, p.V, model_name, "from the markers of " + std::filesystem::path(a.get("markers")).filename().string());
     std::fprintf(stderr, "wrote %s\n", a.get("out").c_str());
     return 0;
   }
@@ -526,14 +538,26 @@ int run_pose(const Args& a) {
   const std::filesystem::path dir = a.get("out-dir");
   std::filesystem::create_directories(dir);
   const auto& frames = s.sequences[si].frames;
+  // A frame that cannot be posed is reported and the others are written.
+  std::vector<std::string> failed, flagged;
   for (size_t k = 0; k < frames.size(); ++k) {
     char name[32];
     std::snprintf(name, sizeof name, "%04zu.ply", k);
-    export_pose(dir / name, m, m.pose_from_markers(load_markers(s, frames[k])), model_name,
-                "from the markers of " + a.get("sequence") + " frame " + std::to_string(k));
+    const std::string what = a.get("sequence") + " frame " + std::to_string(k);
+    try {
+      const MarkerPose p = m.pose_markers(load_markers(s, frames[k]));
+      if (!p.warning.empty()) flagged.push_back(what + ": " + p.warning);
+      export_pose(dir / name, m, p.V, model_name, "from the markers of " + what);
+    } catch (const Error& e) {
+      failed.push_back(what + " (" + s.path(frames[k].markers).string() + "): " + e.reason());
+    }
     progress("pose frames", k + 1, frames.size());
   }
-  return 0;
+  for (const auto& f : flagged) std::fprintf(stderr, "warning: %s\n", f.c_str());
+  for (const auto& f : failed) std::fprintf(stderr, "error: %s\n", f.c_str());
+  std::fprintf(stderr, "posed %zu of %zu frame(s) into %s (%zu flagged, %zu not posed)\n", frames.size() - failed.size(), frames.size(),
+               dir.string().c_str(), flagged.size(), failed.size());
+  return failed.empty() ? 0 : 1;
 }
 
 int run_export_rig(const Args& a) {
@@ -833,7 +857,10 @@ const std::vector<Verb>& verbs() {
        "Markers in scanner coordinates are aligned rigidly as in training; the mesh comes out in\n"
        "the base frame and base vertex order (by extension: GLB in metres, glTF's unit, saying\n"
        "in asset.extras what it holds; PLY and OBJ in mm, saying so in a comment). Missing control\n"
-       "markers are filled with the mean of the 5 training frames nearest in the others.\n",
+       "markers are filled with the mean of the 5 training frames nearest in the others.\n"
+       "Markers that fit a rigid motion poorly (residual over 4 mm, up to 10: a very strong\n"
+       "expression) are posed with a warning; with --session a frame that cannot be posed is\n"
+       "named with its file and skipped, the others are written, and the exit status is 1.\n",
        run_pose,
        {}},
       {"export-rig",

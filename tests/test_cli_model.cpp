@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <fstream>
 #include <map>
+#include <random>
 #include <sstream>
 
 #include "core/io/mesh_io.h"
@@ -181,6 +182,33 @@ TEST_F(CliModel, PoseWritesGltfInMetresAndPlyInMillimetres) {
   EXPECT_NE(gbytes.find("\"units\":\"metres\""), std::string::npos);
   EXPECT_NE(gbytes.find("\"model\":\"m.facerig\""), std::string::npos);
   EXPECT_NE(pbytes.find("comment units: mm"), std::string::npos);
+}
+
+// `pose --session` writes every frame it can: a frame whose markers file is broken is
+// reported by name and skipped (exit status 1), a frame whose markers fit poorly is posed
+// with a warning, and the frames after them are written.
+TEST_F(CliModel, PoseGoesOnPastAFrameItCannotPoseAndFlagsAPoorFit) {
+  const auto copy = dir_->path() / "pose-session";
+  std::filesystem::copy(session_, copy, std::filesystem::copy_options::recursive);
+  const Session s = read_session(copy);
+  const auto& frames = s.sequences[0].frames;
+  write_text(s.path(frames[3].markers), "name,x,y,z\nbrow_inner_R,not-a-number,1,2\n");
+  MarkerFrame mk = load_markers(s, frames[5]);
+  std::mt19937 rng(3);
+  std::normal_distribution<double> g(0, 4.0);
+  for (Eigen::Index m = 0; m < mk.P.rows(); ++m) mk.P.row(m) += Eigen::RowVector3d(g(rng), g(rng), g(rng));
+  write_markers(s.path(frames[5].markers), s.layout, mk);
+  const auto out = dir_->path() / "posed";
+  const CliRun r = run("pose " + model_ + " --session " + copy.string() + " --sequence " + s.sequences[0].name + " --out-dir " + out.string());
+  EXPECT_EQ(r.rc, 1) << r.out;
+  EXPECT_NE(r.out.find("error: " + s.sequences[0].name + " frame 3 (" + s.path(frames[3].markers).string()), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("warning: " + s.sequences[0].name + " frame 5: the markers fit a rigid motion poorly"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("(1 flagged, 1 not posed)"), std::string::npos) << r.out;
+  EXPECT_FALSE(std::filesystem::exists(out / "0003.ply"));
+  for (const char* name : {"0000.ply", "0004.ply", "0005.ply"}) EXPECT_TRUE(std::filesystem::exists(out / name)) << name;
+  char last[32];
+  std::snprintf(last, sizeof last, "%04zu.ply", frames.size() - 1);
+  EXPECT_TRUE(std::filesystem::exists(out / last));
 }
 
 TEST_F(CliModel, CrossValidationChoosesInsideEachFold) {

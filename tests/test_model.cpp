@@ -516,6 +516,28 @@ TEST_F(ModelFile, TrainsOnTheControlsAsPosingMeasuresThem) {
   EXPECT_GT(head_frame_shift, 1e-3);  // the two frames differ, so the test can tell them apart
 }
 
+// Markers that fit a rigid motion worse than the aligner's 4 mm limit (a very strong
+// expression) are posed with a warning, not refused; markers in other units are refused.
+TEST_F(ModelFile, MarkersPastTheAlignersLimitArePosedWithAWarning) {
+  const Frame& f = session_->sequences[0].frames[5];
+  const MarkerFrame clean = load_markers(*session_, f);
+  const MarkerPose good = model_->pose_markers(clean);
+  EXPECT_TRUE(good.warning.empty()) << good.warning;
+  MarkerFrame noisy = clean;
+  std::mt19937 rng(3);
+  std::normal_distribution<double> g(0, 4.0);
+  for (Eigen::Index m = 0; m < noisy.P.rows(); ++m) noisy.P.row(m) += Eigen::RowVector3d(g(rng), g(rng), g(rng));
+  AlignResult strict = align_markers(model_->layout, model_->base_markers, noisy, {}, model_->marker_prior);
+  ASSERT_FALSE(strict.ok);  // the aligner alone refuses it
+  const MarkerPose p = model_->pose_markers(noisy);
+  EXPECT_NE(p.warning.find("fit a rigid motion poorly"), std::string::npos) << p.warning;
+  EXPECT_TRUE(p.V.allFinite());
+  EXPECT_LT((p.rigid.T - good.rigid.T).norm(), 5.0);  // still this head, roughly where it was
+  MarkerFrame metres = clean;
+  metres.P *= 0.001;
+  EXPECT_TRUE(throws_error([&] { model_->pose_markers(metres); }, {"cannot align the markers"}));
+}
+
 TEST_F(ModelFile, DamagedTruncatedAndForeignFilesAreRefused) {
   TempDir t;
   save_model(t / "m.facerig", *model_);

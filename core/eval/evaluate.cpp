@@ -212,6 +212,7 @@ EvalReport evaluate_model(const RigModel& model, const Session& s, const std::ve
         rep.unposable.push_back(q + " " + std::to_string(fi) + ": " + e.reason());
         continue;
       }
+      if (!p.warning.empty()) rep.flagged.push_back(q + " " + std::to_string(fi) + ": " + p.warning);
       EvalFrame ef;
       ef.sequence = q;
       ef.frame = static_cast<int>(fi);
@@ -284,6 +285,7 @@ EvalReport evaluate_cross_validation(const Session& s, const EvalOptions& o, con
     EvalReport r = evaluate_model(m, s, {seq.name}, o);
     all.frames.insert(all.frames.end(), r.frames.begin(), r.frames.end());
     all.unposable.insert(all.unposable.end(), r.unposable.begin(), r.unposable.end());
+    all.flagged.insert(all.flagged.end(), r.flagged.begin(), r.flagged.end());
     if (hr.names.empty()) hr = head_regions(m.base, m.layout, m.base_markers);
   }
   finish(all, hr.names, region_sizes(hr));

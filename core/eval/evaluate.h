@@ -63,6 +63,7 @@ struct EvalReport {
   EvalSummary overall;
   std::vector<RegionSummary> per_region;
   std::vector<std::string> unposable;  // "sequence frame: why" for frames whose markers could not be aligned
+  std::vector<std::string> flagged;    // "sequence frame: why" for frames posed with a warning (MarkerPose::warning)
   std::vector<std::string> folds;      // per trained model: its sequences, controls and hyperparameters
 };
 

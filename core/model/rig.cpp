@@ -206,11 +206,27 @@ MatrixXd snap_to_rest(const MatrixXd& D, double tau) {
 
 double RigModel::control_noise_mm() const { return denoise_controls ? marker_noise_mm : 0.0; }
 
-VectorXd RigModel::measure_controls(const MarkerFrame& mk, RigidTransform* rigid, std::vector<uint8_t>* seen) const {
+VectorXd RigModel::measure_controls(const MarkerFrame& mk, RigidTransform* rigid, std::vector<uint8_t>* seen,
+                                    std::string* warning) const {
   if (mk.seen.size() != layout.markers.size()) throw Error("", "markers", "marker frame does not match the model's layout");
-  AlignResult a = align_markers(layout, base_markers, mk, {}, marker_prior);
-  if (!a.ok && marker_prior.size()) a = align_markers(layout, base_markers, mk);  // too few rigid markers seen
-  if (!a.ok) throw Error("", "markers", "cannot align the markers: " + a.error);
+  // On the rigid markers; on every marker, robustly, when too few rigid ones are seen.
+  std::vector<AlignResult> tries = {align_markers(layout, base_markers, mk, {}, marker_prior)};
+  if (!tries[0].ok && marker_prior.size()) tries.push_back(align_markers(layout, base_markers, mk));
+  auto ok = std::find_if(tries.begin(), tries.end(), [](const AlignResult& r) { return r.ok; });
+  if (ok == tries.end()) {  // past the aligner's limit: the best fit that is still one head's
+    ok = std::min_element(tries.begin(), tries.end(), [](const AlignResult& x, const AlignResult& y) {
+      const bool fx = x.trusted.size() >= 3, fy = y.trusted.size() >= 3;
+      return fx != fy ? fx : x.residual_mm < y.residual_mm;
+    });
+    if (ok->trusted.size() < 3 || !(ok->residual_mm <= kPosableMarkerResidualMm))
+      throw Error("", "markers", "cannot align the markers: " + tries.back().error);
+    char buf[200];
+    std::snprintf(buf, sizeof buf,
+                  "the markers fit a rigid motion poorly (residual %.2f mm, over %.1f mm): posed, but check the head motion",
+                  ok->residual_mm, AlignOptions().max_residual_mm);
+    if (warning) *warning = buf;
+  }
+  const AlignResult& a = *ok;
   *rigid = a.rigid;
   VectorXd d = VectorXd::Zero(3 * controls.size());
   seen->assign(controls.size(), 0);
@@ -223,7 +239,7 @@ VectorXd RigModel::measure_controls(const MarkerFrame& mk, RigidTransform* rigid
 
 MarkerPose RigModel::pose_markers(const MarkerFrame& mk) const {
   MarkerPose p;
-  const VectorXd d = measure_controls(mk, &p.rigid, &p.seen);
+  const VectorXd d = measure_controls(mk, &p.rigid, &p.seen, &p.warning);
   p.d = snap_to_rest(impute(d, p.seen), control_noise_mm());
   p.V = pose(p.d, marker_noise_mm);
   return p;

@@ -68,7 +68,13 @@ struct MarkerPose {
   RigidTransform rigid;
   Eigen::VectorXd d;
   std::vector<uint8_t> seen;
+  std::string warning;  // non-empty: posed, but the head motion deserves a look (why)
 };
+
+// Markers that fit a rigid motion worse than AlignOptions::max_residual_mm (a very strong
+// expression moves most of them) are still posed, with a warning, up to this RMS
+// residual; past it they are not one head's markers in the layout's units.
+constexpr double kPosableMarkerResidualMm = 10.0;
 
 struct RigModel {
   Mesh base;  // S^b, mm
@@ -131,8 +137,10 @@ struct RigModel {
   // displacements in that head frame (eq. 6; 0 where unseen, seen says which). Nothing
   // imputed or snapped. Training measures its inputs with it too, so the regressor learns
   // from the displacements pose_markers will give it, head-frame error included.
+  // warning (optional): set when the fit is past the aligner's limit but posable.
   // Throws Error when the markers cannot be aligned.
-  Eigen::VectorXd measure_controls(const MarkerFrame& scanner_markers, RigidTransform* rigid, std::vector<uint8_t>* seen) const;
+  Eigen::VectorXd measure_controls(const MarkerFrame& scanner_markers, RigidTransform* rigid, std::vector<uint8_t>* seen,
+                                   std::string* warning = nullptr) const;
   // From marker positions in scanner coordinates: measure_controls, imputation, snap to
   // rest and pose.
   MarkerPose pose_markers(const MarkerFrame& scanner_markers) const;
