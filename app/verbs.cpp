@@ -522,9 +522,7 @@ int run_pose(const Args& a) {
     MarkerPose p;
     try {
       p = m.pose_markers(mk);
-    } catch (const Error& e) {
-      throw Error(a.get("markers"), e.field(), e.reason());
-    }
+    } catch (const Error& e) { throw Error(a.get("markers"), e.field(), e.reason()); }
     if (!p.warning.empty()) std::fprintf(stderr, "warning: %s: %s\n", a.get("markers").c_str(), p.warning.c_str());
     export_pose(a.get("out"), m, p.V, model_name, "from the markers of " + std::filesystem::path(a.get("markers")).filename().string());
     std::fprintf(stderr, "wrote %s\n", a.get("out").c_str());
@@ -548,9 +546,7 @@ int run_pose(const Args& a) {
       const MarkerPose p = m.pose_markers(load_markers(s, frames[k]));
       if (!p.warning.empty()) flagged.push_back(what + ": " + p.warning);
       export_pose(dir / name, m, p.V, model_name, "from the markers of " + what);
-    } catch (const Error& e) {
-      failed.push_back(what + " (" + s.path(frames[k].markers).string() + "): " + e.reason());
-    }
+    } catch (const Error& e) { failed.push_back(what + " (" + s.path(frames[k].markers).string() + "): " + e.reason()); }
     progress("pose frames", k + 1, frames.size());
   }
   for (const auto& f : flagged) std::fprintf(stderr, "warning: %s\n", f.c_str());

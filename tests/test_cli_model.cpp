@@ -199,7 +199,8 @@ TEST_F(CliModel, PoseGoesOnPastAFrameItCannotPoseAndFlagsAPoorFit) {
   for (Eigen::Index m = 0; m < mk.P.rows(); ++m) mk.P.row(m) += Eigen::RowVector3d(g(rng), g(rng), g(rng));
   write_markers(s.path(frames[5].markers), s.layout, mk);
   const auto out = dir_->path() / "posed";
-  const CliRun r = run("pose " + model_ + " --session " + copy.string() + " --sequence " + s.sequences[0].name + " --out-dir " + out.string());
+  const CliRun r =
+      run("pose " + model_ + " --session " + copy.string() + " --sequence " + s.sequences[0].name + " --out-dir " + out.string());
   EXPECT_EQ(r.rc, 1) << r.out;
   EXPECT_NE(r.out.find("error: " + s.sequences[0].name + " frame 3 (" + s.path(frames[3].markers).string()), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("warning: " + s.sequences[0].name + " frame 5: the markers fit a rigid motion poorly"), std::string::npos) << r.out;

@@ -206,8 +206,7 @@ MatrixXd snap_to_rest(const MatrixXd& D, double tau) {
 
 double RigModel::control_noise_mm() const { return denoise_controls ? marker_noise_mm : 0.0; }
 
-VectorXd RigModel::measure_controls(const MarkerFrame& mk, RigidTransform* rigid, std::vector<uint8_t>* seen,
-                                    std::string* warning) const {
+VectorXd RigModel::measure_controls(const MarkerFrame& mk, RigidTransform* rigid, std::vector<uint8_t>* seen, std::string* warning) const {
   if (mk.seen.size() != layout.markers.size()) throw Error("", "markers", "marker frame does not match the model's layout");
   // On the rigid markers; on every marker, robustly, when too few rigid ones are seen.
   std::vector<AlignResult> tries = {align_markers(layout, base_markers, mk, {}, marker_prior)};
@@ -329,7 +328,8 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
     ++measured;
   }
   if (measured < Xa.rows())
-    say(std::to_string(Xa.rows() - measured) + " training frames keep the registration's head frame (markers that do not align or miss a control)");
+    say(std::to_string(Xa.rows() - measured) +
+        " training frames keep the registration's head frame (markers that do not align or miss a control)");
   m.train_inputs = Xa;
   const MatrixXd X = snap_to_rest(Xa, m.control_noise_mm());
   if (m.denoise_controls) {
