@@ -368,6 +368,7 @@ TrainOptions train_options(const Args& a) {
   if (a.has("exclude")) o.data.exclude = split_list(a.get("exclude"));
   o.threads = static_cast<int>(a.get_int("jobs", 0));
   o.denoise_controls = !a.has("raw-controls");
+  o.reach = !a.has("without-reach");
   for (const char* k : {"C", "epsilon", "gamma", "lambda", "rank"})
     if (a.has(k)) o.choose_hyper = false;
   o.hyper.C = a.get_double("C", o.hyper.C);
@@ -380,7 +381,7 @@ TrainOptions train_options(const Args& a) {
 
 int run_train(const Args& a) {
   a.allow_only({"controls", "method", "exclude", "use-truth", "out", "jobs", "C", "epsilon", "gamma", "lambda", "rank", "tolerance",
-                "max-points", "raw-controls"});
+                "max-points", "raw-controls", "without-reach"});
   if (a.positional().empty()) throw Error("", "SESSION", "name the session folder");
   if (!a.has("out")) throw Error("", "--out", "required: the model file to write (e.g. person.facerig)");
   const Session s = read_session(a.positional()[0]);
@@ -421,7 +422,7 @@ int run_select(const Args& a) {
 
 int run_evaluate(const Args& a) {
   a.allow_only({"method", "controls", "out", "sequences", "use-truth", "exclude", "jobs", "C", "epsilon", "gamma", "lambda", "rank",
-                "tolerance", "max-points", "allow-training-data", "without-skin-correction", "raw-controls"});
+                "tolerance", "max-points", "allow-training-data", "without-skin-correction", "without-reach", "raw-controls"});
   if (a.positional().empty()) throw Error("", "SESSION", "name the session folder (or MODEL SESSION)");
   EvalOptions eo;
   eo.train = train_options(a);
@@ -434,6 +435,10 @@ int run_evaluate(const Args& a) {
     if (a.has("without-skin-correction")) {  // the model alone: what the correction costs or gains
       m.skin_basis.resize(0, 0);
       m.skin_follows_handles = false;
+    }
+    if (a.has("without-reach")) {  // the motion everywhere: what the reach costs or gains
+      m.reach.resize(0);
+      m.prepare_posing();
     }
     const Session s = read_session(a.positional()[1]);
     if (!a.has("sequences")) throw Error("", "--sequences", "name the sequences to reconstruct");
@@ -822,9 +827,13 @@ const std::vector<Verb>& verbs() {
        "after the search. A control that moves no more than the markers' noise (learned from\n"
        "the markers riding rigidly with the head) counts as at rest, in training and when\n"
        "posing from markers, so a face at rest poses as the base mesh; --raw-controls takes\n"
-       "the displacements as measured.\n",
+       "the displacements as measured. A vertex more than 50 mm from every marker that moves\n"
+       "within the markers' noise over the training poses (the neck, the mesh's back edge) has\n"
+       "its motion faded out, to none past 70 mm: there the capture measures no sliding of the\n"
+       "skin, and the registration it learns from is worse than no motion. --without-reach\n"
+       "keeps the model's motion everywhere.\n",
        run_train,
-       {"use-truth", "raw-controls"}},
+       {"use-truth", "raw-controls", "without-reach"}},
       {"evaluate",
        "leave-one-sequence-out evaluation beside two baselines",
        "usage: facerig evaluate SESSION [--method M] [--controls G,...|auto] [--out DIR]\n"
@@ -839,10 +848,12 @@ const std::vector<Verb>& verbs() {
        "sequences. The second refuses sequences the model was trained on unless\n"
        "--allow-training-data. Writes DIR/frames.csv, labels.csv, regions.csv and labels.svg\n"
        "(default DIR: SESSION/evaluation). --without-skin-correction measures a model without\n"
-       "the correction that makes the skin follow each handle (the model alone); --raw-controls\n"
-       "trains each fold on the control displacements as measured (see train --help).\n",
+       "the correction that makes the skin follow each handle (the model alone);\n"
+       "--without-reach lets the model move vertices far from every marker that it would keep\n"
+       "still (see train --help); --raw-controls trains each fold on the control displacements\n"
+       "as measured.\n",
        run_evaluate,
-       {"use-truth", "allow-training-data", "without-skin-correction", "raw-controls"}},
+       {"use-truth", "allow-training-data", "without-skin-correction", "without-reach", "raw-controls"}},
       {"pose",
        "reconstruct meshes from marker positions with a trained model",
        "usage: facerig pose MODEL --markers FRAME.csv --out MESH\n"

@@ -198,7 +198,7 @@ TEST_F(CliModel, PoseGoesOnPastAFrameItCannotPoseAndFlagsAPoorFit) {
   std::normal_distribution<double> g(0, 4.0);
   for (Eigen::Index m = 0; m < mk.P.rows(); ++m) mk.P.row(m) += Eigen::RowVector3d(g(rng), g(rng), g(rng));
   write_markers(s.path(frames[5].markers), s.layout, mk);
-  const auto out = dir_->path() / "posed";
+  const auto out = dir_->path() / "posed-past-failures";
   const CliRun r =
       run("pose " + model_ + " --session " + copy.string() + " --sequence " + s.sequences[0].name + " --out-dir " + out.string());
   EXPECT_EQ(r.rc, 1) << r.out;

@@ -238,8 +238,36 @@ TEST_F(ModelFile, RoundTripKeepsPredictions) {
   EXPECT_EQ(r.train_sequences, model_->train_sequences);
   EXPECT_EQ(r.train_sequences.size(), 2u);
   EXPECT_EQ(r.marker_prior.size(), model_->marker_prior.size());
+  EXPECT_EQ(model_->reach.size(), 0);  // trained on the truth: its motion is real everywhere
   EXPECT_TRUE(r.hyper.linear_trend);
 }
+
+// Motion fades out with the distance to the nearest seen marker (full within 50 mm, none
+// past 70), except where the vertex clearly moves over the training poses.
+TEST(Posing, MotionFadesFarFromEveryMarkerUnlessTheVertexClearlyMoves) {
+  MatX3 V(6, 3);
+  V << 0, 0, 0, 40, 0, 0, 60, 0, 0, 80, 0, 0, 0, 90, 0, 0, -90, 0;
+  MarkerFrame bm;
+  bm.P.resize(2, 3);
+  bm.P << 0, 0, 0, 0, 90, 0;
+  bm.seen = {1, 0};  // the second marker is not seen: it counts for nothing
+  const VectorXd d = distance_to_markers(V, bm);
+  EXPECT_NEAR(d[1], 40, 1e-12);
+  EXPECT_NEAR(d[4], 90, 1e-12);
+  const double noise = 0.5;
+  VectorXd rms = VectorXd::Constant(6, 0.1);  // every vertex at the noise level...
+  rms[5] = 2 * noise;                         // ...but one, which clearly moves
+  const VectorXd g = motion_reach(d, rms, noise);
+  EXPECT_EQ(g[0], 1.0);
+  EXPECT_EQ(g[1], 1.0);
+  EXPECT_NEAR(g[2], 0.5, 1e-12);  // half way through the fade
+  EXPECT_EQ(g[3], 0.0);
+  EXPECT_EQ(g[4], 0.0);
+  EXPECT_EQ(g[5], 1.0);
+  rms[5] = 1.5 * noise;
+  EXPECT_NEAR(motion_reach(d, rms, noise)[5], 0.5, 1e-12);
+}
+
 
 // The skin follows the handles: each control's bound point moves by exactly its control
 // displacement, inside the training range and at twice it, and the face keeps moving

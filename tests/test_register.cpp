@@ -11,6 +11,7 @@
 #include "core/parallel.h"
 #include <mutex>
 #include "core/io/mesh_io.h"
+#include "core/model/rig.h"
 #include "core/register/session_register.h"
 #include "core/synth/synth.h"
 #include <nlohmann/json.hpp>
@@ -224,6 +225,50 @@ TEST(Register, ShortSequenceMeetsTheAccuracyTargets) {
   EXPECT_GT(scalp, 0.5);
   // The registered mesh is in base vertex order: it reads back with the base's size.
   EXPECT_EQ(read_mesh(registered_mesh_path(s, s.sequences[0].name, 3)).num_vertices(), load_base_mesh(s).num_vertices());
+}
+
+// A model trained on the registration keeps still what no marker reaches and the training
+// barely moves (the registration there is worse than no motion), however far the handles
+// go; near the markers it moves as the model says. Trained on the truth, it moves everywhere.
+TEST(Register, AModelTrainedOnTheRegistrationKeepsStillWhereNoMarkerReaches) {
+  TempDir t;
+  make_session(t.path(), 6, {"open mouth wide", "smile"}, 8);
+  const Session s = read_session(t.path());
+  ASSERT_EQ(register_session(s).done, 6);
+  TrainOptions to;
+  to.method = Method::Krr;
+  to.choose_hyper = false;
+  const auto controls = controls_from_groups(s.layout, {"inner_brows", "cheeks", "lip_corners"});
+  RigModel m = train_model(s, controls, to);
+  ASSERT_EQ(m.reach.size(), m.base.V.rows());
+  const Eigen::VectorXd dist = distance_to_markers(m.base.V, m.base_markers);
+  const auto still = (m.reach.array() == 0).count();
+  EXPECT_GT(still, 0);
+  EXPECT_LT(still, m.base.V.rows() / 20);
+  for (Eigen::Index v = 0; v < dist.size(); ++v) {
+    if (dist[v] <= kReachFullMm) EXPECT_EQ(m.reach[v], 1.0) << v;
+    if (m.reach[v] == 0) EXPECT_GE(dist[v], kReachNoneMm) << v;
+  }
+  Eigen::Index far = 0;
+  m.train_inputs.rowwise().norm().maxCoeff(&far);
+  const Eigen::VectorXd d = 2 * m.train_inputs.row(far).transpose();
+  const MatX3 moved = m.pose(d) - m.base.V;
+  const Eigen::VectorXd kept = m.reach;
+  m.reach.resize(0);  // the same model, its motion everywhere
+  m.prepare_posing();
+  const MatX3 everywhere = m.pose(d) - m.base.V;
+  double far_motion = 0, far_everywhere = 0;
+  for (Eigen::Index v = 0; v < moved.rows(); ++v) {
+    if (kept[v] == 0) {
+      far_motion = std::max(far_motion, moved.row(v).norm());
+      far_everywhere = std::max(far_everywhere, everywhere.row(v).norm());
+    }
+    if (dist[v] < 20) EXPECT_LT((moved.row(v) - everywhere.row(v)).norm(), 1e-6) << v;
+  }
+  EXPECT_EQ(far_motion, 0.0);
+  EXPECT_GT(far_everywhere, 1e-3);
+  to.data.use_truth = true;
+  EXPECT_EQ(train_model(s, controls, to).reach.size(), 0);
 }
 
 TEST(Register, BadFramesGetTheirOwnErrorAndTheOthersComplete) {

@@ -2,6 +2,7 @@
 
 #include <array>
 #include <chrono>
+#include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -141,6 +142,7 @@ void RigModel::prepare_posing() {
   if (anchored_at_rest) regressor->predict(VectorXd::Zero(3 * controls.size()), rest_offset);
   control_binding = bind_to_surface(base.V, base.F, control_base_positions());
   if (skin_follows_handles) skin_basis = BiharmonicInterpolator(base, control_binding, 30.0).exact_basis();
+  if (reach.size() == skin_basis.rows()) skin_basis.array().colwise() *= reach.array();  // still beyond the reach, whatever the handles do
 }
 
 MatX3 RigModel::bound_points(const MatX3& V) const { return surface_positions(V, base.F, control_binding); }
@@ -150,7 +152,10 @@ MatX3 RigModel::pose(const VectorXd& d, double tolerance_mm) const {
   regressor->predict(d, y);
   if (rest_offset.size() == y.size()) y -= rest_offset;
   MatX3 V = base.V;
-  V += Eigen::Map<const MatX3>(y.data(), base.V.rows(), 3);
+  if (reach.size() == V.rows())
+    V.array() += Eigen::Map<const MatX3>(y.data(), base.V.rows(), 3).array().colwise() * reach.array();
+  else
+    V += Eigen::Map<const MatX3>(y.data(), base.V.rows(), 3);
   if (skin_basis.cols() == num_controls() && skin_basis.rows() == V.rows()) {
     // Residual of each control: how far its bound skin point is from following the handle.
     MatX3 R = bound_points(V) - bound_points(base.V);
@@ -189,6 +194,26 @@ VectorXd RigModel::impute(const VectorXd& d, const std::vector<uint8_t>& seen) c
     out.segment<3>(3 * k) = m / kn;
   }
   return out;
+}
+
+VectorXd distance_to_markers(const MatX3& V, const MarkerFrame& bm) {
+  VectorXd d = VectorXd::Constant(V.rows(), std::numeric_limits<double>::infinity());
+  for (Eigen::Index m = 0; m < bm.P.rows(); ++m) {
+    if (m >= static_cast<Eigen::Index>(bm.seen.size()) || !bm.seen[m]) continue;
+    d = d.cwiseMin((V.rowwise() - bm.P.row(m)).rowwise().norm());
+  }
+  return d;
+}
+
+VectorXd motion_reach(const VectorXd& marker_distance, const VectorXd& motion_rms, double noise_mm) {
+  VectorXd g(marker_distance.size());
+  for (Eigen::Index v = 0; v < g.size(); ++v) {
+    const double t = std::clamp((marker_distance[v] - kReachFullMm) / (kReachNoneMm - kReachFullMm), 0.0, 1.0);
+    const double near = 0.5 * (1 + std::cos(M_PI * t));
+    const double moves = noise_mm > 0 && v < motion_rms.size() ? std::clamp((motion_rms[v] - noise_mm) / noise_mm, 0.0, 1.0) : 0.0;
+    g[v] = std::max(near, moves);
+  }
+  return g;
 }
 
 VectorXd snap_to_rest(const VectorXd& d, double tau) {
@@ -373,6 +398,22 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
   {
     MatrixXd P = m.regressor->predict_all(X);
     if (m.rest_offset.size()) P.rowwise() -= m.rest_offset.transpose();
+    // How far the motion reaches: from the markers, and from how much each vertex moves
+    // in the model's own training poses.
+    const Eigen::Index nv = m.base.V.rows();
+    VectorXd motion_rms(nv);  // P: frames by outputs, vertex v in columns 3v..3v+2
+    for (Eigen::Index v = 0; v < nv; ++v)
+      motion_rms[v] = std::sqrt(P.middleCols<3>(3 * v).squaredNorm() / std::max<Eigen::Index>(1, P.rows()));
+    if (o.reach && !o.data.use_truth) {  // the truth's motion is real everywhere: no fade for it
+      m.reach = motion_reach(distance_to_markers(m.base.V, m.base_markers), motion_rms, m.marker_noise_mm);
+      m.prepare_posing();  // the skin correction stays within the reach too
+      for (Eigen::Index v = 0; v < nv; ++v) P.middleCols<3>(3 * v) *= m.reach[v];
+      char buf[200];
+      std::snprintf(buf, sizeof buf,
+                    "%d of %d vertices lie beyond the markers' reach (%.0f-%.0f mm) and hardly move: their motion fades out",
+                    static_cast<int>((m.reach.array() < 1).count()), static_cast<int>(nv), kReachFullMm, kReachNoneMm);
+      say(buf);
+    }
     m.summary.train_rms_mm = std::sqrt((P - ts.Y).squaredNorm() / ts.Y.size());
   }
   m.summary.source = o.data.use_truth ? "truth" : "registered";
@@ -461,6 +502,7 @@ void save_model(const fs::path& path, const RigModel& m) {
   w.put<int32_t>(static_cast<int32_t>(m.method()));
   m.regressor->save(w);
   w.put_matrix(m.marker_prior);
+  w.put_matrix(m.reach);
   std::string out(kMagic, sizeof kMagic);
   const uint32_t version = kModelFormatVersion;
   out.append(reinterpret_cast<const char*>(&version), 4);
@@ -510,6 +552,7 @@ RigModel load_model(const fs::path& path) {
     m.regressor = make_regressor(static_cast<Method>(method));
     m.regressor->load(r, static_cast<int>(version));
     if (version >= 2) { m.marker_prior = r.get_matrix().col(0); }
+    if (version >= 3) { m.reach = r.get_matrix().col(0); }  // older files: the motion everywhere
     const auto& hp = header["hyperparameters"];
     m.hyper.C = hp.value("C", 0.0);
     m.hyper.epsilon = hp.value("epsilon", 0.0);
@@ -539,6 +582,7 @@ RigModel load_model(const fs::path& path) {
       throw Error(file, "marker rigidity", "count differs from the layout");
     for (int c : m.controls)
       if (c < 0 || c >= static_cast<int>(m.layout.markers.size())) throw Error(file, "controls", "control index out of range");
+    if (m.reach.size() && m.reach.size() != m.base.V.rows()) throw Error(file, "reach", "count differs from the base vertices");
     if (m.base_markers.P.rows() != static_cast<Eigen::Index>(m.layout.markers.size()))
       throw Error(file, "markers", "count differs from the layout");
     m.prepare_posing();
@@ -574,6 +618,12 @@ std::string describe_model(const fs::path& path) {
     char buf[120];
     std::snprintf(buf, sizeof buf, "  rest:      a face whose controls move within %.2f mm (the markers' noise) is at rest\n",
                   m.control_noise_mm());
+    o << buf;
+  }
+  if (m.reach.size()) {
+    char buf[160];
+    std::snprintf(buf, sizeof buf, "  reach:     %d vertices beyond the markers' reach hardly move, and stay still\n",
+                  static_cast<int>((m.reach.array() < 1).count()));
     o << buf;
   }
   if (m.summary.unconverged > 0)

@@ -123,6 +123,11 @@ struct RigModel {
   // the mesh, decaying over about 30 mm) that interpolates the controls' residual; its
   // basis is precomputed, so a pose costs one small matrix product more.
   bool skin_follows_handles = true;
+  // Per base vertex, 0..1: how much of the regressor's motion the vertex takes (empty: all
+  // of it). Where no marker is near, the capture measures no sliding of the skin and the
+  // scan's motion is at its noise level; there the registration the model learnt from is
+  // worse than no motion at all, so the model's motion fades out (motion_reach).
+  Eigen::VectorXd reach;
   std::vector<SurfacePoint> control_binding;  // set by prepare_posing()
   Eigen::MatrixXd skin_basis;                 // #V by #controls; set by prepare_posing()
   // Precomputes what pose() needs (after training or loading).
@@ -149,6 +154,19 @@ struct RigModel {
   void control_ranges(Eigen::VectorXd& lo, Eigen::VectorXd& hi) const;
 };
 
+// Distance from each vertex of V to the nearest seen marker of bm.
+Eigen::VectorXd distance_to_markers(const MatX3& V, const MarkerFrame& bm);
+
+// How far a model's motion reaches (RigModel::reach). Per vertex: 1 within
+// kReachFullMm of the nearest marker, fading (a half cosine) to 0 at kReachNoneMm; but a
+// vertex whose motion over the training frames (motion_rms, mm) clearly exceeds the
+// markers' noise keeps it however far it is (1 from 2 noise_mm, 0 under noise_mm), so a
+// sparse layout keeps the motion the scans measured between its markers. On the
+// development persons (77, 101) the model adds error from about 60 mm from every marker
+// and none within 50.
+constexpr double kReachFullMm = 50.0, kReachNoneMm = 70.0;
+Eigen::VectorXd motion_reach(const Eigen::VectorXd& marker_distance, const Eigen::VectorXd& motion_rms, double noise_mm);
+
 // The face at rest, within the markers' noise tau: when no control (3 coordinates) moves
 // more than tau, every displacement becomes 0; when one moves 2 tau or more, d stays as it
 // is; in between d is scaled down linearly (continuous, and nothing changes once the face
@@ -169,6 +187,7 @@ struct TrainOptions {
   DatasetOptions data;
   int threads = 0;               // 0 = all cores
   bool denoise_controls = true;  // RigModel::denoise_controls
+  bool reach = true;             // RigModel::reach, for registered targets (false, or the truth: the motion everywhere)
 };
 
 RigModel train_model(const Session& s, const std::vector<int>& controls, const TrainOptions& opts = {},
@@ -176,7 +195,7 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
 
 // Model file: magic "FACERIG\x01MODEL", version, a JSON header (everything a person may
 // want to read), a binary payload and a CRC-32 of it all; written atomically.
-inline constexpr int kModelFormatVersion = 2;  // 2: linear trend, marker rigidity, training sequences
+inline constexpr int kModelFormatVersion = 3;  // 2: linear trend, marker rigidity, training sequences; 3: reach
 void save_model(const std::filesystem::path& path, const RigModel& model);
 bool is_model_file(const std::filesystem::path& path);   // starts with the model magic
 RigModel load_model(const std::filesystem::path& path);  // throws Error for damaged or foreign files

@@ -37,6 +37,12 @@ RigTerms rig_terms(const RigModel& m) {
   if (r.t.constant.size() != 3 * nv) throw Error("", "model", "the model's outputs do not match its base mesh");
   r.constant = r.t.constant;
   if (m.rest_offset.size() == r.constant.size()) r.constant -= m.rest_offset;
+  if (m.reach.size() == nv) {  // the motion's reach, baked into the targets: one gain per vertex
+    for (Eigen::Index v = 0; v < nv; ++v) {
+      r.constant.segment<3>(3 * v) *= m.reach[v];
+      r.t.basis.middleRows<3>(3 * v) *= m.reach[v];
+    }
+  }
   r.skin = m.skin_basis.cols() == m.num_controls() && m.skin_basis.rows() == nv;
   // Bound points are barycentric: linear in the vertices, so they move with each term.
   r.bound_constant = surface_positions(as_vertices(r.constant, nv), m.base.F, m.control_binding);
