@@ -16,11 +16,12 @@ mkdir -p "$out"
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 
-# The "(all)" row of labels.csv and the regions worse than no motion.
+# The "(all)" row of labels.csv, and the labels and regions worse than no motion.
 summarise() {  # person label, evaluation dir, points
   awk -F, -v who="$1" -v pts="$3" '
     FNR == 1 { next }
-    FILENAME ~ /labels.csv$/ && $1 == "\"(all)\"" { m = $6; p95 = $8; b = $9; n = $10 }
+    FILENAME ~ /labels.csv$/ && $1 == "\"(all)\"" { m = $6; p95 = $8; b = $9; n = $10; next }
+    FILENAME ~ /labels.csv$/ { if ($6 > $10) { gsub(/"/, "", $1); worse = worse (worse == "" ? "" : "; ") sprintf("%s %.3f vs %.3f", $1, $6, $10) } }
     FILENAME ~ /regions.csv$/ { if ($3 > $5) { gsub(/"/, "", $1); worse = worse (worse == "" ? "" : "; ") sprintf("%s %.3f vs %.3f", $1, $3, $5) } }
     END { printf "| %s | %s | **%.3f** | %.3f | %.3f | %.3f | %s |\n", who, pts, m, p95, b, n, worse == "" ? "none" : worse }' \
     "$2/labels.csv" "$2/regions.csv"
@@ -39,7 +40,7 @@ person() {  # label, seed, synth options...
 }
 
 {
-  echo "| person (seed, capture) | points | model mean (mm) | model p95 | biharmonic mean | no motion mean | regions worse than no motion (model vs no motion, mm) |"
+  echo "| person (seed, capture) | points | model mean (mm) | model p95 | biharmonic mean | no motion mean | labels and regions worse than no motion (model vs no motion, mm) |"
   echo "| --- | --- | --- | --- | --- | --- | --- |"
 } >"$out/heldout.md"
 person "202: defaults" 202
