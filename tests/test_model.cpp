@@ -466,6 +466,35 @@ TEST(Posing, TimelineThroughItsKeysClampedAtTheEnds) {
 }
 
 // The base mesh is the face at rest: controls at rest give it exactly.
+// A frame that misses a control's marker still trains the model: that control is read off
+// the frame's mesh where the marker sits on the skin, close to what the marker would have said.
+TEST_F(ModelFile, AFrameMissingAControlMarkerStillTrains) {
+  TempDir t;
+  std::filesystem::copy(dir_->path(), t.path(), std::filesystem::copy_options::recursive);
+  const Session s = read_session(t.path());
+  const auto controls = controls_from_groups(s.layout, {"inner_brows", "cheeks", "lip_corners"});
+  DatasetOptions o;
+  o.use_truth = true;
+  const TrainingSet full = build_training_set(s, controls, o);
+  int f = 0, k = 0;  // the control that moves most in a frame of the first take
+  for (int i = 0; i < static_cast<int>(s.sequences[0].frames.size()); ++i)
+    for (int c = 0; c < static_cast<int>(controls.size()); ++c)
+      if (full.X.row(i).segment<3>(3 * c).norm() > full.X.row(f).segment<3>(3 * k).norm()) f = i, k = c;
+  MarkerFrame mk = load_markers(s, s.sequences[0].frames[f]);
+  mk.seen[controls[k]] = 0;
+  write_markers(s.path(s.sequences[0].frames[f].markers), s.layout, mk);
+  const TrainingSet ts = build_training_set(s, controls, o);
+  ASSERT_EQ(ts.X.rows(), full.X.rows());  // nothing dropped
+  EXPECT_EQ(ts.filled_missing, 1);
+  EXPECT_EQ(ts.dropped_missing, 0);
+  const Eigen::Vector3d marker = full.X.row(f).segment<3>(3 * k), skin = ts.X.row(f).segment<3>(3 * k);
+  ASSERT_GT(marker.norm(), 1.0);  // the control moves in that frame
+  std::printf("marker %.2f mm, read off the mesh %.2f mm apart\n", marker.norm(), (skin - marker).norm());
+  EXPECT_LT((skin - marker).norm(), 0.05 * marker.norm() + 0.4) << skin.transpose() << " against " << marker.transpose();
+  for (int c = 0; c < static_cast<int>(controls.size()); ++c)
+    if (c != k) EXPECT_TRUE(ts.X.row(f).segment<3>(3 * c) == full.X.row(f).segment<3>(3 * c)) << c;
+}
+
 TEST_F(ModelFile, ControlsAtRestGiveTheBase) {
   ASSERT_TRUE(model_->anchored_at_rest);
   const MatX3 V = model_->pose(VectorXd::Zero(3 * model_->num_controls()));

@@ -49,6 +49,12 @@ TrainingSet build_training_set(const Session& s, const std::vector<int>& control
   const auto dense = s.layout.with_role(MarkerRole::Dense);
   const int nc = static_cast<int>(controls.size()), nd = static_cast<int>(dense.size()), nv = base.num_vertices();
   std::vector<VectorXd> xs, ys, ds;
+  // Where each control's marker sits on the skin: a control whose marker a frame misses is
+  // read off that frame's mesh there, so the frame still trains the model.
+  MatX3 control_rest(nc, 3);
+  for (int k = 0; k < nc; ++k) control_rest.row(k) = bm.P.row(controls[k]);
+  const std::vector<SurfacePoint> binding = bind_to_surface(base.V, base.F, control_rest);
+  const MatX3 bound_rest = surface_positions(base.V, base.F, binding);
   for (size_t si = 0; si < s.sequences.size(); ++si) {
     const auto& seq = s.sequences[si];
     if (std::find(o.exclude.begin(), o.exclude.end(), seq.name) != o.exclude.end()) continue;
@@ -58,7 +64,7 @@ TrainingSet build_training_set(const Session& s, const std::vector<int>& control
       const MarkerFrame mk = load_markers(s, f);
       bool missing = false;
       for (int c : controls) missing |= !mk.seen[c];
-      if (missing && !o.keep_missing_controls) {
+      if (missing && !o.keep_missing_controls && !o.vertices) {
         ++ts.dropped_missing;
         continue;
       }
@@ -91,6 +97,13 @@ TrainingSet build_training_set(const Session& s, const std::vector<int>& control
       for (int k = 0; k < nc; ++k)  // eq. 6
         x.segment<3>(3 * k) = mk.seen[controls[k]] ? Vec3(rigid.to_base(Vec3(mk.P.row(controls[k]))) - Vec3(bm.P.row(controls[k])))
                                                    : Vec3::Constant(std::nan(""));
+      if (missing && !o.keep_missing_controls) {  // o.vertices: the mesh has the skin under the missing marker
+        if (V.rows() != nv) throw Error(s.path(f.scan).string(), "registered", "vertex count differs from the base mesh");
+        const MatX3 bound = surface_positions(V, base.F, binding);
+        for (int k = 0; k < nc; ++k)
+          if (!mk.seen[controls[k]]) x.segment<3>(3 * k) = (bound.row(k) - bound_rest.row(k)).transpose();
+        ++ts.filled_missing;
+      }
       VectorXd dd(3 * nd);
       for (int k = 0; k < nd; ++k)
         dd.segment<3>(3 * k) =
@@ -316,7 +329,8 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
     throw Error(s.dir.string(), "frames",
                 "only " + std::to_string(ts.X.rows()) + " usable training frames (" + std::to_string(ts.dropped_unregistered) +
                     " not registered: register the session first, or train on the truth meshes)");
-  say("training on " + std::to_string(ts.X.rows()) + " frames (" + std::to_string(ts.dropped_missing) + " dropped for a missing control)");
+  say("training on " + std::to_string(ts.X.rows()) + " frames (" + std::to_string(ts.filled_missing) +
+      " missing a control marker, read there off the frame's mesh)");
   RigModel m;
   m.base = load_base_mesh(s);
   m.layout = s.layout;
@@ -348,13 +362,19 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
     } catch (const Error&) {
       continue;  // markers that cannot be aligned: the registration's head frame
     }
-    if (std::find(seen.begin(), seen.end(), 0) != seen.end()) continue;
-    Xa.row(i) = d.transpose();
-    ++measured;
+    bool all_seen = true;
+    for (size_t k = 0; k < seen.size(); ++k) {
+      if (seen[k])
+        Xa.row(i).segment<3>(3 * k) = d.segment<3>(3 * k).transpose();
+      else
+        all_seen = false;  // that control stays as the frame's mesh has it
+    }
+    measured += all_seen;
   }
   if (measured < Xa.rows())
     say(std::to_string(Xa.rows() - measured) +
-        " training frames keep the registration's head frame (markers that do not align or miss a control)");
+        " training frames keep the registration's head frame for some control (markers that do not align, or a control read off "
+        "the mesh)");
   m.train_inputs = Xa;
   const MatrixXd X = snap_to_rest(Xa, m.control_noise_mm());
   if (m.denoise_controls) {
@@ -395,6 +415,7 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
         " SVR problems stopped at the solver's iteration cap before its tolerance (try a smaller C)");
   m.summary.frames = static_cast<int>(ts.X.rows());
   m.summary.dropped_missing = ts.dropped_missing;
+  m.summary.filled_missing = ts.filled_missing;
   {
     MatrixXd P = m.regressor->predict_all(X);
     if (m.rest_offset.size()) P.rowwise() -= m.rest_offset.transpose();
@@ -473,6 +494,7 @@ json model_header(const RigModel& m) {
           {"training",
            {{"frames", m.summary.frames},
             {"dropped_missing_controls", m.summary.dropped_missing},
+            {"filled_missing_controls", m.summary.filled_missing},
             {"cv_rms_mm", std::isfinite(m.summary.cv_rms_mm) ? m.summary.cv_rms_mm : -1.0},
             {"train_rms_mm", m.summary.train_rms_mm},
             {"seconds", m.summary.seconds},
@@ -566,6 +588,7 @@ RigModel load_model(const fs::path& path) {
     const auto& tr = header["training"];
     m.summary.frames = tr.value("frames", 0);
     m.summary.dropped_missing = tr.value("dropped_missing_controls", 0);
+    m.summary.filled_missing = tr.value("filled_missing_controls", 0);
     m.summary.cv_rms_mm = tr.value("cv_rms_mm", -1.0);
     m.summary.train_rms_mm = tr.value("train_rms_mm", 0.0);
     m.summary.seconds = tr.value("seconds", 0.0);
@@ -600,8 +623,9 @@ std::string describe_model(const fs::path& path) {
     << "  base:      " << m.base.num_vertices() << " vertices, " << m.base.num_faces() << " triangles, " << m.units << "\n"
     << "  controls:  " << m.controls.size() << ":";
   for (int c : m.controls) o << " " << m.layout.markers[c].name;
-  o << "\n  training:  " << m.summary.frames << " frames from " << m.summary.source << " (" << m.summary.dropped_missing
-    << " dropped for a missing control), train RMS " << m.summary.train_rms_mm << " mm, ";
+  o << "\n  training:  " << m.summary.frames << " frames from " << m.summary.source << " (";
+  if (m.summary.dropped_missing > 0) o << m.summary.dropped_missing << " dropped for a missing control, ";
+  o << m.summary.filled_missing << " with a missing control read off their mesh), train RMS " << m.summary.train_rms_mm << " mm, ";
   if (m.summary.cv_rms_mm >= 0)
     o << "CV RMS " << m.summary.cv_rms_mm << " mm, ";
   else

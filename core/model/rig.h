@@ -35,7 +35,8 @@ struct TrainingSet {
   std::vector<std::string> labels;
   std::vector<std::pair<int, int>> frames;  // (sequence, frame)
   std::vector<RigidTransform> rigid;        // the head motion used for each frame
-  int dropped_missing = 0;                  // frames dropped for a missing control marker
+  int dropped_missing = 0;                  // frames dropped for a missing control marker (only without vertices)
+  int filled_missing = 0;                   // frames whose missing control markers were read off their mesh
   int dropped_unregistered = 0;             // frames without a registration (or truth)
 };
 
@@ -53,7 +54,7 @@ TrainingSet build_training_set(const Session& s, const std::vector<int>& control
 // ===== the model
 
 struct TrainingSummary {
-  int frames = 0, dropped_missing = 0;
+  int frames = 0, dropped_missing = 0, filled_missing = 0;
   double cv_rms_mm = -1;    // cross-validation RMS of vertex displacement (-1: not run)
   double train_rms_mm = 0;  // RMS on the training frames
   double seconds = 0;
