@@ -155,15 +155,16 @@ HeadRegions head_regions(const Mesh& base, const Layout& layout, const MarkerFra
   for (size_t g = 0; g < layout.groups.size(); ++g)
     for (int m : layout.groups[g].markers) candidate_group[m] = static_cast<int>(g);
   hr.of_vertex.assign(base.num_vertices(), beyond);
+  const Eigen::VectorXd nearest = distance_to_markers(base.V, bm);  // the same distance the model's reach uses
   for (int v = 0; v < base.num_vertices(); ++v) {
     const Vec3 p = base.V.row(v);
-    double dmin = std::numeric_limits<double>::infinity(), dcand = dmin;
+    const double dmin = nearest[v];
+    double dcand = std::numeric_limits<double>::infinity();
     int gbest = -1;
     for (size_t m = 0; m < layout.markers.size(); ++m) {
-      if (m >= bm.seen.size() || !bm.seen[m]) continue;
+      if (m >= bm.seen.size() || !bm.seen[m] || candidate_group[m] < 0) continue;
       const double d = (Vec3(bm.P.row(m)) - p).norm();
-      dmin = std::min(dmin, d);
-      if (candidate_group[m] >= 0 && d < dcand) {
+      if (d < dcand) {
         dcand = d;
         gbest = candidate_group[m];
       }

@@ -419,13 +419,13 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
   {
     MatrixXd P = m.regressor->predict_all(X);
     if (m.rest_offset.size()) P.rowwise() -= m.rest_offset.transpose();
-    // How far the motion reaches: from the markers, and from how much each vertex moves
-    // in the model's own training poses.
-    const Eigen::Index nv = m.base.V.rows();
-    VectorXd motion_rms(nv);  // P: frames by outputs, vertex v in columns 3v..3v+2
-    for (Eigen::Index v = 0; v < nv; ++v)
-      motion_rms[v] = std::sqrt(P.middleCols<3>(3 * v).squaredNorm() / std::max<Eigen::Index>(1, P.rows()));
     if (o.reach && !o.data.use_truth) {  // the truth's motion is real everywhere: no fade for it
+      // How far the motion reaches: from the markers, and from how much each vertex moves
+      // in the model's own training poses.
+      const Eigen::Index nv = m.base.V.rows();
+      VectorXd motion_rms(nv);  // P: frames by outputs, vertex v in columns 3v..3v+2
+      for (Eigen::Index v = 0; v < nv; ++v)
+        motion_rms[v] = std::sqrt(P.middleCols<3>(3 * v).squaredNorm() / std::max<Eigen::Index>(1, P.rows()));
       m.reach = motion_reach(distance_to_markers(m.base.V, m.base_markers), motion_rms, m.marker_noise_mm);
       m.prepare_posing();  // the skin correction stays within the reach too
       for (Eigen::Index v = 0; v < nv; ++v) P.middleCols<3>(3 * v) *= m.reach[v];
