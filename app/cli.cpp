@@ -108,7 +108,8 @@ std::string cli_message(const Error& e) {
                                                            {"stiffness", "--stiffness"},
                                                            {"units", "--units"},
                                                            {"size", "--size"},
-                                                           {"view", "--view"}};
+                                                           {"view", "--view"},
+                                                           {"only", "--only"}};
   const auto it = flags.find(e.field());
   if (it == flags.end()) return e.what();
   return (e.file().empty() ? std::string() : e.file() + ": ") + it->second + ": " + e.reason();

@@ -420,9 +420,28 @@ int run_select(const Args& a) {
   return 0;
 }
 
+// With --only: the prior's completion beside its two bounds, per label.
+void print_completion_table(const EvalReport& rep, const std::string& spec) {
+  const bool truth = std::isfinite(rep.overall.model.truth_mean_mm);
+  std::printf("\ngiven only %s (%s, mm): the others completed by the prior, at rest, and every control given\n", spec.c_str(),
+              truth ? "mean vertex error to the truth" : "median scan error E(t)");
+  std::printf("%-24s %10s %10s %12s %s\n", "label", "completed", "at rest", "every given", "share of the gap closed");
+  auto row = [&](const EvalSummary& e) {
+    const double c = truth ? e.model.truth_mean_mm : e.model.scan_median_mm;
+    const double r = truth ? e.at_rest.truth_mean_mm : e.at_rest.scan_median_mm;
+    const double g = truth ? e.all_given.truth_mean_mm : e.all_given.scan_median_mm;
+    char gap[48] = "-";
+    if (r - g > 1e-3) std::snprintf(gap, sizeof gap, "%.0f%%", 100 * (r - c) / (r - g));
+    std::printf("%-24s %10.3f %10.3f %12.3f %s%s\n", e.label.empty() ? "(all)" : e.label.c_str(), c, r, g, gap,
+                c > r + 1e-4 ? "   <- worse than at rest" : "");
+  };
+  for (const auto& e : rep.per_label) row(e);
+  row(rep.overall);
+}
+
 int run_evaluate(const Args& a) {
   a.allow_only({"method", "controls", "out", "sequences", "use-truth", "exclude", "jobs", "C", "epsilon", "gamma", "lambda", "rank",
-                "tolerance", "max-points", "allow-training-data", "without-skin-correction", "without-reach", "raw-controls"});
+                "tolerance", "max-points", "allow-training-data", "without-skin-correction", "without-reach", "raw-controls", "only"});
   if (a.positional().empty()) throw Error("", "SESSION", "name the session folder (or MODEL SESSION)");
   EvalOptions eo;
   eo.train = train_options(a);
@@ -442,6 +461,10 @@ int run_evaluate(const Args& a) {
     }
     const Session s = read_session(a.positional()[1]);
     if (!a.has("sequences")) throw Error("", "--sequences", "name the sequences to reconstruct");
+    if (a.has("only")) {
+      eo.only = parse_given_controls(m, a.get("only"));
+      m.complete(ControlConstraints{});  // a model without a prior says so before any work
+    }
     const auto seqs = split_list(a.get("sequences"));
     const auto overlap = training_overlap(m, s, seqs);
     if (!overlap.empty() && !eo.allow_training_data) {
@@ -455,6 +478,7 @@ int run_evaluate(const Args& a) {
     rep = evaluate_model(m, s, seqs, eo);
     out = a.get("out", (s.dir / "evaluation").string());
   } else {
+    if (a.has("only")) throw Error("", "--only", "needs a trained model: facerig evaluate MODEL SESSION --sequences S --only SPEC");
     const Session s = read_session(a.positional()[0]);
     eo.search = search_options(a);
     if (a.get("controls", "auto") == "auto") {
@@ -480,6 +504,7 @@ int run_evaluate(const Args& a) {
   };
   for (const auto& e : rep.per_label) row(e);
   row(rep.overall);
+  if (rep.only) print_completion_table(rep, a.get("only"));
   if (std::isfinite(rep.overall.model.truth_mean_mm)) {
     std::printf("\n%-24s %8s  %-10s %-10s %s\n", "region (truth, mean mm)", "vertices", "model", "biharmonic", "no motion");
     for (const auto& g : rep.per_region)
@@ -502,10 +527,20 @@ int run_evaluate(const Args& a) {
 }
 
 int run_pose(const Args& a) {
-  a.allow_only({"markers", "out", "session", "sequence", "out-dir", "pose", "name"});
+  a.allow_only({"markers", "out", "session", "sequence", "out-dir", "pose", "name", "only"});
   if (a.positional().empty()) throw Error("", "MODEL", "name the model file");
   const RigModel m = load_model(a.positional()[0]);
   const std::string model_name = std::filesystem::path(a.positional()[0]).filename().string();
+  std::vector<GivenAxes> only;
+  if (a.has("only")) {
+    if (a.has("pose")) throw Error("", "--only", "a pose document says what is given by its pins: use --only with --markers or --session");
+    only = parse_given_controls(m, a.get("only"));
+    try {
+      m.complete(ControlConstraints{});  // a model without a prior refuses before anything is written
+    } catch (const Error& e) { throw Error(a.positional()[0], "--only", e.reason()); }
+  }
+  // From markers: every control, or only the given ones with the others completed.
+  auto from_markers = [&](const MarkerFrame& mk) { return only.empty() ? m.pose_markers(mk) : m.pose_markers_given(mk, only); };
   if (a.has("pose")) {  // handle positions, as the editor saves them: exact, as the editor poses
     if (!a.has("out")) throw Error("", "--out", "required with --pose");
     const PoseDocument doc = load_pose_document(a.get("pose"), m);
@@ -516,6 +551,10 @@ int run_pose(const Args& a) {
       if (it == doc.poses.end()) throw Error(a.get("pose"), "--name", "no pose named '" + a.get("name") + "'");
       d = it->d;
       what = "pose '" + it->name + "' of " + std::filesystem::path(a.get("pose")).filename().string();
+    } else {
+      try {
+        d = complete_pins(m, d, doc.pins);  // free handles follow the pinned ones, as in the editor
+      } catch (const Error& e) { throw Error(a.get("pose"), "pins", e.reason()); }
     }
     export_pose(a.get("out"), m, m.pose(d), model_name, what);
     std::fprintf(stderr, "wrote %s\n", a.get("out").c_str());
@@ -526,7 +565,7 @@ int run_pose(const Args& a) {
     const MarkerFrame mk = read_markers(a.get("markers"), m.layout);
     MarkerPose p;
     try {
-      p = m.pose_markers(mk);
+      p = from_markers(mk);
     } catch (const Error& e) { throw Error(a.get("markers"), e.field(), e.reason()); }
     if (!p.warning.empty()) std::fprintf(stderr, "warning: %s: %s\n", a.get("markers").c_str(), p.warning.c_str());
     export_pose(a.get("out"), m, p.V, model_name, "from the markers of " + std::filesystem::path(a.get("markers")).filename().string());
@@ -548,7 +587,7 @@ int run_pose(const Args& a) {
     std::snprintf(name, sizeof name, "%04zu.ply", k);
     const std::string what = a.get("sequence") + " frame " + std::to_string(k);
     try {
-      const MarkerPose p = m.pose_markers(load_markers(s, frames[k]));
+      const MarkerPose p = from_markers(load_markers(s, frames[k]));
       if (!p.warning.empty()) flagged.push_back(what + ": " + p.warning);
       export_pose(dir / name, m, p.V, model_name, "from the markers of " + what);
     } catch (const Error& e) { failed.push_back(what + " (" + s.path(frames[k].markers).string() + "): " + e.reason()); }
@@ -838,7 +877,7 @@ const std::vector<Verb>& verbs() {
       {"evaluate",
        "leave-one-sequence-out evaluation beside two baselines",
        "usage: facerig evaluate SESSION [--method M] [--controls G,...|auto] [--out DIR]\n"
-       "       facerig evaluate MODEL SESSION --sequences SEQ,... [--allow-training-data] [--out DIR]\n\n"
+       "       facerig evaluate MODEL SESSION --sequences SEQ,... [--only SPEC] [--allow-training-data] [--out DIR]\n\n"
        "Every test frame is reconstructed exactly as facerig pose does it: head motion from its\n"
        "markers alone, never from the registration of the test scan. Measures E(t)_i (eq. 10:\n"
        "each scan point's distance to the nearest point of the reconstruction), its median per\n"
@@ -852,16 +891,24 @@ const std::vector<Verb>& verbs() {
        "the correction that makes the skin follow each handle (the model alone);\n"
        "--without-reach lets the model move vertices far from every marker that it would keep\n"
        "still (see train --help); --raw-controls trains each fold on the control displacements\n"
-       "as measured.\n",
+       "as measured. --only SPEC (the second form) reads only the named controls off each\n"
+       "frame's markers, as facerig pose --only does, lets the model's prior complete the\n"
+       "rest, and reports the completion beside the others left at rest and every control\n"
+       "given (labels.csv gains those columns).\n",
        run_evaluate,
        {"use-truth", "allow-training-data", "without-skin-correction", "without-reach", "raw-controls"}},
       {"pose",
        "reconstruct meshes from marker positions with a trained model",
-       "usage: facerig pose MODEL --markers FRAME.csv --out MESH\n"
-       "       facerig pose MODEL --session SESSION --sequence SEQ --out-dir DIR\n"
+       "usage: facerig pose MODEL --markers FRAME.csv [--only SPEC] --out MESH\n"
+       "       facerig pose MODEL --session SESSION --sequence SEQ [--only SPEC] --out-dir DIR\n"
        "       facerig pose MODEL --pose POSES.json [--name NAME] --out MESH\n\n"
        "--pose takes handle positions as the editor saves them (its current pose, or the named\n"
-       "one) and poses exactly as the editor does: the skin follows every handle.\n"
+       "one) and poses exactly as the editor does: the skin follows every handle, and handles\n"
+       "the document leaves free (its pins) follow the pinned ones through the model's prior.\n"
+       "--only SPEC reads only some coordinates off the markers and completes everything else\n"
+       "with the prior the model learnt over its controls: SPEC is a comma list of NAME (all\n"
+       "three axes) or NAME:AXES with AXES among x, y, z in the head frame, e.g.\n"
+       "--only lip_corner_L:xy,lip_corner_R:xy for a drag in the front view.\n"
        "Markers in scanner coordinates are aligned rigidly as in training; the mesh comes out in\n"
        "the base frame and base vertex order (by extension: GLB in metres, glTF's unit, saying\n"
        "in asset.extras what it holds; PLY and OBJ in mm, saying so in a comment). Missing control\n"

@@ -26,6 +26,7 @@ add_library(facerig_core STATIC
   register/session_register.cpp
   model/smo.cpp
   model/regressor.cpp
+  model/prior.cpp
   model/rig.cpp
   model/posing.cpp
   model/rig_export.cpp

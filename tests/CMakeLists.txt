@@ -12,6 +12,7 @@ add_executable(facerig_tests
   test_fit_base.cpp
   test_cli_model.cpp
   test_capture.cpp
+  test_prior.cpp
 )
 target_link_libraries(facerig_tests PRIVATE facerig_core facerig_ui facerig_warnings facerig::opencv GTest::gtest GTest::gtest_main)
 target_include_directories(facerig_tests PRIVATE ${PROJECT_SOURCE_DIR})

@@ -751,3 +751,72 @@ TEST(Search, FramesMissingACandidateStayForTheOtherCombinations) {
   write_text(t / "s/layout.json", layout);
   EXPECT_THROW(search_controls(read_session(t / "s"), so), Error);
 }
+
+// ===== the prior over the controls, in the model and its files
+
+TEST_F(ModelFile, ThePriorRoundTripsAndEveryControlGivenPosesAsToday) {
+  ASSERT_FALSE(model_->prior.empty());
+  ASSERT_FALSE(model_->prior_tried.empty());
+  TempDir t;
+  save_model(t / "m.facerig", *model_);
+  const RigModel r = load_model(t / "m.facerig");
+  ASSERT_FALSE(r.prior.empty());
+  EXPECT_EQ(r.prior.params().family, model_->prior.params().family);
+  EXPECT_EQ(r.prior.params().shrink, model_->prior.params().shrink);
+  const auto given = parse_given_controls(r, "lip_corner_L:xy,lip_corner_R");
+  const VectorXd x = model_->train_inputs.row(5).transpose();
+  EXPECT_TRUE(assert_near(r.complete(given_constraints(given, x)), model_->complete(given_constraints(given, x)), 1e-12));
+  EXPECT_NE(describe_model(t / "m.facerig").find("prior:"), std::string::npos);
+  // Every control given in 3D: exactly what posing from all the markers gives.
+  std::vector<GivenAxes> all;
+  for (int k = 0; k < model_->num_controls(); ++k) all.push_back({k, 7});
+  const MarkerFrame mk = load_markers(*session_, session_->sequences[1].frames[6]);
+  EXPECT_TRUE(assert_near(model_->pose_markers_given(mk, all).V, model_->pose_markers(mk).V, 1e-9));
+  // Some given, the others at rest: the others are exactly at rest.
+  const MarkerPose rest = model_->pose_markers_given(mk, given, false);
+  for (int k = 0; k < model_->num_controls(); ++k)
+    if (model_->layout.markers[model_->controls[k]].name.rfind("lip_corner", 0) != 0) EXPECT_EQ(rest.d.segment<3>(3 * k).norm(), 0.0);
+}
+
+TEST_F(ModelFile, BadGivenControlsAndAModelWithoutAPriorAreRefused) {
+  EXPECT_TRUE(throws_error([&] { parse_given_controls(*model_, "lip_corner_L,nose_tip_X"); }, {"only", "nose_tip_X"}));
+  EXPECT_TRUE(throws_error([&] { parse_given_controls(*model_, "lip_corner_L:xw"); }, {"only", "x, y and z"}));
+  EXPECT_TRUE(throws_error([&] { parse_given_controls(*model_, " , "); }, {"only", "at least one"}));
+  EXPECT_TRUE(throws_error([&] { parse_given_controls(*model_, "lip_corner_L:"); }, {"only", "no axis"}));
+  TempDir t;
+  save_model(t / "m.facerig", *model_);
+  RigModel old = load_model(t / "m.facerig");
+  old.prior = ControlPrior();  // as models trained before the prior have it
+  save_model(t / "old.facerig", old);
+  const RigModel r = load_model(t / "old.facerig");
+  EXPECT_TRUE(r.prior.empty());
+  EXPECT_TRUE(throws_error([&] { r.complete(ControlConstraints{}); }, {"prior", "retrain"}));
+  const MarkerFrame mk = load_markers(*session_, session_->sequences[0].frames[3]);
+  EXPECT_TRUE(throws_error([&] { r.pose_markers_given(mk, parse_given_controls(r, "lip_corner_L")); }, {"prior"}));
+  EXPECT_TRUE(assert_near(r.pose_markers(mk).V, model_->pose_markers(mk).V, 1e-9));  // otherwise as today
+}
+
+TEST_F(ModelFile, PoseDocumentsKeepPinsAndOlderOnesLoadPinned) {
+  TempDir t;
+  PoseDocument doc;
+  doc.controls = control_names(*model_);
+  doc.current = model_->train_inputs.row(4).transpose();
+  doc.pins.assign(model_->num_controls(), 0);
+  doc.pins[0] = 7;
+  doc.pins[1] = 3;
+  save_pose_document(t / "p.json", doc);
+  EXPECT_EQ(load_pose_document(t / "p.json", *model_).pins, doc.pins);
+  // Pinned axes stay; the free ones follow the prior over the pinned.
+  const VectorXd d = complete_pins(*model_, doc.current, doc.pins);
+  EXPECT_TRUE(assert_near(VectorXd(d.head<5>()), VectorXd(doc.current.head<5>()), 1e-9));
+  EXPECT_TRUE(assert_near(d, model_->complete(given_constraints(pinned_axes(doc.pins), doc.current)), 1e-12));
+  nlohmann::json j = nlohmann::json::parse(read_text(t / "p.json"));
+  j.erase("pins");
+  write_text(t / "old.json", j.dump());
+  const PoseDocument old = load_pose_document(t / "old.json", *model_);
+  EXPECT_EQ(old.pins, std::vector<int>(model_->num_controls(), 7));
+  EXPECT_TRUE(assert_near(complete_pins(*model_, old.current, old.pins), old.current, 0));  // all pinned: as saved
+  j["pins"] = {"xq"};
+  write_text(t / "bad.json", j.dump());
+  EXPECT_TRUE(throws_error([&] { load_pose_document(t / "bad.json", *model_); }, {"bad.json", "pins"}));
+}

@@ -89,6 +89,8 @@ EvalSummary summarise(const std::string& label, const std::vector<const EvalFram
   agg([](const EvalFrame& f) -> const Reconstruction& { return f.model; }, s.model);
   agg([](const EvalFrame& f) -> const Reconstruction& { return f.biharmonic; }, s.biharmonic);
   agg([](const EvalFrame& f) -> const Reconstruction& { return f.no_motion; }, s.no_motion);
+  agg([](const EvalFrame& f) -> const Reconstruction& { return f.at_rest; }, s.at_rest);
+  agg([](const EvalFrame& f) -> const Reconstruction& { return f.all_given; }, s.all_given);
   return s;
 }
 
@@ -206,10 +208,16 @@ EvalReport evaluate_model(const RigModel& model, const Session& s, const std::ve
     const auto& seq = s.sequences[s.sequence_index(q)];
     for (size_t fi = 0; fi < seq.frames.size(); ++fi) {
       const Frame& f = seq.frames[fi];
-      MarkerPose p;
+      MarkerPose p, rest, all;
+      const MarkerFrame mk = load_markers(s, f);
       try {
-        p = model.pose_markers(load_markers(s, f));
+        p = o.only.empty() ? model.pose_markers(mk) : model.pose_markers_given(mk, o.only);
+        if (!o.only.empty()) {
+          rest = model.pose_markers_given(mk, o.only, false);
+          all = model.pose_markers(mk);
+        }
       } catch (const Error& e) {
+        if (e.field() == "prior") throw;  // the model's, not the frame's
         rep.unposable.push_back(q + " " + std::to_string(fi) + ": " + e.reason());
         continue;
       }
@@ -232,6 +240,10 @@ EvalReport evaluate_model(const RigModel& model, const Session& s, const std::ve
       ef.model = measure(p.V, model.base.F, scan, t, o.scan_stride);
       ef.biharmonic = measure(Vb, model.base.F, scan, t, o.scan_stride);
       ef.no_motion = measure(model.base.V, model.base.F, scan, t, o.scan_stride);
+      if (!o.only.empty()) {
+        ef.at_rest = measure(rest.V, model.base.F, scan, t, o.scan_stride);
+        ef.all_given = measure(all.V, model.base.F, scan, t, o.scan_stride);
+      }
       if (has_truth) {
         ef.model_region = region_means(p.V, truth, hr);
         ef.biharmonic_region = region_means(Vb, truth, hr);
@@ -241,6 +253,7 @@ EvalReport evaluate_model(const RigModel& model, const Session& s, const std::ve
     }
   }
   finish(rep, hr.names, region_sizes(hr));
+  rep.only = !o.only.empty();
   return rep;
 }
 
@@ -309,11 +322,16 @@ std::string eval_labels_csv(const EvalReport& r) {
   std::ostringstream o;
   o.imbue(std::locale::classic());
   o << "label,frames,model_scan_median_mm,biharmonic_scan_median_mm,no_motion_scan_median_mm,model_truth_mean_mm,"
-       "model_truth_median_mm,model_truth_p95_mm,biharmonic_truth_mean_mm,no_motion_truth_mean_mm\n";
+       "model_truth_median_mm,model_truth_p95_mm,biharmonic_truth_mean_mm,no_motion_truth_mean_mm"
+    << (r.only ? ",at_rest_truth_mean_mm,all_given_truth_mean_mm,at_rest_scan_median_mm,all_given_scan_median_mm" : "") << "\n";
   auto row = [&](const EvalSummary& s) {
     o << "\"" << (s.label.empty() ? "(all)" : s.label) << "\"," << s.frames << "," << s.model.scan_median_mm << ","
       << s.biharmonic.scan_median_mm << "," << s.no_motion.scan_median_mm << "," << s.model.truth_mean_mm << "," << s.model.truth_median_mm
-      << "," << s.model.truth_p95_mm << "," << s.biharmonic.truth_mean_mm << "," << s.no_motion.truth_mean_mm << "\n";
+      << "," << s.model.truth_p95_mm << "," << s.biharmonic.truth_mean_mm << "," << s.no_motion.truth_mean_mm;
+    if (r.only)
+      o << "," << s.at_rest.truth_mean_mm << "," << s.all_given.truth_mean_mm << "," << s.at_rest.scan_median_mm << ","
+        << s.all_given.scan_median_mm;
+    o << "\n";
   };
   for (const auto& s : r.per_label) row(s);
   row(r.overall);

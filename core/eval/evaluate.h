@@ -31,6 +31,9 @@ struct EvalFrame {
   std::string sequence, label;
   int frame = 0;
   Reconstruction model, biharmonic, no_motion;
+  // With EvalOptions::only: model is the prior's completion of what is given; beside it
+  // the others left at rest, and every control given (the model as pose_markers has it).
+  Reconstruction at_rest, all_given;
   // Mean vertex error to the truth per head region (EvalReport::per_region), empty without truth.
   std::vector<double> model_region, biharmonic_region, no_motion_region;
 };
@@ -55,6 +58,7 @@ struct EvalSummary {
   std::string label;  // "" = all frames
   int frames = 0;
   Reconstruction model, biharmonic, no_motion;  // medians over frames (truth: means)
+  Reconstruction at_rest, all_given;            // with EvalOptions::only
 };
 
 struct EvalReport {
@@ -65,6 +69,7 @@ struct EvalReport {
   std::vector<std::string> unposable;  // "sequence frame: why" for frames whose markers could not be aligned
   std::vector<std::string> flagged;    // "sequence frame: why" for frames posed with a warning (MarkerPose::warning)
   std::vector<std::string> folds;      // per trained model: its sequences, controls and hyperparameters
+  bool only = false;                   // posed from some controls only (EvalOptions::only)
 };
 
 struct EvalOptions {
@@ -76,6 +81,9 @@ struct EvalOptions {
   SearchOptions search;
   int scan_stride = 4;               // use every k-th scan point for E(t)_i
   bool allow_training_data = false;  // evaluate a model on sequences it was trained on
+  // Non-empty: only these coordinates are read off the markers and the model's prior
+  // completes the rest (evaluate_model only).
+  std::vector<GivenAxes> only;
 };
 
 // The sequences of `sequences` the model was trained on, when the session is the model's

@@ -2,11 +2,13 @@
 
 #include <cmath>
 #include <map>
+#include <sstream>
 #include <nlohmann/json.hpp>
 
 #include "core/error.h"
 #include "core/io/json.h"
 #include "core/io/mesh_io.h"
+#include "core/strings.h"
 
 namespace facerig {
 
@@ -84,8 +86,39 @@ std::vector<std::string> control_names(const RigModel& m) {
 
 static json vec_json(const VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); }
 
+namespace {
+
+// Pins as the file has them: per control, the pinned axes as a string of x, y, z.
+json pins_json(const std::vector<int>& pins) {
+  json a = json::array();
+  for (int m : pins) a.push_back(std::string(m & 1 ? "x" : "") + (m & 2 ? "y" : "") + (m & 4 ? "z" : ""));
+  return a;
+}
+
+int parse_axes(const std::string& axes, const std::string& file, const std::string& field) {
+  int mask = 0;
+  for (char c : axes) {
+    if (c != 'x' && c != 'y' && c != 'z') throw Error(file, field, "axes are among x, y and z, not '" + axes + "'");
+    mask |= 1 << (c - 'x');
+  }
+  return mask;
+}
+
+std::vector<int> read_pins(const json& a, size_t controls, const std::string& file) {
+  if (!a.is_array() || a.size() != controls) throw Error(file, "pins", "expected one entry per control (" + std::to_string(controls) + ")");
+  std::vector<int> pins;
+  for (const auto& x : a) {
+    if (!x.is_string()) throw Error(file, "pins", "expected strings of the pinned axes (\"xyz\", \"xy\", \"\")");
+    pins.push_back(parse_axes(x.get<std::string>(), file, "pins"));
+  }
+  return pins;
+}
+
+}  // namespace
+
 void save_pose_document(const fs::path& p, const PoseDocument& doc) {
   json j = {{"format", "facerig-poses"}, {"version", 1}, {"units", "mm"}, {"controls", doc.controls}, {"current", vec_json(doc.current)}};
+  if (!doc.pins.empty()) j["pins"] = pins_json(doc.pins);
   j["poses"] = json::array();
   for (const auto& np : doc.poses) j["poses"].push_back({{"name", np.name}, {"d", vec_json(np.d)}});
   j["keyframes"] = json::array();
@@ -116,6 +149,7 @@ PoseDocument load_pose_document(const fs::path& p, const RigModel& m) {
     };
     try {
       doc.current = j.contains("current") ? vec(j["current"], "current") : VectorXd::Zero(n);
+      doc.pins = j.contains("pins") ? read_pins(j["pins"], m.controls.size(), file) : std::vector<int>(m.controls.size(), 7);
       for (const auto& pj : j.value("poses", json::array()))
         doc.poses.push_back({pj.value("name", ""), vec(pj.value("d", json()), "poses")});
       int k = 0;
@@ -134,6 +168,42 @@ PoseDocument load_pose_document(const fs::path& p, const RigModel& m) {
     std::sort(doc.keys.begin(), doc.keys.end(), [](const Keyframe& a, const Keyframe& b) { return a.time < b.time; });
     return doc;
   });
+}
+
+std::vector<GivenAxes> parse_given_controls(const RigModel& m, const std::string& spec) {
+  const std::vector<std::string> names = control_names(m);
+  std::vector<GivenAxes> out;
+  std::stringstream ss(spec);
+  for (std::string item; std::getline(ss, item, ',');) {
+    item = trim(item);
+    if (item.empty()) continue;
+    const size_t colon = item.find(':');
+    const std::string name = item.substr(0, colon);
+    const auto it = std::find(names.begin(), names.end(), name);
+    if (it == names.end()) throw Error("", "only", "the model has no control '" + name + "' (its controls: " + join(names, ", ") + ")");
+    const int axes = colon == std::string::npos ? 7 : parse_axes(item.substr(colon + 1), "", "only");
+    if (axes == 0) throw Error("", "only", "'" + item + "' names no axis (x, y, z)");
+    const int k = static_cast<int>(it - names.begin());
+    auto g = std::find_if(out.begin(), out.end(), [&](const GivenAxes& a) { return a.control == k; });
+    if (g == out.end())
+      out.push_back({k, axes});
+    else
+      g->axes |= axes;
+  }
+  if (out.empty()) throw Error("", "only", "name at least one control (NAME or NAME:AXES, comma separated)");
+  return out;
+}
+
+std::vector<GivenAxes> pinned_axes(const std::vector<int>& pins) {
+  std::vector<GivenAxes> g;
+  for (size_t k = 0; k < pins.size(); ++k)
+    if (pins[k]) g.push_back({static_cast<int>(k), pins[k]});
+  return g;
+}
+
+VectorXd complete_pins(const RigModel& m, const VectorXd& d, const std::vector<int>& pins) {
+  if (std::all_of(pins.begin(), pins.end(), [](int p) { return p == 7; })) return d;
+  return m.complete(given_constraints(pinned_axes(pins), d));
 }
 
 std::vector<NamedPose> training_presets(const RigModel& m) {

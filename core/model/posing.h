@@ -43,12 +43,26 @@ Eigen::VectorXd sample_timeline(const std::vector<Keyframe>& keys, double t);
 struct PoseDocument {
   std::vector<std::string> controls;
   Eigen::VectorXd current;
+  // Per control, which head-frame axes the artist pinned (bit 0 x, 1 y, 2 z); the others
+  // follow the model's prior. Files from before pins: every axis pinned.
+  std::vector<int> pins;
   std::vector<NamedPose> poses;
   std::vector<Keyframe> keys;
 };
 void save_pose_document(const std::filesystem::path& p, const PoseDocument& doc);
 PoseDocument load_pose_document(const std::filesystem::path& p, const RigModel& m);
 std::vector<std::string> control_names(const RigModel& m);
+
+// "NAME" or "NAME:AXES" items, comma separated (AXES among x, y, z: head-frame axes, so
+// lip_corner_L:xy is a drag in the front view): which coordinates of which controls are
+// given. Throws Error (field "only") for an unknown name, bad axes or an empty list.
+std::vector<GivenAxes> parse_given_controls(const RigModel& m, const std::string& spec);
+
+// The pose with the pinned axes as in d and every other axis as the prior completes it
+// (d itself when everything is pinned). Throws Error when something is free and the model
+// has no prior.
+Eigen::VectorXd complete_pins(const RigModel& m, const Eigen::VectorXd& d, const std::vector<int>& pins);
+std::vector<GivenAxes> pinned_axes(const std::vector<int>& pins);
 
 // For each training label, the frame that represents it best: the one with the largest
 // control displacement (the expression at its peak).

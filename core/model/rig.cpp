@@ -12,6 +12,7 @@
 #include "core/io/json.h"
 #include "core/geom/closest.h"
 #include "core/io/mesh_io.h"
+#include "core/model/posing.h"
 #include "core/register/session_register.h"
 #include "core/register/template_fit.h"
 #include "core/stats.h"
@@ -282,6 +283,28 @@ MarkerPose RigModel::pose_markers(const MarkerFrame& mk) const {
   return p;
 }
 
+VectorXd RigModel::complete(const ControlConstraints& c) const {
+  if (prior.empty())
+    throw Error("", "prior",
+                "this model has no prior over its controls (a model file older than format 4, or trained without one): retrain it to "
+                "complete controls");
+  return prior.complete(c);
+}
+
+MarkerPose RigModel::pose_markers_given(const MarkerFrame& mk, const std::vector<GivenAxes>& given, bool complete_others) const {
+  if (complete_others && prior.empty()) complete(ControlConstraints{});  // the model's error, before any work
+  MarkerPose p;
+  const VectorXd d = measure_controls(mk, &p.rigid, &p.seen, &p.warning);
+  std::vector<GivenAxes> seen_given;
+  for (const GivenAxes& g : given)
+    if (g.control >= 0 && g.control < num_controls() && p.seen[g.control]) seen_given.push_back(g);
+  // What the markers give, at rest within their noise as pose_markers has it.
+  const VectorXd dg = snap_to_rest(only_given(seen_given, d), control_noise_mm());
+  p.d = complete_others ? complete(given_constraints(seen_given, dg)) : dg;
+  p.V = pose(p.d, marker_noise_mm);
+  return p;
+}
+
 namespace {
 
 // Which markers ride rigidly with the head, from the training frames' own head motion;
@@ -318,6 +341,70 @@ void RigModel::control_ranges(VectorXd& lo, VectorXd& hi) const {
   hi = train_inputs.colwise().maxCoeff().transpose();
 }
 
+namespace {
+
+// The training frames' control displacements as pose_markers measures them (head frame
+// from the markers alone); a control a frame does not see keeps the value read off its
+// mesh, and a frame whose markers do not align keeps the registration's head frame.
+// measured: the frames measured in full.
+MatrixXd measure_training_inputs(const Session& s, const TrainingSet& ts, const RigModel& m, int* measured) {
+  MatrixXd Xa = ts.X;
+  *measured = 0;
+  for (size_t i = 0; i < ts.frames.size(); ++i) {
+    const auto [si, fi] = ts.frames[i];
+    RigidTransform rigid;
+    std::vector<uint8_t> seen;
+    VectorXd d;
+    try {
+      d = m.measure_controls(load_markers(s, s.sequences[si].frames[fi]), &rigid, &seen);
+    } catch (const Error&) { continue; }
+    bool all_seen = true;
+    for (size_t k = 0; k < seen.size(); ++k) {
+      if (seen[k])
+        Xa.row(i).segment<3>(3 * k) = d.segment<3>(3 * k).transpose();
+      else
+        all_seen = false;
+    }
+    *measured += all_seen;
+  }
+  return Xa;
+}
+
+// How far the model's motion reaches (RigModel::reach), from the markers and from how much
+// each vertex moves in the training poses P (frames by 3·vertices, at rest subtracted),
+// which it scales to the reach.
+void fit_reach(RigModel& m, MatrixXd& P, const std::function<void(const std::string&)>& say) {
+  const Eigen::Index nv = m.base.V.rows();
+  VectorXd motion_rms(nv);  // P: frames by outputs, vertex v in columns 3v..3v+2
+  for (Eigen::Index v = 0; v < nv; ++v)
+    motion_rms[v] = std::sqrt(P.middleCols<3>(3 * v).squaredNorm() / std::max<Eigen::Index>(1, P.rows()));
+  m.reach = motion_reach(distance_to_markers(m.base.V, m.base_markers), motion_rms, m.marker_noise_mm);
+  m.prepare_posing();  // the skin correction stays within the reach too
+  for (Eigen::Index v = 0; v < nv; ++v) P.middleCols<3>(3 * v) *= m.reach[v];
+  char buf[200];
+  std::snprintf(buf, sizeof buf, "%d of %d vertices lie beyond the markers' reach (%.0f-%.0f mm) and hardly move: their motion fades out",
+                static_cast<int>((m.reach.array() < 1).count()), static_cast<int>(nv), kReachFullMm, kReachNoneMm);
+  say(buf);
+}
+
+// The prior over the controls, by cross validation over the regressor's folds.
+void fit_prior(RigModel& m, const MatrixXd& X, const std::vector<int>& fold, const std::function<void(const std::string&)>& say) {
+  const PriorFit pf = learn_control_prior(X, fold, m.train_labels, mirror_partners(m), m.control_noise_mm());
+  m.prior = pf.prior;
+  m.prior_tried = pf.tried;
+  const PriorParams& p = pf.prior.params();
+  char buf[320];
+  std::snprintf(buf, sizeof buf,
+                "prior over the controls: %s (bandwidth %.2f mm%s), chosen of %zu candidates by cross validation: a control or pair "
+                "given completes the others with %.0f%% of the squared error of leaving them at rest (linear: %.0f%%), worse than rest "
+                "on %.0f%% of (given, expression) pairs",
+                to_string(p.family).c_str(), p.bandwidth_mm, p.shrink ? ", shrunk where the given tell little" : "", pf.tried.size(),
+                100 * pf.tried[pf.chosen].relative_error, 100 * pf.tried.front().relative_error, 100 * pf.tried[pf.chosen].worse_share);
+  say(buf);
+}
+
+}  // namespace
+
 RigModel train_model(const Session& s, const std::vector<int>& controls, const TrainOptions& o,
                      const std::function<void(const std::string&)>& log) {
   auto say = [&](const std::string& m) {
@@ -350,27 +437,8 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
   // past the head-frame error of its inputs (development person 77, --intensity 1.3,
   // scanner turned: held-out take 0.455 -> 0.425 mm).
   m.denoise_controls = o.denoise_controls;
-  MatrixXd Xa = ts.X;
   int measured = 0;
-  for (size_t i = 0; i < ts.frames.size(); ++i) {
-    const auto [si, fi] = ts.frames[i];
-    RigidTransform rigid;
-    std::vector<uint8_t> seen;
-    VectorXd d;
-    try {
-      d = m.measure_controls(load_markers(s, s.sequences[si].frames[fi]), &rigid, &seen);
-    } catch (const Error&) {
-      continue;  // markers that cannot be aligned: the registration's head frame
-    }
-    bool all_seen = true;
-    for (size_t k = 0; k < seen.size(); ++k) {
-      if (seen[k])
-        Xa.row(i).segment<3>(3 * k) = d.segment<3>(3 * k).transpose();
-      else
-        all_seen = false;  // that control stays as the frame's mesh has it
-    }
-    measured += all_seen;
-  }
+  const MatrixXd Xa = measure_training_inputs(s, ts, m, &measured);
   if (measured < Xa.rows())
     say(std::to_string(Xa.rows() - measured) +
         " training frames keep the registration's head frame for some control (markers that do not align, or a control read off "
@@ -391,6 +459,7 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
     }
   }
   const int folds = cv_fold.empty() ? 0 : *std::max_element(cv_fold.begin(), cv_fold.end()) + 1;
+  if (o.prior && folds >= 2) fit_prior(m, X, cv_fold, say);
   Hyper h = o.hyper;
   if (o.choose_hyper && folds >= 2) {
     say(o.cv_by_sequence
@@ -419,22 +488,7 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
   {
     MatrixXd P = m.regressor->predict_all(X);
     if (m.rest_offset.size()) P.rowwise() -= m.rest_offset.transpose();
-    if (o.reach && !o.data.use_truth) {  // the truth's motion is real everywhere: no fade for it
-      // How far the motion reaches: from the markers, and from how much each vertex moves
-      // in the model's own training poses.
-      const Eigen::Index nv = m.base.V.rows();
-      VectorXd motion_rms(nv);  // P: frames by outputs, vertex v in columns 3v..3v+2
-      for (Eigen::Index v = 0; v < nv; ++v)
-        motion_rms[v] = std::sqrt(P.middleCols<3>(3 * v).squaredNorm() / std::max<Eigen::Index>(1, P.rows()));
-      m.reach = motion_reach(distance_to_markers(m.base.V, m.base_markers), motion_rms, m.marker_noise_mm);
-      m.prepare_posing();  // the skin correction stays within the reach too
-      for (Eigen::Index v = 0; v < nv; ++v) P.middleCols<3>(3 * v) *= m.reach[v];
-      char buf[200];
-      std::snprintf(buf, sizeof buf,
-                    "%d of %d vertices lie beyond the markers' reach (%.0f-%.0f mm) and hardly move: their motion fades out",
-                    static_cast<int>((m.reach.array() < 1).count()), static_cast<int>(nv), kReachFullMm, kReachNoneMm);
-      say(buf);
-    }
+    if (o.reach && !o.data.use_truth) fit_reach(m, P, say);  // the truth's motion is real everywhere: no fade for it
     m.summary.train_rms_mm = std::sqrt((P - ts.Y).squaredNorm() / ts.Y.size());
   }
   m.summary.source = o.data.use_truth ? "truth" : "registered";
@@ -462,6 +516,39 @@ uint32_t crc32(const char* data, size_t n) {
   uint32_t c = 0xFFFFFFFFu;
   for (size_t i = 0; i < n; ++i) c = table[(c ^ static_cast<unsigned char>(data[i])) & 0xFF] ^ (c >> 8);
   return c ^ 0xFFFFFFFFu;
+}
+
+// The prior's parameters; its samples are the training inputs the file keeps, at rest as
+// the regressor saw them. null: no prior.
+json prior_header(const RigModel& m) {
+  if (m.prior.empty()) return nullptr;
+  const PriorParams& p = m.prior.params();
+  return {{"family", to_string(p.family)},
+          {"bandwidth_mm", p.bandwidth_mm},
+          {"local_share", p.local_share},
+          {"shrink", p.shrink},
+          {"ridge_mm2", p.ridge_mm2}};
+}
+
+ControlPrior read_prior(const json& h, const RigModel& m, const std::string& file) {
+  if (!h.is_object()) return {};
+  PriorParams p;
+  const std::string fam = h.value("family", "");
+  if (fam == to_string(PriorFamily::Linear))
+    p.family = PriorFamily::Linear;
+  else if (fam == to_string(PriorFamily::Local))
+    p.family = PriorFamily::Local;
+  else if (fam == to_string(PriorFamily::Nearest))
+    p.family = PriorFamily::Nearest;
+  else
+    throw Error(file, "prior.family", "unknown prior family '" + fam + "'");
+  p.bandwidth_mm = h.value("bandwidth_mm", 0.0);
+  p.local_share = h.value("local_share", 0.0);
+  p.ridge_mm2 = h.value("ridge_mm2", 0.0);
+  p.shrink = h.value("shrink", false);
+  if (!(p.ridge_mm2 > 0) || (p.family != PriorFamily::Linear && !(p.bandwidth_mm > 0)) || !(p.local_share >= 0 && p.local_share <= 1))
+    throw Error(file, "prior", "parameters out of range");
+  return ControlPrior(snap_to_rest(m.train_inputs, m.control_noise_mm()), p);
 }
 
 json model_header(const RigModel& m) {
@@ -503,7 +590,8 @@ json model_header(const RigModel& m) {
             {"svr_unconverged", m.summary.unconverged},
             {"sequences", m.train_sequences},
             {"marker_noise_mm", m.marker_noise_mm}}},
-          {"frame_labels", m.train_labels}};
+          {"frame_labels", m.train_labels},
+          {"prior", prior_header(m)}};
 }
 
 }  // namespace
@@ -600,6 +688,7 @@ RigModel load_model(const fs::path& path) {
     m.train_labels = header.value("frame_labels", std::vector<std::string>{});
     if (!m.train_labels.empty() && static_cast<Eigen::Index>(m.train_labels.size()) != m.train_inputs.rows())
       throw Error(file, "frame_labels", "count differs from the training frames");
+    if (version >= 4 && header.contains("prior")) m.prior = read_prior(header["prior"], m, file);
     validate_mesh(m.base, path);
     if (m.marker_prior.size() && m.marker_prior.size() != static_cast<Eigen::Index>(m.layout.markers.size()))
       throw Error(file, "marker rigidity", "count differs from the layout");
@@ -648,6 +737,12 @@ std::string describe_model(const fs::path& path) {
     char buf[160];
     std::snprintf(buf, sizeof buf, "  reach:     %d vertices beyond the markers' reach hardly move, and stay still\n",
                   static_cast<int>((m.reach.array() < 1).count()));
+    o << buf;
+  }
+  if (!m.prior.empty()) {
+    char buf[160];
+    std::snprintf(buf, sizeof buf, "  prior:     %s over the controls (bandwidth %.2f mm): handles not given follow what the face learnt\n",
+                  to_string(m.prior.params().family).c_str(), m.prior.params().bandwidth_mm);
     o << buf;
   }
   if (m.summary.unconverged > 0)

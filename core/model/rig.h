@@ -12,6 +12,7 @@
 #include "core/geom/closest.h"
 #include "core/io/session.h"
 #include "core/mesh.h"
+#include "core/model/prior.h"
 #include "core/model/regressor.h"
 
 namespace facerig {
@@ -150,6 +151,16 @@ struct RigModel {
   // From marker positions in scanner coordinates: measure_controls, imputation, snap to
   // rest and pose.
   MarkerPose pose_markers(const MarkerFrame& scanner_markers) const;
+  // The prior over the controls (empty for models trained before it, or without it).
+  ControlPrior prior;
+  std::vector<PriorCandidate> prior_tried;  // what its cross validation measured (training only)
+  // The most plausible control displacements where only c is known. Throws Error when the
+  // model has no prior.
+  Eigen::VectorXd complete(const ControlConstraints& c) const;
+  // Posing from markers where only the given coordinates are read off them (those of a
+  // control the frame does not see count as not given); the others are completed by the
+  // prior, or with complete = false left at rest (the baseline).
+  MarkerPose pose_markers_given(const MarkerFrame& scanner_markers, const std::vector<GivenAxes>& given, bool complete = true) const;
   MatX3 pose_from_markers(const MarkerFrame& scanner_markers) const { return pose_markers(scanner_markers).V; }
   // Per control coordinate, min and max of the training displacements.
   void control_ranges(Eigen::VectorXd& lo, Eigen::VectorXd& hi) const;
@@ -189,6 +200,7 @@ struct TrainOptions {
   int threads = 0;               // 0 = all cores
   bool denoise_controls = true;  // RigModel::denoise_controls
   bool reach = true;             // RigModel::reach, for registered targets (false, or the truth: the motion everywhere)
+  bool prior = true;             // RigModel::prior, chosen by cross validation over the same folds
 };
 
 RigModel train_model(const Session& s, const std::vector<int>& controls, const TrainOptions& opts = {},
@@ -196,7 +208,7 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
 
 // Model file: magic "FACERIG\x01MODEL", version, a JSON header (everything a person may
 // want to read), a binary payload and a CRC-32 of it all; written atomically.
-inline constexpr int kModelFormatVersion = 3;  // 2: linear trend, marker rigidity, training sequences; 3: reach
+inline constexpr int kModelFormatVersion = 4;  // 2: linear trend, marker rigidity, training sequences; 3: reach; 4: prior
 void save_model(const std::filesystem::path& path, const RigModel& model);
 bool is_model_file(const std::filesystem::path& path);   // starts with the model magic
 RigModel load_model(const std::filesystem::path& path);  // throws Error for damaged or foreign files

@@ -1,0 +1,246 @@
+#include "core/model/prior.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "core/error.h"
+
+namespace facerig {
+
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+
+std::string to_string(PriorFamily f) {
+  switch (f) {
+    case PriorFamily::Linear:
+      return "linear";
+    case PriorFamily::Local:
+      return "local linear";
+    case PriorFamily::Nearest:
+      return "nearest poses";
+  }
+  return "?";
+}
+
+void ControlConstraints::add_direction(int controls, int k, const Eigen::Vector3d& u, double value) {
+  const Eigen::Index r = A.rows();
+  if (A.cols() != 3 * controls) A.resize(0, 3 * controls);
+  A.conservativeResize(r + 1, 3 * controls);
+  A.row(r).setZero();
+  A.row(r).segment<3>(3 * k) = u.normalized().transpose();
+  z.conservativeResize(r + 1);
+  z[r] = value;
+}
+
+void ControlConstraints::add_axis(int controls, int k, int axis, double value) {
+  add_direction(controls, k, Eigen::Vector3d::Unit(axis), value);
+}
+
+ControlPrior::ControlPrior(MatrixXd samples, PriorParams params) : samples_(std::move(samples)), params_(params) {
+  moment_ = samples_.transpose() * samples_ / std::max<Eigen::Index>(1, samples_.rows());
+}
+
+namespace {
+
+// Kernel weights of the samples (rows of Z, their given coordinates) around z, summing
+// to 1. Relative to the nearest sample, so that a query far past the training range still
+// weighs its nearest poses instead of underflowing to nothing.
+VectorXd kernel_weights(const MatrixXd& Z, const VectorXd& z, double bandwidth_mm) {
+  const VectorXd d2 = (Z.rowwise() - z.transpose()).rowwise().squaredNorm() / std::max<Eigen::Index>(1, z.size());
+  const double h2 = 2 * bandwidth_mm * bandwidth_mm;
+  VectorXd w = (-(d2.array() - d2.minCoeff()) / h2).exp();
+  return w / w.sum();
+}
+
+}  // namespace
+
+// The weighted R² of the local regression B over the free part of the samples: 1 when
+// the given coordinates explain the near poses' other motion, 0 when they tell nothing.
+double ControlPrior::explained_share(const MatrixXd& B, const MatrixXd& Z, const VectorXd& w, const MatrixXd& A) const {
+  const MatrixXd P = MatrixXd::Identity(A.cols(), A.cols()) - A.transpose() * A;  // onto the free coordinates
+  const MatrixXd U = samples_ * P, R = U - Z * (P * B).transpose();
+  const double total = (U.rowwise().squaredNorm().transpose() * w)(0), resid = (R.rowwise().squaredNorm().transpose() * w)(0);
+  return total > 1e-12 ? std::clamp(1 - resid / total, 0.0, 1.0) : 0.0;
+}
+
+VectorXd ControlPrior::complete(const ControlConstraints& c) const {
+  const Eigen::Index n = samples_.cols();
+  if (c.rows() == 0 || empty()) return VectorXd::Zero(n);
+  const MatrixXd Z = samples_ * c.A.transpose();  // frames by constraints
+  // Past the training range the completion is taken at the range's edge along the same
+  // ray from rest and grows from there as the square root of the overshoot: it keeps
+  // growing with the drag along what was learnt, but slower than the drag, so a handle
+  // pulled far out does not drive the others (a lip corner's depth) out of the face.
+  const double s = overshoot(Z, c.z);
+  VectorXd d = complete_within(c.A, Z, c.z / s) * std::sqrt(s);
+  d += c.A.transpose() * (c.z - c.A * d);  // the given coordinates exactly as given
+  return d;
+}
+
+double ControlPrior::overshoot(const MatrixXd& Z, const VectorXd& z) const {
+  double s = 1;
+  for (Eigen::Index j = 0; j < z.size(); ++j) {
+    const double edge = z[j] > 0 ? Z.col(j).maxCoeff() : -Z.col(j).minCoeff();
+    if (edge > kMinRangeMm) s = std::max(s, std::abs(z[j]) / edge);
+  }
+  return s;
+}
+
+VectorXd ControlPrior::complete_within(const MatrixXd& A, const MatrixXd& Z, const VectorXd& z) const {
+  if (params_.family == PriorFamily::Linear) {
+    const MatrixXd Cdz = moment_ * A.transpose();
+    MatrixXd Czz = A * Cdz;
+    Czz.diagonal().array() += params_.ridge_mm2;
+    return Cdz * Czz.ldlt().solve(z);
+  }
+  const VectorXd w = kernel_weights(Z, z, params_.bandwidth_mm);
+  if (params_.family == PriorFamily::Nearest) return samples_.transpose() * w;
+  const double a = params_.local_share;
+  const MatrixXd Cdz = (1 - a) * (samples_.transpose() * (w.asDiagonal() * Z)) + a * (moment_ * A.transpose());
+  MatrixXd Czz = (1 - a) * (Z.transpose() * (w.asDiagonal() * Z)) + a * (A * moment_ * A.transpose());
+  Czz.diagonal().array() += params_.ridge_mm2;
+  const MatrixXd B = Czz.ldlt().solve(Cdz.transpose()).transpose();  // 3·controls by constraints
+  VectorXd d = B * z;
+  if (params_.shrink) d *= explained_share(B, Z, w, A);
+  return d;
+}
+
+ControlConstraints given_constraints(const std::vector<GivenAxes>& given, const VectorXd& d) {
+  const int controls = static_cast<int>(d.size() / 3);
+  ControlConstraints c;
+  c.A.resize(0, d.size());
+  for (const GivenAxes& g : given)
+    for (int a = 0; a < 3; ++a)
+      if (g.axes & (1 << a)) c.add_axis(controls, g.control, a, d[3 * g.control + a]);
+  return c;
+}
+
+VectorXd only_given(const std::vector<GivenAxes>& given, const VectorXd& d) {
+  VectorXd out = VectorXd::Zero(d.size());
+  for (const GivenAxes& g : given)
+    for (int a = 0; a < 3; ++a)
+      if (g.axes & (1 << a)) out[3 * g.control + a] = d[3 * g.control + a];
+  return out;
+}
+
+std::vector<std::vector<GivenAxes>> prior_probe_sets(int controls, const std::vector<int>& mirror) {
+  std::vector<std::vector<GivenAxes>> sets;
+  for (int mask : {7, 3}) {  // 3D; x and y
+    for (int k = 0; k < controls; ++k) sets.push_back({{k, mask}});
+    for (int k = 0; k < controls; ++k)
+      if (k < static_cast<int>(mirror.size()) && mirror[k] > k) sets.push_back({{k, mask}, {mirror[k], mask}});
+  }
+  return sets;
+}
+
+namespace {
+
+// Which of the 3·controls coordinates the probe gives.
+std::vector<uint8_t> given_mask(const std::vector<GivenAxes>& probe, int controls) {
+  std::vector<uint8_t> given(3 * controls, 0);
+  for (const GivenAxes& g : probe)
+    for (int a = 0; a < 3; ++a)
+      if (g.axes & (1 << a)) given[3 * g.control + a] = 1;
+  return given;
+}
+
+std::vector<PriorParams> prior_candidates(double noise_mm) {
+  const double ridge = std::max(0.01, noise_mm * noise_mm);
+  std::vector<PriorParams> out;
+  out.push_back({PriorFamily::Linear, 0, 1, ridge});
+  for (double h : {0.4, 0.75, 1.5, 3.0})
+    for (double share : {0.0, 0.25})
+      for (bool shrink : {false, true}) out.push_back({PriorFamily::Local, h, share, ridge, shrink});
+  for (double h : {0.4, 0.75, 1.5}) out.push_back({PriorFamily::Nearest, h, 0, ridge});
+  return out;
+}
+
+// Squared error of the free coordinates per probe and label (probe-major: q * labels + l),
+// summed over the held-out frames, for one candidate; rest gets the same sums with the
+// free coordinates at rest.
+struct ProbeErrors {
+  std::vector<double> err, rest;
+};
+
+ProbeErrors probe_errors(const MatrixXd& X, const std::vector<int>& fold, const std::vector<int>& label, int labels, const PriorParams& p,
+                         const std::vector<std::vector<GivenAxes>>& probes) {
+  const int controls = static_cast<int>(X.cols() / 3);
+  const int folds = fold.empty() ? 0 : *std::max_element(fold.begin(), fold.end()) + 1;
+  ProbeErrors pe{std::vector<double>(probes.size() * labels, 0.0), std::vector<double>(probes.size() * labels, 0.0)};
+  for (int f = 0; f < folds; ++f) {
+    std::vector<Eigen::Index> train, test;
+    for (Eigen::Index i = 0; i < X.rows(); ++i) (fold[i] == f ? test : train).push_back(i);
+    if (train.size() < 5 || test.empty()) continue;
+    const ControlPrior prior(X(train, Eigen::all), p);
+    for (size_t t = 0; t < test.size(); t += 2) {
+      const VectorXd x = X.row(test[t]).transpose();
+      for (size_t q = 0; q < probes.size(); ++q) {
+        const std::vector<uint8_t> given = given_mask(probes[q], controls);
+        const VectorXd d = prior.complete(given_constraints(probes[q], x));
+        const size_t at = q * labels + label[test[t]];
+        for (Eigen::Index j = 0; j < x.size(); ++j) {
+          if (given[j]) continue;
+          pe.err[at] += (d[j] - x[j]) * (d[j] - x[j]);
+          pe.rest[at] += x[j] * x[j];
+        }
+      }
+    }
+  }
+  return pe;
+}
+
+// A candidate's score from its errors: the mean over probes of the error relative to rest,
+// and the share of (probe, label) pairs it makes worse than rest.
+PriorCandidate score_candidate(const PriorParams& p, const ProbeErrors& pe, size_t probes, int labels) {
+  PriorCandidate c{p, 0, 0, 0};
+  int counted = 0, pairs = 0;
+  double excess = 0;
+  for (size_t q = 0; q < probes; ++q) {
+    double e = 0, r = 0;
+    for (int l = 0; l < labels; ++l) {
+      const double el = pe.err[q * labels + l], rl = pe.rest[q * labels + l];
+      e += el;
+      r += rl;
+      if (rl <= 1e-9) continue;
+      ++pairs;
+      c.worse_share += el > rl;
+      excess += std::max(0.0, el / rl - 1);
+    }
+    if (r > 1e-12) {
+      c.relative_error += e / r;
+      ++counted;
+    }
+  }
+  c.relative_error = counted ? c.relative_error / counted : 1.0;
+  c.worse_share = pairs ? c.worse_share / pairs : 0.0;
+  c.score = c.relative_error + (pairs ? excess / pairs : 0.0);  // a label made worse than rest costs as much as it loses
+  return c;
+}
+
+}  // namespace
+
+PriorFit learn_control_prior(const MatrixXd& X, const std::vector<int>& fold, const std::vector<std::string>& labels,
+                             const std::vector<int>& mirror, double noise_mm) {
+  if (static_cast<Eigen::Index>(fold.size()) != X.rows() || (!labels.empty() && static_cast<Eigen::Index>(labels.size()) != X.rows()))
+    throw Error("", "prior", "one fold and one label per training frame are needed");
+  std::vector<int> label(X.rows(), 0);
+  std::vector<std::string> names;
+  for (size_t i = 0; i < labels.size(); ++i) {
+    const auto it = std::find(names.begin(), names.end(), labels[i]);
+    label[i] = static_cast<int>(it - names.begin());
+    if (it == names.end()) names.push_back(labels[i]);
+  }
+  const int nl = std::max<int>(1, static_cast<int>(names.size()));
+  const auto probes = prior_probe_sets(static_cast<int>(X.cols() / 3), mirror);
+  PriorFit fit;
+  for (const PriorParams& p : prior_candidates(noise_mm)) {
+    fit.tried.push_back(score_candidate(p, probe_errors(X, fold, label, nl, p, probes), probes.size(), nl));
+    if (fit.tried.back().score < fit.tried[fit.chosen].score) fit.chosen = fit.tried.size() - 1;
+  }
+  const PriorParams chosen = fit.tried[fit.chosen].params;
+  fit.prior = ControlPrior(X, chosen);
+  return fit;
+}
+
+}  // namespace facerig

@@ -1,0 +1,109 @@
+// A prior over the control displacements, learned from the training frames: given some
+// coordinates of some controls (what an artist dragged, or the markers a capture kept),
+// the most plausible values of all the others. Direct manipulation with a learned prior
+// (Lau, Chai, Xu, Shum 2009, "Face Poser"; Lewis & Anjyo 2010).
+//
+// One family holds the candidates, chosen by cross validation at training: the linear
+// conditional through the rest pose (a global ridge regression of every coordinate on the
+// given ones), a local one (the same regression weighted towards the training frames whose
+// given coordinates are near the query, shrunk towards the global one), and the nearest
+// training poses (a kernel average). The linear ones go through the origin: controls given
+// at rest complete to rest. A drag past the training range keeps growing along the
+// direction the nearest poses learnt (as the square root of the overshoot), instead of
+// stopping at the last training frame or running away with the drag.
+#pragma once
+#include <string>
+#include <vector>
+
+#include <Eigen/Dense>
+
+namespace facerig {
+
+enum class PriorFamily { Linear = 0, Local = 1, Nearest = 2 };
+std::string to_string(PriorFamily f);
+
+struct PriorParams {
+  PriorFamily family = PriorFamily::Linear;
+  double bandwidth_mm = 0;  // kernel width over the given coordinates (RMS per coordinate, mm); Local and Nearest
+  double local_share = 0;   // Local: weight of the local moments against the global ones (0..1)
+  double ridge_mm2 = 0.25;  // added to the given coordinates' second moments (their noise, mm²)
+  // Local: scale the completion by how much of the near poses' motion the given
+  // coordinates explain (their weighted R², 0..1), so that what they do not tell stays at
+  // rest instead of taking a guess.
+  bool shrink = false;
+};
+
+// Constraints on control displacements d (3·controls): A d = z, rows of A orthonormal
+// (unit axes of some controls, or a drag's two screen axes). #A rows by 3·controls.
+struct ControlConstraints {
+  Eigen::MatrixXd A;
+  Eigen::VectorXd z;
+  int rows() const { return static_cast<int>(A.rows()); }
+  // Adds "coordinate axis (0..2) of control k equals value".
+  void add_axis(int controls, int k, int axis, double value);
+  // Adds "the component of control k's displacement along unit direction u equals value".
+  void add_direction(int controls, int k, const Eigen::Vector3d& u, double value);
+};
+
+// Which coordinates of which control are given: axes bit 0 x, 1 y, 2 z (head frame).
+struct GivenAxes {
+  int control = -1;
+  int axes = 7;
+};
+
+class ControlPrior {
+ public:
+  ControlPrior() = default;
+  // samples: training frames by 3·controls (mm), at rest snapped as the regressor sees them.
+  ControlPrior(Eigen::MatrixXd samples, PriorParams params);
+  bool empty() const { return samples_.rows() == 0; }
+  const PriorParams& params() const { return params_; }
+  // The most plausible d with A d = z exactly (the given coordinates stay as given). No
+  // constraint at all: rest (zero).
+  Eigen::VectorXd complete(const ControlConstraints& c) const;
+
+ private:
+  static constexpr double kMinRangeMm = 0.5;  // a given coordinate that moved less in training tells no range
+  // How far past the training range z lies along its ray from rest (1: within it); Z: the
+  // samples' given coordinates.
+  double overshoot(const Eigen::MatrixXd& Z, const Eigen::VectorXd& z) const;
+  Eigen::VectorXd complete_within(const Eigen::MatrixXd& A, const Eigen::MatrixXd& Z, const Eigen::VectorXd& z) const;
+  double explained_share(const Eigen::MatrixXd& B, const Eigen::MatrixXd& Z, const Eigen::VectorXd& w, const Eigen::MatrixXd& A) const;
+  Eigen::MatrixXd samples_;  // frames by 3·controls
+  Eigen::MatrixXd moment_;   // samplesᵀ samples / frames (3·controls square)
+  PriorParams params_;
+};
+
+// One candidate of the cross validation, and what it scored: the mean over the probe
+// sets of the free coordinates' squared error, relative to leaving them at rest (1: no
+// better than rest, 0: exact), and the share of (probe, expression label) pairs it made
+// worse than rest. It is chosen by relative_error plus how much it loses on those pairs.
+struct PriorCandidate {
+  PriorParams params;
+  double relative_error = 0, worse_share = 0, score = 0;
+};
+
+struct PriorFit {
+  ControlPrior prior;
+  std::vector<PriorCandidate> tried;  // every candidate, in the order tried (the linear one first)
+  size_t chosen = 0;                  // index into tried
+};
+
+// The constraints "these coordinates are as in d" (3·controls, mm).
+ControlConstraints given_constraints(const std::vector<GivenAxes>& given, const Eigen::VectorXd& d);
+// d with every coordinate not given set to 0 (the others at rest).
+Eigen::VectorXd only_given(const std::vector<GivenAxes>& given, const Eigen::VectorXd& d);
+
+// What the cross validation asks the prior: each control alone in 3D and in x, y (a front
+// view drag), and each mirror pair (partner[k] > k) the same. mirror: index of each
+// control's partner or -1.
+std::vector<std::vector<GivenAxes>> prior_probe_sets(int controls, const std::vector<int>& mirror);
+
+// Learns the prior from the training frames X (frames by 3·controls, mm), choosing the
+// family and its parameters by cross validation over fold (one entry per frame), over
+// every other frame of each held-out fold; labels (one per frame, or empty) say which
+// expression each frame shows. noise_mm: the markers' noise (the ridge).
+PriorFit learn_control_prior(const Eigen::MatrixXd& X, const std::vector<int>& fold, const std::vector<std::string>& labels,
+                             const std::vector<int>& mirror, double noise_mm);
+
+}  // namespace facerig

@@ -1,0 +1,108 @@
+// The prior over the controls (core/model/prior.h): what is given stays given, rest
+// completes to rest, a relation the data holds is learnt (a non-linear one by the local
+// family, chosen by the cross validation), and a drag past the data keeps growing, slower
+// than the drag.
+#include <random>
+
+#include "core/model/prior.h"
+#include "test_util.h"
+
+using namespace facerig;
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+
+namespace {
+
+// Two controls (6 coordinates). Expressions of strength t in [0, 10] mm: a "smile" lifts
+// control 0 (+y) and moves control 1 out (+x) by 0.8 t; a "frown" lowers control 0 (-y)
+// and moves control 1 out by 0.3 t. No straight line through rest holds both: the
+// smile's and the frown's control 1 move the same way while control 0 moves opposite ways.
+MatrixXd two_expressions(int frames, unsigned seed, std::vector<int>* fold, std::vector<std::string>* labels) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(0, 10);
+  std::normal_distribution<double> noise(0, 0.05);
+  MatrixXd X = MatrixXd::Zero(frames, 6);
+  for (int i = 0; i < frames; ++i) {
+    const bool smile = i % 2 == 0;
+    const double t = u(rng);
+    X(i, 1) = smile ? t : -t;
+    X(i, 3) = (smile ? 0.8 : 0.3) * t;
+    for (int j = 0; j < 6; ++j) X(i, j) += noise(rng);
+    if (fold) fold->push_back(i % 5);
+    if (labels) labels->push_back(smile ? "smile" : "frown");
+  }
+  return X;
+}
+
+ControlConstraints given_y0(double y) {
+  ControlConstraints c;
+  c.add_axis(2, 0, 1, y);
+  return c;
+}
+
+}  // namespace
+
+TEST(Prior, GivenCoordinatesStayExactlyAsGivenAndRestCompletesToRest) {
+  const MatrixXd X = two_expressions(200, 1, nullptr, nullptr);
+  for (PriorFamily f : {PriorFamily::Linear, PriorFamily::Local}) {
+    const ControlPrior prior(X, {f, 1.0, 0.0, 0.01, true});
+    ControlConstraints c;
+    c.add_axis(2, 0, 0, 1.5);
+    c.add_direction(2, 1, Eigen::Vector3d(1, 1, 0), -2.0);  // a drag's screen axis, not a head axis
+    const VectorXd d = prior.complete(c);
+    EXPECT_NEAR(d[0], 1.5, 1e-9) << to_string(f);
+    EXPECT_NEAR((d[3] + d[4]) / std::sqrt(2.0), -2.0, 1e-9) << to_string(f);
+    EXPECT_LT(prior.complete(given_y0(0.0)).norm(), 1e-9) << to_string(f);  // given at rest: all at rest
+  }
+  EXPECT_LT(ControlPrior(X, {}).complete(ControlConstraints{}).norm(), 1e-12);  // nothing given: rest
+}
+
+TEST(Prior, TheLocalFamilyLearnsWhatNoStraightLineHoldsAndTheSearchPicksIt) {
+  std::vector<int> fold;
+  std::vector<std::string> labels;
+  const MatrixXd X = two_expressions(300, 2, &fold, &labels);
+  const ControlPrior linear(X, {PriorFamily::Linear, 0, 1, 0.01, false});
+  const ControlPrior local(X, {PriorFamily::Local, 1.0, 0.0, 0.01, false});
+  // Smile at 6 mm: control 1 out by 4.8 mm; frown at 6 mm: out by 1.8 mm.
+  EXPECT_NEAR(local.complete(given_y0(6))[3], 4.8, 0.3);
+  EXPECT_NEAR(local.complete(given_y0(-6))[3], 1.8, 0.3);
+  const double linear_err = std::abs(linear.complete(given_y0(6))[3] - 4.8) + std::abs(linear.complete(given_y0(-6))[3] - 1.8);
+  EXPECT_GT(linear_err, 2.0);  // one line through rest cannot send both out
+  const PriorFit fit = learn_control_prior(X, fold, labels, {-1, -1}, 0.05);
+  ASSERT_EQ(fit.tried.front().params.family, PriorFamily::Linear);  // the floor is always measured
+  EXPECT_NE(fit.prior.params().family, PriorFamily::Linear);
+  EXPECT_LT(fit.tried[fit.chosen].relative_error, 0.5 * fit.tried.front().relative_error);
+  EXPECT_NEAR(fit.prior.complete(given_y0(6))[3], 4.8, 0.4);
+}
+
+TEST(Prior, ADragPastTheTrainingRangeKeepsGrowingAlongWhatWasLearnt) {
+  std::vector<int> fold;
+  std::vector<std::string> labels;
+  const MatrixXd X = two_expressions(300, 3, &fold, &labels);
+  const PriorFit fit = learn_control_prior(X, fold, labels, {-1, -1}, 0.05);
+  double last = 0;
+  for (double y : {5.0, 10.0, 15.0, 20.0, 30.0}) {  // the data ends at 10 mm
+    const double out = fit.prior.complete(given_y0(y))[3];
+    EXPECT_GT(out, last + 1.0) << "at " << y << " mm";  // grows with the drag, never stops at the last frame
+    // Along the smile's direction: as learnt within the data; past its edge (10 mm) as the
+    // square root of the overshoot, slower than the drag.
+    const double expect = y <= 10 ? 0.8 * y : 8.0 * std::sqrt(y / 10);
+    EXPECT_NEAR(out, expect, 0.12 * expect) << "at " << y << " mm";
+    last = out;
+  }
+}
+
+TEST(Prior, GivenAxesParseAndTheProbesCoverEveryControlAndPair) {
+  const auto probes = prior_probe_sets(4, {1, 0, -1, -1});
+  EXPECT_EQ(probes.size(), 2u * (4 + 1));  // 3D and front view: 4 alone, 1 pair
+  VectorXd d(12);
+  for (int i = 0; i < 12; ++i) d[i] = i + 1;
+  const std::vector<GivenAxes> given = {{1, 3}, {3, 4}};  // control 1 x y; control 3 z
+  const ControlConstraints c = given_constraints(given, d);
+  ASSERT_EQ(c.rows(), 3);
+  EXPECT_DOUBLE_EQ(c.z[0], 4);
+  EXPECT_DOUBLE_EQ(c.z[1], 5);
+  EXPECT_DOUBLE_EQ(c.z[2], 12);
+  const VectorXd only = only_given(given, d);
+  EXPECT_DOUBLE_EQ(only.sum(), 4 + 5 + 12);
+}
