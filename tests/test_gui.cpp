@@ -28,8 +28,11 @@ TEST(Gui, EditorPosesTheSampleModelByDraggingAHandle) {
   // A fresh cache: the editor must build the sample person's model itself on first start.
   const std::string env = "XDG_CACHE_HOME=" + (t / "cache").string() + " ";
   const auto out = [&](const char* n) { return (t / n).string(); };
+  // Follow off: the drag of one handle alone (ADragInTheFrontViewBringsTheWholeExpression
+  // tests what follows it).
   write_text(t / "script.txt",
              "wait 3\n"
+             "follow off\n"
              "dump " +
                  out("before.ply") +
                  "\n"
@@ -70,11 +73,11 @@ TEST(Gui, EditorPosesTheSampleModelByDraggingAHandle) {
                  "quit\n");
   const std::string cmd = env + facerig_exe().string() + " edit --size 1280x800 --script " + out("script.txt");
   ASSERT_EQ(run(cmd), 0) << cmd;
-  ASSERT_TRUE(std::filesystem::exists(t / "cache/facerig/sample-v2.facerig"));  // trained and cached
+  ASSERT_TRUE(std::filesystem::exists(t / "cache/facerig/sample-v3.facerig"));  // trained and cached
 
   const Mesh before = read_mesh(t / "before.ply"), after = read_mesh(t / "after.ply"), undone = read_mesh(t / "undone.ply");
   ASSERT_EQ(before.num_vertices(), after.num_vertices());
-  const RigModel model = load_model(t / "cache/facerig/sample-v2.facerig");
+  const RigModel model = load_model(t / "cache/facerig/sample-v3.facerig");
   int lc = -1;
   for (int k = 0; k < model.num_controls(); ++k)
     if (model.layout.markers[model.controls[k]].name == "lip_corner_L") lc = k;
@@ -176,6 +179,15 @@ TEST(Gui, NewPersonFromAScanWithAClickedLandmark) {
                  "person-save " +
                  (t / "S01").string() +
                  "\n"
+                 // The session just saved has no sequence yet: the Capture panel opens it
+                 // without a crash (it once read sequence 0 of none).
+                 "capture-open " +
+                 (t / "S01").string() +
+                 "\n"
+                 "wait 3\n"
+                 "screenshot " +
+                 (t / "opened.png").string() +
+                 "\n"
                  "quit\n");
   const std::string cmd = env + facerig_exe().string() + " edit --size 1280x800 --script " + (t / "script.txt").string();
   ASSERT_EQ(run(cmd), 0) << cmd;
@@ -188,6 +200,7 @@ TEST(Gui, NewPersonFromAScanWithAClickedLandmark) {
   EXPECT_LT((clicked - nose).norm(), 4.0) << "the click landed at " << clicked.transpose();  // a scan vertex near the tip
   EXPECT_EQ(fit["landmarks"].size(), 5u);
   EXPECT_LT(fit["scan_to_face_median_mm"].get<double>(), 0.5);
+  EXPECT_EQ(read_png(t / "opened.png").width, 1280);  // the editor lived on after opening it
   const Image img = read_png(t / "person.png");
   EXPECT_EQ(img.width, 1280);
   // Kept for the README (docs/images/new-person.png is this picture).
@@ -269,5 +282,57 @@ TEST(Gui, ANameFixedByHandOverTheCameraImages) {
   }
   EXPECT_EQ(read_png(t / "images.png").width, 1280);
   std::filesystem::copy_file(t / "images.png", std::filesystem::path(FACERIG_TEST_OUTPUT_DIR).parent_path() / "camera-images.png",
+                             std::filesystem::copy_options::overwrite_existing);
+}
+
+// One drag, a whole expression: in the front view a drag of the left lip corner gives the
+// screen's two axes; its depth, its mirrored partner's and every free handle follow the
+// model's prior. With Follow off the others stay at rest, as before the prior. A Ctrl+click
+// frees a handle again; Shift+drag moves in depth as many mm per pixel as in the plane.
+TEST(Gui, ADragInTheFrontViewBringsTheWholeExpression) {
+  if (!std::getenv("DISPLAY")) GTEST_FAIL() << "no DISPLAY: run through scripts/run-tests.sh, which starts Xvfb";
+  TempDir t;
+  const std::string env = "XDG_CACHE_HOME=" + (t / "cache").string() + " ";
+  const auto out = [&](const char* n) { return (t / n).string(); };
+  write_text(t / "script.txt", "wait 3\ngrab lip_corner_L\ndrag 30 -20\nwait 2\nsave-poses " + out("follow.json") + "\nscreenshot " +
+                                   out("follow.png") + "\nkey ctrl+z\nwait 2\nfollow off\ngrab lip_corner_L\ndrag 30 -20\nwait 2\n" +
+                                   "save-poses " + out("still.json") + "\nkey ctrl+z\nwait 2\nfollow on\ngrab lip_corner_L\ndrag 0 -40\n" +
+                                   "wait 2\nsave-poses " + out("plane.json") + "\nkey ctrl+z\nwait 2\ngrab lip_corner_L\n" +
+                                   "drag-shift 0 40\nwait 2\nsave-poses " + out("depth.json") + "\ngrab cheek_L\nctrl-click\nwait 2\n" +
+                                   "save-poses " + out("toggled.json") + "\nquit\n");
+  const std::string cmd = env + facerig_exe().string() + " edit --size 1280x800 --script " + out("script.txt");
+  ASSERT_EQ(run(cmd), 0) << cmd;
+  const RigModel model = load_model(t / "cache/facerig/sample-v3.facerig");
+  ASSERT_FALSE(model.prior.empty());
+  int lc = -1, rc = -1, cheek = -1;
+  for (int k = 0; k < model.num_controls(); ++k) {
+    const std::string& n = model.layout.markers[model.controls[k]].name;
+    if (n == "lip_corner_L") lc = k;
+    if (n == "lip_corner_R") rc = k;
+    if (n == "cheek_L") cheek = k;
+  }
+  ASSERT_TRUE(lc >= 0 && rc >= 0 && cheek >= 0);
+  const PoseDocument follow = load_pose_document(t / "follow.json", model), still = load_pose_document(t / "still.json", model);
+  const Eigen::Vector3d dl = follow.current.segment<3>(3 * lc);
+  EXPECT_GT(dl.x(), 2.0);  // out and up, as dragged
+  EXPECT_GT(dl.y(), 1.0);
+  EXPECT_NEAR(follow.current[3 * rc], -dl.x(), 1e-9);  // the partner mirrors the drag
+  EXPECT_GT(std::abs(dl.z()), 0.3) << "the lip corner's depth should follow what the face learnt";
+  EXPECT_EQ(follow.pins[lc], 3);  // the screen axes are pinned, the depth follows
+  EXPECT_EQ(follow.pins[cheek], 0);
+  EXPECT_GT(follow.current.segment<3>(3 * cheek).norm(), 0.3) << "the free cheek should follow the smile";
+  // Follow off: the lip corner's depth and every other handle stay at rest, as before.
+  EXPECT_NEAR(still.current[3 * lc + 2], 0.0, 1e-9);
+  EXPECT_EQ(still.current.segment<3>(3 * cheek).norm(), 0.0);
+  // Shift+drag: 40 px in depth moves as far as 40 px in the plane (within 20 %).
+  const PoseDocument plane = load_pose_document(t / "plane.json", model), depth = load_pose_document(t / "depth.json", model);
+  const double in_plane = plane.current[3 * lc + 1], in_depth = depth.current[3 * lc + 2] - plane.current[3 * lc + 2];
+  EXPECT_NEAR(std::abs(in_depth), std::abs(in_plane), 0.2 * std::abs(in_plane)) << in_depth << " vs " << in_plane;
+  EXPECT_EQ(depth.pins[lc], 7);  // a drag in depth pins every axis
+  // Ctrl+click on the free cheek pins it; its place is kept.
+  const PoseDocument toggled = load_pose_document(t / "toggled.json", model);
+  EXPECT_EQ(toggled.pins[cheek], 7);
+  EXPECT_TRUE(assert_near(toggled.current, depth.current, 1e-9));
+  std::filesystem::copy_file(t / "follow.png", std::filesystem::path(FACERIG_TEST_OUTPUT_DIR).parent_path() / "one-drag.png",
                              std::filesystem::copy_options::overwrite_existing);
 }

@@ -5,6 +5,7 @@ add_library(facerig_ui STATIC
   capture_images.cpp
   editor.cpp
   panels.cpp
+  follow.cpp
   sample_person.cpp
 )
 target_include_directories(facerig_ui PUBLIC ${PROJECT_SOURCE_DIR})

@@ -38,6 +38,7 @@ void set_model(EditorState& s, std::unique_ptr<RigModel> m, const std::string& p
   s.model_path = path;
   ++s.model_version;
   s.d = Eigen::VectorXd::Zero(3 * s.model->num_controls());
+  s.pins.assign(s.model->num_controls(), s.model->prior.empty() ? 7 : 0);  // a new pose: every handle free to follow
   s.partner = mirror_partners(*s.model);
   s.presets = training_presets(*s.model);
   s.undo.clear();
@@ -49,26 +50,28 @@ void set_model(EditorState& s, std::unique_ptr<RigModel> m, const std::string& p
 }
 
 void push_undo(EditorState& s) {
-  s.undo.push_back(s.d);
+  s.undo.push_back({s.d, s.pins});
   if (s.undo.size() > 500) s.undo.pop_front();
   s.redo.clear();
 }
 
-void undo(EditorState& s) {
-  if (s.undo.empty()) return;
-  s.redo.push_back(s.d);
-  s.d = s.undo.back();
-  s.undo.pop_back();
+namespace {
+
+// Moves the current pose onto `to` and takes `from`'s last edit back (undo or redo).
+void swap_edit(EditorState& s, std::deque<PoseEdit>& from, std::deque<PoseEdit>& to) {
+  if (from.empty()) return;
+  to.push_back({s.d, s.pins});
+  s.d = from.back().d;
+  s.pins = from.back().pins;
+  from.pop_back();
   update_pose(s);
 }
 
-void redo(EditorState& s) {
-  if (s.redo.empty()) return;
-  s.undo.push_back(s.d);
-  s.d = s.redo.back();
-  s.redo.pop_back();
-  update_pose(s);
-}
+}  // namespace
+
+void undo(EditorState& s) { swap_edit(s, s.undo, s.redo); }
+
+void redo(EditorState& s) { swap_edit(s, s.redo, s.undo); }
 
 void update_pose(EditorState& s) {
   if (!s.model) return;
@@ -93,6 +96,7 @@ PoseDocument pose_document(const EditorState& s) {
   PoseDocument doc;
   doc.controls = control_names(*s.model);
   doc.current = s.d;
+  doc.pins = s.pins;
   doc.poses = s.poses;
   doc.keys = s.keys;
   return doc;
@@ -324,11 +328,59 @@ bool ray_plane(const Vec3& o, const Vec3& dir, const Vec3& p, const Vec3& n, Vec
 
 // ===== mouse in the viewport (only when ImGui does not want it)
 
+// Millimetres the drag plane moves under one pixel of the cursor, at the grabbed handle.
+double mm_per_pixel(const EditorState& s, const ViewGeometry& g) {
+  Vec3 o0, d0, o1, d1, h0, h1;
+  pixel_ray(g, s.input.x, s.input.y, o0, d0);
+  pixel_ray(g, s.input.x, s.input.y + 1, o1, d1);
+  if (!ray_plane(o0, d0, s.drag.plane_point, s.drag.plane_normal, h0) || !ray_plane(o1, d1, s.drag.plane_point, s.drag.plane_normal, h1))
+    return s.camera.distance * 0.001;
+  return (h1 - h0).norm();
+}
+
+// Where the ray through window pixel (x, y) meets the plane through the view's centre
+// facing the camera.
+bool focus_plane_hit(const EditorState& s, const ViewGeometry& g, double x, double y, Vec3& hit) {
+  const Vec3 focus = s.camera.target + s.camera.pan;
+  Vec3 o, dir;
+  pixel_ray(g, x, y, o, dir);
+  return ray_plane(o, dir, focus, (s.camera.eye() - focus).normalized(), hit);
+}
+
+// The wheel zooms towards the point under the cursor, which stays where it is on screen.
+void zoom_at_cursor(EditorState& s, const ViewGeometry& g, double clicks) {
+  const double f = std::pow(0.9, clicks);
+  Vec3 p;
+  if (focus_plane_hit(s, g, s.input.x, s.input.y, p)) s.camera.pan += (p - (s.camera.target + s.camera.pan)) * (1 - f);
+  s.camera.distance *= f;
+}
+
+// One step of a handle drag: in the plane facing the camera, or with Shift along the view
+// direction, as many mm per pixel as in the plane.
+void drag_handle(EditorState& s, const ViewGeometry& g, double dy) {
+  const int k = s.drag.handle;
+  Vec3 target = handle_position(s, k);
+  if (s.input.shift) {
+    target += s.drag.plane_normal * (dy * mm_per_pixel(s, g));
+    s.drag.plane_point = target;
+    s.drag.depth = true;
+  } else {
+    Vec3 o, dir, hit;
+    pixel_ray(g, s.input.x, s.input.y, o, dir);
+    if (ray_plane(o, dir, s.drag.plane_point, s.drag.plane_normal, hit)) target = hit + s.drag.grab_offset;
+  }
+  drag_control(s, k, target - Vec3(s.model->base_markers.P.row(s.model->controls[k])), s.drag.plane_normal, s.input.shift);
+}
+
 void viewport_mouse(EditorState& s, const ViewGeometry& g, bool imgui_wants) {
   const Input& in = s.input;
   const Input& last = s.last_input;
   const double dx = in.x - last.x, dy = in.y - last.y;
   const bool pressed = in.left && !last.left, released = !in.left && last.left;
+  if (s.input.scroll != 0) {
+    if (!imgui_wants) zoom_at_cursor(s, g, s.input.scroll);
+    s.input.scroll = 0;
+  }
   if (s.person.show && s.person.scan && s.person.placing && pressed && !imgui_wants) {  // a click places a landmark
     const int i = pick_scan_point(s.person.scan->V, g, s.camera.eye(), in.x, in.y);
     if (i >= 0) place_person_landmark(s, landmark_vocabulary()[s.person.next], s.person.scan->V.row(i));
@@ -336,28 +388,25 @@ void viewport_mouse(EditorState& s, const ViewGeometry& g, bool imgui_wants) {
   }
   if (s.drag.handle >= 0) {
     if (released) {
+      pin_dragged(s, s.drag.handle, s.drag.plane_normal, s.drag.depth);
       s.drag.handle = -1;
       return;
     }
-    const int k = s.drag.handle;
-    Vec3 target = handle_position(s, k);
-    if (in.shift) {  // depth: along the view direction, by vertical motion
-      target += s.drag.plane_normal * (dy * s.camera.distance * 0.002);
-      s.drag.plane_point = target;
-    } else {
-      Vec3 o, dir, hit;
-      pixel_ray(g, in.x, in.y, o, dir);
-      if (ray_plane(o, dir, s.drag.plane_point, s.drag.plane_normal, hit)) target = hit + s.drag.grab_offset;
-    }
-    set_control(s, k, target - Vec3(s.model->base_markers.P.row(s.model->controls[k])));
+    drag_handle(s, g, dy);
     return;
   }
   if (imgui_wants) return;
   s.hovered = pick_handle(s, g, in.x, in.y);
+  if (pressed && s.hovered >= 0 && in.ctrl) {  // Ctrl+click: pin or free the handle
+    s.selected = s.hovered;
+    toggle_pin(s, s.hovered);
+    return;
+  }
   if (pressed && s.hovered >= 0) {
     push_undo(s);
     s.selected = s.hovered;
     s.drag.handle = s.hovered;
+    s.drag.depth = false;
     const Vec3 p = handle_position(s, s.hovered);
     s.drag.plane_point = p;
     s.drag.plane_normal = (s.camera.eye() - (s.camera.target + s.camera.pan)).normalized();
@@ -369,14 +418,15 @@ void viewport_mouse(EditorState& s, const ViewGeometry& g, bool imgui_wants) {
   if (in.left && !pressed && s.hovered < 0) {
     s.camera.yaw -= dx * 0.4;
     s.camera.pitch = std::clamp(s.camera.pitch + dy * 0.4, -89.0, 89.0);
-  } else if (in.right) {
-    const double k = s.camera.distance * 0.0015, yaw = s.camera.yaw * M_PI / 180;
-    s.camera.pan += Vec3(-std::cos(yaw) * dx * k, dy * k, std::sin(yaw) * dx * k);
+  } else if (in.right) {  // the point under the cursor stays under it: the view moves 1:1 with the mouse
+    Vec3 a, b;
+    if (focus_plane_hit(s, g, last.x, last.y, a) && focus_plane_hit(s, g, in.x, in.y, b)) s.camera.pan += a - b;
   }
 }
 
 // ===== scripted input for tests: one command a line
-//   wait N | move X Y | grab HANDLE | drag DX DY | key ctrl+z|ctrl+shift+z | dump FILE.ply
+//   wait N | move X Y | grab HANDLE | drag DX DY | drag-shift DX DY | ctrl-click | follow on|off |
+//   set-axis HANDLE x|y|z MM | key ctrl+z|ctrl+shift+z | dump FILE.ply
 //   export FILE | keyframe T | export-timeline FILE | screenshot FILE.png | quit
 //   person-open SCAN | person-landmarks CSV | person-remove NAME | person-place NAME |
 //   move-to X Y Z | click | person-fit | person-save DIR
@@ -388,6 +438,7 @@ struct Script {
   int wait = 0;
   int drag_steps = 0;
   double drag_dx = 0, drag_dy = 0;
+  bool drag_shift = false, click_ctrl = false;  // modifiers held through a drag or a click
   bool active() const { return next < lines.size() || wait > 0 || drag_steps > 0; }
 };
 
@@ -401,7 +452,8 @@ Script load_script(const std::string& path) {
 }
 
 void step_script(Script& sc, EditorState& s, const ViewGeometry& g, const std::function<void(const std::string&)>& screenshot) {
-  s.input.shift = s.input.ctrl = false;
+  s.input.shift = sc.drag_steps > 0 && sc.drag_shift;
+  s.input.ctrl = sc.wait == -1 && sc.click_ctrl;
   if (sc.drag_steps > 0) {  // press, then move over several frames, then release
     s.input.left = true;
     s.input.x += sc.drag_dx;
@@ -411,6 +463,7 @@ void step_script(Script& sc, EditorState& s, const ViewGeometry& g, const std::f
   }
   if (sc.wait == -1) {
     s.input.left = false;
+    sc.click_ctrl = false;
     sc.wait = 2;
     return;
   }
@@ -431,10 +484,11 @@ void step_script(Script& sc, EditorState& s, const ViewGeometry& g, const std::f
     for (int k = 0; s.model && k < s.model->num_controls(); ++k)
       if (s.model->layout.markers[s.model->controls[k]].name == arg) project(g, handle_position(s, k), s.input.x, s.input.y);
     sc.wait = 2;
-  } else if (cmd == "drag") {
+  } else if (cmd == "drag" || cmd == "drag-shift") {
     double dx, dy;
     ls >> dx >> dy;
     s.input.left = true;
+    sc.drag_shift = cmd == "drag-shift";
     sc.drag_steps = 10;
     sc.drag_dx = dx / 10;
     sc.drag_dy = dy / 10;
@@ -471,6 +525,7 @@ void step_script(Script& sc, EditorState& s, const ViewGeometry& g, const std::f
     PoseDocument doc;
     doc.controls = control_names(*s.model);
     doc.current = s.d;
+    doc.pins = s.pins;
     save_pose_document(arg, doc);
   } else if (cmd == "person-open") {
     ls >> arg;
@@ -491,9 +546,18 @@ void step_script(Script& sc, EditorState& s, const ViewGeometry& g, const std::f
     Vec3 p;
     ls >> p.x() >> p.y() >> p.z();
     project(g, p, s.input.x, s.input.y);
-  } else if (cmd == "click") {
+  } else if (cmd == "click" || cmd == "ctrl-click") {
     s.input.left = true;
+    s.input.ctrl = sc.click_ctrl = cmd == "ctrl-click";
     sc.wait = -1;
+  } else if (cmd == "follow") {  // on | off
+    ls >> arg;
+    s.follow = arg == "on";
+  } else if (cmd == "set-axis") {  // NAME AXIS(x|y|z) MM: the number field
+    double v;
+    ls >> arg >> cmd >> v;
+    for (int k = 0; s.model && k < s.model->num_controls(); ++k)
+      if (s.model->layout.markers[s.model->controls[k]].name == arg) set_control_axis(s, k, cmd[0] - 'x', v);
   } else if (cmd == "person-fit") {
     start_person_fit(s);
     sc.wait = 2;
@@ -603,7 +667,7 @@ GLFWwindow* open_window(EditorState& s, const EditorOptions& o, bool vsync) {
   glfwSetScrollCallback(win, [](GLFWwindow* w, double dx, double dy) {
     ImGui_ImplGlfw_ScrollCallback(w, dx, dy);
     if (ImGui::GetIO().WantCaptureMouse) return;
-    static_cast<EditorState*>(glfwGetWindowUserPointer(w))->camera.distance *= std::pow(0.9, dy);
+    static_cast<EditorState*>(glfwGetWindowUserPointer(w))->input.scroll += dy;  // zoomed at the cursor by viewport_mouse
   });
   return win;
 }
@@ -642,6 +706,7 @@ void read_mouse(GLFWwindow* win, EditorState& s) {
   s.input.left = glfwGetMouseButton(win, GLFW_MOUSE_BUTTON_LEFT) == GLFW_PRESS;
   s.input.right = glfwGetMouseButton(win, GLFW_MOUSE_BUTTON_RIGHT) == GLFW_PRESS;
   s.input.shift = glfwGetKey(win, GLFW_KEY_LEFT_SHIFT) == GLFW_PRESS || glfwGetKey(win, GLFW_KEY_RIGHT_SHIFT) == GLFW_PRESS;
+  s.input.ctrl = glfwGetKey(win, GLFW_KEY_LEFT_CONTROL) == GLFW_PRESS || glfwGetKey(win, GLFW_KEY_RIGHT_CONTROL) == GLFW_PRESS;
 }
 
 // Handles past the training range get a ring as well as their colour (colour-blind safe).
@@ -717,11 +782,17 @@ std::vector<Sphere> update_viewport(const EditorState& s, Renderer& renderer, Sh
     const double r = s.camera.distance * 0.006;
     const Extrapolation ex = extrapolation(*s.model, s.d);
     for (int k = 0; k < s.model->num_controls(); ++k) {
-      Eigen::Vector3f c = k == s.selected  ? Eigen::Vector3f(1.0f, 0.85f, 0.2f)
-                          : k == s.hovered ? Eigen::Vector3f(1.0f, 1.0f, 1.0f)
-                                           : group_color(s.model->layout.group_index(s.model->layout.markers[s.model->controls[k]].group));
-      if (ex.per_control_mm[k] > 0.5) c = Eigen::Vector3f(0.95f, 0.1f, 0.1f);  // beyond the training data
-      spheres.push_back({handle_position(s, k), r, c});
+      // Its group's colour (red beyond the training data); the selected one larger, a free
+      // one (following the others) smaller and paler.
+      Eigen::Vector3f c = k == s.hovered ? Eigen::Vector3f(1.0f, 1.0f, 1.0f)
+                                         : group_color(s.model->layout.group_index(s.model->layout.markers[s.model->controls[k]].group));
+      if (ex.per_control_mm[k] > 0.5) c = Eigen::Vector3f(0.95f, 0.1f, 0.1f);
+      double rk = k == s.selected ? 1.4 * r : r;
+      if (following(s) && k < static_cast<int>(s.pins.size()) && s.pins[k] == 0) {
+        c = 0.45f * c + Eigen::Vector3f::Constant(0.55f);
+        rk *= 0.7;
+      }
+      spheres.push_back({handle_position(s, k), rk, c});
     }
     for (int m : s.model->layout.with_role(MarkerRole::Reference))  // drawn, never dragged
       spheres.push_back({Vec3(s.model->base_markers.P.row(m)), r * 0.6, {0.95f, 0.95f, 0.95f}});
@@ -824,7 +895,10 @@ int run_editor(const EditorOptions& o) {
       }
       begin_imgui_frame(s, !o.script.empty());
       const bool imgui_wants = ImGui::GetIO().WantCaptureMouse;
-      if (s.model) viewport_mouse(s, g, imgui_wants);
+      if (s.model)
+        viewport_mouse(s, g, imgui_wants);
+      else
+        s.input.scroll = 0;
       keyboard(win, s);
       advance_playback(s);
       draw_panels(s);

@@ -23,6 +23,7 @@ namespace facerig::ui {
 struct Input {
   double x = 0, y = 0;  // pixels, window coordinates
   bool left = false, right = false, shift = false, ctrl = false;
+  double scroll = 0;  // wheel clicks since the viewport last took them
 };
 
 struct Drag {
@@ -33,16 +34,27 @@ struct Drag {
   bool depth = false;  // shift: move along the view direction
 };
 
+// What undo takes back: the pose and which handle axes were pinned.
+struct PoseEdit {
+  Eigen::VectorXd d;
+  std::vector<int> pins;
+};
+
 struct EditorState {
   // model and pose
   std::unique_ptr<RigModel> model;
   std::string model_path;
   Eigen::VectorXd d;    // control displacements (3·controls, mm)
+  // Per handle, its pinned head-frame axes (bit 0 x, 1 y, 2 z): a pinned axis stays where
+  // the artist put it; with follow on, every free axis follows the model's prior over what
+  // is pinned and what is being dragged. A model without a prior: every axis pinned.
+  std::vector<int> pins;
+  bool follow = true;
   MatX3 V;              // posed vertices
   MatX3 placeholder_V;  // the neutral sample face shown while the sample model is built
   MatX3i placeholder_F;
   std::vector<int> partner;
-  std::deque<Eigen::VectorXd> undo, redo;
+  std::deque<PoseEdit> undo, redo;
   double eval_ms = 0;
   int pose_version = 0;   // bumped whenever V changes, so the viewport uploads only then
   int model_version = 0;  // bumped when another model (maybe another mesh) is loaded
@@ -127,6 +139,27 @@ void redo(EditorState& s);
 void update_pose(EditorState& s);
 // Moves control k to base + disp, with its mirror partner when mirror mode is on.
 void set_control(EditorState& s, int k, const Vec3& disp);
+
+// ===== following (ui/follow.cpp): free handles follow the model's prior
+// Whether free handles follow: follow on and a model with a prior.
+bool following(const EditorState& s);
+// Handle k dragged to disp: in the view plane (normal n, towards the eye) only the two
+// screen axes are given and the depth follows unless pinned; in_depth gives all three.
+// The mirror partner counts as dragged. Without following: set_control.
+void drag_control(EditorState& s, int k, const Vec3& disp, const Vec3& n, bool in_depth);
+// After a drag of k: the axes it set are pinned (the screen axes; every axis after a drag
+// in depth), the partner's too.
+void pin_dragged(EditorState& s, int k, const Vec3& n, bool in_depth);
+// Axis `axis` of control k set by hand (the number field): set and pinned; the rest follows.
+void set_control_axis(EditorState& s, int k, int axis, double value);
+// Pins every axis of k (nothing moves) or frees them all (k follows the others), the
+// partner too with mirror on; undoable.
+void toggle_pin(EditorState& s, int k);
+void pin_all(EditorState& s, bool pinned);
+// The free axes recomputed from the pinned ones (after a pin changes, or follow turns on).
+void refollow(EditorState& s);
+// "xyz", "xy", "free": what the list shows for a handle.
+std::string pin_label(int pins);
 Vec3 handle_position(const EditorState& s, int k);
 PoseDocument pose_document(const EditorState& s);
 

@@ -23,6 +23,13 @@ namespace {
 // Worker threads for long jobs: one core is left to the UI so that it keeps drawing.
 int job_threads() { return std::max(1, static_cast<int>(std::thread::hardware_concurrency()) - 1); }
 
+// Whether s.cap_seq, s.cap_frame name a frame of the open session.
+bool capture_frame_exists(const EditorState& s) {
+  if (!s.session || s.cap_seq < 0 || s.cap_seq >= static_cast<int>(s.session->sequences.size())) return false;
+  const auto& frames = s.session->sequences[s.cap_seq].frames;
+  return s.cap_frame >= 0 && s.cap_frame < static_cast<int>(frames.size());
+}
+
 void guarded(EditorState& s, const std::function<void()>& fn) {
   try {
     fn();
@@ -48,6 +55,35 @@ void model_panel(EditorState& s) {
     });
 }
 
+// The controls: name (select), pinned or free (a click toggles), distance past the range.
+void controls_table(EditorState& s, const Extrapolation& ex) {
+  const RigModel& m = *s.model;
+  if (!ImGui::BeginTable("controls", 3)) return;
+  ImGui::TableSetupColumn("control", ImGuiTableColumnFlags_WidthStretch);
+  ImGui::TableSetupColumn("pin", ImGuiTableColumnFlags_WidthFixed, 90.0f * s.ui_scale);
+  ImGui::TableSetupColumn("range", ImGuiTableColumnFlags_WidthFixed, 70.0f * s.ui_scale);
+  for (int k = 0; k < m.num_controls(); ++k) {
+    ImGui::PushID(k);
+    ImGui::TableNextRow();
+    ImGui::TableNextColumn();
+    const std::string& name = m.layout.markers[m.controls[k]].name;
+    if (ImGui::Selectable(name.c_str(), s.selected == k)) s.selected = k;
+    ImGui::TableNextColumn();
+    if (following(s)) {
+      if (ImGui::SmallButton(pin_label(s.pins[k]).c_str())) toggle_pin(s, k);
+    } else {
+      ImGui::TextDisabled("pinned");
+    }
+    ImGui::TableNextColumn();
+    if (ex.per_control_mm[k] > 0)
+      ImGui::TextColored(ImVec4(1, 0.4f, 0.3f, 1), "+%.1f mm", ex.per_control_mm[k]);
+    else
+      ImGui::TextDisabled("in range");
+    ImGui::PopID();
+  }
+  ImGui::EndTable();
+}
+
 void pose_panel(EditorState& s) {
   if (!s.model || !ImGui::CollapsingHeader("Pose", ImGuiTreeNodeFlags_DefaultOpen)) return;
   const RigModel& m = *s.model;
@@ -55,43 +91,52 @@ void pose_panel(EditorState& s) {
   ImGui::SameLine();
   if (ImGui::Checkbox("Soft limits", &s.soft_limits)) update_pose(s);
   if (s.soft_limits) ImGui::SliderFloat("margin (mm)", &s.soft_margin_mm, 0.0f, 10.0f);
+  if (!m.prior.empty()) {
+    if (ImGui::Checkbox("Follow", &s.follow) && s.follow) {
+      push_undo(s);
+      refollow(s);
+    }
+    if (ImGui::IsItemHovered())
+      ImGui::SetTooltip("Free handles follow what the face learnt while you drag another (Ctrl+click a handle to pin or free it)");
+    ImGui::SameLine();
+    if (ImGui::Button("Pin all")) pin_all(s, true);
+    ImGui::SameLine();
+    if (ImGui::Button("Free all")) pin_all(s, false);
+  } else {
+    ImGui::TextDisabled("This model has no prior: every handle stays where it is put.");
+  }
   const Extrapolation ex = extrapolation(m, s.d);
   ImGui::TextWrapped("Distance to the nearest training frame: %.2f mm per control", ex.nearest_frame_mm);
+  // A fixed area: the warning comes and goes without moving anything below it.
+  ImGui::BeginChild("range warning", ImVec2(0, 3 * ImGui::GetTextLineHeightWithSpacing()), false, ImGuiWindowFlags_NoScrollbar);
   if (ex.outside)
     ImGui::TextWrapped(
         "! Outside the training range: the model continues its learned motion and the skin follows the handles "
         "(ringed in red)");
-  if (ImGui::BeginTable("controls", 2)) {
-    ImGui::TableSetupColumn("control", ImGuiTableColumnFlags_WidthStretch);
-    ImGui::TableSetupColumn("range", ImGuiTableColumnFlags_WidthFixed, 90.0f);
-    for (int k = 0; k < m.num_controls(); ++k) {
-      ImGui::TableNextRow();
-      ImGui::TableNextColumn();
-      const std::string& name = m.layout.markers[m.controls[k]].name;
-      if (ImGui::Selectable(name.c_str(), s.selected == k)) s.selected = k;
-      ImGui::TableNextColumn();
-      if (ex.per_control_mm[k] > 0)
-        ImGui::TextColored(ImVec4(1, 0.4f, 0.3f, 1), "+%.1f mm", ex.per_control_mm[k]);
-      else
-        ImGui::TextDisabled("in range");
-    }
-    ImGui::EndTable();
-  }
+  ImGui::EndChild();
+  controls_table(s, ex);
   if (s.selected >= 0 && s.selected < m.num_controls()) {
-    float v[3] = {float(s.d[3 * s.selected]), float(s.d[3 * s.selected + 1]), float(s.d[3 * s.selected + 2])};
-    if (ImGui::DragFloat3("x y z (mm)", v, 0.05f)) set_control(s, s.selected, Vec3(v[0], v[1], v[2]));
+    const int k = s.selected;
+    float v[3] = {float(s.d[3 * k]), float(s.d[3 * k + 1]), float(s.d[3 * k + 2])};
+    const float before[3] = {v[0], v[1], v[2]};
+    if (ImGui::DragFloat3("x y z (mm)", v, 0.05f))
+      for (int a = 0; a < 3; ++a)
+        if (v[a] != before[a]) set_control_axis(s, k, a, v[a]);  // the axis typed is pinned
     if (ImGui::IsItemActivated()) push_undo(s);
   }
   if (ImGui::Button("Reset pose")) {
     push_undo(s);
     s.d.setZero();
+    if (following(s)) std::fill(s.pins.begin(), s.pins.end(), 0);
     update_pose(s);
   }
   ImGui::SameLine();
   if (ImGui::Button("Undo")) undo(s);
   ImGui::SameLine();
   if (ImGui::Button("Redo")) redo(s);
-  ImGui::TextDisabled("drag handles; Shift moves in depth; Ctrl+Z / Ctrl+Shift+Z");
+  ImGui::PushStyleColor(ImGuiCol_Text, ImGui::GetStyle().Colors[ImGuiCol_TextDisabled]);
+  ImGui::TextWrapped("Drag a handle; Shift+drag moves it in depth; Ctrl+click pins or frees it. Ctrl+Z / Ctrl+Shift+Z undo, redo.");
+  ImGui::PopStyleColor();
 }
 
 void poses_panel(EditorState& s) {
@@ -103,6 +148,7 @@ void poses_panel(EditorState& s) {
     if (ImGui::Button("load")) {
       push_undo(s);
       s.d = s.poses[i].d;
+      std::fill(s.pins.begin(), s.pins.end(), 7);  // a whole pose, as it was saved
       update_pose(s);
     }
     ImGui::SameLine();
@@ -116,6 +162,7 @@ void poses_panel(EditorState& s) {
     if (ImGui::SmallButton(s.presets[i].name.c_str())) {
       push_undo(s);
       s.d = s.presets[i].d;
+      std::fill(s.pins.begin(), s.pins.end(), 7);
       update_pose(s);
     }
     if (i % 3 != 2) ImGui::SameLine();
@@ -136,6 +183,7 @@ void poses_panel(EditorState& s) {
       s.poses = doc.poses;
       s.keys = doc.keys;
       s.d = doc.current;
+      s.pins = doc.pins;
       update_pose(s);
     });
 }
@@ -186,6 +234,12 @@ void capture_panel(EditorState& s) {
   if (!s.session) return;
   const Session& ses = *s.session;
   ImGui::Text("%zu sequences, %zu frames", ses.sequences.size(), ses.frame_count());
+  if (!capture_frame_exists(s)) {
+    ImGui::TextWrapped(
+        "No frames to show yet: this session holds the person's base mesh only. Record sequences into it "
+        "(docs/capture-format.md), then open it again.");
+    return;
+  }
   ImGui::Checkbox("Show capture in the viewport", &s.show_capture);
   ImGui::SameLine();
   if (ImGui::Checkbox("scan points", &s.show_scan)) ++s.capture_version;
@@ -450,6 +504,7 @@ void popups(EditorState& s) {
       guarded(s, [&] {
         const PoseDocument doc = load_pose_document(autosave_path(), *s.model);
         s.d = doc.current;
+        s.pins = doc.pins;
         s.poses = doc.poses;
         s.keys = doc.keys;
         update_pose(s);
@@ -470,6 +525,14 @@ void popups(EditorState& s) {
 
 void load_capture_frame(EditorState& s) {
   const Session& ses = *s.session;
+  if (!capture_frame_exists(s)) {  // a new person's session has no sequence yet: nothing to show
+    s.capture_V.resize(0, 3);
+    s.capture_F.resize(0, 3);
+    s.capture_points.resize(0, 3);
+    s.capture_error.resize(0);
+    ++s.capture_version;
+    return;
+  }
   const auto& seq = ses.sequences[s.cap_seq];
   const Frame& f = seq.frames[s.cap_frame];
   SceneOptions so;

@@ -12,7 +12,7 @@ namespace facerig::ui {
 
 // $XDG_CACHE_HOME/facerig, else ~/.cache/facerig.
 std::filesystem::path cache_dir();
-// The cached sample model: cache_dir()/sample-v2.facerig.
+// The cached sample model: cache_dir()/sample-v3.facerig.
 std::filesystem::path sample_model_path();
 // Where the editor autosaves the current pose, poses and timeline.
 std::filesystem::path autosave_path();
