@@ -5,7 +5,8 @@
 # UndefinedBehaviorSanitizer (-DFACERIG_SANITIZE=ON) in their own build folder. Any
 # memory error, leak or undefined behaviour fails the run. (The registration and
 # fit-base tests, calibration from images and the camera-image tests are left out here:
-# they take minutes each under the sanitizers.)
+# they take minutes each under the sanitizers; and the one test that runs the facerig
+# program, which this build does not make: only the test binary and the fuzz replay.)
 # The suites run in one test process per core (gtest shards), so a suite's fixture (the
 # model file tests train a model) is built once a process, not once a test.
 set -euo pipefail
@@ -14,13 +15,13 @@ here=$(cd "$(dirname "$0")/.." && pwd)
 jobs=$(nproc)
 echo "sanitizers: building $build (AddressSanitizer + UndefinedBehaviorSanitizer)" >&2
 cmake -S "$here" -B "$build" -DCMAKE_BUILD_TYPE=Release -DFACERIG_SANITIZE=ON >/dev/null
-cmake --build "$build" -j "$jobs" --target facerig facerig_tests facerig_fuzz_replay 2>&1 | grep -E "error|Error" || true
+cmake --build "$build" -j "$jobs" --target facerig_tests facerig_fuzz_replay 2>&1 | grep -E "error|Error" || true
 test -x "$build/tests/facerig_tests" || { echo "sanitizers: the build failed" >&2; exit 1; }
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1
 export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
-suites="MeshIO BadMesh RealFiles HostileFiles NothingLost TextFiles Session BadSession Landmarks ModelFile Regressor Search Align Parallel Capture"
+suites="MeshIO BadMesh RealFiles HostileFiles NothingLost TextFiles Session BadSession Landmarks ModelFile Regressor Search Align Parallel Capture Prior"
 filter=$(printf '%s.*:' $suites)
-filter="${filter%:}:-Search.FramesMissing*:Capture.Calibration*"
+filter="${filter%:}:-Search.FramesMissing*:Capture.Calibration*:HostileFiles.DegenerateTrianglesDoNotAbortInfo"
 cd "$build/tests"
 logs=$(mktemp -d)
 trap 'rm -rf "$logs"' EXIT

@@ -1,6 +1,6 @@
 include(GoogleTest)
 
-add_executable(facerig_tests
+set(FACERIG_TEST_SOURCES
   test_mesh_io.cpp
   test_session_io.cpp
   test_assets.cpp
@@ -14,7 +14,17 @@ add_executable(facerig_tests
   test_capture.cpp
   test_prior.cpp
 )
-target_link_libraries(facerig_tests PRIVATE facerig_core facerig_ui facerig_warnings facerig::opencv GTest::gtest GTest::gtest_main)
+set(FACERIG_TEST_UI facerig_ui)
+if(FACERIG_SANITIZE AND NOT FACERIG_FUZZ)
+  # The sanitized half of the test command (scripts/run-sanitized-tests.sh) runs the
+  # suites of these files only, none of which needs the editor or the facerig program:
+  # the sanitized build compiles neither.
+  set(FACERIG_TEST_SOURCES test_mesh_io.cpp test_session_io.cpp test_fit_base.cpp test_model.cpp test_register.cpp test_capture.cpp
+                           test_prior.cpp)
+  set(FACERIG_TEST_UI "")
+endif()
+add_executable(facerig_tests ${FACERIG_TEST_SOURCES})
+target_link_libraries(facerig_tests PRIVATE facerig_core ${FACERIG_TEST_UI} facerig_warnings facerig::opencv GTest::gtest GTest::gtest_main)
 target_include_directories(facerig_tests PRIVATE ${PROJECT_SOURCE_DIR})
 target_compile_definitions(facerig_tests PRIVATE
   FACERIG_TEST_ASSET_DIR="${FACERIG_ASSET_DIR}"
@@ -23,7 +33,9 @@ target_compile_definitions(facerig_tests PRIVATE
   FACERIG_TEST_SHADER_DIR="${FACERIG_SHADER_DIR}"
   FACERIG_TEST_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}/render_out"
   FACERIG_TEST_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-add_dependencies(facerig_tests facerig)
+if(FACERIG_TEST_UI)
+  add_dependencies(facerig_tests facerig)
+endif()
 gtest_discover_tests(facerig_tests DISCOVERY_TIMEOUT 60)
 
 # The command line, end to end.

@@ -71,15 +71,20 @@ class CliModel : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     dir_ = new TempDir;
-    session_ = (dir_->path() / "session").string();
-    // Three takes, every expression family in each (the default plan cycles per take).
-    const CliRun s = run("synth --out " + session_ + " --seed 31 --sequences 3 --frames 40 --miss-rate 0.02 " +
-                         "--labels \"raise both brows,smile,open mouth wide,pucker,raise left cheek\"");
-    ASSERT_EQ(s.rc, 0) << s.out;
-    model_ = (dir_->path() / "m.facerig").string();
-    const CliRun t = run("train " + session_ + " --controls auto --use-truth --exclude mouth --jobs 2 --out " + model_);
-    ASSERT_EQ(t.rc, 0) << t.out;
-    train_log_ = new std::string(t.out);
+    // The session and its model, made once for every test process of this build.
+    const auto shared = shared_fixture("cli-model", [](const std::filesystem::path& d) {
+      // Three takes, every expression family in each (the default plan cycles per take).
+      const CliRun s = run("synth --out " + (d / "session").string() + " --seed 31 --sequences 3 --frames 40 --miss-rate 0.02 " +
+                           "--labels \"raise both brows,smile,open mouth wide,pucker,raise left cheek\"");
+      ASSERT_EQ(s.rc, 0) << s.out;
+      const CliRun t = run("train " + (d / "session").string() + " --controls auto --use-truth --exclude mouth --jobs 2 --out " +
+                           (d / "m.facerig").string());
+      ASSERT_EQ(t.rc, 0) << t.out;
+      write_text(d / "train.log", t.out);
+    });
+    session_ = (shared / "session").string();
+    model_ = (shared / "m.facerig").string();
+    train_log_ = new std::string(read_text(shared / "train.log"));
   }
   static void TearDownTestSuite() {
     delete train_log_;

@@ -7,6 +7,7 @@
 #include "core/io/mesh_io.h"
 #include "core/model/posing.h"
 #include "core/io/session.h"
+#include "ui/sample_person.h"
 #include <nlohmann/json.hpp>
 #include "test_util.h"
 
@@ -18,6 +19,23 @@ namespace {
 int run(const std::string& cmd) {
   const int rc = std::system(cmd.c_str());
   return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+}
+
+// The sample person's model as the editor builds it on first start, built once for every
+// GUI test of this build. Only EditorPosesTheSampleModelByDraggingAHandle starts from an
+// empty cache, to see the editor build it itself.
+std::filesystem::path shared_sample_model() {
+  const auto name = ui::sample_model_path().filename();
+  return shared_fixture("gui-sample-model", [&](const std::filesystem::path& d) { ui::build_sample_model(asset_dir(), d / name); }) / name;
+}
+
+// XDG_CACHE_HOME for an editor run in t that finds the sample model already built.
+std::string cache_with_sample_model(const TempDir& t) {
+  const auto cache = t / "cache/facerig";
+  std::filesystem::create_directories(cache);
+  std::filesystem::copy_file(shared_sample_model(), cache / ui::sample_model_path().filename(),
+                             std::filesystem::copy_options::overwrite_existing);
+  return "XDG_CACHE_HOME=" + (t / "cache").string() + " ";
 }
 
 }  // namespace
@@ -153,7 +171,7 @@ TEST(Gui, EditorPosesTheSampleModelByDraggingAHandle) {
 TEST(Gui, NewPersonFromAScanWithAClickedLandmark) {
   if (!std::getenv("DISPLAY")) GTEST_FAIL() << "no DISPLAY: run through scripts/run-tests.sh, which starts Xvfb";
   TempDir t;
-  const std::string env = "XDG_CACHE_HOME=" + (t / "cache").string() + " ";
+  const std::string env = cache_with_sample_model(t);
   const auto data = std::filesystem::path(FACERIG_TEST_SOURCE_DIR) / "tests/data/meshmonk";
   const Vec3 nose(15.981, 29.622, 119.73);  // ibug30 in the landmark file
   char move[96];
@@ -213,7 +231,7 @@ TEST(Gui, NewPersonFromAScanWithAClickedLandmark) {
 TEST(Gui, TheInterfaceScalesWithTheContentScale) {
   if (!std::getenv("DISPLAY")) GTEST_FAIL() << "no DISPLAY: run through scripts/run-tests.sh, which starts Xvfb";
   TempDir t;
-  const std::string env = "XDG_CACHE_HOME=" + (t / "cache").string() + " ";
+  const std::string env = cache_with_sample_model(t);
   auto panel_edge = [&](const char* scale) {
     const std::string png = (t / (std::string("s") + scale + ".png")).string();
     const std::string cmd =
@@ -228,8 +246,6 @@ TEST(Gui, TheInterfaceScalesWithTheContentScale) {
     }
     return -1;
   };
-  // First start builds the sample model under a modal that dims the window: build it first.
-  ASSERT_EQ(run(env + facerig_exe().string() + " edit --size 320x200 --frames 2 > /dev/null 2>&1"), 0);
   const int one = panel_edge("1"), two = panel_edge("2");
   EXPECT_NEAR(one, 360, 12);
   EXPECT_NEAR(two, 720, 12);
@@ -244,7 +260,7 @@ TEST(Gui, TheInterfaceScalesWithTheContentScale) {
 TEST(Gui, ANameFixedByHandOverTheCameraImages) {
   if (!std::getenv("DISPLAY")) GTEST_FAIL() << "no DISPLAY: run through scripts/run-tests.sh, which starts Xvfb";
   TempDir t;
-  const std::string env = "XDG_CACHE_HOME=" + (t / "cache").string() + " ";
+  const std::string env = cache_with_sample_model(t);
   const std::string S = (t / "S").string();
   ASSERT_EQ(run(facerig_exe().string() + " synth --out " + S +
                 " --seed 17 --sequences 1 --frames 2 --images --cameras 4 --image-size 640x512 --calibration-views 0"
@@ -292,7 +308,7 @@ TEST(Gui, ANameFixedByHandOverTheCameraImages) {
 TEST(Gui, ADragInTheFrontViewBringsTheWholeExpression) {
   if (!std::getenv("DISPLAY")) GTEST_FAIL() << "no DISPLAY: run through scripts/run-tests.sh, which starts Xvfb";
   TempDir t;
-  const std::string env = "XDG_CACHE_HOME=" + (t / "cache").string() + " ";
+  const std::string env = cache_with_sample_model(t);
   const auto out = [&](const char* n) { return (t / n).string(); };
   write_text(t / "script.txt", "wait 3\ngrab lip_corner_L\ndrag 30 -20\nwait 2\nsave-poses " + out("follow.json") + "\nscreenshot " +
                                    out("follow.png") + "\nkey ctrl+z\nwait 2\nfollow off\ngrab lip_corner_L\ndrag 30 -20\nwait 2\n" +

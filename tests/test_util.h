@@ -1,6 +1,8 @@
 // Shared helpers for facerig's GoogleTest suite.
 #pragma once
 #include <gtest/gtest.h>
+#include <fcntl.h>
+#include <sys/file.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -38,6 +40,35 @@ inline const SampleAssets& sample_assets() {
     return s;
   }();
   return a;
+}
+
+// A folder built once for every test process of this build, for fixtures that take
+// seconds (a trained model, a synthetic session): the first process to ask builds it
+// under a lock, the others wait and find it; a rebuilt test binary builds it anew. Tests
+// read it and write their outputs elsewhere.
+inline std::filesystem::path shared_fixture(const std::string& name, const std::function<void(const std::filesystem::path&)>& build) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::path(FACERIG_TEST_OUTPUT_DIR).parent_path() / "shared-fixtures" / name;
+  fs::create_directories(dir);
+  const fs::path data = dir / "data", stamp = dir / "built-by";
+  const std::string self = std::to_string(fs::last_write_time("/proc/self/exe").time_since_epoch().count());
+  const int fd = ::open((dir / "lock").c_str(), O_CREAT | O_RDWR, 0644);
+  ::flock(fd, LOCK_EX);
+  std::string built;
+  if (std::ifstream in(stamp); in) std::getline(in, built);
+  if (!fs::exists(data) || built != self) {
+    fs::remove_all(data);
+    fs::remove_all(dir / "building");
+    fs::create_directories(dir / "building");
+    build(dir / "building");
+    if (!::testing::Test::HasFatalFailure()) {  // a failed build leaves nothing to find
+      fs::rename(dir / "building", data);
+      std::ofstream(stamp) << self << "\n";
+    }
+  }
+  ::flock(fd, LOCK_UN);
+  ::close(fd);
+  return data;
 }
 
 // A fresh empty folder per test, removed afterwards.

@@ -43,12 +43,6 @@ int spot_point(const EditorState::CameraImagesView& v, int camera, int spot) {
   return -1;
 }
 
-void guarded(EditorState& s, const std::function<void()>& fn) {
-  try {
-    fn();
-  } catch (const std::exception& e) { s.error = e.what(); }
-}
-
 }  // namespace
 
 void load_capture_images(EditorState& s) {

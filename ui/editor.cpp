@@ -33,6 +33,12 @@ namespace fs = std::filesystem;
 
 // ===== state edits
 
+void guarded(EditorState& s, const std::function<void()>& fn) {
+  try {
+    fn();
+  } catch (const std::exception& e) { s.error = e.what(); }
+}
+
 void set_model(EditorState& s, std::unique_ptr<RigModel> m, const std::string& path) {
   s.model = std::move(m);
   s.model_path = path;

@@ -3,6 +3,7 @@
 #pragma once
 #include <chrono>
 #include <deque>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -129,6 +130,8 @@ struct EditorState {
   bool quit = false;
 };
 
+// Runs fn; an error it throws is shown in the editor instead of ending it.
+void guarded(EditorState& s, const std::function<void()>& fn);
 // Puts the model in place: zero pose, partners, presets, camera framed.
 void set_model(EditorState& s, std::unique_ptr<RigModel> m, const std::string& path);
 // A pose change that undo can take back (drag starts, numeric edits, loads, resets).

@@ -30,12 +30,6 @@ bool capture_frame_exists(const EditorState& s) {
   return s.cap_frame >= 0 && s.cap_frame < static_cast<int>(frames.size());
 }
 
-void guarded(EditorState& s, const std::function<void()>& fn) {
-  try {
-    fn();
-  } catch (const std::exception& e) { s.error = e.what(); }
-}
-
 void model_panel(EditorState& s) {
   if (!ImGui::CollapsingHeader("Model", ImGuiTreeNodeFlags_DefaultOpen)) return;
   if (s.model) {

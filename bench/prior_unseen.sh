@@ -1,0 +1,63 @@
+#!/usr/bin/env bash
+# The prior over the controls on people used nowhere in development (the prior was
+# developed on seed 77; these are seeds 505 and 909), each captured differently: synth ->
+# register -> train --controls auto on three takes -> evaluate the held-out take (`mixed`)
+# with --only, for every pair of mirrored controls and every single control the model
+# chose, in 3D and in the front view (x, y only). Each row: the completion, the others
+# at rest, every control given, the share of the gap between the two closed, and the
+# labels where the completion is worse than at rest. Writes OUT/prior.md.
+# About 15 minutes on 2 cores.
+# usage: bench/prior_unseen.sh [build/bin/facerig] [OUT] [FRAMES]
+set -euo pipefail
+exe=${1:-build/bin/facerig}
+out=${2:-prior-unseen}
+frames=${3:-60}
+mkdir -p "$out"
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+
+# One row from an --only evaluation's labels.csv (columns 6, 11, 12: completion, at rest, all given).
+row() {  # person, spec, labels.csv
+  awk -F, -v who="$1" -v spec="$2" '
+    FNR == 1 { next }
+    $1 == "\"(all)\"" { c = $6; r = $11; g = $12; next }
+    { if ($6 > $11 + 1e-4) { gsub(/"/, "", $1); worse = worse (worse == "" ? "" : "; ") sprintf("%s %.3f vs %.3f", $1, $6, $11) } }
+    END { gap = (r - g > 1e-3) ? sprintf("%.0f %%", 100 * (r - c) / (r - g)) : "-";
+          printf "| %s | %s | **%.3f** | %.3f | %.3f | %s | %s |\n", who, spec, c, r, g, gap, worse == "" ? "none" : worse }' "$3"
+}
+
+person() {  # label, seed, synth options...
+  local label=$1 seed=$2; shift 2
+  local s="$work/p$seed"
+  "$exe" synth --out "$s" --seed "$seed" --frames "$frames" "$@" >/dev/null 2>&1
+  "$exe" register "$s" >/dev/null 2>&1
+  "$exe" train "$s" --controls auto --exclude mixed --out "$work/p$seed.facerig" >"$out/train-$seed.log" 2>&1
+  local names
+  names=$(sed -n 's/^  controls:  [0-9]*: *//p' "$out/train-$seed.log")
+  local specs=() done=" "
+  for n in $names; do
+    [[ "$done" == *" $n "* ]] && continue
+    local partner=""
+    case $n in *_L) partner=${n%_L}_R ;; *_R) partner=${n%_R}_L ;; esac
+    if [[ -n "$partner" && " $names " == *" $partner "* ]]; then
+      specs+=("$n,$partner" "$n:xy,$partner:xy")
+      done="$done$n $partner "
+    else
+      specs+=("$n" "$n:xy")
+      done="$done$n "
+    fi
+  done
+  for spec in "${specs[@]}"; do
+    local dir="$work/ev-$seed-${spec//[:,]/_}"
+    "$exe" evaluate "$work/p$seed.facerig" "$s" --sequences mixed --only "$spec" --out "$dir" >/dev/null 2>&1
+    row "$label" "$spec" "$dir/labels.csv" >>"$out/prior.md"
+  done
+}
+
+{
+  echo "| person (seed, capture) | given | completed (mm) | others at rest | every control given | gap closed | labels worse than at rest (completed vs at rest, mm) |"
+  echo "| --- | --- | --- | --- | --- | --- | --- |"
+} >"$out/prior.md"
+person "505: defaults" 505
+person "909: --intensity 1.3, scanner turned 90°" 909 --intensity 1.3 --camera-position 600,0,0 --camera-direction -1,0,0
+cat "$out/prior.md"
