@@ -312,7 +312,7 @@ TEST(Gui, ADragInTheFrontViewBringsTheWholeExpression) {
   const auto out = [&](const char* n) { return (t / n).string(); };
   write_text(t / "script.txt", "wait 3\ngrab lip_corner_L\ndrag 30 -20\nwait 2\nsave-poses " + out("follow.json") + "\nscreenshot " +
                                    out("follow.png") + "\nkey ctrl+z\nwait 2\nfollow off\ngrab lip_corner_L\ndrag 30 -20\nwait 2\n" +
-                                   "save-poses " + out("still.json") + "\nkey ctrl+z\nwait 2\nfollow on\ngrab lip_corner_L\ndrag 0 -40\n" +
+                                   "save-poses " + out("still.json") + "\nscreenshot " + out("still.png") + "\nkey ctrl+z\nwait 2\nfollow on\ngrab lip_corner_L\ndrag 0 -40\n" +
                                    "wait 2\nsave-poses " + out("plane.json") + "\nkey ctrl+z\nwait 2\ngrab lip_corner_L\n" +
                                    "drag-shift 0 40\nwait 2\nsave-poses " + out("depth.json") + "\ngrab cheek_L\nctrl-click\nwait 2\n" +
                                    "save-poses " + out("toggled.json") + "\nquit\n");
@@ -349,6 +349,10 @@ TEST(Gui, ADragInTheFrontViewBringsTheWholeExpression) {
   const PoseDocument toggled = load_pose_document(t / "toggled.json", model);
   EXPECT_EQ(toggled.pins[cheek], 7);
   EXPECT_TRUE(assert_near(toggled.current, depth.current, 1e-9));
-  std::filesystem::copy_file(t / "follow.png", std::filesystem::path(FACERIG_TEST_OUTPUT_DIR).parent_path() / "one-drag.png",
-                             std::filesystem::copy_options::overwrite_existing);
+  // Kept for the README (docs/images/one-drag.png and one-drag-alone.png are these pictures).
+  for (const char* n : {"follow", "still"})
+    std::filesystem::copy_file(t / (std::string(n) + ".png"),
+                               std::filesystem::path(FACERIG_TEST_OUTPUT_DIR).parent_path() /
+                                   (std::string("one-drag") + (n == std::string("still") ? "-alone" : "") + ".png"),
+                               std::filesystem::copy_options::overwrite_existing);
 }

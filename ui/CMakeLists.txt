@@ -6,6 +6,7 @@ add_library(facerig_ui STATIC
   editor.cpp
   panels.cpp
   follow.cpp
+  input.cpp
   sample_person.cpp
 )
 target_include_directories(facerig_ui PUBLIC ${PROJECT_SOURCE_DIR})

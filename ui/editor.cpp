@@ -20,6 +20,7 @@
 #include "core/io/image.h"
 #include "core/io/landmarks.h"
 #include "core/io/mesh_io.h"
+#include "core/strings.h"
 #include "ui/editor_state.h"
 #include "ui/panels.h"
 #include "ui/render/gl.h"
@@ -32,6 +33,18 @@ namespace facerig::ui {
 namespace fs = std::filesystem;
 
 // ===== state edits
+
+void require_parent_folder(const std::string& path) {
+  const fs::path parent = fs::absolute(fs::path(path)).parent_path();
+  std::error_code ec;
+  if (!fs::is_directory(parent, ec))
+    throw Error(path, "", "the folder " + parent.string() + " does not exist: create it, or choose another place");
+}
+
+std::string default_save_path(const std::string& name) {
+  const char* home = std::getenv("HOME");
+  return ((home && *home ? fs::path(home) : fs::current_path()) / name).string();
+}
 
 void guarded(EditorState& s, const std::function<void()>& fn) {
   try {
@@ -129,7 +142,7 @@ void open_person_scan(EditorState& s, const std::string& path) {
   p.landmarks.clear();
   p.undo.clear();
   p.fit.reset();
-  p.show = true;
+  p.show = p.reveal = true;
   p.next = 0;
   ++p.version;
   s.camera.frame(bounds(p.scan->V));
@@ -223,6 +236,8 @@ void start_person_fit(EditorState& s) {
 
 void save_person(EditorState& s, const std::string& dir) {
   if (!s.person.fit) throw Error("", "New person", "fit the base mesh first");
+  if (trim(dir).empty()) throw Error("", "session folder", "name the folder to save the new person's session in");
+  require_parent_folder(dir);
   write_base_session(dir, *s.person.fit, read_layout(find_asset_dir() / "layout.json"));
   s.person.out_dir = dir;
   s.status = "wrote " + dir;
@@ -387,7 +402,7 @@ void viewport_mouse(EditorState& s, const ViewGeometry& g, bool imgui_wants) {
     if (!imgui_wants) zoom_at_cursor(s, g, s.input.scroll);
     s.input.scroll = 0;
   }
-  if (s.person.show && s.person.scan && s.person.placing && pressed && !imgui_wants) {  // a click places a landmark
+  if (shows_person(s) && s.person.placing && pressed && !imgui_wants) {  // a click places a landmark
     const int i = pick_scan_point(s.person.scan->V, g, s.camera.eye(), in.x, in.y);
     if (i >= 0) place_person_landmark(s, landmark_vocabulary()[s.person.next], s.person.scan->V.row(i));
     return;
@@ -670,8 +685,10 @@ GLFWwindow* open_window(EditorState& s, const EditorOptions& o, bool vsync) {
     glfwSetWindowContentScaleCallback(win, [](GLFWwindow* w, float x, float y) {
       static_cast<EditorState*>(glfwGetWindowUserPointer(w))->pending_ui_scale = std::max(x, y);
     });
+  install_input_callbacks(win);
   glfwSetScrollCallback(win, [](GLFWwindow* w, double dx, double dy) {
     ImGui_ImplGlfw_ScrollCallback(w, dx, dy);
+    static_cast<EditorState*>(glfwGetWindowUserPointer(w))->queue.woken = true;
     if (ImGui::GetIO().WantCaptureMouse) return;
     static_cast<EditorState*>(glfwGetWindowUserPointer(w))->input.scroll += dy;  // zoomed at the cursor by viewport_mouse
   });
@@ -709,15 +726,14 @@ void read_mouse(GLFWwindow* win, EditorState& s) {
   glfwGetCursorPos(win, &x, &y);
   s.input.x = x;
   s.input.y = y;
-  s.input.left = glfwGetMouseButton(win, GLFW_MOUSE_BUTTON_LEFT) == GLFW_PRESS;
-  s.input.right = glfwGetMouseButton(win, GLFW_MOUSE_BUTTON_RIGHT) == GLFW_PRESS;
+  // The buttons come from the callbacks (ui/input.cpp), which keep a quick click.
   s.input.shift = glfwGetKey(win, GLFW_KEY_LEFT_SHIFT) == GLFW_PRESS || glfwGetKey(win, GLFW_KEY_RIGHT_SHIFT) == GLFW_PRESS;
   s.input.ctrl = glfwGetKey(win, GLFW_KEY_LEFT_CONTROL) == GLFW_PRESS || glfwGetKey(win, GLFW_KEY_RIGHT_CONTROL) == GLFW_PRESS;
 }
 
 // Handles past the training range get a ring as well as their colour (colour-blind safe).
 void out_of_range_rings(const EditorState& s, const ViewGeometry& g) {
-  if (!s.model || (s.person.show && s.person.scan) || s.show_capture) return;
+  if (!s.model || shows_person(s) || s.show_capture) return;
   const Extrapolation ex = extrapolation(*s.model, s.d);
   ImDrawList* dl = ImGui::GetBackgroundDrawList();
   for (int k = 0; k < s.model->num_controls(); ++k) {
@@ -738,7 +754,7 @@ struct Shown {
 // landmarks, or the capture frame, or the posed model and its handles, or the placeholder.
 std::vector<Sphere> update_viewport(const EditorState& s, Renderer& renderer, Shown& shown) {
   std::vector<Sphere> spheres;
-  if (s.person.show && s.person.scan) {
+  if (shows_person(s)) {
     const auto& p = s.person;
     if (shown.what != Shown::What::Person || shown.person != p.version) {
       const double to_scan = p.fit ? 1.0 / p.fit->unit_scale : 1.0;  // everything in the scan's units
@@ -851,7 +867,7 @@ void advance_playback(EditorState& s) {
 // The 3D view (the heat map where there is an error to show), then the panels over it.
 void render_frame(EditorState& s, Renderer& renderer, Shown& shown, const ViewGeometry& g, int fw, int fh) {
   const std::vector<Sphere> spheres = update_viewport(s, renderer, shown);
-  const bool person = s.person.show && s.person.scan;
+  const bool person = shows_person(s);
   RenderOptions ro = s.render;
   ro.heatmap = s.heatmap && (person                                 ? s.person.fit.has_value()
                              : s.show_capture && s.capture_V.rows() ? s.capture_error.size() > 0
@@ -866,9 +882,9 @@ void render_frame(EditorState& s, Renderer& renderer, Shown& shown, const ViewGe
 
 int run_editor(const EditorOptions& o) {
   EditorState s;
-  s.export_path = (fs::temp_directory_path() / "facerig-pose.glb").string();
-  s.timeline_path = (fs::temp_directory_path() / "facerig-timeline.glb").string();
-  s.pose_file = (fs::temp_directory_path() / "facerig-poses.json").string();
+  s.export_path = default_save_path("facerig-pose.glb");
+  s.timeline_path = default_save_path("facerig-timeline.glb");
+  s.pose_file = default_save_path("facerig-poses.json");
   open_initial_model(s, o);
   Script script;
   if (!o.script.empty()) script = load_script(o.script);
@@ -882,7 +898,8 @@ int run_editor(const EditorOptions& o) {
     int frame = 0;
     auto last = std::chrono::steady_clock::now();
     while (!glfwWindowShouldClose(win) && !s.quit) {
-      glfwPollEvents();
+      // Asleep while nothing moves: no script, playback, job or drag.
+      wait_for_events(win, s, script.active() || o.max_frames > 0 || s.playing || s.job.busy() || s.drag.handle >= 0 || s.offer_recovery);
       if (s.pending_ui_scale > 0) {
         apply_ui_scale(s, s.pending_ui_scale);
         s.pending_ui_scale = 0;
@@ -930,6 +947,7 @@ int run_editor(const EditorOptions& o) {
       }
       if (!o.script.empty() && !script.active() && !s.job.busy()) break;
       glfwSwapBuffers(win);
+      end_input_frame(win, s);
     }
   }
   s.job.cancel();

@@ -1,6 +1,7 @@
 // The editor's application state, owned by run_editor (no globals, no function statics),
 // and the edits on it that undo knows about.
 #pragma once
+#include <array>
 #include <chrono>
 #include <deque>
 #include <functional>
@@ -19,12 +20,24 @@
 #include "ui/jobs.h"
 #include "ui/render/renderer.h"
 
+struct GLFWwindow;
+
 namespace facerig::ui {
 
 struct Input {
   double x = 0, y = 0;  // pixels, window coordinates
   bool left = false, right = false, shift = false, ctrl = false;
   double scroll = 0;  // wheel clicks since the viewport last took them
+};
+
+// Input events between frames (ui/input.cpp): a release that arrives in the frame of its
+// press is held for the next frame, so a quick tap or click is never lost.
+struct InputQueue {
+  std::vector<int> keys_pressed, buttons_pressed;    // pressed since the last frame
+  std::vector<std::array<int, 3>> key_releases;      // key, scancode, mods: for the next frame
+  std::vector<int> button_releases;                  // GLFW mouse buttons
+  bool woken = false;                                // an event came since the last frame
+  int quiet_frames = 0;                              // frames since the last event
 };
 
 struct Drag {
@@ -69,6 +82,7 @@ struct EditorState {
   bool mirror = true, soft_limits = false;
   float soft_margin_mm = 2.0f;
   Input input, last_input;
+  InputQueue queue;
   int panel_width = 360;       // window pixels: kPanelWidth times ui_scale
   float ui_scale = 1;          // the monitor's content scale (or --ui-scale): fonts, spacing, panels
   float pending_ui_scale = 0;  // set when the window moves to a monitor with another scale
@@ -111,6 +125,7 @@ struct EditorState {
     std::deque<std::vector<Landmark>> undo;  // landmark edits
     int next = 0;                            // index into landmark_vocabulary()
     bool show = false, placing = false;
+    bool panel_open = false, reveal = false;  // the panel is open; open it on the next frame
     std::optional<FitBaseResult> fit;
     Eigen::VectorXd distance;  // per fitted vertex: mm to the nearest scan point
     int version = 0;           // bumped when what the viewport shows changes
@@ -120,7 +135,7 @@ struct EditorState {
   std::optional<EvalReport> evaluation;
   int train_method = 1;  // svr, svr-fast, krr, linear
   std::string train_controls = "inner_brows,cheeks,lip_corners";
-  bool train_use_truth = true;
+  bool train_use_truth = false;  // set from the session when it opens
   BackgroundJob job;
   // messages, autosave
   std::string error, status;
@@ -130,8 +145,15 @@ struct EditorState {
   bool quit = false;
 };
 
+// Refuses (Error naming it) a path whose folder does not exist: a save never creates
+// folders unasked.
+void require_parent_folder(const std::string& path);
+// name in the user's home folder (the current folder without one): where saves go first.
+std::string default_save_path(const std::string& name);
 // Runs fn; an error it throws is shown in the editor instead of ending it.
 void guarded(EditorState& s, const std::function<void()>& fn);
+// Whether the viewport shows the New person panel's scan (the panel open, "show" ticked).
+inline bool shows_person(const EditorState& s) { return s.person.show && s.person.panel_open && s.person.scan.has_value(); }
 // Puts the model in place: zero pose, partners, presets, camera framed.
 void set_model(EditorState& s, std::unique_ptr<RigModel> m, const std::string& path);
 // A pose change that undo can take back (drag starts, numeric edits, loads, resets).
@@ -193,5 +215,14 @@ void select_image_spot(EditorState& s, double x, double y);
 void name_selected_point(EditorState& s, const std::string& marker);
 void clear_marker_name(EditorState& s, const std::string& marker);
 void save_image_markers(EditorState& s);
+
+// ===== input (ui/input.cpp)
+// The key, mouse-button, cursor and character callbacks, chained to ImGui's.
+void install_input_callbacks(GLFWwindow* win);
+// After a frame: the releases held back for it go out.
+void end_input_frame(GLFWwindow* win, EditorState& s);
+// Polls events, or while nothing is animating and no event came for a few frames sleeps
+// until one comes (at most half a second).
+void wait_for_events(GLFWwindow* win, EditorState& s, bool animating);
 
 }  // namespace facerig::ui

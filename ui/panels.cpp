@@ -166,6 +166,7 @@ void poses_panel(EditorState& s) {
   ImGui::InputText("file##poses", &s.pose_file);
   if (ImGui::Button("Save poses + timeline"))
     guarded(s, [&] {
+      require_parent_folder(s.pose_file);
       save_pose_document(s.pose_file, pose_document(s));
       s.status = "saved " + s.pose_file;
     });
@@ -210,12 +211,14 @@ void export_panel(EditorState& s) {
   ImGui::InputText("pose file", &s.export_path);
   if (ImGui::Button("Export pose (.glb/.obj/.ply)"))
     guarded(s, [&] {
+      require_parent_folder(s.export_path);
       export_pose(s.export_path, *s.model, s.V, std::filesystem::path(s.model_path).filename().string(), "posed in the facerig editor");
       s.status = "exported " + s.export_path;
     });
   ImGui::InputText("timeline file", &s.timeline_path);
   if (ImGui::Button("Export timeline as glTF animation"))
     guarded(s, [&] {
+      require_parent_folder(s.timeline_path);
       export_timeline_gltf(s.timeline_path, *s.model, s.keys);
       s.status = "exported " + s.timeline_path;
     });
@@ -298,7 +301,10 @@ void capture_panel(EditorState& s) {
 
 // A new person's base mesh from a neutral scan and landmarks (facerig fit-base).
 void person_panel(EditorState& s) {
-  if (!ImGui::CollapsingHeader("New person")) return;
+  if (s.person.reveal) ImGui::SetNextItemOpen(true);
+  s.person.reveal = false;
+  s.person.panel_open = ImGui::CollapsingHeader("New person");  // closed: the viewport shows the rig again
+  if (!s.person.panel_open) return;
   auto& p = s.person;
   ImGui::TextWrapped("A neutral scan and at least 5 landmarks (docs/landmarks.md) make the person's base mesh and a new session.");
   ImGui::InputText("scan", &p.scan_path);
@@ -546,6 +552,10 @@ void open_capture_session(EditorState& s, const std::string& dir) {
   if (s.images.available && s.images.edited) save_image_markers(s);  // the session left behind keeps its fixes
   s.images.available = false;
   s.session = std::move(next);
+  // Training defaults follow the session: the truth only where it has one (synthetic).
+  s.train_use_truth = false;
+  for (const auto& q : s.session->sequences)
+    for (const auto& f : q.frames) s.train_use_truth |= !f.truth.empty();
   s.session_path = dir;
   s.cap_seq = s.cap_frame = 0;
   load_capture_frame(s);
@@ -568,7 +578,7 @@ void draw_panels(EditorState& s) {
   training_panel(s);
   view_panel(s);
   ImGui::End();
-  if (s.model && s.hovered >= 0 && !ImGui::GetIO().WantCaptureMouse)
+  if (s.model && s.hovered >= 0 && !ImGui::GetIO().WantCaptureMouse && !shows_person(s) && !s.show_capture)
     ImGui::SetTooltip("%s", s.model->layout.markers[s.model->controls[s.hovered]].name.c_str());
   camera_images_window(s);
   heat_legend(s);
