@@ -47,6 +47,11 @@ endif()
 add_library(facerig_warnings INTERFACE)
 target_compile_options(facerig_warnings INTERFACE -Wall -Wextra -Wpedantic -Wno-unused-parameter
   -Wno-restrict)  # GCC 12 false positives in std::string concatenation (GCC bug 105329)
+if(FACERIG_UNITY_BUILD)
+  # A batch includes its .cpp files, and GCC then takes their anonymous namespaces for a
+  # header's: a warning about every fixture and pimpl that only a unity build sees.
+  target_compile_options(facerig_warnings INTERFACE -Wno-subobject-linkage)
+endif()
 
 set(FACERIG_ASSET_DIR "${CMAKE_CURRENT_SOURCE_DIR}/assets")
 set(FACERIG_SHADER_DIR "${CMAKE_CURRENT_SOURCE_DIR}/shaders")

@@ -55,13 +55,16 @@ VectorXd kernel_weights(const MatrixXd& Z, const VectorXd& z, double bandwidth_m
 
 }  // namespace
 
-// The weighted R² of the local regression B over the free part of the samples: 1 when
-// the given coordinates explain the near poses' other motion, 0 when they tell nothing.
-double ControlPrior::explained_share(const MatrixXd& B, const MatrixXd& Z, const VectorXd& w, const MatrixXd& A) const {
+// Per coordinate, the weighted R² of the local regression B over the free part of the
+// samples: 1 where the given coordinates explain the near poses' other motion, 0 where
+// they tell nothing about it.
+VectorXd ControlPrior::explained_share(const MatrixXd& B, const MatrixXd& Z, const VectorXd& w, const MatrixXd& A) const {
   const MatrixXd P = MatrixXd::Identity(A.cols(), A.cols()) - A.transpose() * A;  // onto the free coordinates
   const MatrixXd U = samples_ * P, R = U - Z * (P * B).transpose();
-  const double total = (U.rowwise().squaredNorm().transpose() * w)(0), resid = (R.rowwise().squaredNorm().transpose() * w)(0);
-  return total > 1e-12 ? std::clamp(1 - resid / total, 0.0, 1.0) : 0.0;
+  const VectorXd total = U.array().square().matrix().transpose() * w, resid = R.array().square().matrix().transpose() * w;
+  VectorXd share(total.size());
+  for (Eigen::Index j = 0; j < share.size(); ++j) share[j] = total[j] > 1e-12 ? std::clamp(1 - resid[j] / total[j], 0.0, 1.0) : 0.0;
+  return share;
 }
 
 VectorXd ControlPrior::complete(const ControlConstraints& c) const {
@@ -102,7 +105,7 @@ VectorXd ControlPrior::complete_within(const MatrixXd& A, const MatrixXd& Z, con
   Czz.diagonal().array() += params_.ridge_mm2;
   const MatrixXd B = Czz.ldlt().solve(Cdz.transpose()).transpose();  // 3·controls by constraints
   VectorXd d = B * z;
-  if (params_.shrink) d *= explained_share(B, Z, w, A);
+  if (params_.shrink) d = d.cwiseProduct(explained_share(B, Z, w, A));
   return d;
 }
 

@@ -27,9 +27,9 @@ struct PriorParams {
   double bandwidth_mm = 0;  // kernel width over the given coordinates (RMS per coordinate, mm); Local and Nearest
   double local_share = 0;   // Local: weight of the local moments against the global ones (0..1)
   double ridge_mm2 = 0.25;  // added to the given coordinates' second moments (their noise, mm²)
-  // Local: scale the completion by how much of the near poses' motion the given
-  // coordinates explain (their weighted R², 0..1), so that what they do not tell stays at
-  // rest instead of taking a guess.
+  // Local: scale each completed coordinate by how much of the near poses' motion there the
+  // given coordinates explain (its weighted R², 0..1), so that what they do not tell
+  // stays at rest instead of taking a guess.
   bool shrink = false;
 };
 
@@ -68,7 +68,7 @@ class ControlPrior {
   // samples' given coordinates.
   double overshoot(const Eigen::MatrixXd& Z, const Eigen::VectorXd& z) const;
   Eigen::VectorXd complete_within(const Eigen::MatrixXd& A, const Eigen::MatrixXd& Z, const Eigen::VectorXd& z) const;
-  double explained_share(const Eigen::MatrixXd& B, const Eigen::MatrixXd& Z, const Eigen::VectorXd& w, const Eigen::MatrixXd& A) const;
+  Eigen::VectorXd explained_share(const Eigen::MatrixXd& B, const Eigen::MatrixXd& Z, const Eigen::VectorXd& w, const Eigen::MatrixXd& A) const;
   Eigen::MatrixXd samples_;  // frames by 3·controls
   Eigen::MatrixXd moment_;   // samplesᵀ samples / frames (3·controls square)
   PriorParams params_;
