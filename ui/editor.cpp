@@ -53,6 +53,11 @@ void guarded(EditorState& s, const std::function<void()>& fn) {
 }
 
 void set_model(EditorState& s, std::unique_ptr<RigModel> m, const std::string& path) {
+  // The timeline and the pose library live in control space: they stay for a model with
+  // the same controls (a model retrained in the editor), and go for any other.
+  const bool same_controls = s.model && control_names(*s.model) == control_names(*m);
+  auto keys = std::move(s.keys);
+  auto poses = std::move(s.poses);
   s.model = std::move(m);
   s.model_path = path;
   ++s.model_version;
@@ -62,7 +67,8 @@ void set_model(EditorState& s, std::unique_ptr<RigModel> m, const std::string& p
   s.presets = training_presets(*s.model);
   s.undo.clear();
   s.redo.clear();
-  s.keys.clear();
+  s.keys = same_controls ? std::move(keys) : std::vector<Keyframe>{};
+  s.poses = same_controls ? std::move(poses) : std::vector<NamedPose>{};
   s.selected = s.hovered = -1;
   update_pose(s);
   s.camera.frame(bounds(s.V));

@@ -113,7 +113,7 @@ void pose_panel(EditorState& s) {
     const int k = s.selected;
     float v[3] = {float(s.d[3 * k]), float(s.d[3 * k + 1]), float(s.d[3 * k + 2])};
     const float before[3] = {v[0], v[1], v[2]};
-    if (ImGui::DragFloat3("x y z (mm)", v, 0.05f))
+    if (ImGui::InputFloat3("x y z (mm)", v, "%.2f"))  // typed straight in, no Ctrl+click first
       for (int a = 0; a < 3; ++a)
         if (v[a] != before[a]) set_control_axis(s, k, a, v[a]);  // the axis typed is pinned
     if (ImGui::IsItemActivated()) push_undo(s);
@@ -193,6 +193,14 @@ void timeline_panel(EditorState& s) {
       s.d = sample_timeline(s.keys, s.time);
       update_pose(s);
     }
+  }
+  // A mark under the slider at every keyframe.
+  const ImVec2 lo = ImGui::GetItemRectMin(), hi = ImGui::GetItemRectMax();
+  const float width = ImGui::CalcItemWidth(), pad = ImGui::GetStyle().GrabMinSize * 0.5f;
+  for (const Keyframe& k : s.keys) {
+    const float x = lo.x + pad + (width - 2 * pad) * static_cast<float>(k.time / end);
+    ImGui::GetWindowDrawList()->AddTriangleFilled(ImVec2(x, hi.y - 5), ImVec2(x - 4, hi.y + 2), ImVec2(x + 4, hi.y + 2),
+                                                   IM_COL32(255, 200, 60, 255));
   }
   if (ImGui::Button("Set keyframe")) {
     std::erase_if(s.keys, [&](const Keyframe& k) { return std::abs(k.time - s.time) < 1e-3; });
@@ -351,6 +359,39 @@ void person_panel(EditorState& s) {
   if (ImGui::Button("Save session")) guarded(s, [&] { save_person(s, p.out_dir); });
 }
 
+// Per label: the model beside its two baselines, and where it is worse than one, that it is.
+void evaluation_table(const EvalReport& r) {
+  const bool truth = std::isfinite(r.overall.model.truth_mean_mm);
+  ImGui::TextWrapped("%s per expression (mm), leave one sequence out:", truth ? "Mean vertex error to the truth" : "Median scan error E(t)");
+  int worse = 0;
+  if (ImGui::BeginTable("evaluation", 4, ImGuiTableFlags_RowBg | ImGuiTableFlags_SizingStretchProp)) {
+    for (const char* h : {"label", "model", "biharmonic", "no motion"}) ImGui::TableSetupColumn(h);
+    ImGui::TableHeadersRow();
+    auto row = [&](const EvalSummary& e) {
+      const auto pick = [&](const Reconstruction& x) { return truth ? x.truth_mean_mm : x.scan_median_mm; };
+      const double m = pick(e.model), b = pick(e.biharmonic), n = pick(e.no_motion);
+      const bool bad = m > b || m > n;
+      worse += bad;
+      ImGui::TableNextRow();
+      ImGui::TableNextColumn();
+      ImGui::TextUnformatted(e.label.empty() ? "(all)" : e.label.c_str());
+      ImGui::TableNextColumn();
+      if (bad)
+        ImGui::TextColored(ImVec4(1, 0.4f, 0.3f, 1), "%.3f !", m);
+      else
+        ImGui::Text("%.3f", m);
+      ImGui::TableNextColumn();
+      ImGui::Text("%.3f", b);
+      ImGui::TableNextColumn();
+      ImGui::Text("%.3f", n);
+    };
+    for (const auto& e : r.per_label) row(e);
+    row(r.overall);
+    ImGui::EndTable();
+  }
+  if (worse) ImGui::TextColored(ImVec4(1, 0.4f, 0.3f, 1), "! %d row(s): the model is worse than a baseline there", worse);
+}
+
 void training_panel(EditorState& s) {
   if (!ImGui::CollapsingHeader("Training")) return;
   if (!s.session) {
@@ -368,16 +409,20 @@ void training_panel(EditorState& s) {
           job.cancel_flag());
       return [&s, r, ses] {
         s.search = r;
-        std::string g;
-        for (const auto& n : group_names(ses.layout, r.recommended.groups)) g += (g.empty() ? "" : ",") + n;
-        s.train_controls = g;
+        const std::string before = s.train_controls;
+        s.train_controls = join(group_names(ses.layout, r.recommended.groups), ",");
+        char why[200];
+        std::snprintf(why, sizeof why, "%d points, E(H) %.3f mm: the fewest within %.0f %% of the best with at most %d", r.recommended.points,
+                      r.recommended.error_mm, 100 * SearchOptions{}.tolerance, SearchOptions{}.max_points);
+        s.search_note = "The search chose " + s.train_controls + " (" + why + ")" +
+                        (before != s.train_controls ? "; it replaced " + before + " in the controls field" : "");
       };
     });
   if (s.search) {
     std::vector<float> e;
     for (const auto& c : s.search->best_per_points) e.push_back(static_cast<float>(c.error_mm));
     ImGui::PlotLines("best E(H) by points", e.data(), static_cast<int>(e.size()), 0, nullptr, 0.0f, FLT_MAX, ImVec2(0, 70));
-    ImGui::Text("recommended: %d points, %.3f mm", s.search->recommended.points, s.search->recommended.error_mm);
+    ImGui::TextWrapped("%s", s.search_note.c_str());
   }
   const char* methods[] = {"svr", "svr-fast", "krr", "linear"};
   ImGui::Combo("method", &s.train_method, methods, 4);
@@ -416,14 +461,7 @@ void training_panel(EditorState& s) {
       return [&s, r] { s.evaluation = *r; };
     });
   }
-  if (s.evaluation) {
-    std::vector<float> v;
-    for (const auto& l : s.evaluation->per_label)
-      v.push_back(static_cast<float>(std::isfinite(l.model.truth_mean_mm) ? l.model.truth_mean_mm : l.model.scan_median_mm));
-    ImGui::PlotHistogram("error per label (mm)", v.data(), static_cast<int>(v.size()), 0, nullptr, 0.0f, FLT_MAX, ImVec2(0, 80));
-    ImGui::Text("all: model %.3f mm, biharmonic %.3f mm, no motion %.3f mm (vertex mean)", s.evaluation->overall.model.truth_mean_mm,
-                s.evaluation->overall.biharmonic.truth_mean_mm, s.evaluation->overall.no_motion.truth_mean_mm);
-  }
+  if (s.evaluation) evaluation_table(*s.evaluation);
 }
 
 void view_panel(EditorState& s) {
