@@ -187,6 +187,31 @@ static void BM_ModelEvaluate_LibsvmOneByOne_All3N(benchmark::State& st) {
 }
 BENCHMARK(BM_ModelEvaluate_LibsvmOneByOne_All3N)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(20);
 
+// The prior over the controls as the editor asks it while a handle is dragged: the left
+// lip corner's two screen axes (and its partner's) given, the other 6 controls free.
+// Its cross validation, as training runs it, is the second benchmark.
+static void BM_PriorCompleteADrag(benchmark::State& st) {
+  const Data& d = data();
+  std::vector<int> fold;
+  for (Eigen::Index i = 0; i < d.X.rows(); ++i) fold.push_back(static_cast<int>(i % 5));
+  static const PriorFit fit = learn_control_prior(d.X, fold, {}, {1, 0, 3, 2, 5, 4, 7, 6}, 0.2);
+  const std::vector<GivenAxes> given = {{6, 3}, {7, 3}};
+  size_t i = 0;
+  for (auto _ : st) {
+    const VectorXd x = d.Xt.row(i++ % d.Xt.rows()).transpose();
+    benchmark::DoNotOptimize(fit.prior.complete(given_constraints(given, x)));
+  }
+}
+BENCHMARK(BM_PriorCompleteADrag)->Unit(benchmark::kMicrosecond);
+
+static void BM_PriorLearn(benchmark::State& st) {
+  const Data& d = data();
+  std::vector<int> fold;
+  for (Eigen::Index i = 0; i < d.X.rows(); ++i) fold.push_back(static_cast<int>(i % 5));
+  for (auto _ : st) benchmark::DoNotOptimize(learn_control_prior(d.X, fold, {}, {1, 0, 3, 2, 5, 4, 7, 6}, 0.2));
+}
+BENCHMARK(BM_PriorLearn)->Unit(benchmark::kMillisecond)->Iterations(1);
+
 static void BM_ModelTrain_SvrFast(benchmark::State& st) {
   for (auto _ : st) {
     auto r = make_regressor(Method::SvrFast, hyper());

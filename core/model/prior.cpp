@@ -5,6 +5,7 @@
 #include <limits>
 
 #include "core/error.h"
+#include "core/parallel.h"
 
 namespace facerig {
 
@@ -224,7 +225,7 @@ PriorCandidate score_candidate(const PriorParams& p, const ProbeErrors& pe, size
 }  // namespace
 
 PriorFit learn_control_prior(const MatrixXd& X, const std::vector<int>& fold, const std::vector<std::string>& labels,
-                             const std::vector<int>& mirror, double noise_mm) {
+                             const std::vector<int>& mirror, double noise_mm, int threads) {
   if (static_cast<Eigen::Index>(fold.size()) != X.rows() || (!labels.empty() && static_cast<Eigen::Index>(labels.size()) != X.rows()))
     throw Error("", "prior", "one fold and one label per training frame are needed");
   std::vector<int> label(X.rows(), 0);
@@ -237,10 +238,13 @@ PriorFit learn_control_prior(const MatrixXd& X, const std::vector<int>& fold, co
   const int nl = std::max<int>(1, static_cast<int>(names.size()));
   const auto probes = prior_probe_sets(static_cast<int>(X.cols() / 3), mirror);
   PriorFit fit;
-  for (const PriorParams& p : prior_candidates(noise_mm)) {
-    fit.tried.push_back(score_candidate(p, probe_errors(X, fold, label, nl, p, probes), probes.size(), nl));
-    if (fit.tried.back().score < fit.tried[fit.chosen].score) fit.chosen = fit.tried.size() - 1;
-  }
+  const std::vector<PriorParams> candidates = prior_candidates(noise_mm);
+  fit.tried.resize(candidates.size());
+  parallel_for(static_cast<int>(candidates.size()), threads, [&](int k) {
+    fit.tried[k] = score_candidate(candidates[k], probe_errors(X, fold, label, nl, candidates[k], probes), probes.size(), nl);
+  });
+  for (size_t k = 0; k < fit.tried.size(); ++k)
+    if (fit.tried[k].score < fit.tried[fit.chosen].score) fit.chosen = k;
   const PriorParams chosen = fit.tried[fit.chosen].params;
   fit.prior = ControlPrior(X, chosen);
   return fit;

@@ -102,8 +102,9 @@ std::vector<std::vector<GivenAxes>> prior_probe_sets(int controls, const std::ve
 // Learns the prior from the training frames X (frames by 3·controls, mm), choosing the
 // family and its parameters by cross validation over fold (one entry per frame), over
 // every other frame of each held-out fold; labels (one per frame, or empty) say which
-// expression each frame shows. noise_mm: the markers' noise (the ridge).
+// expression each frame shows. noise_mm: the markers' noise (the ridge). The candidates
+// run on `threads` threads (0: all cores); the result does not depend on how many.
 PriorFit learn_control_prior(const Eigen::MatrixXd& X, const std::vector<int>& fold, const std::vector<std::string>& labels,
-                             const std::vector<int>& mirror, double noise_mm);
+                             const std::vector<int>& mirror, double noise_mm, int threads = 0);
 
 }  // namespace facerig

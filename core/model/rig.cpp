@@ -388,8 +388,9 @@ void fit_reach(RigModel& m, MatrixXd& P, const std::function<void(const std::str
 }
 
 // The prior over the controls, by cross validation over the regressor's folds.
-void fit_prior(RigModel& m, const MatrixXd& X, const std::vector<int>& fold, const std::function<void(const std::string&)>& say) {
-  const PriorFit pf = learn_control_prior(X, fold, m.train_labels, mirror_partners(m), m.control_noise_mm());
+void fit_prior(RigModel& m, const MatrixXd& X, const std::vector<int>& fold, int threads,
+               const std::function<void(const std::string&)>& say) {
+  const PriorFit pf = learn_control_prior(X, fold, m.train_labels, mirror_partners(m), m.control_noise_mm(), threads);
   m.prior = pf.prior;
   m.prior_tried = pf.tried;
   const PriorParams& p = pf.prior.params();
@@ -459,7 +460,7 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
     }
   }
   const int folds = cv_fold.empty() ? 0 : *std::max_element(cv_fold.begin(), cv_fold.end()) + 1;
-  if (o.prior && folds >= 2) fit_prior(m, X, cv_fold, say);
+  if (o.prior && folds >= 2) fit_prior(m, X, cv_fold, o.threads, say);
   Hyper h = o.hyper;
   if (o.choose_hyper && folds >= 2) {
     say(o.cv_by_sequence
