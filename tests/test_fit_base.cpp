@@ -180,4 +180,13 @@ TEST_F(FitBase, SixtyEightLandmarksWithOutliersAreOutvoted) {
     if (name == "ibug33") bad = e;
   EXPECT_GT(bad, 3.0);  // the wrong one is reported, not fitted
   EXPECT_LE(r.landmark_error_mm.size(), 68u);
+  // Landmarks the face passes far from are named in a warning: the moved ones, not the
+  // 65 placed where they belong.
+  std::vector<std::string> warned;
+  for (const auto& n : r.notes)
+    if (n.rfind("warning: landmark ", 0) == 0) warned.push_back(n.substr(18, n.find(' ', 18) - 18));
+  EXPECT_LE(warned.size(), 3u);
+  for (const auto& w : warned) EXPECT_TRUE(w == "ibug8" || w == "ibug33" || w == "ibug57") << w;
+  std::printf("the moved ibug33 lies %.1f mm from the fitted face; %zu landmark(s) warned about\n", bad, warned.size());
+  if (bad > 5.0) EXPECT_NE(std::find(warned.begin(), warned.end(), "ibug33"), warned.end());
 }

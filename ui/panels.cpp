@@ -355,6 +355,8 @@ void person_panel(EditorState& s) {
       "%d triangles turned; %.1f s. The heatmap is each vertex's distance to the scan.",
       r.units.c_str(), r.units_detected ? " (detected)" : "", r.scale, r.scan_median_mm, r.scan_p95_mm, r.landmark_rms_mm, r.flipped,
       r.seconds);
+  for (const auto& n : r.notes)
+    if (n.rfind("warning:", 0) == 0) ImGui::TextColored(ImVec4(1, 0.75f, 0.2f, 1), "%s", n.c_str());
   ImGui::InputText("session folder", &p.out_dir);
   if (ImGui::Button("Save session")) guarded(s, [&] { save_person(s, p.out_dir); });
 }

@@ -141,6 +141,23 @@ const char* unit_name(double scale) { return scale == 1 ? "mm" : scale == 10 ? "
 
 }  // namespace
 
+namespace {
+
+// A landmark the fitted face passes far from was most likely placed on another point of
+// the skin (on the template, a fit leaves landmarks within 2-4 mm): named in the notes.
+constexpr double kFarLandmarkMm = 5.0;
+void warn_far_landmarks(FitBaseResult& res) {
+  for (const auto& [name, e] : res.landmark_error_mm) {
+    if (e <= kFarLandmarkMm) continue;
+    char buf[200];
+    std::snprintf(buf, sizeof buf, "warning: landmark %s lies %.1f mm from the fitted face (all landmarks: RMS %.1f mm): check where it was placed",
+                  name.c_str(), e, res.landmark_rms_mm);
+    res.notes.push_back(buf);
+  }
+}
+
+}  // namespace
+
 FitBaseResult fit_base(const Mesh& scan_in, const std::vector<Landmark>& lms, const FaceModel& model, const Layout& layout,
                        const MarkerFrame& layout_markers, const FitBaseOptions& o,
                        const std::function<void(const std::string&, double)>& progress, const std::string& scan_name) {
@@ -403,6 +420,7 @@ FitBaseResult fit_base(const Mesh& scan_in, const std::vector<Landmark>& lms, co
     sq += e * e;
   }
   res.landmark_rms_mm = std::sqrt(sq / nl);
+  warn_far_landmarks(res);
   std::vector<uint8_t> boundary(nf, 0);
   {
     std::map<std::pair<int, int>, int> edges;
