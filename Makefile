@@ -24,11 +24,11 @@ run: build
 	@./scripts/run-editor.sh $(BUILD)/bin/facerig
 
 # The whole suite, then the readers, writers and model tests and the fuzz corpus again under
-# AddressSanitizer and UndefinedBehaviorSanitizer (their own build folder).
+# AddressSanitizer and UndefinedBehaviorSanitizer (their own build folder, built at low
+# priority while the suite runs).
 SAN_BUILD ?= build-asan
 test: build
-	@./scripts/run-tests.sh $(BUILD)
-	@./scripts/run-sanitized-tests.sh $(SAN_BUILD)
+	@./scripts/test-all.sh $(BUILD) $(SAN_BUILD)
 
 bench: build
 	@./scripts/run-bench.sh $(BUILD)

@@ -18,11 +18,13 @@ Args::Args(const std::vector<std::string>& argv, const std::vector<std::string>&
       const size_t eq = name.find('=');
       if (eq != std::string::npos) {
         opts_[name.substr(0, eq)] = name.substr(eq + 1);
+        all_[name.substr(0, eq)].push_back(name.substr(eq + 1));
       } else if (is_flag(name)) {
         opts_[name] = "1";
       } else {
         if (i + 1 >= argv.size()) throw Error("", "--" + name, "needs a value");
         opts_[name] = argv[++i];
+        all_[name].push_back(argv[i]);
       }
     } else {
       pos_.push_back(a);
@@ -33,6 +35,11 @@ Args::Args(const std::vector<std::string>& argv, const std::vector<std::string>&
 std::string Args::get(const std::string& name, const std::string& fallback) const {
   auto it = opts_.find(name);
   return it == opts_.end() ? fallback : it->second;
+}
+
+std::vector<std::string> Args::get_all(const std::string& name) const {
+  auto it = all_.find(name);
+  return it == all_.end() ? std::vector<std::string>{} : it->second;
 }
 
 double Args::get_double(const std::string& name, double fallback) const {

@@ -19,6 +19,8 @@ class Args {
 
   bool has(const std::string& name) const { return opts_.count(name) > 0; }
   std::string get(const std::string& name, const std::string& fallback = "") const;
+  // Every value of an option given more than once, in order (get() gives the last).
+  std::vector<std::string> get_all(const std::string& name) const;
   double get_double(const std::string& name, double fallback) const;
   long get_int(const std::string& name, long fallback) const;
   // "a,b,c": every item a finite number, or Error naming the option and the item.
@@ -31,6 +33,7 @@ class Args {
 
  private:
   std::map<std::string, std::string> opts_;
+  std::map<std::string, std::vector<std::string>> all_;
   std::vector<std::string> pos_;
 };
 

@@ -43,6 +43,22 @@ int run_make_sample(const Args& a) {
   return 0;
 }
 
+// TAKE.csv[:START:END] (seconds into the take).
+SynthOptions::Performance parse_performance(const std::string& spec) {
+  SynthOptions::Performance p;
+  const size_t c2 = spec.rfind(':'), c1 = c2 == std::string::npos || c2 == 0 ? std::string::npos : spec.rfind(':', c2 - 1);
+  double a = 0, b = -1;
+  if (c1 != std::string::npos && parse_double(spec.substr(c1 + 1, c2 - c1 - 1), a) && parse_double(spec.substr(c2 + 1), b)) {
+    if (a < 0 || b <= a) throw Error("", "--performance", "'" + spec + "': START and END are seconds into the take, START < END");
+    p.take = spec.substr(0, c1);
+    p.start_s = a;
+    p.end_s = b;
+  } else {
+    p.take = spec;
+  }
+  return p;
+}
+
 int run_synth(const Args& a) {
   a.allow_only({"out",
                 "seed",
@@ -74,7 +90,8 @@ int run_synth(const Args& a) {
                 "images",
                 "cameras",
                 "image-size",
-                "calibration-views"});
+                "calibration-views",
+                "performance"});
   if (!a.has("out")) throw Error("", "--out", "required: the session folder to write");
   SynthOptions o;
   o.seed = static_cast<uint64_t>(a.get_int("seed", static_cast<long>(o.seed)));
@@ -116,6 +133,8 @@ int run_synth(const Args& a) {
   }
   if (a.has("labels")) o.labels = split_list(a.get("labels"));
   for (const auto& l : o.labels) expression_preset(l);  // unknown labels fail before any work
+  for (const std::string& spec : a.get_all("performance")) o.performances.push_back(parse_performance(spec));
+  if (!a.has("sequences")) o.sequences = std::max(o.sequences, static_cast<int>(o.performances.size()));
 
   const auto assets = find_asset_dir();
   const FaceModel model = load_face_model(assets / "ict-face");
@@ -733,6 +752,11 @@ const std::vector<Verb>& verbs() {
        "  --camera-direction X,Y,Z  where it looks (default 0,0,-1); --camera-up X,Y,Z (default 0,1,0)\n"
        "  --no-truth            leave out truth meshes and rigid motion\n"
        "  --layout F --layout-markers F   another layout and its positions on the sample face\n"
+       "  --performance TAKE.csv[:START:END]  a sequence driven by a real performance: a Live Link\n"
+       "                        Face take's ARKit curves on the kit's shapes of the same names,\n"
+       "                        FRAMES of its tracked rows spread over START..END seconds (default:\n"
+       "                        all of it), labels from the strongest shape; repeatable, one\n"
+       "                        sequence each, the first sequences of the session\n"
        "  --images              also camera images as the paper's rig takes them (capture-format.md,\n"
        "                        camera images): --cameras N (default 8) on an arc around the scanner,\n"
        "                        --image-size WxH (default 1280x1024), the face under UV light with\n"

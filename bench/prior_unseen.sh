@@ -5,13 +5,16 @@
 # with --only, for every pair of mirrored controls and every single control the model
 # chose, in 3D and in the front view (x, y only). Each row: the completion, the others
 # at rest, every control given, the share of the gap between the two closed, and the
-# labels where the completion is worse than at rest. Writes OUT/prior.md.
-# About 15 minutes on 2 cores.
-# usage: bench/prior_unseen.sh [build/bin/facerig] [OUT] [FRAMES]
+# labels where the completion is worse than at rest. A third person (seed 606) performs
+# real Live Link Face takes (PERFORMANCES, default ../shared/data/performances): trained
+# on S88-001, apfel and the first half of S07-001, held out on the second half of S07-001.
+# Writes OUT/prior.md. About 20 minutes on 2 cores.
+# usage: bench/prior_unseen.sh [build/bin/facerig] [OUT] [FRAMES] [PERFORMANCES]
 set -euo pipefail
 exe=${1:-build/bin/facerig}
 out=${2:-prior-unseen}
 frames=${3:-60}
+takes=${4:-../shared/data/performances}
 mkdir -p "$out"
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
@@ -26,12 +29,12 @@ row() {  # person, spec, labels.csv
           printf "| %s | %s | **%.3f** | %.3f | %.3f | %s | %s |\n", who, spec, c, r, g, gap, worse == "" ? "none" : worse }' "$3"
 }
 
-person() {  # label, seed, synth options...
-  local label=$1 seed=$2; shift 2
+person() {  # label, seed, held-out sequence, synth options...
+  local label=$1 seed=$2 held=$3; shift 3
   local s="$work/p$seed"
   "$exe" synth --out "$s" --seed "$seed" --frames "$frames" "$@" >/dev/null 2>&1
   "$exe" register "$s" >/dev/null 2>&1
-  "$exe" train "$s" --controls auto --exclude mixed --out "$work/p$seed.facerig" >"$out/train-$seed.log" 2>&1
+  "$exe" train "$s" --controls auto --exclude "$held" --out "$work/p$seed.facerig" >"$out/train-$seed.log" 2>&1
   local names
   names=$(sed -n 's/^  controls:  [0-9]*: *//p' "$out/train-$seed.log")
   local specs=() done=" "
@@ -49,7 +52,7 @@ person() {  # label, seed, synth options...
   done
   for spec in "${specs[@]}"; do
     local dir="$work/ev-$seed-${spec//[:,]/_}"
-    "$exe" evaluate "$work/p$seed.facerig" "$s" --sequences mixed --only "$spec" --out "$dir" >/dev/null 2>&1
+    "$exe" evaluate "$work/p$seed.facerig" "$s" --sequences "$held" --only "$spec" --out "$dir" >/dev/null 2>&1
     row "$label" "$spec" "$dir/labels.csv" >>"$out/prior.md"
   done
 }
@@ -58,6 +61,11 @@ person() {  # label, seed, synth options...
   echo "| person (seed, capture) | given | completed (mm) | others at rest | every control given | gap closed | labels worse than at rest (completed vs at rest, mm) |"
   echo "| --- | --- | --- | --- | --- | --- | --- |"
 } >"$out/prior.md"
-person "505: defaults" 505
-person "909: --intensity 1.3, scanner turned 90°" 909 --intensity 1.3 --camera-position 600,0,0 --camera-direction -1,0,0
+person "505: defaults" 505 mixed
+person "909: --intensity 1.3, scanner turned 90°" 909 mixed --intensity 1.3 --camera-position 600,0,0 --camera-direction -1,0,0
+if [[ -f "$takes/S07-001.csv" ]]; then
+  person "606: real performances, scanner above and left" 606 take_S07-001_4 --camera-position -300,200,900 --camera-direction 0.3,-0.2,-1 \
+    --performance "$takes/S88-001.csv" --performance "$takes/apfel.csv" --performance "$takes/S07-001.csv:0:34" \
+    --performance "$takes/S07-001.csv:34:68"
+fi
 cat "$out/prior.md"

@@ -17,6 +17,7 @@ add_library(facerig_core STATIC
   io/landmarks.cpp
   io/session.cpp
   io/image.cpp
+  io/livelink.cpp
   face/face_model.cpp
   face/default_layout.cpp
   register/fit_base.cpp

@@ -9,14 +9,21 @@
 # program, which this build does not make: only the test binary and the fuzz replay.)
 # The suites run in one test process per core (gtest shards), so a suite's fixture (the
 # model file tests train a model) is built once a process, not once a test.
+# usage: run-sanitized-tests.sh [--build-only|--run-only] [BUILD_DIR]: both by default;
+# scripts/test-all.sh builds while the main suite runs, then runs.
 set -euo pipefail
+mode=all
+case ${1:-} in --build-only) mode=build; shift ;; --run-only) mode=run; shift ;; esac
 build=${1:-build-asan}
 here=$(cd "$(dirname "$0")/.." && pwd)
 jobs=$(nproc)
-echo "sanitizers: building $build (AddressSanitizer + UndefinedBehaviorSanitizer)" >&2
-cmake -S "$here" -B "$build" -DCMAKE_BUILD_TYPE=Release -DFACERIG_SANITIZE=ON >/dev/null
-cmake --build "$build" -j "$jobs" --target facerig_tests facerig_fuzz_replay 2>&1 | grep -E "error|Error" || true
+if [[ $mode != run ]]; then
+  echo "sanitizers: building $build (AddressSanitizer + UndefinedBehaviorSanitizer)" >&2
+  cmake -S "$here" -B "$build" -DCMAKE_BUILD_TYPE=Release -DFACERIG_SANITIZE=ON >/dev/null
+  cmake --build "$build" -j "$jobs" --target facerig_tests facerig_fuzz_replay 2>&1 | grep -E "error|Error" || true
+fi
 test -x "$build/tests/facerig_tests" || { echo "sanitizers: the build failed" >&2; exit 1; }
+[[ $mode == build ]] && exit 0
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1
 export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 suites="MeshIO BadMesh RealFiles HostileFiles NothingLost TextFiles Session BadSession Landmarks ModelFile Regressor Search Align Parallel Capture Prior"

@@ -13,6 +13,7 @@ set(FACERIG_TEST_SOURCES
   test_cli_model.cpp
   test_capture.cpp
   test_prior.cpp
+  test_performance.cpp
 )
 set(FACERIG_TEST_UI facerig_ui)
 if(FACERIG_SANITIZE AND NOT FACERIG_FUZZ)

@@ -31,6 +31,10 @@ RigModel build_sample_model(const fs::path& assets, const fs::path& path, const 
   so.sequences = 4;
   so.frames = 40;
   so.marker_miss_rate = 0;
+  // The model learns from the truth meshes and the markers: the scans are never read, so a
+  // coarse scanner without holes (a quarter of the first start's time) will do.
+  so.scanner.spacing_mm = 6;
+  so.scanner.holes_per_frame = 0;
   synthesize_session(face, layout, markers, tmp, so, [&](int d, int t) { say(0.8 * d / t, "recording the sample person"); });
   const Session s = read_session(tmp);
   TrainOptions to;

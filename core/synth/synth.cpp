@@ -1,5 +1,7 @@
 #include "core/synth/synth.h"
 
+#include "core/io/livelink.h"
+
 #include "core/capture/markers_from_images.h"
 
 #include <cmath>
@@ -57,6 +59,44 @@ std::vector<PlannedFrame> plan_sequence(const std::vector<std::string>& labels, 
   }
   out.resize(frames);
   return out;
+}
+
+// A sequence from a real performance: `frames` of the take's tracked rows in [start, end],
+// spread evenly, each the rest pose plus the take's weights (scaled by strength) on the
+// kit's shapes of the same ARKit names.
+std::vector<PlannedFrame> plan_from_take(const SynthOptions::Performance& p, int frames, const ShapeWeights& base, double strength) {
+  const LiveLinkTake take = read_livelink_take(p.take);
+  std::vector<Eigen::Index> rows;
+  for (Eigen::Index r = 0; r < take.weights.rows(); ++r)
+    if (take.seconds[r] >= p.start_s && (p.end_s < 0 || take.seconds[r] <= p.end_s)) rows.push_back(r);
+  if (rows.empty())
+    throw Error(p.take.string(), "performance", "no tracked row between " + std::to_string(p.start_s) + " and " + std::to_string(p.end_s) + " s");
+  const double cap = std::max(1.0, strength);
+  std::vector<PlannedFrame> out;
+  for (int f = 0; f < frames; ++f) {
+    const Eigen::Index r = rows[frames > 1 ? static_cast<size_t>(std::lround(double(f) * (rows.size() - 1) / (frames - 1))) : 0];
+    PlannedFrame pf{"neutral", base};
+    double strongest = 0.15;
+    for (size_t k = 0; k < take.shapes.size(); ++k)
+      for (const std::string& kit : kit_shapes_of(take.shapes[k])) {
+        const double v = strength * take.weights(r, static_cast<Eigen::Index>(k));
+        pf.weights[kit] = std::clamp(pf.weights[kit] + v, 0.0, cap);
+        if (v > strongest) {
+          strongest = v;
+          pf.label = kit;
+        }
+      }
+    out.push_back(std::move(pf));
+  }
+  return out;
+}
+
+// A sequence's name from its take's file name: letters, digits, _ and -.
+std::string take_sequence_name(const SynthOptions::Performance& p, int si) {
+  std::string n = "take_" + p.take.stem().string();
+  for (char& c : n)
+    if (!std::isalnum(static_cast<unsigned char>(c)) && c != '-') c = '_';
+  return n + "_" + std::to_string(si + 1);
 }
 
 // Smooth head motion: a sum of two slow sinusoids per axis with random phases.
@@ -149,6 +189,9 @@ SynthReport synthesize_session(const FaceModel& model, const Layout& layout, con
   if (fs::exists(out, ec) && !fs::is_empty(out, ec))
     throw Error(out.string(), "out", "folder is not empty; synth writes a new session (choose another folder)");
   if (o.sequences < 1 || o.frames < 1) throw Error("", "sequences", "need at least one sequence of one frame");
+  if (static_cast<int>(o.performances.size()) > o.sequences)
+    throw Error("", "sequences", "fewer sequences than performances (one sequence a performance)");
+  for (const auto& p : o.performances) read_livelink_take(p.take);  // a bad take fails before any work
   if (o.fps <= 0) throw Error("", "fps", "must be positive");
   if (!(o.intensity > 0) || o.intensity > 3) throw Error("", "intensity", "must be in (0, 3]");
   const RigidTransform place = scanner_placement(o.camera_position, o.camera_direction, o.camera_up);
@@ -224,10 +267,16 @@ SynthReport synthesize_session(const FaceModel& model, const Layout& layout, con
   int global = 0;
   for (int si = 0; si < o.sequences; ++si) {
     Sequence seq;
-    seq.name = si < 4 ? kSequenceNames[si] : "mixed_" + std::to_string(si + 1);
+    const bool performed = si < static_cast<int>(o.performances.size());
+    seq.name = performed ? take_sequence_name(o.performances[si], si) : si < 4 ? kSequenceNames[si] : "mixed_" + std::to_string(si + 1);
     seq.extra["fps"] = o.fps;
+    if (performed)
+      seq.extra["performance"] = {{"take", o.performances[si].take.filename().string()},
+                                  {"start_s", o.performances[si].start_s},
+                                  {"end_s", o.performances[si].end_s}};
     std::mt19937_64 rng_plan(mix(o.seed, 3, si));
-    const auto frames = plan_sequence(o.labels.empty() ? plan[si] : o.labels, o.frames, base_w, o.intensity, rng_plan);
+    const auto frames = performed ? plan_from_take(o.performances[si], o.frames, base_w, o.intensity)
+                                  : plan_sequence(o.labels.empty() ? plan[si] : o.labels, o.frames, base_w, o.intensity, rng_plan);
     fs::create_directories(out / seq.name);
     for (int fi = 0; fi < o.frames; ++fi, ++global) {
       const double t = global / o.fps;

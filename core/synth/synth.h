@@ -40,6 +40,16 @@ struct SynthOptions {
   Vec3 camera_direction = Vec3(0, 0, -1);
   Vec3 camera_up = Vec3(0, 1, 0);
   std::vector<std::string> labels;  // expressions to cycle through ("" = the default plan)
+  // Sequences driven by real performances (Live Link Face takes, core/io/livelink.h): the
+  // first performances.size() sequences take their expression weights from the take's
+  // ARKit curves (mapped onto the kit's shapes of the same names) instead of the plan, over
+  // [start_s, end_s] of it (end_s < 0: to its end), `frames` of its tracked rows spread
+  // evenly; each frame's label is its strongest shape ("neutral" under 0.15).
+  struct Performance {
+    std::filesystem::path take;
+    double start_s = 0, end_s = -1;
+  };
+  std::vector<Performance> performances;
   // Camera images as the paper's rig takes them (the camera-images extension of the capture
   // format): image_cameras cameras on an arc around the scanner, one PNG each a frame, of
   // the face with its dots (the markers' true positions, noise-free), and rig.yml.

@@ -1,0 +1,29 @@
+// Live Link Face takes: ARKit blendshape curves as Epic's iPhone app records them (CSV).
+// Columns are read by header name (apps and versions order them differently); Timecode
+// is HH:MM:SS:FF.fff on a 60 fps timecode; a tracking-lost row (`<timecode>,0`) is skipped
+// and counted.
+#pragma once
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+namespace facerig {
+
+struct LiveLinkTake {
+  std::vector<std::string> shapes;  // the ARKit shape columns, as named in the header (PascalCase)
+  std::vector<double> seconds;      // per tracked row, from its timecode, the first at 0
+  Eigen::MatrixXd weights;          // tracked rows by shapes, 0..1
+  int lost = 0;                     // tracking-lost rows skipped
+};
+
+// Throws Error naming the file and the row for what is not a take.
+LiveLinkTake read_livelink_take(const std::filesystem::path& path);
+
+// The face kit's expression shapes an ARKit shape moves (ARKit's own spelling,
+// camelCase with _L/_R: EyeBlinkLeft -> eyeBlink_L; BrowInnerUp and CheekPuff -> both
+// sides); empty for a shape the kit lacks (TongueOut).
+std::vector<std::string> kit_shapes_of(const std::string& arkit);
+
+}  // namespace facerig
