@@ -21,7 +21,7 @@ if(FACERIG_SANITIZE AND NOT FACERIG_FUZZ)
   # suites of these files only, none of which needs the editor or the facerig program:
   # the sanitized build compiles neither.
   set(FACERIG_TEST_SOURCES test_mesh_io.cpp test_session_io.cpp test_fit_base.cpp test_model.cpp test_register.cpp test_capture.cpp
-                           test_prior.cpp)
+                           test_prior.cpp test_performance.cpp)
   set(FACERIG_TEST_UI "")
 endif()
 add_executable(facerig_tests ${FACERIG_TEST_SOURCES})
