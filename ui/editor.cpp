@@ -478,7 +478,8 @@ Script load_script(const std::string& path) {
   return sc;
 }
 
-void step_script(Script& sc, EditorState& s, const ViewGeometry& g, const std::function<void(const std::string&)>& screenshot) {
+// A press held, a drag under way or a wait: this frame's input, true while one lasts.
+bool continue_script_input(Script& sc, EditorState& s) {
   s.input.shift = sc.drag_steps > 0 && sc.drag_shift;
   s.input.ctrl = sc.wait == -1 && sc.click_ctrl;
   if (sc.drag_steps > 0) {  // press, then move over several frames, then release
@@ -486,30 +487,38 @@ void step_script(Script& sc, EditorState& s, const ViewGeometry& g, const std::f
     s.input.x += sc.drag_dx;
     s.input.y += sc.drag_dy;
     if (--sc.drag_steps == 0) sc.wait = -1;  // release on the next frame
-    return;
+    return true;
   }
   if (sc.wait == -1) {
     s.input.left = false;
     sc.click_ctrl = false;
     sc.wait = 2;
-    return;
+    return true;
   }
   if (sc.wait > 0) {
     --sc.wait;
-    return;
+    return true;
   }
-  if (sc.next >= sc.lines.size()) return;
-  std::istringstream ls(sc.lines[sc.next++]);
-  std::string cmd, arg;
-  ls >> cmd;
+  return false;
+}
+
+// Index of the control named `name`, -1 when the model has none.
+int control_named(const EditorState& s, const std::string& name) {
+  for (int k = 0; s.model && k < s.model->num_controls(); ++k)
+    if (s.model->layout.markers[s.model->controls[k]].name == name) return k;
+  return -1;
+}
+
+// The mouse and the keys: wait, move, grab, drag, click, key, move-to. False: not one.
+bool run_input_command(const std::string& cmd, std::istringstream& ls, Script& sc, EditorState& s, const ViewGeometry& g) {
+  std::string arg;
   if (cmd == "wait") {
     ls >> sc.wait;
   } else if (cmd == "move") {
     ls >> s.input.x >> s.input.y;
   } else if (cmd == "grab") {
     ls >> arg;
-    for (int k = 0; s.model && k < s.model->num_controls(); ++k)
-      if (s.model->layout.markers[s.model->controls[k]].name == arg) project(g, handle_position(s, k), s.input.x, s.input.y);
+    if (const int k = control_named(s, arg); k >= 0) project(g, handle_position(s, k), s.input.x, s.input.y);
     sc.wait = 2;
   } else if (cmd == "drag" || cmd == "drag-shift") {
     double dx, dy;
@@ -519,13 +528,31 @@ void step_script(Script& sc, EditorState& s, const ViewGeometry& g, const std::f
     sc.drag_steps = 10;
     sc.drag_dx = dx / 10;
     sc.drag_dy = dy / 10;
+  } else if (cmd == "click" || cmd == "ctrl-click") {
+    s.input.left = true;
+    s.input.ctrl = sc.click_ctrl = cmd == "ctrl-click";
+    sc.wait = -1;
   } else if (cmd == "key") {
     ls >> arg;
     if (arg == "ctrl+z")
       undo(s);
     else if (arg == "ctrl+shift+z")
       redo(s);
-  } else if (cmd == "dump") {
+  } else if (cmd == "move-to") {  // the mouse over a point (scan units)
+    Vec3 p;
+    ls >> p.x() >> p.y() >> p.z();
+    project(g, p, s.input.x, s.input.y);
+  } else {
+    return false;
+  }
+  return true;
+}
+
+// The pose and its files: dump, export, keyframe, export-timeline, screenshot, save-poses,
+// follow, set-axis, quit. False: not one.
+bool run_pose_command(const std::string& cmd, std::istringstream& ls, EditorState& s, const std::function<void(const std::string&)>& screenshot) {
+  std::string arg;
+  if (cmd == "dump") {
     ls >> arg;
     Mesh m;
     m.V = s.V;
@@ -554,7 +581,26 @@ void step_script(Script& sc, EditorState& s, const ViewGeometry& g, const std::f
     doc.current = s.d;
     doc.pins = s.pins;
     save_pose_document(arg, doc);
-  } else if (cmd == "person-open") {
+  } else if (cmd == "follow") {  // on | off
+    ls >> arg;
+    s.follow = arg == "on";
+  } else if (cmd == "set-axis") {  // NAME AXIS(x|y|z) MM: the number field
+    std::string axis;
+    double v;
+    ls >> arg >> axis >> v;
+    if (const int k = control_named(s, arg); k >= 0 && !axis.empty()) set_control_axis(s, k, axis[0] - 'x', v);
+  } else if (cmd == "quit") {
+    s.quit = true;
+  } else {
+    return false;
+  }
+  return true;
+}
+
+// The New person and Capture panels: person-*, capture-*, images-*. False: not one.
+bool run_panel_command(const std::string& cmd, std::istringstream& ls, Script& sc, EditorState& s) {
+  std::string arg;
+  if (cmd == "person-open") {
     ls >> arg;
     open_person_scan(s, arg);
     sc.wait = 2;
@@ -569,22 +615,6 @@ void step_script(Script& sc, EditorState& s, const ViewGeometry& g, const std::f
     const auto& voc = landmark_vocabulary();
     s.person.next = static_cast<int>(std::find(voc.begin(), voc.end(), arg) - voc.begin()) % static_cast<int>(voc.size());
     s.person.placing = true;
-  } else if (cmd == "move-to") {  // the mouse over a point (scan units)
-    Vec3 p;
-    ls >> p.x() >> p.y() >> p.z();
-    project(g, p, s.input.x, s.input.y);
-  } else if (cmd == "click" || cmd == "ctrl-click") {
-    s.input.left = true;
-    s.input.ctrl = sc.click_ctrl = cmd == "ctrl-click";
-    sc.wait = -1;
-  } else if (cmd == "follow") {  // on | off
-    ls >> arg;
-    s.follow = arg == "on";
-  } else if (cmd == "set-axis") {  // NAME AXIS(x|y|z) MM: the number field
-    double v;
-    ls >> arg >> cmd >> v;
-    for (int k = 0; s.model && k < s.model->num_controls(); ++k)
-      if (s.model->layout.markers[s.model->controls[k]].name == arg) set_control_axis(s, k, cmd[0] - 'x', v);
   } else if (cmd == "person-fit") {
     start_person_fit(s);
     sc.wait = 2;
@@ -618,9 +648,18 @@ void step_script(Script& sc, EditorState& s, const ViewGeometry& g, const std::f
     clear_marker_name(s, arg);
   } else if (cmd == "images-save") {
     save_image_markers(s);
-  } else if (cmd == "quit") {
-    s.quit = true;
-  } else
+  } else {
+    return false;
+  }
+  return true;
+}
+
+void step_script(Script& sc, EditorState& s, const ViewGeometry& g, const std::function<void(const std::string&)>& screenshot) {
+  if (continue_script_input(sc, s) || sc.next >= sc.lines.size()) return;
+  std::istringstream ls(sc.lines[sc.next++]);
+  std::string cmd;
+  ls >> cmd;
+  if (!run_input_command(cmd, ls, sc, s, g) && !run_pose_command(cmd, ls, s, screenshot) && !run_panel_command(cmd, ls, sc, s))
     throw Error("", "script", "unknown command '" + cmd + "'");
 }
 
