@@ -58,7 +58,7 @@ LiveLinkTake read_livelink_take(const std::filesystem::path& path) {
     if (trim(line).empty()) continue;
     const std::vector<std::string> f = split_fields(line);
     const std::string where = "row " + std::to_string(row);
-    double t;
+    double t = 0;
     if (!parse_timecode(f[0], t)) throw Error(file, where, "timecode '" + f[0] + "' is not HH:MM:SS:FF.fff");
     if (f.size() <= 2) {  // `<timecode>,0`: the face was not tracked
       ++take.lost;
