@@ -188,7 +188,5 @@ TEST_F(FitBase, SixtyEightLandmarksWithOutliersAreOutvoted) {
   EXPECT_LE(warned.size(), 3u);
   for (const auto& w : warned) EXPECT_TRUE(w == "ibug8" || w == "ibug33" || w == "ibug57") << w;
   std::printf("the moved ibug33 lies %.1f mm from the fitted face; %zu landmark(s) warned about\n", bad, warned.size());
-  if (bad > 5.0) {
-    EXPECT_NE(std::find(warned.begin(), warned.end(), "ibug33"), warned.end());
-  }
+  if (bad > 5.0) { EXPECT_NE(std::find(warned.begin(), warned.end(), "ibug33"), warned.end()); }
 }

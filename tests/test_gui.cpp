@@ -312,8 +312,9 @@ TEST(Gui, ADragInTheFrontViewBringsTheWholeExpression) {
   const auto out = [&](const char* n) { return (t / n).string(); };
   write_text(t / "script.txt", "wait 3\ngrab lip_corner_L\ndrag 30 -20\nwait 2\nsave-poses " + out("follow.json") + "\nscreenshot " +
                                    out("follow.png") + "\nkey ctrl+z\nwait 2\nfollow off\ngrab lip_corner_L\ndrag 30 -20\nwait 2\n" +
-                                   "save-poses " + out("still.json") + "\nscreenshot " + out("still.png") + "\nkey ctrl+z\nwait 2\nfollow on\ngrab lip_corner_L\ndrag 0 -40\n" +
-                                   "wait 2\nsave-poses " + out("plane.json") + "\nkey ctrl+z\nwait 2\ngrab lip_corner_L\n" +
+                                   "save-poses " + out("still.json") + "\nscreenshot " + out("still.png") +
+                                   "\nkey ctrl+z\nwait 2\nfollow on\ngrab lip_corner_L\ndrag 0 -40\n" + "wait 2\nsave-poses " +
+                                   out("plane.json") + "\nkey ctrl+z\nwait 2\ngrab lip_corner_L\n" +
                                    "drag-shift 0 40\nwait 2\nsave-poses " + out("depth.json") + "\ngrab cheek_L\nctrl-click\nwait 2\n" +
                                    "save-poses " + out("toggled.json") + "\nquit\n");
   const std::string cmd = env + facerig_exe().string() + " edit --size 1280x800 --script " + out("script.txt");

@@ -775,9 +775,7 @@ TEST_F(ModelFile, ThePriorRoundTripsAndEveryControlGivenPosesAsToday) {
   // Some given, the others at rest: the others are exactly at rest.
   const MarkerPose rest = model_->pose_markers_given(mk, given, false);
   for (int k = 0; k < model_->num_controls(); ++k) {
-    if (model_->layout.markers[model_->controls[k]].name.rfind("lip_corner", 0) != 0) {
-      EXPECT_EQ(rest.d.segment<3>(3 * k).norm(), 0.0);
-    }
+    if (model_->layout.markers[model_->controls[k]].name.rfind("lip_corner", 0) != 0) { EXPECT_EQ(rest.d.segment<3>(3 * k).norm(), 0.0); }
   }
 }
 

@@ -98,6 +98,6 @@ TEST(LiveLink, ATakeDrivesASynthesizedSequenceTheSameWayEveryTime) {
   EXPECT_EQ(read_text(t / "one/session.json"), read_text(t / "two/session.json"));
   const Frame& f = s.sequences[0].frames[3];
   EXPECT_EQ(read_text(t / "one" / f.truth), read_text(t / "two" / f.truth));  // same options, same bytes
-  o.performances[0].start_s = 30;  // past the take's end
+  o.performances[0].start_s = 30;                                             // past the take's end
   EXPECT_TRUE(throws_error([&] { synthesize_session(a.model, a.layout, a.markers, t / "three", o); }, {"MySlate_3", "no tracked row"}));
 }

@@ -550,7 +550,8 @@ bool run_input_command(const std::string& cmd, std::istringstream& ls, Script& s
 
 // The pose and its files: dump, export, keyframe, export-timeline, screenshot, save-poses,
 // follow, set-axis, quit. False: not one.
-bool run_pose_command(const std::string& cmd, std::istringstream& ls, EditorState& s, const std::function<void(const std::string&)>& screenshot) {
+bool run_pose_command(const std::string& cmd, std::istringstream& ls, EditorState& s,
+                      const std::function<void(const std::string&)>& screenshot) {
   std::string arg;
   if (cmd == "dump") {
     ls >> arg;

@@ -33,11 +33,11 @@ struct Input {
 // Input events between frames (ui/input.cpp): a release that arrives in the frame of its
 // press is held for the next frame, so a quick tap or click is never lost.
 struct InputQueue {
-  std::vector<int> keys_pressed, buttons_pressed;    // pressed since the last frame
-  std::vector<std::array<int, 3>> key_releases;      // key, scancode, mods: for the next frame
-  std::vector<int> button_releases;                  // GLFW mouse buttons
-  bool woken = false;                                // an event came since the last frame
-  int quiet_frames = 0;                              // frames since the last event
+  std::vector<int> keys_pressed, buttons_pressed;  // pressed since the last frame
+  std::vector<std::array<int, 3>> key_releases;    // key, scancode, mods: for the next frame
+  std::vector<int> button_releases;                // GLFW mouse buttons
+  bool woken = false;                              // an event came since the last frame
+  int quiet_frames = 0;                            // frames since the last event
 };
 
 struct Drag {

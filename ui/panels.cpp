@@ -200,7 +200,7 @@ void timeline_panel(EditorState& s) {
   for (const Keyframe& k : s.keys) {
     const float x = lo.x + pad + (width - 2 * pad) * static_cast<float>(k.time / end);
     ImGui::GetWindowDrawList()->AddTriangleFilled(ImVec2(x, hi.y - 5), ImVec2(x - 4, hi.y + 2), ImVec2(x + 4, hi.y + 2),
-                                                   IM_COL32(255, 200, 60, 255));
+                                                  IM_COL32(255, 200, 60, 255));
   }
   if (ImGui::Button("Set keyframe")) {
     std::erase_if(s.keys, [&](const Keyframe& k) { return std::abs(k.time - s.time) < 1e-3; });
@@ -364,7 +364,8 @@ void person_panel(EditorState& s) {
 // Per label: the model beside its two baselines, and where it is worse than one, that it is.
 void evaluation_table(const EvalReport& r) {
   const bool truth = std::isfinite(r.overall.model.truth_mean_mm);
-  ImGui::TextWrapped("%s per expression (mm), leave one sequence out:", truth ? "Mean vertex error to the truth" : "Median scan error E(t)");
+  ImGui::TextWrapped("%s per expression (mm), leave one sequence out:",
+                     truth ? "Mean vertex error to the truth" : "Median scan error E(t)");
   int worse = 0;
   if (ImGui::BeginTable("evaluation", 4, ImGuiTableFlags_RowBg | ImGuiTableFlags_SizingStretchProp)) {
     for (const char* h : {"label", "model", "biharmonic", "no motion"}) ImGui::TableSetupColumn(h);
@@ -414,8 +415,8 @@ void training_panel(EditorState& s) {
         const std::string before = s.train_controls;
         s.train_controls = join(group_names(ses.layout, r.recommended.groups), ",");
         char why[200];
-        std::snprintf(why, sizeof why, "%d points, E(H) %.3f mm: the fewest within %.0f %% of the best with at most %d", r.recommended.points,
-                      r.recommended.error_mm, 100 * SearchOptions{}.tolerance, SearchOptions{}.max_points);
+        std::snprintf(why, sizeof why, "%d points, E(H) %.3f mm: the fewest within %.0f %% of the best with at most %d",
+                      r.recommended.points, r.recommended.error_mm, 100 * SearchOptions{}.tolerance, SearchOptions{}.max_points);
         s.search_note = "The search chose " + s.train_controls + " (" + why + ")" +
                         (before != s.train_controls ? "; it replaced " + before + " in the controls field" : "");
       };

@@ -64,7 +64,8 @@ LiveLinkTake read_livelink_take(const std::filesystem::path& path) {
       ++take.lost;
       continue;
     }
-    if (f.size() < head.size() - 1) throw Error(file, where, std::to_string(f.size()) + " fields where the header has " + std::to_string(head.size()));
+    if (f.size() < head.size() - 1)
+      throw Error(file, where, std::to_string(f.size()) + " fields where the header has " + std::to_string(head.size()));
     std::vector<double> w(column.size());
     for (size_t k = 0; k < column.size(); ++k)
       if (!parse_double(f[column[k]], w[k]) || !std::isfinite(w[k]))

@@ -68,7 +68,8 @@ class ControlPrior {
   // samples' given coordinates.
   double overshoot(const Eigen::MatrixXd& Z, const Eigen::VectorXd& z) const;
   Eigen::VectorXd complete_within(const Eigen::MatrixXd& A, const Eigen::MatrixXd& Z, const Eigen::VectorXd& z) const;
-  Eigen::VectorXd explained_share(const Eigen::MatrixXd& B, const Eigen::MatrixXd& Z, const Eigen::VectorXd& w, const Eigen::MatrixXd& A) const;
+  Eigen::VectorXd explained_share(const Eigen::MatrixXd& B, const Eigen::MatrixXd& Z, const Eigen::VectorXd& w,
+                                  const Eigen::MatrixXd& A) const;
   Eigen::MatrixXd samples_;  // frames by 3·controls
   Eigen::MatrixXd moment_;   // samplesᵀ samples / frames (3·controls square)
   PriorParams params_;

@@ -150,7 +150,8 @@ void warn_far_landmarks(FitBaseResult& res) {
   for (const auto& [name, e] : res.landmark_error_mm) {
     if (e <= kFarLandmarkMm) continue;
     char buf[200];
-    std::snprintf(buf, sizeof buf, "warning: landmark %s lies %.1f mm from the fitted face (all landmarks: RMS %.1f mm): check where it was placed",
+    std::snprintf(buf, sizeof buf,
+                  "warning: landmark %s lies %.1f mm from the fitted face (all landmarks: RMS %.1f mm): check where it was placed",
                   name.c_str(), e, res.landmark_rms_mm);
     res.notes.push_back(buf);
   }

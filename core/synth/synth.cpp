@@ -70,7 +70,8 @@ std::vector<PlannedFrame> plan_from_take(const SynthOptions::Performance& p, int
   for (Eigen::Index r = 0; r < take.weights.rows(); ++r)
     if (take.seconds[r] >= p.start_s && (p.end_s < 0 || take.seconds[r] <= p.end_s)) rows.push_back(r);
   if (rows.empty())
-    throw Error(p.take.string(), "performance", "no tracked row between " + std::to_string(p.start_s) + " and " + std::to_string(p.end_s) + " s");
+    throw Error(p.take.string(), "performance",
+                "no tracked row between " + std::to_string(p.start_s) + " and " + std::to_string(p.end_s) + " s");
   const double cap = std::max(1.0, strength);
   std::vector<PlannedFrame> out;
   for (int f = 0; f < frames; ++f) {
