@@ -42,6 +42,58 @@ std::vector<int> controls_from_groups(const Layout& layout, const std::vector<st
   return out;
 }
 
+namespace {
+
+// The head motion of frame fi of seq, and its mesh where vertices are wanted: the truth
+// (use_truth), the registration, else (no vertices) the markers' robust fit. False: the
+// frame cannot train (counted in ts).
+bool frame_head_motion(const Session& s, const Sequence& seq, int fi, const MarkerFrame& bm, const MarkerFrame& mk, const DatasetOptions& o,
+                       RigidTransform& rigid, MatX3& V, TrainingSet& ts) {
+  const Frame& f = seq.frames[fi];
+  if (o.use_truth) {
+    if (f.truth.empty() || !f.rigid)
+      throw Error(s.path("session.json").string(), seq.name + " frame " + std::to_string(fi),
+                  "training on the truth meshes (use_truth) needs truth meshes and rigid motion");
+    rigid = RigidTransform::from(*f.rigid);
+    if (o.vertices) V = load_truth(s, f).V;
+    return true;
+  }
+  if (has_registered(s, seq.name, fi)) {
+    const RegisteredFrame rf = load_registered(s, seq.name, fi);
+    rigid = rf.rigid;
+    V = rf.V;
+    return true;
+  }
+  if (!o.vertices) {
+    const AlignResult a = align_markers(s.layout, bm, mk);
+    if (a.ok) {
+      rigid = a.rigid;
+      return true;
+    }
+  }
+  ++ts.dropped_unregistered;
+  return false;
+}
+
+// eq. 6: the displacement of each of `markers` in the head frame (NaN where unseen).
+VectorXd head_frame_displacements(const MarkerFrame& mk, const RigidTransform& rigid, const MarkerFrame& bm, const std::vector<int>& markers) {
+  VectorXd x(3 * markers.size());
+  for (size_t k = 0; k < markers.size(); ++k) {
+    const int m = markers[k];
+    x.segment<3>(3 * k) = mk.seen[m] ? Vec3(rigid.to_base(Vec3(mk.P.row(m))) - Vec3(bm.P.row(m))) : Vec3::Constant(std::nan(""));
+  }
+  return x;
+}
+
+// Rows stacked into a matrix (frames by columns).
+MatrixXd stack_rows(const std::vector<VectorXd>& rows, Eigen::Index cols) {
+  MatrixXd M(rows.size(), cols);
+  for (size_t i = 0; i < rows.size(); ++i) M.row(i) = rows[i].transpose();
+  return M;
+}
+
+}  // namespace
+
 TrainingSet build_training_set(const Session& s, const std::vector<int>& controls, const DatasetOptions& o) {
   TrainingSet ts;
   ts.controls = controls;
@@ -71,33 +123,8 @@ TrainingSet build_training_set(const Session& s, const std::vector<int>& control
       }
       RigidTransform rigid;
       MatX3 V;
-      const bool reg = !o.use_truth && has_registered(s, seq.name, static_cast<int>(fi));
-      if (o.use_truth) {
-        if (f.truth.empty() || !f.rigid)
-          throw Error(s.path("session.json").string(), seq.name + " frame " + std::to_string(fi),
-                      "training on the truth meshes (use_truth) needs truth meshes and rigid motion");
-        rigid = RigidTransform::from(*f.rigid);
-        if (o.vertices) V = load_truth(s, f).V;
-      } else if (reg) {
-        const RegisteredFrame rf = load_registered(s, seq.name, static_cast<int>(fi));
-        rigid = rf.rigid;
-        V = rf.V;
-      } else {
-        if (o.vertices) {
-          ++ts.dropped_unregistered;
-          continue;
-        }
-        const AlignResult a = align_markers(s.layout, bm, mk);
-        if (!a.ok) {
-          ++ts.dropped_unregistered;
-          continue;
-        }
-        rigid = a.rigid;
-      }
-      VectorXd x(3 * nc);
-      for (int k = 0; k < nc; ++k)  // eq. 6
-        x.segment<3>(3 * k) = mk.seen[controls[k]] ? Vec3(rigid.to_base(Vec3(mk.P.row(controls[k]))) - Vec3(bm.P.row(controls[k])))
-                                                   : Vec3::Constant(std::nan(""));
+      if (!frame_head_motion(s, seq, static_cast<int>(fi), bm, mk, o, rigid, V, ts)) continue;
+      VectorXd x = head_frame_displacements(mk, rigid, bm, controls);
       if (missing && !o.keep_missing_controls) {  // o.vertices: the mesh has the skin under the missing marker
         if (V.rows() != nv) throw Error(s.path(f.scan).string(), "registered", "vertex count differs from the base mesh");
         const MatX3 bound = surface_positions(V, base.F, binding);
@@ -105,12 +132,8 @@ TrainingSet build_training_set(const Session& s, const std::vector<int>& control
           if (!mk.seen[controls[k]]) x.segment<3>(3 * k) = (bound.row(k) - bound_rest.row(k)).transpose();
         ++ts.filled_missing;
       }
-      VectorXd dd(3 * nd);
-      for (int k = 0; k < nd; ++k)
-        dd.segment<3>(3 * k) =
-            mk.seen[dense[k]] ? Vec3(rigid.to_base(Vec3(mk.P.row(dense[k]))) - Vec3(bm.P.row(dense[k]))) : Vec3::Constant(std::nan(""));
       xs.push_back(x);
-      ds.push_back(dd);
+      ds.push_back(head_frame_displacements(mk, rigid, bm, dense));
       if (o.vertices) {
         if (V.rows() != nv) throw Error(s.path(f.scan).string(), "registered", "vertex count differs from the base mesh");
         const MatX3 D = V - base.V;  // eq. 9
@@ -127,16 +150,9 @@ TrainingSet build_training_set(const Session& s, const std::vector<int>& control
   std::sort(ids.begin(), ids.end());
   ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
   for (int& f : ts.fold) f = static_cast<int>(std::lower_bound(ids.begin(), ids.end(), f) - ids.begin());
-  ts.X.resize(xs.size(), 3 * nc);
-  ts.dense.resize(ds.size(), 3 * nd);
-  for (size_t i = 0; i < xs.size(); ++i) {
-    ts.X.row(i) = xs[i].transpose();
-    ts.dense.row(i) = ds[i].transpose();
-  }
-  if (o.vertices) {
-    ts.Y.resize(ys.size(), 3 * nv);
-    for (size_t i = 0; i < ys.size(); ++i) ts.Y.row(i) = ys[i].transpose();
-  }
+  ts.X = stack_rows(xs, 3 * nc);
+  ts.dense = stack_rows(ds, 3 * nd);
+  if (o.vertices) ts.Y = stack_rows(ys, 3 * nv);
   return ts;
 }
 

@@ -159,40 +159,33 @@ void warn_far_landmarks(FitBaseResult& res) {
 
 }  // namespace
 
-FitBaseResult fit_base(const Mesh& scan_in, const std::vector<Landmark>& lms, const FaceModel& model, const Layout& layout,
-                       const MarkerFrame& layout_markers, const FitBaseOptions& o,
-                       const std::function<void(const std::string&, double)>& progress, const std::string& scan_name) {
-  const auto t0 = std::chrono::steady_clock::now();
-  auto report = [&](const std::string& stage, double f) {
-    if (progress) progress(stage, f);
-  };
-  FitBaseResult res;
-  res.landmarks = lms;
-  const int nf = model.face_vertices;
-  const MatX3i F = model.face_faces();
-  const MatX3 T0 = model.head.V.topRows(nf);
-  const int K = std::min<int>(o.identity_modes, static_cast<int>(model.identities.size()));
-  if (scan_in.V.rows() < 100)
-    throw Error(scan_name, "scan", "the scan has " + std::to_string(scan_in.V.rows()) + " points; a face scan has thousands");
-  for (Eigen::Index i = 0; i < scan_in.V.rows(); ++i)
-    if (!scan_in.V.row(i).allFinite()) throw Error(scan_name, "point " + std::to_string(i), "non-finite coordinate");
-  LandmarkBinding lb = bind_landmarks(lms, model, T0, F, layout, layout_markers, scan_name);
-  int nl = static_cast<int>(lb.names.size());
+namespace {
 
-  // ---- units: given, or the one that makes the landmarks a face's size
-  std::vector<Vec3> tmpl(nl);
-  for (int l = 0; l < nl; ++l) tmpl[l] = point_on(T0, F, lb.points[l]);
-  {
-    // The landmarks must fix a pose: not all on one line.
-    Vec3 c = Vec3::Zero();
-    for (const auto& p : lb.observed) c += p;
-    c /= nl;
-    Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-    for (const auto& p : lb.observed) cov += (p - c) * (p - c).transpose();
-    const Eigen::Vector3d ev = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov).eigenvalues();
-    if (!(ev[2] > 0) || ev[1] < 1e-4 * ev[2])
-      throw Error(scan_name, "landmarks", "the landmarks lie on one line: they do not fix the head's pose");
-  }
+// The scan has points enough, all finite.
+void check_scan(const Mesh& scan, const std::string& scan_name) {
+  if (scan.V.rows() < 100)
+    throw Error(scan_name, "scan", "the scan has " + std::to_string(scan.V.rows()) + " points; a face scan has thousands");
+  for (Eigen::Index i = 0; i < scan.V.rows(); ++i)
+    if (!scan.V.row(i).allFinite()) throw Error(scan_name, "point " + std::to_string(i), "non-finite coordinate");
+}
+
+// The landmarks fix a pose: not all on one line.
+void check_landmarks_fix_a_pose(const LandmarkBinding& lb, const std::string& scan_name) {
+  const int nl = static_cast<int>(lb.observed.size());
+  Vec3 c = Vec3::Zero();
+  for (const auto& p : lb.observed) c += p;
+  c /= nl;
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  for (const auto& p : lb.observed) cov += (p - c) * (p - c).transpose();
+  const Eigen::Vector3d ev = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov).eigenvalues();
+  if (!(ev[2] > 0) || ev[1] < 1e-4 * ev[2]) throw Error(scan_name, "landmarks", "the landmarks lie on one line: they do not fix the head's pose");
+}
+
+// The scan's units: given, or the one that makes the landmarks a face's size (res.units,
+// unit_scale, a note); a face of no plausible size in them is refused.
+void choose_units(const std::vector<Vec3>& tmpl, const LandmarkBinding& lb, const FitBaseOptions& o, FitBaseResult& res,
+                  const std::string& scan_name) {
+  const int nl = static_cast<int>(tmpl.size());
   double s_raw = 1;
   RigidTransform r0;
   umeyama(tmpl, lb.observed, std::vector<double>(nl, 1.0), s_raw, r0);
@@ -221,84 +214,160 @@ FitBaseResult fit_base(const Mesh& scan_in, const std::vector<Landmark>& lms, co
                   s_mm, res.units.c_str());
     throw Error(scan_name, "units", buf);
   }
-  Mesh scan = scan_in;
-  scan.V *= res.unit_scale;
-  for (auto& p : lb.observed) p *= res.unit_scale;
-  const KdTree scan_tree(scan.V);
-  {
-    // Landmarks far from the scan: most of them means another file (refused); a few (a
-    // jaw-line point on the hidden side of a turned head) are left out, and said so.
-    std::vector<int> far;
-    std::string far_names;
-    for (int l = 0; l < nl; ++l) {
-      double d2;
-      scan_tree.nearest(lb.observed[l], &d2);
-      if (std::sqrt(d2) <= o.max_landmark_scan_mm) continue;
-      far.push_back(l);
-      char buf[96];
-      std::snprintf(buf, sizeof buf, "%s%s (%.1f mm)", far_names.empty() ? "" : ", ", lb.names[l].c_str(), std::sqrt(d2));
-      far_names += buf;
-    }
-    if (!far.empty() && (2 * far.size() > static_cast<size_t>(nl) || nl - static_cast<int>(far.size()) < 5)) {
-      char buf[160];
-      std::snprintf(buf, sizeof buf, " from the scan (limit %.0f mm): landmarks of another file, or other units?", o.max_landmark_scan_mm);
-      throw Error(scan_name, "landmarks", "landmark " + far_names + buf);
-    }
-    for (auto it = far.rbegin(); it != far.rend(); ++it) {
-      lb.names.erase(lb.names.begin() + *it);
-      lb.points.erase(lb.points.begin() + *it);
-      lb.observed.erase(lb.observed.begin() + *it);
-      tmpl.erase(tmpl.begin() + *it);
-    }
-    if (!far.empty()) res.notes.push_back("left out, too far from the scan: " + far_names);
-  }
-  nl = static_cast<int>(lb.names.size());
-  const MatX3 SN = scan_normals(scan, scan_tree);
-  // Scan spacing: how far beyond the scan's edge a foot point may fall.
-  const double spacing = std::max(0.5, median_spacing(scan_tree));
+}
 
-  // ---- identity modes and similarity, alternating with correspondences
-  std::vector<const MatX3*> modes(K);
-  for (int k = 0; k < K; ++k) modes[k] = &model.identities[k].delta;
-  // The landmarks' similarity places the template (its scale says how big the person is
-  // against the template); then rigid: the person's size is the identity modes' to
-  // explain (a free scale slides the template's features along the skin, which a scan
-  // cannot see).
-  Eigen::VectorXd w = Eigen::VectorXd::Zero(K);
-  RigidTransform R;
-  umeyama(tmpl, lb.observed, std::vector<double>(nl, 1.0), res.scale, R);
-  R = rigid_fit(tmpl, lb.observed, std::vector<double>(nl, 1.0));
-  const double s = 1;
-  auto shape = [&](const Eigen::VectorXd& wt) {
+// Landmarks far from the scan: most of them means another file (refused); a few (a
+// jaw-line point on the hidden side of a turned head) are left out, and said so.
+void drop_far_landmarks(LandmarkBinding& lb, std::vector<Vec3>& tmpl, const KdTree& scan_tree, const FitBaseOptions& o,
+                        FitBaseResult& res, const std::string& scan_name) {
+  const int nl = static_cast<int>(lb.names.size());
+  std::vector<int> far;
+  std::string far_names;
+  for (int l = 0; l < nl; ++l) {
+    double d2;
+    scan_tree.nearest(lb.observed[l], &d2);
+    if (std::sqrt(d2) <= o.max_landmark_scan_mm) continue;
+    far.push_back(l);
+    char buf[96];
+    std::snprintf(buf, sizeof buf, "%s%s (%.1f mm)", far_names.empty() ? "" : ", ", lb.names[l].c_str(), std::sqrt(d2));
+    far_names += buf;
+  }
+  if (!far.empty() && (2 * far.size() > static_cast<size_t>(nl) || nl - static_cast<int>(far.size()) < 5)) {
+    char buf[160];
+    std::snprintf(buf, sizeof buf, " from the scan (limit %.0f mm): landmarks of another file, or other units?", o.max_landmark_scan_mm);
+    throw Error(scan_name, "landmarks", "landmark " + far_names + buf);
+  }
+  for (auto it = far.rbegin(); it != far.rend(); ++it) {
+    lb.names.erase(lb.names.begin() + *it);
+    lb.points.erase(lb.points.begin() + *it);
+    lb.observed.erase(lb.observed.begin() + *it);
+    tmpl.erase(tmpl.begin() + *it);
+  }
+  if (!far.empty()) res.notes.push_back("left out, too far from the scan: " + far_names);
+}
+
+// What the identity fit works on: the template, its modes, the scan (mm) and the landmarks.
+struct IdentityProblem {
+  const MatX3& T0;  // template face, #face vertices by 3
+  const MatX3i& F;
+  std::vector<const MatX3*> modes;
+  const Mesh& scan;
+  const KdTree& tree;
+  const MatX3& SN;  // scan normals
+  double spacing;   // how far beyond the scan's edge a foot point may fall
+  const LandmarkBinding& lb;
+  MatX3 shape(const Eigen::VectorXd& w) const {
     MatX3 S = T0;
-    for (int k = 0; k < K; ++k) S += wt[k] * modes[k]->topRows(nf);
+    for (size_t k = 0; k < modes.size(); ++k) S += w[k] * modes[k]->topRows(T0.rows());
     return S;
-  };
-  const double cos_max = std::cos(60 * M_PI / 180);
+  }
+};
+
+const double kCosMaxNormal = std::cos(60 * M_PI / 180);  // a scan normal further off the face's is no match
+
+struct Correspondence {
+  int v;
+  Vec3 n, p;
+  double r;
+};
+
+// Each vertex of the posed face Y and its nearest scan point within tau, facing alike and
+// not off the scan's edge.
+std::vector<Correspondence> identity_correspondences(const IdentityProblem& q, const MatX3& Y, double tau) {
+  const MatX3 YN = vertex_normals(Y, q.F);
+  std::vector<Correspondence> corr;
+  corr.reserve(Y.rows());
+  for (int v = 0; v < Y.rows(); ++v) {
+    double d2;
+    const int j = q.tree.nearest(Y.row(v), &d2);
+    if (j < 0 || d2 > tau * tau) continue;
+    Vec3 n = q.SN.row(j);
+    if (std::abs(n.dot(Vec3(YN.row(v)))) < kCosMaxNormal) continue;
+    const Vec3 d = Vec3(q.scan.V.row(j)) - Vec3(Y.row(v));
+    const double along = d.dot(n);
+    if ((d - along * n).norm() > 2 * q.spacing) continue;  // off the scan's edge
+    corr.push_back({v, n, q.scan.V.row(j), along});
+  }
+  return corr;
+}
+
+// Landmarks' weights, robustly once there are enough to outvote one: a detector's point on
+// a turned head's jaw line (ibug0-16 follow the silhouette, not the bone) or a wrong click
+// must not drag the fit. Jaw-line points count a quarter.
+std::vector<double> landmark_weights(const IdentityProblem& q, const MatX3& S, const RigidTransform& R, double sigma_mm) {
+  const LandmarkBinding& lb = q.lb;
+  const int nl = static_cast<int>(lb.names.size());
+  std::vector<double> lres(nl), lw(nl, 1.0);
+  for (int l = 0; l < nl; ++l) lres[l] = (R.R * point_on(S, q.F, lb.points[l]) + R.T - lb.observed[l]).norm();
+  if (nl >= 8) {
+    const double c = 4.685 * std::max(sigma_mm, 1.4826 * median(lres));
+    for (int l = 0; l < nl; ++l) lw[l] = lres[l] < c ? std::pow(1 - std::pow(lres[l] / c, 2), 2) : 0.0;
+  }
+  for (int l = 0; l < nl; ++l) {
+    int k = -1;
+    if (lb.names[l].rfind("ibug", 0) == 0 && parse_int(lb.names[l].substr(4), k) && k <= 16) lw[l] *= 0.25;
+  }
+  return lw;
+}
+
+// The normal equations' scan term: point-to-plane, Tukey-weighted, the pose turning about c0.
+void add_scan_term(const IdentityProblem& q, const std::vector<Correspondence>& corr, const MatX3& Y, const RigidTransform& R,
+                   const Vec3& c0, Eigen::MatrixXd& A, Eigen::VectorXd& b) {
+  const int K = static_cast<int>(q.modes.size());
+  std::vector<double> ar;
+  for (const auto& c : corr) ar.push_back(std::abs(c.r));
+  const double cut = 3.0 * std::max(0.5, 1.4826 * median(ar));
+  const double alpha = 4.0 * std::min(1.0, 1000.0 / corr.size());  // 1 / (0.5 mm)^2, ~1000 independent pairs
+  Eigen::VectorXd J(A.rows());
+  for (const auto& c : corr) {
+    if (std::abs(c.r) >= cut) continue;
+    const double tw = alpha * std::pow(1 - std::pow(c.r / cut, 2), 2);
+    const Vec3 y = Y.row(c.v);
+    const Vec3 nt = R.R.transpose() * c.n;  // the normal pulled back into the template frame
+    J.head<3>() = (y - c0).cross(c.n);
+    J.segment<3>(3) = c.n;
+    for (int k = 0; k < K; ++k) J[6 + k] = nt.dot(Vec3(q.modes[k]->row(c.v)));
+    const double r0 = c.n.dot(y - c.p);
+    A.noalias() += tw * J * J.transpose();
+    b.noalias() -= tw * J * r0;
+  }
+}
+
+// The normal equations' landmark term: point-to-point, each landmark by its weight lw.
+void add_landmark_term(const IdentityProblem& q, const MatX3& S, const RigidTransform& R, const Vec3& c0, const std::vector<double>& lw,
+                       double beta, Eigen::MatrixXd& A, Eigen::VectorXd& b) {
+  const int K = static_cast<int>(q.modes.size()), nx = static_cast<int>(A.rows());
+  for (size_t l = 0; l < lw.size(); ++l) {
+    if (lw[l] <= 0) continue;
+    const auto& p = q.lb.points[l];
+    const Vec3 y = R.R * point_on(S, q.F, p) + R.T;
+    Eigen::MatrixXd JL(3, nx);
+    Eigen::Matrix3d X;
+    X << 0, (y - c0).z(), -(y - c0).y(), -(y - c0).z(), 0, (y - c0).x(), (y - c0).y(), -(y - c0).x(), 0;  // d(ω x (y-c))/dω
+    JL.leftCols<3>() = X;
+    JL.block<3, 3>(0, 3).setIdentity();
+    for (int k = 0; k < K; ++k) {
+      Vec3 m = Vec3::Zero();
+      for (int t = 0; t < 3; ++t) m += p.bary[t] * Vec3(q.modes[k]->row(q.F(p.face, t)));
+      JL.col(6 + k) = R.R * m;
+    }
+    const Vec3 r0 = y - q.lb.observed[l];
+    A.noalias() += lw[l] * beta * JL.transpose() * JL;
+    b.noalias() -= lw[l] * beta * JL.transpose() * r0;
+  }
+}
+
+// Identity weights w and pose R by Gauss-Newton on both together (alternating them
+// zigzags along the skin), correspondences renewed each step with a shrinking radius.
+void fit_identity(const IdentityProblem& q, const FitBaseOptions& o, Eigen::VectorXd& w, RigidTransform& R,
+                  const std::function<void(const std::string&, double)>& report, const std::string& scan_name) {
+  const int K = static_cast<int>(q.modes.size()), nx = 6 + K;
   for (int it = 0; it < o.iterations; ++it) {
     report("identity fit", double(it) / o.iterations);
     const double tau = 15.0 * std::pow(3.0 / 15.0, double(it) / std::max(1, o.iterations - 1));  // 15 -> 3 mm
-    const MatX3 S = shape(w);
-    MatX3 Y = (s * S * R.R.transpose()).rowwise() + R.T.transpose();
-    const MatX3 YN = vertex_normals(Y, F);
-    struct Corr {
-      int v;
-      Vec3 n, p;
-      double r;
-    };
-    std::vector<Corr> corr;
-    corr.reserve(nf);
-    for (int v = 0; v < nf; ++v) {
-      double d2;
-      const int j = scan_tree.nearest(Y.row(v), &d2);
-      if (j < 0 || d2 > tau * tau) continue;
-      Vec3 n = SN.row(j);
-      if (std::abs(n.dot(Vec3(YN.row(v)))) < cos_max) continue;
-      const Vec3 d = Vec3(scan.V.row(j)) - Vec3(Y.row(v));
-      const double along = d.dot(n);
-      if ((d - along * n).norm() > 2 * spacing) continue;  // off the scan's edge
-      corr.push_back({v, n, scan.V.row(j), along});
-    }
+    const MatX3 S = q.shape(w);
+    MatX3 Y = (S * R.R.transpose()).rowwise() + R.T.transpose();
+    const std::vector<Correspondence> corr = identity_correspondences(q, Y, tau);
     if (corr.size() < 200) {
       if (it == 0)
         throw Error(scan_name, "scan",
@@ -306,64 +375,15 @@ FitBaseResult fit_base(const Mesh& scan_in, const std::vector<Landmark>& lms, co
                         std::to_string(int(tau)) + " mm): landmarks of another scan?");
       break;
     }
-    std::vector<double> ar;
-    for (const auto& c : corr) ar.push_back(std::abs(c.r));
-    const double cut = 3.0 * std::max(0.5, 1.4826 * median(ar));
-    // One Gauss-Newton step on pose and identity together (alternating them zigzags along
-    // the skin): unknowns x = (ω, t, dw), the pose turning about the face's centroid c.
-    // Point-to-plane data, landmarks point-to-point, a unit-variance prior on w + dw.
-    const double alpha = 4.0 * std::min(1.0, 1000.0 / corr.size());  // 1 / (0.5 mm)^2, ~1000 independent pairs
-    const double beta = 1.0 / (o.landmark_fit_sigma_mm * o.landmark_fit_sigma_mm);
-    const int nx = 6 + K;
+    // Unknowns x = (ω, t, dw); a unit-variance prior on w + dw.
     Eigen::MatrixXd A = Eigen::MatrixXd::Zero(nx, nx);
     Eigen::VectorXd b = Eigen::VectorXd::Zero(nx);
     A.bottomRightCorner(K, K).setIdentity();
     b.tail(K) = -w;
     const Vec3 c0 = Y.colwise().mean().transpose();
-    Eigen::VectorXd J(nx);
-    for (const auto& c : corr) {
-      if (std::abs(c.r) >= cut) continue;
-      const double tw = alpha * std::pow(1 - std::pow(c.r / cut, 2), 2);
-      const Vec3 y = Y.row(c.v);
-      const Vec3 nt = s * R.R.transpose() * c.n;  // the normal pulled back into the template frame
-      J.head<3>() = (y - c0).cross(c.n);
-      J.segment<3>(3) = c.n;
-      for (int k = 0; k < K; ++k) J[6 + k] = nt.dot(Vec3(modes[k]->row(c.v)));
-      const double r0 = c.n.dot(y - c.p);
-      A.noalias() += tw * J * J.transpose();
-      b.noalias() -= tw * J * r0;
-    }
-    // Landmarks, robustly once there are enough to outvote one: a detector's point on a
-    // turned head's jaw line (ibug0-16 follow the silhouette, not the bone) or a wrong
-    // click must not drag the fit. Jaw-line points count a quarter.
-    std::vector<double> lres(nl), lw(nl, 1.0);
-    for (int l = 0; l < nl; ++l) lres[l] = (s * R.R * point_on(S, F, lb.points[l]) + R.T - lb.observed[l]).norm();
-    if (nl >= 8) {
-      const double c = 4.685 * std::max(o.landmark_sigma_mm, 1.4826 * median(lres));
-      for (int l = 0; l < nl; ++l) lw[l] = lres[l] < c ? std::pow(1 - std::pow(lres[l] / c, 2), 2) : 0.0;
-    }
-    for (int l = 0; l < nl; ++l) {
-      int k = -1;
-      if (lb.names[l].rfind("ibug", 0) == 0 && parse_int(lb.names[l].substr(4), k) && k <= 16) lw[l] *= 0.25;
-    }
-    for (int l = 0; l < nl; ++l) {
-      if (lw[l] <= 0) continue;
-      const auto& p = lb.points[l];
-      const Vec3 y = s * R.R * point_on(S, F, p) + R.T;
-      Eigen::MatrixXd JL(3, nx);
-      Eigen::Matrix3d X;
-      X << 0, (y - c0).z(), -(y - c0).y(), -(y - c0).z(), 0, (y - c0).x(), (y - c0).y(), -(y - c0).x(), 0;  // d(ω x (y-c))/dω
-      JL.leftCols<3>() = X;
-      JL.block<3, 3>(0, 3).setIdentity();
-      for (int k = 0; k < K; ++k) {
-        Vec3 m = Vec3::Zero();
-        for (int q = 0; q < 3; ++q) m += p.bary[q] * Vec3(modes[k]->row(F(p.face, q)));
-        JL.col(6 + k) = s * R.R * m;
-      }
-      const Vec3 r0 = y - lb.observed[l];
-      A.noalias() += lw[l] * beta * JL.transpose() * JL;
-      b.noalias() -= lw[l] * beta * JL.transpose() * r0;
-    }
+    add_scan_term(q, corr, Y, R, c0, A, b);
+    const double beta = 1.0 / (o.landmark_fit_sigma_mm * o.landmark_fit_sigma_mm);
+    add_landmark_term(q, S, R, c0, landmark_weights(q, S, R, o.landmark_sigma_mm), beta, A, b);
     const Eigen::VectorXd x = A.ldlt().solve(b);
     const Vec3 omega = x.head<3>(), t = x.segment<3>(3);
     const double angle = omega.norm();
@@ -372,25 +392,23 @@ FitBaseResult fit_base(const Mesh& scan_in, const std::vector<Landmark>& lms, co
     R.T = dR * (R.T - c0) + c0 + t;
     w += x.tail(K);
   }
-  res.identity.assign(w.data(), w.data() + K);
-  res.rigid = R;
-  Mesh fitted;
-  fitted.V = (s * shape(w) * R.R.transpose()).rowwise() + R.T.transpose();
-  fitted.F = F;
+}
 
-  // ---- non-rigid refinement with the registration core, limited to the face area
-  report("refinement", 0);
-  const std::vector<SurfacePoint> binding = bind_to_surface(T0, F, layout_markers.P);
+// Non-rigid refinement of the fitted face on the scan with the registration core. A few
+// landmarks join as markers: the scan fixes the surface, they fix where along it the eye
+// and mouth corners lie, which a plane fit cannot see. A landmark is only as exact as its
+// detector or click: residuals up to landmark_sigma_mm are left alone (dead zone), larger
+// ones are pulled back to that distance.
+void refine_face(const Mesh& fitted, const IdentityProblem& q, const FitBaseOptions& o, const Layout& layout, const MarkerFrame& layout_markers,
+                 FitBaseResult& res) {
+  const int nl = static_cast<int>(q.lb.names.size());
+  const std::vector<SurfacePoint> binding = bind_to_surface(q.T0, q.F, layout_markers.P);
   MarkerFrame on_fitted = MarkerFrame::unseen(static_cast<int>(layout.markers.size()));
-  on_fitted.P = surface_positions(fitted.V, F, binding);
+  on_fitted.P = surface_positions(fitted.V, q.F, binding);
   std::fill(on_fitted.seen.begin(), on_fitted.seen.end(), 1);
-  // A few landmarks join the refinement as markers: the scan fixes the surface, they fix
-  // where along it the eye and mouth corners lie, which a plane fit cannot see. A
-  // landmark is only as exact as its detector or click: residuals up to landmark_sigma_mm
-  // are left alone (dead zone), larger ones are pulled back to that distance.
   MarkerFrame lm_base = MarkerFrame::unseen(nl), lm_obs = MarkerFrame::unseen(nl);
   for (int l = 0; l < nl; ++l) {
-    const Vec3 at = point_on(fitted.V, F, lb.points[l]), r = lb.observed[l] - at;
+    const Vec3 at = point_on(fitted.V, q.F, q.lb.points[l]), r = q.lb.observed[l] - at;
     lm_base.P.row(l) = at.transpose();
     lm_base.seen[l] = 1;
     const double dz = o.landmark_sigma_mm;
@@ -404,25 +422,29 @@ FitBaseResult fit_base(const Mesh& scan_in, const std::vector<Landmark>& lms, co
   ro.marker_weight = o.landmark_weight;
   ro.marker_patch_mm = o.landmark_patch_mm;
   const TemplateRegistration solver(fitted, lm_base, ro);
-  const RegisterResult rr = solver.fit(scan.V, lm_obs, SN);
+  const RegisterResult rr = solver.fit(q.scan.V, lm_obs, q.SN);
   res.base.V = rr.V;
-  res.base.F = F;
+  res.base.F = q.F;
   res.coverage = rr.coverage;
-  res.flipped = static_cast<int>(flipped_faces(res.base.V, fitted.V, F).size());
+  res.flipped = static_cast<int>(flipped_faces(res.base.V, fitted.V, q.F).size());
   res.markers = on_fitted;
-  res.markers.P = surface_positions(res.base.V, F, binding);
-  report("refinement", 1);
+  res.markers.P = surface_positions(res.base.V, q.F, binding);
+}
 
-  // ---- figures: landmarks and scan-to-face distances where the two overlap
+// The figures: each landmark's distance to the face, and the scan points' where the two
+// overlap (not at the face's edge, normals alike).
+void measure_fit(const IdentityProblem& q, FitBaseResult& res) {
+  const int nl = static_cast<int>(q.lb.names.size());
+  const MatX3i& F = q.F;
   double sq = 0;
   for (int l = 0; l < nl; ++l) {
-    const double e = (point_on(res.base.V, F, lb.points[l]) - lb.observed[l]).norm();
-    res.landmark_error_mm.emplace_back(lb.names[l], e);
+    const double e = (point_on(res.base.V, F, q.lb.points[l]) - q.lb.observed[l]).norm();
+    res.landmark_error_mm.emplace_back(q.lb.names[l], e);
     sq += e * e;
   }
   res.landmark_rms_mm = std::sqrt(sq / nl);
   warn_far_landmarks(res);
-  std::vector<uint8_t> boundary(nf, 0);
+  std::vector<uint8_t> boundary(q.T0.rows(), 0);
   {
     std::map<std::pair<int, int>, int> edges;
     for (Eigen::Index f = 0; f < F.rows(); ++f)
@@ -436,13 +458,13 @@ FitBaseResult fit_base(const Mesh& scan_in, const std::vector<Landmark>& lms, co
   const MeshDistance md(res.base.V, F);
   const MatX3 BN = vertex_normals(res.base.V, F);
   std::vector<double> dist;
-  for (Eigen::Index i = 0; i < scan.V.rows(); ++i) {
-    const MeshDistance::Hit h = md.closest(scan.V.row(i));
+  for (Eigen::Index i = 0; i < q.scan.V.rows(); ++i) {
+    const MeshDistance::Hit h = md.closest(q.scan.V.row(i));
     if (h.face < 0 || h.distance > 10) continue;
     bool edge = false;
     for (int k = 0; k < 3; ++k) edge |= boundary[F(h.face, k)] != 0;
     if (edge) continue;
-    if (std::abs(Vec3(SN.row(i)).dot(Vec3(BN.row(F(h.face, 0))))) < cos_max) continue;
+    if (std::abs(Vec3(q.SN.row(i)).dot(Vec3(BN.row(F(h.face, 0))))) < kCosMaxNormal) continue;
     dist.push_back(h.distance);
   }
   res.overlap_points = static_cast<int>(dist.size());
@@ -451,6 +473,58 @@ FitBaseResult fit_base(const Mesh& scan_in, const std::vector<Landmark>& lms, co
     std::nth_element(dist.begin(), dist.begin() + dist.size() * 95 / 100, dist.end());
     res.scan_p95_mm = dist[dist.size() * 95 / 100];
   }
+}
+
+}  // namespace
+
+FitBaseResult fit_base(const Mesh& scan_in, const std::vector<Landmark>& lms, const FaceModel& model, const Layout& layout,
+                       const MarkerFrame& layout_markers, const FitBaseOptions& o,
+                       const std::function<void(const std::string&, double)>& progress, const std::string& scan_name) {
+  const auto t0 = std::chrono::steady_clock::now();
+  auto report = [&](const std::string& stage, double f) {
+    if (progress) progress(stage, f);
+  };
+  FitBaseResult res;
+  res.landmarks = lms;
+  const int nf = model.face_vertices;
+  const MatX3i F = model.face_faces();
+  const MatX3 T0 = model.head.V.topRows(nf);
+  const int K = std::min<int>(o.identity_modes, static_cast<int>(model.identities.size()));
+  check_scan(scan_in, scan_name);
+  LandmarkBinding lb = bind_landmarks(lms, model, T0, F, layout, layout_markers, scan_name);
+  check_landmarks_fix_a_pose(lb, scan_name);
+  std::vector<Vec3> tmpl;
+  for (const auto& p : lb.points) tmpl.push_back(point_on(T0, F, p));
+  choose_units(tmpl, lb, o, res, scan_name);
+  Mesh scan = scan_in;
+  scan.V *= res.unit_scale;
+  for (auto& p : lb.observed) p *= res.unit_scale;
+  const KdTree scan_tree(scan.V);
+  drop_far_landmarks(lb, tmpl, scan_tree, o, res, scan_name);
+  const MatX3 SN = scan_normals(scan, scan_tree);
+  IdentityProblem q{T0, F, {}, scan, scan_tree, SN, std::max(0.5, median_spacing(scan_tree)), lb};
+  for (int k = 0; k < K; ++k) q.modes.push_back(&model.identities[k].delta);
+
+  // The landmarks' similarity places the template (its scale says how big the person is
+  // against the template); then rigid: the person's size is the identity modes' to
+  // explain (a free scale slides the template's features along the skin, which a scan
+  // cannot see).
+  const int nl = static_cast<int>(lb.names.size());
+  Eigen::VectorXd w = Eigen::VectorXd::Zero(K);
+  RigidTransform R;
+  umeyama(tmpl, lb.observed, std::vector<double>(nl, 1.0), res.scale, R);
+  R = rigid_fit(tmpl, lb.observed, std::vector<double>(nl, 1.0));
+  fit_identity(q, o, w, R, report, scan_name);
+  res.identity.assign(w.data(), w.data() + K);
+  res.rigid = R;
+  Mesh fitted;
+  fitted.V = (q.shape(w) * R.R.transpose()).rowwise() + R.T.transpose();
+  fitted.F = F;
+
+  report("refinement", 0);
+  refine_face(fitted, q, o, layout, layout_markers, res);
+  report("refinement", 1);
+  measure_fit(q, res);
   res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return res;
 }

@@ -119,6 +119,133 @@ struct HeadMotion {
 
 const char* kSequenceNames[] = {"brows_eyes", "cheeks_nose", "mouth", "mixed"};
 
+// The head's pose at time t (scanner frame): the smooth motion about the pose T0.
+void head_pose(const HeadMotion& motion, const SynthOptions& o, double t, const Vec3& T0, Eigen::Matrix3d& R, Vec3& T) {
+  const double deg = M_PI / 180 * o.head_rotation_deg;
+  R = (Eigen::AngleAxisd(deg * motion.wave(0, t), Vec3::UnitY()) * Eigen::AngleAxisd(deg * motion.wave(1, t), Vec3::UnitX()) *
+       Eigen::AngleAxisd(0.5 * deg * motion.wave(2, t), Vec3::UnitZ()))
+          .toRotationMatrix();
+  T = T0 + o.head_translation_mm * Vec3(motion.wave(3, t), motion.wave(4, t), motion.wave(5, t));
+}
+
+// The frame's truth mesh (base vertex order) at `rel`, and its rigid motion (session frame).
+void write_truth(Frame& fr, const MatX3& truth_face, const MatX3i& faceF, const Eigen::Matrix3d& R, const Vec3& T, const fs::path& out,
+                 const std::string& rel, const MeshWriteOptions& exact) {
+  fr.truth = rel;
+  Mesh tm;
+  tm.V = truth_face;
+  tm.F = faceF;
+  write_mesh(out / fr.truth, tm, exact);
+  Rigid rg;
+  rg.leftCols<3>() = R;  // session frame = placement of the scanner frame
+  rg.col(3) = T;
+  fr.rigid = rg;
+}
+
+// What synthesize_session refuses before it writes anything.
+void check_synth_options(const fs::path& out, const SynthOptions& o) {
+  std::error_code ec;
+  if (fs::exists(out, ec) && !fs::is_empty(out, ec))
+    throw Error(out.string(), "out", "folder is not empty; synth writes a new session (choose another folder)");
+  if (o.sequences < 1 || o.frames < 1) throw Error("", "sequences", "need at least one sequence of one frame");
+  if (static_cast<int>(o.performances.size()) > o.sequences)
+    throw Error("", "sequences", "fewer sequences than performances (one sequence a performance)");
+  for (const auto& p : o.performances) read_livelink_take(p.take);  // a bad take fails before any work
+  if (o.fps <= 0) throw Error("", "fps", "must be positive");
+  if (!(o.intensity > 0) || o.intensity > 3) throw Error("", "intensity", "must be in (0, 3]");
+}
+
+// The base mesh (the face at rest) and its markers.
+void write_base(const MatX3& V, const MatX3i& faceF, const std::vector<SurfacePoint>& binding, const fs::path& out, const Session& s,
+                const MeshWriteOptions& exact) {
+  Mesh base;
+  base.V = V;
+  base.F = faceF;
+  write_mesh(out / s.base_mesh, base, exact);
+  MarkerFrame bm = MarkerFrame::unseen(static_cast<int>(s.layout.markers.size()));
+  bm.P = surface_positions(base.V, faceF, binding);
+  bm.seen.assign(s.layout.markers.size(), 1);
+  write_markers(out / s.base_markers, s.layout, bm);
+}
+
+// The camera rig around the scanner (rig.yml, in session.json) and its checkerboard views
+// for calibration, held where the face will be.
+CameraRig write_camera_rig(const SynthOptions& o, const RigidTransform& place, const fs::path& out, Session& s) {
+  if (o.image_cameras < 2 || o.image_width < 64 || o.image_height < 64)
+    throw Error("", "image_cameras", "camera images need at least 2 cameras of at least 64 x 64 pixels");
+  const CameraRig rig = ring_rig(o.image_cameras, place.apply(Vec3(0, 0, -o.scanner.distance_mm)), place.R * Vec3(0, 0, -1),
+                                 o.scanner.distance_mm, 100, o.image_width, o.image_height, 260);
+  write_rig(out / "rig.yml", rig);
+  nlohmann::json names = nlohmann::json::array();
+  for (const auto& c : rig.cameras) names.push_back(c.name);
+  s.extra["camera_images"] = {{"version", kCameraImagesVersion}, {"rig", "rig.yml"}, {"cameras", names}};
+  const auto poses =
+      board_poses(o.calibration_views, place.apply(Vec3(0, 0, -o.scanner.distance_mm)), place.R * Vec3(0, 0, 1), o.board, mix(o.seed, 7));
+  for (size_t c = 0; c < rig.cameras.size() && !poses.empty(); ++c) {
+    const CheckerboardRenderer renderer(rig.cameras[c]);
+    for (size_t v = 0; v < poses.size(); ++v) {
+      char name[32];
+      std::snprintf(name, sizeof name, "%02zu.png", v);
+      const fs::path p = out / "calibration" / rig.cameras[c].name / name;
+      fs::create_directories(p.parent_path());
+      write_png(p, renderer.render(o.board, poses[v], mix(o.seed, 8, v * 64 + c)));
+    }
+  }
+  return rig;
+}
+
+// Sequence si: its name and what it records, and its planned frames (a take's or the plan's).
+Sequence start_sequence(const SynthOptions& o, int si, const std::vector<std::vector<std::string>>& plan, const ShapeWeights& base_w,
+                        std::vector<PlannedFrame>& frames) {
+  Sequence seq;
+  const bool performed = si < static_cast<int>(o.performances.size());
+  seq.name = performed ? take_sequence_name(o.performances[si], si) : si < 4 ? kSequenceNames[si] : "mixed_" + std::to_string(si + 1);
+  seq.extra["fps"] = o.fps;
+  if (performed)
+    seq.extra["performance"] = {{"take", o.performances[si].take.filename().string()},
+                                {"start_s", o.performances[si].start_s},
+                                {"end_s", o.performances[si].end_s}};
+  std::mt19937_64 rng_plan(mix(o.seed, 3, si));
+  frames = performed ? plan_from_take(o.performances[si], o.frames, base_w, o.intensity)
+                     : plan_sequence(o.labels.empty() ? plan[si] : o.labels, o.frames, base_w, o.intensity, rng_plan);
+  return seq;
+}
+
+// Markers: the bound surface points P (base frame), moved rigidly by (R, T) and placed in
+// the session's frame, plus tracking noise; now and then a candidate is missed.
+MarkerFrame synth_markers(const MatX3& P, const Eigen::Matrix3d& R, const Vec3& T, const RigidTransform& place, const SynthOptions& o,
+                          const Layout& layout, const std::vector<int>& candidates, uint64_t fseed, SynthReport& report) {
+  std::mt19937_64 rng_mk(mix(fseed, 5));
+  std::normal_distribution<double> mk_noise(0, o.marker_noise_mm);
+  std::uniform_real_distribution<double> u01(0, 1);
+  MarkerFrame mf = MarkerFrame::unseen(static_cast<int>(layout.markers.size()));
+  for (Eigen::Index i = 0; i < P.rows(); ++i) {
+    const Vec3 q = R * Vec3(P.row(i)) + T;
+    mf.P.row(i) = place.apply(Vec3(q + Vec3(mk_noise(rng_mk), mk_noise(rng_mk), mk_noise(rng_mk)))).transpose();
+    mf.seen[i] = 1;
+  }
+  for (int c : candidates)
+    if (u01(rng_mk) < o.marker_miss_rate) {
+      mf.seen[c] = 0;
+      mf.P.row(c).setConstant(std::nan(""));
+      ++report.missed_markers;
+    }
+  return mf;
+}
+
+// The frame's camera images: the face and its dots (session frame) seen by every camera.
+void write_frame_images(Frame& fr, const CameraRig& rig, const MatX3& face_V, const MatX3& dots, const MatX3i& faceF, const SynthOptions& o,
+                        const fs::path& out, const std::string& seq_name, const char* stem, uint64_t fseed) {
+  nlohmann::json images = nlohmann::json::array();
+  for (size_t c = 0; c < rig.cameras.size(); ++c) {
+    const std::string rel = seq_name + "/" + rig.cameras[c].name + "/" + stem + ".png";
+    fs::create_directories((out / rel).parent_path());
+    write_png(out / rel, render_marker_image(rig.cameras[c], face_V, faceF, dots, o.image, mix(fseed, 6, c)));
+    images.push_back(rel);
+  }
+  fr.extra["images"] = images;
+}
+
 }  // namespace
 
 std::vector<std::vector<std::string>> default_sequence_plan(int sequences) {
@@ -186,15 +313,7 @@ NeutralScan synthesize_neutral_scan(const FaceModel& model, uint64_t seed, const
 
 SynthReport synthesize_session(const FaceModel& model, const Layout& layout, const MarkerFrame& layout_markers, const fs::path& out,
                                const SynthOptions& o, const std::function<void(int, int)>& progress) {
-  std::error_code ec;
-  if (fs::exists(out, ec) && !fs::is_empty(out, ec))
-    throw Error(out.string(), "out", "folder is not empty; synth writes a new session (choose another folder)");
-  if (o.sequences < 1 || o.frames < 1) throw Error("", "sequences", "need at least one sequence of one frame");
-  if (static_cast<int>(o.performances.size()) > o.sequences)
-    throw Error("", "sequences", "fewer sequences than performances (one sequence a performance)");
-  for (const auto& p : o.performances) read_livelink_take(p.take);  // a bad take fails before any work
-  if (o.fps <= 0) throw Error("", "fps", "must be positive");
-  if (!(o.intensity > 0) || o.intensity > 3) throw Error("", "intensity", "must be in (0, 3]");
+  check_synth_options(out, o);
   const RigidTransform place = scanner_placement(o.camera_position, o.camera_direction, o.camera_up);
   fs::create_directories(out);
 
@@ -219,16 +338,7 @@ SynthReport synthesize_session(const FaceModel& model, const Layout& layout, con
   s.extra["generator"] = {{"tool", "facerig synth"}, {"seed", o.seed}, {"fps", o.fps}};
   MeshWriteOptions exact;
   exact.double_precision = true;  // base and truth meshes keep full precision
-  {
-    Mesh base;
-    base.V = face.shape(base_w).topRows(nf);
-    base.F = faceF;
-    write_mesh(out / s.base_mesh, base, exact);
-    MarkerFrame bm = MarkerFrame::unseen(static_cast<int>(layout.markers.size()));
-    bm.P = surface_positions(base.V, faceF, binding);
-    bm.seen.assign(layout.markers.size(), 1);
-    write_markers(out / s.base_markers, layout, bm);
-  }
+  write_base(face.shape(base_w).topRows(nf), faceF, binding, out, s, exact);
 
   const auto plan = default_sequence_plan(o.sequences);
   const HeadMotion motion(mix(o.seed, 2));
@@ -238,55 +348,20 @@ SynthReport synthesize_session(const FaceModel& model, const Layout& layout, con
   const auto candidates = layout.with_role(MarkerRole::Candidate);
 
   // The camera rig around the scanner, looking at the face.
-  CameraRig rig;
-  if (o.images) {
-    if (o.image_cameras < 2 || o.image_width < 64 || o.image_height < 64)
-      throw Error("", "image_cameras", "camera images need at least 2 cameras of at least 64 x 64 pixels");
-    rig = ring_rig(o.image_cameras, place.apply(Vec3(0, 0, -o.scanner.distance_mm)), place.R * Vec3(0, 0, -1), o.scanner.distance_mm, 100,
-                   o.image_width, o.image_height, 260);
-    write_rig(out / "rig.yml", rig);
-    nlohmann::json names = nlohmann::json::array();
-    for (const auto& c : rig.cameras) names.push_back(c.name);
-    s.extra["camera_images"] = {{"version", kCameraImagesVersion}, {"rig", "rig.yml"}, {"cameras", names}};
-    // Checkerboard views for calibration, held where the face will be.
-    const auto poses =
-        board_poses(o.calibration_views, place.apply(Vec3(0, 0, -o.scanner.distance_mm)), place.R * Vec3(0, 0, 1), o.board, mix(o.seed, 7));
-    for (size_t c = 0; c < rig.cameras.size() && !poses.empty(); ++c) {
-      const CheckerboardRenderer renderer(rig.cameras[c]);
-      for (size_t v = 0; v < poses.size(); ++v) {
-        char name[32];
-        std::snprintf(name, sizeof name, "%02zu.png", v);
-        const fs::path p = out / "calibration" / rig.cameras[c].name / name;
-        fs::create_directories(p.parent_path());
-        write_png(p, renderer.render(o.board, poses[v], mix(o.seed, 8, v * 64 + c)));
-      }
-    }
-  }
+  const CameraRig rig = o.images ? write_camera_rig(o, place, out, s) : CameraRig{};
 
   SynthReport report;
   const int total = o.sequences * o.frames;
   int global = 0;
   for (int si = 0; si < o.sequences; ++si) {
-    Sequence seq;
-    const bool performed = si < static_cast<int>(o.performances.size());
-    seq.name = performed ? take_sequence_name(o.performances[si], si) : si < 4 ? kSequenceNames[si] : "mixed_" + std::to_string(si + 1);
-    seq.extra["fps"] = o.fps;
-    if (performed)
-      seq.extra["performance"] = {{"take", o.performances[si].take.filename().string()},
-                                  {"start_s", o.performances[si].start_s},
-                                  {"end_s", o.performances[si].end_s}};
-    std::mt19937_64 rng_plan(mix(o.seed, 3, si));
-    const auto frames = performed ? plan_from_take(o.performances[si], o.frames, base_w, o.intensity)
-                                  : plan_sequence(o.labels.empty() ? plan[si] : o.labels, o.frames, base_w, o.intensity, rng_plan);
+    std::vector<PlannedFrame> frames;
+    Sequence seq = start_sequence(o, si, plan, base_w, frames);
     fs::create_directories(out / seq.name);
     for (int fi = 0; fi < o.frames; ++fi, ++global) {
       const double t = global / o.fps;
-      const double deg = M_PI / 180 * o.head_rotation_deg;
-      const Eigen::Matrix3d R =
-          (Eigen::AngleAxisd(deg * motion.wave(0, t), Vec3::UnitY()) * Eigen::AngleAxisd(deg * motion.wave(1, t), Vec3::UnitX()) *
-           Eigen::AngleAxisd(0.5 * deg * motion.wave(2, t), Vec3::UnitZ()))
-              .toRotationMatrix();
-      const Vec3 T = T0 + o.head_translation_mm * Vec3(motion.wave(3, t), motion.wave(4, t), motion.wave(5, t));
+      Eigen::Matrix3d R;
+      Vec3 T;
+      head_pose(motion, o, t, T0, R, T);
 
       const MatX3 full = face.shape(frames[fi].weights);
       MatX3 scanner_V = (full * R.transpose()).rowwise() + T.transpose();
@@ -295,25 +370,9 @@ SynthReport synthesize_session(const FaceModel& model, const Layout& layout, con
       Mesh scan = simulate_scan(scanner_V, model.head.F, o.scanner, fseed, &st);
       scan.V = place.apply(scan.V);  // into the session's frame
 
-      // Markers: the bound surface points, moved rigidly, plus tracking noise; now and
-      // then a candidate is missed.
-      std::mt19937_64 rng_mk(mix(fseed, 5));
-      std::normal_distribution<double> mk_noise(0, o.marker_noise_mm);
-      std::uniform_real_distribution<double> u01(0, 1);
       const MatX3 truth_face = full.topRows(nf);
-      MarkerFrame mf = MarkerFrame::unseen(static_cast<int>(layout.markers.size()));
       const MatX3 P = surface_positions(truth_face, faceF, binding);
-      for (Eigen::Index i = 0; i < P.rows(); ++i) {
-        const Vec3 q = R * Vec3(P.row(i)) + T;
-        mf.P.row(i) = place.apply(Vec3(q + Vec3(mk_noise(rng_mk), mk_noise(rng_mk), mk_noise(rng_mk)))).transpose();
-        mf.seen[i] = 1;
-      }
-      for (int c : candidates)
-        if (u01(rng_mk) < o.marker_miss_rate) {
-          mf.seen[c] = 0;
-          mf.P.row(c).setConstant(std::nan(""));
-          ++report.missed_markers;
-        }
+      const MarkerFrame mf = synth_markers(P, R, T, place, o, layout, candidates, fseed, report);
 
       char stem[32];
       std::snprintf(stem, sizeof stem, "%04d", fi);
@@ -323,30 +382,9 @@ SynthReport synthesize_session(const FaceModel& model, const Layout& layout, con
       fr.label = frames[fi].label;
       write_mesh(out / fr.scan, scan);
       write_markers(out / fr.markers, layout, mf);
-      if (o.truth) {
-        fr.truth = seq.name + "/" + stem + "_truth.ply";
-        Mesh tm;
-        tm.V = truth_face;
-        tm.F = faceF;
-        write_mesh(out / fr.truth, tm, exact);
-        Rigid rg;
-        rg.leftCols<3>() = place.R * R;  // session frame = placement of the scanner frame
-        rg.col(3) = place.apply(T);
-        fr.rigid = rg;
-      }
-      if (o.images) {
-        // The face and its dots in the session's frame, seen by every camera.
-        const MatX3 face_V = place.apply(MatX3((truth_face * R.transpose()).rowwise() + T.transpose()));
-        const MatX3 dots = place.apply(MatX3((P * R.transpose()).rowwise() + T.transpose()));
-        nlohmann::json images = nlohmann::json::array();
-        for (size_t c = 0; c < rig.cameras.size(); ++c) {
-          const std::string rel = seq.name + "/" + rig.cameras[c].name + "/" + stem + ".png";
-          fs::create_directories((out / rel).parent_path());
-          write_png(out / rel, render_marker_image(rig.cameras[c], face_V, faceF, dots, o.image, mix(fseed, 6, c)));
-          images.push_back(rel);
-        }
-        fr.extra["images"] = images;
-      }
+      if (o.truth) write_truth(fr, truth_face, faceF, place.R * R, place.apply(T), out, seq.name + "/" + stem + "_truth.ply", exact);
+      if (o.images) write_frame_images(fr, rig, place.apply(MatX3((truth_face * R.transpose()).rowwise() + T.transpose())),
+                                       place.apply(MatX3((P * R.transpose()).rowwise() + T.transpose())), faceF, o, out, seq.name, stem, fseed);
       fr.extra["synth"] = {{"points", st.points}, {"holes", st.holes}, {"outliers", st.outliers}};
       seq.frames.push_back(std::move(fr));
       report.points += st.points;
