@@ -150,7 +150,7 @@ int run_synth(const Args& a) {
 // ===== a new person's base mesh
 
 int run_fit_base(const Args& a) {
-  a.allow_only({"landmarks", "out", "units", "template", "layout", "layout-markers", "subject"});
+  a.allow_only({"landmarks", "landmark-names", "out", "units", "template", "layout", "layout-markers", "subject"});
   if (a.positional().empty()) throw Error("", "SCAN", "name the neutral scan (see 'facerig fit-base --help')");
   if (!a.has("landmarks")) throw Error("", "--landmarks", "required: a CSV name,x,y,z of at least 5 landmarks (docs/landmarks.md)");
   if (!a.has("out")) throw Error("", "--out", "required: the session folder to write");
@@ -162,8 +162,15 @@ int run_fit_base(const Args& a) {
   o.units = a.get("units");
   const std::string scan_path = a.positional()[0];
   const Mesh scan = read_mesh(scan_path);
+  std::vector<Landmark> landmarks;
+  if (a.has("landmark-names")) {
+    landmarks = read_landmark_rows(a.get("landmarks"));
+    name_landmarks(landmarks, a.get("landmark-names"));
+  } else {
+    landmarks = read_landmarks(a.get("landmarks"));
+  }
   const FitBaseResult r = fit_base(
-      scan, read_landmarks(a.get("landmarks")), model, layout, lm, o,
+      scan, landmarks, model, layout, lm, o,
       [](const std::string& stage, double f) { progress(stage, static_cast<size_t>(f * 100), 100); }, scan_path);
   write_base_session(a.get("out"), r, layout, a.get("subject"));
   for (const auto& n : r.notes) std::fprintf(stderr, "%s\n", n.c_str());
@@ -683,7 +690,7 @@ int run_render(const Args& a) {
 }
 
 int run_edit(const Args& a) {
-  a.allow_only({"size", "screenshot", "frames", "script", "ui-scale"});
+  a.allow_only({"size", "screenshot", "frames", "script", "ui-scale", "file-dialog"});
   ui::EditorOptions o;
   if (a.has("ui-scale")) {
     o.ui_scale = static_cast<float>(a.get_double("ui-scale", 1));
@@ -695,6 +702,9 @@ int run_edit(const Args& a) {
   o.screenshot = a.get("screenshot");
   o.max_frames = static_cast<int>(a.get_int("frames", 0));
   o.script = a.get("script");
+  o.file_dialog = a.get("file-dialog", o.script.empty() ? "auto" : "builtin");
+  if (o.file_dialog != "auto" && o.file_dialog != "native" && o.file_dialog != "builtin")
+    throw Error("", "--file-dialog", "'" + o.file_dialog + "': expected auto, native or builtin");
   return ui::run_editor(o);
 }
 
@@ -712,11 +722,16 @@ const std::vector<Verb>& verbs() {
        "elsewhere to orbit, right button to pan, wheel to zoom; F frames all, 1 front, 3 side,\n"
        "W wireframe, Ctrl+Z / Ctrl+Shift+Z undo and redo. Panels: model, pose (mirror, soft\n"
        "limits, out-of-range), pose library and presets, timeline, export (glb/obj/ply, glTF\n"
-       "animation), capture (browse, register) and training (search, train, evaluate).\n\n"
+       "animation), capture (browse, register) and training (search, train, evaluate).\n"
+       "Every path field has a \"...\" button that opens a file dialog; each kind of file\n"
+       "remembers its last folder (~/.config/facerig/folders.json).\n\n"
        "  --size WxH          window size in pixels (default 1280x800)\n"
        "  --screenshot FILE   save the window as PNG after --frames frames, then quit (tests, docs)\n"
        "  --frames N          frames to draw before quitting (default: run until closed)\n"
-       "  --script FILE       scripted input for tests (see ui/editor.cpp)\n",
+       "  --script FILE       scripted input for tests (see ui/editor.cpp)\n"
+       "  --file-dialog D     auto (default: the desktop's own dialog where there is a desktop,\n"
+       "                      else one drawn in the window), native, or builtin (in the window;\n"
+       "                      the default with --script)\n",
        run_edit,
        {}},
       {"synth",
@@ -809,7 +824,8 @@ const std::vector<Verb>& verbs() {
        {}},
       {"fit-base",
        "a new person's base mesh from one neutral scan and a few landmarks",
-       "usage: facerig fit-base SCAN --landmarks L.csv --out DIR [--units mm|cm|m] [--template FACE_DIR]\n\n"
+       "usage: facerig fit-base SCAN --landmarks L.csv --out DIR [--landmark-names N] [--units mm|cm|m]\n"
+       "                       [--template FACE_DIR]\n\n"
        "Fits the sample face's topology to one neutral scan (PLY, OBJ or GLB; mesh or point cloud;\n"
        "neck, shoulders, hair and holes allowed; posed and placed anyhow): a similarity from the\n"
        "landmarks, the identity modes fitted to scan and landmarks (regularised, robust to what is\n"
@@ -822,6 +838,10 @@ const std::vector<Verb>& verbs() {
        "                      iBUG/Multi-PIE markup) or layout marker names; at least 5 that fix\n"
        "                      the pose, e.g. ibug39,ibug42 (inner eye corners), ibug30 (nose tip),\n"
        "                      ibug48,ibug54 (mouth corners). See docs/landmarks.md.\n"
+       "  --landmark-names N  names for the rows of a file that has none (x,y,z), in order: a\n"
+       "                      preset (meshmonk5: MeshMonk's five demo points; ibug68; ibug51,\n"
+       "                      the 68 without the jaw line) or a comma list (ibug39,ibug42,...).\n"
+       "                      Given, it also replaces the names a file has.\n"
        "  --units U           the scan's units (default: detected from the landmarks' size)\n"
        "  --template DIR      another template face folder (face.glb + face.json)\n"
        "  --subject NAME      the session's subject (default: DIR's name)\n",

@@ -7,7 +7,7 @@ packages=(
   build-essential cmake pkg-config
   libeigen3-dev libglm-dev libopenmesh-dev libsvm-dev libtinygltf-dev nlohmann-json3-dev
   libnanoflann-dev libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev libopencv-calib3d-dev
-  libglfw3-dev libimgui-dev libgl-dev libosmesa6-dev
+  libglfw3-dev libimgui-dev libgl-dev libosmesa6-dev libgtk-3-dev
   libgtest-dev libbenchmark-dev
   xvfb xauth libgl1-mesa-dri libglx-mesa0
   locales

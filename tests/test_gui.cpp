@@ -16,11 +16,6 @@ using namespace facerig::test;
 
 namespace {
 
-int run(const std::string& cmd) {
-  const int rc = std::system(cmd.c_str());
-  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-}
-
 // The sample person's model as the editor builds it on first start, built once for every
 // GUI test of this build. Only EditorPosesTheSampleModelByDraggingAHandle starts from an
 // empty cache, to see the editor build it itself.
@@ -90,7 +85,7 @@ TEST(Gui, EditorPosesTheSampleModelByDraggingAHandle) {
                  "\n"
                  "quit\n");
   const std::string cmd = env + facerig_exe().string() + " edit --size 1280x800 --script " + out("script.txt");
-  ASSERT_EQ(run(cmd), 0) << cmd;
+  ASSERT_EQ(run_shell(cmd), 0) << cmd;
   ASSERT_TRUE(std::filesystem::exists(t / "cache/facerig/sample-v3.facerig"));  // trained and cached
 
   const Mesh before = read_mesh(t / "before.ply"), after = read_mesh(t / "after.ply"), undone = read_mesh(t / "undone.ply");
@@ -145,7 +140,7 @@ TEST(Gui, EditorPosesTheSampleModelByDraggingAHandle) {
   // The exported glTF passes the Khronos validator and reads back (in metres).
   const std::string validate =
       "node " + std::string(FACERIG_TEST_SOURCE_DIR) + "/tools/validate-gltf.js " + out("pose.glb") + " " + out("timeline.glb");
-  EXPECT_EQ(run(validate), 0) << validate;
+  EXPECT_EQ(run_shell(validate), 0) << validate;
   const Mesh pose = read_mesh(t / "pose.glb");
   ASSERT_EQ(pose.num_vertices(), after.num_vertices());
   EXPECT_TRUE(assert_near(MatX3(pose.V * 1000.0), after.V, 1e-3));
@@ -208,7 +203,7 @@ TEST(Gui, NewPersonFromAScanWithAClickedLandmark) {
                  "\n"
                  "quit\n");
   const std::string cmd = env + facerig_exe().string() + " edit --size 1280x800 --script " + (t / "script.txt").string();
-  ASSERT_EQ(run(cmd), 0) << cmd;
+  ASSERT_EQ(run_shell(cmd), 0) << cmd;
   const Session s = read_session(t / "S01");
   EXPECT_EQ(load_base_mesh(s).num_vertices(), 9409);
   const nlohmann::json fit = nlohmann::json::parse(read_text(t / "S01/fit.json"));
@@ -236,7 +231,7 @@ TEST(Gui, TheInterfaceScalesWithTheContentScale) {
     const std::string png = (t / (std::string("s") + scale + ".png")).string();
     const std::string cmd =
         env + facerig_exe().string() + " edit --size 1280x800 --ui-scale " + scale + " --screenshot " + png + " --frames 10";
-    EXPECT_EQ(run(cmd), 0) << cmd;
+    EXPECT_EQ(run_shell(cmd), 0) << cmd;
     const Image im = read_png(png);
     // Along the top row, the panel's title bar is dark; the 3D view's background
     // (0.16, 0.17, 0.19) starts where the panel ends.
@@ -249,7 +244,7 @@ TEST(Gui, TheInterfaceScalesWithTheContentScale) {
   const int one = panel_edge("1"), two = panel_edge("2");
   EXPECT_NEAR(one, 360, 12);
   EXPECT_NEAR(two, 720, 12);
-  EXPECT_EQ(run(facerig_exe().string() + " edit --ui-scale 9 --frames 1 > /dev/null 2>&1"), 1);  // refused with a message
+  EXPECT_EQ(run_shell(facerig_exe().string() + " edit --ui-scale 9 --frames 1 > /dev/null 2>&1"), 1);  // refused with a message
 }
 
 // A name fixed by hand over the camera images, as the paper's capture has a person correct
@@ -262,11 +257,11 @@ TEST(Gui, ANameFixedByHandOverTheCameraImages) {
   TempDir t;
   const std::string env = cache_with_sample_model(t);
   const std::string S = (t / "S").string();
-  ASSERT_EQ(run(facerig_exe().string() + " synth --out " + S +
+  ASSERT_EQ(run_shell(facerig_exe().string() + " synth --out " + S +
                 " --seed 17 --sequences 1 --frames 2 --images --cameras 4 --image-size 640x512 --calibration-views 0"
                 " --marker-noise 0 --miss-rate 0 2>/dev/null"),
             0);
-  ASSERT_EQ(run(facerig_exe().string() + " markers " + S + " 2>/dev/null"), 0);
+  ASSERT_EQ(run_shell(facerig_exe().string() + " markers " + S + " 2>/dev/null"), 0);
   const Session s = read_session(S);
   const auto file = t / "S/markers-from-images" / s.sequences[0].name / "0001.csv";
   const MarkerFrame found = read_markers(file, s.layout);
@@ -286,7 +281,7 @@ TEST(Gui, ANameFixedByHandOverTheCameraImages) {
   write_text(t / "script.txt", "wait 2\ncapture-open " + S + "\ncapture-frame 0 1\nimages-camera cam1\nwait 3\n" + click +
                                    "wait 2\nimages-name brow_inner_L\nscreenshot " + (t / "images.png").string() + "\nimages-save\nquit\n");
   const std::string cmd = env + facerig_exe().string() + " edit --size 1280x800 --script " + (t / "script.txt").string();
-  ASSERT_EQ(run(cmd), 0) << cmd;
+  ASSERT_EQ(run_shell(cmd), 0) << cmd;
   const MarkerFrame fixed = read_markers(file, s.layout);
   ASSERT_TRUE(fixed.seen[left]) << "the click selected no point";
   EXPECT_LT((Vec3(fixed.P.row(left)) - Vec3(truth.P.row(left))).norm(), 0.1);
@@ -318,7 +313,7 @@ TEST(Gui, ADragInTheFrontViewBringsTheWholeExpression) {
                                    "drag-shift 0 40\nwait 2\nsave-poses " + out("depth.json") + "\ngrab cheek_L\nctrl-click\nwait 2\n" +
                                    "save-poses " + out("toggled.json") + "\nquit\n");
   const std::string cmd = env + facerig_exe().string() + " edit --size 1280x800 --script " + out("script.txt");
-  ASSERT_EQ(run(cmd), 0) << cmd;
+  ASSERT_EQ(run_shell(cmd), 0) << cmd;
   const RigModel model = load_model(t / "cache/facerig/sample-v3.facerig");
   ASSERT_FALSE(model.prior.empty());
   int lc = -1, rc = -1, cheek = -1;
@@ -356,4 +351,149 @@ TEST(Gui, ADragInTheFrontViewBringsTheWholeExpression) {
                                std::filesystem::path(FACERIG_TEST_OUTPUT_DIR).parent_path() /
                                    (std::string("one-drag") + (n == std::string("still") ? "-alone" : "") + ".png"),
                                std::filesystem::copy_options::overwrite_existing);
+}
+
+namespace {
+
+// An editor run over `script` (one command a line) with HOME and the config in t, the
+// sample model already built.
+void run_editor_script(const TempDir& t, const std::string& script) {
+  write_text(t / "script.txt", script);
+  const std::string cmd = cache_with_sample_model(t) + "HOME=" + (t / "home").string() + " XDG_CONFIG_HOME=" + (t / "config").string() +
+                          " " + facerig_exe().string() + " edit --size 1280x800 --script " + (t / "script.txt").string();
+  ASSERT_EQ(run_shell(cmd), 0) << cmd << "\n" << script;
+}
+
+}  // namespace
+
+// The in-window file browser, driven by clicks as an artist drives it: a pose saved through
+// "Save as...", loaded back through "...", an export that asks before it replaces a file,
+// and each kind's last folder remembered into the next run.
+TEST(Gui, FileDialogsBrowseSaveOpenAndRememberTheirFolder) {
+  if (!std::getenv("DISPLAY")) GTEST_FAIL() << "no DISPLAY: run through scripts/run-tests.sh, which starts Xvfb";
+  TempDir t;
+  const auto home = t / "home";
+  std::filesystem::create_directories(home / "poses");
+  std::filesystem::create_directories(home / "S01");
+  write_text(home / "S01/session.json", "{}");
+  write_text(home / "poses/notes.txt", "not a pose file");
+  const auto p = [&](const char* n) { return (t / n).string(); };
+  run_editor_script(t, "wait 3\n"
+                       "follow off\n"
+                       "grab lip_corner_L\n"
+                       "drag 24 -16\n"
+                       "wait 2\n"
+                       "dump " + p("posed.ply") + "\n"
+                       "click-at header:Pose library\n"
+                       "wait 2\n"
+                       "click-at save-as:poses\n"
+                       "wait 2\n"
+                       "browser-list " + p("home.txt") + "\n"
+                       "click-at poses\n"       // a folder: selected, then OK goes into it
+                       "click-at OK\n"
+                       "wait 2\n"
+                       "browser-list " + p("poses.txt") + "\n"
+                       "browser-name smile\n"   // the extension is added
+                       "click-at OK\n"
+                       "wait 2\n"
+                       "click-at Reset pose\n"
+                       "wait 2\n"
+                       "dump " + p("rest.ply") + "\n"
+                       "click-at browse:poses\n"
+                       "wait 2\n"
+                       "click-at smile.json\n"
+                       "click-at OK\n"
+                       "wait 2\n"
+                       "dump " + p("loaded.ply") + "\n"
+                       "click-at header:Export\n"
+                       "wait 2\n"
+                       "click-at browse:export\n"
+                       "wait 2\n"
+                       "browser-name face\n"
+                       "click-at OK\n"
+                       "wait 2\n"
+                       "click-at browse:export\n"
+                       "wait 2\n"
+                       "browser-name face.glb\n"
+                       "click-at OK\n"
+                       "wait 2\n"
+                       "browser-list " + p("replace.txt") + "\n"
+                       "click-at OK\n"
+                       "wait 2\n"
+                       "quit\n");
+  // The browser lists folders first, marks a session, and shows only the kind's files.
+  EXPECT_EQ(read_text(t / "home.txt"), home.string() + "\nposes/\nS01/ session\n");
+  EXPECT_EQ(read_text(t / "poses.txt"), (home / "poses").string() + "\n");  // notes.txt is no pose file
+  ASSERT_TRUE(std::filesystem::exists(home / "poses/smile.json"));
+  const Mesh posed = read_mesh(t / "posed.ply"), rest = read_mesh(t / "rest.ply"), loaded = read_mesh(t / "loaded.ply");
+  EXPECT_GT((posed.V - rest.V).rowwise().norm().maxCoeff(), 1.0);    // the drag moved the face
+  EXPECT_LT((loaded.V - posed.V).rowwise().norm().maxCoeff(), 1e-6);  // and the file brought it back
+  EXPECT_NE(read_text(t / "replace.txt").find("face.glb exists"), std::string::npos) << read_text(t / "replace.txt");
+  ASSERT_TRUE(std::filesystem::exists(home / "face.glb"));
+  EXPECT_EQ(read_text(home / "face.glb").substr(0, 4), "glTF");
+  const nlohmann::json folders = nlohmann::json::parse(read_text(t / "config/facerig/folders.json"));
+  EXPECT_EQ(folders["poses"], (home / "poses").string()) << folders.dump();
+  EXPECT_EQ(folders["export"], home.string()) << folders.dump();
+
+  // The next run opens the pose browser where the last one left it; Cancel changes nothing.
+  run_editor_script(t, "wait 3\n"
+                       "click-at header:Pose library\n"
+                       "wait 2\n"
+                       "click-at browse:poses\n"
+                       "wait 2\n"
+                       "browser-list " + p("again.txt") + "\n"
+                       "click-at Cancel\n"
+                       "wait 2\n"
+                       "dump " + p("cancelled.ply") + "\n"
+                       "quit\n");
+  EXPECT_EQ(read_text(t / "again.txt"), (home / "poses").string() + "\nsmile.json\n");
+  EXPECT_LT((read_mesh(t / "cancelled.ply").V - rest.V).rowwise().norm().maxCoeff(), 1e-6);
+}
+
+// MeshMonk's landmarks as it ships them (x,y,z rows, no names) in the New person panel: the
+// fit is refused until the rows have names, the preset names them, the fit runs; a scan
+// that fails to open leaves the panel saying which scan it still shows.
+TEST(Gui, UnnamedLandmarksAreNamedByAPresetInTheNewPersonPanel) {
+  if (!std::getenv("DISPLAY")) GTEST_FAIL() << "no DISPLAY: run through scripts/run-tests.sh, which starts Xvfb";
+  TempDir t;
+  std::filesystem::create_directories(t / "home");
+  const auto data = std::filesystem::path(FACERIG_TEST_SOURCE_DIR) / "tests/data/meshmonk";
+  const auto p = [&](const char* n) { return (t / n).string(); };
+  run_editor_script(t, "wait 2\n"
+                       "click-at header:New person\n"
+                       "wait 2\n"
+                       "set-field scan " + (data / "DemoFace_10K.obj").string() + "\n"
+                       "click-at Open scan\n"
+                       "wait 2\n"
+                       "set-field landmarks " + (data / "DemoFaceLandmarks-as-shipped.csv").string() + "\n"
+                       "click-at Load landmarks\n"
+                       "wait 2\n"
+                       "log-panel " + p("unnamed.txt") + "\n"
+                       "click-at Fit base mesh\n"
+                       "wait 2\n"
+                       "error-text " + p("refused.txt") + "\n"
+                       "click-at error:OK\n"
+                       "wait 2\n"
+                       "click-at preset:meshmonk5\n"
+                       "wait 2\n"
+                       "click-at Fit base mesh\n"
+                       "wait 3\n"
+                       "set-field scan " + p("missing.ply") + "\n"
+                       "click-at Open scan\n"
+                       "wait 2\n"
+                       "error-text " + p("missing.txt") + "\n"
+                       "click-at error:OK\n"
+                       "wait 2\n"
+                       "log-panel " + p("fitted.txt") + "\n"
+                       "quit\n");
+  const std::string unnamed = read_text(t / "unnamed.txt"), fitted = read_text(t / "fitted.txt");
+  EXPECT_NE(unnamed.find("5 of 5 rows have no name"), std::string::npos) << unnamed;
+  EXPECT_NE(unnamed.find("MeshMonk 5 points"), std::string::npos) << unnamed;
+  EXPECT_NE(unnamed.find("ibug39  right eye: inner corner"), std::string::npos) << unnamed;  // the next name, described
+  EXPECT_NE(read_text(t / "refused.txt").find("have no name"), std::string::npos) << read_text(t / "refused.txt");
+  for (const char* n : {"ibug39", "ibug42", "ibug30", "ibug48", "ibug54"})
+    EXPECT_NE(fitted.find(std::string("{ ") + n + " }"), std::string::npos) << n << "\n" << fitted;
+  EXPECT_NE(fitted.find("scan to face median 0.3"), std::string::npos) << fitted;  // the fit ran: 0.38 mm
+  EXPECT_NE(read_text(t / "missing.txt").find("missing.ply"), std::string::npos);
+  EXPECT_NE(fitted.find("Showing " + (data / "DemoFace_10K.obj").string()), std::string::npos) << fitted;
 }

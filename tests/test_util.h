@@ -93,6 +93,12 @@ class TempDir {
   std::filesystem::path path_;
 };
 
+// A shell command line's exit status (-1 when it did not exit).
+inline int run_shell(const std::string& cmd) {
+  const int rc = std::system(cmd.c_str());
+  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+}
+
 inline void write_text(const std::filesystem::path& p, const std::string& s) {
   std::filesystem::create_directories(p.parent_path());
   std::ofstream(p, std::ios::binary) << s;

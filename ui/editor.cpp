@@ -144,7 +144,7 @@ const std::vector<std::string>& landmark_vocabulary() {
 void open_person_scan(EditorState& s, const std::string& path) {
   auto& p = s.person;
   p.scan = read_mesh(path);
-  p.scan_path = path;
+  p.scan_path = p.scan_file = path;
   p.landmarks.clear();
   p.undo.clear();
   p.fit.reset();
@@ -155,7 +155,7 @@ void open_person_scan(EditorState& s, const std::string& path) {
 }
 
 void load_person_landmarks(EditorState& s, const std::string& path) {
-  auto lms = read_landmarks(path);
+  auto lms = read_landmark_rows(path);  // rows without names are named in the panel
   s.person.undo.push_back(s.person.landmarks);
   s.person.landmarks = std::move(lms);
   s.person.landmarks_path = path;
@@ -184,10 +184,35 @@ void place_person_landmark(EditorState& s, const std::string& name, const Vec3& 
 }
 
 void remove_person_landmark(EditorState& s, const std::string& name) {
+  const auto& l = s.person.landmarks;
+  const auto it = std::find_if(l.begin(), l.end(), [&](const Landmark& x) { return x.name == name; });
+  if (it != l.end()) remove_person_landmark_at(s, static_cast<int>(it - l.begin()));
+}
+
+void remove_person_landmark_at(EditorState& s, int row) {
   auto& p = s.person;
+  if (row < 0 || row >= static_cast<int>(p.landmarks.size())) return;
   p.undo.push_back(p.landmarks);
-  p.landmarks.erase(std::remove_if(p.landmarks.begin(), p.landmarks.end(), [&](const Landmark& l) { return l.name == name; }),
-                    p.landmarks.end());
+  p.landmarks.erase(p.landmarks.begin() + row);
+  ++p.version;
+}
+
+void rename_person_landmark(EditorState& s, int row, const std::string& name) {
+  auto& p = s.person;
+  if (row < 0 || row >= static_cast<int>(p.landmarks.size())) return;
+  p.undo.push_back(p.landmarks);
+  for (auto& l : p.landmarks)
+    if (l.name == name) l.name.clear();
+  p.landmarks[row].name = name;
+  ++p.version;
+}
+
+void name_person_landmarks(EditorState& s, const std::string& preset) {
+  auto& p = s.person;
+  std::vector<Landmark> named = p.landmarks;
+  name_landmarks(named, preset);
+  p.undo.push_back(p.landmarks);
+  p.landmarks = std::move(named);
   ++p.version;
 }
 
@@ -201,6 +226,9 @@ void undo_person_landmark(EditorState& s) {
 
 void start_person_fit(EditorState& s) {
   if (!s.person.scan || s.job.busy()) return;
+  const auto& l = s.person.landmarks;
+  if (const auto n = std::count_if(l.begin(), l.end(), [](const Landmark& x) { return x.name.empty(); }))
+    throw Error(s.person.landmarks_path, "", std::to_string(n) + " landmark row(s) have no name yet: name them (a preset, or each row's name) first");
   const Mesh scan = *s.person.scan;
   const std::vector<Landmark> lms = s.person.landmarks;
   FitBaseOptions fo;
@@ -459,6 +487,10 @@ void viewport_mouse(EditorState& s, const ViewGeometry& g, bool imgui_wants) {
 //   move-to X Y Z | click | person-fit | person-save DIR
 //   capture-open SESSION | capture-frame SEQ_INDEX FRAME | images-camera NAME |
 //   images-click X Y (image pixels) | images-name MARKER | images-clear MARKER | images-save
+//   click-at TARGET (a button or browser entry drawn last frame: browse:model, save-as:poses,
+//   OK, Cancel, Up, an entry's name) | browser-name NAME | browser-list FILE |
+//   set-field KIND VALUE (model, scan, landmarks, session, ...) | log-panel FILE | error-text FILE |
+//   person-name PRESET | person-rename ROW NAME
 struct Script {
   std::vector<std::string> lines;
   size_t next = 0;
@@ -466,7 +498,9 @@ struct Script {
   int drag_steps = 0;
   double drag_dx = 0, drag_dy = 0;
   bool drag_shift = false, click_ctrl = false;  // modifiers held through a drag or a click
-  bool active() const { return next < lines.size() || wait > 0 || drag_steps > 0; }
+  std::string click_target;                     // click-at: scrolled into view, hovered, then pressed
+  int click_phase = 0;
+  bool active() const { return next < lines.size() || wait > 0 || drag_steps > 0 || !click_target.empty(); }
 };
 
 Script load_script(const std::string& path) {
@@ -478,10 +512,39 @@ Script load_script(const std::string& path) {
   return sc;
 }
 
+// click-at, a frame at a time: the side panel scrolled to bring the target into view, the
+// mouse over it (ImGui sees the hover), then the press (released on the next frame).
+bool continue_click_at(Script& sc, EditorState& s) {
+  const FileBrowser& b = s.dialogs.browser;
+  const auto& targets = b.open ? b.targets : s.targets;
+  const auto it = targets.find(sc.click_target);
+  if (it == targets.end()) {
+    if (sc.click_phase++ < 3) return true;  // a panel may draw it a frame late
+    throw Error("", "script", "nothing named '" + sc.click_target + "' was drawn" + (b.open ? " in the file browser" : ""));
+  }
+  const float h = ImGui::GetIO().DisplaySize.y, y = it->second[1];
+  if (!b.open && (y < 40 || y > h - 40) && sc.click_phase < 6) {
+    s.panel_scroll_by = y - 0.5f * h;
+    sc.click_phase = 6;  // scrolled once; its new place shows next frame
+    return true;
+  }
+  s.input.x = it->second[0];
+  s.input.y = y;
+  if (sc.click_phase < 8) {
+    sc.click_phase = 8;  // hovered this frame
+    return true;
+  }
+  s.input.left = true;
+  sc.wait = -1;
+  sc.click_target.clear();
+  return true;
+}
+
 // A press held, a drag under way or a wait: this frame's input, true while one lasts.
 bool continue_script_input(Script& sc, EditorState& s) {
   s.input.shift = sc.drag_steps > 0 && sc.drag_shift;
   s.input.ctrl = sc.wait == -1 && sc.click_ctrl;
+  if (!sc.click_target.empty()) return continue_click_at(sc, s);
   if (sc.drag_steps > 0) {  // press, then move over several frames, then release
     s.input.left = true;
     s.input.x += sc.drag_dx;
@@ -655,12 +718,53 @@ bool run_panel_command(const std::string& cmd, std::istringstream& ls, Script& s
   return true;
 }
 
+// File dialogs and landmark names: click-at, browser-*, person-name, person-rename. False: not one.
+bool run_dialog_command(const std::string& cmd, std::istringstream& ls, Script& sc, EditorState& s) {
+  std::string arg;
+  FileBrowser& b = s.dialogs.browser;
+  if (cmd == "click-at") {
+    std::getline(ls >> std::ws, sc.click_target);
+    sc.click_phase = 0;
+  } else if (cmd == "set-field") {  // ID VALUE: types VALUE into the path field of that kind
+    ls >> arg;
+    const auto it = s.path_fields.find(arg);
+    if (it == s.path_fields.end()) throw Error("", "script", "no path field '" + arg + "' was drawn");
+    std::getline(ls >> std::ws, *it->second);
+  } else if (cmd == "browser-name") {
+    std::getline(ls >> std::ws, b.name);
+  } else if (cmd == "browser-list") {  // FILE: the folder, then an entry a line (folders end in /)
+    ls >> arg;
+    std::string out = b.folder + "\n" + (b.error.empty() ? "" : "error: " + b.error + "\n");
+    for (const auto& e : b.entries) out += e.name + (e.folder ? "/" : "") + (e.session ? " session" : "") + "\n";
+    write_file_atomically(arg, out);
+  } else if (cmd == "log-panel") {  // FILE: the side panel's text, as the next frame draws it
+    ls >> s.log_panel_to;
+    std::error_code ec;
+    fs::remove(s.log_panel_to, ec);  // ImGui's log appends
+    sc.wait = 2;
+  } else if (cmd == "error-text") {  // FILE: the message the error box shows ("" when none)
+    ls >> arg;
+    write_file_atomically(arg, s.error);
+  } else if (cmd == "person-name") {
+    ls >> arg;
+    name_person_landmarks(s, arg);
+  } else if (cmd == "person-rename") {
+    int row;
+    ls >> row >> arg;
+    rename_person_landmark(s, row, arg);
+  } else {
+    return false;
+  }
+  return true;
+}
+
 void step_script(Script& sc, EditorState& s, const ViewGeometry& g, const std::function<void(const std::string&)>& screenshot) {
   if (continue_script_input(sc, s) || sc.next >= sc.lines.size()) return;
   std::istringstream ls(sc.lines[sc.next++]);
   std::string cmd;
   ls >> cmd;
-  if (!run_input_command(cmd, ls, sc, s, g) && !run_pose_command(cmd, ls, s, screenshot) && !run_panel_command(cmd, ls, sc, s))
+  if (!run_input_command(cmd, ls, sc, s, g) && !run_pose_command(cmd, ls, s, screenshot) && !run_panel_command(cmd, ls, sc, s) &&
+      !run_dialog_command(cmd, ls, sc, s))
     throw Error("", "script", "unknown command '" + cmd + "'");
 }
 
@@ -931,6 +1035,8 @@ int run_editor(const EditorOptions& o) {
   s.export_path = default_save_path("facerig-pose.glb");
   s.timeline_path = default_save_path("facerig-timeline.glb");
   s.pose_file = default_save_path("facerig-poses.json");
+  s.dialogs.backend = o.file_dialog;
+  load_last_folders(s.dialogs);
   open_initial_model(s, o);
   Script script;
   if (!o.script.empty()) script = load_script(o.script);

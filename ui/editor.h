@@ -11,6 +11,7 @@ struct EditorOptions {
   std::string screenshot;  // write a PNG of the window after max_frames frames ("" = none)
   int max_frames = 0;      // quit after this many frames (0 = run until closed)
   std::string script;      // scripted input for tests (see editor.cpp); quits when it ends
+  std::string file_dialog = "auto";  // auto | native (GTK) | builtin (drawn in the window)
   float ui_scale = 0;      // size of text and panels; 0 = the monitor's content scale (HiDPI)
 };
 

@@ -5,6 +5,7 @@
 #include <chrono>
 #include <deque>
 #include <functional>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -17,6 +18,7 @@
 #include "core/register/fit_base.h"
 #include "core/register/session_register.h"
 #include "core/search/search.h"
+#include "ui/file_dialog.h"
 #include "ui/jobs.h"
 #include "ui/render/renderer.h"
 
@@ -94,6 +96,7 @@ struct EditorState {
   std::string pose_name = "pose 1", pose_file, export_path, timeline_path, model_file_path, session_path;
   // capture and training
   std::optional<Session> session;
+  std::string session_dir;  // the session open (session_path is the field)
   int cap_seq = 0, cap_frame = 0;
   bool show_capture = false, show_scan = true;
   MatX3 capture_V, capture_points;
@@ -121,6 +124,7 @@ struct EditorState {
   struct NewPerson {
     std::optional<Mesh> scan;                                    // as read (the scan's units)
     std::string scan_path, landmarks_path, out_dir, units = "";  // units "": detect
+    std::string scan_file;                                       // the scan shown (scan_path is the field)
     std::vector<Landmark> landmarks;
     std::deque<std::vector<Landmark>> undo;  // landmark edits
     int next = 0;                            // index into landmark_vocabulary()
@@ -138,6 +142,11 @@ struct EditorState {
   std::string train_controls = "inner_brows,cheeks,lip_corners";
   bool train_use_truth = false;  // set from the session when it opens
   BackgroundJob job;
+  FileDialogs dialogs;
+  std::map<std::string, std::array<float, 2>> targets;  // buttons drawn last frame (remember_target)
+  std::map<std::string, std::string*> path_fields;     // the path fields drawn last frame, by kind id
+  float panel_scroll_by = 0;                            // a script's click-at scrolls the side panel
+  std::string log_panel_to;                             // a script's log-panel: the next frame's panel text goes there
   // messages, autosave
   std::string error, status;
   std::chrono::steady_clock::time_point last_autosave = std::chrono::steady_clock::now();
@@ -198,6 +207,11 @@ void load_person_landmarks(EditorState& s, const std::string& path);
 // Places (or moves) the landmark `name` at p (scan units), undoable; the next name advances.
 void place_person_landmark(EditorState& s, const std::string& name, const Vec3& p);
 void remove_person_landmark(EditorState& s, const std::string& name);
+void remove_person_landmark_at(EditorState& s, int row);
+// Gives row `row` the name (a row that had it loses it: a name is given once), undoable.
+void rename_person_landmark(EditorState& s, int row, const std::string& name);
+// Names every row in order: a preset id or a comma list (core's name_landmarks), undoable.
+void name_person_landmarks(EditorState& s, const std::string& preset);
 void undo_person_landmark(EditorState& s);
 // Runs fit_base off the UI thread; the result shows as a heatmap of the scan distance.
 void start_person_fit(EditorState& s);

@@ -30,23 +30,83 @@ bool capture_frame_exists(const EditorState& s) {
   return s.cap_frame >= 0 && s.cap_frame < static_cast<int>(frames.size());
 }
 
+// A panel's header (a script clicks "header:LABEL"); true while the panel is open.
+bool panel_header(EditorState& s, const char* label, ImGuiTreeNodeFlags flags = 0) {
+  const bool open = ImGui::CollapsingHeader(label, flags);
+  remember_target(s.targets, std::string("header:") + label);
+  return open;
+}
+
+// A button a script can click: its centre is kept under its label.
+bool button(EditorState& s, const char* label) {
+  const bool pressed = ImGui::Button(label);
+  remember_target(s.targets, label);
+  return pressed;
+}
+
+// A path field with a "..." button beside it that asks with a dialog of `kind`; the path
+// chosen goes into the field, then `then` runs (opening or writing it).
+void path_field(EditorState& s, const char* label, std::string& value, const FileKind& kind, const std::function<void()>& then) {
+  ImGui::PushID(kind.id.c_str());  // the kinds are unique; labels ("file") are not
+  const float button = ImGui::CalcTextSize("...").x + 2 * ImGui::GetStyle().FramePadding.x;
+  ImGui::SetNextItemWidth(ImGui::CalcItemWidth() - button - ImGui::GetStyle().ItemInnerSpacing.x);
+  ImGui::InputText("##path", &value);
+  ImGui::SameLine(0, ImGui::GetStyle().ItemInnerSpacing.x);
+  if (ImGui::Button("..."))
+    ask_for_path(s, kind, value, [&s, &value, then](const std::string& path) {
+      value = path;
+      guarded(s, then);
+    });
+  remember_target(s.targets, "browse:" + kind.id);
+  s.path_fields[kind.id] = &value;
+  if (ImGui::IsItemHovered()) ImGui::SetTooltip("%s", kind.title.c_str());
+  ImGui::SameLine(0, ImGui::GetStyle().ItemInnerSpacing.x);
+  ImGui::TextUnformatted(label);
+  ImGui::PopID();
+}
+
+// Under a field whose file failed to open: what the panel still shows, so that it never
+// passes for the file the field names.
+void shown_file_note(const std::string& shown, const std::string& field) {
+  if (shown.empty() || shown == field) return;
+  ImGui::PushStyleColor(ImGuiCol_Text, ImVec4(1, 0.75f, 0.2f, 1));
+  ImGui::TextWrapped("Showing %s (the field names another file, not opened)", shown.c_str());
+  ImGui::PopStyleColor();
+}
+
+// "Save as...": a save dialog of `kind`, then `save` on the path chosen (kept in `value`).
+void save_as_button(EditorState& s, std::string& value, const FileKind& kind, const std::function<void()>& save) {
+  ImGui::PushID(kind.id.c_str());
+  if (ImGui::Button((kind.title + "...").c_str()))
+    ask_for_path(s, kind, value, [&s, &value, save](const std::string& path) {
+      value = path;
+      guarded(s, save);
+    });
+  remember_target(s.targets, "save-as:" + kind.id);
+  ImGui::PopID();
+}
+
 void model_panel(EditorState& s) {
-  if (!ImGui::CollapsingHeader("Model", ImGuiTreeNodeFlags_DefaultOpen)) return;
+  if (!panel_header(s, "Model", ImGuiTreeNodeFlags_DefaultOpen)) return;
   if (s.model) {
     const RigModel& m = *s.model;
     ImGui::TextWrapped("%s", s.model_path.c_str());
     ImGui::Text("%d vertices, %d controls, %s", m.base.num_vertices(), m.num_controls(), to_string(m.method()));
-    ImGui::Text("trained on %d frames (%s), train RMS %.3f mm", m.summary.frames, m.summary.source.c_str(), m.summary.train_rms_mm);
+    ImGui::TextWrapped("trained on %d frames (%s), train RMS %.3f mm", m.summary.frames, m.summary.source.c_str(), m.summary.train_rms_mm);
   }
-  ImGui::InputText("file##model", &s.model_file_path);
-  if (ImGui::Button("Open model") && !s.model_file_path.empty())
-    guarded(s, [&] { set_model(s, std::make_unique<RigModel>(load_model(s.model_file_path)), s.model_file_path); });
+  const auto open = [&s] { set_model(s, std::make_unique<RigModel>(load_model(s.model_file_path)), s.model_file_path); };
+  const auto save = [&s] {
+    if (!s.model) throw Error("", "Save model", "no model to save yet");
+    require_parent_folder(s.model_file_path);
+    save_model(s.model_file_path, *s.model);
+    s.status = "saved " + s.model_file_path;
+  };
+  path_field(s, "file", s.model_file_path, {"model", "Open model", DialogMode::Open, {".facerig"}}, open);
+  if (button(s, "Open model") && !s.model_file_path.empty()) guarded(s, open);
   ImGui::SameLine();
-  if (ImGui::Button("Save model as") && s.model && !s.model_file_path.empty())
-    guarded(s, [&] {
-      save_model(s.model_file_path, *s.model);
-      s.status = "saved " + s.model_file_path;
-    });
+  if (button(s, "Save model") && !s.model_file_path.empty()) guarded(s, save);
+  ImGui::SameLine();
+  save_as_button(s, s.model_file_path, {"model", "Save model as", DialogMode::Save, {".facerig"}}, save);
 }
 
 // The controls: name (select), pinned or free (a click toggles), distance past the range.
@@ -79,7 +139,7 @@ void controls_table(EditorState& s, const Extrapolation& ex) {
 }
 
 void pose_panel(EditorState& s) {
-  if (!s.model || !ImGui::CollapsingHeader("Pose", ImGuiTreeNodeFlags_DefaultOpen)) return;
+  if (!s.model || !panel_header(s, "Pose", ImGuiTreeNodeFlags_DefaultOpen)) return;
   const RigModel& m = *s.model;
   ImGui::Checkbox("Mirror left/right", &s.mirror);
   ImGui::SameLine();
@@ -118,7 +178,7 @@ void pose_panel(EditorState& s) {
         if (v[a] != before[a]) set_control_axis(s, k, a, v[a]);  // the axis typed is pinned
     if (ImGui::IsItemActivated()) push_undo(s);
   }
-  if (ImGui::Button("Reset pose")) {
+  if (button(s, "Reset pose")) {
     push_undo(s);
     s.d.setZero();
     if (following(s)) std::fill(s.pins.begin(), s.pins.end(), 0);
@@ -134,7 +194,7 @@ void pose_panel(EditorState& s) {
 }
 
 void poses_panel(EditorState& s) {
-  if (!s.model || !ImGui::CollapsingHeader("Pose library")) return;
+  if (!s.model || !panel_header(s, "Pose library")) return;
   ImGui::InputText("name", &s.pose_name);
   if (ImGui::Button("Save current pose")) s.poses.push_back({s.pose_name, s.d});
   for (size_t i = 0; i < s.poses.size(); ++i) {
@@ -151,6 +211,8 @@ void poses_panel(EditorState& s) {
   }
   ImGui::Separator();
   ImGui::TextUnformatted("Presets from the training data:");
+  // As many buttons a row as the panel holds: none cut at its edge.
+  const float right = ImGui::GetWindowPos().x + ImGui::GetWindowContentRegionMax().x;
   for (size_t i = 0; i < s.presets.size(); ++i) {
     ImGui::PushID(1000 + static_cast<int>(i));
     if (ImGui::SmallButton(s.presets[i].name.c_str())) {
@@ -159,32 +221,36 @@ void poses_panel(EditorState& s) {
       std::fill(s.pins.begin(), s.pins.end(), 7);
       update_pose(s);
     }
-    if (i % 3 != 2) ImGui::SameLine();
+    if (i + 1 < s.presets.size()) {
+      const float next = ImGui::CalcTextSize(s.presets[i + 1].name.c_str()).x + 2 * ImGui::GetStyle().FramePadding.x;
+      if (ImGui::GetItemRectMax().x + ImGui::GetStyle().ItemSpacing.x + next <= right) ImGui::SameLine();
+    }
     ImGui::PopID();
   }
-  ImGui::NewLine();
-  ImGui::InputText("file##poses", &s.pose_file);
-  if (ImGui::Button("Save poses + timeline"))
-    guarded(s, [&] {
-      require_parent_folder(s.pose_file);
-      save_pose_document(s.pose_file, pose_document(s));
-      s.status = "saved " + s.pose_file;
-    });
+  const auto save = [&s] {
+    require_parent_folder(s.pose_file);
+    save_pose_document(s.pose_file, pose_document(s));
+    s.status = "saved " + s.pose_file;
+  };
+  const auto load = [&s] {
+    const PoseDocument doc = load_pose_document(s.pose_file, *s.model);
+    push_undo(s);
+    s.poses = doc.poses;
+    s.keys = doc.keys;
+    s.d = doc.current;
+    s.pins = doc.pins;
+    update_pose(s);
+  };
+  path_field(s, "file", s.pose_file, {"poses", "Load poses", DialogMode::Open, {".json"}}, load);
+  if (button(s, "Save poses + timeline")) guarded(s, save);
   ImGui::SameLine();
-  if (ImGui::Button("Load"))
-    guarded(s, [&] {
-      const PoseDocument doc = load_pose_document(s.pose_file, *s.model);
-      push_undo(s);
-      s.poses = doc.poses;
-      s.keys = doc.keys;
-      s.d = doc.current;
-      s.pins = doc.pins;
-      update_pose(s);
-    });
+  if (ImGui::Button("Load")) guarded(s, load);
+  ImGui::SameLine();
+  save_as_button(s, s.pose_file, {"poses", "Save as", DialogMode::Save, {".json"}}, save);
 }
 
 void timeline_panel(EditorState& s) {
-  if (!s.model || !ImGui::CollapsingHeader("Timeline")) return;
+  if (!s.model || !panel_header(s, "Timeline")) return;
   float t = static_cast<float>(s.time);
   const float end = s.keys.empty() ? 5.0f : std::max(1.0f, float(s.keys.back().time));
   if (ImGui::SliderFloat("time (s)", &t, 0.0f, end)) {
@@ -215,28 +281,30 @@ void timeline_panel(EditorState& s) {
 }
 
 void export_panel(EditorState& s) {
-  if (!s.model || !ImGui::CollapsingHeader("Export")) return;
-  ImGui::InputText("pose file", &s.export_path);
-  if (ImGui::Button("Export pose (.glb/.obj/.ply)"))
-    guarded(s, [&] {
-      require_parent_folder(s.export_path);
-      export_pose(s.export_path, *s.model, s.V, std::filesystem::path(s.model_path).filename().string(), "posed in the facerig editor");
-      s.status = "exported " + s.export_path;
-    });
-  ImGui::InputText("timeline file", &s.timeline_path);
-  if (ImGui::Button("Export timeline as glTF animation"))
-    guarded(s, [&] {
-      require_parent_folder(s.timeline_path);
-      export_timeline_gltf(s.timeline_path, *s.model, s.keys);
-      s.status = "exported " + s.timeline_path;
-    });
+  if (!s.model || !panel_header(s, "Export")) return;
+  const auto pose = [&s] {
+    require_parent_folder(s.export_path);
+    export_pose(s.export_path, *s.model, s.V, std::filesystem::path(s.model_path).filename().string(), "posed in the facerig editor");
+    s.status = "exported " + s.export_path;
+  };
+  const auto timeline = [&s] {
+    require_parent_folder(s.timeline_path);
+    export_timeline_gltf(s.timeline_path, *s.model, s.keys);
+    s.status = "exported " + s.timeline_path;
+  };
+  path_field(s, "pose file", s.export_path, {"export", "Export pose", DialogMode::Save, {".glb", ".gltf", ".obj", ".ply"}}, pose);
+  if (button(s, "Export pose (.glb/.obj/.ply)")) guarded(s, pose);
+  path_field(s, "timeline file", s.timeline_path, {"timeline", "Export timeline", DialogMode::Save, {".glb", ".gltf"}}, timeline);
+  if (button(s, "Export timeline as glTF animation")) guarded(s, timeline);
 }
 
 void capture_panel(EditorState& s) {
-  if (!ImGui::CollapsingHeader("Capture")) return;
-  ImGui::InputText("session", &s.session_path);
-  if (ImGui::Button("Open session")) guarded(s, [&] { open_capture_session(s, s.session_path); });
+  if (!panel_header(s, "Capture")) return;
+  const auto open = [&s] { open_capture_session(s, s.session_path); };
+  path_field(s, "session", s.session_path, {"session", "Open session folder", DialogMode::Folder, {}}, open);
+  if (button(s, "Open session")) guarded(s, open);
   if (!s.session) return;
+  shown_file_note(s.session_dir, s.session_path);
   const Session& ses = *s.session;
   ImGui::Text("%zu sequences, %zu frames", ses.sequences.size(), ses.frame_count());
   if (!capture_frame_exists(s)) {
@@ -261,7 +329,7 @@ void capture_panel(EditorState& s) {
   const int nfr = static_cast<int>(ses.sequences[s.cap_seq].frames.size());
   if (ImGui::SliderInt("frame", &s.cap_frame, 0, nfr - 1)) guarded(s, [&] { load_capture_frame(s); });
   ImGui::TextUnformatted(ses.sequences[s.cap_seq].frames[s.cap_frame].label.c_str());
-  if (s.capture_error.size()) ImGui::Text("registration error to truth: mean %.3f mm (Heatmap shows it)", s.capture_error.mean());
+  if (s.capture_error.size()) ImGui::TextWrapped("registration error to truth: mean %.3f mm (Heatmap shows it)", s.capture_error.mean());
   camera_images_section(s);
   if (ImGui::Button("Register session") && !s.job.busy()) {
     const Session copy = ses;
@@ -307,48 +375,83 @@ void capture_panel(EditorState& s) {
   }
 }
 
-// A new person's base mesh from a neutral scan and landmarks (facerig fit-base).
-void person_panel(EditorState& s) {
-  if (s.person.reveal) ImGui::SetNextItemOpen(true);
-  s.person.reveal = false;
-  s.person.panel_open = ImGui::CollapsingHeader("New person");  // closed: the viewport shows the rig again
-  if (!s.person.panel_open) return;
-  auto& p = s.person;
-  ImGui::TextWrapped("A neutral scan and at least 5 landmarks (docs/landmarks.md) make the person's base mesh and a new session.");
-  ImGui::InputText("scan", &p.scan_path);
-  if (ImGui::Button("Open scan")) guarded(s, [&] { open_person_scan(s, p.scan_path); });
-  if (!p.scan) return;
-  ImGui::SameLine();
-  ImGui::Checkbox("show in the viewport", &p.show);
-  ImGui::Text("%d points, %d triangles", p.scan->num_vertices(), p.scan->num_faces());
-  ImGui::InputText("landmarks", &p.landmarks_path);
-  if (ImGui::Button("Load landmarks")) guarded(s, [&] { load_person_landmarks(s, p.landmarks_path); });
-  ImGui::SameLine();
-  if (ImGui::Button("Save landmarks"))
-    guarded(s, [&] {
-      write_landmarks(p.landmarks_path, p.landmarks);
-      s.status = "wrote " + p.landmarks_path;
-    });
-  ImGui::Checkbox("click on the scan to place", &p.placing);
-  const auto& voc = landmark_vocabulary();
-  if (ImGui::BeginCombo("next", voc[p.next].c_str())) {
-    for (size_t k = 0; k < voc.size(); ++k)
-      if (ImGui::Selectable(voc[k].c_str(), static_cast<int>(k) == p.next)) p.next = static_cast<int>(k);
+// A vocabulary name with where it is on the face, for lists and tooltips.
+std::string landmark_label(const std::string& name) {
+  const std::string d = landmark_description(name);
+  return d.empty() ? name + "  (layout marker, assets/layout.json)" : name + "  " + d;
+}
+
+// A row's name: a combo over the vocabulary, each entry saying where it is.
+void landmark_name_combo(EditorState& s, int row) {
+  const std::string& name = s.person.landmarks[row].name;
+  ImGui::SetNextItemWidth(-1);
+  if (ImGui::BeginCombo("##name", name.empty() ? "(name it)" : name.c_str(), ImGuiComboFlags_HeightLarge)) {
+    for (const auto& v : landmark_vocabulary())
+      if (ImGui::Selectable(landmark_label(v).c_str(), v == name)) rename_person_landmark(s, row, v);
     ImGui::EndCombo();
   }
-  if (ImGui::Button("Undo landmark (Ctrl+Z while placing)")) undo_person_landmark(s);
-  std::string remove;
-  for (const auto& l : p.landmarks) {
-    ImGui::Text("%-8s %9.2f %9.2f %9.2f", l.name.c_str(), l.p.x(), l.p.y(), l.p.z());
-    ImGui::SameLine();
-    if (ImGui::SmallButton(("x##" + l.name).c_str())) remove = l.name;
+  if (!name.empty() && ImGui::IsItemHovered()) ImGui::SetTooltip("%s", landmark_label(name).c_str());
+}
+
+// The landmarks: name, position, remove. Rows of a file that names none start unnamed; a
+// preset names them all in order, each row's combo one at a time.
+void landmark_table(EditorState& s) {
+  auto& p = s.person;
+  const int unnamed = static_cast<int>(std::count_if(p.landmarks.begin(), p.landmarks.end(), [](const Landmark& l) { return l.name.empty(); }));
+  if (unnamed) {
+    ImGui::TextColored(ImVec4(1, 0.75f, 0.2f, 1), "%d of %zu rows have no name: name them in order with a preset, or one by one", unnamed,
+                       p.landmarks.size());
+    bool any = false;
+    for (const auto& pr : landmark_presets())
+      if (pr.names.size() == p.landmarks.size()) {
+        if (ImGui::Button(pr.label.c_str())) guarded(s, [&] { name_person_landmarks(s, pr.id); });
+        remember_target(s.targets, "preset:" + pr.id);
+        ImGui::SameLine();
+        any = true;
+      }
+    if (!any) ImGui::TextDisabled("(no preset has %zu rows)", p.landmarks.size());
+    ImGui::NewLine();
   }
-  if (!remove.empty()) remove_person_landmark(s, remove);
-  const char* units[] = {"detect", "mm", "cm", "m"};
-  int u = p.units.empty() ? 0 : p.units == "mm" ? 1 : p.units == "cm" ? 2 : 3;
-  if (ImGui::Combo("scan units", &u, units, 4)) p.units = u == 0 ? "" : units[u];
-  if (ImGui::Button("Fit base mesh") && !s.job.busy()) start_person_fit(s);
-  if (!p.fit) return;
+  if (p.landmarks.empty() || !ImGui::BeginTable("landmarks", 3, ImGuiTableFlags_RowBg)) return;
+  ImGui::TableSetupColumn("name", ImGuiTableColumnFlags_WidthStretch);
+  ImGui::TableSetupColumn("x y z", ImGuiTableColumnFlags_WidthFixed, 150.0f * s.ui_scale);
+  ImGui::TableSetupColumn("", ImGuiTableColumnFlags_WidthFixed, 20.0f * s.ui_scale);
+  int remove = -1;
+  for (int k = 0; k < static_cast<int>(p.landmarks.size()); ++k) {
+    ImGui::PushID(k);
+    ImGui::TableNextRow();
+    ImGui::TableNextColumn();
+    landmark_name_combo(s, k);
+    ImGui::TableNextColumn();
+    const Vec3& x = p.landmarks[k].p;
+    ImGui::Text("%.1f %.1f %.1f", x.x(), x.y(), x.z());
+    ImGui::TableNextColumn();
+    if (ImGui::SmallButton("x")) remove = k;
+    ImGui::PopID();
+  }
+  ImGui::EndTable();
+  if (remove >= 0) remove_person_landmark_at(s, remove);
+}
+
+// Placing landmarks by clicking on the scan: which name the next click gives, and where it is.
+void landmark_placing(EditorState& s) {
+  auto& p = s.person;
+  ImGui::Checkbox("click on the scan to place", &p.placing);
+  const auto& voc = landmark_vocabulary();
+  if (ImGui::BeginCombo("next", voc[p.next].c_str(), ImGuiComboFlags_HeightLarge)) {
+    for (size_t k = 0; k < voc.size(); ++k)
+      if (ImGui::Selectable(landmark_label(voc[k]).c_str(), static_cast<int>(k) == p.next)) p.next = static_cast<int>(k);
+    ImGui::EndCombo();
+  }
+  ImGui::PushStyleColor(ImGuiCol_Text, ImGui::GetStyle().Colors[ImGuiCol_TextDisabled]);
+  ImGui::TextWrapped("%s", landmark_label(voc[p.next]).c_str());
+  ImGui::PopStyleColor();
+  if (ImGui::Button("Undo landmark (Ctrl+Z while placing)")) undo_person_landmark(s);
+}
+
+// What the fit gave, its warnings, and where to save the new session.
+void person_fit_result(EditorState& s) {
+  auto& p = s.person;
   const FitBaseResult& r = *p.fit;
   ImGui::TextWrapped(
       "units %s%s, scale %.3f; scan to face median %.2f mm (p95 %.2f); landmarks RMS %.2f mm; "
@@ -357,8 +460,45 @@ void person_panel(EditorState& s) {
       r.seconds);
   for (const auto& n : r.notes)
     if (n.rfind("warning:", 0) == 0) ImGui::TextColored(ImVec4(1, 0.75f, 0.2f, 1), "%s", n.c_str());
-  ImGui::InputText("session folder", &p.out_dir);
-  if (ImGui::Button("Save session")) guarded(s, [&] { save_person(s, p.out_dir); });
+  const auto save = [&s] { save_person(s, s.person.out_dir); };
+  path_field(s, "session folder", p.out_dir, {"person-session", "Save the new session as", DialogMode::Save, {}}, save);
+  if (button(s, "Save session")) guarded(s, save);
+}
+
+// A new person's base mesh from a neutral scan and landmarks (facerig fit-base).
+void person_panel(EditorState& s) {
+  if (s.person.reveal) ImGui::SetNextItemOpen(true);
+  s.person.reveal = false;
+  s.person.panel_open = panel_header(s, "New person");  // closed: the viewport shows the rig again
+  if (!s.person.panel_open) return;
+  auto& p = s.person;
+  ImGui::TextWrapped("A neutral scan and at least 5 landmarks (docs/landmarks.md) make the person's base mesh and a new session.");
+  const auto open = [&s] { open_person_scan(s, s.person.scan_path); };
+  path_field(s, "scan", p.scan_path, {"scan", "Open scan", DialogMode::Open, {".ply", ".obj", ".glb", ".gltf"}}, open);
+  if (button(s, "Open scan")) guarded(s, open);
+  if (!p.scan) return;
+  ImGui::SameLine();
+  ImGui::Checkbox("show in the viewport", &p.show);
+  shown_file_note(p.scan_file, p.scan_path);
+  ImGui::Text("%d points, %d triangles", p.scan->num_vertices(), p.scan->num_faces());
+  const auto load = [&s] { load_person_landmarks(s, s.person.landmarks_path); };
+  const auto save = [&s] {
+    write_landmarks(s.person.landmarks_path, s.person.landmarks);
+    s.status = "wrote " + s.person.landmarks_path;
+  };
+  path_field(s, "landmarks", p.landmarks_path, {"landmarks", "Load landmarks", DialogMode::Open, {".csv"}}, load);
+  if (button(s, "Load landmarks")) guarded(s, load);
+  ImGui::SameLine();
+  if (button(s, "Save landmarks")) guarded(s, save);
+  ImGui::SameLine();
+  save_as_button(s, p.landmarks_path, {"landmarks", "Save as", DialogMode::Save, {".csv"}}, save);
+  landmark_placing(s);
+  landmark_table(s);
+  const char* units[] = {"detect", "mm", "cm", "m"};
+  int u = p.units.empty() ? 0 : p.units == "mm" ? 1 : p.units == "cm" ? 2 : 3;
+  if (ImGui::Combo("scan units", &u, units, 4)) p.units = u == 0 ? "" : units[u];
+  if (button(s, "Fit base mesh") && !s.job.busy()) guarded(s, [&] { start_person_fit(s); });
+  if (p.fit) person_fit_result(s);
 }
 
 // Per label: the model beside its two baselines, and where it is worse than one, that it is.
@@ -396,7 +536,7 @@ void evaluation_table(const EvalReport& r) {
 }
 
 void training_panel(EditorState& s) {
-  if (!ImGui::CollapsingHeader("Training")) return;
+  if (!panel_header(s, "Training")) return;
   if (!s.session) {
     ImGui::TextDisabled("open a session in Capture first");
     return;
@@ -468,7 +608,7 @@ void training_panel(EditorState& s) {
 }
 
 void view_panel(EditorState& s) {
-  if (!ImGui::CollapsingHeader("View", ImGuiTreeNodeFlags_DefaultOpen)) return;
+  if (!panel_header(s, "View", ImGuiTreeNodeFlags_DefaultOpen)) return;
   if (ImGui::Button("Front")) s.camera.set_view("front");
   ImGui::SameLine();
   if (ImGui::Button("Left")) s.camera.set_view("left");
@@ -536,6 +676,7 @@ void popups(EditorState& s) {
       s.error.clear();
       ImGui::CloseCurrentPopup();
     }
+    remember_target(s.targets, "error:OK");
     ImGui::EndPopup();
   }
   if (s.offer_recovery && s.model) ImGui::OpenPopup("Recover");
@@ -597,7 +738,7 @@ void open_capture_session(EditorState& s, const std::string& dir) {
   s.train_use_truth = false;
   for (const auto& q : s.session->sequences)
     for (const auto& f : q.frames) s.train_use_truth |= !f.truth.empty();
-  s.session_path = dir;
+  s.session_path = s.session_dir = dir;
   s.cap_seq = s.cap_frame = 0;
   load_capture_frame(s);
   s.show_capture = true;
@@ -608,6 +749,11 @@ void draw_panels(EditorState& s) {
   ImGui::SetNextWindowPos(ImVec2(0, 0));
   ImGui::SetNextWindowSize(ImVec2(static_cast<float>(s.panel_width), vp->Size.y));
   ImGui::Begin("facerig", nullptr, ImGuiWindowFlags_NoMove | ImGuiWindowFlags_NoResize | ImGuiWindowFlags_NoCollapse);
+  s.targets.clear();
+  s.path_fields.clear();
+  if (s.panel_scroll_by != 0) ImGui::SetScrollY(ImGui::GetScrollY() + s.panel_scroll_by);  // a script's click-at
+  s.panel_scroll_by = 0;
+  if (!s.log_panel_to.empty()) ImGui::LogToFile(-1, s.log_panel_to.c_str());  // the panel's text, for a script
   if (!s.model) ImGui::TextWrapped("Loading the sample person...");
   model_panel(s);
   pose_panel(s);
@@ -618,6 +764,8 @@ void draw_panels(EditorState& s) {
   capture_panel(s);
   training_panel(s);
   view_panel(s);
+  if (!s.log_panel_to.empty()) ImGui::LogFinish();
+  s.log_panel_to.clear();
   ImGui::End();
   if (s.model && s.hovered >= 0 && !ImGui::GetIO().WantCaptureMouse && !shows_person(s) && !s.show_capture)
     ImGui::SetTooltip("%s", s.model->layout.markers[s.model->controls[s.hovered]].name.c_str());
@@ -625,6 +773,7 @@ void draw_panels(EditorState& s) {
   heat_legend(s);
   status_bar(s);
   popups(s);
+  draw_file_browser(s);
 }
 
 }  // namespace facerig::ui

@@ -17,6 +17,12 @@ fs::path cache_dir() {
   return fs::temp_directory_path() / "facerig";
 }
 
+fs::path config_dir() {
+  if (const char* x = std::getenv("XDG_CONFIG_HOME"); x && *x) return fs::path(x) / "facerig";
+  if (const char* h = std::getenv("HOME"); h && *h) return fs::path(h) / ".config" / "facerig";
+  return fs::temp_directory_path() / "facerig-config";
+}
+
 RigModel build_sample_model(const fs::path& assets, const fs::path& path, const std::function<void(double, const std::string&)>& progress) {
   auto say = [&](double f, const std::string& s) {
     if (progress) progress(f, s);

@@ -12,6 +12,8 @@ namespace facerig::ui {
 
 // $XDG_CACHE_HOME/facerig, else ~/.cache/facerig.
 std::filesystem::path cache_dir();
+// $XDG_CONFIG_HOME/facerig, else ~/.config/facerig: what the editor remembers (folders).
+std::filesystem::path config_dir();
 // The cached sample model: cache_dir()/sample-v3.facerig.
 std::filesystem::path sample_model_path();
 // Where the editor autosaves the current pose, poses and timeline.
