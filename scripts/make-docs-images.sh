@@ -27,3 +27,4 @@ cp "$tmp/d/evaluation/labels.svg" "$out/evaluation.svg"
 "$exe" synth --out "$tmp/c" --seed 5 --sequences 1 --frames 1 --images --calibration-views 0 2>/dev/null
 "$exe" markers "$tmp/c" --overlay 1 2>/dev/null
 python3 scripts/crop-png.py "$tmp/c/markers-from-images/brows_eyes/overlay/cam3/0000.png" "$out/markers-overlay.png" 470 430 400 330
+scripts/make-walkthrough-images.sh "$exe"

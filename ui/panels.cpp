@@ -331,7 +331,7 @@ void capture_panel(EditorState& s) {
   ImGui::TextUnformatted(ses.sequences[s.cap_seq].frames[s.cap_frame].label.c_str());
   if (s.capture_error.size()) ImGui::TextWrapped("registration error to truth: mean %.3f mm (Heatmap shows it)", s.capture_error.mean());
   camera_images_section(s);
-  if (ImGui::Button("Register session") && !s.job.busy()) {
+  if (button(s, "Register session") && !s.job.busy()) {
     const Session copy = ses;
     s.job.start("Registering frames", [&s, copy](BackgroundJob& job) -> std::function<void()> {
       SessionRegisterOptions ro;
@@ -542,7 +542,7 @@ void training_panel(EditorState& s) {
     return;
   }
   const Session ses = *s.session;
-  if (ImGui::Button("Search control points (511 combinations)") && !s.job.busy())
+  if (button(s, "Search control points (511 combinations)") && !s.job.busy())
     s.job.start("Control-point search", [&s, ses](BackgroundJob& job) -> std::function<void()> {
       SearchOptions o;
       o.use_truth = s.train_use_truth;
@@ -564,7 +564,9 @@ void training_panel(EditorState& s) {
   if (s.search) {
     std::vector<float> e;
     for (const auto& c : s.search->best_per_points) e.push_back(static_cast<float>(c.error_mm));
-    ImGui::PlotLines("best E(H) by points", e.data(), static_cast<int>(e.size()), 0, nullptr, 0.0f, FLT_MAX, ImVec2(0, 70));
+    ImGui::TextUnformatted("Best E(H) (mm) against the number of points:");
+    ImGui::SetNextItemWidth(-1);
+    ImGui::PlotLines("##best", e.data(), static_cast<int>(e.size()), 0, nullptr, 0.0f, FLT_MAX, ImVec2(0, 70));
     ImGui::TextWrapped("%s", s.search_note.c_str());
   }
   const char* methods[] = {"svr", "svr-fast", "krr", "linear"};
@@ -578,7 +580,7 @@ void training_panel(EditorState& s) {
     to.threads = job_threads();
     return to;
   };
-  if (ImGui::Button("Train and load") && !s.job.busy()) {
+  if (button(s, "Train and load") && !s.job.busy()) {
     const TrainOptions to = options();
     const std::string groups = s.train_controls;
     s.job.start("Training", [&s, ses, to, groups](BackgroundJob& job) -> std::function<void()> {
@@ -591,8 +593,7 @@ void training_panel(EditorState& s) {
       };
     });
   }
-  ImGui::SameLine();
-  if (ImGui::Button("Evaluate (leave one sequence out)") && !s.job.busy()) {
+  if (button(s, "Evaluate (leave one sequence out)") && !s.job.busy()) {
     EvalOptions eo;
     eo.train = options();
     const std::string groups = s.train_controls;
