@@ -1,4 +1,6 @@
 // The verb table: each verb parses its options and calls core/ (or ui/ for the editor).
+#include <unistd.h>
+
 #include <Eigen/Geometry>
 #include <cstdio>
 
@@ -14,6 +16,7 @@
 #include "core/model/rig.h"
 #include "core/model/rig_export.h"
 #include "core/register/fit_base.h"
+#include "core/pipeline/build_rig.h"
 #include "core/register/session_register.h"
 #include "core/search/search.h"
 #include "core/synth/expressions.h"
@@ -421,6 +424,38 @@ int run_train(const Args& a) {
   return 0;
 }
 
+// ===== build: capture to rig in one command
+
+int run_build(const Args& a) {
+  a.allow_only({"out", "jobs", "shard", "sequences", "align", "controls", "method", "use-truth", "tolerance", "max-points", "keep-rig-frame"});
+  if (a.positional().empty()) throw Error("", "SESSION", "name the session folder (see 'facerig build --help')");
+  BuildOptions o;
+  o.reg = register_options(a);
+  if (!a.has("out") && o.reg.shards <= 1) throw Error("", "--out", "required: the model file to write (e.g. person.facerig)");
+  o.out = a.get("out");
+  o.markers.threads = o.reg.jobs;
+  o.markers.keep_rig_frame = a.has("keep-rig-frame");
+  o.search = search_options(a);
+  o.train = train_options(a);
+  if (a.get("controls", "auto") != "auto") o.controls = split_list(a.get("controls"));
+  // One line for the whole build: its share done, the stage, the stage's own count.
+  const bool tty = ::isatty(2);
+  std::string last_stage;
+  int last_tenth = -1;
+  const BuildReport r = build_rig(a.positional()[0], o, [&](const std::string& stage, double f, const std::string& detail) {
+    const int tenth = static_cast<int>(f * 10);
+    if (tty)
+      std::fprintf(stderr, "\r\033[Kbuild %3.0f %%  %s  %s", 100 * f, stage.c_str(), detail.c_str());
+    else if (stage != last_stage || tenth != last_tenth)
+      std::fprintf(stderr, "build %3.0f %%  %s  %s\n", 100 * f, stage.c_str(), detail.c_str());
+    last_stage = stage;
+    last_tenth = tenth;
+  });
+  if (tty) std::fprintf(stderr, "\n");
+  std::printf("%s", describe_build(r).c_str());
+  return 0;
+}
+
 int run_select(const Args& a) {
   a.allow_only({"train", "test", "out", "method", "jobs", "use-truth", "tolerance", "max-points", "blocks"});
   if (a.positional().empty()) throw Error("", "SESSION", "name the session folder");
@@ -733,6 +768,30 @@ const std::vector<Verb>& verbs() {
        "                      else one drawn in the window), native, or builtin (in the window;\n"
        "                      the default with --script)\n",
        run_edit,
+       {}},
+      {"build",
+       "capture to rig in one command: markers, registration, search, training",
+       "usage: facerig build SESSION --out MODEL [--jobs N] [--shard K/N] [--controls auto|G,...]\n"
+       "                     [--method M] [--use-truth]\n\n"
+       "Runs the whole pipeline on a capture session with one progress line: markers from the\n"
+       "camera images (when the session has them; the frames then point to them), registration\n"
+       "of every frame, the 511-combination control-point search, and training. Every stage is\n"
+       "resumable: run the same command again after a kill and finished frames, markers and the\n"
+       "search's choice (MODEL.search.json until the model is written) are kept. Ends with a\n"
+       "summary: seconds a stage, flagged and refused frames, the controls, the model's\n"
+       "cross-validation error.\n\n"
+       "  --out MODEL         the model file to write\n"
+       "  --jobs N            threads (default: all cores)\n"
+       "  --shard K/N         markers and registration of the K-th of N shares of the frames only\n"
+       "                      (job arrays); then one run without --shard keeps them and trains\n"
+       "  --controls G,...    the groups to train on (default auto: the search chooses)\n"
+       "  --method M          svr-fast (default), svr, krr or linear\n"
+       "  --use-truth         synthetic sessions: search and train on the truth meshes\n"
+       "  --sequences A,B     register these sequences only\n"
+       "  --align MODE        robust (default) or references (the paper's 3 markers)\n"
+       "  --tolerance PCT, --max-points N   the search's choice (as in 'facerig train')\n"
+       "  --keep-rig-frame    trust the camera rig to be in the scans' frame\n",
+       run_build,
        {}},
       {"synth",
        "write a synthetic capture session of a virtual person (known truth)",

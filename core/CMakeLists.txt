@@ -44,6 +44,7 @@ add_library(facerig_core STATIC
   capture/markers_from_images.cpp
   capture/calibrate.cpp
   capture/bundle_adjust.cpp
+  pipeline/build_rig.cpp
 )
 target_include_directories(facerig_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_definitions(facerig_core PRIVATE FACERIG_SOURCE_ASSET_DIR="${FACERIG_ASSET_DIR}")

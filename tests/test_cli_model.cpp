@@ -307,3 +307,30 @@ TEST_F(CliModel, AKilledTrainingResumesAfterItsSearch) {
         << i;
   EXPECT_FALSE(std::filesystem::exists(checkpoint));
 }
+
+// Capture to rig in one command, shards first: two shard runs register their halves and
+// stop; the run over the whole session keeps every frame, searches, trains and sums up.
+TEST(CliBuild, ShardsThenOneRunOverTheSessionMakeTheRig) {
+  TempDir t;
+  const std::string S = (t / "S").string(), M = (t / "m.facerig").string();
+  ASSERT_EQ(run("synth --out " + S + " --seed 41 --sequences 3 --frames 12").rc, 0);
+  const CliRun first = run("build " + S + " --shard 1/2 --jobs 2");
+  ASSERT_EQ(first.rc, 0) << first.out;
+  EXPECT_NE(first.out.find("this shard is registered"), std::string::npos) << first.out;
+  EXPECT_FALSE(std::filesystem::exists(M));
+  ASSERT_EQ(run("build " + S + " --shard 2/2 --jobs 2").rc, 0);
+  const CliRun whole = run("build " + S + " --out " + M + " --jobs 2");
+  ASSERT_EQ(whole.rc, 0) << whole.out;
+  EXPECT_NE(whole.out.find("0 frames registered, 36 kept from an earlier run"), std::string::npos) << whole.out;
+  EXPECT_NE(whole.out.find("search:"), std::string::npos) << whole.out;
+  EXPECT_NE(whole.out.find("cross-validation RMS"), std::string::npos) << whole.out;
+  EXPECT_NE(whole.out.find("build 100 %"), std::string::npos) << whole.out;  // one progress over the stages
+  const RigModel m = load_model(M);
+  EXPECT_EQ(m.summary.frames, 36);
+  EXPECT_EQ(m.summary.source, "registered");
+  EXPECT_FALSE(std::filesystem::exists(M + ".search.json"));  // the model holds it all now
+  // Without --out (and no shard) it is refused before anything runs.
+  const CliRun bad = run("build " + S);
+  EXPECT_NE(bad.rc, 0);
+  EXPECT_NE(bad.out.find("--out"), std::string::npos) << bad.out;
+}

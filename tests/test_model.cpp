@@ -13,6 +13,7 @@
 #include "core/model/rig.h"
 #include "core/model/rig_export.h"
 #include "core/model/smo.h"
+#include "core/register/session_register.h"
 #include "core/search/search.h"
 #include "core/synth/synth.h"
 #include "core/synth/synth.h"
@@ -750,6 +751,49 @@ TEST(Search, FramesMissingACandidateStayForTheOtherCombinations) {
   for (size_t at; (at = layout.find("\"dense\"")) != std::string::npos;) layout.replace(at, 7, "\"reference\"");
   write_text(t / "s/layout.json", layout);
   EXPECT_THROW(search_controls(read_session(t / "s"), so), Error);
+}
+
+// Markers from images miss a few dense markers in nearly every frame. A registered frame
+// still trains the search: its unseen dense markers are read off its mesh, and only the
+// seen ones score. (Before, no frame had them all and the search refused the session.)
+TEST(Search, RegisteredFramesMissingDenseMarkersStillTrain) {
+  TempDir t;
+  SynthOptions o;
+  o.sequences = 2;
+  o.frames = 12;
+  o.marker_miss_rate = 0.2;
+  o.labels = {"smile", "raise both brows"};
+  const auto& a = sample_assets();
+  synthesize_session(a.model, a.layout, a.markers, t / "s", o);
+  const Session s = read_session(t / "s");
+  // Registrations as register_session writes them, here the truth itself.
+  for (const auto& q : s.sequences)
+    for (int f = 0; f < static_cast<int>(q.frames.size()); ++f) {
+      std::filesystem::create_directories(registered_mesh_path(s, q.name, f).parent_path());
+      write_mesh(registered_mesh_path(s, q.name, f), load_truth(s, q.frames[f]));
+      nlohmann::json j;
+      for (int k = 0; k < 12; ++k) j["rigid"].push_back((*q.frames[f].rigid)(k / 4, k % 4));
+      write_text(registered_record_path(s, q.name, f), j.dump());
+    }
+  // Three dense markers lost in every frame, others each time, as cameras lose them.
+  const std::vector<int> dense = s.layout.with_role(MarkerRole::Dense);
+  std::mt19937 rng(7);
+  for (const auto& q : s.sequences)
+    for (const auto& f : q.frames) {
+      MarkerFrame mk = load_markers(s, f);
+      for (int k = 0; k < 3; ++k) mk.seen[dense[rng() % dense.size()]] = 0;
+      write_markers(s.path(f.markers), s.layout, mk);
+    }
+  SearchOptions so;
+  so.train = {s.sequences[0].name};
+  so.test = {s.sequences[1].name};
+  const SearchResult r = search_controls(s, so);
+  EXPECT_EQ(r.train_frames, 12);
+  int most = 0;  // a frame is left out only of combinations with a candidate it missed
+  for (const auto& c : r.all) most = std::max(most, c.train_frames);
+  EXPECT_GE(most, 8);
+  EXPECT_TRUE(std::isfinite(r.recommended.error_mm));
+  EXPECT_LT(r.recommended.error_mm, 1.0);
 }
 
 // ===== the prior over the controls, in the model and its files

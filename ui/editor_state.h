@@ -137,6 +137,7 @@ struct EditorState {
   std::optional<SessionRegisterReport> registration;  // the last registration run: flagged and refused frames
   std::optional<SearchResult> search;
   std::string search_note;  // which controls the last search chose, and why
+  std::string build_summary;  // the last Build: a line a stage
   std::optional<EvalReport> evaluation;
   int train_method = 1;  // svr, svr-fast, krr, linear
   std::string train_controls = "inner_brows,cheeks,lip_corners";

@@ -10,6 +10,7 @@
 #include "core/error.h"
 #include "core/geom/kdtree.h"
 #include "core/io/mesh_io.h"
+#include "core/pipeline/build_rig.h"
 #include "core/register/session_register.h"
 #include "core/strings.h"
 #include "ui/capture_images.h"
@@ -298,6 +299,38 @@ void export_panel(EditorState& s) {
   if (button(s, "Export timeline as glTF animation")) guarded(s, timeline);
 }
 
+// The whole pipeline in one job (core's build_rig, as `facerig build`): markers from the
+// images where there are some, registration, search, training; the rig is then loaded.
+void start_build(EditorState& s) {
+  const std::filesystem::path dir = s.session->dir;
+  BuildOptions bo;
+  bo.out = default_save_path(dir.filename().string() + ".facerig");
+  std::error_code ec;
+  for (int k = 2; std::filesystem::exists(bo.out, ec); ++k)  // an earlier rig stays
+    bo.out = default_save_path(dir.filename().string() + "-" + std::to_string(k) + ".facerig");
+  bo.reg.jobs = bo.markers.threads = bo.search.jobs = bo.train.threads = job_threads();
+  bo.search.use_truth = bo.train.data.use_truth = s.train_use_truth;
+  bo.train.method = static_cast<Method>(s.train_method);
+  s.job.start("Building the rig", [&s, dir, bo](BackgroundJob& job) -> std::function<void()> {
+    const BuildReport r = build_rig(
+        dir, bo, [&job](const std::string& stage, double f, const std::string& detail) { job.set_progress(f, stage + ": " + detail); },
+        job.cancel_flag());
+    auto m = std::make_shared<RigModel>(load_model(bo.out));
+    auto ses = std::make_shared<Session>(read_session(dir));  // its frames may point to new markers now
+    return [&s, r, m, ses, bo] {
+      s.session = std::move(*ses);
+      s.registration = r.registration;
+      s.train_controls = join(r.controls, ",");
+      s.build_summary.clear();
+      for (const auto& st : r.stages) s.build_summary += st.name + " (" + std::to_string(static_cast<int>(st.seconds + 0.5)) + " s): " + st.summary + "\n";
+      set_model(s, std::make_unique<RigModel>(std::move(*m)), bo.out.string());
+      s.model_file_path = bo.out.string();
+      s.show_capture = false;
+      s.status = "built " + bo.out.string();
+    };
+  });
+}
+
 void capture_panel(EditorState& s) {
   if (!panel_header(s, "Capture")) return;
   const auto open = [&s] { open_capture_session(s, s.session_path); };
@@ -346,6 +379,12 @@ void capture_panel(EditorState& s) {
       };
     });
   }
+  ImGui::SameLine();
+  if (button(s, "Build the rig") && !s.job.busy()) start_build(s);
+  if (ImGui::IsItemHovered())
+    ImGui::SetTooltip("Markers from the images (where there are some), registration, the control search and training in one go; "
+                      "the rig is saved in your home folder and loaded. Finished stages are kept.");
+  if (!s.build_summary.empty()) ImGui::TextWrapped("%s", s.build_summary.c_str());
   // What the last run flagged or refused, a click away from the frame itself.
   if (s.registration) {
     const SessionRegisterReport& r = *s.registration;

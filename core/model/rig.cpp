@@ -108,6 +108,12 @@ TrainingSet build_training_set(const Session& s, const std::vector<int>& control
   for (int k = 0; k < nc; ++k) control_rest.row(k) = bm.P.row(controls[k]);
   const std::vector<SurfacePoint> binding = bind_to_surface(base.V, base.F, control_rest);
   const MatX3 bound_rest = surface_positions(base.V, base.F, binding);
+  MatX3 dense_rest(nd, 3);
+  for (int k = 0; k < nd; ++k) dense_rest.row(k) = bm.P.row(dense[k]);
+  const std::vector<SurfacePoint> dense_binding =
+      o.fill_dense_from_mesh ? bind_to_surface(base.V, base.F, dense_rest) : std::vector<SurfacePoint>{};
+  const MatX3 dense_bound_rest = o.fill_dense_from_mesh ? surface_positions(base.V, base.F, dense_binding) : MatX3();
+  std::vector<VectorXd> dts;
   for (size_t si = 0; si < s.sequences.size(); ++si) {
     const auto& seq = s.sequences[si];
     if (std::find(o.exclude.begin(), o.exclude.end(), seq.name) != o.exclude.end()) continue;
@@ -134,6 +140,12 @@ TrainingSet build_training_set(const Session& s, const std::vector<int>& control
       }
       xs.push_back(x);
       ds.push_back(head_frame_displacements(mk, rigid, bm, dense));
+      dts.push_back(ds.back());
+      if (o.fill_dense_from_mesh && V.rows() == nv && !ds.back().allFinite()) {  // registered: the skin under the unseen ones
+        const MatX3 under = surface_positions(V, base.F, dense_binding);
+        for (int k = 0; k < nd; ++k)
+          if (!mk.seen[dense[k]]) dts.back().segment<3>(3 * k) = (under.row(k) - dense_bound_rest.row(k)).transpose();
+      }
       if (o.vertices) {
         if (V.rows() != nv) throw Error(s.path(f.scan).string(), "registered", "vertex count differs from the base mesh");
         const MatX3 D = V - base.V;  // eq. 9
@@ -152,6 +164,7 @@ TrainingSet build_training_set(const Session& s, const std::vector<int>& control
   for (int& f : ts.fold) f = static_cast<int>(std::lower_bound(ids.begin(), ids.end(), f) - ids.begin());
   ts.X = stack_rows(xs, 3 * nc);
   ts.dense = stack_rows(ds, 3 * nd);
+  ts.dense_targets = stack_rows(dts, 3 * nd);
   if (o.vertices) ts.Y = stack_rows(ys, 3 * nv);
   return ts;
 }

@@ -25,6 +25,7 @@ struct DatasetOptions {
   std::vector<std::string> only;       // if given, just these sequences
   bool vertices = true;                // build Y (vertex displacements); false: dense markers only
   bool keep_missing_controls = false;  // keep frames with a control unseen (NaN in X) instead of dropping them
+  bool fill_dense_from_mesh = false;   // dense_targets: an unseen dense marker read off the frame's registered mesh
 };
 
 struct TrainingSet {
@@ -32,6 +33,9 @@ struct TrainingSet {
   Eigen::MatrixXd X;          // frames by 3·controls: D_H, eq. 6 (mm)
   Eigen::MatrixXd Y;          // frames by 3N: D_S, eq. 9 (mm)
   Eigen::MatrixXd dense;      // frames by 3·dense: aligned dense-marker displacements (NaN unseen)
+  // dense, where fill_dense_from_mesh gives unseen markers the frame's mesh under them
+  // (targets to train on; scores keep to `dense`, what was seen). Else the same as dense.
+  Eigen::MatrixXd dense_targets;
   std::vector<int> fold;      // the sequence of each frame
   std::vector<std::string> labels;
   std::vector<std::pair<int, int>> frames;  // (sequence, frame)

@@ -68,6 +68,7 @@ SearchResult search_controls(const Session& s, const SearchOptions& o, const std
   d.vertices = false;
   d.use_truth = o.use_truth;
   d.keep_missing_controls = true;
+  d.fill_dense_from_mesh = true;  // markers from images miss a few dense markers in most frames
   d.only = use;
   const TrainingSet ts = build_training_set(s, cand, d);
   // The splits: the given train and test sequences, or each sequence cut into `blocks`
@@ -81,10 +82,11 @@ SearchResult search_controls(const Session& s, const SearchOptions& o, const std
     for (Eigen::Index i = 0; i < ts.X.rows(); ++i) {
       const std::string& name = s.sequences[ts.frames[i].first].name;
       const bool is_test = std::find(test.begin(), test.end(), name) != test.end();
-      // Training targets need every dense marker; a test frame scores the ones it saw.
+      // Training targets need every dense marker (seen, or read off a registered frame's
+      // mesh); a test frame scores the ones it saw.
       if (is_test)
         splits[0].test.push_back(static_cast<int>(i));
-      else if (ts.dense.row(i).allFinite())
+      else if (ts.dense_targets.row(i).allFinite())
         splits[0].train.push_back(static_cast<int>(i));
     }
   } else {
@@ -96,14 +98,21 @@ SearchResult search_controls(const Session& s, const SearchOptions& o, const std
       for (int f = 0; f < k; ++f) {
         if (f == b)
           splits[f].test.push_back(static_cast<int>(i));
-        else if (ts.dense.row(i).allFinite())
+        else if (ts.dense_targets.row(i).allFinite())
           splits[f].train.push_back(static_cast<int>(i));
       }
     }
   }
   size_t min_train = ts.X.rows();
   for (const auto& sp : splits) min_train = std::min(min_train, sp.train.size());
-  if (min_train < 5 || ts.X.rows() < 2) throw Error(s.dir.string(), "frames", "too few usable frames for the search");
+  if (min_train < 5 || ts.X.rows() < 2) {
+    Eigen::Index complete = 0;
+    for (Eigen::Index i = 0; i < ts.dense_targets.rows(); ++i) complete += ts.dense_targets.row(i).allFinite();
+    throw Error(s.dir.string(), "frames",
+                "too few usable frames for the search: " + std::to_string(ts.X.rows()) + " frames have the candidates, " +
+                    std::to_string(complete) + " of them every dense marker a training frame needs, and a fold trained on " +
+                    std::to_string(min_train) + " (at least 5): capture more frames, or name the controls");
+  }
   // Column of each candidate within the X matrices.
   std::vector<int> col_of(L.markers.size(), -1);
   for (size_t k = 0; k < cand.size(); ++k) col_of[cand[k]] = static_cast<int>(k);
@@ -153,7 +162,7 @@ SearchResult search_controls(const Session& s, const SearchOptions& o, const std
             MatrixXd Xtr(use_tr.size(), cols.size()), Ytr(use_tr.size(), ts.dense.cols()), Xte(use_te.size(), cols.size());
             for (size_t i = 0; i < use_tr.size(); ++i) {
               for (size_t q = 0; q < cols.size(); ++q) Xtr(i, q) = ts.X(use_tr[i], cols[q]);
-              Ytr.row(i) = ts.dense.row(use_tr[i]);
+              Ytr.row(i) = ts.dense_targets.row(use_tr[i]);
             }
             for (size_t i = 0; i < use_te.size(); ++i)
               for (size_t q = 0; q < cols.size(); ++q) Xte(i, q) = ts.X(use_te[i], cols[q]);
