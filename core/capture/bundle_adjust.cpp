@@ -19,14 +19,14 @@ Eigen::Matrix3d rotation_of(const Vec3& w) {
 }
 
 // Where the parameters of each camera and view sit in the one parameter vector (-1: held).
-struct Layout {
+struct ParameterLayout {
   std::vector<int> pose, intrinsics, view;
   int size = 0;
 };
 constexpr int kIntrinsics = 8;  // fx, fy, cx, cy, k1, k2, p1, p2
 
-Layout make_layout(int cameras, int views, const std::vector<TargetSighting>& sightings, bool intrinsics) {
-  Layout l;
+ParameterLayout make_layout(int cameras, int views, const std::vector<TargetSighting>& sightings, bool intrinsics) {
+  ParameterLayout l;
   l.pose.assign(cameras, -1);
   l.intrinsics.assign(cameras, -1);
   l.view.assign(views, -1);
@@ -110,7 +110,7 @@ Totals evaluate(const std::vector<Camera>& cams, const std::vector<TargetPose>& 
 // Gauss-Newton normal equations of the robust cost, Jacobians by central differences
 // block by block (a sighting touches its camera's pose and intrinsics and its view).
 void normal_equations(const std::vector<Camera>& cams, const std::vector<TargetPose>& views, const std::vector<Vec3>& target,
-                      const std::vector<TargetSighting>& sightings, const Layout& l, double k, Eigen::MatrixXd& H,
+                      const std::vector<TargetSighting>& sightings, const ParameterLayout& l, double k, Eigen::MatrixXd& H,
                       Eigen::VectorXd& g) {
   H.setZero(l.size, l.size);
   g.setZero(l.size);
@@ -170,7 +170,7 @@ void normal_equations(const std::vector<Camera>& cams, const std::vector<TargetP
   }
 }
 
-void apply_step(std::vector<Camera>& cams, std::vector<TargetPose>& views, const Layout& l, const Eigen::VectorXd& step) {
+void apply_step(std::vector<Camera>& cams, std::vector<TargetPose>& views, const ParameterLayout& l, const Eigen::VectorXd& step) {
   for (size_t c = 0; c < cams.size(); ++c) {
     if (l.pose[c] >= 0) perturb_pose(cams[c].R, cams[c].t, step.data() + l.pose[c]);
     if (l.intrinsics[c] >= 0) perturb_intrinsics(cams[c], step.data() + l.intrinsics[c]);
@@ -186,7 +186,7 @@ namespace {
 // Levenberg-Marquardt on the Huber cost from where the rig and views are.
 BundleReport minimise(std::vector<Camera>& cameras, std::vector<TargetPose>& views, const std::vector<Vec3>& target,
                       const std::vector<TargetSighting>& sightings, const BundleOptions& o) {
-  const Layout l = make_layout(static_cast<int>(cameras.size()), static_cast<int>(views.size()), sightings, o.refine_intrinsics);
+  const ParameterLayout l = make_layout(static_cast<int>(cameras.size()), static_cast<int>(views.size()), sightings, o.refine_intrinsics);
   BundleReport rep;
   Totals cur = evaluate(cameras, views, target, sightings, o.huber_px);
   double lambda = 1e-4;
