@@ -27,8 +27,11 @@ run: build
 # AddressSanitizer and UndefinedBehaviorSanitizer (their own build folder, built at low
 # priority while the suite runs).
 SAN_BUILD ?= build-asan
-test: build
-	@./scripts/test-all.sh $(BUILD) $(SAN_BUILD)
+test:
+	@start=$$(date +%s); $(MAKE) --no-print-directory build && \
+	  echo "make test: set-up and build took $$(( $$(date +%s) - start )) s" >&2 && \
+	  ./scripts/test-all.sh $(BUILD) $(SAN_BUILD); rc=$$?; \
+	  echo "make test: $$(( $$(date +%s) - start )) s in all" >&2; exit $$rc
 
 bench: build
 	@./scripts/run-bench.sh $(BUILD)

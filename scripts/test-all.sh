@@ -10,12 +10,21 @@ san=${2:-build-asan}
 here=$(cd "$(dirname "$0")" && pwd)
 log=$(mktemp)
 trap 'rm -f "$log"' EXIT
-nice -n 19 "$here/run-sanitized-tests.sh" --build-only "$san" >"$log" 2>&1 &
+# The house rules first: a second, and a breach fails the run (scripts/check-house.py).
+python3 "$here/check-house.py" "$build"
+house=$?
+t0=$SECONDS
+(
+  nice -n 19 "$here/run-sanitized-tests.sh" --build-only "$san"
+  echo "sanitized build finished at +$((SECONDS - t0)) s"
+) >"$log" 2>&1 &
 san_pid=$!
 "$here/run-tests.sh" "$build"
 suite=$?
+t_suite=$((SECONDS - t0))
 wait "$san_pid"
 built=$?
+t_built=$((SECONDS - t0))
 cat "$log" >&2
 if [[ $built -ne 0 ]]; then
   echo "test-all: the sanitized build failed" >&2
@@ -23,4 +32,7 @@ if [[ $built -ne 0 ]]; then
 fi
 "$here/run-sanitized-tests.sh" --run-only "$san"
 sanitized=$?
-[[ $suite -eq 0 && $sanitized -eq 0 ]]
+t_all=$((SECONDS - t0))
+# Each stage's time (the build before this script is make's own, printed by it).
+echo "test-all: suite ${t_suite} s; sanitized build done at ${t_built} s (beside the suite); sanitized tests $((t_all - t_built)) s; ${t_all} s after the build" >&2
+[[ $house -eq 0 && $suite -eq 0 && $sanitized -eq 0 ]]

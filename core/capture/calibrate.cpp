@@ -210,7 +210,7 @@ CalibrationResult calibrate_rig(const fs::path& dir, const Checkerboard& b, cons
     if (obj.size() < 3)
       throw Error(cd.string(), "",
                   "the board was found in " + std::to_string(obj.size()) + " of " + std::to_string(files.size()) +
-                      " images (at least 3 needed): check --board (inner corners, columns x rows)");
+                      " images (at least 3 needed): check the board's size, given as inner corners, columns x rows");
     std::vector<cv::Mat> rvecs, tvecs;
     std::vector<std::string> dropped;
     for (;;) {
