@@ -12,6 +12,9 @@
 #include "core/face/face_model.h"
 #include "core/report/info.h"
 #include "core/eval/evaluate.h"
+#include "core/model/arkit.h"
+#include "core/io/livelink.h"
+#include <chrono>
 #include "core/model/posing.h"
 #include "core/model/rig.h"
 #include "core/model/rig_export.h"
@@ -661,6 +664,60 @@ int run_pose(const Args& a) {
   return failed.empty() ? 0 : 1;
 }
 
+// ===== drive: a performance's ARKit curves through the person's rig
+
+// The take's tracked rows to use: between --start and --end (seconds), every --every-th.
+std::vector<int> take_rows(const Args& a, const LiveLinkTake& take, const std::string& file) {
+  const double t0 = a.get_double("start", 0), t1 = a.get_double("end", take.seconds.empty() ? 0 : take.seconds.back());
+  const long every = a.get_int("every", 1);
+  if (every < 1) throw Error("", "--every", "must be 1 or more (every row, every second row, ...)");
+  if (!(t0 >= 0) || !(t1 >= t0)) throw Error("", "--start", "give 0 <= start <= end, in seconds of the take");
+  std::vector<int> rows;
+  for (int r = 0; r < static_cast<int>(take.seconds.size()); ++r)
+    if (take.seconds[r] >= t0 - 1e-9 && take.seconds[r] <= t1 + 1e-9 && (rows.empty() || r - rows.front() >= every * static_cast<long>(rows.size())))
+      rows.push_back(r);
+  if (rows.size() < 2) throw Error(file, "", "fewer than two tracked rows between " + std::to_string(t0) + " s and " + std::to_string(t1) + " s");
+  return rows;
+}
+
+int run_drive(const Args& a) {
+  a.allow_only({"out", "out-dir", "every", "start", "end", "rate"});
+  if (a.positional().size() < 2) throw Error("", "MODEL TAKE", "name the model and the Live Link Face take (see 'facerig drive --help')");
+  if (!a.has("out") && !a.has("out-dir")) throw Error("", "--out", "required: the animation to write (ANIM.glb), or --out-dir DIR");
+  const auto t_start = std::chrono::steady_clock::now();
+  const RigModel m = load_model(a.positional()[0]);
+  const std::string file = a.positional()[1];
+  const LiveLinkTake take = read_livelink_take(file);
+  const std::vector<int> rows = take_rows(a, take, file);
+  const auto assets = find_asset_dir();
+  const FaceModel kit = load_face_model(assets / "ict-face");
+  const Layout kit_layout = read_layout(assets / "layout.json");
+  const ArkitControls ac = arkit_controls(m, kit, kit_layout, read_markers(assets / "sample_markers.csv", kit_layout), take.shapes);
+  const Eigen::MatrixXd D = take_controls(ac, take);
+  if (!ac.silent.empty()) std::fprintf(stderr, "no control of this model moves with %s: the face does not show them\n", join(ac.silent, ", ").c_str());
+  if (!ac.unknown.empty()) std::fprintf(stderr, "the face kit has no shape for %s: left out\n", join(ac.unknown, ", ").c_str());
+  std::vector<Keyframe> keys;
+  for (int r : rows) keys.push_back({take.seconds[r] - take.seconds[rows.front()], D.row(r).transpose()});
+  if (a.has("out-dir")) {
+    const std::filesystem::path dir = a.get("out-dir");
+    std::filesystem::create_directories(dir);
+    Mesh out;
+    out.F = m.base.F;
+    char name[32];
+    for (size_t k = 0; k < rows.size(); ++k) {
+      out.V = m.pose(keys[k].d);
+      std::snprintf(name, sizeof name, "%05d.ply", rows[k]);  // the row's index among the take's tracked rows
+      write_mesh(dir / name, out);
+      progress("drive meshes", k + 1, rows.size());
+    }
+  }
+  if (a.has("out")) export_timeline_gltf(a.get("out"), m, keys, static_cast<int>(a.get_int("rate", 10)));
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  std::printf("drove %s by %zu rows of %s (%.1f s of the take; %d tracking-lost rows skipped; the kit placed at scale %.3f, %.2f mm RMS) in %.1f s\n",
+              a.positional()[0].c_str(), rows.size(), file.c_str(), keys.back().time, take.lost, ac.scale, ac.fit_rms_mm, secs);
+  return 0;
+}
+
 int run_export_rig(const Args& a) {
   a.allow_only({"out"});
   if (a.positional().empty()) throw Error("", "MODEL", "name the model file");
@@ -768,6 +825,24 @@ const std::vector<Verb>& verbs() {
        "                      else one drawn in the window), native, or builtin (in the window;\n"
        "                      the default with --script)\n",
        run_edit,
+       {}},
+      {"drive",
+       "a Live Link Face performance through the person's rig, as a glTF animation",
+       "usage: facerig drive MODEL TAKE.csv --out ANIM.glb [--out-dir DIR] [--start S --end E]\n"
+       "                     [--every K] [--rate HZ]\n\n"
+       "Poses the model from a performance's ARKit curves (a Live Link Face CSV). Each ARKit\n"
+       "shape's motion at the model's control points is the face kit's shape of that name, read\n"
+       "at each control's point and carried onto the person by the similarity that takes the\n"
+       "kit's layout markers onto the model's; a row's controls are the weighted sum, and the\n"
+       "model poses the whole face from them. Shapes no control moves with (blinks, eye looks)\n"
+       "are named: the face does not show them.\n\n"
+       "  --out ANIM.glb      the take as a glTF animation (the editor's timeline export)\n"
+       "  --out-dir DIR       also one mesh a row, DIR/NNNNN.ply (the row's index among the take's\n"
+       "                      tracked rows, from 0)\n"
+       "  --start S, --end E  the part of the take to use, in seconds (default: all of it)\n"
+       "  --every K           every K-th tracked row (default 1)\n"
+       "  --rate HZ           samples a second in the animation (default 10)\n",
+       run_drive,
        {}},
       {"build",
        "capture to rig in one command: markers, registration, search, training",

@@ -31,6 +31,7 @@ add_library(facerig_core STATIC
   model/rig.cpp
   model/posing.cpp
   model/rig_export.cpp
+  model/arkit.cpp
   search/search.cpp
   eval/evaluate.cpp
   report/svg.cpp

@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
-"""Crops an 8-bit RGB(A) PNG: crop-png.py IN OUT X Y W H [SCALE]. For the README's
-pictures; only the standard library and numpy (python3-numpy)."""
+"""Crops an 8-bit RGB(A) PNG: crop-png.py IN OUT X Y W H [SCALE]; or puts PNGs of one
+height side by side: crop-png.py --row OUT IN1 IN2 ... For the README's pictures; only
+the standard library and numpy (python3-numpy)."""
 import struct
 import sys
 import zlib
@@ -58,7 +59,9 @@ def write_png(path, img):
     open(path, "wb").write(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(raw, 9)) + chunk(b"IEND", b""))
 
 
-if __name__ == "__main__":
+if __name__ == "__main__" and sys.argv[1] == "--row":
+    write_png(sys.argv[2], np.concatenate([read_png(p)[:, :, :3] for p in sys.argv[3:]], axis=1))
+elif __name__ == "__main__":
     src, dst = sys.argv[1], sys.argv[2]
     x, y, w, h = (int(v) for v in sys.argv[3:7])
     scale = int(sys.argv[7]) if len(sys.argv) > 7 else 1

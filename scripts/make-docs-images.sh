@@ -28,3 +28,12 @@ cp "$tmp/d/evaluation/labels.svg" "$out/evaluation.svg"
 "$exe" markers "$tmp/c" --overlay 1 2>/dev/null
 python3 scripts/crop-png.py "$tmp/c/markers-from-images/brows_eyes/overlay/cam3/0000.png" "$out/markers-overlay.png" 470 430 400 330
 scripts/make-walkthrough-images.sh "$exe"
+# A real Live Link Face take through the sample person's rig (facerig drive): three rows.
+sample=$(ls "${XDG_CACHE_HOME:-$HOME/.cache}"/facerig/sample-v*.facerig 2>/dev/null | tail -1)
+if [[ -n "$sample" ]]; then
+  "$exe" drive "$sample" tests/data/livelink/MySlate_3_Jason_Millers_iPhone.csv --out-dir "$tmp/drive" >/dev/null 2>&1
+  for r in 00123 00210 00236; do "$exe" render "$tmp/drive/$r.ply" --size 300x300 --out "$tmp/drive-$r.png"; done
+  /usr/bin/python3 scripts/crop-png.py --row "$out/drive.png" "$tmp/drive-00123.png" "$tmp/drive-00210.png" "$tmp/drive-00236.png"
+else
+  echo "make-docs-images: no sample model in the cache (run the editor once) for docs/images/drive.png" >&2
+fi

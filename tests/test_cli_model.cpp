@@ -11,7 +11,10 @@
 #include <random>
 #include <sstream>
 
+#include "core/face/face_model.h"
+#include "core/io/livelink.h"
 #include "core/io/mesh_io.h"
+#include "core/model/arkit.h"
 #include "core/io/session.h"
 #include "core/model/posing.h"
 #include "core/model/rig.h"
@@ -333,4 +336,66 @@ TEST(CliBuild, ShardsThenOneRunOverTheSessionMakeTheRig) {
   const CliRun bad = run("build " + S);
   EXPECT_NE(bad.rc, 0);
   EXPECT_NE(bad.out.find("--out"), std::string::npos) << bad.out;
+}
+
+// ARKit curves to controls: the kit's own shapes at the control points, carried onto the
+// person. The jaw opens the lips, a smile pulls the lip corners up and out, a blink moves
+// no control of a lips-and-brows rig, and a take poses as the sum of its shapes.
+TEST_F(CliModel, ArkitShapesMoveTheControlsAsTheKitsShapesDo) {
+  const RigModel m = load_model(model_);
+  const auto assets = asset_dir();
+  const FaceModel kit = load_face_model(assets / "ict-face");
+  const Layout kl = read_layout(assets / "layout.json");
+  const MarkerFrame km = read_markers(assets / "sample_markers.csv", kl);
+  const ArkitControls a = arkit_controls(m, kit, kl, km, {"JawOpen", "MouthSmileLeft", "EyeBlinkLeft", "TongueOut"});
+  EXPECT_NEAR(a.scale, 1.0, 0.2);  // a person of the kit's own identity modes
+  EXPECT_LT(a.fit_rms_mm, 5.0);
+  ASSERT_EQ(a.D.cols(), 4);
+  double jaw = 0, smile_up = 0;
+  for (int c = 0; c < m.num_controls(); ++c) {
+    const std::string& name = m.layout.markers[m.controls[c]].name;
+    jaw = std::max(jaw, a.D.col(0).segment<3>(3 * c).norm());
+    if (name == "lip_corner_L") smile_up = a.D(3 * c + 1, 1);
+  }
+  EXPECT_GT(jaw, 2.0);
+  if (std::find_if(m.controls.begin(), m.controls.end(), [&](int k) { return m.layout.markers[k].name == "lip_corner_L"; }) !=
+      m.controls.end()) {
+    EXPECT_GT(smile_up, 1.0);  // up: +y in the head frame
+  }
+  EXPECT_EQ(a.unknown, std::vector<std::string>{"TongueOut"});
+  LiveLinkTake take;
+  take.shapes = {"EyeBlinkLeft", "JawOpen"};  // another order than the mapping's
+  take.seconds = {0, 0.1};
+  take.weights = Eigen::MatrixXd{{0, 0.5}, {1, 0}};
+  const Eigen::MatrixXd D = take_controls(a, take);
+  EXPECT_TRUE(assert_near(D.row(0).transpose(), 0.5 * a.D.col(0), 1e-12));
+  EXPECT_TRUE(assert_near(D.row(1).transpose(), a.D.col(2), 1e-12));
+  take.shapes = {"NoSuchShape", "Nope"};
+  EXPECT_THROW(take_controls(a, take), Error);
+}
+
+// drive: a real Live Link Face take through the rig, as an animation the Khronos validator
+// passes and as one mesh a tracked row; a bad range is refused before anything is written.
+TEST_F(CliModel, DriveWritesATakeAsAnAnimationAndMeshes) {
+  TempDir t;
+  const std::string take = (std::filesystem::path(FACERIG_TEST_SOURCE_DIR) / "tests/data/livelink/MySlate_3_Jason_Millers_iPhone.csv").string();
+  const CliRun r = run("drive " + model_ + " " + take + " --out " + (t / "a.glb").string() + " --out-dir " + (t / "m").string() +
+                       " --start 3 --end 4 --every 2");
+  ASSERT_EQ(r.rc, 0) << r.out;
+  EXPECT_NE(r.out.find("drove"), std::string::npos) << r.out;
+  const std::string glb = read_text(t / "a.glb");
+  EXPECT_EQ(glb.substr(0, 4), "glTF");
+  int meshes = 0;
+  for (const auto& e : std::filesystem::directory_iterator(t / "m")) meshes += e.path().extension() == ".ply";
+  EXPECT_GE(meshes, 25);  // about 60 rows a second over 1 s, every second one
+  EXPECT_LE(meshes, 35);
+  // The jaw opens in this part of the take: some mesh moved from the base.
+  const RigModel m = load_model(model_);
+  double moved = 0;
+  for (const auto& e : std::filesystem::directory_iterator(t / "m"))
+    moved = std::max(moved, (read_mesh(e.path()).V - m.base.V).rowwise().norm().maxCoeff());
+  EXPECT_GT(moved, 1.0);
+  const CliRun bad = run("drive " + model_ + " " + take + " --out " + (t / "b.glb").string() + " --start 4 --end 3");
+  EXPECT_NE(bad.rc, 0);
+  EXPECT_FALSE(std::filesystem::exists(t / "b.glb"));
 }

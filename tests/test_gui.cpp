@@ -497,3 +497,38 @@ TEST(Gui, UnnamedLandmarksAreNamedByAPresetInTheNewPersonPanel) {
   EXPECT_NE(read_text(t / "missing.txt").find("missing.ply"), std::string::npos);
   EXPECT_NE(fitted.find("Showing " + (data / "DemoFace_10K.obj").string()), std::string::npos) << fitted;
 }
+
+// A real Live Link Face take imported into the Timeline: its curves become keyframes
+// (thinned), Play runs them and the face moves with the performance.
+TEST(Gui, ATakeImportedIntoTheTimelinePlays) {
+  if (!std::getenv("DISPLAY")) GTEST_FAIL() << "no DISPLAY: run through scripts/run-tests.sh, which starts Xvfb";
+  TempDir t;
+  std::filesystem::create_directories(t / "home");
+  const auto take = std::filesystem::path(FACERIG_TEST_SOURCE_DIR) / "tests/data/livelink/MySlate_3_Jason_Millers_iPhone.csv";
+  const auto p = [&](const char* n) { return (t / n).string(); };
+  run_editor_script(t, "wait 2\n"
+                       "dump " + p("rest.ply") + "\n"
+                       "click-at header:Timeline\n"
+                       "wait 2\n"
+                       "set-field take " + take.string() + "\n"
+                       "click-at Import take as keyframes\n"
+                       "move 900 400\n"  // off the button: its tooltip would end ImGui's log of the panel
+                       "wait 2\n"
+                       "log-panel " + p("panel.txt") + "\n"
+                       "click-at Play\n"
+                       "wait 40\n"
+                       "dump " + p("playing.ply") + "\n"
+                       "screenshot " + p("playing.png") + "\n"
+                       "quit\n");
+  const std::string panel = read_text(t / "panel.txt");
+  const auto at = panel.find("328 tracked rows (0 lost) as ");
+  ASSERT_NE(at, std::string::npos) << panel;
+  const int keys = std::stoi(panel.substr(at + 29));
+  EXPECT_GT(keys, 10);    // the performance's shape
+  EXPECT_LT(keys, 328);   // thinned
+  EXPECT_NE(panel.find(std::to_string(keys) + " keyframes"), std::string::npos) << panel;
+  const double moved = (read_mesh(t / "playing.ply").V - read_mesh(t / "rest.ply").V).rowwise().norm().maxCoeff();
+  EXPECT_GT(moved, 1.0);  // playing: the face moves with the take
+  std::filesystem::copy_file(t / "playing.png", std::filesystem::path(FACERIG_TEST_OUTPUT_DIR).parent_path() / "take-playing.png",
+                             std::filesystem::copy_options::overwrite_existing);
+}

@@ -94,6 +94,7 @@ struct EditorState {
   double time = 0;
   bool playing = false;
   std::string pose_name = "pose 1", pose_file, export_path, timeline_path, model_file_path, session_path;
+  std::string take_path, take_note;  // a Live Link Face take imported into the timeline
   // capture and training
   std::optional<Session> session;
   std::string session_dir;  // the session open (session_path is the field)

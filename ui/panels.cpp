@@ -10,6 +10,9 @@
 #include "core/error.h"
 #include "core/geom/kdtree.h"
 #include "core/io/mesh_io.h"
+#include "core/face/face_model.h"
+#include "core/io/livelink.h"
+#include "core/model/arkit.h"
 #include "core/pipeline/build_rig.h"
 #include "core/register/session_register.h"
 #include "core/strings.h"
@@ -250,6 +253,22 @@ void poses_panel(EditorState& s) {
   save_as_button(s, s.pose_file, {"poses", "Save as", DialogMode::Save, {".json"}}, save);
 }
 
+// A performance's ARKit curves as the timeline (core's take_keyframes, as `facerig drive`
+// poses them), replacing its keys; undo keeps the pose, the keys are the take's.
+void import_take(EditorState& s, const std::string& path) {
+  const LiveLinkTake take = read_livelink_take(path);
+  const auto assets = find_asset_dir();
+  const Layout kit_layout = read_layout(assets / "layout.json");
+  const ArkitControls ac = arkit_controls(*s.model, load_face_model(assets / "ict-face"), kit_layout,
+                                          read_markers(assets / "sample_markers.csv", kit_layout), take.shapes);
+  s.keys = take_keyframes(ac, take, 0.2);
+  s.time = 0;
+  s.take_note = std::to_string(take.weights.rows()) + " tracked rows (" + std::to_string(take.lost) + " lost) as " +
+                std::to_string(s.keys.size()) + " keyframes over " + std::to_string(static_cast<int>(s.keys.back().time + 0.5)) + " s" +
+                (ac.silent.empty() ? "" : "; no control moves with " + join(ac.silent, ", "));
+  s.status = "imported " + path;
+}
+
 void timeline_panel(EditorState& s) {
   if (!s.model || !panel_header(s, "Timeline")) return;
   float t = static_cast<float>(s.time);
@@ -275,10 +294,16 @@ void timeline_panel(EditorState& s) {
     std::sort(s.keys.begin(), s.keys.end(), [](const Keyframe& a, const Keyframe& b) { return a.time < b.time; });
   }
   ImGui::SameLine();
-  if (ImGui::Button(s.playing ? "Stop" : "Play")) s.playing = !s.playing;
+  if (button(s, s.playing ? "Stop" : "Play")) s.playing = !s.playing;
   ImGui::SameLine();
   if (ImGui::Button("Clear")) s.keys.clear();
   ImGui::Text("%zu keyframes", s.keys.size());
+  const auto import = [&s] { import_take(s, s.take_path); };
+  path_field(s, "take", s.take_path, {"take", "Import a Live Link Face take", DialogMode::Open, {".csv"}}, import);
+  if (button(s, "Import take as keyframes")) guarded(s, import);
+  if (ImGui::IsItemHovered())
+    ImGui::SetTooltip("A Live Link Face CSV: its ARKit curves drive the controls (as facerig drive), thinned to 0.2 mm");
+  if (!s.take_note.empty()) ImGui::TextWrapped("%s", s.take_note.c_str());
 }
 
 void export_panel(EditorState& s) {

@@ -270,4 +270,29 @@ Eigen::VectorXd learn_marker_rigidity(const Eigen::MatrixXd& residuals, double r
   return w;
 }
 
+void umeyama(const std::vector<Vec3>& src, const std::vector<Vec3>& dst, const std::vector<double>& w, double& s, RigidTransform& r) {
+  double sw = 0;
+  Vec3 ms = Vec3::Zero(), md = Vec3::Zero();
+  for (size_t i = 0; i < src.size(); ++i) {
+    sw += w[i];
+    ms += w[i] * src[i];
+    md += w[i] * dst[i];
+  }
+  ms /= sw;
+  md /= sw;
+  Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
+  double vs = 0;
+  for (size_t i = 0; i < src.size(); ++i) {
+    C += w[i] * (dst[i] - md) * (src[i] - ms).transpose();
+    vs += w[i] * (src[i] - ms).squaredNorm();
+  }
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(C, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
+  if ((svd.matrixU() * svd.matrixV().transpose()).determinant() < 0) D(2, 2) = -1;
+  r.R = svd.matrixU() * D * svd.matrixV().transpose();
+  s = (svd.singularValues().asDiagonal() * D).trace() / std::max(vs, 1e-12);
+  r.T = md - s * r.R * ms;
+}
+
+
 }  // namespace facerig

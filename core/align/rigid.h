@@ -25,6 +25,9 @@ struct RigidTransform {
 // reflection case handled). base, obs: #P by 3; w: #P weights or empty for all ones.
 RigidTransform kabsch(const MatX3& base, const MatX3& obs, const Eigen::VectorXd& w = {});
 
+// Weighted similarity (Umeyama): dst ≈ s·R·src + T, the reflection case handled.
+void umeyama(const std::vector<Vec3>& src, const std::vector<Vec3>& dst, const std::vector<double>& w, double& s, RigidTransform& r);
+
 enum class AlignMode {
   References,  // the paper: the layout's reference markers only
   Robust,      // every marker seen, robustly: RANSAC over triples, then Tukey IRLS
