@@ -27,7 +27,9 @@ run: build
 # AddressSanitizer and UndefinedBehaviorSanitizer (their own build folder, built at low
 # priority while the suite runs).
 SAN_BUILD ?= build-asan
+# The house rules first (seconds, no build): a breach stops the run before the build.
 test:
+	@./scripts/check-house.sh
 	@start=$$(date +%s); $(MAKE) --no-print-directory build && \
 	  echo "make test: set-up and build took $$(( $$(date +%s) - start )) s" >&2 && \
 	  ./scripts/test-all.sh $(BUILD) $(SAN_BUILD); rc=$$?; \

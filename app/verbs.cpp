@@ -802,6 +802,7 @@ int run_edit(const Args& a) {
 
 }  // namespace
 
+// house: table
 const std::vector<Verb>& verbs() {
   static const std::vector<Verb> table = {
       {"edit",

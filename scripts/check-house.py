@@ -1,13 +1,18 @@
 #!/usr/bin/env python3
-"""The house rules that a script can check (make test runs it; exit 1 on any breach):
-- core/ includes no GL, GLFW, ImGui or GTK header;
+"""The house rules that a script can check (scripts/check-house.sh; make test runs it before
+the build, in seconds; exit 1 on any breach, naming the place and the rule):
+- core/ includes no GL, GLFW, ImGui or GTK header, and nothing from ui/ or app/;
+- core/io/ includes no other core/ folder (the readers and writers sit at the bottom);
+- ui/render/ includes nothing from ImGui or GLFW (it is OpenGL and OSMesa only);
 - core/ messages name no command-line flag ("--board"): the CLI maps core's field names
   to its flags (app/cli.cpp), so core reads the same in the editor;
 - a function tells one step: at most 90 lines, except the few listed in LONG below, which
-  may not grow (carve them when you touch them);
+  may not grow (carve them when you touch them), and table literals marked by a comment
+  line `// house: table` right above them (counted and listed);
 - third_party/ holds CMake glue only, no copied source;
-- the README's test count is ctest's (given the build folder).
-usage: check-house.py [BUILD_DIR]"""
+- the README's test count is the suite's (TEST macros, the CLI tests and the fuzz
+  replays of tests/CMakeLists.txt: what ctest -N lists).
+usage: check-house.py"""
 import pathlib
 import re
 import subprocess
@@ -23,11 +28,9 @@ LONG = {
     "core/align/rigid.cpp:align_markers": 98,
     "core/align/global_fit.cpp:fit_points_to_clouds": 94,
 }
-# Data, not steps: one literal each (the verb table, a help text a verb), any length.
-TABLES = {
-    "app/verbs.cpp:verbs",
-}
-FORBIDDEN_IN_CORE = re.compile(r'#\s*include\s*[<"](GL/|GLFW/|imgui|gtk/|glad|epoxy)')
+TABLE_MARK = "// house: table"
+FORBIDDEN_IN_CORE = re.compile(r'#\s*include\s*[<"](GL/|GLFW/|imgui|gtk/|glad|epoxy|ui/|app/)')
+INCLUDE = re.compile(r'#\s*include\s*"([^"]+)"')
 FLAG_IN_STRING = re.compile(r'"[^"\n]*\s--[a-z][a-z-]+')
 SIGNATURE_END = re.compile(r"\)\s*(const)?\s*(noexcept)?\s*(override)?\s*(->\s*[\w:<>, ]+)?\s*\{\s*$")
 
@@ -65,30 +68,44 @@ def long_functions(path):
         k = j + 1
         while k < len(lines) and not lines[k].startswith("}"):
             k += 1
-        out.append((function_name([line]), i + 1, k - i + 1))
+        marked = i > 0 and lines[i - 1].strip() == TABLE_MARK
+        out.append((function_name([line]), i + 1, k - i + 1, marked))
         i = k + 1
     return out
 
 
+def suite_size():
+    """What ctest -N lists: the gtest cases, the CLI tests, a fuzz replay a target."""
+    cases = sum(len(re.findall(r"^TEST(?:_F)?\(", p.read_text(encoding="utf-8"), re.M)) for p in (ROOT / "tests").glob("*.cpp"))
+    cmake = (ROOT / "tests" / "CMakeLists.txt").read_text(encoding="utf-8")
+    cli = len(re.findall(r"^add_test\(NAME cli\.", cmake, re.M))
+    fuzz = re.search(r"set\(FACERIG_FUZZ_TARGETS ([^)]*)\)", cmake)
+    return cases + cli + (len(fuzz.group(1).split()) if fuzz else 0)
+
+
 def main():
-    build = pathlib.Path(sys.argv[1]) if len(sys.argv) > 1 else None
     problems = []
     for p in sources("core"):
         rel = p.relative_to(ROOT)
         for n, line in enumerate(p.read_text(encoding="utf-8", errors="replace").split("\n"), 1):
             if FORBIDDEN_IN_CORE.search(line):
-                problems.append(f"{rel}:{n}: core includes a GUI header: {line.strip()}")
+                problems.append(f"{rel}:{n}: core includes the GUI or the program: {line.strip()}")
+            m = INCLUDE.search(line)
+            if str(rel).startswith("core/io/") and m and m.group(1).startswith("core/") and \
+                    not m.group(1).startswith("core/io/") and m.group(1).count("/") > 1:
+                problems.append(f"{rel}:{n}: core/io includes another core folder: {line.strip()}")
             code = line.split("//")[0]
             if FLAG_IN_STRING.search(code):
                 problems.append(f"{rel}:{n}: a command-line flag in a core message (name the field; app/cli.cpp maps it): {line.strip()}")
-    seen_long = {}
+    seen_long, tables = {}, []
     for p in sources("core", "app", "ui"):
         rel = str(p.relative_to(ROOT))
-        for name, line, length in long_functions(p):
+        for name, line, length, marked in long_functions(p):
             if length <= LIMIT:
                 continue
             key = f"{rel}:{name}"
-            if key in TABLES:
+            if marked:
+                tables.append(f"{key} ({length} lines)")
                 continue
             allowed = LONG.get(key)
             seen_long[key] = length
@@ -99,15 +116,18 @@ def main():
     for key in LONG:
         if key not in seen_long:
             print(f"check-house: {key} is now within {LIMIT} lines: take it off LONG in scripts/check-house.py", file=sys.stderr)
+    for p in sources("ui/render"):
+        for n, line in enumerate(p.read_text(encoding="utf-8", errors="replace").split("\n"), 1):
+            if re.search(r'#\s*include\s*[<"](imgui|GLFW/)', line):
+                problems.append(f"{p.relative_to(ROOT)}:{n}: ui/render includes ImGui or GLFW: {line.strip()}")
     for p in sorted((ROOT / "third_party").rglob("*")):
         if p.is_file() and p.name != "CMakeLists.txt" and p.suffix not in (".cmake", ".md"):
             problems.append(f"{p.relative_to(ROOT)}: third_party/ holds CMake glue only")
-    if build is not None and (build / "CTestTestfile.cmake").exists():
-        listed = subprocess.run(["ctest", "-N"], cwd=build, capture_output=True, text=True).stdout
-        m = re.search(r"Total Tests:\s*(\d+)", listed)
-        readme = re.search(r"The suite is (\d+) ctest tests", (ROOT / "README.md").read_text(encoding="utf-8"))
-        if m and readme and m.group(1) != readme.group(1):
-            problems.append(f"README.md: says {readme.group(1)} ctest tests, ctest lists {m.group(1)}")
+    readme = re.search(r"The suite is (\d+) ctest tests", (ROOT / "README.md").read_text(encoding="utf-8"))
+    if readme and int(readme.group(1)) != suite_size():
+        problems.append(f"README.md: says {readme.group(1)} ctest tests, the suite has {suite_size()}")
+    if tables:
+        print(f"check-house: {len(tables)} table literal(s) over {LIMIT} lines: {', '.join(tables)}", file=sys.stderr)
     for line in problems:
         print(line, file=sys.stderr)
     if problems:

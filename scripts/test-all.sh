@@ -10,9 +10,6 @@ san=${2:-build-asan}
 here=$(cd "$(dirname "$0")" && pwd)
 log=$(mktemp)
 trap 'rm -f "$log"' EXIT
-# The house rules first: a second, and a breach fails the run (scripts/check-house.py).
-python3 "$here/check-house.py" "$build"
-house=$?
 t0=$SECONDS
 (
   nice -n 19 "$here/run-sanitized-tests.sh" --build-only "$san"
@@ -35,4 +32,4 @@ sanitized=$?
 t_all=$((SECONDS - t0))
 # Each stage's time (the build before this script is make's own, printed by it).
 echo "test-all: suite ${t_suite} s; sanitized build done at ${t_built} s (beside the suite); sanitized tests $((t_all - t_built)) s; ${t_all} s after the build" >&2
-[[ $house -eq 0 && $suite -eq 0 && $sanitized -eq 0 ]]
+[[ $suite -eq 0 && $sanitized -eq 0 ]]
