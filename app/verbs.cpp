@@ -1,6 +1,8 @@
 // The verb table: each verb parses its options and calls core/ (or ui/ for the editor).
 #include <unistd.h>
 
+#include <optional>
+
 #include <Eigen/Geometry>
 #include <cstdio>
 
@@ -689,10 +691,7 @@ int run_drive(const Args& a) {
   const std::string file = a.positional()[1];
   const LiveLinkTake take = read_livelink_take(file);
   const std::vector<int> rows = take_rows(a, take, file);
-  const auto assets = find_asset_dir();
-  const FaceModel kit = load_face_model(assets / "ict-face");
-  const Layout kit_layout = read_layout(assets / "layout.json");
-  const ArkitControls ac = arkit_controls(m, kit, kit_layout, read_markers(assets / "sample_markers.csv", kit_layout), take.shapes);
+  const ArkitControls ac = arkit_controls(m, find_asset_dir(), take.shapes);
   const Eigen::MatrixXd D = take_controls(ac, take);
   if (!ac.silent.empty()) std::fprintf(stderr, "no control of this model moves with %s: the face does not show them\n", join(ac.silent, ", ").c_str());
   if (!ac.unknown.empty()) std::fprintf(stderr, "the face kit has no shape for %s: left out\n", join(ac.unknown, ", ").c_str());
@@ -719,11 +718,17 @@ int run_drive(const Args& a) {
 }
 
 int run_export_rig(const Args& a) {
-  a.allow_only({"out"});
+  a.allow_only({"out", "arkit"});
   if (a.positional().empty()) throw Error("", "MODEL", "name the model file");
   if (!a.has("out")) throw Error("", "--out", "required: the rig file to write (e.g. person-rig.glb)");
   const RigModel m = load_model(a.positional()[0]);
-  const auto data = export_rig(a.get("out"), m, std::filesystem::path(a.positional()[0]).filename().string());
+  std::optional<ArkitControls> arkit;
+  if (a.has("arkit")) {
+    arkit = arkit_controls(m, find_asset_dir(), arkit_shape_names());
+    if (!arkit->silent.empty())
+      std::fprintf(stderr, "no control of this model moves with %s: their shape keys are the rest pose\n", join(arkit->silent, ", ").c_str());
+  }
+  const auto data = export_rig(a.get("out"), m, std::filesystem::path(a.positional()[0]).filename().string(), arkit ? &*arkit : nullptr);
   std::fprintf(stderr, "wrote %s and %s\n", a.get("out").c_str(), data.string().c_str());
   return 0;
 }
@@ -868,7 +873,7 @@ const std::vector<Verb>& verbs() {
        "  --tolerance PCT, --max-points N   the search's choice (as in 'facerig train')\n"
        "  --keep-rig-frame    trust the camera rig to be in the scans' frame\n",
        run_build,
-       {}},
+       {"use-truth", "keep-rig-frame"}},
       {"synth",
        "write a synthetic capture session of a virtual person (known truth)",
        "usage: facerig synth --out DIR [options]\n\n"
@@ -1099,15 +1104,19 @@ const std::vector<Verb>& verbs() {
        {}},
       {"export-rig",
        "write the rig for Blender: the base mesh with shape keys, and the data that drives them",
-       "usage: facerig export-rig MODEL --out RIG.glb\n\n"
+       "usage: facerig export-rig MODEL --out RIG.glb [--arkit]\n\n"
        "Writes RIG.glb (the base mesh in metres with the model's output basis and its skin\n"
        "correction as morph targets) and RIG.rig.json beside it (mm: the controls' rest points\n"
        "and the small model that turns handle positions into the morph weights). In Blender,\n"
        "tools/blender/facerig_rig.py imports both and drives the shape keys live from one empty\n"
        "per control. docs/rig-format.md documents the two files. Needs a model with an output\n"
-       "basis (svr-fast, krr or linear; the default).\n",
+       "basis (svr-fast, krr or linear; the default).\n\n"
+       "  --arkit   also the person's own ARKit shapes: 52 shape keys named as ARKit names them\n"
+       "            (jawOpen, eyeBlinkLeft, ...), each this model's pose for that shape's control\n"
+       "            displacements (as 'facerig drive' poses a take), so that an ARKit-driven tool\n"
+       "            drives this person's face; shapes no control moves with stay at rest.\n",
        run_export_rig,
-       {}},
+       {"arkit"}},
       {"render",
        "render a face, mesh, or session frame to PNG off-screen (OSMesa)",
        "usage: facerig render [MODEL [--pose POSE.json] | MESH | SESSION --sequence SEQ --frame K] --out FILE.png [options]\n\n"

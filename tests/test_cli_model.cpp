@@ -11,6 +11,8 @@
 #include <random>
 #include <sstream>
 
+#include <nlohmann/json.hpp>
+
 #include "core/face/face_model.h"
 #include "core/io/livelink.h"
 #include "core/io/mesh_io.h"
@@ -18,6 +20,7 @@
 #include "core/io/session.h"
 #include "core/model/posing.h"
 #include "core/model/rig.h"
+#include "core/model/rig_export.h"
 #include "core/search/search.h"
 #include "test_util.h"
 
@@ -245,7 +248,8 @@ TEST_F(CliModel, TheRigInBlenderPosesAsFacerigPoseDoes) {
   ASSERT_EQ(std::system("command -v blender >/dev/null 2>&1"), 0) << "Blender is missing (scripts/install-deps.sh installs it)";
   const RigModel m = load_model(model_);
   const auto rig = dir_->path() / "rig.glb";
-  const CliRun e = run("export-rig " + model_ + " --out " + rig.string());
+  // With the person's ARKit shapes too: the add-on loads them and leaves them at rest.
+  const CliRun e = run("export-rig " + model_ + " --arkit --out " + rig.string());
   ASSERT_EQ(e.rc, 0) << e.out;
   ASSERT_TRUE(std::filesystem::exists(dir_->path() / "rig.rig.json"));
   Eigen::Index far = 0;
@@ -398,4 +402,30 @@ TEST_F(CliModel, DriveWritesATakeAsAnAnimationAndMeshes) {
   const CliRun bad = run("drive " + model_ + " " + take + " --out " + (t / "b.glb").string() + " --start 4 --end 3");
   EXPECT_NE(bad.rc, 0);
   EXPECT_FALSE(std::filesystem::exists(t / "b.glb"));
+}
+
+// export-rig --arkit: 52 shape keys named as ARKit names them, each the model's pose for
+// that shape's control displacements, marked in the rig data so the handles leave them be.
+TEST_F(CliModel, TheRigCarriesThePersonsOwnArkitShapes) {
+  TempDir t;
+  const CliRun e = run("export-rig " + model_ + " --arkit --out " + (t / "rig.glb").string());
+  ASSERT_EQ(e.rc, 0) << e.out;
+  const nlohmann::json rig = nlohmann::json::parse(read_text(t / "rig.rig.json"));
+  int arkit = 0;
+  for (const auto& tg : rig["targets"]) arkit += tg["role"] == "arkit";
+  EXPECT_EQ(arkit, 52);
+  EXPECT_EQ(arkit_shape_names().size(), 52u);
+  const Mesh glb = read_mesh(t / "rig.glb");
+  const RigModel m = load_model(model_);
+  const ArkitControls a = arkit_controls(m, asset_dir(), {"JawOpen"});
+  const auto it = std::find_if(glb.targets.begin(), glb.targets.end(), [](const MorphTarget& x) { return x.name == "jawOpen"; });
+  ASSERT_NE(it, glb.targets.end());
+  const MatX3 expected = m.pose(a.D.col(0)) - m.base.V;
+  EXPECT_GT(expected.rowwise().norm().maxCoeff(), 2.0);                        // the jaw opens
+  EXPECT_TRUE(assert_near(it->delta * 1e3, expected, 1e-3)) << "in metres in the file";  // float precision
+  // Every name of a real take's header is one of ARKit's 52.
+  const LiveLinkTake take =
+      read_livelink_take(std::filesystem::path(FACERIG_TEST_SOURCE_DIR) / "tests/data/livelink/MySlate_3_Jason_Millers_iPhone.csv");
+  for (const auto& n : take.shapes)
+    EXPECT_NE(std::find(arkit_shape_names().begin(), arkit_shape_names().end(), n), arkit_shape_names().end()) << n;
 }

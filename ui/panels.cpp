@@ -257,10 +257,7 @@ void poses_panel(EditorState& s) {
 // poses them), replacing its keys; undo keeps the pose, the keys are the take's.
 void import_take(EditorState& s, const std::string& path) {
   const LiveLinkTake take = read_livelink_take(path);
-  const auto assets = find_asset_dir();
-  const Layout kit_layout = read_layout(assets / "layout.json");
-  const ArkitControls ac = arkit_controls(*s.model, load_face_model(assets / "ict-face"), kit_layout,
-                                          read_markers(assets / "sample_markers.csv", kit_layout), take.shapes);
+  const ArkitControls ac = arkit_controls(*s.model, find_asset_dir(), take.shapes);
   s.keys = take_keyframes(ac, take, 0.2);
   s.time = 0;
   s.take_note = std::to_string(take.weights.rows()) + " tracked rows (" + std::to_string(take.lost) + " lost) as " +

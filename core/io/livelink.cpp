@@ -97,4 +97,18 @@ std::vector<std::string> kit_shapes_of(const std::string& arkit) {
   return {n};
 }
 
+const std::vector<std::string>& arkit_shape_names() {
+  static const std::vector<std::string> names = {
+      "EyeBlinkLeft",      "EyeLookDownLeft",    "EyeLookInLeft",       "EyeLookOutLeft",   "EyeLookUpLeft",     "EyeSquintLeft",
+      "EyeWideLeft",       "EyeBlinkRight",      "EyeLookDownRight",    "EyeLookInRight",   "EyeLookOutRight",   "EyeLookUpRight",
+      "EyeSquintRight",    "EyeWideRight",       "JawForward",          "JawRight",         "JawLeft",           "JawOpen",
+      "MouthClose",        "MouthFunnel",        "MouthPucker",         "MouthRight",       "MouthLeft",         "MouthSmileLeft",
+      "MouthSmileRight",   "MouthFrownLeft",     "MouthFrownRight",     "MouthDimpleLeft",  "MouthDimpleRight",  "MouthStretchLeft",
+      "MouthStretchRight", "MouthRollLower",     "MouthRollUpper",      "MouthShrugLower",  "MouthShrugUpper",   "MouthPressLeft",
+      "MouthPressRight",   "MouthLowerDownLeft", "MouthLowerDownRight", "MouthUpperUpLeft", "MouthUpperUpRight", "BrowDownLeft",
+      "BrowDownRight",     "BrowInnerUp",        "BrowOuterUpLeft",     "BrowOuterUpRight", "CheekPuff",         "CheekSquintLeft",
+      "CheekSquintRight",  "NoseSneerLeft",      "NoseSneerRight",      "TongueOut"};
+  return names;
+}
+
 }  // namespace facerig

@@ -26,4 +26,8 @@ LiveLinkTake read_livelink_take(const std::filesystem::path& path);
 // sides); empty for a shape the kit lacks (TongueOut).
 std::vector<std::string> kit_shapes_of(const std::string& arkit);
 
+// ARKit's 52 blendshapes in Apple's order, as Live Link Face's header names them
+// (PascalCase: EyeBlinkLeft ... TongueOut). ARKit's own spelling lowers the first letter.
+const std::vector<std::string>& arkit_shape_names();
+
 }  // namespace facerig

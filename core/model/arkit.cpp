@@ -65,6 +65,12 @@ ArkitControls arkit_controls(const RigModel& m, const FaceModel& kit, const Layo
   return a;
 }
 
+ArkitControls arkit_controls(const RigModel& m, const std::filesystem::path& assets, const std::vector<std::string>& shapes) {
+  const FaceModel kit = load_face_model(assets / "ict-face");
+  const Layout layout = read_layout(assets / "layout.json");
+  return arkit_controls(m, kit, layout, read_markers(assets / "sample_markers.csv", layout), shapes);
+}
+
 Eigen::MatrixXd take_controls(const ArkitControls& a, const LiveLinkTake& take) {
   // The take's columns by name: a take may order or spell its header differently.
   Eigen::MatrixXd W = Eigen::MatrixXd::Zero(take.weights.rows(), a.shapes.size());

@@ -5,6 +5,7 @@
 // markers (its scale is the person's size against the kit's). A frame's controls are the
 // weighted sum over the shapes: what `facerig drive` poses.
 #pragma once
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -31,6 +32,9 @@ struct ArkitControls {
 // markers of the kit's layout, or fewer than 4 markers are shared to place the kit.
 ArkitControls arkit_controls(const RigModel& m, const FaceModel& kit, const Layout& kit_layout, const MarkerFrame& kit_markers,
                              const std::vector<std::string>& shapes);
+
+// The same with the kit as shipped: assets/ict-face, its layout.json and sample_markers.csv.
+ArkitControls arkit_controls(const RigModel& m, const std::filesystem::path& assets, const std::vector<std::string>& shapes);
 
 // A take's tracked rows as the model's controls, one row a frame (rows by 3·controls).
 Eigen::MatrixXd take_controls(const ArkitControls& a, const LiveLinkTake& take);

@@ -101,7 +101,7 @@ MatX3 pose_from_rig_terms(const RigModel& m, const VectorXd& d) {
   return V;
 }
 
-fs::path export_rig(const fs::path& glb, const RigModel& m, const std::string& model_name) {
+fs::path export_rig(const fs::path& glb, const RigModel& m, const std::string& model_name, const ArkitControls* arkit) {
   if (mesh_format_from_path(glb) != MeshFormat::Glb) throw Error(glb.string(), "out", "the rig is written as .glb");
   RigTerms r;
   try {
@@ -132,6 +132,11 @@ fs::path export_rig(const fs::path& glb, const RigModel& m, const std::string& m
           {"role", "skin"}, {"control", k}, {"axis", a}, { "scale", kSkinScaleMm }
         });
       }
+  for (size_t j = 0; arkit && j < arkit->shapes.size(); ++j) {
+    std::string name = arkit->shapes[j];  // ARKit's own spelling: jawOpen
+    name[0] = static_cast<char>(std::tolower(static_cast<unsigned char>(name[0])));
+    add(name, m.pose(arkit->D.col(static_cast<Eigen::Index>(j))) - m.base.V, {{"role", "arkit"}, {"arkit", arkit->shapes[j]}});
+  }
 
   json controls = json::array();
   const MatX3 rest = m.bound_points(m.base.V);
