@@ -691,8 +691,14 @@ int run_drive(const Args& a) {
   const std::string file = a.positional()[1];
   const LiveLinkTake take = read_livelink_take(file);
   const std::vector<int> rows = take_rows(a, take, file);
-  const ArkitControls ac = arkit_controls(m, find_asset_dir(), take.shapes);
-  const Eigen::MatrixXd D = take_controls(ac, take);
+  ArkitControls ac;
+  Eigen::MatrixXd D;
+  try {  // what the mapping refuses is the model's or the take's: name that file
+    ac = arkit_controls(m, find_asset_dir(), take.shapes);
+  } catch (const Error& e) { throw Error(a.positional()[0], e.field(), e.reason()); }
+  try {
+    D = take_controls(ac, take);
+  } catch (const Error& e) { throw Error(file, e.field(), e.reason()); }
   if (!ac.silent.empty()) std::fprintf(stderr, "no control of this model moves with %s: the face does not show them\n", join(ac.silent, ", ").c_str());
   if (!ac.unknown.empty()) std::fprintf(stderr, "the face kit has no shape for %s: left out\n", join(ac.unknown, ", ").c_str());
   std::vector<Keyframe> keys;

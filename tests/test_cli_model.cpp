@@ -402,6 +402,12 @@ TEST_F(CliModel, DriveWritesATakeAsAnAnimationAndMeshes) {
   const CliRun bad = run("drive " + model_ + " " + take + " --out " + (t / "b.glb").string() + " --start 4 --end 3");
   EXPECT_NE(bad.rc, 0);
   EXPECT_FALSE(std::filesystem::exists(t / "b.glb"));
+  // A take with no shape the kit knows: refused, naming the file; nothing written.
+  write_text(t / "odd.csv", "Timecode,BlendShapeCount,Frobnicate\n00:00:00:00.000,1,0.5\n00:00:00:01.000,1,0.7\n");
+  const CliRun odd = run("drive " + model_ + " " + (t / "odd.csv").string() + " --out " + (t / "c.glb").string());
+  EXPECT_NE(odd.rc, 0);
+  EXPECT_NE(odd.out.find("odd.csv"), std::string::npos) << odd.out;
+  EXPECT_FALSE(std::filesystem::exists(t / "c.glb"));
 }
 
 // export-rig --arkit: 52 shape keys named as ARKit names them, each the model's pose for

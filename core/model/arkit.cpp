@@ -1,5 +1,6 @@
 #include "core/model/arkit.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "core/align/rigid.h"
@@ -53,14 +54,15 @@ ArkitControls arkit_controls(const RigModel& m, const FaceModel& kit, const Layo
   a.D = Eigen::MatrixXd::Zero(3 * nc, shapes.size());
   for (size_t j = 0; j < shapes.size(); ++j) {
     const std::vector<std::string> kits = kit_shapes_of(shapes[j]);
-    if (kits.empty()) a.unknown.push_back(shapes[j]);
+    const bool known = std::any_of(kits.begin(), kits.end(), [&](const std::string& k) { return kit.expression_index(k) >= 0; });
+    if (!known) a.unknown.push_back(shapes[j]);
     for (const std::string& ks : kits) {
       const int e = kit.expression_index(ks);
       if (e < 0) continue;
       const MatX3 moved = surface_positions(kit.head.V + kit.expressions[e].delta, kit.head.F, binding) - rest;
       for (int c = 0; c < nc; ++c) a.D.col(j).segment<3>(3 * c) += a.scale * (r.R * moved.row(c).transpose());
     }
-    if (!kits.empty() && a.D.col(j).reshaped(3, nc).colwise().norm().maxCoeff() < 0.1) a.silent.push_back(shapes[j]);
+    if (known && a.D.col(j).reshaped(3, nc).colwise().norm().maxCoeff() < 0.1) a.silent.push_back(shapes[j]);
   }
   return a;
 }
@@ -79,9 +81,9 @@ Eigen::MatrixXd take_controls(const ArkitControls& a, const LiveLinkTake& take) 
     for (size_t k = 0; k < take.shapes.size(); ++k)
       if (take.shapes[k] == a.shapes[j]) {
         W.col(j) = take.weights.col(static_cast<Eigen::Index>(k));
-        ++matched;
+        matched += std::find(a.unknown.begin(), a.unknown.end(), a.shapes[j]) == a.unknown.end();
       }
-  if (matched == 0) throw Error("", "take", "no shape column of the take is one the mapping knows");
+  if (matched == 0) throw Error("", "take", "no shape column of the take is one the face kit has a shape for");
   return W * a.D.transpose();
 }
 

@@ -22,7 +22,7 @@ struct ArkitControls {
   std::vector<std::string> shapes;   // ARKit names, as a take's header has them (PascalCase)
   Eigen::MatrixXd D;                 // 3·controls by shapes: each shape at weight 1 (mm, the model's head frame)
   std::vector<std::string> silent;   // shapes that move no control by 0.1 mm (blinks, eye looks): the model cannot show them
-  std::vector<std::string> unknown;  // shapes the kit lacks (TongueOut)
+  std::vector<std::string> unknown;  // shapes the kit lacks (TongueOut, a column no ARKit shape names)
   double scale = 1;                  // the person's size against the kit's
   double fit_rms_mm = 0;             // the kit's markers against the model's after the similarity
 };
