@@ -23,9 +23,7 @@ LIMIT = 90
 # Functions longer than LIMIT when the check came in, and their length then: not to grow.
 LONG = {
     "core/capture/calibrate.cpp:calibrate_rig": 188,
-    "core/search/search.cpp:search_controls": 166,
     "core/register/session_register.cpp:run": 120,
-    "core/align/rigid.cpp:align_markers": 98,
     "core/align/global_fit.cpp:fit_points_to_clouds": 94,
 }
 TABLE_MARK = "// house: table"

@@ -723,18 +723,27 @@ TEST(Search, RecommendsTheFewestPointsWithinTheTolerance) {
   EXPECT_EQ(recommend(best, 0.0, 1).points, 17);  // nothing fits under the cap: it does not apply
 }
 
-// A frame that misses a candidate is left out only of the combinations that use it, and a
-// layout without dense markers cannot be searched (E(H) is measured on them).
-TEST(Search, FramesMissingACandidateStayForTheOtherCombinations) {
-  TempDir t;
+namespace {
+
+// Two 12-frame takes (smile, raise both brows) that miss a fifth of their candidate markers.
+Session two_takes_missing_markers(const std::filesystem::path& dir) {
   SynthOptions o;
   o.sequences = 2;
   o.frames = 12;
   o.marker_miss_rate = 0.2;
   o.labels = {"smile", "raise both brows"};
   const auto& a = sample_assets();
-  synthesize_session(a.model, a.layout, a.markers, t / "s", o);
-  const Session s = read_session(t / "s");
+  synthesize_session(a.model, a.layout, a.markers, dir, o);
+  return read_session(dir);
+}
+
+}  // namespace
+
+// A frame that misses a candidate is left out only of the combinations that use it, and a
+// layout without dense markers cannot be searched (E(H) is measured on them).
+TEST(Search, FramesMissingACandidateStayForTheOtherCombinations) {
+  TempDir t;
+  const Session s = two_takes_missing_markers(t / "s");
   SearchOptions so;
   so.use_truth = true;
   so.train = {s.sequences[0].name};
@@ -758,14 +767,7 @@ TEST(Search, FramesMissingACandidateStayForTheOtherCombinations) {
 // seen ones score. (Before, no frame had them all and the search refused the session.)
 TEST(Search, RegisteredFramesMissingDenseMarkersStillTrain) {
   TempDir t;
-  SynthOptions o;
-  o.sequences = 2;
-  o.frames = 12;
-  o.marker_miss_rate = 0.2;
-  o.labels = {"smile", "raise both brows"};
-  const auto& a = sample_assets();
-  synthesize_session(a.model, a.layout, a.markers, t / "s", o);
-  const Session s = read_session(t / "s");
+  const Session s = two_takes_missing_markers(t / "s");
   // Registrations as register_session writes them, here the truth itself.
   for (const auto& q : s.sequences)
     for (int f = 0; f < static_cast<int>(q.frames.size()); ++f) {

@@ -57,6 +57,65 @@ double flatness(const MatX3& P) {
 
 }  // namespace
 
+namespace {
+
+// Each marker's distance from where the motion r takes its base position.
+Eigen::VectorXd marker_residuals(const MatX3& B, const MatX3& O, const RigidTransform& r) {
+  Eigen::VectorXd e(B.rows());
+  for (Eigen::Index k = 0; k < B.rows(); ++k) e[k] = (r.apply(Vec3(B.row(k))) - Vec3(O.row(k))).norm();
+  return e;
+}
+
+// RANSAC over marker triples: the rigid majority wins even when many markers move. Returns
+// `r` itself when no triple scores.
+RigidTransform ransac_triples(const MatX3& B, const MatX3& O, const Eigen::VectorXd& pw, const AlignOptions& o, RigidTransform r) {
+  const Eigen::Index n = B.rows();
+  std::mt19937_64 rng(o.seed);
+  std::uniform_int_distribution<Eigen::Index> pick(0, n - 1);
+  double best_score = -1;
+  for (int t = 0; t < o.ransac_trials; ++t) {
+    const Eigen::Index a = pick(rng), b = pick(rng), c = pick(rng);
+    if (a == b || b == c || a == c) continue;
+    MatX3 b3(3, 3), o3(3, 3);
+    b3 << B.row(a), B.row(b), B.row(c);
+    o3 << O.row(a), O.row(b), O.row(c);
+    if (flatness(b3) < 0.05) continue;
+    const RigidTransform cand = kabsch(b3, o3);
+    const Eigen::VectorXd e = marker_residuals(B, O, cand);
+    double score = 0;
+    for (Eigen::Index k = 0; k < n; ++k)
+      if (e[k] < o.inlier_mm) score += pw[k] * (1 - std::pow(e[k] / o.inlier_mm, 2));
+    if (score > best_score) {
+      best_score = score;
+      r = cand;
+    }
+  }
+  return r;
+}
+
+// Tukey IRLS from r: the weights w (prior pw times Tukey's) and the motion they give.
+RigidTransform tukey_irls(const MatX3& B, const MatX3& O, const Eigen::VectorXd& pw, const AlignOptions& o, RigidTransform r,
+                          Eigen::VectorXd& w) {
+  const Eigen::Index n = B.rows();
+  for (int it = 0; it < 30; ++it) {
+    const Eigen::VectorXd e = marker_residuals(B, O, r);
+    std::vector<double> ev;
+    for (Eigen::Index k = 0; k < n; ++k)
+      if (w[k] > 0 || it == 0) ev.push_back(e[k]);
+    const double s = std::max(o.min_scale_mm, 1.4826 * median(ev));
+    const double c = o.tukey_c * s;
+    for (Eigen::Index k = 0; k < n; ++k) w[k] = e[k] < c ? pw[k] * std::pow(1 - std::pow(e[k] / c, 2), 2) : 0.0;
+    if (w.sum() <= 0) break;
+    const RigidTransform next = kabsch(B, O, w);
+    const double change = (next.R - r.R).norm() * 100 + (next.T - r.T).norm();
+    r = next;
+    if (change < 1e-9) break;
+  }
+  return r;
+}
+
+}  // namespace
+
 AlignResult align_markers(const Layout& layout, const MarkerFrame& base, const MarkerFrame& frame, const AlignOptions& o,
                           const Eigen::VectorXd& prior) {
   AlignResult res;
@@ -85,52 +144,10 @@ AlignResult align_markers(const Layout& layout, const MarkerFrame& base, const M
     return res;
   }
   const Eigen::Index n = B.rows();
-  auto residuals = [&](const RigidTransform& r) {
-    Eigen::VectorXd e(n);
-    for (Eigen::Index k = 0; k < n; ++k) e[k] = (r.apply(Vec3(B.row(k))) - Vec3(O.row(k))).norm();
-    return e;
-  };
   Eigen::VectorXd w = pw;
   RigidTransform r = kabsch(B, O, w);
-  if (o.mode == AlignMode::Robust && n > 3) {
-    // RANSAC over marker triples: the rigid majority wins even when many markers move.
-    std::mt19937_64 rng(o.seed);
-    std::uniform_int_distribution<Eigen::Index> pick(0, n - 1);
-    double best_score = -1;
-    for (int t = 0; t < o.ransac_trials; ++t) {
-      const Eigen::Index a = pick(rng), b = pick(rng), c = pick(rng);
-      if (a == b || b == c || a == c) continue;
-      MatX3 b3(3, 3), o3(3, 3);
-      b3 << B.row(a), B.row(b), B.row(c);
-      o3 << O.row(a), O.row(b), O.row(c);
-      if (flatness(b3) < 0.05) continue;
-      const RigidTransform cand = kabsch(b3, o3);
-      const Eigen::VectorXd e = residuals(cand);
-      double score = 0;
-      for (Eigen::Index k = 0; k < n; ++k)
-        if (e[k] < o.inlier_mm) score += pw[k] * (1 - std::pow(e[k] / o.inlier_mm, 2));
-      if (score > best_score) {
-        best_score = score;
-        r = cand;
-      }
-    }
-    // Tukey IRLS from the RANSAC estimate.
-    for (int it = 0; it < 30; ++it) {
-      const Eigen::VectorXd e = residuals(r);
-      std::vector<double> ev;
-      for (Eigen::Index k = 0; k < n; ++k)
-        if (w[k] > 0 || it == 0) ev.push_back(e[k]);
-      const double s = std::max(o.min_scale_mm, 1.4826 * median(ev));
-      const double c = o.tukey_c * s;
-      for (Eigen::Index k = 0; k < n; ++k) w[k] = e[k] < c ? pw[k] * std::pow(1 - std::pow(e[k] / c, 2), 2) : 0.0;
-      if (w.sum() <= 0) break;
-      const RigidTransform next = kabsch(B, O, w);
-      const double change = (next.R - r.R).norm() * 100 + (next.T - r.T).norm();
-      r = next;
-      if (change < 1e-9) break;
-    }
-  }
-  const Eigen::VectorXd e = residuals(r);
+  if (o.mode == AlignMode::Robust && n > 3) r = tukey_irls(B, O, pw, o, ransac_triples(B, O, pw, o, r), w);
+  const Eigen::VectorXd e = marker_residuals(B, O, r);
   double sq = 0, sw = 0;
   for (Eigen::Index k = 0; k < n; ++k) {
     res.weights[use[k]] = w[k];
@@ -293,6 +310,5 @@ void umeyama(const std::vector<Vec3>& src, const std::vector<Vec3>& dst, const s
   s = (svd.singularValues().asDiagonal() * D).trace() / std::max(vs, 1e-12);
   r.T = md - s * r.R * ms;
 }
-
 
 }  // namespace facerig

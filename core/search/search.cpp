@@ -28,6 +28,106 @@ std::vector<std::string> group_names(const Layout& layout, uint32_t mask) {
   return out;
 }
 
+namespace {
+
+// Which frames train and which test: one split of the given train and test sequences, or
+// each sequence cut into `blocks` stretches of time, every stretch tested once by a model
+// trained on the others.
+struct Split {
+  std::vector<int> train, test;
+};
+
+std::vector<Split> make_splits(const Session& s, const TrainingSet& ts, const SearchOptions& o, bool explicit_split,
+                               const std::vector<std::string>& test) {
+  std::vector<Split> splits;
+  if (explicit_split) {
+    splits.resize(1);
+    for (Eigen::Index i = 0; i < ts.X.rows(); ++i) {
+      const std::string& name = s.sequences[ts.frames[i].first].name;
+      const bool is_test = std::find(test.begin(), test.end(), name) != test.end();
+      // Training targets need every dense marker (seen, or read off a registered frame's
+      // mesh); a test frame scores the ones it saw.
+      if (is_test)
+        splits[0].test.push_back(static_cast<int>(i));
+      else if (ts.dense_targets.row(i).allFinite())
+        splits[0].train.push_back(static_cast<int>(i));
+    }
+    return splits;
+  }
+  const int k = std::max(2, o.blocks);
+  splits.resize(k);
+  for (Eigen::Index i = 0; i < ts.X.rows(); ++i) {
+    const auto [si, fi] = ts.frames[i];
+    const int b = time_block(fi, static_cast<int>(s.sequences[si].frames.size()), k);
+    for (int f = 0; f < k; ++f) {
+      if (f == b)
+        splits[f].test.push_back(static_cast<int>(i));
+      else if (ts.dense_targets.row(i).allFinite())
+        splits[f].train.push_back(static_cast<int>(i));
+    }
+  }
+  return splits;
+}
+
+// E(H) of one combination of groups (eq. 8) over every split, on the frames that saw its
+// markers; infinite unless every split had at least 5 of them to train on.
+Combination score_combination(uint32_t mask, const Layout& L, const TrainingSet& ts, const std::vector<int>& col_of,
+                              const std::vector<Split>& splits, const SearchOptions& o) {
+  const int ng = static_cast<int>(L.groups.size());
+  std::vector<int> cols;
+  for (int g = 0; g < ng; ++g)
+    if (mask & (1 << g))
+      for (int m : L.groups[g].markers)
+        for (int c = 0; c < 3; ++c) cols.push_back(3 * col_of[m] + c);
+  auto seen = [&](int row) {
+    for (int c : cols)
+      if (!std::isfinite(ts.X(row, c))) return false;
+    return true;
+  };
+  Combination c;
+  c.groups = mask;
+  c.points = static_cast<int>(cols.size() / 3);
+  c.error_mm = std::numeric_limits<double>::infinity();  // unless enough frames saw its markers
+  double sum = 0;
+  long n = 0;
+  bool every_split = true;
+  for (const auto& sp : splits) {
+    std::vector<int> use_tr, use_te;
+    for (int i : sp.train)
+      if (seen(i)) use_tr.push_back(i);
+    for (int i : sp.test)
+      if (seen(i)) use_te.push_back(i);
+    c.train_frames = std::max(c.train_frames, static_cast<int>(use_tr.size()));
+    c.test_frames += static_cast<int>(use_te.size());
+    if (use_tr.size() < 5) {
+      every_split = false;
+      continue;
+    }
+    if (use_te.empty()) continue;
+    MatrixXd Xtr(use_tr.size(), cols.size()), Ytr(use_tr.size(), ts.dense.cols()), Xte(use_te.size(), cols.size());
+    for (size_t i = 0; i < use_tr.size(); ++i) {
+      for (size_t q = 0; q < cols.size(); ++q) Xtr(i, q) = ts.X(use_tr[i], cols[q]);
+      Ytr.row(i) = ts.dense_targets.row(use_tr[i]);
+    }
+    for (size_t i = 0; i < use_te.size(); ++i)
+      for (size_t q = 0; q < cols.size(); ++q) Xte(i, q) = ts.X(use_te[i], cols[q]);
+    auto reg = make_regressor(o.method, o.hyper);
+    reg->fit(Xtr, Ytr);
+    const MatrixXd P = reg->predict_all(Xte);
+    for (size_t i = 0; i < use_te.size(); ++i)
+      for (Eigen::Index q = 0; q < P.cols() / 3; ++q) {
+        const Eigen::Vector3d truth = ts.dense.row(use_te[i]).segment<3>(3 * q).transpose();
+        if (!truth.allFinite()) continue;                                // a dense marker this frame missed
+        sum += (P.row(i).segment<3>(3 * q).transpose() - truth).norm();  // eq. 8
+        ++n;
+      }
+  }
+  if (every_split && n) c.error_mm = sum / n;
+  return c;
+}
+
+}  // namespace
+
 SearchResult search_controls(const Session& s, const SearchOptions& o, const std::function<void(int, int)>& progress,
                              const std::atomic<bool>* cancel) {
   const Layout& L = s.layout;
@@ -71,38 +171,7 @@ SearchResult search_controls(const Session& s, const SearchOptions& o, const std
   d.fill_dense_from_mesh = true;  // markers from images miss a few dense markers in most frames
   d.only = use;
   const TrainingSet ts = build_training_set(s, cand, d);
-  // The splits: the given train and test sequences, or each sequence cut into `blocks`
-  // stretches of time, every stretch tested once by a model trained on the others.
-  struct Split {
-    std::vector<int> train, test;
-  };
-  std::vector<Split> splits;
-  if (explicit_split) {
-    splits.resize(1);
-    for (Eigen::Index i = 0; i < ts.X.rows(); ++i) {
-      const std::string& name = s.sequences[ts.frames[i].first].name;
-      const bool is_test = std::find(test.begin(), test.end(), name) != test.end();
-      // Training targets need every dense marker (seen, or read off a registered frame's
-      // mesh); a test frame scores the ones it saw.
-      if (is_test)
-        splits[0].test.push_back(static_cast<int>(i));
-      else if (ts.dense_targets.row(i).allFinite())
-        splits[0].train.push_back(static_cast<int>(i));
-    }
-  } else {
-    const int k = std::max(2, o.blocks);
-    splits.resize(k);
-    for (Eigen::Index i = 0; i < ts.X.rows(); ++i) {
-      const auto [si, fi] = ts.frames[i];
-      const int b = time_block(fi, static_cast<int>(s.sequences[si].frames.size()), k);
-      for (int f = 0; f < k; ++f) {
-        if (f == b)
-          splits[f].test.push_back(static_cast<int>(i));
-        else if (ts.dense_targets.row(i).allFinite())
-          splits[f].train.push_back(static_cast<int>(i));
-      }
-    }
-  }
+  const std::vector<Split> splits = make_splits(s, ts, o, explicit_split, test);
   size_t min_train = ts.X.rows();
   for (const auto& sp : splits) min_train = std::min(min_train, sp.train.size());
   if (min_train < 5 || ts.X.rows() < 2) {
@@ -128,56 +197,7 @@ SearchResult search_controls(const Session& s, const SearchOptions& o, const std
       total, o.jobs,
       [&](int k) {
         {
-          const int mask = k + 1;
-          std::vector<int> cols;
-          for (int g = 0; g < ng; ++g)
-            if (mask & (1 << g))
-              for (int m : L.groups[g].markers)
-                for (int c = 0; c < 3; ++c) cols.push_back(3 * col_of[m] + c);
-          auto seen = [&](int row) {
-            for (int c : cols)
-              if (!std::isfinite(ts.X(row, c))) return false;
-            return true;
-          };
-          Combination& c = res.all[mask - 1];
-          c.groups = static_cast<uint32_t>(mask);
-          c.points = static_cast<int>(cols.size() / 3);
-          c.error_mm = std::numeric_limits<double>::infinity();  // unless enough frames saw its markers
-          double sum = 0;
-          long n = 0;
-          bool every_split = true;
-          for (const auto& sp : splits) {
-            std::vector<int> use_tr, use_te;
-            for (int i : sp.train)
-              if (seen(i)) use_tr.push_back(i);
-            for (int i : sp.test)
-              if (seen(i)) use_te.push_back(i);
-            c.train_frames = std::max(c.train_frames, static_cast<int>(use_tr.size()));
-            c.test_frames += static_cast<int>(use_te.size());
-            if (use_tr.size() < 5) {
-              every_split = false;
-              continue;
-            }
-            if (use_te.empty()) continue;
-            MatrixXd Xtr(use_tr.size(), cols.size()), Ytr(use_tr.size(), ts.dense.cols()), Xte(use_te.size(), cols.size());
-            for (size_t i = 0; i < use_tr.size(); ++i) {
-              for (size_t q = 0; q < cols.size(); ++q) Xtr(i, q) = ts.X(use_tr[i], cols[q]);
-              Ytr.row(i) = ts.dense_targets.row(use_tr[i]);
-            }
-            for (size_t i = 0; i < use_te.size(); ++i)
-              for (size_t q = 0; q < cols.size(); ++q) Xte(i, q) = ts.X(use_te[i], cols[q]);
-            auto reg = make_regressor(o.method, o.hyper);
-            reg->fit(Xtr, Ytr);
-            const MatrixXd P = reg->predict_all(Xte);
-            for (size_t i = 0; i < use_te.size(); ++i)
-              for (Eigen::Index q = 0; q < P.cols() / 3; ++q) {
-                const Eigen::Vector3d truth = ts.dense.row(use_te[i]).segment<3>(3 * q).transpose();
-                if (!truth.allFinite()) continue;                                // a dense marker this frame missed
-                sum += (P.row(i).segment<3>(3 * q).transpose() - truth).norm();  // eq. 8
-                ++n;
-              }
-          }
-          if (every_split && n) c.error_mm = sum / n;
+          res.all[k] = score_combination(static_cast<uint32_t>(k + 1), L, ts, col_of, splits, o);
           const int d_ = ++done;
           if (progress) progress(d_, total);
         }
