@@ -311,7 +311,7 @@ int run_markers(const Args& a) {
     std::fprintf(stderr, "%zu frames in %.1f s (%.2f s a frame, %d sequence(s) at once); checking the rig %.1f s\n", reps.size(),
                  res.frames_seconds, res.frames_seconds * std::max(1, res.threads) / reps.size(), std::max(1, res.threads),
                  res.placement_seconds);
-  std::fprintf(stderr, "wrote %s/markers-from-images/SEQ/NNNN.csv and report.csv%s\n", s.dir.string().c_str(),
+  std::fprintf(stderr, "wrote %s/markers-from-images/SEQ/FRAME.csv (FRAME: the scan's file name) and report.csv%s\n", s.dir.string().c_str(),
                o.use ? "; the session's frames now point to them" : "");
   return 0;
 }
@@ -938,7 +938,7 @@ const std::vector<Verb>& verbs() {
        "named: the first frame by aligning the base markers to the points, every later one by\n"
        "tracking from the frame before, as an optimal assignment within a gate. A name that two\n"
        "points could carry is left missing, never swapped. Writes\n"
-       "SESSION/markers-from-images/SEQ/NNNN.csv and SEQ/report.csv (per frame: spots, points,\n"
+       "SESSION/markers-from-images/SEQ/FRAME.csv (FRAME the frame's scan file name) and SEQ/report.csv (per frame: spots, points,\n"
        "found, missing, unsure, mean reprojection error, flags). --use points the session's\n"
        "frames to the new files (the old ones stay). Sequences run in parallel (--jobs).\n"
        "--overlay N draws every N-th frame's detections over its images (SEQ/overlay/CAM/):\n"
@@ -953,8 +953,10 @@ const std::vector<Verb>& verbs() {
       {"calibrate",
        "the camera rig from checkerboard views: intrinsics, distortion, relative poses",
        "usage: facerig calibrate IMAGES_DIR --board COLSxROWS --square MM --out rig.yml\n\n"
-       "IMAGES_DIR holds one folder per camera (its name), each with PNG views of a\n"
-       "checkerboard; views with the same file name were taken at the same instant. Per camera:\n"
+       "IMAGES_DIR holds one folder per camera (its name), each with views of a checkerboard in\n"
+       "any format cameras write (PNG 8 or 16 bits, JPEG, TIFF, BMP, PNM, WebP; 16-bit images are\n"
+       "refined at full depth); views with the same file stem (name without its extension) were\n"
+       "taken at the same instant, whatever their formats. Per camera:\n"
        "the board's inner corners (findChessboardCorners, cornerSubPix; a view that fits 4 times\n"
        "worse than the camera's median view is left out as misdetected, and named), then intrinsics and\n"
        "lens distortion (calibrateCamera, k1 k2 p1 p2; k3 held at 0); then every camera's pose\n"

@@ -11,6 +11,9 @@ std::vector<std::string> split_list(const std::string& s);
 // The items with `sep` between them.
 std::string join(const std::vector<std::string>& items, const std::string& sep);
 
+// The string with ASCII letters in lower case (file extensions, keywords); other bytes kept.
+std::string ascii_lower(std::string s);
+
 // Leading and trailing blanks (spaces, tabs, CR) removed.
 std::string trim(const std::string& s);
 // The whole string as a number, whatever the locale (from_chars); false when it is not one.

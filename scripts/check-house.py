@@ -21,11 +21,7 @@ import sys
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 LIMIT = 90
 # Functions longer than LIMIT when the check came in, and their length then: not to grow.
-LONG = {
-    "core/capture/calibrate.cpp:calibrate_rig": 188,
-    "core/register/session_register.cpp:run": 120,
-    "core/align/global_fit.cpp:fit_points_to_clouds": 94,
-}
+LONG = {}
 TABLE_MARK = "// house: table"
 FORBIDDEN_IN_CORE = re.compile(r'#\s*include\s*[<"](GL/|GLFW/|imgui|gtk/|glad|epoxy|ui/|app/)')
 INCLUDE = re.compile(r'#\s*include\s*"([^"]+)"')

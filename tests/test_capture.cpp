@@ -1,6 +1,8 @@
 // Markers from camera images: the rig file, the lens model against OpenCV's, detection,
 // assignment, and the whole step on synthetic images against the markers' truth.
 #include <opencv2/calib3d.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <random>
 
 #include "core/capture/bundle_adjust.h"
@@ -15,6 +17,16 @@ using namespace facerig;
 using namespace facerig::test;
 
 namespace {
+
+// An 8-bit render written as a camera would: `ext` picks the format (".jpg", ".tif",
+// ".bmp", ...); bits16 writes a 16-bit PNG holding a 12-bit sensor's levels (0-4080).
+void write_as_camera(const std::filesystem::path& stem, const Image& img, const std::string& ext, bool bits16 = false) {
+  cv::Mat bgr;
+  cv::cvtColor(cv::Mat(img.height, img.width, CV_8UC4, const_cast<unsigned char*>(img.rgba.data())), bgr, cv::COLOR_RGBA2BGR);
+  if (bits16) bgr.convertTo(bgr, CV_16U, 16);
+  std::filesystem::create_directories(stem.parent_path());
+  ASSERT_TRUE(cv::imwrite(stem.string() + ext, bgr, {cv::IMWRITE_JPEG_QUALITY, 95}));
+}
 
 CameraRig small_rig() { return ring_rig(4, Vec3(0, 0, -600), Vec3(0, 0, -1), 600, 100, 640, 512, 260); }
 
@@ -128,14 +140,15 @@ TEST(Capture, CalibrationRecoversTheRig) {
   const CameraRig truth = small_rig();
   const Checkerboard board{9, 6, 20};
   const auto poses = board_poses(16, Vec3(0, 0, -600), Vec3(0, 0, 1), board, 11);
+  // Each camera writes its own format, as rigs do: 8-bit PNG, a 12-bit sensor's levels in
+  // 16-bit PNG, JPEG and TIFF; an instant's views are matched by file stem.
+  const char* formats[] = {".png", ".png", ".jpg", ".tif"};
   for (size_t c = 0; c < truth.cameras.size(); ++c) {
     const CheckerboardRenderer renderer(truth.cameras[c]);
-    for (size_t v = 0; v < poses.size(); ++v) {
-      const auto p = t / truth.cameras[c].name / (std::to_string(10 + v) + ".png");
-      std::filesystem::create_directories(p.parent_path());
-      write_png(p, renderer.render(board, poses[v], 100 * v + c));
-    }
+    for (size_t v = 0; v < poses.size(); ++v)
+      write_as_camera(t / truth.cameras[c].name / std::to_string(10 + v), renderer.render(board, poses[v], 100 * v + c), formats[c], c == 1);
   }
+  ASSERT_FALSE(read_image(t / "cam1" / "10.png").rgba16.empty());  // read at full depth
   const CalibrationResult r = calibrate_rig(t.path(), board);
   ASSERT_EQ(r.rig.cameras.size(), 4u);
   EXPECT_LE(r.rig_reprojection_px, 0.3);
@@ -167,6 +180,15 @@ TEST(Capture, CalibrationRecoversTheRig) {
   std::filesystem::create_directories(few / "lonely_cam");
   std::filesystem::copy_file(t / "cam0" / "10.png", few / "lonely_cam" / "10.png");
   EXPECT_TRUE(throws_error([&] { calibrate_rig(few.path(), board); }, {"lonely_cam", "at least 3"}));
+  // A camera folder without any image says so by name, not "found in 0 of 0".
+  TempDir none;
+  std::filesystem::create_directories(none / "cam_raw");
+  write_text(none / "cam_raw" / "notes.txt", "not an image");
+  EXPECT_TRUE(throws_error([&] { calibrate_rig(none.path(), board); }, {"cam_raw", "holds no image"}));
+  // Two images of one instant in one camera: refused, naming both.
+  std::filesystem::copy_file(t / "cam0" / "10.png", few / "lonely_cam" / "11.png");
+  std::filesystem::copy_file(t / "cam2" / "10.jpg", few / "lonely_cam" / "10.jpg");
+  EXPECT_TRUE(throws_error([&] { calibrate_rig(few.path(), board); }, {"10.jpg", "10.png", "instant"}));
 }
 
 // The joint adjustment from a rig and board poses put off by up to 1° and 10 mm (and the
@@ -303,7 +325,7 @@ TEST_F(CaptureImage, SynthWritesTheExtensionTheRigAndTheImages) {
   EXPECT_EQ(rig.cameras[0].width, 1280);
   const Frame& f = session_->sequences[0].frames[0];
   ASSERT_EQ(f.extra["images"].size(), 8u);
-  const Image img = read_png(session_->path(f.extra["images"][5].get<std::string>()));
+  const Image img = read_image(session_->path(f.extra["images"][5].get<std::string>()));
   EXPECT_EQ(img.width, 1280);
   EXPECT_EQ(img.height, 1024);
 }
@@ -407,6 +429,19 @@ TEST_F(CaptureImages, ARigInItsFirstCamerasFrameIsPlacedOnTheScans) {
     c.t = c.t - c.R * c0.t;
   }
   write_rig(s.path(ci.rig), in_cam0);
+  // Scans named by another tool: the markers found keep the frame's own name.
+  // (The markers the other test found are set aside: the frames read the true ones.)
+  std::filesystem::remove_all(s.path("markers-from-images"));
+  Sequence& seq = s.sequences[0];
+  for (size_t fi = 0; fi < seq.frames.size(); ++fi) {
+    const std::string scan = seq.name + "/shot_" + std::to_string(117 + fi) + ".ply";
+    std::filesystem::rename(s.path(seq.frames[fi].scan), s.path(scan));
+    seq.frames[fi].scan = scan;
+    char truth_markers[32];
+    std::snprintf(truth_markers, sizeof truth_markers, "%04zu.csv", fi);
+    seq.frames[fi].markers = seq.name + "/" + truth_markers;
+  }
+  write_session(s);
   MarkersFromImagesOptions o;
   const MarkersFromImagesResult res = markers_from_images(s, o);
   const RigPlacement& pl = res.placement;
@@ -424,11 +459,12 @@ TEST_F(CaptureImages, ARigInItsFirstCamerasFrameIsPlacedOnTheScans) {
   // And so are the markers.
   long wrong = 0, n = 0, found = 0;
   double sq = 0;
-  for (size_t fi = 0; fi < s.sequences[0].frames.size(); ++fi) {
-    char stem[32];
-    std::snprintf(stem, sizeof stem, "%04zu.csv", fi);
-    const MarkerFrame got = read_markers(s.path("markers-from-images/" + s.sequences[0].name + "/" + stem), s.layout);
-    const MarkerFrame want = read_markers(s.path(s.sequences[0].name + "/" + std::string(stem)), s.layout);
+  EXPECT_FALSE(std::filesystem::exists(s.path("markers-from-images/" + seq.name + "/0000.csv")));
+  for (size_t fi = 0; fi < seq.frames.size(); ++fi) {
+    const std::string stem = "shot_" + std::to_string(117 + fi);
+    EXPECT_EQ(frame_stem(seq, fi), stem);
+    const MarkerFrame got = read_markers(s.path("markers-from-images/" + seq.name + "/" + stem + ".csv"), s.layout);
+    const MarkerFrame want = read_markers(s.path(seq.frames[fi].markers), s.layout);
     for (Eigen::Index m = 0; m < want.P.rows(); ++m) {
       if (!got.seen[m]) continue;
       ++found;
@@ -467,3 +503,29 @@ TEST_F(CaptureImage, DetectionDoesNotDependOnExposure) {
 }
 
 }  // namespace
+
+// A 16-bit camera image (a 12-bit sensor's levels, 0-4080) finds the dots the 8-bit one
+// does, at the same places: detection reads its samples, not a copy cut to 8 bits (which
+// would leave it 0-15 grey levels and no dot).
+TEST_F(CaptureImage, DetectionReadsSixteenBitImagesAtFullDepth) {
+  const CameraImages ci = camera_images(*session_);
+  const CameraRig rig = read_rig(session_->path(ci.rig));
+  const Frame& f = session_->sequences[0].frames[0];
+  const Image eight = read_image(session_->path(f.extra["images"][3].get<std::string>()));
+  TempDir t;
+  write_as_camera(t / "deep", eight, ".png", true);
+  const Image deep = read_image(t / "deep.png");
+  ASSERT_EQ(deep.rgba16.size(), eight.rgba.size());
+  int top = 0;
+  for (size_t k = 0; k < deep.rgba16.size(); ++k)
+    if (k % 4 != 3) top = std::max(top, int(deep.rgba16[k]));  // colour, not alpha
+  EXPECT_LE(top, 4080);
+  EXPECT_GT(top, 255);
+  const auto a = detect_spots(eight, rig.cameras[3]), b = detect_spots(deep, rig.cameras[3]);
+  ASSERT_GT(a.size(), 60u);
+  ASSERT_EQ(a.size(), b.size());
+  double worst = 0;
+  for (size_t k = 0; k < a.size(); ++k) worst = std::max(worst, (a[k].px - b[k].px).norm());
+  EXPECT_LT(worst, 0.05);
+  std::printf("%zu dots in 8 and 16 bits, centres within %.4f px\n", a.size(), worst);
+}

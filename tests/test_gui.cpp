@@ -149,7 +149,7 @@ TEST(Gui, EditorPosesTheSampleModelByDraggingAHandle) {
   EXPECT_GE(timeline.targets.size(), 10u);
 
   // The screenshot shows the face in the viewport, right of the panels.
-  const Image img = read_png(t / "editor.png");
+  const Image img = read_image(t / "editor.png");
   ASSERT_EQ(img.width, 1280);
   auto px = [&](int x, int y) { return &img.rgba[(size_t(y) * img.width + x) * 4]; };
   int skin = 0;
@@ -213,8 +213,8 @@ TEST(Gui, NewPersonFromAScanWithAClickedLandmark) {
   EXPECT_LT((clicked - nose).norm(), 4.0) << "the click landed at " << clicked.transpose();  // a scan vertex near the tip
   EXPECT_EQ(fit["landmarks"].size(), 5u);
   EXPECT_LT(fit["scan_to_face_median_mm"].get<double>(), 0.5);
-  EXPECT_EQ(read_png(t / "opened.png").width, 1280);  // the editor lived on after opening it
-  const Image img = read_png(t / "person.png");
+  EXPECT_EQ(read_image(t / "opened.png").width, 1280);  // the editor lived on after opening it
+  const Image img = read_image(t / "person.png");
   EXPECT_EQ(img.width, 1280);
   // Kept for the README (docs/images/new-person.png is this picture).
   std::filesystem::copy_file(t / "person.png", std::filesystem::path(FACERIG_TEST_OUTPUT_DIR).parent_path() / "new-person.png",
@@ -232,7 +232,7 @@ TEST(Gui, TheInterfaceScalesWithTheContentScale) {
     const std::string cmd =
         env + facerig_exe().string() + " edit --size 1280x800 --ui-scale " + scale + " --screenshot " + png + " --frames 10";
     EXPECT_EQ(run_shell(cmd), 0) << cmd;
-    const Image im = read_png(png);
+    const Image im = read_image(png);
     // Along the top row, the panel's title bar is dark; the 3D view's background
     // (0.16, 0.17, 0.19) starts where the panel ends.
     for (int x = 0; x < im.width; ++x) {
@@ -291,7 +291,7 @@ TEST(Gui, ANameFixedByHandOverTheCameraImages) {
     EXPECT_EQ(fixed.seen[m], found.seen[m]) << s.layout.markers[m].name;
     if (fixed.seen[m]) EXPECT_LT((Vec3(fixed.P.row(m)) - Vec3(found.P.row(m))).norm(), 1e-4) << s.layout.markers[m].name;
   }
-  EXPECT_EQ(read_png(t / "images.png").width, 1280);
+  EXPECT_EQ(read_image(t / "images.png").width, 1280);
   std::filesystem::copy_file(t / "images.png", std::filesystem::path(FACERIG_TEST_OUTPUT_DIR).parent_path() / "camera-images.png",
                              std::filesystem::copy_options::overwrite_existing);
 }

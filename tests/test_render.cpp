@@ -31,7 +31,7 @@ std::filesystem::path output_dir() { return FACERIG_TEST_OUTPUT_DIR; }
     return ::testing::AssertionSuccess() << "updated " << golden;
   }
   if (!std::filesystem::exists(golden)) return ::testing::AssertionFailure() << "no golden " << golden << " (make goldens)";
-  const Image want = read_png(golden);
+  const Image want = read_image(golden);
   const ImageDiff d = compare_images(img, want, kThreshold);
   if (d.same_size && d.differing_fraction <= kAllowed) return ::testing::AssertionSuccess();
   std::filesystem::create_directories(output_dir());
@@ -151,7 +151,7 @@ TEST_F(Render, TrustedHeatmapIsTheRegistrationsMask) {
 // The comparison must catch what goes wrong: another pose, another camera, broken shading.
 TEST_F(Render, ComparisonCatchesPoseCameraAndShadingChanges) {
   if (std::getenv("FACERIG_UPDATE_GOLDENS")) GTEST_SKIP() << "updating goldens";
-  const Image golden = read_png(golden_dir() / "sample_neutral.png");
+  const Image golden = read_image(golden_dir() / "sample_neutral.png");
   auto fails = [&](const Image& img) {
     const ImageDiff d = compare_images(img, golden, kThreshold);
     return !d.same_size || d.differing_fraction > kAllowed;

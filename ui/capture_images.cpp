@@ -69,7 +69,7 @@ void load_capture_images(EditorState& s) {
   v.spots.resize(v.rig.cameras.size());
   for (size_t c = 0; c < v.rig.cameras.size() && c < v.images.size(); ++c) v.spots[c] = detect_spots(v.images[c], v.rig.cameras[c]);
   v.points = triangulate_spots(v.rig, v.spots);
-  const auto file = image_markers_file(ses, seq.name, s.cap_frame);
+  const auto file = image_markers_file(ses, seq, s.cap_frame);
   v.have_markers = std::filesystem::exists(file);
   v.markers = v.have_markers ? read_markers(file, ses.layout, ses.to_mm()) : MarkerFrame::unseen(static_cast<int>(ses.layout.markers.size()));
   v.seq = s.cap_seq;
@@ -116,7 +116,7 @@ void save_image_markers(EditorState& s) {
   auto& v = s.images;
   if (!v.available || !s.session) return;
   const Session& ses = *s.session;
-  const auto file = image_markers_file(ses, ses.sequences[v.seq].name, v.frame);
+  const auto file = image_markers_file(ses, ses.sequences[v.seq], v.frame);
   std::filesystem::create_directories(file.parent_path());
   write_markers(file, ses.layout, v.markers, 1.0 / ses.to_mm());
   v.have_markers = true;

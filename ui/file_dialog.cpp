@@ -10,6 +10,7 @@
 #include "core/error.h"
 #include "core/io/json.h"
 #include "core/io/mesh_io.h"
+#include "core/strings.h"
 #include "ui/editor_state.h"
 #include "ui/sample_person.h"
 
@@ -19,13 +20,8 @@ namespace fs = std::filesystem;
 
 namespace {
 
-std::string lower(std::string s) {
-  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  return s;
-}
-
 bool has_extension(const std::string& name, const std::vector<std::string>& extensions) {
-  const std::string n = lower(name);
+  const std::string n = ascii_lower(name);
   return std::any_of(extensions.begin(), extensions.end(),
                      [&](const std::string& e) { return n.size() >= e.size() && n.compare(n.size() - e.size(), e.size(), e) == 0; });
 }
@@ -166,7 +162,7 @@ std::vector<FolderEntry> list_folder(const std::string& folder, const std::vecto
   }
   std::sort(out.begin(), out.end(), [](const FolderEntry& a, const FolderEntry& b) {
     if (a.folder != b.folder) return a.folder;
-    return lower(a.name) < lower(b.name);
+    return ascii_lower(a.name) < ascii_lower(b.name);
   });
   return out;
 }

@@ -131,51 +131,50 @@ double inlier_share(const MatX3& P, const KdTree& cloud, const RigidTransform& T
   return static_cast<double>(std::count_if(pr.d.begin(), pr.d.end(), [&](double d) { return d <= mm; })) / P.rows();
 }
 
-}  // namespace
+// The translation most pairs of a few points and a thinned cloud vote for once the points
+// are turned by R0: a Hough transform over 10 mm cells (the clouds need not be alike in
+// extent, a scan holds the neck and shoulders where the markers hold the face).
+Vec3 voted_translation(const std::vector<Vec3>& ps, const std::vector<Vec3>& cs, const Eigen::Matrix3d& R0, std::vector<int64_t>& keys) {
+  constexpr double kCell = 10.0;
+  keys.clear();
+  for (const auto& p : ps) {
+    const Vec3 rp = R0 * p;
+    for (const auto& c : cs) {
+      const Vec3 v = (c - rp) / kCell;
+      const int64_t ix = static_cast<int64_t>(std::floor(v.x())) + (1 << 20), iy = static_cast<int64_t>(std::floor(v.y())) + (1 << 20),
+                    iz = static_cast<int64_t>(std::floor(v.z())) + (1 << 20);
+      keys.push_back(ix << 42 | iy << 21 | iz);
+    }
+  }
+  std::sort(keys.begin(), keys.end());
+  int64_t best_key = 0;
+  size_t best_run = 0;
+  for (size_t i = 0; i < keys.size();) {
+    size_t j = i;
+    while (j < keys.size() && keys[j] == keys[i]) ++j;
+    if (j - i > best_run) best_run = j - i, best_key = keys[i];
+    i = j;
+  }
+  const int64_t mask = (1 << 21) - 1;
+  return kCell * (Vec3(static_cast<double>((best_key >> 42 & mask) - (1 << 20)), static_cast<double>((best_key >> 21 & mask) - (1 << 20)),
+                       static_cast<double>((best_key & mask) - (1 << 20))) +
+                  Vec3::Constant(0.5));
+}
 
-CloudFit fit_points_to_clouds(const std::vector<MatX3>& points, const std::vector<const KdTree*>& clouds, const CloudFitOptions& o) {
-  CloudFit fit;
-  if (points.empty() || points.size() != clouds.size() || points[0].rows() < 6 || clouds[0]->size() < 6) return fit;
-  const MatX3& P = points[0];
-  const KdTree& C = *clouds[0];
-  // Coarse: for every sampled rotation, the translation most point-and-cloud pairs vote
-  // for (a Hough transform over 10 mm cells, on a few points and a thinned cloud: the
-  // clouds need not be alike in extent, a scan holds the neck and shoulders where the
-  // markers hold the face), then a few steps of trimmed ICP.
+// Coarse: for every sampled rotation, the voted translation, then a few steps of trimmed
+// ICP on the first set; best first by their share of points within 3 mm.
+std::vector<Scored> coarse_poses(const MatX3& P, const KdTree& C) {
   const int np = std::min<int>(30, static_cast<int>(P.rows())), nc = std::min(800, C.size());
   std::vector<Vec3> ps, cs;
   for (int k = 0; k < np; ++k) ps.push_back(P.row(static_cast<Eigen::Index>(k) * P.rows() / np));
   for (int k = 0; k < nc; ++k) cs.push_back(C.points().row(static_cast<Eigen::Index>(k) * C.size() / nc));
-  constexpr double kCell = 10.0;
   std::vector<Scored> coarse;
   Pairs pr;
   std::vector<int64_t> keys;
   for (const auto& R0 : rotation_samples()) {
-    keys.clear();
-    for (const auto& p : ps) {
-      const Vec3 rp = R0 * p;
-      for (const auto& c : cs) {
-        const Vec3 v = (c - rp) / kCell;
-        const int64_t ix = static_cast<int64_t>(std::floor(v.x())) + (1 << 20), iy = static_cast<int64_t>(std::floor(v.y())) + (1 << 20),
-                      iz = static_cast<int64_t>(std::floor(v.z())) + (1 << 20);
-        keys.push_back(ix << 42 | iy << 21 | iz);
-      }
-    }
-    std::sort(keys.begin(), keys.end());
-    int64_t best_key = 0;
-    size_t best_run = 0;
-    for (size_t i = 0; i < keys.size();) {
-      size_t j = i;
-      while (j < keys.size() && keys[j] == keys[i]) ++j;
-      if (j - i > best_run) best_run = j - i, best_key = keys[i];
-      i = j;
-    }
-    const int64_t mask = (1 << 21) - 1;
     RigidTransform T;
     T.R = R0;
-    T.T = kCell * (Vec3(static_cast<double>((best_key >> 42 & mask) - (1 << 20)), static_cast<double>((best_key >> 21 & mask) - (1 << 20)),
-                        static_cast<double>((best_key & mask) - (1 << 20))) +
-                   Vec3::Constant(0.5));
+    T.T = voted_translation(ps, cs, R0, keys);
     for (int it = 0; it < 4; ++it) {
       nearest_pairs(P, C, T, pr);
       shift_step(pr, 0.6, T);
@@ -187,17 +186,23 @@ CloudFit fit_points_to_clouds(const std::vector<MatX3>& points, const std::vecto
     coarse.push_back({T, inlier_share(P, C, T, 3.0)});
   }
   std::sort(coarse.begin(), coarse.end(), [](const Scored& a, const Scored& b) { return a.inliers > b.inliers; });
-  // Fine: the best few, kept apart by 15° at least, refined on every set.
+  return coarse;
+}
+
+bool apart(const RigidTransform& a, const RigidTransform& b) { return Eigen::AngleAxisd(a.R.transpose() * b.R).angle() > 15 * M_PI / 180; }
+
+// Fine: the best few coarse poses, kept apart by 15° at least, refined on every set and
+// scored by their share of inliers over all of them; best first.
+std::vector<Scored> fine_poses(const std::vector<Scored>& coarse, const std::vector<MatX3>& points, const std::vector<const KdTree*>& clouds,
+                               const CloudFitOptions& o) {
   std::vector<Scored> fine;
-  auto apart = [](const RigidTransform& a, const RigidTransform& b) {
-    return Eigen::AngleAxisd(a.R.transpose() * b.R).angle() > 15 * M_PI / 180;
-  };
+  Pairs pr;
   for (const auto& c : coarse) {
     if (static_cast<int>(fine.size()) >= o.keep_best) break;
     if (!std::all_of(fine.begin(), fine.end(), [&](const Scored& f) { return apart(f.T, c.T); })) continue;
     RigidTransform T = c.T;
     for (double gate : {20.0, 10.0, 6.0, 4.0, 3.0, 3.0}) {
-      nearest_pairs(P, C, T, pr);
+      nearest_pairs(points[0], *clouds[0], T, pr);
       if (!point_step(pr, 0.9, gate, T)) break;
     }
     plane_refine(points, clouds, 3.0, 15, T);
@@ -210,6 +215,15 @@ CloudFit fit_points_to_clouds(const std::vector<MatX3>& points, const std::vecto
     fine.push_back({T, n ? share / n : 0});
   }
   std::sort(fine.begin(), fine.end(), [](const Scored& a, const Scored& b) { return a.inliers > b.inliers; });
+  return fine;
+}
+
+}  // namespace
+
+CloudFit fit_points_to_clouds(const std::vector<MatX3>& points, const std::vector<const KdTree*>& clouds, const CloudFitOptions& o) {
+  CloudFit fit;
+  if (points.empty() || points.size() != clouds.size() || points[0].rows() < 6 || clouds[0]->size() < 6) return fit;
+  const std::vector<Scored> fine = fine_poses(coarse_poses(points[0], *clouds[0]), points, clouds, o);
   if (fine.empty()) return fit;
   fit.T = fine[0].T;
   fit.inlier_fraction = fine[0].inliers;
@@ -219,6 +233,7 @@ CloudFit fit_points_to_clouds(const std::vector<MatX3>& points, const std::vecto
       break;
     }
   std::vector<double> d;
+  Pairs pr;
   for (size_t s = 0; s < points.size(); ++s) {
     nearest_pairs(points[s], *clouds[s], fit.T, pr);
     d.insert(d.end(), pr.d.begin(), pr.d.end());

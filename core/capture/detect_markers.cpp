@@ -14,13 +14,46 @@ namespace facerig {
 
 // ===== detection
 
+namespace {
+
+// The image as 8-bit BGR for the colour masks. A 16-bit image is stretched so that its
+// brightest sample is 255 (a 10- or 12-bit sensor's values keep every level they have);
+// `scale` says by how much, for measuring the centres on the 16-bit samples themselves.
+cv::Mat mask_bgr(const Image& img, double& scale) {
+  cv::Mat bgr;
+  if (img.rgba16.empty()) {
+    scale = 1;
+    cv::cvtColor(cv::Mat(img.height, img.width, CV_8UC4, const_cast<unsigned char*>(img.rgba.data())), bgr, cv::COLOR_RGBA2BGR);
+    return bgr;
+  }
+  const cv::Mat rgba16(img.height, img.width, CV_16UC4, const_cast<uint16_t*>(img.rgba16.data()));
+  cv::Mat bgr16;
+  cv::cvtColor(rgba16, bgr16, cv::COLOR_RGBA2BGR);
+  double lo = 0, hi = 0;
+  cv::minMaxLoc(bgr16.reshape(1), &lo, &hi);
+  scale = 255.0 / std::max(hi, 1.0);
+  bgr16.convertTo(bgr, CV_8U, scale);
+  return bgr;
+}
+
+}  // namespace
+
 std::vector<Spot> detect_spots(const Image& img, const Camera& cam, const DetectOptions& o) {
   std::vector<Spot> out;
   if (img.width <= 0 || img.height <= 0) return out;
-  const cv::Mat rgba(img.height, img.width, CV_8UC4, const_cast<unsigned char*>(img.rgba.data()));
-  cv::Mat bgr, hsv;
-  cv::cvtColor(rgba, bgr, cv::COLOR_RGBA2BGR);
+  double scale = 1;
+  const cv::Mat bgr = mask_bgr(img, scale);
+  cv::Mat hsv;
   cv::cvtColor(bgr, hsv, cv::COLOR_BGR2HSV);
+  // The green excess (G over the larger of R and B) at a pixel, at the file's own depth.
+  auto excess = [&](int x, int y) -> double {
+    if (img.rgba16.empty()) {
+      const cv::Vec3b c = bgr.at<cv::Vec3b>(y, x);
+      return std::max(0, int(c[1]) - std::max(int(c[0]), int(c[2])));
+    }
+    const uint16_t* q = &img.rgba16[(static_cast<size_t>(y) * img.width + x) * 4];
+    return scale * std::max(0, int(q[1]) - std::max(int(q[0]), int(q[2])));
+  };
   // Green pixels, and how bright the brightest of them are.
   cv::Mat green;
   cv::inRange(hsv, cv::Scalar(o.hue_min, o.saturation_min, o.value_floor), cv::Scalar(o.hue_max, 255, 255), green);
@@ -55,8 +88,7 @@ std::vector<Spot> detect_spots(const Image& img, const Camera& cam, const Detect
       for (int x = x0; x <= x1; ++x) {
         const int l = labels.at<int>(y, x);
         if (l != 0 && l != i) continue;  // another spot's pixels
-        const cv::Vec3b c = bgr.at<cv::Vec3b>(y, x);
-        const double g = std::max(0, int(c[1]) - std::max(int(c[0]), int(c[2])));
+        const double g = excess(x, y);
         sw += g;
         sx += g * x;  // pixel centres at whole numbers, as OpenCV has them
         sy += g * y;

@@ -119,14 +119,19 @@ std::vector<Image> frame_images(const Session& s, const Sequence& seq, size_t fi
     throw Error(s.path("session.json").string(), seq.name + " frame " + std::to_string(fi) + " images",
                 "needs one image per camera (" + std::to_string(ci.cameras.size()) + ")");
   std::vector<Image> images;
-  for (const auto& p : f.extra["images"]) images.push_back(read_png(s.path(p.get<std::string>())));
+  for (const auto& p : f.extra["images"]) images.push_back(read_image(s.path(p.get<std::string>())));
   return images;
 }
 
-fs::path image_markers_file(const Session& s, const std::string& sequence, size_t frame) {
-  char stem[32];
-  std::snprintf(stem, sizeof stem, "%04zu.csv", frame);
-  return s.path("markers-from-images") / sequence / stem;
+std::string frame_stem(const Sequence& seq, size_t frame) {
+  const std::string stem = fs::path(seq.frames[frame].scan).stem().string();
+  for (size_t k = 0; k < seq.frames.size(); ++k)
+    if (k != frame && fs::path(seq.frames[k].scan).stem().string() == stem) return stem + "-" + std::to_string(frame);
+  return stem.empty() ? std::to_string(frame) : stem;
+}
+
+fs::path image_markers_file(const Session& s, const Sequence& seq, size_t frame) {
+  return s.path("markers-from-images") / seq.name / (frame_stem(seq, frame) + ".csv");
 }
 
 namespace {
@@ -345,12 +350,10 @@ std::vector<FrameMarkersReport> run_sequence(const Session& s, const Sequence& s
         }
       }
     }
-    write_markers(image_markers_file(s, seq.name, fi), s.layout, fm.labels.markers, 1.0 / s.to_mm());
+    write_markers(image_markers_file(s, seq, fi), s.layout, fm.labels.markers, 1.0 / s.to_mm());
     if (o.overlay_every > 0 && fi % o.overlay_every == 0)
       for (size_t c = 0; c < rig.cameras.size(); ++c) {
-        char png[32];
-        std::snprintf(png, sizeof png, "%04zu.png", fi);
-        const fs::path p = out_dir / "overlay" / rig.cameras[c].name / png;
+        const fs::path p = out_dir / "overlay" / rig.cameras[c].name / (frame_stem(seq, fi) + ".png");
         fs::create_directories(p.parent_path());
         write_png(p, detection_overlay(images[c], fm.spots[c], fm, static_cast<int>(c), s.layout));
       }
@@ -412,11 +415,8 @@ MarkersFromImagesResult markers_from_images(Session& s, const MarkersFromImagesO
   for (auto& p : per) res.frames.insert(res.frames.end(), p.begin(), p.end());
   if (o.use) {
     for (int i : seqs)
-      for (size_t fi = 0; fi < s.sequences[i].frames.size(); ++fi) {
-        char stem[32];
-        std::snprintf(stem, sizeof stem, "%04zu.csv", fi);
-        s.sequences[i].frames[fi].markers = "markers-from-images/" + s.sequences[i].name + "/" + stem;
-      }
+      for (size_t fi = 0; fi < s.sequences[i].frames.size(); ++fi)
+        s.sequences[i].frames[fi].markers = "markers-from-images/" + s.sequences[i].name + "/" + frame_stem(s.sequences[i], fi) + ".csv";
     write_session(s);
   }
   return res;

@@ -34,7 +34,7 @@ struct MarkersFromImagesOptions {
   std::vector<std::string> sequences;  // empty: all
   int threads = 0;                     // sequences in parallel; 0: all cores
   bool use = false;                    // point the session's frames to the new files
-  int overlay_every = 0;               // > 0: every n-th frame's images with the detections drawn (overlay/CAM/NNNN.png)
+  int overlay_every = 0;               // > 0: every n-th frame's images with the detections drawn (overlay/CAM/FRAME.png)
   bool keep_rig_frame = false;         // trust the rig's frame to be the scans' (no check, no placement)
   DetectOptions detect;
   TriangulateOptions triangulate;
@@ -62,7 +62,7 @@ struct MarkersFromImagesResult {
   int threads = 1;                                   // sequences run at once
 };
 
-// Writes SESSION/markers-from-images/SEQ/NNNN.csv and SEQ/report.csv (and rig.yml when the
+// Writes SESSION/markers-from-images/SEQ/STEM.csv (STEM: frame_stem) and SEQ/report.csv (and rig.yml when the
 // rig was placed); returns every frame's report. progress(done, total) after each frame.
 // Throws Error when the markers lie off the scans however the rig is placed.
 MarkersFromImagesResult markers_from_images(Session& s, const MarkersFromImagesOptions& o,
@@ -74,8 +74,12 @@ MarkersFromImagesResult markers_from_images(Session& s, const MarkersFromImagesO
 CameraRig session_camera_rig(const Session& s, const CameraImages& ci);
 // One frame's images, one per camera; throws Error naming the frame when they are not there.
 std::vector<Image> frame_images(const Session& s, const Sequence& seq, size_t frame, const CameraImages& ci);
-// Where facerig markers writes a frame's markers (SESSION/markers-from-images/SEQ/NNNN.csv).
-std::filesystem::path image_markers_file(const Session& s, const std::string& sequence, size_t frame);
+// A frame's own name: its scan's file stem (the frame's index added where two frames of the
+// sequence share one).
+std::string frame_stem(const Sequence& seq, size_t frame);
+// Where facerig markers writes a frame's markers (SESSION/markers-from-images/SEQ/STEM.csv,
+// STEM the frame's own name).
+std::filesystem::path image_markers_file(const Session& s, const Sequence& seq, size_t frame);
 
 // A name fixed by hand, as the paper's capture has a person correct what detection got
 // wrong: marker m is at X (mm), and any other marker on the same point (within 0.5 mm)

@@ -1,10 +1,13 @@
 #include "core/io/image.h"
 
+#include <algorithm>
+#include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "core/error.h"
 #include "core/io/mesh_io.h"
+#include "core/strings.h"
 
 namespace facerig {
 
@@ -18,20 +21,62 @@ void write_png(const std::filesystem::path& path, const Image& img) {
   write_file_atomically(path, std::string(bytes.begin(), bytes.end()));
 }
 
-Image read_png(const std::filesystem::path& path) {
+namespace {
+
+// OpenCV's decoded samples (grey, BGR or BGRA, any depth) as RGBA of the same depth,
+// 8 or 16 bits (deeper or floating-point samples scaled to 16 bits).
+cv::Mat to_rgba(const cv::Mat& m) {
+  cv::Mat src = m;
+  if (m.depth() != CV_8U && m.depth() != CV_16U) {
+    double lo = 0, hi = 0;
+    cv::minMaxLoc(m.reshape(1), &lo, &hi);
+    const double scale = m.depth() == CV_32F || m.depth() == CV_64F ? (hi <= 1.0 ? 65535.0 : 65535.0 / hi) : 65535.0 / std::max(hi, 1.0);
+    m.convertTo(src, CV_16U, scale);
+  }
+  cv::Mat rgba;
+  if (src.channels() == 4)
+    cv::cvtColor(src, rgba, cv::COLOR_BGRA2RGBA);
+  else if (src.channels() == 3)
+    cv::cvtColor(src, rgba, cv::COLOR_BGR2RGBA);
+  else
+    cv::cvtColor(src, rgba, cv::COLOR_GRAY2RGBA);
+  return rgba;
+}
+
+}  // namespace
+
+bool is_image_file(const std::filesystem::path& path) {
+  static const char* const kExtensions[] = {".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".pgm", ".ppm", ".pnm", ".webp"};
+  const std::string ext = ascii_lower(path.extension().string());
+  return std::any_of(std::begin(kExtensions), std::end(kExtensions), [&](const char* e) { return ext == e; });
+}
+
+std::vector<std::filesystem::path> image_files(const std::filesystem::path& dir) {
+  std::vector<std::filesystem::path> files;
+  std::error_code ec;
+  for (const auto& e : std::filesystem::directory_iterator(dir, ec))
+    if (e.is_regular_file() && is_image_file(e.path())) files.push_back(e.path());
+  if (ec) throw Error(dir.string(), "", "cannot list the folder: " + ec.message());
+  std::sort(files.begin(), files.end());
+  if (files.empty()) throw Error(dir.string(), "", "holds no image (PNG, JPEG, TIFF, BMP, PNM or WebP)");
+  return files;
+}
+
+Image read_image(const std::filesystem::path& path) {
   const std::string bytes = read_file_bytes(path);
   const cv::Mat raw(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data()));
-  cv::Mat m = cv::imdecode(raw, cv::IMREAD_UNCHANGED);
-  if (m.empty()) throw Error(path.string(), "", "not a readable PNG image");
-  cv::Mat rgba;
-  if (m.channels() == 4)
-    cv::cvtColor(m, rgba, cv::COLOR_BGRA2RGBA);
-  else if (m.channels() == 3)
-    cv::cvtColor(m, rgba, cv::COLOR_BGR2RGBA);
-  else
-    cv::cvtColor(m, rgba, cv::COLOR_GRAY2RGBA);
-  Image img{rgba.cols, rgba.rows, {}};
-  img.rgba.assign(rgba.data, rgba.data + rgba.total() * 4);
+  const cv::Mat m = cv::imdecode(raw, cv::IMREAD_UNCHANGED | cv::IMREAD_ANYDEPTH | cv::IMREAD_ANYCOLOR);
+  if (m.empty()) throw Error(path.string(), "", "not an image this build reads (PNG, JPEG, TIFF, BMP, PNM or WebP)");
+  const cv::Mat rgba = to_rgba(m);
+  Image img{rgba.cols, rgba.rows, {}, {}};
+  if (rgba.depth() == CV_16U) {
+    img.rgba16.assign(rgba.ptr<uint16_t>(), rgba.ptr<uint16_t>() + rgba.total() * 4);
+    cv::Mat eight;
+    rgba.convertTo(eight, CV_8U, 1.0 / 257);
+    img.rgba.assign(eight.data, eight.data + eight.total() * 4);
+  } else {
+    img.rgba.assign(rgba.data, rgba.data + rgba.total() * 4);
+  }
   return img;
 }
 

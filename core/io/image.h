@@ -1,6 +1,9 @@
-// 8-bit RGBA images as PNG (OpenCV's codecs), for renders, screenshots and golden tests.
+// RGBA images (OpenCV's codecs): written as PNG (renders, screenshots, golden tests), read
+// from every format a camera writes (PNG 8 or 16 bits, JPEG, TIFF, BMP, PNM, WebP).
 #pragma once
+#include <cstdint>
 #include <filesystem>
+#include <string>
 #include <vector>
 
 namespace facerig {
@@ -8,10 +11,20 @@ namespace facerig {
 struct Image {
   int width = 0, height = 0;
   std::vector<unsigned char> rgba;  // rows top to bottom, 4 bytes a pixel
+  // A 16-bit file's own samples, in the same order (empty for 8-bit files); rgba then
+  // holds them scaled to 8 bits, for display. Detection reads these at full depth.
+  std::vector<uint16_t> rgba16;
 };
 
 void write_png(const std::filesystem::path& path, const Image& img);
-Image read_png(const std::filesystem::path& path);  // throws Error for unreadable files
+// Any image OpenCV decodes, grey, colour or with alpha, 8 or 16 bits a channel (deeper or
+// floating-point samples are scaled to 16 bits). Throws Error naming the file when it is
+// not an image.
+Image read_image(const std::filesystem::path& path);
+// Whether the file's extension is one of an image format read_image takes (any case).
+bool is_image_file(const std::filesystem::path& path);
+// The image files of a folder, sorted by name; throws Error naming the folder when it has none.
+std::vector<std::filesystem::path> image_files(const std::filesystem::path& dir);
 
 // How two images of the same size differ: pixels whose largest channel difference
 // exceeds `threshold` (0-255) count as differing.

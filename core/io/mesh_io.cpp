@@ -4,12 +4,12 @@
 #include <cmath>
 
 #include "core/error.h"
+#include "core/strings.h"
 
 namespace facerig {
 
 MeshFormat mesh_format_from_path(const std::filesystem::path& path) {
-  std::string ext = path.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
+  const std::string ext = ascii_lower(path.extension().string());
   if (ext == ".ply") return MeshFormat::Ply;
   if (ext == ".obj") return MeshFormat::Obj;
   if (ext == ".glb") return MeshFormat::Glb;

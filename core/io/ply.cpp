@@ -149,8 +149,7 @@ class BodyReader {
     // below can name the vertex instead of reporting a parse error.
     auto [p, ec] = std::from_chars(tok.data(), tok.data() + tok.size(), v);
     if (ec != std::errc() || p != tok.data() + tok.size()) {
-      std::string low(tok);
-      std::transform(low.begin(), low.end(), low.begin(), ::tolower);
+      const std::string low = ascii_lower(std::string(tok));
       if (low == "nan" || low == "-nan")
         v = std::nan("");
       else if (low == "inf" || low == "+inf")

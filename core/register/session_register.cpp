@@ -237,118 +237,134 @@ FrameRegistrar::FrameRegistrar(const Mesh& base, const MarkerFrame& base_markers
 
 FrameRegistrar::~FrameRegistrar() = default;
 
+namespace {
+
+// What cannot be registered at all: an empty scan, a non-finite point, a scan or markers
+// in other units than the base mesh's. Throws Error naming the scan.
+void check_registrable(const MatX3& raw, const MarkerFrame& markers, const MarkerFrame& base_markers, double base_diagonal,
+                       const std::string& scan_name) {
+  if (raw.rows() == 0) throw Error(scan_name, "scan", "the scan is empty");
+  for (Eigen::Index i = 0; i < raw.rows(); ++i)
+    if (!raw.row(i).allFinite()) throw Error(scan_name, "point " + std::to_string(i), "non-finite coordinate");
+  const double size_ratio = bounds(raw).size().norm() / base_diagonal;
+  if (raw.rows() >= 100 && (size_ratio < 0.15 || size_ratio > 15))
+    throw Error(scan_name, "units",
+                fmt("the scan is %.3g times the size of the base mesh: it is not in the session's "
+                    "units (a scan in cm or m in a session in mm?), or not a scan of this head",
+                    size_ratio));
+  const double base_spread = spread(base_markers.P, markers.seen), frame_spread = spread(markers.P, markers.seen);
+  if (markers.count_seen() >= 3 && base_spread > 0 && (frame_spread < base_spread / 3 || frame_spread > 3 * base_spread))
+    throw Error(scan_name, "markers",
+                fmt("the markers spread %.3g times as far as the base markers: they are not in the "
+                    "session's units (cm or m in a session in mm?), or of another layout",
+                    frame_spread / base_spread));
+}
+
+// The head's motion to start from: the markers' fit; where it failed, a poor fit the scan
+// will judge, or the nearest aligned frame's motion (refine: the scan will refine it).
+RigidTransform starting_motion(const FrameAlignInput& in, bool refine, FrameReport& fr, const std::string& scan_name) {
+  const AlignResult& a = in.marker_fit;
+  fr.align_residual_mm = a.residual_mm;
+  fr.trusted_markers = static_cast<int>(a.trusted.size());
+  if (a.ok) return a.rigid;
+  if (!refine) throw Error(scan_name, "alignment", a.error);
+  if (a.trusted.size() >= 3) {  // a fit, only a poor one: the scan will judge it
+    add_flag(fr, flag::kHighMarkerResidual, "the markers fit a rigid motion poorly (" + a.error + "); the scan's rigid parts carried it");
+    return a.rigid;
+  }
+  if (in.neighbour) {
+    add_flag(fr, flag::kNoMarkerAlignment, "the markers cannot be aligned (" + a.error + "); started from the nearest aligned frame");
+    return *in.neighbour;
+  }
+  throw Error(scan_name, "alignment", a.error + ", and no frame of the sequence to start from");
+}
+
+}  // namespace
+
+RigidTransform FrameRegistrar::refine_motion(const MatX3& raw, const FrameAlignInput& in, RigidTransform rigid, FrameResult& res,
+                                             std::string& scan_problem, const std::string& scan_name) const {
+  const AlignResult& a = in.marker_fit;
+  FrameReport& fr = res.report;
+  ScanRefineOptions so = opts_.scan_refine;
+  if (!a.ok) so.max_distance_mm = std::max(so.max_distance_mm, 10.0);  // a poorer start
+  ScanRefineResult sr = refine_on_scan(base_.V, base_N_, *base_tree_, raw, rigid, so);
+  if (sr.ok && so.max_distance_mm > opts_.scan_refine.max_distance_mm)  // close in again from the found motion
+    sr = refine_on_scan(base_.V, base_N_, *base_tree_, raw, sr.rigid, opts_.scan_refine);
+  if (sr.ok) {
+    fr.scan_residual_mm = sr.residual_mm;
+    fr.trusted_scan = sr.trusted_fraction;
+    res.trusted_vertices = std::move(sr.trusted_vertices);
+    if (sr.trusted_fraction < opts_.agreement_flag)
+      add_flag(fr, flag::kLowScanAgreement, fmt("only %.0f %% of the scan agreed on the rigid motion", 100 * sr.trusted_fraction));
+    return sr.rigid;
+  }
+  if (!a.ok) throw Error(scan_name, "alignment", sr.error + fmt(" (the markers: residual %.2f mm)", a.residual_mm));
+  scan_problem = sr.error;
+  add_flag(fr, flag::kScanUnconfirmed, "the scan did not confirm the markers' motion (" + sr.error + "); aligned by the markers alone");
+  return rigid;
+}
+
+void FrameRegistrar::check_one_moment(const MatX3& raw, const MarkerFrame& markers, const RigidTransform& rigid, const std::string& scan_problem,
+                                      FrameReport& fr, const std::string& scan_name) const {
+  const KdTree scan_tree(raw);
+  std::vector<double> on_scan;
+  int rigid_markers = 0;
+  for (Eigen::Index m = 0; m < markers.P.rows(); ++m) {
+    if (!markers.seen[m]) continue;
+    double d2;
+    scan_tree.nearest(markers.P.row(m), &d2);
+    if (d2 < 10.0 * 10.0) on_scan.push_back(std::sqrt(d2));
+    rigid_markers += (rigid.apply(Vec3(base_markers_.P.row(m))) - Vec3(markers.P.row(m))).norm() < opts_.rigid_marker_mm;
+  }
+  fr.rigid_markers = rigid_markers;
+  fr.marker_scan_mm = median(on_scan);
+  if (on_scan.size() >= 5 && fr.marker_scan_mm > opts_.marker_scan_mm)
+    throw Error(scan_name, "alignment",
+                fmt("the scan and the markers disagree on the head's motion: the markers lie %.2f mm "
+                    "(median) off the scan's surface (limit %.2f mm); a scan of another moment, or a "
+                    "shifted calibration",
+                    fr.marker_scan_mm, opts_.marker_scan_mm));
+  if (on_scan.size() < 5 && !scan_problem.empty())
+    throw Error(scan_name, "alignment", "the scan is not where its markers put the head: " + scan_problem);
+  if (on_scan.size() < 5 && rigid_markers == 0 && markers.count_seen() >= 3)
+    throw Error(scan_name, "alignment",
+                "the scan and the markers disagree on the head's motion: no marker lies near the scan "
+                "and none stays rigid under its motion");
+  if (rigid_markers < 3)
+    add_flag(fr, flag::kFewRigidMarkers, std::to_string(rigid_markers) + " markers stayed rigid in this frame; the scan carried the alignment");
+}
+
+void FrameRegistrar::deform(const Mesh& scan_mesh, const MarkerFrame& markers, const RigidTransform& rigid, FrameResult& res) const {
+  MarkerFrame mb = markers;
+  mb.P = rigid.to_base(mb.P);
+  const MatX3 scan_normals = scan_mesh.F.rows() ? vertex_normals(scan_mesh.V, scan_mesh.F) : MatX3();
+  RegisterResult r = solver_->fit(rigid.to_base(scan_mesh.V), mb, scan_normals.rows() ? MatX3(scan_normals * rigid.R) : MatX3());
+  FrameReport& fr = res.report;
+  res.rigid = rigid;
+  res.V = std::move(r.V);
+  res.scan_outliers = r.scan_outliers;
+  fr.data_residual_mm = r.data_residual_mm;
+  fr.coverage = r.coverage;
+  fr.iterations = r.iterations;
+  fr.flipped_triangles = r.flipped_triangles;
+  fr.untangled_vertices = r.untangled;
+}
+
 FrameResult FrameRegistrar::run(const Mesh& scan_mesh, const MarkerFrame& markers, const FrameAlignInput& in,
                                 const std::string& scan_name) const {
-  const SessionRegisterOptions& o = opts_;
   FrameResult res;
   FrameReport& fr = res.report;
   fr.status = "failed";
   const auto t0 = std::chrono::steady_clock::now();
   try {
-    const MatX3& raw = scan_mesh.V;
-    // ---- what cannot be registered at all
-    if (raw.rows() == 0) throw Error(scan_name, "scan", "the scan is empty");
-    for (Eigen::Index i = 0; i < raw.rows(); ++i)
-      if (!raw.row(i).allFinite()) throw Error(scan_name, "point " + std::to_string(i), "non-finite coordinate");
-    const double size_ratio = bounds(raw).size().norm() / base_diagonal_;
-    if (raw.rows() >= 100 && (size_ratio < 0.15 || size_ratio > 15))
-      throw Error(scan_name, "units",
-                  fmt("the scan is %.3g times the size of the base mesh: it is not in the session's "
-                      "units (a scan in cm or m in a session in mm?), or not a scan of this head",
-                      size_ratio));
-    const double base_spread = spread(base_markers_.P, markers.seen), frame_spread = spread(markers.P, markers.seen);
-    if (markers.count_seen() >= 3 && base_spread > 0 && (frame_spread < base_spread / 3 || frame_spread > 3 * base_spread))
-      throw Error(scan_name, "markers",
-                  fmt("the markers spread %.3g times as far as the base markers: they are not in the "
-                      "session's units (cm or m in a session in mm?), or of another layout",
-                      frame_spread / base_spread));
-
-    // ---- rigid alignment: the markers' fit, then the rigid parts of the scan
-    const AlignResult& a = in.marker_fit;
-    const bool refine = o.align.mode == AlignMode::Robust && o.refine_on_scan;
-    RigidTransform rigid;
-    fr.align_residual_mm = a.residual_mm;
-    fr.trusted_markers = static_cast<int>(a.trusted.size());
-    bool from_markers = a.ok;
+    check_registrable(scan_mesh.V, markers, base_markers_, base_diagonal_, scan_name);
+    // Rigid alignment: the markers' fit, then the rigid parts of the scan.
+    const bool refine = opts_.align.mode == AlignMode::Robust && opts_.refine_on_scan;
+    RigidTransform rigid = starting_motion(in, refine, fr, scan_name);
     std::string scan_problem;  // why the scan's rigid fit failed, when the markers' was kept
-    if (a.ok) {
-      rigid = a.rigid;
-    } else if (!refine) {
-      throw Error(scan_name, "alignment", a.error);
-    } else if (a.trusted.size() >= 3) {  // a fit, only a poor one: the scan will judge it
-      rigid = a.rigid;
-      add_flag(fr, flag::kHighMarkerResidual, "the markers fit a rigid motion poorly (" + a.error + "); the scan's rigid parts carried it");
-    } else if (in.neighbour) {
-      rigid = *in.neighbour;
-      add_flag(fr, flag::kNoMarkerAlignment, "the markers cannot be aligned (" + a.error + "); started from the nearest aligned frame");
-    } else {
-      throw Error(scan_name, "alignment", a.error + ", and no frame of the sequence to start from");
-    }
-    if (refine) {
-      ScanRefineOptions so = o.scan_refine;
-      if (!from_markers) so.max_distance_mm = std::max(so.max_distance_mm, 10.0);  // a poorer start
-      ScanRefineResult sr = refine_on_scan(base_.V, base_N_, *base_tree_, raw, rigid, so);
-      if (sr.ok && so.max_distance_mm > o.scan_refine.max_distance_mm)  // close in again from the found motion
-        sr = refine_on_scan(base_.V, base_N_, *base_tree_, raw, sr.rigid, o.scan_refine);
-      if (sr.ok) {
-        rigid = sr.rigid;
-        fr.scan_residual_mm = sr.residual_mm;
-        fr.trusted_scan = sr.trusted_fraction;
-        res.trusted_vertices = std::move(sr.trusted_vertices);
-        if (sr.trusted_fraction < o.agreement_flag)
-          add_flag(fr, flag::kLowScanAgreement, fmt("only %.0f %% of the scan agreed on the rigid motion", 100 * sr.trusted_fraction));
-      } else if (a.ok) {
-        scan_problem = sr.error;
-        add_flag(fr, flag::kScanUnconfirmed,
-                 "the scan did not confirm the markers' motion (" + sr.error + "); aligned by the markers alone");
-      } else {
-        throw Error(scan_name, "alignment", sr.error + fmt(" (the markers: residual %.2f mm)", a.residual_mm));
-      }
-    }
-
-    // ---- are the markers and the scan of one moment? Markers sit on the skin, so the seen
-    // ones lie on the scan's surface wherever it covers them, whatever the expression.
-    const KdTree scan_tree(raw);
-    std::vector<double> on_scan;
-    int rigid_markers = 0;
-    for (Eigen::Index m = 0; m < markers.P.rows(); ++m) {
-      if (!markers.seen[m]) continue;
-      double d2;
-      scan_tree.nearest(markers.P.row(m), &d2);
-      if (d2 < 10.0 * 10.0) on_scan.push_back(std::sqrt(d2));
-      rigid_markers += (rigid.apply(Vec3(base_markers_.P.row(m))) - Vec3(markers.P.row(m))).norm() < o.rigid_marker_mm;
-    }
-    fr.rigid_markers = rigid_markers;
-    fr.marker_scan_mm = median(on_scan);
-    if (on_scan.size() >= 5 && fr.marker_scan_mm > o.marker_scan_mm)
-      throw Error(scan_name, "alignment",
-                  fmt("the scan and the markers disagree on the head's motion: the markers lie %.2f mm "
-                      "(median) off the scan's surface (limit %.2f mm); a scan of another moment, or a "
-                      "shifted calibration",
-                      fr.marker_scan_mm, o.marker_scan_mm));
-    if (on_scan.size() < 5 && !scan_problem.empty())
-      throw Error(scan_name, "alignment", "the scan is not where its markers put the head: " + scan_problem);
-    if (on_scan.size() < 5 && rigid_markers == 0 && markers.count_seen() >= 3)
-      throw Error(scan_name, "alignment",
-                  "the scan and the markers disagree on the head's motion: no marker lies near the scan "
-                  "and none stays rigid under its motion");
-    if (rigid_markers < 3)
-      add_flag(fr, flag::kFewRigidMarkers,
-               std::to_string(rigid_markers) + " markers stayed rigid in this frame; the scan carried the alignment");
-
-    // ---- template deformation in the base frame
-    MarkerFrame mb = markers;
-    mb.P = rigid.to_base(mb.P);
-    const MatX3 scan_normals = scan_mesh.F.rows() ? vertex_normals(raw, scan_mesh.F) : MatX3();
-    RegisterResult r = solver_->fit(rigid.to_base(raw), mb, scan_normals.rows() ? MatX3(scan_normals * rigid.R) : MatX3());
-    res.rigid = rigid;
-    res.V = std::move(r.V);
-    res.scan_outliers = r.scan_outliers;
-    fr.data_residual_mm = r.data_residual_mm;
-    fr.coverage = r.coverage;
-    fr.iterations = r.iterations;
-    fr.flipped_triangles = r.flipped_triangles;
-    fr.untangled_vertices = r.untangled;
+    if (refine) rigid = refine_motion(scan_mesh.V, in, rigid, res, scan_problem, scan_name);
+    check_one_moment(scan_mesh.V, markers, rigid, scan_problem, fr, scan_name);
+    deform(scan_mesh, markers, rigid, res);
     fr.status = "done";
   } catch (const std::exception& e) {
     fr.status = "failed";

@@ -114,6 +114,16 @@ class FrameRegistrar {
   const Mesh& base() const { return base_; }
 
  private:
+  // The starting motion refined on the scan's rigid parts; where the scan cannot confirm a
+  // motion the markers gave, that motion is kept (scan_problem says why).
+  RigidTransform refine_motion(const MatX3& raw, const FrameAlignInput& in, RigidTransform rigid, FrameResult& res,
+                               std::string& scan_problem, const std::string& scan_name) const;
+  // Are the markers and the scan of one moment? Markers sit on the skin, so the seen ones
+  // lie on the scan's surface wherever it covers them, whatever the expression.
+  void check_one_moment(const MatX3& raw, const MarkerFrame& markers, const RigidTransform& rigid, const std::string& scan_problem,
+                        FrameReport& fr, const std::string& scan_name) const;
+  // The template deformed onto the scan in the base frame.
+  void deform(const Mesh& scan_mesh, const MarkerFrame& markers, const RigidTransform& rigid, FrameResult& res) const;
   Mesh base_;
   MarkerFrame base_markers_;
   SessionRegisterOptions opts_;
