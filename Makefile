@@ -4,7 +4,7 @@
 BUILD ?= build
 JOBS ?= $(shell nproc)
 
-.PHONY: deps configure build debug run test bench assets goldens clean
+.PHONY: deps configure build debug run test lint bench assets goldens clean
 
 deps:
 	@./scripts/install-deps.sh
@@ -34,6 +34,12 @@ test:
 	  echo "make test: set-up and build took $$(( $$(date +%s) - start )) s" >&2 && \
 	  ./scripts/test-all.sh $(BUILD) $(SAN_BUILD); rc=$$?; \
 	  echo "make test: $$(( $$(date +%s) - start )) s in all" >&2; exit $$rc
+
+# clang-tidy with the checks in .clang-tidy over core/, app/ and ui/ (about 10 minutes on
+# 2 cores); FILES="core/io/image.cpp ui/panels.cpp" lints just those.
+lint:
+	@./scripts/install-deps.sh --lint
+	@./scripts/lint.sh $(FILES)
 
 bench: build
 	@./scripts/run-bench.sh $(BUILD)

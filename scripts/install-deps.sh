@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Installs, with apt-get, exactly the Debian 12 packages facerig needs that are missing.
-# Quiet when nothing is missing; safe to run any number of times.
+# Quiet when nothing is missing; safe to run any number of times. --lint adds clang-tidy.
 set -euo pipefail
 
 packages=(
@@ -13,6 +13,9 @@ packages=(
   locales
   blender python3-numpy
 )
+
+# make lint's clang-tidy only when asked for (install-deps.sh --lint): the tests do not need it.
+[[ "${1:-}" == "--lint" ]] && packages+=(clang-tidy)
 
 # Node.js runs the Khronos glTF validator in the tests; any node >= 16 will do.
 command -v node >/dev/null 2>&1 && command -v npm >/dev/null 2>&1 || packages+=(nodejs npm)

@@ -192,6 +192,8 @@ void camera_images_window(EditorState& s) {
   const ImVec2 origin = ImGui::GetCursorScreenPos();
   v.origin_x = origin.x;
   v.origin_y = origin.y;
+  // ImGui takes a GL texture name as its pointer-sized ID.
+  // NOLINTNEXTLINE(performance-no-int-to-ptr)
   ImGui::Image(reinterpret_cast<ImTextureID>(static_cast<intptr_t>(v.texture)), ImVec2(img.width * v.scale, img.height * v.scale));
   if (ImGui::IsItemClicked(ImGuiMouseButton_Left)) {
     const ImVec2 m = ImGui::GetMousePos();

@@ -124,7 +124,7 @@ struct EditorState {
   // "New person": a neutral scan, its landmarks (placed by clicking or loaded), the fit
   struct NewPerson {
     std::optional<Mesh> scan;                                    // as read (the scan's units)
-    std::string scan_path, landmarks_path, out_dir, units = "";  // units "": detect
+    std::string scan_path, landmarks_path, out_dir, units;  // units empty: detect
     std::string scan_file;                                       // the scan shown (scan_path is the field)
     std::vector<Landmark> landmarks;
     std::deque<std::vector<Landmark>> undo;  // landmark edits

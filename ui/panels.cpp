@@ -261,7 +261,7 @@ void import_take(EditorState& s, const std::string& path) {
   s.keys = take_keyframes(ac, take, 0.2);
   s.time = 0;
   s.take_note = std::to_string(take.weights.rows()) + " tracked rows (" + std::to_string(take.lost) + " lost) as " +
-                std::to_string(s.keys.size()) + " keyframes over " + std::to_string(static_cast<int>(s.keys.back().time + 0.5)) + " s" +
+                std::to_string(s.keys.size()) + " keyframes over " + std::to_string(std::lround(s.keys.back().time)) + " s" +
                 (ac.silent.empty() ? "" : "; no control moves with " + join(ac.silent, ", "));
   s.status = "imported " + path;
 }
@@ -344,7 +344,7 @@ void start_build(EditorState& s) {
       s.registration = r.registration;
       s.train_controls = join(r.controls, ",");
       s.build_summary.clear();
-      for (const auto& st : r.stages) s.build_summary += st.name + " (" + std::to_string(static_cast<int>(st.seconds + 0.5)) + " s): " + st.summary + "\n";
+      for (const auto& st : r.stages) s.build_summary += st.name + " (" + std::to_string(std::lround(st.seconds)) + " s): " + st.summary + "\n";
       set_model(s, std::make_unique<RigModel>(std::move(*m)), bo.out.string());
       s.model_file_path = bo.out.string();
       s.show_capture = false;

@@ -51,7 +51,7 @@ double flatness(const MatX3& P) {
   if (P.rows() < 3) return 0;
   const MatX3 C = P.rowwise() - P.colwise().mean();
   Eigen::JacobiSVD<Eigen::MatrixXd> svd(C);
-  const auto s = svd.singularValues();
+  const auto& s = svd.singularValues();
   return s[0] > 0 ? s[1] / s[0] : 0;
 }
 

@@ -70,8 +70,9 @@ CheckerboardRenderer::CheckerboardRenderer(const Camera& cam) : cam_(cam) {
   for (int y = 0; y < cam.height; ++y)
     for (int x = 0; x < cam.width; ++x)
       for (int s = 0; s < 4; ++s) {
-        const double py = (y - 0.25 + 0.5 * (s / 2) - cy) / fy;
-        const double px = (x - 0.25 + 0.5 * (s % 2) - cx - skew * py) / fx;
+        const int row = s / 2, col = s % 2;  // the sample's place in its pixel
+        const double py = (y - 0.25 + 0.5 * row - cy) / fy;
+        const double px = (x - 0.25 + 0.5 * col - cx - skew * py) / fx;
         rays_[(static_cast<size_t>(y) * cam.width + x) * 4 + s] = undistort_normalized(cam, {px, py});
       }
 }

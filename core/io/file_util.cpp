@@ -33,7 +33,7 @@ std::filesystem::path find_data_dir(const char* env_var, const std::string& name
   const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
   if (!ec)
     for (const std::string& rel : {"../" + name, "../../" + name, "../share/facerig/" + name}) {
-      const fs::path p = (exe.parent_path() / rel).lexically_normal();
+      fs::path p = (exe.parent_path() / rel).lexically_normal();
       if (fs::exists(p / probe, ec)) return p;
     }
   return fallback;

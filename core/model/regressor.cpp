@@ -567,7 +567,7 @@ OutputTerms Regressor::output_terms() const {
 }
 
 VectorXd output_weights(const OutputTerms& t, const VectorXd& x) {
-  const VectorXd xs = (x - t.in_mean) / t.in_scale;
+  VectorXd xs = (x - t.in_mean) / t.in_scale;
   if (t.kind == "linear") return xs;
   VectorXd k;
   rbf_vector(t.support, xs, t.gamma, k);

@@ -109,7 +109,7 @@ fs::path export_rig(const fs::path& glb, const RigModel& m, const std::string& m
   } catch (const Error& e) { throw Error(glb.string(), "model", e.reason()); }
   const Eigen::Index nv = m.base.V.rows(), J = r.t.basis.cols();
   const std::vector<std::string> names = control_names(m);
-  const fs::path data = rig_data_path(glb);
+  fs::path data = rig_data_path(glb);
 
   Mesh out;
   out.V = m.base.V * 1e-3;  // glTF is in metres

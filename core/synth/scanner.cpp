@@ -173,7 +173,7 @@ MatX3i grid_triangles(const HitBuffer& cam, const std::vector<int>& index_of, co
   auto idx = [&](int i, int j) { return (i < 0 || j < 0 || i >= cam.w || j >= cam.h) ? -1 : index_of[static_cast<size_t>(j) * cam.w + i]; };
   auto add = [&](int a, int b, int c) {
     if (a < 0 || b < 0 || c < 0) return;
-    const Vec3 pa = pts[a], pb = pts[b], pc = pts[c];
+    const Vec3 &pa = pts[a], &pb = pts[b], &pc = pts[c];
     if ((pa - pb).norm() > max_edge || (pb - pc).norm() > max_edge || (pc - pa).norm() > max_edge) return;
     tris.emplace_back(a, b, c);  // counter-clockwise in the image: facing the camera
   };

@@ -14,7 +14,7 @@ FACERIG_GL_FUNCTIONS(FACERIG_GL_DEFINE)
 void load(ProcLoader loader) {
 #define FACERIG_GL_LOAD(type, name)                  \
   name = reinterpret_cast<type>(loader("gl" #name)); \
-  if (!name) throw facerig::Error("", "OpenGL", "function gl" #name " is not available in this context");
+  if (!(name)) throw facerig::Error("", "OpenGL", "function gl" #name " is not available in this context");
   FACERIG_GL_FUNCTIONS(FACERIG_GL_LOAD)
 #undef FACERIG_GL_LOAD
 }

@@ -87,7 +87,7 @@ Scene session_frame_scene(const Session& s, int si, int fi, const SceneOptions& 
       if (a.ok) rigid = a.rigid;
     }
   }
-  auto to_base = [&](MatX3 P) { return rigid ? rigid->to_base(P) : P; };
+  auto to_base = [&](const MatX3& P) { return rigid ? rigid->to_base(P) : P; };
   if (o.handles) {
     MarkerFrame m = load_markers(s, f);
     m.P = to_base(m.P);
