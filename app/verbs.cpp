@@ -67,6 +67,26 @@ SynthOptions::Performance parse_performance(const std::string& spec) {
   return p;
 }
 
+// synth's camera-image options (--images and what goes with it).
+void synth_image_options(const Args& a, SynthOptions& o) {
+  o.images = a.has("images");
+  o.image_cameras = static_cast<int>(a.get_int("cameras", o.image_cameras));
+  o.calibration_views = static_cast<int>(a.get_int("calibration-views", o.calibration_views));
+  if (o.calibration_views < 0) throw Error("", "--calibration-views", "must be 0 or more");
+  o.image.noise = a.get_double("image-noise", o.image.noise);
+  o.image.blur_px = a.get_double("image-blur", o.image.blur_px);
+  o.image.dot_brightness_min = a.get_double("dim-dots", o.image.dot_brightness_min);
+  if (!(o.image.dot_brightness_min > 0 && o.image.dot_brightness_min <= 1)) throw Error("", "--dim-dots", "must be in (0, 1]");
+  o.image.dot_seed = o.seed;
+  o.image.bayer = a.has("bayer");
+  if (a.has("image-size")) {
+    const std::string sz = a.get("image-size");
+    const auto x = sz.find('x');
+    if (x == std::string::npos || !parse_int(sz.substr(0, x), o.image_width) || !parse_int(sz.substr(x + 1), o.image_height))
+      throw Error("", "--image-size", "'" + sz + "' is not WIDTHxHEIGHT (e.g. 1280x1024)");
+  }
+}
+
 int run_synth(const Args& a) {
   a.allow_only({"out",
                 "seed",
@@ -76,6 +96,7 @@ int run_synth(const Args& a) {
                 "identity-scale",
                 "head-rotation",
                 "head-translation",
+                "head-jerk",
                 "marker-noise",
                 "miss-rate",
                 "spacing",
@@ -99,6 +120,10 @@ int run_synth(const Args& a) {
                 "cameras",
                 "image-size",
                 "calibration-views",
+                "image-noise",
+                "image-blur",
+                "dim-dots",
+                "bayer",
                 "performance"});
   if (!a.has("out")) throw Error("", "--out", "required: the session folder to write");
   SynthOptions o;
@@ -109,6 +134,7 @@ int run_synth(const Args& a) {
   o.identity_scale = a.get_double("identity-scale", o.identity_scale);
   o.head_rotation_deg = a.get_double("head-rotation", o.head_rotation_deg);
   o.head_translation_mm = a.get_double("head-translation", o.head_translation_mm);
+  o.head_jerk_mm = a.get_double("head-jerk", o.head_jerk_mm);
   o.marker_noise_mm = a.get_double("marker-noise", o.marker_noise_mm);
   o.marker_miss_rate = a.get_double("miss-rate", o.marker_miss_rate);
   o.scanner.spacing_mm = a.get_double("spacing", o.scanner.spacing_mm);
@@ -129,16 +155,7 @@ int run_synth(const Args& a) {
     throw Error("", "--projection", "'" + proj + "' is not a projection (perspective or orthographic)");
   o.scanner.orthographic = proj == "orthographic";
   o.truth = !a.has("no-truth");
-  o.images = a.has("images");
-  o.image_cameras = static_cast<int>(a.get_int("cameras", o.image_cameras));
-  o.calibration_views = static_cast<int>(a.get_int("calibration-views", o.calibration_views));
-  if (o.calibration_views < 0) throw Error("", "--calibration-views", "must be 0 or more");
-  if (a.has("image-size")) {
-    const std::string sz = a.get("image-size");
-    const auto x = sz.find('x');
-    if (x == std::string::npos || !parse_int(sz.substr(0, x), o.image_width) || !parse_int(sz.substr(x + 1), o.image_height))
-      throw Error("", "--image-size", "'" + sz + "' is not WIDTHxHEIGHT (e.g. 1280x1024)");
-  }
+  synth_image_options(a, o);
   if (a.has("labels")) o.labels = split_list(a.get("labels"));
   for (const auto& l : o.labels) expression_preset(l);  // unknown labels fail before any work
   for (const std::string& spec : a.get_all("performance")) o.performances.push_back(parse_performance(spec));
@@ -814,7 +831,7 @@ int run_edit(const Args& a) {
 }  // namespace
 
 // house: table
-const std::vector<Verb>& verbs() {
+const std::vector<Verb>& verbs() {  // NOLINT(readability-function-size): the verb table literal
   static const std::vector<Verb> table = {
       {"edit",
        "open the editor (default: the bundled sample person)",
@@ -897,6 +914,8 @@ const std::vector<Verb>& verbs() {
        "  --identity-scale S    sigma of the identity weights (default 0.8)\n"
        "  --head-rotation DEG   head rotation amplitude (default 3)\n"
        "  --head-translation MM head translation amplitude (default 3)\n"
+       "  --head-jerk MM        a seated person's sudden moves: each frame's head also moved at\n"
+       "                        random by MM (sigma a axis) and turned as much at 100 mm (default 0)\n"
        "  --marker-noise MM     marker position sigma (default 0.15)\n"
        "  --miss-rate P         chance a candidate marker is missed in a frame (default 0.01)\n"
        "  --distance MM         scanner to face (default 600)\n"
@@ -923,9 +942,13 @@ const std::vector<Verb>& verbs() {
        "                        --image-size WxH (default 1280x1024), the face under UV light with\n"
        "                        green dots at the markers' true positions; rig.yml holds the cameras;\n"
        "                        calibration/CAM/NN.png: --calibration-views N (default 12) views of a\n"
-       "                        9x6 checkerboard of 20 mm squares, for facerig calibrate\n",
+       "                        9x6 checkerboard of 20 mm squares, for facerig calibrate\n"
+       "  --image-noise S       sensor noise sigma, grey levels (default 2)\n"
+       "  --image-blur PX       optical blur sigma, pixels (default 0.7)\n"
+       "  --dim-dots F          each dot glows between F and 1 of the brightest (default 1: alike)\n"
+       "  --bayer               a single-sensor camera: RGGB mosaic, noise on it, demosaiced\n",
        run_synth,
-       {"grid-mesh", "no-truth", "images"}},
+       {"grid-mesh", "no-truth", "images", "bayer"}},
       {"markers",
        "markers from the rig's camera images: detection, triangulation, naming",
        "usage: facerig markers SESSION [--sequences A,B] [--jobs N] [--use] [--overlay N] [--keep-rig-frame]\n\n"

@@ -1,6 +1,6 @@
 """Markers found from images against the true marker files of the same frames.
 
-usage: marker_difference.py FOUND_DIR SESSION   (FOUND_DIR/SEQ/NNNN.csv against SESSION/SEQ/NNNN.csv)
+usage: marker_difference.py FOUND_DIR SESSION   (FOUND_DIR/SEQ/STEM.csv against SESSION/SEQ/STEM.csv)
 A name is wrong when its point lies more than 2 mm from that marker's true position.
 """
 import glob
@@ -27,6 +27,8 @@ for path in sorted(glob.glob(os.path.join(found_dir, "*", "[0-9]*.csv"))):
     frames += 1
     total += len(truth)
     for name, p in got.items():
+        if name not in truth:  # a marker the capture's own files miss: nothing to score against
+            continue
         e = np.linalg.norm(p - truth[name])
         if e > 2.0:
             wrong += 1

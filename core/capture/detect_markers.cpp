@@ -38,57 +38,55 @@ cv::Mat mask_bgr(const Image& img, double& scale) {
 
 }  // namespace
 
-std::vector<Spot> detect_spots(const Image& img, const Camera& cam, const DetectOptions& o) {
-  std::vector<Spot> out;
-  if (img.width <= 0 || img.height <= 0) return out;
-  double scale = 1;
-  const cv::Mat bgr = mask_bgr(img, scale);
-  cv::Mat hsv;
-  cv::cvtColor(bgr, hsv, cv::COLOR_BGR2HSV);
+namespace {
+
+// The samples detection reads: masks on 8 bits, centres on the file's own depth.
+struct DotImage {
+  cv::Mat bgr, hsv;  // 8-bit
+  double scale = 1;  // 16-bit samples to the 8-bit scale
+  const Image* img = nullptr;
   // The green excess (G over the larger of R and B) at a pixel, at the file's own depth.
-  auto excess = [&](int x, int y) -> double {
-    if (img.rgba16.empty()) {
-      const cv::Vec3b c = bgr.at<cv::Vec3b>(y, x);
+  double excess(int x, int y) const {
+    if (img->rgba16.empty()) {
+      const cv::Vec3b& c = bgr.at<cv::Vec3b>(y, x);
       return std::max(0, int(c[1]) - std::max(int(c[0]), int(c[2])));
     }
-    const uint16_t* q = &img.rgba16[(static_cast<size_t>(y) * img.width + x) * 4];
+    const uint16_t* q = &img->rgba16[(static_cast<size_t>(y) * img->width + x) * 4];
     return scale * std::max(0, int(q[1]) - std::max(int(q[0]), int(q[2])));
-  };
-  // Green pixels, and how bright the brightest of them are.
-  cv::Mat green;
-  cv::inRange(hsv, cv::Scalar(o.hue_min, o.saturation_min, o.value_floor), cv::Scalar(o.hue_max, 255, 255), green);
-  std::vector<int> hist(256, 0);
-  int n_green = 0;
-  for (int y = 0; y < hsv.rows; ++y)
-    for (int x = 0; x < hsv.cols; ++x)
-      if (green.at<uint8_t>(y, x)) {
-        ++hist[hsv.at<cv::Vec3b>(y, x)[2]];
-        ++n_green;
-      }
-  if (n_green == 0) return out;
-  int top = 255;
-  for (int acc = 0; top > 0 && acc + hist[top] <= n_green / 200; --top) acc += hist[top];
-  const int thr = std::max(o.value_floor, static_cast<int>(o.value_fraction * top));
-  cv::Mat mask;
-  cv::inRange(hsv, cv::Scalar(o.hue_min, o.saturation_min, thr), cv::Scalar(o.hue_max, 255, 255), mask);
-  cv::Mat labels, stats, centroids;
-  const int n = cv::connectedComponentsWithStats(mask, labels, stats, centroids, 8, CV_32S);
-  std::vector<cv::Point2d> px;
-  std::vector<int> areas;
+  }
+};
+
+// The dots in one blob of green pixels (a dot with its blurred rim, two dots whose rims
+// touch, or a few noisy pixels): the blob's pixels at `value_fraction` of its own
+// brightest or more, so that a dim dot is cut at its own level and not at the image's
+// brightest dot's; each part that passes the shape tests, centred on its green excess
+// over its box grown by a pixel (the rim counts too; other blobs' pixels do not).
+void blob_dots(const DotImage& di, const cv::Mat& labels, int blob, const cv::Rect& box, const DetectOptions& o,
+               std::vector<cv::Point2d>& px, std::vector<int>& areas) {
+  const cv::Mat lab = labels(box), hsv = di.hsv(box);
+  int peak = 0;
+  for (int y = 0; y < box.height; ++y)
+    for (int x = 0; x < box.width; ++x)
+      if (lab.at<int>(y, x) == blob) peak = std::max(peak, int(hsv.at<cv::Vec3b>(y, x)[2]));
+  const int thr = std::max(o.value_floor, static_cast<int>(o.value_fraction * peak));
+  cv::Mat part(box.size(), CV_8U, cv::Scalar(0));
+  for (int y = 0; y < box.height; ++y)
+    for (int x = 0; x < box.width; ++x)
+      if (lab.at<int>(y, x) == blob && hsv.at<cv::Vec3b>(y, x)[2] >= thr) part.at<uint8_t>(y, x) = 255;
+  cv::Mat parts, stats, centroids;
+  const int n = cv::connectedComponentsWithStats(part, parts, stats, centroids, 8, CV_32S);
   for (int i = 1; i < n; ++i) {
     const int area = stats.at<int>(i, cv::CC_STAT_AREA), w = stats.at<int>(i, cv::CC_STAT_WIDTH), h = stats.at<int>(i, cv::CC_STAT_HEIGHT);
     if (area < o.min_area || area > o.max_area) continue;
     if (double(area) / (w * h) < o.min_fill || std::max(w, h) > o.max_aspect * std::min(w, h)) continue;
-    // Sub-pixel centre: the green excess (G over the larger of R and B) weighted over the
-    // component's box grown by a pixel, so the blurred rim counts too.
-    const int x0 = std::max(0, stats.at<int>(i, cv::CC_STAT_LEFT) - 1), y0 = std::max(0, stats.at<int>(i, cv::CC_STAT_TOP) - 1);
-    const int x1 = std::min(bgr.cols - 1, x0 + w + 1), y1 = std::min(bgr.rows - 1, y0 + h + 1);
+    const int x0 = std::max(0, box.x + stats.at<int>(i, cv::CC_STAT_LEFT) - 1), y0 = std::max(0, box.y + stats.at<int>(i, cv::CC_STAT_TOP) - 1);
+    const int x1 = std::min(di.bgr.cols - 1, x0 + w + 1), y1 = std::min(di.bgr.rows - 1, y0 + h + 1);
     double sw = 0, sx = 0, sy = 0;
     for (int y = y0; y <= y1; ++y)
       for (int x = x0; x <= x1; ++x) {
         const int l = labels.at<int>(y, x);
-        if (l != 0 && l != i) continue;  // another spot's pixels
-        const double g = excess(x, y);
+        if (l != 0 && l != blob) continue;  // another blob's pixels
+        const double g = di.excess(x, y);
         sw += g;
         sx += g * x;  // pixel centres at whole numbers, as OpenCV has them
         sy += g * y;
@@ -96,6 +94,30 @@ std::vector<Spot> detect_spots(const Image& img, const Camera& cam, const Detect
     if (sw <= 0) continue;
     px.emplace_back(sx / sw, sy / sw);
     areas.push_back(area);
+  }
+}
+
+}  // namespace
+
+std::vector<Spot> detect_spots(const Image& img, const Camera& cam, const DetectOptions& o) {
+  std::vector<Spot> out;
+  if (img.width <= 0 || img.height <= 0) return out;
+  DotImage di;
+  di.img = &img;
+  di.bgr = mask_bgr(img, di.scale);
+  cv::cvtColor(di.bgr, di.hsv, cv::COLOR_BGR2HSV);
+  // Green pixels above the noise floor, in blobs; each blob cut at its own brightness.
+  cv::Mat green;
+  cv::inRange(di.hsv, cv::Scalar(o.hue_min, o.saturation_min, o.value_floor), cv::Scalar(o.hue_max, 255, 255), green);
+  cv::Mat labels, stats, centroids;
+  const int n = cv::connectedComponentsWithStats(green, labels, stats, centroids, 8, CV_32S);
+  std::vector<cv::Point2d> px;
+  std::vector<int> areas;
+  for (int i = 1; i < n; ++i) {
+    if (stats.at<int>(i, cv::CC_STAT_AREA) < o.min_area) continue;
+    const cv::Rect box(stats.at<int>(i, cv::CC_STAT_LEFT), stats.at<int>(i, cv::CC_STAT_TOP), stats.at<int>(i, cv::CC_STAT_WIDTH),
+                       stats.at<int>(i, cv::CC_STAT_HEIGHT));
+    blob_dots(di, labels, i, box, o, px, areas);
   }
   if (px.empty()) return out;
   // Lens distortion removed: normalised coordinates.

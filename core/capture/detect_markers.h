@@ -21,10 +21,11 @@ struct Spot {
 };
 
 struct DetectOptions {
-  // Green by hue (OpenCV's 0-180 scale) and saturation; brightness relative to the image's
-  // brightest green (so that a darker or brighter exposure finds the same spots).
+  // Green by hue (OpenCV's 0-180 scale) and saturation; each dot cut at a share of its own
+  // brightest pixel (so that a darker or brighter exposure, or a dimmer dot, finds the
+  // same spots: nothing is relative to the image's brightest green).
   int hue_min = 35, hue_max = 90, saturation_min = 70;
-  double value_fraction = 0.45;  // of the 99.5th percentile of green pixels' value
+  double value_fraction = 0.45;  // of the dot's own brightest pixel's value
   int value_floor = 25;          // never below this (noise)
   int min_area = 3, max_area = 900;
   double min_fill = 0.25;   // area / bounding box

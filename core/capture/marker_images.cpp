@@ -78,6 +78,38 @@ Vec3 nearest_normal(const MatX3& V, const MatX3& N, const Vec3& p) {
 
 }  // namespace
 
+namespace {
+
+// Dot m's brightness share (MarkerImageOptions::dot_brightness_min).
+double dot_glow(const MarkerImageOptions& o, Eigen::Index m) {
+  if (o.dot_brightness_min >= 1.0) return 1.0;
+  std::mt19937_64 rng(o.dot_seed * 0x9E3779B97F4A7C15ull + static_cast<uint64_t>(m));
+  return std::uniform_real_distribution<double>(std::max(0.0, o.dot_brightness_min), 1.0)(rng);
+}
+
+// The light (BGR floats) as a single-sensor camera delivers it: sampled through an RGGB
+// mosaic, noise on the samples, demosaiced (OpenCV's bilinear demosaicing).
+Image bayer_image(const cv::Mat& img, float exposure, std::mt19937_64& rng, std::normal_distribution<float>& noise) {
+  cv::Mat raw(img.rows, img.cols, CV_8UC1);
+  for (int y = 0; y < img.rows; ++y)
+    for (int x = 0; x < img.cols; ++x) {
+      const int ch = (y % 2 == 0) ? (x % 2 == 0 ? 2 : 1) : (x % 2 == 0 ? 1 : 0);  // R G / G B, as BGR indices
+      const float val = exposure * img.at<cv::Vec3f>(y, x)[ch] + noise(rng);
+      raw.at<uint8_t>(y, x) = static_cast<uint8_t>(std::clamp(std::lround(val), 0L, 255L));
+    }
+  cv::Mat rgb;
+  cv::cvtColor(raw, rgb, cv::COLOR_BayerBG2RGB);  // OpenCV names an RGGB mosaic by its second row's B G
+  Image out;
+  out.width = img.cols;
+  out.height = img.rows;
+  out.rgba.resize(static_cast<size_t>(img.cols) * img.rows * 4);
+  cv::Mat rgba(img.rows, img.cols, CV_8UC4, out.rgba.data());
+  cv::cvtColor(rgb, rgba, cv::COLOR_RGB2RGBA);
+  return out;
+}
+
+}  // namespace
+
 Image render_marker_image(const Camera& cam, const MatX3& V, const MatX3i& F, const MatX3& dots, const MarkerImageOptions& o, uint64_t seed,
                           std::vector<uint8_t>* visible) {
   const Raster r = rasterize(cam, V, F);
@@ -116,6 +148,7 @@ Image render_marker_image(const Camera& cam, const MatX3& V, const MatX3i& F, co
     J.col(1) = (p2 - c) / 0.1;
     const Eigen::Matrix2d Ji = J.inverse();
     const double reach = o.dot_radius_mm * J.colwise().norm().maxCoeff() + 2;
+    const double glow = dot_glow(o, m);
     const int xa = std::max(0, static_cast<int>(c.x() - reach)), xb = std::min(r.w - 1, static_cast<int>(c.x() + reach));
     const int ya = std::max(0, static_cast<int>(c.y() - reach)), yb = std::min(r.h - 1, static_cast<int>(c.y() + reach));
     for (int y = ya; y <= yb; ++y)
@@ -127,7 +160,7 @@ Image render_marker_image(const Camera& cam, const MatX3& V, const MatX3i& F, co
             inside += u.squaredNorm() <= o.dot_radius_mm * o.dot_radius_mm;
           }
         if (!inside) continue;
-        const float cover = inside / 16.f;
+        const float cover = static_cast<float>(glow) * inside / 16.f;
         cv::Vec3f& v = img.at<cv::Vec3f>(y, x);
         v = (1 - cover) * v + cover * cv::Vec3f(60, 235, 90);
       }
@@ -135,6 +168,7 @@ Image render_marker_image(const Camera& cam, const MatX3& V, const MatX3i& F, co
   if (o.blur_px > 0) cv::GaussianBlur(img, img, cv::Size(0, 0), o.blur_px);
   std::mt19937_64 rng(seed);
   std::normal_distribution<float> noise(0.f, static_cast<float>(o.noise));
+  if (o.bayer) return bayer_image(img, static_cast<float>(o.exposure), rng, noise);
   Image out;
   out.width = r.w;
   out.height = r.h;

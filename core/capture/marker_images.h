@@ -16,6 +16,13 @@ struct MarkerImageOptions {
   double exposure = 1.0;       // scales every intensity (detection must not depend on it)
   double noise = 2.0;          // sensor noise σ, grey levels
   double blur_px = 0.7;        // optical blur σ, pixels
+  // Dots of uneven glow (paint, size, wear): each dot's brightness a share drawn between
+  // this and 1, the same in every camera and frame (1: every dot alike).
+  double dot_brightness_min = 1.0;
+  uint64_t dot_seed = 1;  // which dot is how bright
+  // A single-sensor colour camera: the light sampled through an RGGB Bayer mosaic (noise on
+  // the mosaic) and demosaiced by OpenCV, as such cameras deliver it.
+  bool bayer = false;
 };
 
 // One camera's image of the mesh (V, F in the session's frame, mm) with a dot at every

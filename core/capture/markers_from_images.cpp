@@ -51,20 +51,28 @@ CameraImages camera_images(const Session& s) {
   return c;
 }
 
-FrameMarkers frame_markers(const CameraRig& rig, const std::vector<Image>& images, const MatX3& base_markers, const MatX3* predicted,
-                           const MarkersFromImagesOptions& o) {
+namespace {
+
+// One frame's spots in each camera's image, and the points they triangulate to.
+FrameMarkers frame_points(const CameraRig& rig, const std::vector<Image>& images, const MarkersFromImagesOptions& o) {
   FrameMarkers fm;
   fm.spots.resize(rig.cameras.size());
   for (size_t c = 0; c < rig.cameras.size() && c < images.size(); ++c) fm.spots[c] = detect_spots(images[c], rig.cameras[c], o.detect);
   fm.points = triangulate_spots(rig, fm.spots, o.triangulate);
+  return fm;
+}
+
+std::vector<Vec3> point_positions(const FrameMarkers& fm) {
   std::vector<Vec3> pts;
   for (const auto& p : fm.points) pts.push_back(p.X);
-  MatX3 pred;
-  if (predicted) {
-    pred = *predicted;
-  } else {
-    pred = align_base_to_points(base_markers, pts).apply(base_markers);
-  }
+  return pts;
+}
+
+// Names the points: from `predicted` (tracking: a tight gate), or, with none, as a first
+// frame (the base markers aligned to the points from any pose); sets the head's pose.
+void name_points(FrameMarkers& fm, const MatX3& base_markers, const MatX3* predicted, const MarkersFromImagesOptions& o) {
+  const std::vector<Vec3> pts = point_positions(fm);
+  const MatX3 pred = predicted ? *predicted : align_base_to_points(base_markers, pts).apply(base_markers);
   // Tracking: a tight gate first; what it leaves gets a second chance (see run_sequence).
   LabelOptions first = o.label;
   if (predicted) first.gate_mm = std::min(o.label.gate_mm, kFirstGateMm);
@@ -81,6 +89,14 @@ FrameMarkers frame_markers(const CameraRig& rig, const std::vector<Image>& image
     }
     fm.labels.head = kabsch(A, B);
   }
+}
+
+}  // namespace
+
+FrameMarkers frame_markers(const CameraRig& rig, const std::vector<Image>& images, const MatX3& base_markers, const MatX3* predicted,
+                           const MarkersFromImagesOptions& o) {
+  FrameMarkers fm = frame_points(rig, images, o);
+  name_points(fm, base_markers, predicted, o);
   return fm;
 }
 
@@ -296,60 +312,146 @@ void second_chance(FrameMarkers& fm, const MatX3& pred, const MatX3& base, const
   }
 }
 
-// One sequence, in order: each frame's prediction is the head's last pose applied to the
-// base markers plus each marker's last offset from it.
+// How many predicted markers have a point within `gate` that has no nearer prediction (mutual
+// nearest neighbours); with pairs, the pairs themselves.
+int mutual_pairs(const MatX3& pred, const std::vector<Vec3>& pts, double gate, std::vector<std::pair<int, int>>* pairs = nullptr) {
+  const int nm = static_cast<int>(pred.rows()), np = static_cast<int>(pts.size());
+  std::vector<int> near_m(nm, -1), near_p(np, -1);
+  std::vector<double> dm(nm, gate), dp(np, gate);
+  for (int m = 0; m < nm; ++m) {
+    if (!pred.row(m).allFinite()) continue;
+    for (int k = 0; k < np; ++k) {
+      const double d = (pts[k] - Vec3(pred.row(m))).norm();
+      if (d < dm[m]) dm[m] = d, near_m[m] = k;
+      if (d < dp[k]) dp[k] = d, near_p[k] = m;
+    }
+  }
+  int n = 0;
+  for (int m = 0; m < nm; ++m)
+    if (near_m[m] >= 0 && near_p[near_m[m]] == m) {
+      ++n;
+      if (pairs) pairs->emplace_back(m, near_m[m]);
+    }
+  return n;
+}
+
+// The prediction moved rigidly onto the frame's points (ICP on mutual nearest neighbours,
+// the gate closing from `start_gate` to the tight one), so that a head that moved since
+// the last frame is followed before any name is given. Left as it is where too few pair.
+MatX3 follow_head(const MatX3& pred, const std::vector<Vec3>& pts, double start_gate) {
+  MatX3 moved = pred;
+  for (double gate = start_gate; gate >= kFirstGateMm; gate *= 0.7) {
+    std::vector<std::pair<int, int>> pairs;
+    if (mutual_pairs(moved, pts, gate, &pairs) < 6) break;
+    MatX3 A(pairs.size(), 3), B(pairs.size(), 3);
+    for (size_t k = 0; k < pairs.size(); ++k) {
+      A.row(k) = moved.row(pairs[k].first);
+      B.row(k) = pts[pairs[k].second].transpose();
+    }
+    moved = kabsch(A, B).apply(moved);
+  }
+  return moved;
+}
+
+// The frame's prediction: the last frame's (constant velocity) followed onto the points;
+// where that leaves many fewer markers on a point than the last frame named (the head
+// moved too far, or tracking went astray), the markers as the first frame names them
+// (the base aligned to the points from any pose, with each marker's last offset) when
+// they explain more. Never a stale prediction.
+MatX3 predict_frame(const MatX3& tracked, const std::vector<Vec3>& pts, const MatX3& base, const MatX3& offset_in_base, int named_last,
+                    bool* fresh) {
+  MatX3 pred = follow_head(tracked, pts, 12.0);
+  const int score = mutual_pairs(pred, pts, kFirstGateMm);
+  *fresh = false;
+  if (score >= 0.8 * named_last) return pred;
+  const RigidTransform head = align_base_to_points(base, pts);
+  MatX3 anew = follow_head(head.apply(MatX3(base + offset_in_base)), pts, 4.0);
+  if (mutual_pairs(anew, pts, kFirstGateMm) <= score) return pred;
+  *fresh = true;
+  return anew;
+}
+
+// What tracking carries from frame to frame: the head's last pose, and each marker's
+// offset from the rigid base in the head's frame with its last change (constant velocity).
+struct Track {
+  bool have = false;
+  RigidTransform head;
+  MatX3 offset, velocity;  // base frame, per marker
+  int named = 0;           // markers the last frame named
+};
+
+FrameMarkersReport frame_report(const Sequence& seq, size_t fi, const FrameMarkers& fm, Eigen::Index markers, bool fresh) {
+  FrameMarkersReport r;
+  r.sequence = seq.name;
+  r.frame = static_cast<int>(fi);
+  for (const auto& sp : fm.spots) r.spots += static_cast<int>(sp.size());
+  r.points = static_cast<int>(fm.points.size());
+  r.found = fm.labels.markers.count_seen();
+  r.missing = static_cast<int>(markers) - r.found;
+  r.ambiguous = fm.labels.ambiguous;
+  r.unassigned_points = fm.labels.unassigned_points;
+  double e = 0;
+  for (const auto& p : fm.points) e += p.rms_px;
+  r.mean_reprojection_px = fm.points.empty() ? 0 : e / fm.points.size();
+  if (r.found < 3) r.flags.push_back("lost");
+  if (r.ambiguous > 0) r.flags.push_back("ambiguous names left missing");
+  if (fresh) r.flags.push_back("named afresh (tracking unsure)");
+  return r;
+}
+
+// Names one frame's points from the track (or as a first frame), then moves the track on.
+FrameMarkers track_frame(const CameraRig& rig, const std::vector<Image>& images, const MatX3& base, const MarkersFromImagesOptions& o,
+                         Track& tr, bool& fresh) {
+  FrameMarkers fm = frame_points(rig, images, o);
+  fresh = false;
+  MatX3 pred;
+  if (tr.have) pred = predict_frame(tr.head.apply(MatX3(base + tr.offset + tr.velocity)), point_positions(fm), base, tr.offset, tr.named, &fresh);
+  name_points(fm, base, tr.have ? &pred : nullptr, o);
+  // Markers the tight gate left: predicted again from their named neighbours' motion,
+  // with a wider gate each round, so a fast region is named from its edges inwards.
+  if (tr.have)
+    for (double gate : {0.5 * (kFirstGateMm + o.label.gate_mm), o.label.gate_mm}) {
+      LabelOptions lo = o.label;
+      lo.gate_mm = gate;
+      second_chance(fm, pred, base, lo);
+    }
+  const MarkerFrame& named = fm.labels.markers;
+  if (named.count_seen() < 3) {  // lost: the next frame is named afresh, not from this track
+    tr.have = false;
+    tr.offset.setZero();
+    tr.velocity.setZero();
+    return fm;
+  }
+  const bool had = tr.have;
+  tr.have = true;
+  tr.head = fm.labels.head;
+  tr.named = named.count_seen();
+  for (Eigen::Index m = 0; m < base.rows(); ++m) {
+    if (named.seen[m]) {
+      const Vec3 now = tr.head.to_base(Vec3(named.P.row(m))) - Vec3(base.row(m));
+      tr.velocity.row(m) = had ? Eigen::RowVector3d((now - Vec3(tr.offset.row(m))).transpose()) : Eigen::RowVector3d::Zero();
+      tr.offset.row(m) = now.transpose();
+    } else if (had) {  // not found: carried along with its named neighbours, no momentum of its own
+      const Vec3 at = Vec3(pred.row(m)) + neighbour_shift(named, pred, base, static_cast<int>(m));
+      tr.offset.row(m) = (tr.head.to_base(at) - Vec3(base.row(m))).transpose();
+      tr.velocity.row(m).setZero();
+    }
+  }
+  return fm;
+}
+
+// One sequence, in order: each frame named from the last one's track (see predict_frame).
 std::vector<FrameMarkersReport> run_sequence(const Session& s, const Sequence& seq, const CameraRig& rig, const CameraImages& ci,
                                              const MatX3& base, const MarkersFromImagesOptions& o, const std::function<void()>& tick) {
   const fs::path out_dir = s.path("markers-from-images") / seq.name;
   fs::create_directories(out_dir);
   std::vector<FrameMarkersReport> reps;
-  MatX3 offset = MatX3::Zero(base.rows(), 3), velocity = MatX3::Zero(base.rows(), 3);
-  RigidTransform head;
-  bool have_prior = false;
+  Track tr;
+  tr.offset = tr.velocity = MatX3::Zero(base.rows(), 3);
   for (size_t fi = 0; fi < seq.frames.size(); ++fi) {
-    FrameMarkersReport r;
-    r.sequence = seq.name;
-    r.frame = static_cast<int>(fi);
     const std::vector<Image> images = frame_images(s, seq, fi, ci);
-    // Constant velocity: each marker's offset from the rigid head, moved on by its last change.
-    MatX3 pred;
-    if (have_prior) pred = head.apply(base) + offset + velocity;
-    FrameMarkers fm = frame_markers(rig, images, base, have_prior ? &pred : nullptr, o);
-    // Markers the tight gate left: predicted again from their named neighbours' motion,
-    // with a wider gate each round, so a fast region is named from its edges inwards.
-    if (have_prior)
-      for (double gate : {0.5 * (kFirstGateMm + o.label.gate_mm), o.label.gate_mm}) {
-        LabelOptions lo = o.label;
-        lo.gate_mm = gate;
-        second_chance(fm, pred, base, lo);
-      }
-    for (const auto& sp : fm.spots) r.spots += static_cast<int>(sp.size());
-    r.points = static_cast<int>(fm.points.size());
-    r.found = fm.labels.markers.count_seen();
-    r.missing = static_cast<int>(base.rows()) - r.found;
-    r.ambiguous = fm.labels.ambiguous;
-    r.unassigned_points = fm.labels.unassigned_points;
-    double e = 0;
-    for (const auto& p : fm.points) e += p.rms_px;
-    r.mean_reprojection_px = fm.points.empty() ? 0 : e / fm.points.size();
-    if (r.found < 3) r.flags.push_back("lost");
-    if (r.ambiguous > 0) r.flags.push_back("ambiguous names left missing");
-    if (r.found >= 3) {
-      head = fm.labels.head;
-      have_prior = true;
-      const MatX3 rigid = head.apply(base);
-      for (Eigen::Index m = 0; m < base.rows(); ++m) {
-        if (fm.labels.markers.seen[m]) {
-          const Vec3 now = fm.labels.markers.P.row(m) - rigid.row(m);
-          velocity.row(m) = pred.rows() ? Eigen::RowVector3d((now - Vec3(offset.row(m))).transpose()) : Eigen::RowVector3d::Zero();
-          offset.row(m) = now.transpose();
-        } else if (pred.rows()) {  // not found: carried along with its named neighbours, no momentum of its own
-          offset.row(m) =
-              (Vec3(pred.row(m) - rigid.row(m)) + neighbour_shift(fm.labels.markers, pred, base, static_cast<int>(m))).transpose();
-          velocity.row(m).setZero();
-        }
-      }
-    }
+    bool fresh = false;
+    const FrameMarkers fm = track_frame(rig, images, base, o, tr, fresh);
     write_markers(image_markers_file(s, seq, fi), s.layout, fm.labels.markers, 1.0 / s.to_mm());
     if (o.overlay_every > 0 && fi % o.overlay_every == 0)
       for (size_t c = 0; c < rig.cameras.size(); ++c) {
@@ -357,7 +459,7 @@ std::vector<FrameMarkersReport> run_sequence(const Session& s, const Sequence& s
         fs::create_directories(p.parent_path());
         write_png(p, detection_overlay(images[c], fm.spots[c], fm, static_cast<int>(c), s.layout));
       }
-    reps.push_back(r);
+    reps.push_back(frame_report(seq, fi, fm, base.rows(), fresh));
     if (tick) tick();
   }
   // The per-frame report.

@@ -119,13 +119,21 @@ struct HeadMotion {
 
 const char* kSequenceNames[] = {"brows_eyes", "cheeks_nose", "mouth", "mixed"};
 
-// The head's pose at time t (scanner frame): the smooth motion about the pose T0.
-void head_pose(const HeadMotion& motion, const SynthOptions& o, double t, const Vec3& T0, Eigen::Matrix3d& R, Vec3& T) {
+// The head's pose at time t (scanner frame): the smooth motion about the pose T0, and the
+// frame's sudden move (head_jerk_mm; its own random stream, `global` the frame's index).
+void head_pose(const HeadMotion& motion, const SynthOptions& o, double t, int global, const Vec3& T0, Eigen::Matrix3d& R, Vec3& T) {
   const double deg = M_PI / 180 * o.head_rotation_deg;
   R = (Eigen::AngleAxisd(deg * motion.wave(0, t), Vec3::UnitY()) * Eigen::AngleAxisd(deg * motion.wave(1, t), Vec3::UnitX()) *
        Eigen::AngleAxisd(0.5 * deg * motion.wave(2, t), Vec3::UnitZ()))
           .toRotationMatrix();
   T = T0 + o.head_translation_mm * Vec3(motion.wave(3, t), motion.wave(4, t), motion.wave(5, t));
+  if (o.head_jerk_mm <= 0) return;
+  std::mt19937_64 rng(mix(o.seed, 7, static_cast<uint64_t>(global)));
+  std::normal_distribution<double> n(0, o.head_jerk_mm);
+  const Vec3 turn = Vec3(n(rng), n(rng), n(rng)) / 100.0;  // radians: the move at 100 mm
+  const Vec3 shift(n(rng), n(rng), n(rng));
+  if (turn.norm() > 1e-12) R = Eigen::AngleAxisd(turn.norm(), turn.normalized()).toRotationMatrix() * R;
+  T += shift;
 }
 
 // The frame's truth mesh (base vertex order) at `rel`, and its rigid motion (session frame).
@@ -173,7 +181,7 @@ void write_base(const MatX3& V, const MatX3i& faceF, const std::vector<SurfacePo
 CameraRig write_camera_rig(const SynthOptions& o, const RigidTransform& place, const fs::path& out, Session& s) {
   if (o.image_cameras < 2 || o.image_width < 64 || o.image_height < 64)
     throw Error("", "image_cameras", "camera images need at least 2 cameras of at least 64 x 64 pixels");
-  const CameraRig rig = ring_rig(o.image_cameras, place.apply(Vec3(0, 0, -o.scanner.distance_mm)), place.R * Vec3(0, 0, -1),
+  CameraRig rig = ring_rig(o.image_cameras, place.apply(Vec3(0, 0, -o.scanner.distance_mm)), place.R * Vec3(0, 0, -1),
                                  o.scanner.distance_mm, 100, o.image_width, o.image_height, 260);
   write_rig(out / "rig.yml", rig);
   nlohmann::json names = nlohmann::json::array();
@@ -361,7 +369,7 @@ SynthReport synthesize_session(const FaceModel& model, const Layout& layout, con
       const double t = global / o.fps;
       Eigen::Matrix3d R;
       Vec3 T;
-      head_pose(motion, o, t, T0, R, T);
+      head_pose(motion, o, t, global, T0, R, T);
 
       const MatX3 full = face.shape(frames[fi].weights);
       MatX3 scanner_V = (full * R.transpose()).rowwise() + T.transpose();

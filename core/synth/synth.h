@@ -28,6 +28,9 @@ struct SynthOptions {
   double base_eyes = 0.15;         // base pose: eyes slightly wide (eyeWide weight)
   double head_rotation_deg = 3;    // amplitude of the smooth head rotation
   double head_translation_mm = 3;  // amplitude of the smooth head translation
+  // A seated person's sudden moves: each frame's pose also moved at random, by this σ in
+  // mm on each axis, and turned by as much at 100 mm from the pivot (0: smooth motion only).
+  double head_jerk_mm = 0;
   double marker_noise_mm = 0.15;   // σ of the marker positions
   double marker_miss_rate = 0.01;  // chance that a candidate marker is missed in a frame
   bool truth = true;               // write truth meshes and rigid motion (evaluation only)
