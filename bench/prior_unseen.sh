@@ -8,6 +8,8 @@
 # labels where the completion is worse than at rest. A third person (seed 606) performs
 # real Live Link Face takes (PERFORMANCES, default ../shared/data/performances): trained
 # on S88-001, apfel and the first half of S07-001, held out on the second half of S07-001.
+# Person 1212 was added when the quiet controls were (the rule was set before any figure
+# of it was seen), since 505's one miss had been seen by then.
 # Writes OUT/prior.md. About 20 minutes on 2 cores.
 # usage: bench/prior_unseen.sh [build/bin/facerig] [OUT] [FRAMES] [PERFORMANCES]
 set -euo pipefail
@@ -63,6 +65,8 @@ person() {  # label, seed, held-out sequence, synth options...
 } >"$out/prior.md"
 person "505: defaults" 505 mixed
 person "909: --intensity 1.3, scanner turned 90°" 909 mixed --intensity 1.3 --camera-position 600,0,0 --camera-direction -1,0,0
+person "1212: --intensity 1.2, coarser scans, more head motion (added with the quiet controls)" 1212 mixed --intensity 1.2 --spacing 1.5 \
+  --head-rotation 6 --head-translation 6
 if [[ -f "$takes/S07-001.csv" ]]; then
   person "606: real performances, scanner above and left" 606 take_S07-001_4 --camera-position -300,200,900 --camera-direction 0.3,-0.2,-1 \
     --performance "$takes/S88-001.csv" --performance "$takes/apfel.csv" --performance "$takes/S07-001.csv:0:34" \

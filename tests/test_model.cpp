@@ -809,6 +809,9 @@ TEST_F(ModelFile, ThePriorRoundTripsAndEveryControlGivenPosesAsToday) {
   ASSERT_FALSE(r.prior.empty());
   EXPECT_EQ(r.prior.params().family, model_->prior.params().family);
   EXPECT_EQ(r.prior.params().shrink, model_->prior.params().shrink);
+  EXPECT_EQ(r.prior.params().quiet_3d, model_->prior.params().quiet_3d);  // which controls tell too little, kept
+  EXPECT_EQ(r.prior.params().quiet_plane, model_->prior.params().quiet_plane);
+  EXPECT_EQ(r.prior.params().quiet_3d.size(), model_->controls.size());
   const auto given = parse_given_controls(r, "lip_corner_L:xy,lip_corner_R");
   const VectorXd x = model_->train_inputs.row(5).transpose();
   EXPECT_TRUE(assert_near(r.complete(given_constraints(given, x)), model_->complete(given_constraints(given, x)), 1e-12));

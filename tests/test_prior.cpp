@@ -106,3 +106,44 @@ TEST(Prior, GivenAxesParseAndTheProbesCoverEveryControlAndPair) {
   const VectorXd only = only_given(given, d);
   EXPECT_DOUBLE_EQ(only.sum(), 4 + 5 + 12);
 }
+
+// A control that moves on its own (uncorrelated with the others, as brows in takes that
+// never raise them with the mouth) tells the others nothing: the cross validation marks it
+// quiet, and given alone it leaves them at rest instead of a guess; given with one that
+// tells, the others are completed as before.
+TEST(Prior, AControlThatTellsNothingLeavesTheOthersAtRest) {
+  std::vector<int> fold;
+  std::vector<std::string> labels;
+  const MatrixXd two = two_expressions(300, 4, &fold, &labels);
+  MatrixXd X(two.rows(), 9);
+  std::mt19937 rng(9);
+  std::normal_distribution<double> alone(0, 3.0);
+  for (Eigen::Index i = 0; i < X.rows(); ++i) {
+    X.row(i).head(6) = two.row(i);
+    for (int j = 6; j < 9; ++j) X(i, j) = alone(rng);
+  }
+  const PriorFit fit = learn_control_prior(X, fold, labels, {-1, -1, -1}, 0.05);
+  const PriorParams& p = fit.prior.params();
+  ASSERT_EQ(p.quiet_3d.size(), 3u);
+  ASSERT_EQ(p.quiet_plane.size(), 3u);
+  EXPECT_FALSE(p.quiet_3d[0]);
+  EXPECT_FALSE(p.quiet_plane[0]);
+  EXPECT_TRUE(p.quiet_3d[2]);
+  EXPECT_TRUE(p.quiet_plane[2]);
+  ControlConstraints quiet;
+  quiet.add_axis(3, 2, 0, 2.0);
+  quiet.add_axis(3, 2, 1, -1.0);
+  const VectorXd d = fit.prior.complete(quiet);
+  EXPECT_NEAR(d[6], 2.0, 1e-12);
+  EXPECT_NEAR(d[7], -1.0, 1e-12);
+  EXPECT_EQ((d.head(6).array() == 0).count(), 6);  // the others exactly at rest
+  EXPECT_NEAR(d[8], 0.0, 1e-12);
+  ControlConstraints with_one_that_tells = quiet;
+  with_one_that_tells.add_axis(3, 0, 1, 6.0);  // a smile
+  EXPECT_NEAR(fit.prior.complete(with_one_that_tells)[3], 4.8, 0.5);
+  // Without the marks (a model file from before they were kept) it guesses as before.
+  PriorParams unmarked = p;
+  unmarked.quiet_3d.clear();
+  unmarked.quiet_plane.clear();
+  EXPECT_GT(ControlPrior(X, unmarked).complete(quiet).head(6).norm(), 0.0);
+}

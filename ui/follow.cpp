@@ -69,6 +69,9 @@ void drag_control(EditorState& s, int k, const Vec3& disp, const Vec3& n, bool i
   add_drag(s, c, k, disp, n, in_depth);
   if (p >= 0) add_drag(s, c, p, mirrored(disp), mirrored(n), in_depth);
   s.d = s.model->complete(c);
+  if (s.model->prior.only_quiet(c))
+    s.status = s.model->layout.markers[s.model->controls[k]].name +
+               " tells the other handles too little (training's cross validation): they stay where they are";
   update_pose(s);
 }
 

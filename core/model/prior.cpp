@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <utility>
 
 #include "core/error.h"
 #include "core/parallel.h"
@@ -38,7 +39,7 @@ void ControlConstraints::add_axis(int controls, int k, int axis, double value) {
   add_direction(controls, k, Eigen::Vector3d::Unit(axis), value);
 }
 
-ControlPrior::ControlPrior(MatrixXd samples, PriorParams params) : samples_(std::move(samples)), params_(params) {
+ControlPrior::ControlPrior(MatrixXd samples, PriorParams params) : samples_(std::move(samples)), params_(std::move(params)) {
   moment_ = samples_.transpose() * samples_ / std::max<Eigen::Index>(1, samples_.rows());
 }
 
@@ -68,9 +69,31 @@ VectorXd ControlPrior::explained_share(const MatrixXd& B, const MatrixXd& Z, con
   return share;
 }
 
+void ControlPrior::set_quiet(std::vector<uint8_t> quiet_3d, std::vector<uint8_t> quiet_plane) {
+  params_.quiet_3d = std::move(quiet_3d);
+  params_.quiet_plane = std::move(quiet_plane);
+}
+
+bool ControlPrior::only_quiet(const ControlConstraints& c) const {
+  const Eigen::Index controls = samples_.cols() / 3;
+  if (params_.quiet_3d.size() != static_cast<size_t>(controls) || params_.quiet_plane.size() != static_cast<size_t>(controls))
+    return false;
+  bool touched = false;
+  for (Eigen::Index k = 0; k < controls; ++k) {
+    const MatrixXd Ak = c.A.middleCols(3 * k, 3);
+    if (Ak.norm() < 1e-9) continue;
+    touched = true;
+    const Eigen::JacobiSVD<MatrixXd> svd(Ak);
+    const bool all_axes = (svd.singularValues().array() > 1e-6).count() >= 3;
+    if (!(all_axes ? params_.quiet_3d[k] : params_.quiet_plane[k])) return false;
+  }
+  return touched;
+}
+
 VectorXd ControlPrior::complete(const ControlConstraints& c) const {
   const Eigen::Index n = samples_.cols();
   if (c.rows() == 0 || empty()) return VectorXd::Zero(n);
+  if (only_quiet(c)) return c.A.transpose() * c.z;  // the given coordinates, the others at rest
   const MatrixXd Z = samples_ * c.A.transpose();  // frames by constraints
   // Past the training range the completion is taken at the range's edge along the same
   // ray from rest and grows from there as the square root of the overshoot: it keeps
@@ -222,6 +245,21 @@ PriorCandidate score_candidate(const PriorParams& p, const ProbeErrors& pe, size
   return c;
 }
 
+// The controls that, given alone, tell the others less than kQuietGain of their error in
+// the chosen family's cross validation (a single control's probes; pairs tell no more
+// here: a pair is quiet when both its controls are).
+void mark_quiet(ControlPrior& prior, int controls, const ProbeErrors& pe, const std::vector<std::vector<GivenAxes>>& probes, int labels) {
+  std::vector<uint8_t> q3(controls, 0), q2(controls, 0);
+  for (size_t q = 0; q < probes.size(); ++q) {
+    if (probes[q].size() != 1) continue;
+    double e = 0, r = 0;
+    for (int l = 0; l < labels; ++l) e += pe.err[q * labels + l], r += pe.rest[q * labels + l];
+    const int k = probes[q][0].control;
+    (probes[q][0].axes == 7 ? q3 : q2)[k] = r > 1e-12 && e > (1 - kQuietGain) * r;
+  }
+  prior.set_quiet(std::move(q3), std::move(q2));
+}
+
 }  // namespace
 
 PriorFit learn_control_prior(const MatrixXd& X, const std::vector<int>& fold, const std::vector<std::string>& labels,
@@ -247,6 +285,7 @@ PriorFit learn_control_prior(const MatrixXd& X, const std::vector<int>& fold, co
     if (fit.tried[k].score < fit.tried[fit.chosen].score) fit.chosen = k;
   const PriorParams chosen = fit.tried[fit.chosen].params;
   fit.prior = ControlPrior(X, chosen);
+  mark_quiet(fit.prior, static_cast<int>(X.cols() / 3), probe_errors(X, fold, label, nl, chosen, probes), probes, nl);
   return fit;
 }
 

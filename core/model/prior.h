@@ -31,7 +31,14 @@ struct PriorParams {
   // given coordinates explain (its weighted R², 0..1), so that what they do not tell
   // stays at rest instead of taking a guess.
   bool shrink = false;
+  // Controls that, given alone, tell the others too little: the cross validation found the
+  // completion from them closes under kQuietGain of the others' error. Constraints on quiet
+  // controls only leave the others at rest (a guess from little is worse than none on a
+  // face the training never showed). Per control, given in 3D and given in a view plane
+  // (fewer axes); empty: none quiet (files from before they were kept).
+  std::vector<uint8_t> quiet_3d, quiet_plane;
 };
+inline constexpr double kQuietGain = 0.2;
 
 // Constraints on control displacements d (3·controls): A d = z, rows of A orthonormal
 // (unit axes of some controls, or a drag's two screen axes). #A rows by 3·controls.
@@ -61,6 +68,9 @@ class ControlPrior {
   // The most plausible d with A d = z exactly (the given coordinates stay as given). No
   // constraint at all: rest (zero).
   Eigen::VectorXd complete(const ControlConstraints& c) const;
+  // Whether every control the constraints touch is quiet for how it is given.
+  bool only_quiet(const ControlConstraints& c) const;
+  void set_quiet(std::vector<uint8_t> quiet_3d, std::vector<uint8_t> quiet_plane);
 
  private:
   static constexpr double kMinRangeMm = 0.5;  // a given coordinate that moved less in training tells no range

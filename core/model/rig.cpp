@@ -16,6 +16,7 @@
 #include "core/register/session_register.h"
 #include "core/register/template_fit.h"
 #include "core/stats.h"
+#include "core/strings.h"
 
 namespace facerig {
 
@@ -431,6 +432,13 @@ void fit_prior(RigModel& m, const MatrixXd& X, const std::vector<int>& fold, int
                 to_string(p.family).c_str(), p.bandwidth_mm, p.shrink ? ", shrunk where the given tell little" : "", pf.tried.size(),
                 100 * pf.tried[pf.chosen].relative_error, 100 * pf.tried.front().relative_error, 100 * pf.tried[pf.chosen].worse_share);
   say(buf);
+  std::vector<std::string> quiet;
+  for (size_t k = 0; k < m.controls.size() && k < p.quiet_3d.size(); ++k)
+    if (p.quiet_3d[k] || p.quiet_plane[k])
+      quiet.push_back(m.layout.markers[m.controls[k]].name + (p.quiet_3d[k] && p.quiet_plane[k] ? "" : p.quiet_3d[k] ? " (3D)" : " (x, y)"));
+  if (!quiet.empty())
+    say("given alone, these tell the others too little (under " + std::to_string(static_cast<int>(100 * kQuietGain)) +
+        "% of their error): the others stay at rest when only they are given: " + join(quiet, ", "));
 }
 
 }  // namespace
@@ -557,7 +565,9 @@ json prior_header(const RigModel& m) {
           {"bandwidth_mm", p.bandwidth_mm},
           {"local_share", p.local_share},
           {"shrink", p.shrink},
-          {"ridge_mm2", p.ridge_mm2}};
+          {"ridge_mm2", p.ridge_mm2},
+          {"quiet_3d", p.quiet_3d},
+          {"quiet_plane", p.quiet_plane}};
 }
 
 ControlPrior read_prior(const json& h, const RigModel& m, const std::string& file) {
@@ -576,6 +586,13 @@ ControlPrior read_prior(const json& h, const RigModel& m, const std::string& fil
   p.local_share = h.value("local_share", 0.0);
   p.ridge_mm2 = h.value("ridge_mm2", 0.0);
   p.shrink = h.value("shrink", false);
+  // Quiet controls (absent in files written before they were kept: none quiet).
+  for (auto [key, quiet] : {std::pair{"quiet_3d", &p.quiet_3d}, std::pair{"quiet_plane", &p.quiet_plane}}) {
+    if (!h.contains(key)) continue;
+    if (!h[key].is_array() || h[key].size() != m.controls.size())
+      throw Error(file, std::string("prior.") + key, "needs one entry a control (" + std::to_string(m.controls.size()) + ")");
+    for (const auto& v : h[key]) quiet->push_back(v.is_number() && v.get<double>() != 0 ? 1 : 0);
+  }
   if (!(p.ridge_mm2 > 0) || (p.family != PriorFamily::Linear && !(p.bandwidth_mm > 0)) || !(p.local_share >= 0 && p.local_share <= 1))
     throw Error(file, "prior", "parameters out of range");
   return ControlPrior(snap_to_rest(m.train_inputs, m.control_noise_mm()), p);
