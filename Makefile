@@ -4,7 +4,7 @@
 BUILD ?= build
 JOBS ?= $(shell nproc)
 
-.PHONY: deps configure build debug run test lint bench assets goldens clean
+.PHONY: deps configure build build-tests debug run test lint bench assets goldens clean
 
 deps:
 	@./scripts/install-deps.sh
@@ -14,6 +14,10 @@ configure: deps
 
 build: configure
 	@cmake --build $(BUILD) -j $(JOBS)
+
+# What the suite runs, and no more (the benchmarks are make bench's).
+build-tests: configure
+	@cmake --build $(BUILD) -j $(JOBS) --target facerig facerig_tests facerig_fuzz_replay
 
 # A debug build (-O0 -g, assertions on) in build-debug/ for stepping through in gdb.
 debug: deps
@@ -30,7 +34,7 @@ SAN_BUILD ?= build-asan
 # The house rules first (seconds, no build): a breach stops the run before the build.
 test:
 	@./scripts/check-house.sh
-	@start=$$(date +%s); $(MAKE) --no-print-directory build && \
+	@start=$$(date +%s); $(MAKE) --no-print-directory build-tests && \
 	  echo "make test: set-up and build took $$(( $$(date +%s) - start )) s" >&2 && \
 	  ./scripts/test-all.sh $(BUILD) $(SAN_BUILD); rc=$$?; \
 	  echo "make test: $$(( $$(date +%s) - start )) s in all" >&2; exit $$rc

@@ -307,8 +307,8 @@ int run_markers(const Args& a) {
       std::fprintf(stderr, "warning: another placement fits almost as well (%.0f %% within 1.5 mm): check the overlays (--overlay)\n",
                    100 * pl.runner_up_fraction);
   } else if (pl.frames > 0) {
-    std::fprintf(stderr, "the rig is in the scans' frame: markers %.2f mm (median) from the scans of %d frame(s)\n", pl.median_before_mm,
-                 pl.frames);
+    std::fprintf(stderr, "the rig is in the scans' frame: %d of %d points within 1.5 mm of the scans of %d frame(s), %.2f mm median\n",
+                 pl.points_on_scans, pl.points, pl.frames, pl.median_before_mm);
   } else if (!o.keep_rig_frame) {
     std::fprintf(stderr, "warning: no scans to check the rig's frame against; the rig is taken to be in the session's frame\n");
   }

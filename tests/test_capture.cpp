@@ -539,7 +539,7 @@ TEST_F(CaptureImage, DetectionReadsSixteenBitImagesAtFullDepth) {
 // named by following the head from the points (tracking from the last pose alone named a
 // handful of markers a frame, some wrongly), each dot cut at its own brightness (a cut at
 // the image's brightest green dropped the dim half).
-TEST(Capture, MarkersFollowAMovingHeadWithDimDots) {
+TEST(CaptureMotion, MarkersFollowAMovingHeadWithDimDots) {
   TempDir t;
   SynthOptions o;
   o.seed = 29;
@@ -588,9 +588,9 @@ TEST(Capture, MarkersFollowAMovingHeadWithDimDots) {
   std::printf("moving head (largest move %.1f mm a frame): %ld named of %ld seen by 2+ cameras, %ld wrong, %ld 1-2 mm off, RMS %.3f mm\n",
               largest_move, named, seen2, wrong, off, rms);
   EXPECT_GT(largest_move, 10.0);  // the session does move the head that far
-  // Not yet none: 3 of 917 names (0.3 %) sit on points 2.9-3.6 mm from their dot, the first
-  // frame's too: points triangulated from spots of two dots (no other marker's dot is that
-  // near), which the gates let through.
+  // Not yet none: 1 of 925 names (0.1 %, in the first frame) sits on a point 2.9 mm from
+  // its dot: triangulated from spots of two dots (no other marker's dot is that near),
+  // which the gates let through.
   EXPECT_LE(wrong, 0.005 * (n + wrong));
   EXPECT_LE(off, 0.01 * n);
   // Not yet the 90 %: of the dots two cameras see, some are not matched across
@@ -599,4 +599,34 @@ TEST(Capture, MarkersFollowAMovingHeadWithDimDots) {
   EXPECT_GE(named, 0.75 * seen2);
   EXPECT_LE(rms, 0.15);
   for (const auto& r : res.frames) EXPECT_GE(r.found, 0.8 * res.frames[0].found) << "frame " << r.frame;
+}
+
+// Stray green spots in every view (another rig's dots, reflections): most points the rig
+// triangulates are crossings of stray rays, off the skin, and the median point lies far
+// from the scans. The true rig is still kept as given, on the points that agree (and
+// how many is said); a rig in other units is still refused.
+TEST_F(CaptureImages, ATrueRigIsKeptOnThePointsThatAgreeAmongStraySpots) {
+  TempDir t;
+  std::filesystem::copy(dir_->path(), t.path(), std::filesystem::copy_options::recursive);
+  Session s = read_session(t.path());
+  std::mt19937_64 rng(5);
+  for (auto& f : s.sequences[0].frames)
+    for (const auto& rel : f.extra["images"]) {
+      const auto p = s.path(rel.get<std::string>());
+      cv::Mat img = cv::imread(p.string());
+      std::uniform_int_distribution<int> x(0, img.cols - 1), y(0, img.rows - 1);
+      for (int k = 0; k < 150; ++k) cv::circle(img, cv::Point(x(rng), y(rng)), 2, cv::Scalar(60, 235, 90), cv::FILLED);
+      ASSERT_TRUE(cv::imwrite(p.string(), img));
+    }
+  MarkersFromImagesOptions o;
+  const MarkersFromImagesResult res = markers_from_images(s, o);
+  const RigPlacement& pl = res.placement;
+  std::printf("stray spots: %d of %d points on the scans, median %.2f mm\n", pl.points_on_scans, pl.points, pl.median_before_mm);
+  EXPECT_GT(pl.median_before_mm, 1.0);  // the median alone would not keep the rig
+  EXPECT_FALSE(pl.moved);
+  EXPECT_GE(pl.points_on_scans, 20);
+  CameraRig cm = read_rig(s.path(camera_images(s).rig));
+  for (auto& c : cm.cameras) c.t *= 10;
+  write_rig(s.path(camera_images(s).rig), cm);
+  EXPECT_TRUE(throws_error([&] { markers_from_images(s, o); }, {"rig.yml", "no rigid motion"}));
 }

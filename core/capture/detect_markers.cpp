@@ -9,6 +9,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "core/align/global_fit.h"
+#include "core/geom/kdtree.h"
 
 namespace facerig {
 
@@ -142,6 +143,13 @@ double reprojection_px(const Camera& cam, const Vec3& X, const Spot& s) {
   return (p - s.px).norm();
 }
 
+// How far past surface_mm a point lies from the scan (0 within it, or with no scan point).
+double off_surface(const KdTree& surface, const Vec3& X, const TriangulateOptions& o) {
+  double d2 = 0;
+  if (surface.nearest(X, &d2) < 0) return 0;
+  return std::max(0.0, std::sqrt(d2) - o.surface_mm);
+}
+
 double rms_of(const CameraRig& rig, const std::vector<std::vector<Spot>>& spots, const Vec3& X, const std::vector<View>& views) {
   double s = 0;
   for (const View& v : views) s += std::pow(reprojection_px(rig.cameras[v.camera], X, spots[v.camera][v.spot]), 2);
@@ -190,16 +198,39 @@ Vec3 triangulate_views(const CameraRig& rig, const std::vector<std::vector<Spot>
   return X;
 }
 
-std::vector<TriangulatedPoint> triangulate_spots(const CameraRig& rig, const std::vector<std::vector<Spot>>& spots,
-                                                 const TriangulateOptions& o) {
+namespace {
+
+struct Hypothesis {
+  std::vector<View> views;
+  Vec3 X;
+  double rms;
+  double off = 0;  // beyond surface_mm from the scan (mm; 0 within it or without a scan)
+};
+
+// Every other view with a spot at the hypothesis's projection (support_px) joins it.
+void add_support(const CameraRig& rig, const std::vector<std::vector<Spot>>& spots, const TriangulateOptions& o, Hypothesis& h) {
+  for (int c = 0; c < static_cast<int>(rig.cameras.size()); ++c) {
+    if (c == h.views[0].camera || c == h.views[1].camera) continue;
+    Eigen::Vector2d p;
+    if (!rig.cameras[c].project(h.X, p)) continue;
+    int best = -1;
+    double bd = o.support_px;
+    for (size_t k = 0; k < spots[c].size(); ++k) {
+      const double dk = (spots[c][k].px - p).norm();
+      if (dk < bd) {
+        bd = dk;
+        best = static_cast<int>(k);
+      }
+    }
+    if (best >= 0) h.views.push_back({c, best});
+  }
+}
+
+// Hypotheses from every pair of views whose spots lie on each other's epipolar line,
+// each grown by every other view with a spot at its projection.
+std::vector<Hypothesis> pair_hypotheses(const CameraRig& rig, const std::vector<std::vector<Spot>>& spots, const TriangulateOptions& o,
+                                        const KdTree* surface) {
   const int nc = static_cast<int>(rig.cameras.size());
-  // Hypotheses from every pair of views whose spots lie on each other's epipolar line,
-  // each grown by every other view with a spot at its projection.
-  struct Hypothesis {
-    std::vector<View> views;
-    Vec3 X;
-    double rms;
-  };
   std::vector<Hypothesis> hyp;
   for (int a = 0; a < nc; ++a)
     for (int b = a + 1; b < nc; ++b) {
@@ -220,30 +251,28 @@ std::vector<TriangulatedPoint> triangulate_spots(const CameraRig& rig, const std
           h.views = {{a, static_cast<int>(i)}, {b, static_cast<int>(j)}};
           h.X = triangulate_views(rig, spots, h.views);
           if (ca.to_camera(h.X).z() <= 0 || cb.to_camera(h.X).z() <= 0) continue;
-          for (int c = 0; c < nc; ++c) {
-            if (c == a || c == b) continue;
-            Eigen::Vector2d p;
-            if (!rig.cameras[c].project(h.X, p)) continue;
-            int best = -1;
-            double bd = o.support_px;
-            for (size_t k = 0; k < spots[c].size(); ++k) {
-              const double dk = (spots[c][k].px - p).norm();
-              if (dk < bd) {
-                bd = dk;
-                best = static_cast<int>(k);
-              }
-            }
-            if (best >= 0) h.views.push_back({c, best});
-          }
+          add_support(rig, spots, o, h);
           if (h.views.size() > 2) h.X = triangulate_views(rig, spots, h.views);
+          h.off = surface ? off_surface(*surface, h.X, o) : 0;
           h.rms = rms_of(rig, spots, h.X, h.views);
           hyp.push_back(std::move(h));
         }
       }
     }
-  // The best supported first; each spot belongs to one point.
+  return hyp;
+}
+
+}  // namespace
+
+std::vector<TriangulatedPoint> triangulate_spots(const CameraRig& rig, const std::vector<std::vector<Spot>>& spots,
+                                                 const TriangulateOptions& o, const KdTree* surface) {
+  const int nc = static_cast<int>(rig.cameras.size());
+  std::vector<Hypothesis> hyp = pair_hypotheses(rig, spots, o, surface);
+  // Of points as well supported, the ones on the scan first (a dot, not two dots' rays
+  // crossing), then the ones that fit their views best.
   std::sort(hyp.begin(), hyp.end(), [](const Hypothesis& x, const Hypothesis& y) {
-    return x.views.size() != y.views.size() ? x.views.size() > y.views.size() : x.rms < y.rms;
+    if (x.views.size() != y.views.size()) return x.views.size() > y.views.size();
+    return x.off != y.off ? x.off < y.off : x.rms < y.rms;
   });
   std::vector<std::vector<uint8_t>> used(nc);
   for (int c = 0; c < nc; ++c) used[c].assign(spots[c].size(), 0);

@@ -48,10 +48,16 @@ struct TriangulateOptions {
   double epipolar_px = 2.0;  // a pair's match: the spot within this of the epipolar line
   double support_px = 2.0;   // a further view supports a point when a spot is this close to its projection
   double max_rms_px = 1.5;   // views farther off are rejected and the point solved again
+  // With the frame's scan: of points as well supported that compete for a spot, the one
+  // nearer the scan wins (markers sit on the skin; the crossing of two dots' rays does
+  // not); within surface_mm of it they count as on it.
+  double surface_mm = 2.0;
 };
-// spots[c]: the spots of camera c.
+class KdTree;
+// spots[c]: the spots of camera c. surface (optional): the frame's scan, in the rig's
+// frame and mm, against points made of spots of two dots.
 std::vector<TriangulatedPoint> triangulate_spots(const CameraRig& rig, const std::vector<std::vector<Spot>>& spots,
-                                                 const TriangulateOptions& o = {});
+                                                 const TriangulateOptions& o = {}, const KdTree* surface = nullptr);
 
 // Multi-view DLT, then Gauss-Newton on the reprojection error in pixels.
 Vec3 triangulate_views(const CameraRig& rig, const std::vector<std::vector<Spot>>& spots, const std::vector<View>& views);

@@ -54,11 +54,12 @@ CameraImages camera_images(const Session& s) {
 namespace {
 
 // One frame's spots in each camera's image, and the points they triangulate to.
-FrameMarkers frame_points(const CameraRig& rig, const std::vector<Image>& images, const MarkersFromImagesOptions& o) {
+FrameMarkers frame_points(const CameraRig& rig, const std::vector<Image>& images, const MarkersFromImagesOptions& o,
+                          const KdTree* surface = nullptr) {
   FrameMarkers fm;
   fm.spots.resize(rig.cameras.size());
   for (size_t c = 0; c < rig.cameras.size() && c < images.size(); ++c) fm.spots[c] = detect_spots(images[c], rig.cameras[c], o.detect);
-  fm.points = triangulate_spots(rig, fm.spots, o.triangulate);
+  fm.points = triangulate_spots(rig, fm.spots, o.triangulate, surface);
   return fm;
 }
 
@@ -203,6 +204,22 @@ double median_distance(const std::vector<MatX3>& pts, const std::vector<const Kd
 
 // Checks the rig against the scans of up to four frames (the first of each sequence, then
 // more of the first) and places it on them when its markers lie off them.
+constexpr int kAgreeingPoints = 20;      // points on the scans that keep a rig as given
+constexpr double kAgreeingShare = 0.10;  // and their share of every point (stray crossings rarely meet the skin)
+
+// How many of the points lie within 1.5 mm of their frame's scan, the rig as given.
+void count_on_scans(const std::vector<MatX3>& pts, const std::vector<const KdTree*>& trees, RigPlacement& pl) {
+  pl.points = pl.points_on_scans = 0;
+  for (size_t f = 0; f < pts.size(); ++f)
+    for (Eigen::Index k = 0; k < pts[f].rows(); ++k) {
+      double d2 = 0;
+      trees[f]->nearest(pts[f].row(k), &d2);
+      ++pl.points;
+      pl.points_on_scans += d2 <= 1.5 * 1.5;
+    }
+  pl.inlier_fraction = pl.points ? static_cast<double>(pl.points_on_scans) / pl.points : 0;
+}
+
 RigPlacement place_rig(const Session& s, const std::vector<int>& seqs, const CameraImages& ci, CameraRig& rig,
                        const MarkersFromImagesOptions& o) {
   constexpr double kOnScanMm = 1.0;  // markers are dots on the skin the scan sees
@@ -236,8 +253,12 @@ RigPlacement place_rig(const Session& s, const std::vector<int>& seqs, const Cam
   std::vector<const KdTree*> tp;
   for (const auto& t : trees) tp.push_back(t.get());
   pl.median_before_mm = pl.median_after_mm = median_distance(pts, tp);
+  count_on_scans(pts, tp, pl);
   if (pl.median_before_mm <= kOnScanMm) return pl;
   const CloudFit fit = fit_points_to_clouds(pts, tp);
+  // Sparse or noisy detections (dim dots, few cameras, stray points): the rig as given
+  // still holds when enough of its points lie on the scans and no placement does better.
+  if (!fit.ok && pl.points_on_scans >= kAgreeingPoints && pl.inlier_fraction >= kAgreeingShare) return pl;
   if (!fit.ok) {
     char buf[300];
     std::snprintf(buf, sizeof buf,
@@ -247,11 +268,13 @@ RigPlacement place_rig(const Session& s, const std::vector<int>& seqs, const Cam
                   pl.median_before_mm, 100 * fit.inlier_fraction);
     throw Error(s.path(ci.rig).string(), "", buf);
   }
-  if (pl.median_before_mm - fit.median_mm < 0.25) return pl;  // no better than as given: the markers stand off the skin, not the rig
+  if (pl.median_before_mm - fit.median_mm < 0.25 || fit.inlier_fraction <= pl.inlier_fraction)
+    return pl;  // no better than as given: the markers stand off the skin, not the rig
   pl.moved = true;
   pl.session_from_rig = fit.T;
   pl.median_after_mm = fit.median_mm;
   pl.inlier_fraction = fit.inlier_fraction;
+  pl.points_on_scans = static_cast<int>(std::lround(fit.inlier_fraction * pl.points));
   pl.runner_up_fraction = fit.runner_up_fraction;
   rig = moved_rig(rig, fit.T);
   // The placed rig, in the session's units, for other tools and later runs.
@@ -399,10 +422,21 @@ FrameMarkersReport frame_report(const Sequence& seq, size_t fi, const FrameMarke
   return r;
 }
 
+// The scan of the frame's instant, against points that are no dot (they lie off it); none
+// where the scan is missing or nearly empty (registration reports that scan).
+std::unique_ptr<KdTree> scan_surface(const Session& s, const Frame& f) {
+  try {
+    const Mesh scan = load_scan(s, f);
+    if (scan.V.rows() >= 100) return std::make_unique<KdTree>(scan.V);
+  } catch (const Error&) {
+  }
+  return nullptr;
+}
+
 // Names one frame's points from the track (or as a first frame), then moves the track on.
-FrameMarkers track_frame(const CameraRig& rig, const std::vector<Image>& images, const MatX3& base, const MarkersFromImagesOptions& o,
-                         Track& tr, bool& fresh) {
-  FrameMarkers fm = frame_points(rig, images, o);
+FrameMarkers track_frame(const CameraRig& rig, const std::vector<Image>& images, const KdTree* scan, const MatX3& base,
+                         const MarkersFromImagesOptions& o, Track& tr, bool& fresh) {
+  FrameMarkers fm = frame_points(rig, images, o, scan);
   fresh = false;
   MatX3 pred;
   if (tr.have) pred = predict_frame(tr.head.apply(MatX3(base + tr.offset + tr.velocity)), point_positions(fm), base, tr.offset, tr.named, &fresh);
@@ -450,8 +484,9 @@ std::vector<FrameMarkersReport> run_sequence(const Session& s, const Sequence& s
   tr.offset = tr.velocity = MatX3::Zero(base.rows(), 3);
   for (size_t fi = 0; fi < seq.frames.size(); ++fi) {
     const std::vector<Image> images = frame_images(s, seq, fi, ci);
+    const std::unique_ptr<KdTree> surface = scan_surface(s, seq.frames[fi]);
     bool fresh = false;
-    const FrameMarkers fm = track_frame(rig, images, base, o, tr, fresh);
+    const FrameMarkers fm = track_frame(rig, images, surface.get(), base, o, tr, fresh);
     write_markers(image_markers_file(s, seq, fi), s.layout, fm.labels.markers, 1.0 / s.to_mm());
     if (o.overlay_every > 0 && fi % o.overlay_every == 0)
       for (size_t c = 0; c < rig.cameras.size(); ++c) {

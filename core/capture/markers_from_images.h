@@ -45,6 +45,8 @@ struct MarkersFromImagesOptions {
 // session's frame; a rig calibrated in its first camera's frame is not, so its markers
 // are checked against the scans of a few frames and, when they lie off them, the rig is
 // placed by the rigid motion that puts them on the scans (searched over all rotations).
+// Detections may be sparse and noisy: a rig is kept as given when most points lie on the
+// scans, or when no placement fits and still 20 points and a tenth of them do.
 struct RigPlacement {
   int frames = 0;                    // frames checked (0: no scans to check against)
   double median_before_mm = 0;       // markers to the scans, the rig as given
@@ -52,6 +54,7 @@ struct RigPlacement {
   RigidTransform session_from_rig;   // the motion applied
   double median_after_mm = 0;        // markers to the scans, as used
   double inlier_fraction = 0;        // share of markers within 1.5 mm of the scans, as used
+  int points = 0, points_on_scans = 0;  // points triangulated in the frames checked, and those within 1.5 mm
   double runner_up_fraction = 0;     // the best other placement's share (a symmetric doubt)
   std::string rig_file;              // the placed rig, relative to the session ("" when not moved)
 };
