@@ -235,10 +235,7 @@ RigPlacement place_rig(const Session& s, const std::vector<int>& seqs, const Cam
   for (const auto& [si, fi] : picks) {
     const Sequence& seq = s.sequences[si];
     if (seq.frames[fi].scan.empty() || !fs::exists(s.path(seq.frames[fi].scan))) continue;
-    const std::vector<Image> images = frame_images(s, seq, fi, ci);
-    std::vector<std::vector<Spot>> spots(rig.cameras.size());
-    for (size_t c = 0; c < rig.cameras.size() && c < images.size(); ++c) spots[c] = detect_spots(images[c], rig.cameras[c], o.detect);
-    const auto points = triangulate_spots(rig, spots, o.triangulate);
+    const auto points = frame_points(rig, frame_images(s, seq, fi, ci), o).points;
     if (points.size() < 6) continue;
     MatX3 P(points.size(), 3);
     for (size_t k = 0; k < points.size(); ++k) P.row(k) = points[k].X.transpose();

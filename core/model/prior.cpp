@@ -278,14 +278,16 @@ PriorFit learn_control_prior(const MatrixXd& X, const std::vector<int>& fold, co
   PriorFit fit;
   const std::vector<PriorParams> candidates = prior_candidates(noise_mm);
   fit.tried.resize(candidates.size());
+  std::vector<ProbeErrors> errors(candidates.size());
   parallel_for(static_cast<int>(candidates.size()), threads, [&](int k) {
-    fit.tried[k] = score_candidate(candidates[k], probe_errors(X, fold, label, nl, candidates[k], probes), probes.size(), nl);
+    errors[k] = probe_errors(X, fold, label, nl, candidates[k], probes);
+    fit.tried[k] = score_candidate(candidates[k], errors[k], probes.size(), nl);
   });
   for (size_t k = 0; k < fit.tried.size(); ++k)
     if (fit.tried[k].score < fit.tried[fit.chosen].score) fit.chosen = k;
   const PriorParams chosen = fit.tried[fit.chosen].params;
   fit.prior = ControlPrior(X, chosen);
-  mark_quiet(fit.prior, static_cast<int>(X.cols() / 3), probe_errors(X, fold, label, nl, chosen, probes), probes, nl);
+  mark_quiet(fit.prior, static_cast<int>(X.cols() / 3), errors[fit.chosen], probes, nl);
   return fit;
 }
 
