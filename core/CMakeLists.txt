@@ -7,6 +7,7 @@ add_library(facerig_core STATIC
   mesh.cpp
   geom/closest.cpp
   geom/kdtree.cpp
+  geom/biharmonic.cpp
   io/file_util.cpp
   io/json.cpp
   io/mesh_io.cpp

@@ -301,22 +301,26 @@ TEST(Capture, BundleAdjustmentRecoversAPerturbedRig) {
 }
 
 // A short synthetic capture with camera images (8 cameras, marker noise 0, nothing
-// missed), made once a test process: `Frames` frames of one sequence.
+// missed): `Frames` frames of one sequence, rendered once for every test process of the
+// build and copied into each process's own folder (the tests write beside it).
 template <int Frames>
 class CaptureSession : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
+    const auto shared = shared_fixture("capture-session-" + std::to_string(Frames), [](const std::filesystem::path& d) {
+      SynthOptions o;
+      o.seed = 17;
+      o.sequences = 1;
+      o.frames = Frames;
+      o.marker_noise_mm = 0;
+      o.marker_miss_rate = 0;
+      o.images = true;
+      o.calibration_views = 0;  // calibration has its own test
+      const auto& a = sample_assets();
+      synthesize_session(a.model, a.layout, a.markers, d, o);
+    });
     dir_ = new TempDir;
-    SynthOptions o;
-    o.seed = 17;
-    o.sequences = 1;
-    o.frames = Frames;
-    o.marker_noise_mm = 0;
-    o.marker_miss_rate = 0;
-    o.images = true;
-    o.calibration_views = 0;  // calibration has its own test
-    const auto& a = sample_assets();
-    synthesize_session(a.model, a.layout, a.markers, dir_->path(), o);
+    std::filesystem::copy(shared, dir_->path(), std::filesystem::copy_options::recursive);
     session_ = new Session(read_session(dir_->path()));
   }
   static void TearDownTestSuite() {

@@ -1,16 +1,20 @@
 #include "core/eval/evaluate.h"
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <locale>
 #include <map>
+#include <optional>
 #include <sstream>
 
 #include "core/error.h"
 #include "core/strings.h"
+#include "core/geom/biharmonic.h"
 #include "core/geom/closest.h"
 #include "core/geom/kdtree.h"
+#include "core/parallel.h"
 #include "core/register/session_register.h"
-#include "core/register/template_fit.h"
 #include "core/report/svg.h"
 #include "core/stats.h"
 
@@ -21,20 +25,31 @@ using Eigen::VectorXd;
 
 static double median_of(std::vector<double> v) { return median(std::move(v), NAN); }  // NaN: nothing to measure
 
-std::vector<double> scan_errors(const MatX3& scan, const MatX3& V, const MatX3i& F, double max_mm, int stride) {
-  // Boundary triangles: those with an edge used once.
-  std::map<std::pair<int, int>, int> edges;
+namespace {
+
+// Faces with an edge that no other face shares: the mesh's border, where a scan point past
+// the edge would find its closest point and count as an error that is not one.
+std::vector<uint8_t> boundary_faces(const MatX3i& F) {
+  std::vector<std::array<int, 3>> edges;  // (low vertex, high vertex, face)
+  edges.reserve(3 * F.rows());
   for (Eigen::Index f = 0; f < F.rows(); ++f)
     for (int k = 0; k < 3; ++k) {
       const int a = F(f, k), b = F(f, (k + 1) % 3);
-      edges[{std::min(a, b), std::max(a, b)}]++;
+      edges.push_back({std::min(a, b), std::max(a, b), static_cast<int>(f)});
     }
+  std::sort(edges.begin(), edges.end());
   std::vector<uint8_t> boundary(F.rows(), 0);
-  for (Eigen::Index f = 0; f < F.rows(); ++f)
-    for (int k = 0; k < 3; ++k) {
-      const int a = F(f, k), b = F(f, (k + 1) % 3);
-      if (edges[{std::min(a, b), std::max(a, b)}] == 1) boundary[f] = 1;
-    }
+  for (size_t i = 0; i < edges.size();) {
+    size_t j = i;
+    while (j < edges.size() && edges[j][0] == edges[i][0] && edges[j][1] == edges[i][1]) ++j;
+    if (j - i == 1) boundary[edges[i][2]] = 1;
+    i = j;
+  }
+  return boundary;
+}
+
+std::vector<double> scan_errors_off(const MatX3& scan, const MatX3& V, const MatX3i& F, const std::vector<uint8_t>& boundary, double max_mm,
+                                    int stride) {
   const MeshDistance md(V, F);
   std::vector<double> out;
   for (Eigen::Index i = 0; i < scan.rows(); i += std::max(1, stride)) {
@@ -45,11 +60,18 @@ std::vector<double> scan_errors(const MatX3& scan, const MatX3& V, const MatX3i&
   return out;
 }
 
+}  // namespace
+
+std::vector<double> scan_errors(const MatX3& scan, const MatX3& V, const MatX3i& F, double max_mm, int stride) {
+  return scan_errors_off(scan, V, F, boundary_faces(F), max_mm, stride);
+}
+
 namespace {
 
-Reconstruction measure(const MatX3& V, const MatX3i& F, const MatX3& scan_base, const MatX3* truth, int stride) {
+Reconstruction measure(const MatX3& V, const MatX3i& F, const std::vector<uint8_t>& boundary, const MatX3& scan_base, const MatX3* truth,
+                       int stride) {
   Reconstruction r;
-  r.scan_median_mm = median_of(scan_errors(scan_base, V, F, 15.0, stride));
+  r.scan_median_mm = median_of(scan_errors_off(scan_base, V, F, boundary, 15.0, stride));
   if (truth) {
     const VectorXd e = (V - *truth).rowwise().norm();
     std::vector<double> v(e.data(), e.data() + e.size());
@@ -190,6 +212,78 @@ std::vector<std::string> training_overlap(const RigModel& model, const Session& 
   return out;
 }
 
+namespace {
+
+// What evaluating one frame gives: its figures, or why it could not be posed; and the
+// posing's warning, if any.
+struct FrameOutcome {
+  std::optional<EvalFrame> frame;
+  std::string unposable, flagged;
+};
+
+// Everything one frame's evaluation reads, shared by every frame.
+struct EvalContext {
+  const RigModel& model;
+  const Session& s;
+  const EvalOptions& o;
+  const HeadRegions& hr;
+  const BiharmonicInterpolator& bih;
+  const std::vector<uint8_t>& boundary;
+};
+
+FrameOutcome evaluate_frame(const EvalContext& c, const std::string& q, int fi) {
+  const RigModel& model = c.model;
+  const Frame& f = c.s.sequences[c.s.sequence_index(q)].frames[fi];
+  FrameOutcome out;
+  MarkerPose p, rest, all;
+  const MarkerFrame mk = load_markers(c.s, f);
+  try {
+    p = c.o.only.empty() ? model.pose_markers(mk) : model.pose_markers_given(mk, c.o.only);
+    if (!c.o.only.empty()) {
+      rest = model.pose_markers_given(mk, c.o.only, false);
+      all = model.pose_markers(mk);
+    }
+  } catch (const Error& e) {
+    if (e.field() == "prior") throw;  // the model's, not the frame's
+    out.unposable = q + " " + std::to_string(fi) + ": " + e.reason();
+    return out;
+  }
+  if (!p.warning.empty()) out.flagged = q + " " + std::to_string(fi) + ": " + p.warning;
+  EvalFrame ef;
+  ef.sequence = q;
+  ef.frame = fi;
+  ef.label = f.label;
+  const MatX3 scan = p.rigid.to_base(load_scan(c.s, f).V);
+  MatX3 truth;
+  const bool has_truth = !f.truth.empty();
+  if (has_truth) truth = load_truth(c.s, f).V;
+  MarkerFrame handles = MarkerFrame::unseen(model.num_controls());
+  for (int k = 0; k < model.num_controls(); ++k) {
+    handles.P.row(k) = model.base_markers.P.row(model.controls[k]) + p.d.segment<3>(3 * k).transpose();
+    handles.seen[k] = 1;
+  }
+  const MatX3 Vb = model.base.V + c.bih.displacement(handles);
+  const MatX3* t = has_truth ? &truth : nullptr;
+  const MatX3i& F = model.base.F;
+  const int stride = c.o.scan_stride;
+  ef.model = measure(p.V, F, c.boundary, scan, t, stride);
+  ef.biharmonic = measure(Vb, F, c.boundary, scan, t, stride);
+  ef.no_motion = measure(model.base.V, F, c.boundary, scan, t, stride);
+  if (!c.o.only.empty()) {
+    ef.at_rest = measure(rest.V, F, c.boundary, scan, t, stride);
+    ef.all_given = measure(all.V, F, c.boundary, scan, t, stride);
+  }
+  if (has_truth) {
+    ef.model_region = region_means(p.V, truth, c.hr);
+    ef.biharmonic_region = region_means(Vb, truth, c.hr);
+    ef.no_motion_region = region_means(model.base.V, truth, c.hr);
+  }
+  out.frame = std::move(ef);
+  return out;
+}
+
+}  // namespace
+
 EvalReport evaluate_model(const RigModel& model, const Session& s, const std::vector<std::string>& sequences, const EvalOptions& o) {
   for (const auto& q : sequences)
     if (s.sequence_index(q) < 0) throw Error(s.path("session.json").string(), "sequences", "no sequence named '" + q + "'");
@@ -197,60 +291,26 @@ EvalReport evaluate_model(const RigModel& model, const Session& s, const std::ve
   if (!overlap.empty() && !o.allow_training_data)
     throw Error(s.path("session.json").string(), "sequences",
                 "the model was trained on " + join(overlap, ", ") + ": an evaluation there measures recall, not how it holds on new takes");
-  EvalReport rep;
   const Mesh base = load_base_mesh(s);
   if (base.num_vertices() != model.base.num_vertices()) throw Error(s.dir.string(), "base", "the session's base mesh is not the model's");
   const HeadRegions hr = head_regions(model.base, model.layout, model.base_markers);
   // The baseline without training: biharmonic interpolation of the control displacements.
-  std::vector<SurfacePoint> binding = bind_to_surface(model.base.V, model.base.F, model.control_base_positions());
+  const std::vector<SurfacePoint> binding = bind_to_surface(model.base.V, model.base.F, model.control_base_positions());
   const BiharmonicInterpolator bih(model.base, binding);
-  for (const auto& q : sequences) {
-    const auto& seq = s.sequences[s.sequence_index(q)];
-    for (size_t fi = 0; fi < seq.frames.size(); ++fi) {
-      const Frame& f = seq.frames[fi];
-      MarkerPose p, rest, all;
-      const MarkerFrame mk = load_markers(s, f);
-      try {
-        p = o.only.empty() ? model.pose_markers(mk) : model.pose_markers_given(mk, o.only);
-        if (!o.only.empty()) {
-          rest = model.pose_markers_given(mk, o.only, false);
-          all = model.pose_markers(mk);
-        }
-      } catch (const Error& e) {
-        if (e.field() == "prior") throw;  // the model's, not the frame's
-        rep.unposable.push_back(q + " " + std::to_string(fi) + ": " + e.reason());
-        continue;
-      }
-      if (!p.warning.empty()) rep.flagged.push_back(q + " " + std::to_string(fi) + ": " + p.warning);
-      EvalFrame ef;
-      ef.sequence = q;
-      ef.frame = static_cast<int>(fi);
-      ef.label = f.label;
-      const MatX3 scan = p.rigid.to_base(load_scan(s, f).V);
-      MatX3 truth;
-      const bool has_truth = !f.truth.empty();
-      if (has_truth) truth = load_truth(s, f).V;
-      MarkerFrame handles = MarkerFrame::unseen(model.num_controls());
-      for (int k = 0; k < model.num_controls(); ++k) {
-        handles.P.row(k) = model.base_markers.P.row(model.controls[k]) + p.d.segment<3>(3 * k).transpose();
-        handles.seen[k] = 1;
-      }
-      const MatX3 Vb = model.base.V + bih.displacement(handles);
-      const MatX3* t = has_truth ? &truth : nullptr;
-      ef.model = measure(p.V, model.base.F, scan, t, o.scan_stride);
-      ef.biharmonic = measure(Vb, model.base.F, scan, t, o.scan_stride);
-      ef.no_motion = measure(model.base.V, model.base.F, scan, t, o.scan_stride);
-      if (!o.only.empty()) {
-        ef.at_rest = measure(rest.V, model.base.F, scan, t, o.scan_stride);
-        ef.all_given = measure(all.V, model.base.F, scan, t, o.scan_stride);
-      }
-      if (has_truth) {
-        ef.model_region = region_means(p.V, truth, hr);
-        ef.biharmonic_region = region_means(Vb, truth, hr);
-        ef.no_motion_region = region_means(model.base.V, truth, hr);
-      }
-      rep.frames.push_back(std::move(ef));
-    }
+  const std::vector<uint8_t> boundary = boundary_faces(model.base.F);
+  const EvalContext ctx{model, s, o, hr, bih, boundary};
+  std::vector<std::pair<std::string, int>> todo;
+  for (const auto& q : sequences)
+    for (size_t fi = 0; fi < s.sequences[s.sequence_index(q)].frames.size(); ++fi) todo.emplace_back(q, static_cast<int>(fi));
+  // Frames in parallel, kept in order: the same report on any number of threads.
+  std::vector<FrameOutcome> outcomes(todo.size());
+  parallel_for(static_cast<int>(todo.size()), o.train.threads,
+               [&](int k) { outcomes[k] = evaluate_frame(ctx, todo[k].first, todo[k].second); });
+  EvalReport rep;
+  for (auto& oc : outcomes) {
+    if (!oc.unposable.empty()) rep.unposable.push_back(oc.unposable);
+    if (!oc.flagged.empty()) rep.flagged.push_back(oc.flagged);
+    if (oc.frame) rep.frames.push_back(std::move(*oc.frame));
   }
   finish(rep, hr.names, region_sizes(hr));
   rep.only = !o.only.empty();

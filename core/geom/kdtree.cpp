@@ -1,6 +1,8 @@
 #include "core/geom/kdtree.h"
 
 #include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <nanoflann.hpp>
 
@@ -76,8 +78,14 @@ MeshDistance::Hit MeshDistance::closest(const Vec3& q) const {
   tree_.knn(q, k_, idx, d2);
   Hit best;
   best.distance = std::numeric_limits<double>::infinity();
+  // A face around several of the nearest vertices is tested once (the first time: the
+  // same hit as testing it again, which could not be strictly closer).
+  std::array<int, 96> tested;
+  size_t n_tested = 0;
   for (int v : idx)
     for (int f : vertex_faces_[v]) {
+      if (std::find(tested.begin(), tested.begin() + n_tested, f) != tested.begin() + n_tested) continue;
+      if (n_tested < tested.size()) tested[n_tested++] = f;
       Vec3 bary;
       const Vec3 p = closest_point_on_triangle(q, V_.row(F_(f, 0)), V_.row(F_(f, 1)), V_.row(F_(f, 2)), &bary);
       const double d = (p - q).norm();

@@ -56,11 +56,39 @@ MatrixXd Regressor::predict_all(const MatrixXd& X) const {
 double median_gamma(const MatrixXd& X) {
   std::vector<double> d;
   const Eigen::Index n = X.rows(), step = std::max<Eigen::Index>(1, n / 200);
+  const MatrixXd T = X.transpose();  // a frame a column: contiguous
+  d.reserve(static_cast<size_t>((n / step + 1) * (n / step + 1) / 2));
   for (Eigen::Index i = 0; i < n; i += step)
-    for (Eigen::Index j = i + 1; j < n; j += step) d.push_back((X.row(i) - X.row(j)).squaredNorm());
+    for (Eigen::Index j = i + 1; j < n; j += step) d.push_back((T.col(i) - T.col(j)).squaredNorm());
   if (d.empty()) return 1.0;
   std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
   return d[d.size() / 2] > 0 ? 1.0 / d[d.size() / 2] : 1.0;
+}
+
+PrincipalOutputs principal_outputs(const MatrixXd& Y, int rank) {
+  PrincipalOutputs p;
+  p.mean = Y.colwise().mean().transpose();
+  if (rank < 0) return p;
+  const MatrixXd Yc = Y.rowwise() - p.mean.transpose();
+  // Through the frames' Gram matrix: cheap when frames << outputs.
+  const MatrixXd G = Yc * Yc.transpose();
+  Eigen::SelfAdjointEigenSolver<MatrixXd> es(G);
+  const VectorXd ev = es.eigenvalues().reverse().cwiseMax(0);
+  const MatrixXd U = es.eigenvectors().rowwise().reverse();
+  int r = rank;
+  if (r == 0) {
+    const double total = ev.sum();
+    double acc = 0;
+    while (r < ev.size() && (total <= 0 || acc < 0.9999 * total)) acc += ev[r++];
+    r = std::clamp(r, 1, 64);  // beyond this the components are registration noise
+  }
+  r = std::min<int>(r, static_cast<int>(ev.size()));
+  p.B.resize(Y.cols(), r);
+  for (int k = 0; k < r; ++k) {
+    const double sv = std::sqrt(ev[k]);
+    p.B.col(k) = sv > 1e-12 ? VectorXd(Yc.transpose() * U.col(k) / sv) : VectorXd::Zero(Y.cols());
+  }
+  return p;
 }
 
 namespace {
@@ -91,31 +119,9 @@ struct OutputBasis {
   VectorXd mean;
   MatrixXd B;  // empty = identity (no PCA)
   void fit(const MatrixXd& Y, int rank) {
-    mean = Y.colwise().mean().transpose();
-    if (rank < 0) {
-      B.resize(0, 0);
-      return;
-    }
-    const MatrixXd Yc = Y.rowwise() - mean.transpose();
-    // Through the frames' Gram matrix: cheap when frames << outputs.
-    const MatrixXd G = Yc * Yc.transpose();
-    Eigen::SelfAdjointEigenSolver<MatrixXd> es(G);
-    const VectorXd ev = es.eigenvalues().reverse().cwiseMax(0);
-    const MatrixXd U = es.eigenvectors().rowwise().reverse();
-    int r = rank;
-    if (r == 0) {
-      const double total = ev.sum();
-      double acc = 0;
-      r = 0;
-      while (r < ev.size() && (total <= 0 || acc < 0.9999 * total)) acc += ev[r++];
-      r = std::clamp(r, 1, 64);  // beyond this the components are registration noise
-    }
-    r = std::min<int>(r, static_cast<int>(ev.size()));
-    B.resize(Y.cols(), r);
-    for (int k = 0; k < r; ++k) {
-      const double sv = std::sqrt(ev[k]);
-      B.col(k) = sv > 1e-12 ? VectorXd(Yc.transpose() * U.col(k) / sv) : VectorXd::Zero(Y.cols());
-    }
+    PrincipalOutputs p = principal_outputs(Y, rank);
+    mean = std::move(p.mean);
+    B = std::move(p.B);
   }
   MatrixXd coefficients(const MatrixXd& Y) const {
     const MatrixXd Yc = Y.rowwise() - mean.transpose();

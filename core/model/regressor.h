@@ -101,4 +101,13 @@ Eigen::MatrixXd out_of_fold_predictions(Method m, const Hyper& h, const Eigen::M
 // The median heuristic: 1 / median squared distance between the rows of X.
 double median_gamma(const Eigen::MatrixXd& X);
 
+// Outputs as a few coefficients: Y ≈ mean + Z Bᵀ with orthonormal columns B (outputs by
+// rank), Z = (Y - mean) B. rank 0: enough components for 99.99 % of the variance (1 to
+// 64); rank < 0: none (B empty, the outputs themselves).
+struct PrincipalOutputs {
+  Eigen::VectorXd mean;
+  Eigen::MatrixXd B;
+};
+PrincipalOutputs principal_outputs(const Eigen::MatrixXd& Y, int rank);
+
 }  // namespace facerig

@@ -14,7 +14,7 @@
 #include "core/io/mesh_io.h"
 #include "core/model/posing.h"
 #include "core/register/session_register.h"
-#include "core/register/template_fit.h"
+#include "core/geom/biharmonic.h"
 #include "core/stats.h"
 #include "core/strings.h"
 

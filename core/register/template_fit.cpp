@@ -12,26 +12,7 @@ namespace facerig {
 using SpMat = Eigen::SparseMatrix<double>;
 using Trip = Eigen::Triplet<double>;
 
-SpMat cotangent_laplacian(const MatX3& V, const MatX3i& F) {
-  std::vector<Trip> t;
-  t.reserve(F.rows() * 12);
-  for (Eigen::Index f = 0; f < F.rows(); ++f)
-    for (int k = 0; k < 3; ++k) {
-      const int i = F(f, k), j = F(f, (k + 1) % 3), o = F(f, (k + 2) % 3);
-      const Vec3 a = Vec3(V.row(i)) - Vec3(V.row(o)), b = Vec3(V.row(j)) - Vec3(V.row(o));
-      const double cr = a.cross(b).norm();
-      const double w = cr > 1e-12 ? std::max(0.0, 0.5 * a.dot(b) / cr) : 0.0;  // half cot of the angle at o
-      t.emplace_back(i, j, -w);
-      t.emplace_back(j, i, -w);
-      t.emplace_back(i, i, w);
-      t.emplace_back(j, j, w);
-    }
-  SpMat L(V.rows(), V.rows());
-  L.setFromTriplets(t.begin(), t.end());
-  return L;
-}
 
-static Eigen::VectorXd vertex_areas(const Mesh& m);
 
 int untangle_faces(MatX3& X, const MatX3& reference, const MatX3i& F, double margin, int max_rounds) {
   // Per face, s = ((b - a) x (c - a)) . n_ref is twice its area projected on its reference
@@ -84,31 +65,6 @@ int untangle_faces(MatX3& X, const MatX3& reference, const MatX3i& F, double mar
   return moved;
 }
 
-// Rows of weights such that (B X) are the bound points' positions for vertices X. Each
-// point is spread over a small patch (Gaussian weights of the vertices within 2 radius of
-// it, barycentric when none) so that a marker on a sliver triangle cannot flip it.
-static SpMat binding_matrix(const MatX3& V, const MatX3i& F, const std::vector<SurfacePoint>& binding, double radius) {
-  std::vector<Trip> bt;
-  const MatX3 P = surface_positions(V, F, binding);
-  std::vector<std::vector<int>> near(binding.size());
-  for (Eigen::Index v = 0; v < V.rows(); ++v)
-    for (size_t m = 0; m < binding.size(); ++m)
-      if ((Vec3(V.row(v)) - Vec3(P.row(m))).squaredNorm() < 4 * radius * radius) near[m].push_back(static_cast<int>(v));
-  for (size_t m = 0; m < binding.size(); ++m) {
-    std::vector<std::pair<int, double>> w;
-    for (int k = 0; k < 3; ++k) w.emplace_back(F(binding[m].face, k), binding[m].bary[k]);
-    if (radius > 0 && near[m].size() >= 3) {
-      w.clear();
-      for (int v : near[m]) w.emplace_back(v, std::exp(-(Vec3(V.row(v)) - Vec3(P.row(m))).squaredNorm() / (2 * radius * radius)));
-    }
-    double sum = 0;
-    for (auto& [v, x] : w) sum += x;
-    for (auto& [v, x] : w) bt.emplace_back(static_cast<int>(m), v, x / sum);
-  }
-  SpMat B(static_cast<Eigen::Index>(binding.size()), V.rows());
-  B.setFromTriplets(bt.begin(), bt.end());
-  return B;
-}
 
 TemplateRegistration::TemplateRegistration(const Mesh& base, const MarkerFrame& base_markers, const RegisterOptions& o)
     : base_(base), opts_(o) {
@@ -338,71 +294,7 @@ RegisterResult TemplateRegistration::fit(const MatX3& scan, const MarkerFrame& m
 
 TemplateRegistration::~TemplateRegistration() = default;
 
-static Eigen::VectorXd vertex_areas(const Mesh& m) {
-  Eigen::VectorXd a = Eigen::VectorXd::Zero(m.num_vertices());
-  for (Eigen::Index f = 0; f < m.F.rows(); ++f) {
-    const Vec3 p = m.V.row(m.F(f, 0)), q = m.V.row(m.F(f, 1)), r = m.V.row(m.F(f, 2));
-    const double ar = 0.5 * (q - p).cross(r - p).norm() / 3;
-    for (int k = 0; k < 3; ++k) a[m.F(f, k)] += ar;
-  }
-  return a.cwiseMax(1e-6);
-}
 
-BiharmonicInterpolator::BiharmonicInterpolator(const Mesh& base, const std::vector<SurfacePoint>& binding, double decay_mm, double patch_mm)
-    : base_(base) {
-  const int n = base.num_vertices();
-  area_ = vertex_areas(base);
-  mean_area_ = area_.mean();
-  const SpMat C = cotangent_laplacian(base.V, base.F);
-  K_ = C * area_.cwiseInverse().asDiagonal() * C;
-  B_ = binding_matrix(base.V, base.F, binding, patch_mm);
-  SpMat I(n, n);
-  I.setIdentity();
-  pattern_ = K_ + I + SpMat(B_.transpose() * B_);
-  gamma_ = 1.0 / std::pow(decay_mm, 4);  // ∫|ΔD|² against γ∫|D|²: decay length ~ γ^(-1/4)
-}
-
-MatX3 BiharmonicInterpolator::displacement(const MarkerFrame& pts) const {
-  const int n = base_.num_vertices();
-  Eigen::VectorXd w = Eigen::VectorXd::Zero(B_.rows());
-  MatX3 H = B_ * base_.V;
-  for (Eigen::Index m = 0; m < B_.rows(); ++m)
-    if (m < static_cast<Eigen::Index>(pts.seen.size()) && pts.seen[m]) {
-      w[m] = 1e3 * mean_area_;  // soft but nearly interpolating constraints
-      H.row(m) = pts.P.row(m);
-    }
-  SpMat D(n, n);
-  D.reserve(Eigen::VectorXi::Constant(n, 1));
-  for (int i = 0; i < n; ++i) D.insert(i, i) = gamma_ * area_[i];
-  const SpMat A = K_ + D + SpMat(B_.transpose() * w.asDiagonal() * B_);
-  Eigen::SimplicialLDLT<SpMat> ldlt;
-  ldlt.analyzePattern(pattern_);
-  ldlt.factorize(A);
-  if (ldlt.info() != Eigen::Success) throw Error("", "interpolation", "the biharmonic system could not be factorised");
-  const MatX3 rhs = B_.transpose() * w.asDiagonal() * (H - B_ * base_.V);
-  return ldlt.solve(Eigen::MatrixXd(rhs));
-}
-
-Eigen::MatrixXd BiharmonicInterpolator::exact_basis() const {
-  const int n = base_.num_vertices();
-  const Eigen::Index k = B_.rows();
-  const double w = 1e3 * mean_area_;
-  SpMat D(n, n);
-  D.reserve(Eigen::VectorXi::Constant(n, 1));
-  for (int i = 0; i < n; ++i) D.insert(i, i) = gamma_ * area_[i];
-  const SpMat A = K_ + D + SpMat(w * B_.transpose() * B_);
-  Eigen::SimplicialLDLT<SpMat> ldlt;
-  ldlt.analyzePattern(pattern_);
-  ldlt.factorize(A);
-  if (ldlt.info() != Eigen::Success) throw Error("", "interpolation", "the biharmonic system could not be factorised");
-  const Eigen::MatrixXd G = ldlt.solve(Eigen::MatrixXd(w * Eigen::MatrixXd(B_.transpose())));  // #V by k
-  // The soft constraints leave the bound points a little short: correct the columns so
-  // that B G = I exactly.
-  const Eigen::MatrixXd M = B_ * G;  // k by k
-  Eigen::MatrixXd out = G * M.partialPivLu().inverse();
-  (void)k;
-  return out;
-}
 
 RegisterResult register_scan(const Mesh& base, const MarkerFrame& base_markers, const MatX3& scan, const MarkerFrame& markers,
                              const RegisterOptions& opts) {

@@ -22,6 +22,7 @@
 #include <memory>
 #include <vector>
 
+#include "core/geom/biharmonic.h"
 #include "core/geom/closest.h"
 #include "core/io/session.h"
 #include "core/mesh.h"
@@ -56,8 +57,6 @@ struct RegisterResult {
   std::vector<uint8_t> covered;  // per vertex: had a correspondence at the end
 };
 
-class BiharmonicInterpolator;
-
 // Precomputes on the base mesh once (Laplacian, marker binding, sparsity analysis), then
 // registers any number of frames; fit() is const and safe to call from several threads.
 class TemplateRegistration {
@@ -90,34 +89,10 @@ class TemplateRegistration {
 RegisterResult register_scan(const Mesh& base, const MarkerFrame& base_markers, const MatX3& scan, const MarkerFrame& markers,
                              const RegisterOptions& opts = {});
 
-// Biharmonic interpolation of point displacements over a mesh (the guide above, and the
-// training-free "handle deformation" baseline): D (#V by 3) with B D ≈ H - B X_b at the
-// seen points, smooth elsewhere (minimal ∫|ΔD|²), decaying to zero over decay_mm away.
-class BiharmonicInterpolator {
- public:
-  // patch_mm: each point's constraint is spread over the vertices around it (0: its triangle).
-  BiharmonicInterpolator(const Mesh& base, const std::vector<SurfacePoint>& binding, double decay_mm = 25, double patch_mm = 0);
-  // points: positions of the bound points (rows as in binding; unseen ones skipped).
-  MatX3 displacement(const MarkerFrame& points) const;
-  // With every point seen: G (#V by #points) such that D = G R moves each bound point by
-  // exactly its row of R (#points by 3) and the rest of the mesh smoothly, decaying away.
-  Eigen::MatrixXd exact_basis() const;
-
- private:
-  using SpMat = Eigen::SparseMatrix<double>;
-  Mesh base_;
-  SpMat K_, B_, pattern_;
-  Eigen::VectorXd area_;
-  double gamma_ = 0, mean_area_ = 1;
-};
-
 // Turns the faces of X that point against their normal on `reference` back over: each is
 // raised to margin x its reference area (projected on the reference normal) by the
 // smallest move of its vertices, round after round until no face is turned over.
 // Returns how many vertices moved.
 int untangle_faces(MatX3& X, const MatX3& reference, const MatX3i& F, double margin = 0.1, int max_rounds = 100);
-
-// Cotangent Laplacian (#V by #V, positive semi-definite, negative cotangents clamped).
-Eigen::SparseMatrix<double> cotangent_laplacian(const MatX3& V, const MatX3i& F);
 
 }  // namespace facerig

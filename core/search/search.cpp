@@ -35,7 +35,21 @@ namespace {
 // trained on the others.
 struct Split {
   std::vector<int> train, test;
+  // The training frames' dense targets as a few principal coefficients (every frame's row;
+  // the test rows unused): one basis for every combination, which then fits and predicts
+  // those few numbers instead of every dense coordinate.
+  PrincipalOutputs out;
+  MatrixXd coeffs;
 };
+
+void add_output_basis(Split& sp, const TrainingSet& ts) {
+  if (sp.train.empty()) return;
+  MatrixXd Y(sp.train.size(), ts.dense_targets.cols());
+  for (size_t i = 0; i < sp.train.size(); ++i) Y.row(i) = ts.dense_targets.row(sp.train[i]);
+  sp.out = principal_outputs(Y, 0);
+  sp.coeffs = MatrixXd::Zero(ts.dense_targets.rows(), sp.out.B.cols());
+  for (int i : sp.train) sp.coeffs.row(i) = (ts.dense_targets.row(i) - sp.out.mean.transpose()) * sp.out.B;
+}
 
 std::vector<Split> make_splits(const Session& s, const TrainingSet& ts, const SearchOptions& o, bool explicit_split,
                                const std::vector<std::string>& test) {
@@ -104,16 +118,18 @@ Combination score_combination(uint32_t mask, const Layout& L, const TrainingSet&
       continue;
     }
     if (use_te.empty()) continue;
-    MatrixXd Xtr(use_tr.size(), cols.size()), Ytr(use_tr.size(), ts.dense.cols()), Xte(use_te.size(), cols.size());
+    MatrixXd Xtr(use_tr.size(), cols.size()), Ztr(use_tr.size(), sp.coeffs.cols()), Xte(use_te.size(), cols.size());
     for (size_t i = 0; i < use_tr.size(); ++i) {
       for (size_t q = 0; q < cols.size(); ++q) Xtr(i, q) = ts.X(use_tr[i], cols[q]);
-      Ytr.row(i) = ts.dense_targets.row(use_tr[i]);
+      Ztr.row(i) = sp.coeffs.row(use_tr[i]);
     }
     for (size_t i = 0; i < use_te.size(); ++i)
       for (size_t q = 0; q < cols.size(); ++q) Xte(i, q) = ts.X(use_te[i], cols[q]);
-    auto reg = make_regressor(o.method, o.hyper);
-    reg->fit(Xtr, Ytr);
-    const MatrixXd P = reg->predict_all(Xte);
+    Hyper h = o.hyper;
+    h.pca_rank = -1;  // the coefficients are the split's own basis already
+    auto reg = make_regressor(o.method, h);
+    reg->fit(Xtr, Ztr);
+    const MatrixXd P = (reg->predict_all(Xte) * sp.out.B.transpose()).rowwise() + sp.out.mean.transpose();
     for (size_t i = 0; i < use_te.size(); ++i)
       for (Eigen::Index q = 0; q < P.cols() / 3; ++q) {
         const Eigen::Vector3d truth = ts.dense.row(use_te[i]).segment<3>(3 * q).transpose();
@@ -171,7 +187,8 @@ SearchResult search_controls(const Session& s, const SearchOptions& o, const std
   d.fill_dense_from_mesh = true;  // markers from images miss a few dense markers in most frames
   d.only = use;
   const TrainingSet ts = build_training_set(s, cand, d);
-  const std::vector<Split> splits = make_splits(s, ts, o, explicit_split, test);
+  std::vector<Split> splits = make_splits(s, ts, o, explicit_split, test);
+  for (auto& sp : splits) add_output_basis(sp, ts);
   size_t min_train = ts.X.rows();
   for (const auto& sp : splits) min_train = std::min(min_train, sp.train.size());
   if (min_train < 5 || ts.X.rows() < 2) {
