@@ -1,5 +1,11 @@
-# facerig_core: algorithms and file formats. Never links GL, GLFW or ImGui.
-add_library(facerig_core STATIC
+# Two layers, so that a build can compile only what it links (the sanitized tests link
+# the first alone):
+#   facerig_core_base  file formats, geometry, the face and rig models, training, the
+#                      control search, evaluation, synthesis, camera rigs and marker naming
+#   facerig_core       + registration, fit-base, calibration, markers from images and the
+#                      one-command pipeline
+# Neither ever links GL, GLFW or ImGui.
+add_library(facerig_core_base STATIC
   error.cpp
   strings.cpp
   stats.cpp
@@ -21,11 +27,9 @@ add_library(facerig_core STATIC
   io/livelink.cpp
   face/face_model.cpp
   face/default_layout.cpp
-  register/fit_base.cpp
   align/rigid.cpp
   align/global_fit.cpp
-  register/template_fit.cpp
-  register/session_register.cpp
+  register/registered.cpp
   model/smo.cpp
   model/regressor.cpp
   model/prior.cpp
@@ -36,20 +40,29 @@ add_library(facerig_core STATIC
   search/search.cpp
   eval/evaluate.cpp
   report/svg.cpp
-  report/info.cpp
   synth/expressions.cpp
   synth/scanner.cpp
   synth/synth.cpp
   capture/camera_rig.cpp
   capture/marker_images.cpp
   capture/detect_markers.cpp
+  capture/checkerboard.cpp
+  capture/bundle_adjust.cpp
+)
+add_library(facerig_core STATIC
+  register/fit_base.cpp
+  register/template_fit.cpp
+  register/session_register.cpp
+  report/info.cpp
   capture/markers_from_images.cpp
   capture/calibrate.cpp
-  capture/bundle_adjust.cpp
   pipeline/build_rig.cpp
 )
-target_include_directories(facerig_core PUBLIC ${PROJECT_SOURCE_DIR})
-target_compile_definitions(facerig_core PRIVATE FACERIG_SOURCE_ASSET_DIR="${FACERIG_ASSET_DIR}")
-target_link_libraries(facerig_core
-  PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads
-  PRIVATE facerig_warnings facerig::libsvm facerig::opencv facerig::tinygltf facerig::openmesh nanoflann::nanoflann)
+foreach(lib facerig_core_base facerig_core)
+  target_include_directories(${lib} PUBLIC ${PROJECT_SOURCE_DIR})
+  target_compile_definitions(${lib} PRIVATE FACERIG_SOURCE_ASSET_DIR="${FACERIG_ASSET_DIR}")
+  target_link_libraries(${lib}
+    PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads
+    PRIVATE facerig_warnings facerig::libsvm facerig::opencv facerig::tinygltf facerig::openmesh nanoflann::nanoflann)
+endforeach()
+target_link_libraries(facerig_core PUBLIC facerig_core_base)

@@ -7,25 +7,29 @@ set(FACERIG_TEST_SOURCES
   test_gui.cpp
   test_synth.cpp
   test_render.cpp
+  test_align.cpp
   test_register.cpp
   test_model.cpp
   test_fit_base.cpp
   test_cli_model.cpp
+  test_camera_rig.cpp
   test_capture.cpp
   test_prior.cpp
   test_performance.cpp
 )
+set(FACERIG_TEST_CORE facerig_core)
 set(FACERIG_TEST_UI facerig_ui)
 if(FACERIG_SANITIZE AND NOT FACERIG_FUZZ)
   # The sanitized half of the test command (scripts/run-sanitized-tests.sh) runs the
-  # suites of these files only, none of which needs the editor or the facerig program:
-  # the sanitized build compiles neither.
-  set(FACERIG_TEST_SOURCES test_mesh_io.cpp test_session_io.cpp test_fit_base.cpp test_model.cpp test_register.cpp test_capture.cpp
-                           test_prior.cpp test_performance.cpp)
+  # suites of these files only, which link facerig_core_base alone and need neither the
+  # editor nor the facerig program: the sanitized build compiles nothing else.
+  set(FACERIG_TEST_SOURCES test_mesh_io.cpp test_session_io.cpp test_align.cpp test_model.cpp test_camera_rig.cpp test_prior.cpp
+                           test_performance.cpp)
+  set(FACERIG_TEST_CORE facerig_core_base)
   set(FACERIG_TEST_UI "")
 endif()
 add_executable(facerig_tests ${FACERIG_TEST_SOURCES})
-target_link_libraries(facerig_tests PRIVATE facerig_core ${FACERIG_TEST_UI} facerig_warnings facerig::opencv GTest::gtest GTest::gtest_main)
+target_link_libraries(facerig_tests PRIVATE ${FACERIG_TEST_CORE} ${FACERIG_TEST_UI} facerig_warnings facerig::opencv GTest::gtest GTest::gtest_main)
 target_include_directories(facerig_tests PRIVATE ${PROJECT_SOURCE_DIR})
 target_compile_definitions(facerig_tests PRIVATE
   FACERIG_TEST_ASSET_DIR="${FACERIG_ASSET_DIR}"
@@ -64,7 +68,7 @@ set_tests_properties(cli.fit_base_bad_landmarks PROPERTIES WILL_FAIL TRUE)
 # compiler), and with FACERIG_FUZZ=ON (clang) also built as libFuzzer binaries
 # fuzz_TARGET: `build/tests/fuzz_ply tests/fuzz/corpus/ply -max_total_time=600`.
 add_library(facerig_fuzz_targets STATIC fuzz/targets.cpp)
-target_link_libraries(facerig_fuzz_targets PUBLIC facerig_core PRIVATE facerig_warnings)
+target_link_libraries(facerig_fuzz_targets PUBLIC facerig_core_base PRIVATE facerig_warnings)
 target_include_directories(facerig_fuzz_targets PUBLIC ${PROJECT_SOURCE_DIR})
 add_executable(facerig_fuzz_replay fuzz/replay_main.cpp)
 target_link_libraries(facerig_fuzz_replay PRIVATE facerig_fuzz_targets facerig_warnings)

@@ -13,9 +13,8 @@
 #include "core/model/rig.h"
 #include "core/model/rig_export.h"
 #include "core/model/smo.h"
-#include "core/register/session_register.h"
+#include "core/register/registered.h"
 #include "core/search/search.h"
-#include "core/synth/synth.h"
 #include "core/synth/synth.h"
 #include <bit>
 #include <nlohmann/json.hpp>

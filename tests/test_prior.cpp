@@ -45,7 +45,7 @@ ControlConstraints given_y0(double y) {
 TEST(Prior, GivenCoordinatesStayExactlyAsGivenAndRestCompletesToRest) {
   const MatrixXd X = two_expressions(200, 1, nullptr, nullptr);
   for (PriorFamily f : {PriorFamily::Linear, PriorFamily::Local}) {
-    const ControlPrior prior(X, {f, 1.0, 0.0, 0.01, true});
+    const ControlPrior prior(X, {f, 1.0, 0.0, 0.01, true, {}, {}});
     ControlConstraints c;
     c.add_axis(2, 0, 0, 1.5);
     c.add_direction(2, 1, Eigen::Vector3d(1, 1, 0), -2.0);  // a drag's screen axis, not a head axis
@@ -61,8 +61,8 @@ TEST(Prior, TheLocalFamilyLearnsWhatNoStraightLineHoldsAndTheSearchPicksIt) {
   std::vector<int> fold;
   std::vector<std::string> labels;
   const MatrixXd X = two_expressions(300, 2, &fold, &labels);
-  const ControlPrior linear(X, {PriorFamily::Linear, 0, 1, 0.01, false});
-  const ControlPrior local(X, {PriorFamily::Local, 1.0, 0.0, 0.01, false});
+  const ControlPrior linear(X, {PriorFamily::Linear, 0, 1, 0.01, false, {}, {}});
+  const ControlPrior local(X, {PriorFamily::Local, 1.0, 0.0, 0.01, false, {}, {}});
   // Smile at 6 mm: control 1 out by 4.8 mm; frown at 6 mm: out by 1.8 mm.
   EXPECT_NEAR(local.complete(given_y0(6))[3], 4.8, 0.3);
   EXPECT_NEAR(local.complete(given_y0(-6))[3], 1.8, 0.3);

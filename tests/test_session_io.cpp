@@ -2,6 +2,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "core/io/landmarks.h"
 #include "core/io/mesh_io.h"
 #include "core/io/session.h"
 #include "test_util.h"
@@ -343,4 +344,67 @@ TEST(TextFiles, VeryLongNames) {
   EXPECT_TRUE(throws_error([&] { read_mesh(t / "p.ply"); }, {"p.ply"}));  // no x: named in the message
   const std::string too_long = std::string(300, 'n') + ".ply";
   EXPECT_TRUE(throws_error([&] { write_mesh(t / too_long, grid_mesh()); }, {"file name too long"}));
+}
+
+// ===== landmark files (fit-base's input)
+
+TEST(Landmarks, CsvWithOrWithoutHeaderAndCommentsReads) {
+  TempDir t;
+  write_text(t / "a.csv", "\xEF\xBB\xBFname,x,y,z\r\nibug30,1.5,2,3\r\n# a comment\n\nchin , -4e1 ,0,0\n");
+  const auto l = read_landmarks(t / "a.csv");
+  ASSERT_EQ(l.size(), 2u);
+  EXPECT_EQ(l[1].name, "chin");
+  EXPECT_DOUBLE_EQ(l[1].p.x(), -40);
+  write_text(t / "b.csv", "ibug30,1,2\n");
+  EXPECT_THROW(read_landmarks(t / "b.csv"), Error);
+  write_text(t / "c.csv", "ibug30,1,2,nan\n");
+  EXPECT_THROW(read_landmarks(t / "c.csv"), Error);
+  write_text(t / "d.csv", "ibug30,1,2,3\nibug30,1,2,3\n");
+  EXPECT_THROW(read_landmarks(t / "d.csv"), Error);
+}
+
+// MeshMonk ships its demo landmarks as bare x,y,z rows: they read unnamed, are refused by
+// the named reader with a way out, and a preset names them as the annotated copy does.
+TEST(Landmarks, RowsWithoutNamesAreNamedByAPresetOrAList) {
+  const auto dir = std::filesystem::path(FACERIG_TEST_SOURCE_DIR) / "tests/data/meshmonk";
+  const auto shipped = dir / "DemoFaceLandmarks-as-shipped.csv";
+  std::vector<Landmark> rows = read_landmark_rows(shipped);
+  ASSERT_EQ(rows.size(), 5u);
+  for (const auto& r : rows) EXPECT_TRUE(r.name.empty());
+  try {
+    read_landmarks(shipped);
+    ADD_FAILURE() << "unnamed rows read as named";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("meshmonk5"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("DemoFaceLandmarks-as-shipped.csv"), std::string::npos) << e.what();
+  }
+  name_landmarks(rows, "meshmonk5");
+  const auto named = read_landmarks(dir / "DemoFaceLandmarks.csv");
+  for (size_t k = 0; k < rows.size(); ++k) {
+    EXPECT_EQ(rows[k].name, named[k].name);
+    EXPECT_EQ(rows[k].p, named[k].p);
+  }
+  std::vector<Landmark> listed = read_landmark_rows(shipped);
+  name_landmarks(listed, "ibug36, ibug45,ibug30,ibug48,ibug54");
+  EXPECT_EQ(listed[1].name, "ibug45");
+  EXPECT_THROW(name_landmarks(listed, "ibug68"), Error);        // 68 names for 5 rows
+  EXPECT_THROW(name_landmarks(listed, "meshmonk"), Error);      // no such preset
+  EXPECT_THROW(name_landmarks(listed, "ibug1,ibug2"), Error);  // too few
+  TempDir t;
+  write_text(t / "mixed.csv", "1,2,3\nibug30,1,2,3\n");
+  EXPECT_THROW(read_landmark_rows(t / "mixed.csv"), Error);
+  write_text(t / "header.csv", "x,y,z\n1,2,3\n");
+  EXPECT_EQ(read_landmark_rows(t / "header.csv").size(), 1u);
+  for (const auto& p : landmark_presets()) EXPECT_FALSE(p.names.empty()) << p.id;
+}
+
+TEST(Landmarks, EveryIbugPointSaysWhereItIs) {
+  EXPECT_NE(landmark_description("ibug30").find("tip"), std::string::npos);
+  EXPECT_NE(landmark_description("ibug39").find("right eye: inner corner"), std::string::npos);
+  EXPECT_NE(landmark_description("ibug54").find("left mouth corner"), std::string::npos);
+  EXPECT_NE(landmark_description("ibug8").find("chin"), std::string::npos);
+  for (int k = 0; k < 68; ++k) EXPECT_FALSE(landmark_description("ibug" + std::to_string(k)).empty()) << k;
+  EXPECT_TRUE(landmark_description("ibug68").empty());
+  EXPECT_TRUE(landmark_description("ibug3x").empty());
+  EXPECT_TRUE(landmark_description("brow_inner_R").empty());
 }

@@ -1061,7 +1061,7 @@ int run_editor(const EditorOptions& o) {
       glfwGetFramebufferSize(win, &fw, &fh);
       glfwGetWindowSize(win, &ww, &wh);
       const ViewGeometry g = geometry(s, fw, fh, ww);
-      auto take_screenshot = [&](const std::string& path) { write_png(path, Image{fw, fh, read_pixels_rgba(fw, fh)}); };
+      auto take_screenshot = [&](const std::string& path) { write_png(path, Image{fw, fh, read_pixels_rgba(fw, fh), {}}); };
       std::string pending_shot;
       if (script.active()) {  // scripts wait for the model (the sample model may be building)
         if (s.model && !s.job.busy()) step_script(script, s, g, [&](const std::string& p) { pending_shot = p; });

@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <locale>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <sstream>
@@ -53,12 +54,16 @@ CameraImages camera_images(const Session& s) {
 
 namespace {
 
-// One frame's spots in each camera's image, and the points they triangulate to.
-FrameMarkers frame_points(const CameraRig& rig, const std::vector<Image>& images, const MarkersFromImagesOptions& o,
-                          const KdTree* surface = nullptr) {
+// Each camera's spots in a frame: cameras × spots. A spot depends on the camera's lens
+// (intrinsics, distortion) and not on where the camera is, so a frame's spots hold for
+// the rig as given and as placed on the scans.
+using CameraSpots = std::vector<std::vector<Spot>>;
+
+// The frame's points triangulated from its spots.
+FrameMarkers frame_points(const CameraRig& rig, CameraSpots spots, const MarkersFromImagesOptions& o, const KdTree* surface = nullptr) {
   FrameMarkers fm;
+  fm.spots = std::move(spots);
   fm.spots.resize(rig.cameras.size());
-  for (size_t c = 0; c < rig.cameras.size() && c < images.size(); ++c) fm.spots[c] = detect_spots(images[c], rig.cameras[c], o.detect);
   fm.points = triangulate_spots(rig, fm.spots, o.triangulate, surface);
   return fm;
 }
@@ -96,7 +101,9 @@ void name_points(FrameMarkers& fm, const MatX3& base_markers, const MatX3* predi
 
 FrameMarkers frame_markers(const CameraRig& rig, const std::vector<Image>& images, const MatX3& base_markers, const MatX3* predicted,
                            const MarkersFromImagesOptions& o) {
-  FrameMarkers fm = frame_points(rig, images, o);
+  CameraSpots spots(rig.cameras.size());
+  for (size_t c = 0; c < rig.cameras.size() && c < images.size(); ++c) spots[c] = detect_spots(images[c], rig.cameras[c], o.detect);
+  FrameMarkers fm = frame_points(rig, std::move(spots), o);
   name_points(fm, base_markers, predicted, o);
   return fm;
 }
@@ -130,15 +137,36 @@ Image detection_overlay(const Image& img, const std::vector<Spot>& spots, const 
   return out;
 }
 
-std::vector<Image> frame_images(const Session& s, const Sequence& seq, size_t fi, const CameraImages& ci) {
+// The frame's image files, one a camera in the extension's order.
+std::vector<fs::path> frame_image_paths(const Session& s, const Sequence& seq, size_t fi, const CameraImages& ci) {
   const Frame& f = seq.frames[fi];
   if (!f.extra.contains("images") || !f.extra["images"].is_array() || f.extra["images"].size() != ci.cameras.size())
     throw Error(s.path("session.json").string(), seq.name + " frame " + std::to_string(fi) + " images",
                 "needs one image per camera (" + std::to_string(ci.cameras.size()) + ")");
+  std::vector<fs::path> out;
+  for (const auto& p : f.extra["images"]) out.push_back(s.path(p.get<std::string>()));
+  return out;
+}
+
+std::vector<Image> frame_images(const Session& s, const Sequence& seq, size_t fi, const CameraImages& ci) {
   std::vector<Image> images;
-  for (const auto& p : f.extra["images"]) images.push_back(read_image(s.path(p.get<std::string>())));
+  for (const auto& p : frame_image_paths(s, seq, fi, ci)) images.push_back(read_image(p));
   return images;
 }
+
+// A frame's images read and searched for spots, cameras on `threads` threads (decoding
+// is most of the work); each image is let go once searched.
+CameraSpots detect_frame(const Session& s, const Sequence& seq, size_t fi, const CameraImages& ci, const CameraRig& rig,
+                         const DetectOptions& o, int threads) {
+  const std::vector<fs::path> paths = frame_image_paths(s, seq, fi, ci);
+  CameraSpots spots(rig.cameras.size());
+  parallel_for(static_cast<int>(std::min(paths.size(), rig.cameras.size())), threads,
+               [&](int c) { spots[c] = detect_spots(read_image(paths[c]), rig.cameras[c], o); });
+  return spots;
+}
+
+// Frames whose spots the rig check found, by (sequence, frame): the run reuses them.
+using SpotCache = std::map<std::pair<int, size_t>, CameraSpots>;
 
 std::string frame_stem(const Sequence& seq, size_t frame) {
   const std::string stem = fs::path(seq.frames[frame].scan).stem().string();
@@ -221,7 +249,7 @@ void count_on_scans(const std::vector<MatX3>& pts, const std::vector<const KdTre
 }
 
 RigPlacement place_rig(const Session& s, const std::vector<int>& seqs, const CameraImages& ci, CameraRig& rig,
-                       const MarkersFromImagesOptions& o) {
+                       const MarkersFromImagesOptions& o, SpotCache& cache) {
   constexpr double kOnScanMm = 1.0;  // markers are dots on the skin the scan sees
   std::vector<std::pair<int, size_t>> picks;
   for (int i : seqs)
@@ -235,7 +263,8 @@ RigPlacement place_rig(const Session& s, const std::vector<int>& seqs, const Cam
   for (const auto& [si, fi] : picks) {
     const Sequence& seq = s.sequences[si];
     if (seq.frames[fi].scan.empty() || !fs::exists(s.path(seq.frames[fi].scan))) continue;
-    const auto points = frame_points(rig, frame_images(s, seq, fi, ci), o).points;
+    CameraSpots& spots = cache[{si, fi}] = detect_frame(s, seq, fi, ci, rig, o.detect, o.threads);
+    const auto points = frame_points(rig, spots, o).points;
     if (points.size() < 6) continue;
     MatX3 P(points.size(), 3);
     for (size_t k = 0; k < points.size(); ++k) P.row(k) = points[k].X.transpose();
@@ -425,18 +454,18 @@ std::unique_ptr<KdTree> scan_surface(const Session& s, const Frame& f) {
   try {
     const Mesh scan = load_scan(s, f);
     if (scan.V.rows() >= 100) return std::make_unique<KdTree>(scan.V);
-  } catch (const Error&) {
-  }
+  } catch (const Error&) {}
   return nullptr;
 }
 
 // Names one frame's points from the track (or as a first frame), then moves the track on.
-FrameMarkers track_frame(const CameraRig& rig, const std::vector<Image>& images, const KdTree* scan, const MatX3& base,
-                         const MarkersFromImagesOptions& o, Track& tr, bool& fresh) {
-  FrameMarkers fm = frame_points(rig, images, o, scan);
+FrameMarkers track_frame(const CameraRig& rig, CameraSpots spots, const KdTree* scan, const MatX3& base, const MarkersFromImagesOptions& o,
+                         Track& tr, bool& fresh) {
+  FrameMarkers fm = frame_points(rig, std::move(spots), o, scan);
   fresh = false;
   MatX3 pred;
-  if (tr.have) pred = predict_frame(tr.head.apply(MatX3(base + tr.offset + tr.velocity)), point_positions(fm), base, tr.offset, tr.named, &fresh);
+  if (tr.have)
+    pred = predict_frame(tr.head.apply(MatX3(base + tr.offset + tr.velocity)), point_positions(fm), base, tr.offset, tr.named, &fresh);
   name_points(fm, base, tr.have ? &pred : nullptr, o);
   // Markers the tight gate left: predicted again from their named neighbours' motion,
   // with a wider gate each round, so a fast region is named from its edges inwards.
@@ -472,25 +501,30 @@ FrameMarkers track_frame(const CameraRig& rig, const std::vector<Image>& images,
 }
 
 // One sequence, in order: each frame named from the last one's track (see predict_frame).
-std::vector<FrameMarkersReport> run_sequence(const Session& s, const Sequence& seq, const CameraRig& rig, const CameraImages& ci,
-                                             const MatX3& base, const MarkersFromImagesOptions& o, const std::function<void()>& tick) {
+std::vector<FrameMarkersReport> run_sequence(const Session& s, int si, const CameraRig& rig, const CameraImages& ci, const MatX3& base,
+                                             const MarkersFromImagesOptions& o, const SpotCache& cache, int threads,
+                                             const std::function<void()>& tick) {
+  const Sequence& seq = s.sequences[si];
   const fs::path out_dir = s.path("markers-from-images") / seq.name;
   fs::create_directories(out_dir);
   std::vector<FrameMarkersReport> reps;
   Track tr;
   tr.offset = tr.velocity = MatX3::Zero(base.rows(), 3);
   for (size_t fi = 0; fi < seq.frames.size(); ++fi) {
-    const std::vector<Image> images = frame_images(s, seq, fi, ci);
+    const auto hit = cache.find({si, fi});
+    CameraSpots spots = hit != cache.end() ? hit->second : detect_frame(s, seq, fi, ci, rig, o.detect, threads);
     const std::unique_ptr<KdTree> surface = scan_surface(s, seq.frames[fi]);
     bool fresh = false;
-    const FrameMarkers fm = track_frame(rig, images, surface.get(), base, o, tr, fresh);
+    const FrameMarkers fm = track_frame(rig, std::move(spots), surface.get(), base, o, tr, fresh);
     write_markers(image_markers_file(s, seq, fi), s.layout, fm.labels.markers, 1.0 / s.to_mm());
-    if (o.overlay_every > 0 && fi % o.overlay_every == 0)
+    if (o.overlay_every > 0 && fi % o.overlay_every == 0) {
+      const std::vector<Image> images = frame_images(s, seq, fi, ci);
       for (size_t c = 0; c < rig.cameras.size(); ++c) {
         const fs::path p = out_dir / "overlay" / rig.cameras[c].name / (frame_stem(seq, fi) + ".png");
         fs::create_directories(p.parent_path());
         write_png(p, detection_overlay(images[c], fm.spots[c], fm, static_cast<int>(c), s.layout));
       }
+    }
     reps.push_back(frame_report(seq, fi, fm, base.rows(), fresh));
     if (tick) tick();
   }
@@ -509,8 +543,7 @@ std::vector<FrameMarkersReport> run_sequence(const Session& s, const Sequence& s
 
 }  // namespace
 
-MarkersFromImagesResult markers_from_images(Session& s, const MarkersFromImagesOptions& o,
-                                            const std::function<void(int, int)>& progress) {
+MarkersFromImagesResult markers_from_images(Session& s, const MarkersFromImagesOptions& o, const std::function<void(int, int)>& progress) {
   const CameraImages ci = camera_images(s);
   if (ci.version == 0)
     throw Error(s.path("session.json").string(), "camera_images",
@@ -525,7 +558,8 @@ MarkersFromImagesResult markers_from_images(Session& s, const MarkersFromImagesO
     if (s.sequence_index(q) < 0) throw Error(s.path("session.json").string(), "sequences", "no sequence named '" + q + "'");
   MarkersFromImagesResult res;
   const auto t0 = std::chrono::steady_clock::now();
-  if (!o.keep_rig_frame) res.placement = place_rig(s, seqs, ci, ordered, o);
+  SpotCache cache;
+  if (!o.keep_rig_frame) res.placement = place_rig(s, seqs, ci, ordered, o, cache);
   const auto t1 = std::chrono::steady_clock::now();
   res.placement_seconds = std::chrono::duration<double>(t1 - t0).count();
   std::error_code ec;
@@ -535,8 +569,12 @@ MarkersFromImagesResult markers_from_images(Session& s, const MarkersFromImagesO
   std::atomic<int> done{0};
   std::mutex mu;
   std::vector<std::vector<FrameMarkersReport>> per(seqs.size());
+  // Sequences in parallel, and each sequence's cameras on the threads left over (a
+  // sequence's frames go in order: each is named from the last).
+  const int threads = o.threads > 0 ? o.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const int per_sequence = std::max(1, threads / std::max(1, static_cast<int>(seqs.size())));
   parallel_for(static_cast<int>(seqs.size()), o.threads, [&](int k) {
-    per[k] = run_sequence(s, s.sequences[seqs[k]], ordered, ci, base, o, [&] {
+    per[k] = run_sequence(s, seqs[k], ordered, ci, base, o, cache, per_sequence, [&] {
       const int d = ++done;
       if (progress) {
         std::lock_guard<std::mutex> lock(mu);

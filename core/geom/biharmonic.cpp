@@ -62,7 +62,8 @@ SpMat binding_matrix(const MatX3& V, const MatX3i& F, const std::vector<SurfaceP
   return B;
 }
 
-BiharmonicInterpolator::BiharmonicInterpolator(const Mesh& base, const std::vector<SurfacePoint>& binding, double decay_mm, double patch_mm) {
+BiharmonicInterpolator::BiharmonicInterpolator(const Mesh& base, const std::vector<SurfacePoint>& binding, double decay_mm,
+                                               double patch_mm) {
   const int n = base.num_vertices();
   const Eigen::VectorXd area = vertex_areas(base);
   const SpMat C = cotangent_laplacian(base.V, base.F);

@@ -43,9 +43,9 @@ class BiharmonicInterpolator {
   Eigen::MatrixXd exact_basis() const;
 
  private:
-  MatX3 rest_points_;     // B X_b: the bound points on the base
-  Eigen::MatrixXd Z_;     // A0⁻¹ Bᵀ
-  Eigen::MatrixXd G_;     // B Z
+  MatX3 rest_points_;      // B X_b: the bound points on the base
+  Eigen::MatrixXd Z_;      // A0⁻¹ Bᵀ
+  Eigen::MatrixXd G_;      // B Z
   double inv_weight_ = 1;  // 1/w: the constraints are soft but nearly interpolating
 };
 

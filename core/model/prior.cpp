@@ -76,8 +76,7 @@ void ControlPrior::set_quiet(std::vector<uint8_t> quiet_3d, std::vector<uint8_t>
 
 bool ControlPrior::only_quiet(const ControlConstraints& c) const {
   const Eigen::Index controls = samples_.cols() / 3;
-  if (params_.quiet_3d.size() != static_cast<size_t>(controls) || params_.quiet_plane.size() != static_cast<size_t>(controls))
-    return false;
+  if (params_.quiet_3d.size() != static_cast<size_t>(controls) || params_.quiet_plane.size() != static_cast<size_t>(controls)) return false;
   bool touched = false;
   for (Eigen::Index k = 0; k < controls; ++k) {
     const MatrixXd Ak = c.A.middleCols(3 * k, 3);
@@ -94,7 +93,7 @@ VectorXd ControlPrior::complete(const ControlConstraints& c) const {
   const Eigen::Index n = samples_.cols();
   if (c.rows() == 0 || empty()) return VectorXd::Zero(n);
   if (only_quiet(c)) return c.A.transpose() * c.z;  // the given coordinates, the others at rest
-  const MatrixXd Z = samples_ * c.A.transpose();  // frames by constraints
+  const MatrixXd Z = samples_ * c.A.transpose();    // frames by constraints
   // Past the training range the completion is taken at the range's edge along the same
   // ray from rest and grows from there as the square root of the overshoot: it keeps
   // growing with the drag along what was learnt, but slower than the drag, so a handle
@@ -175,11 +174,20 @@ std::vector<uint8_t> given_mask(const std::vector<GivenAxes>& probe, int control
 std::vector<PriorParams> prior_candidates(double noise_mm) {
   const double ridge = std::max(0.01, noise_mm * noise_mm);
   std::vector<PriorParams> out;
-  out.push_back({PriorFamily::Linear, 0, 1, ridge});
+  auto add = [&](PriorFamily family, double bandwidth_mm, double local_share, bool shrink) {
+    out.push_back({.family = family,
+                   .bandwidth_mm = bandwidth_mm,
+                   .local_share = local_share,
+                   .ridge_mm2 = ridge,
+                   .shrink = shrink,
+                   .quiet_3d = {},
+                   .quiet_plane = {}});
+  };
+  add(PriorFamily::Linear, 0, 1, false);
   for (double h : {0.4, 0.75, 1.5, 3.0})
     for (double share : {0.0, 0.25})
-      for (bool shrink : {false, true}) out.push_back({PriorFamily::Local, h, share, ridge, shrink});
-  for (double h : {0.4, 0.75, 1.5}) out.push_back({PriorFamily::Nearest, h, 0, ridge});
+      for (bool shrink : {false, true}) add(PriorFamily::Local, h, share, shrink);
+  for (double h : {0.4, 0.75, 1.5}) add(PriorFamily::Nearest, h, 0, false);
   return out;
 }
 

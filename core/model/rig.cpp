@@ -13,7 +13,7 @@
 #include "core/geom/closest.h"
 #include "core/io/mesh_io.h"
 #include "core/model/posing.h"
-#include "core/register/session_register.h"
+#include "core/register/registered.h"
 #include "core/geom/biharmonic.h"
 #include "core/stats.h"
 #include "core/strings.h"

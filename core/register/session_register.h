@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "core/align/rigid.h"
+#include "core/register/registered.h"
 #include "core/io/session.h"
 #include "core/register/template_fit.h"
 
@@ -133,10 +134,6 @@ class FrameRegistrar {
   double base_diagonal_ = 1;
 };
 
-// Where a frame's registered mesh and its record go: DIR/registered/SEQ/NNNN.{ply,json}.
-std::filesystem::path registered_mesh_path(const Session& s, const std::string& seq, int frame);
-std::filesystem::path registered_record_path(const Session& s, const std::string& seq, int frame);
-
 // Registers the selected frames. Frames already finished (record present) with the same
 // options are kept, so an interrupted run resumes; one finished with other options is
 // registered again (never mixed in); each file is written atomically. A frame that cannot be aligned
@@ -146,17 +143,6 @@ std::filesystem::path registered_record_path(const Session& s, const std::string
 // session keeps every finished frame and writes registered/report.csv.
 SessionRegisterReport register_session(const Session& s, const SessionRegisterOptions& opts = {},
                                        const std::function<void(int, int)>& progress = {}, const std::atomic<bool>* cancel = nullptr);
-
-// A registered frame read back: mesh in the base frame and the head motion found for it.
-struct RegisteredFrame {
-  MatX3 V;
-  RigidTransform rigid;
-  // Per base vertex: 1 where the scan's rigid refinement trusted it (the parts that stayed
-  // rigid in this frame); empty when the frame was aligned without the scan.
-  std::vector<uint8_t> trusted_scan;
-};
-bool has_registered(const Session& s, const std::string& seq, int frame);
-RegisteredFrame load_registered(const Session& s, const std::string& seq, int frame);
 
 // Frame selection "0-9,20" against a sequence length (throws Error for a bad spec).
 std::vector<int> parse_frame_selection(const std::string& spec, int count);

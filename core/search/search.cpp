@@ -14,7 +14,7 @@
 #include "core/io/mesh_io.h"
 #include "core/model/rig.h"
 #include "core/parallel.h"
-#include "core/register/session_register.h"
+#include "core/register/registered.h"
 #include "core/report/svg.h"
 
 namespace facerig {

@@ -11,7 +11,7 @@
 #include "core/face/face_model.h"
 #include "core/io/landmarks.h"
 #include "core/io/session.h"
-#include "core/capture/calibrate.h"
+#include "core/capture/checkerboard.h"
 #include "core/capture/marker_images.h"
 #include "core/synth/scanner.h"
 

@@ -51,7 +51,7 @@ OffscreenContext::~OffscreenContext() {
 
 Image OffscreenContext::read() const {
   gl::Finish();
-  return Image{w_, h_, read_pixels_rgba(w_, h_)};
+  return Image{w_, h_, read_pixels_rgba(w_, h_), {}};
 }
 
 }  // namespace facerig::ui
