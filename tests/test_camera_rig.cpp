@@ -12,12 +12,6 @@
 using namespace facerig;
 using namespace facerig::test;
 
-namespace {
-
-CameraRig small_rig() { return ring_rig(4, Vec3(0, 0, -600), Vec3(0, 0, -1), 600, 100, 640, 512, 260); }
-
-}  // namespace
-
 TEST(Capture, TheRigFileIsOpenCvYamlAndRoundTrips) {
   TempDir t;
   const CameraRig rig = small_rig();

@@ -43,12 +43,6 @@ std::vector<int> cameras_seeing(const Session& s, const Frame& f, const MatX3& d
   return views;
 }
 
-CameraRig small_rig() { return ring_rig(4, Vec3(0, 0, -600), Vec3(0, 0, -1), 600, 100, 640, 512, 260); }
-
-
-
-
-
 // Checkerboard views rendered through a known rig come back as that rig: intrinsics,
 // distortion's effect and the poses relative to the first camera.
 TEST(Capture, CalibrationRecoversTheRig) {
@@ -62,7 +56,8 @@ TEST(Capture, CalibrationRecoversTheRig) {
   for (size_t c = 0; c < truth.cameras.size(); ++c) {
     const CheckerboardRenderer renderer(truth.cameras[c]);
     for (size_t v = 0; v < poses.size(); ++v)
-      write_as_camera(t / truth.cameras[c].name / std::to_string(10 + v), renderer.render(board, poses[v], 100 * v + c), formats[c], c == 1);
+      write_as_camera(t / truth.cameras[c].name / std::to_string(10 + v), renderer.render(board, poses[v], 100 * v + c), formats[c],
+                      c == 1);
   }
   ASSERT_FALSE(read_image(t / "cam1" / "10.png").rgba16.empty());  // read at full depth
   const CalibrationResult r = calibrate_rig(t.path(), board);
@@ -106,7 +101,6 @@ TEST(Capture, CalibrationRecoversTheRig) {
   std::filesystem::copy_file(t / "cam2" / "10.jpg", few / "lonely_cam" / "10.jpg");
   EXPECT_TRUE(throws_error([&] { calibrate_rig(few.path(), board); }, {"10.jpg", "10.png", "instant"}));
 }
-
 
 // A short synthetic capture with camera images (8 cameras, marker noise 0, nothing
 // missed): `Frames` frames of one sequence, rendered once for every test process of the
@@ -205,7 +199,8 @@ TEST_F(CaptureImages, MarkersFromImagesMatchTheTruthAndRegisterAsTheyDo) {
   auto register_all = [&](const Session& ses) {
     register_session(ses);
     std::vector<MatX3> out;
-    for (size_t fi = 0; fi < ses.sequences[0].frames.size(); ++fi) out.push_back(load_registered(ses, ses.sequences[0].name, static_cast<int>(fi)).V);
+    for (size_t fi = 0; fi < ses.sequences[0].frames.size(); ++fi)
+      out.push_back(load_registered(ses, ses.sequences[0].name, static_cast<int>(fi)).V);
     std::filesystem::remove_all(ses.path("registered"));
     return out;
   };
@@ -285,8 +280,10 @@ TEST_F(CaptureImages, ARigInItsFirstCamerasFrameIsPlacedOnTheScans) {
       if (!got.seen[m]) continue;
       ++found;
       const double e = (Vec3(got.P.row(m)) - Vec3(want.P.row(m))).norm();
-      if (e > 2.0) ++wrong;
-      else sq += e * e, ++n;
+      if (e > 2.0)
+        ++wrong;
+      else
+        sq += e * e, ++n;
     }
   }
   EXPECT_EQ(wrong, 0);

@@ -258,8 +258,8 @@ TEST(Gui, ANameFixedByHandOverTheCameraImages) {
   const std::string env = cache_with_sample_model(t);
   const std::string S = (t / "S").string();
   ASSERT_EQ(run_shell(facerig_exe().string() + " synth --out " + S +
-                " --seed 17 --sequences 1 --frames 2 --images --cameras 4 --image-size 640x512 --calibration-views 0"
-                " --marker-noise 0 --miss-rate 0 2>/dev/null"),
+                      " --seed 17 --sequences 1 --frames 2 --images --cameras 4 --image-size 640x512 --calibration-views 0"
+                      " --marker-noise 0 --miss-rate 0 2>/dev/null"),
             0);
   ASSERT_EQ(run_shell(facerig_exe().string() + " markers " + S + " 2>/dev/null"), 0);
   const Session s = read_session(S);
@@ -289,7 +289,7 @@ TEST(Gui, ANameFixedByHandOverTheCameraImages) {
   for (Eigen::Index m = 0; m < fixed.P.rows(); ++m) {
     if (m == left || m == right) continue;
     EXPECT_EQ(fixed.seen[m], found.seen[m]) << s.layout.markers[m].name;
-    if (fixed.seen[m]) EXPECT_LT((Vec3(fixed.P.row(m)) - Vec3(found.P.row(m))).norm(), 1e-4) << s.layout.markers[m].name;
+    if (fixed.seen[m]) { EXPECT_LT((Vec3(fixed.P.row(m)) - Vec3(found.P.row(m))).norm(), 1e-4) << s.layout.markers[m].name; }
   }
   EXPECT_EQ(read_image(t / "images.png").width, 1280);
   std::filesystem::copy_file(t / "images.png", std::filesystem::path(FACERIG_TEST_OUTPUT_DIR).parent_path() / "camera-images.png",
@@ -378,55 +378,68 @@ TEST(Gui, FileDialogsBrowseSaveOpenAndRememberTheirFolder) {
   write_text(home / "S01/session.json", "{}");
   write_text(home / "poses/notes.txt", "not a pose file");
   const auto p = [&](const char* n) { return (t / n).string(); };
-  run_editor_script(t, "wait 3\n"
-                       "follow off\n"
-                       "grab lip_corner_L\n"
-                       "drag 24 -16\n"
-                       "wait 2\n"
-                       "dump " + p("posed.ply") + "\n"
-                       "click-at header:Pose library\n"
-                       "wait 2\n"
-                       "click-at save-as:poses\n"
-                       "wait 2\n"
-                       "browser-list " + p("home.txt") + "\n"
-                       "click-at poses\n"       // a folder: selected, then OK goes into it
-                       "click-at OK\n"
-                       "wait 2\n"
-                       "browser-list " + p("poses.txt") + "\n"
-                       "browser-name smile\n"   // the extension is added
-                       "click-at OK\n"
-                       "wait 2\n"
-                       "click-at Reset pose\n"
-                       "wait 2\n"
-                       "dump " + p("rest.ply") + "\n"
-                       "click-at browse:poses\n"
-                       "wait 2\n"
-                       "click-at smile.json\n"
-                       "click-at OK\n"
-                       "wait 2\n"
-                       "dump " + p("loaded.ply") + "\n"
-                       "click-at header:Export\n"
-                       "wait 2\n"
-                       "click-at browse:export\n"
-                       "wait 2\n"
-                       "browser-name face\n"
-                       "click-at OK\n"
-                       "wait 2\n"
-                       "click-at browse:export\n"
-                       "wait 2\n"
-                       "browser-name face.glb\n"
-                       "click-at OK\n"
-                       "wait 2\n"
-                       "browser-list " + p("replace.txt") + "\n"
-                       "click-at OK\n"
-                       "wait 2\n"
-                       "quit\n");
+  run_editor_script(t,
+                    "wait 3\n"
+                    "follow off\n"
+                    "grab lip_corner_L\n"
+                    "drag 24 -16\n"
+                    "wait 2\n"
+                    "dump " +
+                        p("posed.ply") +
+                        "\n"
+                        "click-at header:Pose library\n"
+                        "wait 2\n"
+                        "click-at save-as:poses\n"
+                        "wait 2\n"
+                        "browser-list " +
+                        p("home.txt") +
+                        "\n"
+                        "click-at poses\n"  // a folder: selected, then OK goes into it
+                        "click-at OK\n"
+                        "wait 2\n"
+                        "browser-list " +
+                        p("poses.txt") +
+                        "\n"
+                        "browser-name smile\n"  // the extension is added
+                        "click-at OK\n"
+                        "wait 2\n"
+                        "click-at Reset pose\n"
+                        "wait 2\n"
+                        "dump " +
+                        p("rest.ply") +
+                        "\n"
+                        "click-at browse:poses\n"
+                        "wait 2\n"
+                        "click-at smile.json\n"
+                        "click-at OK\n"
+                        "wait 2\n"
+                        "dump " +
+                        p("loaded.ply") +
+                        "\n"
+                        "click-at header:Export\n"
+                        "wait 2\n"
+                        "click-at browse:export\n"
+                        "wait 2\n"
+                        "browser-name face\n"
+                        "click-at OK\n"
+                        "wait 2\n"
+                        "click-at browse:export\n"
+                        "wait 2\n"
+                        "browser-name face.glb\n"
+                        "click-at OK\n"
+                        "wait 2\n"
+                        "browser-list " +
+                        p("replace.txt") +
+                        "\n"
+                        "click-at OK\n"
+                        "wait 2\n"
+                        "quit\n");
   // The browser lists folders first, marks a session, and shows only the kind's files.
   EXPECT_EQ(read_text(t / "home.txt"), home.string() + "\nposes/\nS01/ session\n");
   EXPECT_EQ(read_text(t / "poses.txt"), (home / "poses").string() + "\n");  // notes.txt is no pose file
   ASSERT_TRUE(std::filesystem::exists(home / "poses/smile.json"));
   const Mesh posed = read_mesh(t / "posed.ply"), rest = read_mesh(t / "rest.ply"), loaded = read_mesh(t / "loaded.ply");
-  EXPECT_GT((posed.V - rest.V).rowwise().norm().maxCoeff(), 1.0);    // the drag moved the face
+  EXPECT_GT((posed.V - rest.V).rowwise().norm().maxCoeff(), 1.0);     // the drag moved the face
   EXPECT_LT((loaded.V - posed.V).rowwise().norm().maxCoeff(), 1e-6);  // and the file brought it back
   EXPECT_NE(read_text(t / "replace.txt").find("face.glb exists"), std::string::npos) << read_text(t / "replace.txt");
   ASSERT_TRUE(std::filesystem::exists(home / "face.glb"));
@@ -436,16 +449,21 @@ TEST(Gui, FileDialogsBrowseSaveOpenAndRememberTheirFolder) {
   EXPECT_EQ(folders["export"], home.string()) << folders.dump();
 
   // The next run opens the pose browser where the last one left it; Cancel changes nothing.
-  run_editor_script(t, "wait 3\n"
-                       "click-at header:Pose library\n"
-                       "wait 2\n"
-                       "click-at browse:poses\n"
-                       "wait 2\n"
-                       "browser-list " + p("again.txt") + "\n"
-                       "click-at Cancel\n"
-                       "wait 2\n"
-                       "dump " + p("cancelled.ply") + "\n"
-                       "quit\n");
+  run_editor_script(t,
+                    "wait 3\n"
+                    "click-at header:Pose library\n"
+                    "wait 2\n"
+                    "click-at browse:poses\n"
+                    "wait 2\n"
+                    "browser-list " +
+                        p("again.txt") +
+                        "\n"
+                        "click-at Cancel\n"
+                        "wait 2\n"
+                        "dump " +
+                        p("cancelled.ply") +
+                        "\n"
+                        "quit\n");
   EXPECT_EQ(read_text(t / "again.txt"), (home / "poses").string() + "\nsmile.json\n");
   EXPECT_LT((read_mesh(t / "cancelled.ply").V - rest.V).rowwise().norm().maxCoeff(), 1e-6);
 }
@@ -459,33 +477,48 @@ TEST(Gui, UnnamedLandmarksAreNamedByAPresetInTheNewPersonPanel) {
   std::filesystem::create_directories(t / "home");
   const auto data = std::filesystem::path(FACERIG_TEST_SOURCE_DIR) / "tests/data/meshmonk";
   const auto p = [&](const char* n) { return (t / n).string(); };
-  run_editor_script(t, "wait 2\n"
-                       "click-at header:New person\n"
-                       "wait 2\n"
-                       "set-field scan " + (data / "DemoFace_10K.obj").string() + "\n"
-                       "click-at Open scan\n"
-                       "wait 2\n"
-                       "set-field landmarks " + (data / "DemoFaceLandmarks-as-shipped.csv").string() + "\n"
-                       "click-at Load landmarks\n"
-                       "wait 2\n"
-                       "log-panel " + p("unnamed.txt") + "\n"
-                       "click-at Fit base mesh\n"
-                       "wait 2\n"
-                       "error-text " + p("refused.txt") + "\n"
-                       "click-at error:OK\n"
-                       "wait 2\n"
-                       "click-at preset:meshmonk5\n"
-                       "wait 2\n"
-                       "click-at Fit base mesh\n"
-                       "wait 3\n"
-                       "set-field scan " + p("missing.ply") + "\n"
-                       "click-at Open scan\n"
-                       "wait 2\n"
-                       "error-text " + p("missing.txt") + "\n"
-                       "click-at error:OK\n"
-                       "wait 2\n"
-                       "log-panel " + p("fitted.txt") + "\n"
-                       "quit\n");
+  run_editor_script(t,
+                    "wait 2\n"
+                    "click-at header:New person\n"
+                    "wait 2\n"
+                    "set-field scan " +
+                        (data / "DemoFace_10K.obj").string() +
+                        "\n"
+                        "click-at Open scan\n"
+                        "wait 2\n"
+                        "set-field landmarks " +
+                        (data / "DemoFaceLandmarks-as-shipped.csv").string() +
+                        "\n"
+                        "click-at Load landmarks\n"
+                        "wait 2\n"
+                        "log-panel " +
+                        p("unnamed.txt") +
+                        "\n"
+                        "click-at Fit base mesh\n"
+                        "wait 2\n"
+                        "error-text " +
+                        p("refused.txt") +
+                        "\n"
+                        "click-at error:OK\n"
+                        "wait 2\n"
+                        "click-at preset:meshmonk5\n"
+                        "wait 2\n"
+                        "click-at Fit base mesh\n"
+                        "wait 3\n"
+                        "set-field scan " +
+                        p("missing.ply") +
+                        "\n"
+                        "click-at Open scan\n"
+                        "wait 2\n"
+                        "error-text " +
+                        p("missing.txt") +
+                        "\n"
+                        "click-at error:OK\n"
+                        "wait 2\n"
+                        "log-panel " +
+                        p("fitted.txt") +
+                        "\n"
+                        "quit\n");
   const std::string unnamed = read_text(t / "unnamed.txt"), fitted = read_text(t / "fitted.txt");
   EXPECT_NE(unnamed.find("5 of 5 rows have no name"), std::string::npos) << unnamed;
   EXPECT_NE(unnamed.find("MeshMonk 5 points"), std::string::npos) << unnamed;
@@ -506,26 +539,37 @@ TEST(Gui, ATakeImportedIntoTheTimelinePlays) {
   std::filesystem::create_directories(t / "home");
   const auto take = std::filesystem::path(FACERIG_TEST_SOURCE_DIR) / "tests/data/livelink/MySlate_3_Jason_Millers_iPhone.csv";
   const auto p = [&](const char* n) { return (t / n).string(); };
-  run_editor_script(t, "wait 2\n"
-                       "dump " + p("rest.ply") + "\n"
-                       "click-at header:Timeline\n"
-                       "wait 2\n"
-                       "set-field take " + take.string() + "\n"
-                       "click-at Import take as keyframes\n"
-                       "move 900 400\n"  // off the button: its tooltip would end ImGui's log of the panel
-                       "wait 2\n"
-                       "log-panel " + p("panel.txt") + "\n"
-                       "click-at Play\n"
-                       "wait 40\n"
-                       "dump " + p("playing.ply") + "\n"
-                       "screenshot " + p("playing.png") + "\n"
-                       "quit\n");
+  run_editor_script(t,
+                    "wait 2\n"
+                    "dump " +
+                        p("rest.ply") +
+                        "\n"
+                        "click-at header:Timeline\n"
+                        "wait 2\n"
+                        "set-field take " +
+                        take.string() +
+                        "\n"
+                        "click-at Import take as keyframes\n"
+                        "move 900 400\n"  // off the button: its tooltip would end ImGui's log of the panel
+                        "wait 2\n"
+                        "log-panel " +
+                        p("panel.txt") +
+                        "\n"
+                        "click-at Play\n"
+                        "wait 40\n"
+                        "dump " +
+                        p("playing.ply") +
+                        "\n"
+                        "screenshot " +
+                        p("playing.png") +
+                        "\n"
+                        "quit\n");
   const std::string panel = read_text(t / "panel.txt");
   const auto at = panel.find("328 tracked rows (0 lost) as ");
   ASSERT_NE(at, std::string::npos) << panel;
   const int keys = std::stoi(panel.substr(at + 29));
-  EXPECT_GT(keys, 10);    // the performance's shape
-  EXPECT_LT(keys, 328);   // thinned
+  EXPECT_GT(keys, 10);   // the performance's shape
+  EXPECT_LT(keys, 328);  // thinned
   EXPECT_NE(panel.find(std::to_string(keys) + " keyframes"), std::string::npos) << panel;
   const double moved = (read_mesh(t / "playing.ply").V - read_mesh(t / "rest.ply").V).rowwise().norm().maxCoeff();
   EXPECT_GT(moved, 1.0);  // playing: the face moves with the take

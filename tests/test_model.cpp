@@ -268,7 +268,6 @@ TEST(Posing, MotionFadesFarFromEveryMarkerUnlessTheVertexClearlyMoves) {
   EXPECT_NEAR(motion_reach(d, rms, noise)[5], 0.5, 1e-12);
 }
 
-
 // The skin follows the handles: each control's bound point moves by exactly its control
 // displacement, inside the training range and at twice it, and the face keeps moving
 // past the range instead of falling back.
@@ -419,7 +418,7 @@ TEST_F(ModelFile, TheExportedRigPosesAsTheModelDoes) {
   EXPECT_EQ(j["controls"].size(), static_cast<size_t>(model_->num_controls()));
   ASSERT_EQ(j["targets"].size(), g.targets.size());
   EXPECT_EQ(g.targets.size(), 1 + j["controls"][0]["bound_weights"].size() + 3 * model_->num_controls());
-  for (size_t i = 0; i < g.targets.size(); ++i) EXPECT_EQ(j["targets"][i]["name"], g.targets[i].name);
+  for (size_t i = 0; i < g.targets.size(); ++i) { EXPECT_EQ(j["targets"][i]["name"], g.targets[i].name); }
   // Shape-key values (weight / scale) stay inside Blender's slider range of ±10 at twice the training range.
   const OutputTerms terms = model_->regressor->output_terms();
   const VectorXd w2 = output_weights(terms, 2 * d);
@@ -459,7 +458,7 @@ TEST(Posing, TimelineThroughItsKeysClampedAtTheEnds) {
   const VectorXd v = (VectorXd(6) << 1, -2, 0.5, 0, 3, -1).finished();
   std::vector<Keyframe> keys;
   for (double t : {0.0, 1.0, 2.0, 3.0}) keys.push_back({t, t * v});
-  for (const auto& k : keys) EXPECT_TRUE(assert_near(sample_timeline(keys, k.time), k.d, 1e-12)) << k.time;
+  for (const auto& k : keys) { EXPECT_TRUE(assert_near(sample_timeline(keys, k.time), k.d, 1e-12)) << k.time; }
   EXPECT_TRUE(assert_near(sample_timeline(keys, 1.5), 1.5 * v, 1e-12));  // a steady motion stays steady
   EXPECT_TRUE(assert_near(sample_timeline(keys, -4.0), keys.front().d, 1e-12));
   EXPECT_TRUE(assert_near(sample_timeline(keys, 9.0), keys.back().d, 1e-12));
@@ -492,7 +491,7 @@ TEST_F(ModelFile, AFrameMissingAControlMarkerStillTrains) {
   std::printf("marker %.2f mm, read off the mesh %.2f mm apart\n", marker.norm(), (skin - marker).norm());
   EXPECT_LT((skin - marker).norm(), 0.05 * marker.norm() + 0.4) << skin.transpose() << " against " << marker.transpose();
   for (int c = 0; c < static_cast<int>(controls.size()); ++c)
-    if (c != k) EXPECT_TRUE(ts.X.row(f).segment<3>(3 * c) == full.X.row(f).segment<3>(3 * c)) << c;
+    if (c != k) { EXPECT_TRUE(ts.X.row(f).segment<3>(3 * c) == full.X.row(f).segment<3>(3 * c)) << c; }
 }
 
 TEST_F(ModelFile, ControlsAtRestGiveTheBase) {

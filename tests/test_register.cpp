@@ -133,8 +133,8 @@ TEST(Register, AModelTrainedOnTheRegistrationKeepsStillWhereNoMarkerReaches) {
   EXPECT_GT(still, 0);
   EXPECT_LT(still, m.base.V.rows() / 20);
   for (Eigen::Index v = 0; v < dist.size(); ++v) {
-    if (dist[v] <= kReachFullMm) EXPECT_EQ(m.reach[v], 1.0) << v;
-    if (m.reach[v] == 0) EXPECT_GE(dist[v], kReachNoneMm) << v;
+    if (dist[v] <= kReachFullMm) { EXPECT_EQ(m.reach[v], 1.0) << v; }
+    if (m.reach[v] == 0) { EXPECT_GE(dist[v], kReachNoneMm) << v; }
   }
   Eigen::Index far = 0;
   m.train_inputs.rowwise().norm().maxCoeff(&far);
@@ -150,7 +150,7 @@ TEST(Register, AModelTrainedOnTheRegistrationKeepsStillWhereNoMarkerReaches) {
       far_motion = std::max(far_motion, moved.row(v).norm());
       far_everywhere = std::max(far_everywhere, everywhere.row(v).norm());
     }
-    if (dist[v] < 20) EXPECT_LT((moved.row(v) - everywhere.row(v)).norm(), 1e-6) << v;
+    if (dist[v] < 20) { EXPECT_LT((moved.row(v) - everywhere.row(v)).norm(), 1e-6) << v; }
   }
   EXPECT_EQ(far_motion, 0.0);
   EXPECT_GT(far_everywhere, 1e-3);

@@ -17,6 +17,7 @@
 #include <random>
 #include <string>
 
+#include "core/capture/camera_rig.h"
 #include "core/error.h"
 #include "core/face/face_model.h"
 #include "core/mesh.h"
@@ -174,5 +175,9 @@ inline void kill_mid_save(int rounds, const std::function<void(int)>& save, cons
     check();
   }
 }
+
+// Four 640 x 512 cameras on an arc 600 mm from a head at (0, 0, -600): the capture
+// tests' small rig.
+inline CameraRig small_rig() { return ring_rig(4, Vec3(0, 0, -600), Vec3(0, 0, -1), 600, 100, 640, 512, 260); }
 
 }  // namespace facerig::test
