@@ -33,8 +33,11 @@ if(FACERIG_SANITIZE OR FACERIG_FUZZ)
 endif()
 if(FACERIG_SANITIZE AND NOT FACERIG_FUZZ)
   # After the build type's -O3: half the compile time under the sanitizers (Eigen), and
-  # the sanitized tests are few.
-  add_compile_options(-O1)
+  # the sanitized tests are few. Of UBSan's checks, the three on every pointer (null,
+  # alignment, pointer overflow) are left to AddressSanitizer, which reports a null or
+  # stray access itself: they cost 45 % of this build's compile time in Eigen's code (the
+  # model sources' batch: 156 -> 86 s). The fuzz build keeps every check.
+  add_compile_options(-O1 -fno-sanitize=alignment,null,pointer-overflow)
 endif()
 if(FACERIG_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")

@@ -9,8 +9,12 @@ JOBS ?= $(shell nproc)
 deps:
 	@./scripts/install-deps.sh
 
+# Ninja for a new build folder (it compiles a target's sources while the libraries they
+# link are still building, where make waits for each library); a folder configured
+# before keeps its generator.
+GENERATOR = $(if $(wildcard $(BUILD)/CMakeCache.txt),,-G Ninja)
 configure: deps
-	@cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release >/dev/null
+	@cmake -S . -B $(BUILD) $(GENERATOR) -DCMAKE_BUILD_TYPE=Release >/dev/null
 
 build: configure
 	@cmake --build $(BUILD) -j $(JOBS)
@@ -21,7 +25,7 @@ build-tests: configure
 
 # A debug build (-O0 -g, assertions on) in build-debug/ for stepping through in gdb.
 debug: deps
-	@cmake -S . -B build-debug -DCMAKE_BUILD_TYPE=Debug >/dev/null
+	@cmake -S . -B build-debug $(if $(wildcard build-debug/CMakeCache.txt),,-G Ninja) -DCMAKE_BUILD_TYPE=Debug >/dev/null
 	@cmake --build build-debug -j $(JOBS)
 
 run: build

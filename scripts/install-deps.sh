@@ -4,7 +4,7 @@
 set -euo pipefail
 
 packages=(
-  build-essential cmake pkg-config
+  build-essential cmake ninja-build pkg-config
   libeigen3-dev libglm-dev libopenmesh-dev libsvm-dev libtinygltf-dev nlohmann-json3-dev
   libnanoflann-dev libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev libopencv-calib3d-dev
   libglfw3-dev libimgui-dev libgl-dev libosmesa6-dev libgtk-3-dev

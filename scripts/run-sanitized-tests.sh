@@ -20,7 +20,9 @@ here=$(cd "$(dirname "$0")/.." && pwd)
 jobs=$(nproc)
 if [[ $mode != run ]]; then
   echo "sanitizers: building $build (AddressSanitizer + UndefinedBehaviorSanitizer)" >&2
-  cmake -S "$here" -B "$build" -DCMAKE_BUILD_TYPE=Release -DFACERIG_SANITIZE=ON >/dev/null
+  generator=()
+  [[ -f "$build/CMakeCache.txt" ]] || generator=(-G Ninja)  # a folder configured before keeps its own
+  cmake -S "$here" -B "$build" "${generator[@]}" -DCMAKE_BUILD_TYPE=Release -DFACERIG_SANITIZE=ON >/dev/null
   cmake --build "$build" -j "$jobs" --target facerig_tests facerig_fuzz_replay 2>&1 | grep -E "error|Error" || true
 fi
 test -x "$build/tests/facerig_tests" || { echo "sanitizers: the build failed" >&2; exit 1; }

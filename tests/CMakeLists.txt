@@ -29,6 +29,10 @@ if(FACERIG_SANITIZE AND NOT FACERIG_FUZZ)
   set(FACERIG_TEST_UI "")
 endif()
 add_executable(facerig_tests ${FACERIG_TEST_SOURCES})
+if(FACERIG_SANITIZE AND NOT FACERIG_FUZZ)
+  # Two batches instead of one: the sanitized build's last step runs on both cores.
+  set_target_properties(facerig_tests PROPERTIES UNITY_BUILD_BATCH_SIZE 4)
+endif()
 target_link_libraries(facerig_tests PRIVATE ${FACERIG_TEST_CORE} ${FACERIG_TEST_UI} facerig_warnings facerig::opencv GTest::gtest GTest::gtest_main)
 target_include_directories(facerig_tests PRIVATE ${PROJECT_SOURCE_DIR})
 target_compile_definitions(facerig_tests PRIVATE
