@@ -8,6 +8,7 @@
 #include <atomic>
 #include <cstring>
 #include <cmath>
+#include <functional>
 #include <thread>
 #include <vector>
 
@@ -259,32 +260,33 @@ class KernelModel : public Regressor {
     solve(rbf_kernel(Xt_, Xt_, gamma_), Z, hyper);
   }
 
-  // Cross validation of one fold over a grid that shares the fold's scaling, output basis
-  // and trend (computed once) and each γ's kernel matrices: the squared error of the test
-  // outputs for every grid entry. (The part of the test outputs outside the training
-  // basis is the same for every entry and included.)
-  std::vector<double> grid_squared_errors(const MatrixXd& Xtr, const MatrixXd& Ytr, const MatrixXd& Xte, const MatrixXd& Yte,
-                                          const std::vector<Hyper>& grid) {
-    hyper = grid.front();
-    const MatrixXd Z = prepare(Xtr, Ytr, hyper.pca_rank);
-    const MatrixXd Xs = in_.apply(Xte);
-    const MatrixXd Zte = out_.coefficients(Yte);
-    double outside = 0;
-    if (out_.B.size()) outside = ((Yte.rowwise() - out_.mean.transpose()) - Zte * out_.B.transpose()).squaredNorm();
-    MatrixXd base = MatrixXd::Zero(Xte.rows(), Z.cols());
-    if (trend_.size()) base = Xs * trend_;
+  // Cross validation of one fold over grids that share the fold's scaling, output basis
+  // and trend (computed once, by prepare_fold) and each γ's kernel matrices: the squared
+  // error of the test outputs for every grid entry. (The part of the test outputs outside
+  // the training basis is the same for every entry and included.)
+  void prepare_fold(const MatrixXd& Xtr, const MatrixXd& Ytr, const MatrixXd& Xte, const MatrixXd& Yte, const Hyper& h) {
+    hyper = h;
+    cv_.Z = prepare(Xtr, Ytr, hyper.pca_rank);
+    cv_.Xs = in_.apply(Xte);
+    cv_.Zte = out_.coefficients(Yte);
+    cv_.outside = 0;
+    if (out_.B.size()) cv_.outside = ((Yte.rowwise() - out_.mean.transpose()) - cv_.Zte * out_.B.transpose()).squaredNorm();
+    cv_.base = MatrixXd::Zero(Xte.rows(), cv_.Z.cols());
+    if (trend_.size()) cv_.base = cv_.Xs * trend_;
+  }
+  std::vector<double> fold_errors(const std::vector<Hyper>& grid) {
     std::vector<double> err(grid.size(), 0.0);
     std::vector<uint8_t> done(grid.size(), 0);
     for (size_t g = 0; g < grid.size(); ++g) {
       if (done[g]) continue;
       const double gamma = grid[g].gamma > 0 ? grid[g].gamma : median_gamma(Xt_);
-      const MatrixXd K = rbf_kernel(Xt_, Xt_, gamma), Kte = rbf_kernel(Xs, Xt_, gamma);
+      const MatrixXd K = rbf_kernel(Xt_, Xt_, gamma), Kte = rbf_kernel(cv_.Xs, Xt_, gamma);
       for (size_t h = g; h < grid.size(); ++h) {
         if (done[h] || grid[h].gamma != grid[g].gamma) continue;
-        solve(K, Z, grid[h]);
+        solve(K, cv_.Z, grid[h]);
         MatrixXd P = (Kte * A_).rowwise() + offset_.transpose();
         P = P * zscale_.asDiagonal();
-        err[h] = (P + base - Zte).squaredNorm() + outside;
+        err[h] = (P + cv_.base - cv_.Zte).squaredNorm() + cv_.outside;
         done[h] = 1;
       }
     }
@@ -313,7 +315,11 @@ class KernelModel : public Regressor {
     return Z;
   }
   static constexpr double kTrendRidge = 1e-3;  // relative to the number of frames
-  MatrixXd trend_;                             // inputs by problems (empty: no trend)
+  struct FoldCv {
+    MatrixXd Z, Xs, Zte, base;
+    double outside = 0;
+  } cv_;            // prepare_fold's: the fold's targets, scaled test inputs, test targets, trend
+  MatrixXd trend_;  // inputs by problems (empty: no trend)
   InputScaler in_;
   OutputBasis out_;
   double gamma_ = 1;
@@ -478,12 +484,9 @@ FoldSplit split_fold(const MatrixXd& X, const MatrixXd& Y, const std::vector<int
 
 }  // namespace
 
-CvResult choose_hyperparameters(Method m, const MatrixXd& X, const MatrixXd& Y, const std::vector<int>& fold, const Hyper& start,
-                                int threads) {
-  const int nf = fold.empty() ? 0 : *std::max_element(fold.begin(), fold.end()) + 1;
-  InputScaler sc;
-  sc.fit(X);
-  const double g0 = median_gamma(sc.apply(X));
+// The settings cross validation tries: λ for linear; γ around the median heuristic g0
+// and λ for krr; γ, C and ε for the SVRs.
+static std::vector<Hyper> hyper_grid(Method m, const Hyper& start, double g0) {
   std::vector<Hyper> grid;
   if (m == Method::Linear) {
     for (double l : {1e-4, 1e-3, 1e-2, 1e-1}) {
@@ -511,6 +514,16 @@ CvResult choose_hyperparameters(Method m, const MatrixXd& X, const MatrixXd& Y, 
           grid.push_back(h);
         }
   }
+  return grid;
+}
+
+CvResult choose_hyperparameters(Method m, const MatrixXd& X, const MatrixXd& Y, const std::vector<int>& fold, const Hyper& start,
+                                int threads) {
+  const int nf = fold.empty() ? 0 : *std::max_element(fold.begin(), fold.end()) + 1;
+  InputScaler sc;
+  sc.fit(X);
+  const double g0 = median_gamma(sc.apply(X));
+  const std::vector<Hyper> grid = hyper_grid(m, start, g0);
   CvResult best;
   best.rms = std::numeric_limits<double>::infinity();
   if (nf < 2) {
@@ -520,22 +533,43 @@ CvResult choose_hyperparameters(Method m, const MatrixXd& X, const MatrixXd& Y, 
   }
   const Method cv_method = m == Method::Svr ? Method::SvrFast : m;
   if (cv_method == Method::SvrFast || cv_method == Method::Krr) {
-    std::vector<double> sq(grid.size(), 0.0);
+    std::vector<std::unique_ptr<Regressor>> folds;
     for (int f = 0; f < nf; ++f) {
       const FoldSplit sp = split_fold(X, Y, fold, f);
       if (!sp.usable) continue;
-      auto r = make_regressor(cv_method, grid.front());
-      r->threads = threads > 0 ? threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-      const auto e = static_cast<KernelModel&>(*r).grid_squared_errors(sp.Xtr, sp.Ytr, sp.Xte, sp.Yte, grid);
-      for (size_t g = 0; g < grid.size(); ++g) sq[g] += e[g];
+      folds.push_back(make_regressor(cv_method, grid.front()));
+      folds.back()->threads = threads > 0 ? threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+      static_cast<KernelModel&>(*folds.back()).prepare_fold(sp.Xtr, sp.Ytr, sp.Xte, sp.Yte, grid.front());
     }
-    for (size_t g = 0; g < grid.size(); ++g) {
-      const double rms = std::sqrt(sq[g] / std::max<Eigen::Index>(1, Y.size()));
-      if (rms < best.rms) {
-        best.rms = rms;
-        best.best = grid[g];
+    std::vector<double> sq(grid.size(), std::numeric_limits<double>::infinity());
+    auto score = [&](const std::function<bool(const Hyper&)>& which) {
+      std::vector<size_t> idx;
+      std::vector<Hyper> part;
+      for (size_t g = 0; g < grid.size(); ++g)
+        if (!std::isfinite(sq[g]) && which(grid[g])) {
+          idx.push_back(g);
+          part.push_back(grid[g]);
+        }
+      std::vector<double> e(part.size(), 0.0);
+      for (auto& r : folds) {
+        const auto fe = static_cast<KernelModel&>(*r).fold_errors(part);
+        for (size_t k = 0; k < part.size(); ++k) e[k] += fe[k];
       }
+      for (size_t k = 0; k < part.size(); ++k) sq[idx[k]] = e[k];
+    };
+    auto best_entry = [&] { return static_cast<size_t>(std::min_element(sq.begin(), sq.end()) - sq.begin()); };
+    if (cv_method == Method::SvrFast) {
+      // Coarse to fine: γ and C at the middle ε, then every C and ε at the best γ
+      // (24 of the 48 settings; on registered captures the grid's best is among them).
+      score([](const Hyper& h) { return h.epsilon == 0.05; });
+      const double g_best = grid[best_entry()].gamma;
+      score([&](const Hyper& h) { return h.gamma == g_best; });
+    } else {
+      score([](const Hyper&) { return true; });
     }
+    const size_t b = best_entry();
+    best.best = grid[b];
+    best.rms = std::sqrt(sq[b] / std::max<Eigen::Index>(1, Y.size()));
     return best;
   }
   for (const Hyper& h : grid) {
