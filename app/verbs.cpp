@@ -589,11 +589,15 @@ int run_evaluate(const Args& a) {
   row(rep.overall);
   if (rep.only) print_completion_table(rep, a.get("only"));
   if (std::isfinite(rep.overall.model.truth_mean_mm)) {
-    std::printf("\n%-24s %8s  %-10s %-10s %s\n", "region (truth, mean mm)", "vertices", "model", "biharmonic", "no motion");
+    std::printf("\n%-24s %8s  %-10s %-10s %-10s %s\n", "region (truth, mean mm)", "vertices", "model", "biharmonic", "no motion",
+                "registration");
     for (const auto& g : rep.per_region)
-      std::printf("%-24s %8d  %-10.3f %-10.3f %.3f%s\n", g.name.c_str(), g.vertices, g.model_mm, g.biharmonic_mm, g.no_motion_mm,
-                  g.model_mm > g.no_motion_mm ? "   <- worse than no motion" : "");
+      std::printf("%-24s %8d  %-10.3f %-10.3f %-10.3f %-12.3f%s\n", g.name.c_str(), g.vertices, g.model_mm, g.biharmonic_mm,
+                  g.no_motion_mm, g.registration_mm, g.model_mm > g.no_motion_mm ? "   <- worse than no motion" : "");
     std::printf("p95 vertex error (mean over frames): model %.3f mm\n", rep.overall.model.truth_p95_mm);
+    if (rep.registered_frames)
+      std::printf("the frames' own registration (a reference: posing never reads it), %d frame(s): %.3f mm\n", rep.registered_frames,
+                  rep.registration_mm);
   }
   if (!rep.unposable.empty()) {
     std::fprintf(stderr, "warning: %zu frame(s) could not be posed from their markers (as facerig pose would refuse them):\n",
@@ -1098,12 +1102,16 @@ const std::vector<Verb>& verbs() {  // NOLINT(readability-function-size): the ve
        "each scan point's distance to the nearest point of the reconstruction), its median per\n"
        "frame and per label, and where truth exists the vertex error per label and per head\n"
        "region, for the model, the biharmonic handle deformation of the same control points,\n"
-       "and no motion. The first form is leave-one-sequence-out: each fold chooses its control\n"
-       "points (--controls auto, the default) and hyperparameters on its own training\n"
-       "sequences. The second refuses sequences the model was trained on unless\n"
-       "--allow-training-data. Writes DIR/frames.csv, labels.csv, regions.csv and labels.svg\n"
-       "(default DIR: SESSION/evaluation). --without-skin-correction measures a model without\n"
-       "the correction that makes the skin follow each handle (the model alone);\n"
+       "and no motion. Regions: each candidate group's face (within 20 mm of its markers), around\n"
+       "and beyond the face, and the head in thirds by height (up: from the jaw's markers to the\n"
+       "brows'). Beside them, where the frames are registered, the registration's own error in\n"
+       "the true head frame: what training learns from, never read by posing. The first form\n"
+       "is leave-one-sequence-out: each fold chooses its control points (--controls auto, the\n"
+       "default) and hyperparameters on its own training sequences. The second refuses\n"
+       "sequences the model was trained on unless --allow-training-data. Writes DIR/frames.csv,\n"
+       "labels.csv, regions.csv and labels.svg (default DIR: SESSION/evaluation).\n"
+       "--without-skin-correction measures a model without the correction that makes the\n"
+       "skin follow each handle (the model alone);\n"
        "--without-reach lets the model move vertices far from every marker that it would keep\n"
        "still (see train --help); --raw-controls trains each fold on the control displacements\n"
        "as measured. --only SPEC (the second form) reads only the named controls off each\n"

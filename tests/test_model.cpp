@@ -192,6 +192,23 @@ TEST(Evaluate, ScanErrorMatchesAHandComputedExample) {
   EXPECT_NEAR(e[1], 0.5, 1e-12);
 }
 
+// A frame's registration written as register_session writes it: the truth moved by
+// `offset` (base frame), with the record's head motion the truth's followed by `frame_shift`
+// (base frame) and the mesh shifted back by it, so the same surface in the scanner's frame.
+void write_registration(const Session& s, const std::string& seq, int f, const Vec3& offset = Vec3::Zero(),
+                        const Vec3& frame_shift = Vec3::Zero()) {
+  const Frame& fr = s.sequences[s.sequence_index(seq)].frames[f];
+  Mesh m = load_truth(s, fr);
+  m.V = (m.V.rowwise() + (offset - frame_shift).transpose()).eval();
+  std::filesystem::create_directories(registered_mesh_path(s, seq, f).parent_path());
+  write_mesh(registered_mesh_path(s, seq, f), m);
+  Rigid r = *fr.rigid;
+  r.col(3) += r.leftCols<3>() * frame_shift;
+  nlohmann::json j;
+  for (int k = 0; k < 12; ++k) j["rigid"].push_back(r(k / 4, k % 4));
+  write_text(registered_record_path(s, seq, f), j.dump());
+}
+
 // ===== the model file and training end to end
 
 class ModelFile : public ::testing::Test {
@@ -613,6 +630,75 @@ TEST_F(ModelFile, DamagedTruncatedAndForeignFilesAreRefused) {
   EXPECT_TRUE(throws_error([&] { load_model(t / "newer.facerig"); }, {"newer.facerig", "newer"}));
 }
 
+// The head in thirds by height follows the layout's own up (brows over the jaw), whatever
+// axis the base frame has; every vertex is in one of the marker regions and in one third.
+TEST_F(ModelFile, HeadThirdsFollowTheLayoutsUpAndCoverEveryVertexOnce) {
+  const Mesh base = load_base_mesh(*session_);
+  const MarkerFrame bm = load_base_markers(*session_);
+  const Vec3 up = head_up(session_->layout, bm);
+  EXPECT_GT(up.y(), 0.95);  // the kit's face is y-up
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(1.2, Vec3(0.3, 0.2, 0.9).normalized()).toRotationMatrix();
+  MarkerFrame turned = bm;
+  turned.P = bm.P * R.transpose();
+  EXPECT_LT((head_up(session_->layout, turned) - R * up).norm(), 1e-9);
+  Layout no_aus = session_->layout;
+  for (auto& g : no_aus.groups) g.action_units.clear();
+  EXPECT_EQ(head_up(no_aus, bm), Vec3::UnitY());
+
+  Mesh turned_base = base;
+  turned_base.V = base.V * R.transpose();
+  for (const Mesh* m : std::vector<const Mesh*>{&base, &turned_base}) {
+    const HeadRegions hr = head_regions(*m, session_->layout, m == &base ? bm : turned);
+    ASSERT_EQ(hr.names.size(), hr.members.size());
+    ASSERT_GE(hr.names.size(), 3u);
+    const size_t thirds = hr.names.size() - 3;
+    EXPECT_EQ(hr.names[thirds], "top third");
+    EXPECT_EQ(hr.names[thirds + 2], "bottom third");
+    std::vector<int> in_region(m->num_vertices(), 0), in_third(m->num_vertices(), 0);
+    for (size_t g = 0; g < hr.members.size(); ++g)
+      for (int v : hr.members[g]) (g < thirds ? in_region : in_third)[v]++;
+    for (int v = 0; v < m->num_vertices(); ++v) {
+      ASSERT_EQ(in_region[v], 1) << v;
+      ASSERT_EQ(in_third[v], 1) << v;
+    }
+    const Vec3 u = m == &base ? up : Vec3(R * up);
+    auto mean_height = [&](size_t g) {
+      double h = 0;
+      for (int v : hr.members[g]) h += u.dot(Vec3(m->V.row(v)));
+      return h / hr.members[g].size();
+    };
+    EXPECT_GT(mean_height(thirds), mean_height(thirds + 1) + 20);
+    EXPECT_GT(mean_height(thirds + 1), mean_height(thirds + 2) + 20);
+  }
+  // The same vertices in each third, turned or not.
+  EXPECT_EQ(head_regions(base, session_->layout, bm).members, head_regions(turned_base, session_->layout, turned).members);
+}
+
+// Beside the model, the evaluation measures each frame's own registration in the true head
+// frame: a registration that found another head frame but the same surface is exact.
+TEST_F(ModelFile, EvaluationMeasuresTheFramesOwnRegistrationInTheTrueHeadFrame) {
+  const Sequence& q = session_->sequences[1];
+  for (int f = 0; f < static_cast<int>(q.frames.size()); ++f)
+    if (f % 2 == 0)
+      write_registration(*session_, q.name, f, Vec3::Zero(), Vec3(1.5, -2, 0.7));  // another head frame, the same surface
+    else
+      write_registration(*session_, q.name, f, Vec3(0.5, 0, 0));  // 0.5 mm off everywhere
+  EvalOptions eo;
+  eo.allow_training_data = true;
+  const EvalReport r = evaluate_model(*model_, *session_, {q.name}, eo);
+  std::filesystem::remove_all(session_->dir / "registered");
+  ASSERT_EQ(r.registered_frames, static_cast<int>(q.frames.size()));
+  const double tol = 1e-4;  // the mesh file keeps single precision
+  EXPECT_NEAR(r.registration_mm, 0.25, tol);
+  for (const auto& f : r.frames) EXPECT_NEAR(f.registration_mm, f.frame % 2 ? 0.5 : 0.0, tol) << f.frame;
+  for (const auto& g : r.per_region) EXPECT_NEAR(g.registration_mm, 0.25, tol) << g.name;
+  EXPECT_NE(eval_regions_csv(r).find("registration_truth_mean_mm"), std::string::npos);
+  // Without registrations the column is empty, not zero.
+  const EvalReport none = evaluate_model(*model_, *session_, {q.name}, eo);
+  EXPECT_EQ(none.registered_frames, 0);
+  EXPECT_TRUE(std::isnan(none.per_region[0].registration_mm));
+}
+
 TEST_F(ModelFile, PosesFromMarkersReproduceTheFace) {
   const Frame& f = session_->sequences[0].frames[7];
   const MatX3 V = model_->pose_from_markers(load_markers(*session_, f));
@@ -768,13 +854,7 @@ TEST(Search, RegisteredFramesMissingDenseMarkersStillTrain) {
   const Session s = two_takes_missing_markers(t / "s");
   // Registrations as register_session writes them, here the truth itself.
   for (const auto& q : s.sequences)
-    for (int f = 0; f < static_cast<int>(q.frames.size()); ++f) {
-      std::filesystem::create_directories(registered_mesh_path(s, q.name, f).parent_path());
-      write_mesh(registered_mesh_path(s, q.name, f), load_truth(s, q.frames[f]));
-      nlohmann::json j;
-      for (int k = 0; k < 12; ++k) j["rigid"].push_back((*q.frames[f].rigid)(k / 4, k % 4));
-      write_text(registered_record_path(s, q.name, f), j.dump());
-    }
+    for (int f = 0; f < static_cast<int>(q.frames.size()); ++f) write_registration(s, q.name, f);
   // Three dense markers lost in every frame, others each time, as cameras lose them.
   const std::vector<int> dense = s.layout.with_role(MarkerRole::Dense);
   std::mt19937 rng(7);

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <locale>
 #include <map>
 #include <optional>
@@ -14,6 +15,7 @@
 #include "core/geom/closest.h"
 #include "core/geom/kdtree.h"
 #include "core/parallel.h"
+#include "core/register/registered.h"
 #include "core/register/session_register.h"
 #include "core/report/svg.h"
 #include "core/stats.h"
@@ -116,55 +118,118 @@ EvalSummary summarise(const std::string& label, const std::vector<const EvalFram
   return s;
 }
 
-void finish(EvalReport& r, const std::vector<std::string>& region_names, const std::vector<int>& region_sizes) {
+// The mean over frames of each region's mean error, for the model, the baselines and the
+// frames' own registration (over the frames that have one).
+RegionSummary summarise_region(const std::vector<EvalFrame>& frames, const std::string& name, int vertices, size_t g, size_t regions) {
+  RegionSummary rs;
+  rs.name = name;
+  rs.vertices = vertices;
+  double m = 0, b = 0, n = 0, reg = 0;
+  int cnt = 0, nreg = 0;
+  for (const auto& f : frames) {
+    if (f.model_region.size() != regions) continue;
+    m += f.model_region[g];
+    b += f.biharmonic_region[g];
+    n += f.no_motion_region[g];
+    ++cnt;
+    if (f.registration_region.size() == regions) {
+      reg += f.registration_region[g];
+      ++nreg;
+    }
+  }
+  if (cnt) {
+    rs.model_mm = m / cnt;
+    rs.biharmonic_mm = b / cnt;
+    rs.no_motion_mm = n / cnt;
+  }
+  if (nreg) rs.registration_mm = reg / nreg;
+  return rs;
+}
+
+void finish(EvalReport& r, const HeadRegions& hr) {
   std::map<std::string, std::vector<const EvalFrame*>> by;
   std::vector<const EvalFrame*> all;
+  double reg = 0;
+  r.registered_frames = 0;
   for (const auto& f : r.frames) {
     by[f.label].push_back(&f);
     all.push_back(&f);
+    if (std::isfinite(f.registration_mm)) {
+      reg += f.registration_mm;
+      ++r.registered_frames;
+    }
   }
+  if (r.registered_frames) r.registration_mm = reg / r.registered_frames;
   for (const auto& [l, v] : by) r.per_label.push_back(summarise(l, v));
   r.overall = summarise("", all);
-  for (size_t g = 0; g < region_names.size(); ++g) {
-    RegionSummary rs;
-    rs.name = region_names[g];
-    rs.vertices = region_sizes[g];
-    double m = 0, b = 0, n = 0;
-    int cnt = 0;
-    for (const auto& f : r.frames) {
-      if (f.model_region.size() != region_names.size()) continue;
-      m += f.model_region[g];
-      b += f.biharmonic_region[g];
-      n += f.no_motion_region[g];
-      ++cnt;
-    }
-    if (cnt) {
-      rs.model_mm = m / cnt;
-      rs.biharmonic_mm = b / cnt;
-      rs.no_motion_mm = n / cnt;
-    }
-    r.per_region.push_back(rs);
-  }
+  for (size_t g = 0; g < hr.names.size(); ++g)
+    r.per_region.push_back(summarise_region(r.frames, hr.names[g], static_cast<int>(hr.members[g].size()), g, hr.names.size()));
 }
 
 std::vector<double> region_means(const MatX3& V, const MatX3& truth, const HeadRegions& hr) {
-  std::vector<double> sum(hr.names.size(), 0.0);
-  std::vector<int> cnt(hr.names.size(), 0);
-  for (Eigen::Index v = 0; v < V.rows(); ++v) {
-    sum[hr.of_vertex[v]] += (V.row(v) - truth.row(v)).norm();
-    cnt[hr.of_vertex[v]]++;
+  const VectorXd err = (V - truth).rowwise().norm();
+  std::vector<double> out(hr.names.size(), NAN);
+  for (size_t g = 0; g < hr.members.size(); ++g) {
+    if (hr.members[g].empty()) continue;
+    double sum = 0;
+    for (int v : hr.members[g]) sum += err[v];
+    out[g] = sum / hr.members[g].size();
   }
-  for (size_t g = 0; g < sum.size(); ++g) sum[g] = cnt[g] ? sum[g] / cnt[g] : NAN;
-  return sum;
+  return out;
 }
 
-std::vector<int> region_sizes(const HeadRegions& hr) {
-  std::vector<int> n(hr.names.size(), 0);
-  for (int g : hr.of_vertex) n[g]++;
-  return n;
+// Mean position of the seen base markers of the groups acting any of `aus`; false if none.
+bool groups_centre(const Layout& layout, const MarkerFrame& bm, const std::vector<std::string>& aus, Vec3& centre) {
+  centre.setZero();
+  int n = 0;
+  for (const auto& g : layout.groups) {
+    const bool acts = std::any_of(g.action_units.begin(), g.action_units.end(),
+                                  [&](const std::string& au) { return std::find(aus.begin(), aus.end(), au) != aus.end(); });
+    if (!acts) continue;
+    for (int m : g.markers)
+      if (m < static_cast<int>(bm.seen.size()) && bm.seen[m]) {
+        centre += Vec3(bm.P.row(m));
+        ++n;
+      }
+  }
+  if (n) centre /= n;
+  return n > 0;
+}
+
+// Adds the three regions "top third", "middle third", "bottom third" (see HeadRegions).
+void add_thirds(HeadRegions& hr, const Mesh& base, const Layout& layout, const MarkerFrame& bm) {
+  const Vec3 up = head_up(layout, bm);
+  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+  for (Eigen::Index m = 0; m < bm.P.rows(); ++m)
+    if (m < static_cast<Eigen::Index>(bm.seen.size()) && bm.seen[m]) {
+      const double h = up.dot(Vec3(bm.P.row(m)));
+      lo = std::min(lo, h);
+      hi = std::max(hi, h);
+    }
+  if (!(hi > lo)) {  // no markers: the mesh's own extent
+    const Eigen::VectorXd h = base.V * up;
+    lo = h.minCoeff();
+    hi = h.maxCoeff();
+  }
+  const size_t first = hr.names.size();
+  hr.names.insert(hr.names.end(), {"top third", "middle third", "bottom third"});
+  hr.members.resize(first + 3);
+  for (int v = 0; v < base.num_vertices(); ++v) {
+    const double t = (up.dot(Vec3(base.V.row(v))) - lo) / std::max(1e-9, hi - lo);
+    const int third = t >= 2.0 / 3 ? 0 : t >= 1.0 / 3 ? 1 : 2;
+    hr.members[first + third].push_back(v);
+  }
 }
 
 }  // namespace
+
+Vec3 head_up(const Layout& layout, const MarkerFrame& bm) {
+  Vec3 brows, jaw;
+  if (groups_centre(layout, bm, {"AU1", "AU2", "AU4"}, brows) && groups_centre(layout, bm, {"AU17", "AU26", "AU27"}, jaw) &&
+      (brows - jaw).norm() > 1e-6)
+    return (brows - jaw).normalized();
+  return Vec3::UnitY();
+}
 
 HeadRegions head_regions(const Mesh& base, const Layout& layout, const MarkerFrame& bm) {
   HeadRegions hr;
@@ -175,10 +240,10 @@ HeadRegions head_regions(const Mesh& base, const Layout& layout, const MarkerFra
     group_region[g] = static_cast<int>(hr.names.size());
     hr.names.push_back(layout.groups[g].name);
   }
+  hr.members.resize(hr.names.size());
   std::vector<int> candidate_group(layout.markers.size(), -1);
   for (size_t g = 0; g < layout.groups.size(); ++g)
     for (int m : layout.groups[g].markers) candidate_group[m] = static_cast<int>(g);
-  hr.of_vertex.assign(base.num_vertices(), beyond);
   const Eigen::VectorXd nearest = distance_to_markers(base.V, bm);  // the same distance the model's reach uses
   for (int v = 0; v < base.num_vertices(); ++v) {
     const Vec3 p = base.V.row(v);
@@ -193,11 +258,10 @@ HeadRegions head_regions(const Mesh& base, const Layout& layout, const MarkerFra
         gbest = candidate_group[m];
       }
     }
-    if (dmin <= 20.0 && gbest >= 0)
-      hr.of_vertex[v] = group_region[gbest];
-    else if (dmin <= 60.0)
-      hr.of_vertex[v] = around;
+    const int region = dmin <= 20.0 && gbest >= 0 ? group_region[gbest] : dmin <= 60.0 ? around : beyond;
+    hr.members[region].push_back(v);
   }
+  add_thirds(hr, base, layout, bm);
   return hr;
 }
 
@@ -277,6 +341,15 @@ FrameOutcome evaluate_frame(const EvalContext& c, const std::string& q, int fi) 
     ef.model_region = region_means(p.V, truth, c.hr);
     ef.biharmonic_region = region_means(Vb, truth, c.hr);
     ef.no_motion_region = region_means(model.base.V, truth, c.hr);
+    if (has_registered(c.s, q, fi)) {
+      const RegisteredFrame reg = load_registered(c.s, q, fi);
+      // In the true head frame where the motion is known, as register-eval measures it.
+      const MatX3 Vr = f.rigid ? MatX3(RigidTransform::from(*f.rigid).to_base(reg.rigid.apply(reg.V))) : reg.V;
+      if (Vr.rows() == truth.rows()) {
+        ef.registration_mm = (Vr - truth).rowwise().norm().mean();
+        ef.registration_region = region_means(Vr, truth, c.hr);
+      }
+    }
   }
   out.frame = std::move(ef);
   return out;
@@ -312,7 +385,7 @@ EvalReport evaluate_model(const RigModel& model, const Session& s, const std::ve
     if (!oc.flagged.empty()) rep.flagged.push_back(oc.flagged);
     if (oc.frame) rep.frames.push_back(std::move(*oc.frame));
   }
-  finish(rep, hr.names, region_sizes(hr));
+  finish(rep, hr);
   rep.only = !o.only.empty();
   return rep;
 }
@@ -362,7 +435,7 @@ EvalReport evaluate_cross_validation(const Session& s, const EvalOptions& o, con
     all.flagged.insert(all.flagged.end(), r.flagged.begin(), r.flagged.end());
     if (hr.names.empty()) hr = head_regions(m.base, m.layout, m.base_markers);
   }
-  finish(all, hr.names, region_sizes(hr));
+  finish(all, hr);
   return all;
 }
 
@@ -401,9 +474,10 @@ std::string eval_labels_csv(const EvalReport& r) {
 std::string eval_regions_csv(const EvalReport& r) {
   std::ostringstream o;
   o.imbue(std::locale::classic());
-  o << "region,vertices,model_truth_mean_mm,biharmonic_truth_mean_mm,no_motion_truth_mean_mm\n";
+  o << "region,vertices,model_truth_mean_mm,biharmonic_truth_mean_mm,no_motion_truth_mean_mm,registration_truth_mean_mm\n";
   for (const auto& g : r.per_region)
-    o << "\"" << g.name << "\"," << g.vertices << "," << g.model_mm << "," << g.biharmonic_mm << "," << g.no_motion_mm << "\n";
+    o << "\"" << g.name << "\"," << g.vertices << "," << g.model_mm << "," << g.biharmonic_mm << "," << g.no_motion_mm << ","
+      << g.registration_mm << "\n";
   return o.str();
 }
 

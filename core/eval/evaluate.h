@@ -36,22 +36,36 @@ struct EvalFrame {
   Reconstruction at_rest, all_given;
   // Mean vertex error to the truth per head region (EvalReport::per_region), empty without truth.
   std::vector<double> model_region, biharmonic_region, no_motion_region;
+  // The frame's own registration (what training would learn from it), in the true head
+  // frame where the motion is known; NaN / empty when the frame is not registered. A
+  // reference only: posing never reads it.
+  double registration_mm = NAN;
+  std::vector<double> registration_region;
 };
 
 // Head regions for per-region figures, from the base mesh and the layout alone: a vertex
 // within 20 mm of a marker belongs to the group of its nearest candidate marker (the face
 // each group moves); the rest is "around the face" (20-60 mm from every marker) or
-// "beyond the face" (scalp, back of head, neck: farther).
+// "beyond the face" (scalp, back of head, neck: farther). Over those, the head in thirds
+// by height (head_up): the markers' extent along it cut in three, what lies above the
+// highest marker in the top third, below the lowest in the bottom one. A vertex is in one
+// of the first regions and in one third.
 struct HeadRegions {
   std::vector<std::string> names;
-  std::vector<int> of_vertex;
+  std::vector<std::vector<int>> members;  // per region, its vertices
 };
 HeadRegions head_regions(const Mesh& base, const Layout& layout, const MarkerFrame& base_markers);
+
+// The head's up direction in the base frame, from the layout alone (the format states no
+// axis): from the markers of the groups acting the jaw and chin (AU17, AU26, AU27) to those
+// of the brows (AU1, AU2, AU4). A layout without both kinds: the base frame's +y.
+Vec3 head_up(const Layout& layout, const MarkerFrame& base_markers);
 
 struct RegionSummary {
   std::string name;
   int vertices = 0;
   double model_mm = NAN, biharmonic_mm = NAN, no_motion_mm = NAN;  // mean over frames of the region's mean error
+  double registration_mm = NAN;                                     // the same over the registered frames
 };
 
 struct EvalSummary {
@@ -65,6 +79,8 @@ struct EvalReport {
   std::vector<EvalFrame> frames;
   std::vector<EvalSummary> per_label;  // sorted by label
   EvalSummary overall;
+  double registration_mm = NAN;  // mean vertex error of the frames' own registration (those registered)
+  int registered_frames = 0;
   std::vector<RegionSummary> per_region;
   std::vector<std::string> unposable;  // "sequence frame: why" for frames whose markers could not be aligned
   std::vector<std::string> flagged;    // "sequence frame: why" for frames posed with a warning (MarkerPose::warning)
