@@ -15,7 +15,7 @@ constexpr double kTau = 1e-12;  // stands in for a non-positive curvature
 class SvrDual {
  public:
   SvrDual(const Eigen::MatrixXd& K, const Eigen::VectorXd& y, double C, double eps)
-      : K_(K), C_(C), l_(static_cast<int>(y.size())), n_(2 * l_), alpha_(n_, 0.0), G_(n_), s_(n_) {
+      : K_(K), C_(C), l_(static_cast<int>(y.size())), n_(2 * l_), alpha_(n_, 0.0), G_(n_), s_(n_), diag_(K.diagonal()) {
     for (int i = 0; i < l_; ++i) {
       s_[i] = 1;
       s_[i + l_] = -1;
@@ -25,31 +25,46 @@ class SvrDual {
   }
 
   // Working set: i maximises -s G over I_up; j by the second-order gain over I_low. False
-  // when the maximal violation is below tol (or nothing is left to move).
+  // when the maximal violation is below tol (or nothing is left to move). Each loop runs
+  // over the two halves (s = +1, then s = -1) in index order, so that Q(i, t) = s_i s_t
+  // K(i mod l, t mod l) needs no modulo and no sign per element: this is where SMO spends
+  // its time.
   bool select(double tol, int& i, int& j) const {
     double gmax = -std::numeric_limits<double>::infinity(), gmax2 = -std::numeric_limits<double>::infinity();
     i = -1;
     j = -1;
-    for (int t = 0; t < n_; ++t)
-      if (in_up(t) && -s_[t] * G_[t] >= gmax) {
-        gmax = -s_[t] * G_[t];
+    const double* a = alpha_.data();
+    const double* G = G_.data();
+    for (int t = 0; t < l_; ++t)  // s = +1: in I_up below C, -s G = -G
+      if (a[t] < C_ && -G[t] >= gmax) {
+        gmax = -G[t];
+        i = t;
+      }
+    for (int t = l_; t < n_; ++t)  // s = -1: in I_up above 0, -s G = G
+      if (a[t] > 0 && G[t] >= gmax) {
+        gmax = G[t];
         i = t;
       }
     if (i < 0) return false;
     double best = std::numeric_limits<double>::infinity();
     const double Qii = Q(i, i);
-    for (int t = 0; t < n_; ++t) {
-      if (!in_low(t)) continue;
-      gmax2 = std::max(gmax2, s_[t] * G_[t]);
-      const double b = gmax + s_[t] * G_[t];
-      if (b <= 0) continue;
-      double a = Qii + Q(t, t) - 2.0 * s_[i] * s_[t] * Q(i, t);
-      if (a <= 0) a = kTau;
-      if (-(b * b) / a <= best) {
-        best = -(b * b) / a;
+    const int ri = i % l_;
+    // One candidate t with s_t G_t = sg: its gain -b²/a, a = Q_ii + Q_tt - 2 K(i, t).
+    auto consider = [&](int t, int r, double sg) {
+      gmax2 = std::max(gmax2, sg);
+      const double b = gmax + sg;
+      if (b <= 0) return;
+      double q = Qii + diag_[r] - 2.0 * K_(ri, r);
+      if (q <= 0) q = kTau;
+      if (-(b * b) / q <= best) {
+        best = -(b * b) / q;
         j = t;
       }
-    }
+    };
+    for (int t = 0; t < l_; ++t)  // s = +1: in I_low above 0
+      if (a[t] > 0) consider(t, t, G[t]);
+    for (int t = l_; t < n_; ++t)  // s = -1: in I_low below C
+      if (a[t] < C_) consider(t, t - l_, -G[t]);
     return !(gmax + gmax2 < tol || j < 0);
   }
 
@@ -64,7 +79,17 @@ class SvrDual {
       update_same(i, j, Qii + Qjj - 2 * Qij);
     const double di = alpha_[i] - oi, dj = alpha_[j] - oj;
     if (di == 0 && dj == 0) return false;
-    for (int t = 0; t < n_; ++t) G_[t] += Q(t, i) * di + Q(t, j) * dj;
+    // G_t += Q(t, i) di + Q(t, j) dj, Q(t, x) = s_t s_x K(t mod l, x mod l): the same
+    // change for t and t + l with opposite signs.
+    const double* ki = K_.col(i % l_).data();
+    const double* kj = K_.col(j % l_).data();
+    const double si = s_[i], sj = s_[j];
+    double* G = G_.data();
+    for (int t = 0; t < l_; ++t) {
+      const double g = (si * ki[t]) * di + (sj * kj[t]) * dj;
+      G[t] += g;
+      G[t + l_] -= g;
+    }
     return true;
   }
 
@@ -102,8 +127,6 @@ class SvrDual {
   double Q(int a, int b) const { return s_[a] * s_[b] * K_(a % l_, b % l_); }
   bool upper(int t) const { return alpha_[t] >= C_; }
   bool lower(int t) const { return alpha_[t] <= 0; }
-  bool in_up(int t) const { return s_[t] > 0 ? !upper(t) : !lower(t); }
-  bool in_low(int t) const { return s_[t] > 0 ? !lower(t) : !upper(t); }
 
   // s_i ≠ s_j: α_i - α_j stays fixed.
   void update_opposite(int i, int j, double quad) {
@@ -164,6 +187,7 @@ class SvrDual {
   const int l_, n_;
   std::vector<double> alpha_, G_;
   std::vector<signed char> s_;
+  Eigen::VectorXd diag_;  // K's diagonal: Q(t, t) for both halves
 };
 
 }  // namespace
