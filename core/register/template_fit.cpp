@@ -3,6 +3,7 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "core/error.h"
 #include "core/geom/kdtree.h"
@@ -141,8 +142,7 @@ ScanData prepare_scan(const MatX3& scan, const MatX3& scan_normals, const MatX3&
 
 // The k nearest scan points of x: their centroid and mean unit normal; false where the
 // normals cancel out.
-bool scan_patch(const ScanData& sd, const Vec3& x, int k, std::vector<int>& idx, std::vector<double>& d2, Vec3& c, Vec3& nn) {
-  sd.tree->knn(x, k, idx, d2);
+bool patch_of(const ScanData& sd, const std::vector<int>& idx, Vec3& c, Vec3& nn) {
   if (idx.empty()) return false;
   c.setZero();
   nn.setZero();
@@ -156,21 +156,61 @@ bool scan_patch(const ScanData& sd, const Vec3& x, int k, std::vector<int>& idx,
   return true;
 }
 
+bool scan_patch(const ScanData& sd, const Vec3& x, int k, std::vector<int>& idx, std::vector<double>& d2, Vec3& c, Vec3& nn) {
+  sd.tree->knn(x, k, idx, d2);
+  return patch_of(sd, idx, c, nn);
+}
+
+// Each vertex's k nearest scan points, kept from one iteration to the next: a vertex that
+// moved less than half the gap between its k-th and (k+1)-th nearest point has the same k
+// nearest, so its search is skipped (exact; late iterations move most vertices a few
+// hundredths of a mm).
+class NeighbourCache {
+ public:
+  NeighbourCache(Eigen::Index n, int k) : k_(k), at_(n, 3), slack_(Eigen::VectorXd::Constant(n, -1)), idx_(n * k) {}
+
+  // The k nearest of vertex i at x, nearest first in `nearest_d2`'s sense: idx holds them
+  // and nearest_d2 the squared distance of the closest.
+  void get(const ScanData& sd, Eigen::Index i, const Vec3& x, std::vector<int>& idx, double& nearest_d2) {
+    if (slack_[i] >= 0 && (x - Vec3(at_.row(i))).norm() <= slack_[i]) {
+      idx.assign(idx_.begin() + i * k_, idx_.begin() + (i + 1) * k_);
+      nearest_d2 = std::numeric_limits<double>::infinity();
+      for (int j : idx) nearest_d2 = std::min(nearest_d2, (Vec3(sd.P.row(j)) - x).squaredNorm());
+      return;
+    }
+    sd.tree->knn(x, k_ + 1, idx, d2_);
+    const size_t k = static_cast<size_t>(k_);
+    slack_[i] = idx.size() == k + 1 ? 0.5 * (std::sqrt(d2_[k]) - std::sqrt(d2_[k - 1])) : -1;
+    if (idx.size() > k) idx.resize(k);
+    nearest_d2 = d2_.empty() ? std::numeric_limits<double>::infinity() : d2_[0];
+    at_.row(i) = x.transpose();
+    if (slack_[i] >= 0) std::copy(idx.begin(), idx.end(), idx_.begin() + i * k_);
+  }
+
+ private:
+  int k_;
+  MatX3 at_;
+  Eigen::VectorXd slack_;  // -1: nothing kept
+  std::vector<int> idx_;
+  std::vector<double> d2_;
+};
+
 // Point-to-plane correspondences of every vertex of X: its target T.row(i) on the plane
 // of the nearby scan and weight w[i] (the vertex area), or weight 0 where the scan does
 // not hold it (too far, normals disagree, beyond the scan's edge or a hole).
 void find_correspondences(const MatX3& X, const MatX3i& F, const ScanData& sd, const Eigen::VectorXd& area, double tau,
-                          const RegisterOptions& o, Eigen::VectorXd& w, MatX3& T) {
+                          const RegisterOptions& o, NeighbourCache& cache, Eigen::VectorXd& w, MatX3& T) {
   const double cos_max = std::cos(o.max_normal_angle_deg * M_PI / 180);
   const MatX3 VN = vertex_normals(X, F);
   std::vector<int> idx;
-  std::vector<double> d2;
   for (Eigen::Index i = 0; i < X.rows(); ++i) {
     const Vec3 x = X.row(i);
     w[i] = 0;
     T.row(i) = x.transpose();
     Vec3 c, nn;
-    if (!scan_patch(sd, x, o.neighbours, idx, d2, c, nn) || d2[0] > 4 * tau * tau) continue;
+    double nearest_d2;
+    cache.get(sd, i, x, idx, nearest_d2);
+    if (!patch_of(sd, idx, c, nn) || nearest_d2 > 4 * tau * tau) continue;
     if (VN.row(i).dot(nn) < cos_max) continue;  // normals disagree (other side, fold)
     double r2 = 0;
     for (int j : idx) r2 += (Vec3(sd.P.row(j)) - c).squaredNorm();
@@ -269,10 +309,11 @@ RegisterResult TemplateRegistration::fit(const MatX3& scan, const MarkerFrame& m
   MatX3 X = P;
   Eigen::VectorXd w(n);
   MatX3 T(n, 3);
+  NeighbourCache cache(n, o.neighbours);
   for (size_t level = 0; level < o.stiffness.size(); ++level) {
     const double tau = o.max_distance_mm[std::min(level, o.max_distance_mm.size() - 1)];
     for (int it = 0; it < o.iterations_per_level; ++it) {
-      find_correspondences(X, base_.F, sd, area_, tau, o, w, T);
+      find_correspondences(X, base_.F, sd, area_, tau, o, cache, w, T);
       solver.solve(o.stiffness[level], w, T, X);
       ++res.iterations;
     }
