@@ -443,6 +443,7 @@ int run_train(const Args& a) {
   std::error_code ec;
   std::filesystem::remove(checkpoint, ec);  // the model holds it all now
   std::printf("%s", describe_model(a.get("out")).c_str());
+  std::printf("trained in %.1f s\n", m.summary.seconds);
   return 0;
 }
 

@@ -243,6 +243,20 @@ TempDir* ModelFile::dir_ = nullptr;
 Session* ModelFile::session_ = nullptr;
 RigModel* ModelFile::model_ = nullptr;
 
+// Determinism: the same training on the same session writes the same bytes (the file keeps
+// nothing of the run itself, such as how long it took).
+TEST_F(ModelFile, TheSameTrainingWritesTheSameBytes) {
+  TrainOptions to;
+  to.method = Method::Krr;
+  to.data.use_truth = true;
+  to.choose_hyper = false;
+  const std::vector<int> controls = controls_from_groups(session_->layout, {"inner_brows", "cheeks", "lip_corners"});
+  TempDir t;
+  save_model(t / "a.facerig", train_model(*session_, controls, to));
+  save_model(t / "b.facerig", train_model(*session_, controls, to));
+  EXPECT_TRUE(read_text(t / "a.facerig") == read_text(t / "b.facerig"));
+}
+
 TEST_F(ModelFile, RoundTripKeepsPredictions) {
   TempDir t;
   save_model(t / "m.facerig", *model_);

@@ -631,7 +631,6 @@ json model_header(const RigModel& m) {
             {"filled_missing_controls", m.summary.filled_missing},
             {"cv_rms_mm", std::isfinite(m.summary.cv_rms_mm) ? m.summary.cv_rms_mm : -1.0},
             {"train_rms_mm", m.summary.train_rms_mm},
-            {"seconds", m.summary.seconds},
             {"source", m.summary.source},
             {"svr_problems", m.summary.problems},
             {"svr_unconverged", m.summary.unconverged},
@@ -726,7 +725,7 @@ RigModel load_model(const fs::path& path) {
     m.summary.filled_missing = tr.value("filled_missing_controls", 0);
     m.summary.cv_rms_mm = tr.value("cv_rms_mm", -1.0);
     m.summary.train_rms_mm = tr.value("train_rms_mm", 0.0);
-    m.summary.seconds = tr.value("seconds", 0.0);
+    m.summary.seconds = tr.value("seconds", 0.0);  // older files only: the time is not written, so the same training writes the same bytes
     m.summary.source = tr.value("source", "");
     m.summary.problems = tr.value("svr_problems", 0);
     m.summary.unconverged = tr.value("svr_unconverged", 0);
@@ -763,10 +762,11 @@ std::string describe_model(const fs::path& path) {
   if (m.summary.dropped_missing > 0) o << m.summary.dropped_missing << " dropped for a missing control, ";
   o << m.summary.filled_missing << " with a missing control read off their mesh), train RMS " << m.summary.train_rms_mm << " mm, ";
   if (m.summary.cv_rms_mm >= 0)
-    o << "CV RMS " << m.summary.cv_rms_mm << " mm, ";
+    o << "CV RMS " << m.summary.cv_rms_mm << " mm";
   else
-    o << "hyperparameters given (no CV), ";
-  o << m.summary.seconds << " s\n";
+    o << "hyperparameters given (no CV)";
+  if (m.summary.seconds > 0) o << ", " << m.summary.seconds << " s";  // older files recorded the time
+  o << "\n";
   if (!m.train_sequences.empty()) {
     o << "  sequences:";
     for (const auto& q : m.train_sequences) o << " " << q;

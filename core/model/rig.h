@@ -62,7 +62,7 @@ struct TrainingSummary {
   int frames = 0, dropped_missing = 0, filled_missing = 0;
   double cv_rms_mm = -1;    // cross-validation RMS of vertex displacement (-1: not run)
   double train_rms_mm = 0;  // RMS on the training frames
-  double seconds = 0;
+  double seconds = 0;       // how long training took (not written to the file: the same training, the same bytes)
   std::string source;                 // "registered" or "truth"
   int problems = 0, unconverged = 0;  // SVR problems solved, and those stopped at the iteration cap
 };
