@@ -343,8 +343,7 @@ FrameOutcome evaluate_frame(const EvalContext& c, const std::string& q, int fi) 
     ef.no_motion_region = region_means(model.base.V, truth, c.hr);
     if (has_registered(c.s, q, fi)) {
       const RegisteredFrame reg = load_registered(c.s, q, fi);
-      // In the true head frame where the motion is known, as register-eval measures it.
-      const MatX3 Vr = f.rigid ? MatX3(RigidTransform::from(*f.rigid).to_base(reg.rigid.apply(reg.V))) : reg.V;
+      const MatX3 Vr = in_true_head_frame(reg, f);  // as register-eval measures it
       if (Vr.rows() == truth.rows()) {
         ef.registration_mm = (Vr - truth).rowwise().norm().mean();
         ef.registration_region = region_means(Vr, truth, c.hr);

@@ -51,4 +51,8 @@ RegisteredFrame load_registered(const Session& s, const std::string& seq, int fr
   return r;
 }
 
+MatX3 in_true_head_frame(const RegisteredFrame& reg, const Frame& f) {
+  return f.rigid ? RigidTransform::from(*f.rigid).to_base(reg.rigid.apply(reg.V)) : reg.V;
+}
+
 }  // namespace facerig

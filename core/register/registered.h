@@ -27,4 +27,9 @@ struct RegisteredFrame {
 bool has_registered(const Session& s, const std::string& seq, int frame);
 RegisteredFrame load_registered(const Session& s, const std::string& seq, int frame);
 
+// The registered surface in the frame's true head frame where the session knows it
+// (Frame::rigid, synthetic sessions), so that it compares with the truth without the
+// alignment's own error; as registered otherwise.
+MatX3 in_true_head_frame(const RegisteredFrame& reg, const Frame& f);
+
 }  // namespace facerig

@@ -639,7 +639,7 @@ RegistrationEval evaluate_registration(const Session& s, const SessionRegisterOp
     const AlignResult ar = align_markers(s.layout, base_markers, load_markers(s, f), refs);
     fe.align_error_refs_mm = ar.ok ? mean_vertex_distance(ar.rigid.apply(base.V), truth_rigid.apply(base.V)) : std::nan("");
     // The registered mesh in the true head frame, without any re-fit.
-    const MatX3 V = truth_rigid.to_base(reg.rigid.apply(reg.V));
+    const MatX3 V = in_true_head_frame(reg, f);
     const Eigen::VectorXd err = (V - truth).rowwise().norm();
     const KdTree scan_tree(truth_rigid.to_base(load_scan(s, f).V));
     std::vector<double> cov;
