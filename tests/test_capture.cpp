@@ -129,6 +129,19 @@ class CaptureSession : public ::testing::Test {
     delete session_;
     delete dir_;
   }
+  // The first frame as the renderer drew it: the rig, the face in the session's frame, the dots.
+  struct Shot {
+    CameraRig rig;
+    MatX3 V;
+    MatX3i F;
+    MarkerFrame dots;
+  };
+  static Shot first_shot() {
+    const Frame& f = session_->sequences[0].frames[0];
+    const Mesh tm = load_truth(*session_, f);
+    return {read_rig(session_->path(camera_images(*session_).rig)), RigidTransform::from(*f.rigid).apply(tm.V), tm.F,
+            load_markers(*session_, f)};
+  }
   static inline TempDir* dir_ = nullptr;
   static inline Session* session_ = nullptr;
 };
@@ -297,19 +310,73 @@ TEST_F(CaptureImages, ARigInItsFirstCamerasFrameIsPlacedOnTheScans) {
   EXPECT_TRUE(throws_error([&] { markers_from_images(s, o); }, {"rig.yml", "no rigid motion", "units"}));
 }
 
+// Dots glowing between 20 % and all of the brightest, small, under noise 5: found by their
+// contrast with the skin around them, not by a level the bright dots set. Grey and white
+// spots on the skin (a highlight, a fleck of paint), brighter than the skin in every
+// channel, are not dots: what they add is not green.
+TEST_F(CaptureImage, DimDotsAreFoundAndGreySpotsAreNot) {
+  const Shot shot = first_shot();
+  const CameraRig& rig = shot.rig;
+  const MarkerFrame& truth = shot.dots;
+  // The rig's first camera at half its resolution: dots of 2-4 px across, as on a small rig.
+  Camera cam = rig.cameras[0];
+  cam.K.topRows(2) *= 0.5;
+  cam.width /= 2;
+  cam.height /= 2;
+  MarkerImageOptions mo;
+  mo.noise = 5;
+  mo.dot_brightness_min = 0.2;
+  std::vector<uint8_t> visible;
+  Image img = render_marker_image(cam, shot.V, shot.F, truth.P, mo, 3, &visible);
+  std::vector<Eigen::Vector2d> dots;
+  for (Eigen::Index m = 0; m < truth.P.rows(); ++m) {
+    Eigen::Vector2d p;
+    if (visible[m] && cam.project(Vec3(truth.P.row(m)), p)) dots.push_back(p);
+  }
+  // Spots of 2 px radius painted on lit skin, at least 10 px from every dot.
+  std::vector<Eigen::Vector2d> flecks;
+  std::mt19937 rng(5);
+  const unsigned char colours[][3] = {{150, 150, 150}, {230, 230, 230}, {170, 160, 210}};
+  for (int tries = 0; tries < 20000 && flecks.size() < 30; ++tries) {
+    const Eigen::Vector2d c(std::uniform_int_distribution<int>(10, img.width - 11)(rng), std::uniform_int_distribution<int>(10, img.height - 11)(rng));
+    const unsigned char* q = &img.rgba[(static_cast<size_t>(c.y()) * img.width + static_cast<int>(c.x())) * 4];
+    if (q[2] < 40) continue;  // background or dark skin
+    if (std::any_of(dots.begin(), dots.end(), [&](const Eigen::Vector2d& d) { return (d - c).norm() < 10; })) continue;
+    if (std::any_of(flecks.begin(), flecks.end(), [&](const Eigen::Vector2d& d) { return (d - c).norm() < 10; })) continue;
+    const auto& col = colours[flecks.size() % 3];
+    for (int dy = -2; dy <= 2; ++dy)
+      for (int dx = -2; dx <= 2; ++dx)
+        if (dx * dx + dy * dy <= 4)
+          std::copy(col, col + 3, &img.rgba[(static_cast<size_t>(c.y() + dy) * img.width + static_cast<int>(c.x() + dx)) * 4]);
+    flecks.push_back(c);
+  }
+  ASSERT_EQ(flecks.size(), 30u);
+  const std::vector<Spot> spots = detect_spots(img, cam);
+  auto near = [&](const std::vector<Eigen::Vector2d>& at, const Spot& s, double r) {
+    return std::any_of(at.begin(), at.end(), [&](const Eigen::Vector2d& d) { return (d - s.px).norm() < r; });
+  };
+  int found = 0, on_flecks = 0, elsewhere = 0;
+  for (const auto& d : dots) found += std::any_of(spots.begin(), spots.end(), [&](const Spot& s) { return (s.px - d).norm() < 1.0; });
+  for (const Spot& s : spots) {
+    on_flecks += near(flecks, s, 4.0);
+    elsewhere += !near(flecks, s, 4.0) && !near(dots, s, 2.0);
+  }
+  std::printf("%d of %zu dots found (dots at 20-100 %%, noise 5), %d spots on grey flecks, %d elsewhere\n", found, dots.size(),
+              on_flecks, elsewhere);
+  EXPECT_GT(dots.size(), 60u);
+  EXPECT_GE(found, 0.8 * dots.size());  // 87 %; a cut relative to the brightest dots found 64 %
+  EXPECT_EQ(on_flecks, 0);
+  EXPECT_LE(elsewhere, 0.02 * dots.size());
+}
+
 TEST_F(CaptureImage, DetectionDoesNotDependOnExposure) {
-  const CameraImages ci = camera_images(*session_);
-  const CameraRig rig = read_rig(session_->path(ci.rig));
-  const Frame& f = session_->sequences[0].frames[0];
-  const Mesh tm = load_truth(*session_, f);
-  const RigidTransform rt = RigidTransform::from(*f.rigid);
-  const MarkerFrame truth = load_markers(*session_, f);
+  const Shot shot = first_shot();
   std::vector<size_t> counts;
   for (double exposure : {0.5, 1.0, 1.8}) {
     MarkerImageOptions mo;
     mo.exposure = exposure;
-    const Image img = render_marker_image(rig.cameras[0], rt.apply(tm.V), tm.F, truth.P, mo, 7);
-    counts.push_back(detect_spots(img, rig.cameras[0]).size());
+    const Image img = render_marker_image(shot.rig.cameras[0], shot.V, shot.F, shot.dots.P, mo, 7);
+    counts.push_back(detect_spots(img, shot.rig.cameras[0]).size());
   }
   EXPECT_GT(counts[1], 60u);
   for (size_t c : counts) EXPECT_NEAR(double(c), double(counts[1]), 0.02 * counts[1]);
@@ -402,10 +469,9 @@ TEST(CaptureMotion, MarkersFollowAMovingHeadWithDimDots) {
   // which the gates let through.
   EXPECT_LE(wrong, 0.005 * (n + wrong));
   EXPECT_LE(off, 0.01 * n);
-  // Not yet the 90 %: of the dots two cameras see, some are not matched across
-  // the 4 views (the triangulation's limit here, not the naming's: it names 93-99 % of the
-  // points).
-  EXPECT_GE(named, 0.75 * seen2);
+  // The 90 % (94 % here): dim dots are found by their contrast with the skin
+  // around them (a cut relative to the brightest dots named 79 %).
+  EXPECT_GE(named, 0.9 * seen2);
   EXPECT_LE(rms, 0.15);
   for (const auto& r : res.frames) EXPECT_GE(r.found, 0.8 * res.frames[0].found) << "frame " << r.frame;
 }

@@ -17,77 +17,146 @@ namespace facerig {
 
 namespace {
 
-// The image as 8-bit BGR for the colour masks. A 16-bit image is stretched so that its
-// brightest sample is 255 (a 10- or 12-bit sensor's values keep every level they have);
-// `scale` says by how much, for measuring the centres on the 16-bit samples themselves.
-cv::Mat mask_bgr(const Image& img, double& scale) {
-  cv::Mat bgr;
-  if (img.rgba16.empty()) {
-    scale = 1;
-    cv::cvtColor(cv::Mat(img.height, img.width, CV_8UC4, const_cast<unsigned char*>(img.rgba.data())), bgr, cv::COLOR_RGBA2BGR);
-    return bgr;
-  }
-  const cv::Mat rgba16(img.height, img.width, CV_16UC4, const_cast<uint16_t*>(img.rgba16.data()));
-  cv::Mat bgr16;
-  cv::cvtColor(rgba16, bgr16, cv::COLOR_RGBA2BGR);
-  double lo = 0, hi = 0;
-  cv::minMaxLoc(bgr16.reshape(1), &lo, &hi);
-  scale = 255.0 / std::max(hi, 1.0);
-  bgr16.convertTo(bgr, CV_8U, scale);
-  return bgr;
+// The green channel, stretched so that the image's brightest sample is 255 (on every
+// file's own depth: a 16-bit file of a 10- or 12-bit sensor keeps every level it has, and
+// an 8-bit and a 16-bit copy of one picture give the same values); `scale` says by how much.
+void green_channel(const Image& img, cv::Mat& rgb, cv::Mat& g, float& scale) {
+  const bool deep = !img.rgba16.empty();
+  const cv::Mat rgba(img.height, img.width, deep ? CV_16UC4 : CV_8UC4,
+                     deep ? static_cast<void*>(const_cast<uint16_t*>(img.rgba16.data())) : const_cast<unsigned char*>(img.rgba.data()));
+  cv::cvtColor(rgba, rgb, cv::COLOR_RGBA2RGB);
+  double hi = 0;
+  cv::minMaxLoc(rgb.reshape(1), nullptr, &hi);
+  scale = static_cast<float>(255.0 / std::max(hi, 1.0));
+  cv::extractChannel(rgb, g, 1);
+  g.convertTo(g, CV_32F, scale);
 }
 
-}  // namespace
+// What the green is without its dots: its opening (erosion, then dilation) by a square of
+// `width` pixels, which takes away every bump narrower than that and follows the face's
+// edges (the opening never rises above the image). Worked at a quarter of the resolution:
+// the background is smooth.
+void background_of(const cv::Mat& e, double width, cv::Mat& bg) {
+  const int f = 4;
+  cv::Mat small;
+  cv::resize(e, small, cv::Size(std::max(1, e.cols / f), std::max(1, e.rows / f)), 0, 0, cv::INTER_AREA);
+  const int k = std::max(3, static_cast<int>(std::ceil(width / f)) | 1);
+  const cv::Mat square = cv::getStructuringElement(cv::MORPH_RECT, cv::Size(k, k));
+  cv::morphologyEx(small, small, cv::MORPH_OPEN, square, cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
+  cv::resize(small, bg, e.size(), 0, 0, cv::INTER_LINEAR);
+}
 
-namespace {
+// The image's noise σ in a - b: from the median absolute deviation over a sample of its
+// pixels, which the few dot pixels do not move.
+double noise_sigma(const cv::Mat& a, const cv::Mat& b, double floor) {
+  std::vector<float> v;
+  const size_t n = a.total();
+  v.reserve(n / 61 + 1);
+  for (size_t k = 0; k < n; k += 61) v.push_back(a.ptr<float>()[k] - b.ptr<float>()[k]);
+  if (v.empty()) return floor;
+  const auto mid = v.begin() + v.size() / 2;
+  std::nth_element(v.begin(), mid, v.end());
+  const float med = *mid;
+  for (float& x : v) x = std::abs(x - med);
+  std::nth_element(v.begin(), mid, v.end());
+  return std::max(floor, 1.4826 * *mid);
+}
 
-// The samples detection reads: masks on 8 bits, centres on the file's own depth.
+// Full-image buffers, kept by each thread from one image to the next: a camera's images
+// are all one size, and allocating them anew (tens of MB a frame) cost as much as the search.
+struct Workspace {
+  cv::Mat rgb, green, smooth, bg, contrast, above, labels, stats, centroids;
+};
+Workspace& workspace() {
+  thread_local Workspace w;
+  return w;
+}
+
+// The samples detection reads.
 struct DotImage {
-  cv::Mat bgr, hsv;  // 8-bit
-  double scale = 1;  // 16-bit samples to the 8-bit scale
   const Image* img = nullptr;
-  // The green excess (G over the larger of R and B) at a pixel, at the file's own depth.
-  double excess(int x, int y) const {
-    if (img->rgba16.empty()) {
-      const cv::Vec3b& c = bgr.at<cv::Vec3b>(y, x);
-      return std::max(0, int(c[1]) - std::max(int(c[0]), int(c[2])));
-    }
-    const uint16_t* q = &img->rgba16[(static_cast<size_t>(y) * img->width + x) * 4];
-    return scale * std::max(0, int(q[1]) - std::max(int(q[0]), int(q[2])));
+  float scale = 1;   // the file's samples to the stretched scale (see green_channel)
+  cv::Mat contrast;  // the green channel smoothed, minus its background: where the dots are found
+  cv::Mat green, bg;  // the green channel and its background: the centres are measured on green - bg
+  double sigma = 1, raw_sigma = 1;  // noise σ of contrast and of green - bg
+  // Channel ch (0 R, 1 G, 2 B) at a pixel, stretched as the green, at the file's own depth.
+  float sample(int x, int y, int ch) const {
+    const size_t k = (static_cast<size_t>(y) * img->width + x) * 4 + ch;
+    return scale * (img->rgba16.empty() ? float(img->rgba[k]) : float(img->rgba16[k]));
   }
 };
 
-// The dots in one blob of green pixels (a dot with its blurred rim, two dots whose rims
-// touch, or a few noisy pixels): the blob's pixels at `value_fraction` of its own
-// brightest or more, so that a dim dot is cut at its own level and not at the image's
-// brightest dot's; each part that passes the shape tests, centred on its green excess
-// over its box grown by a pixel (the rim counts too; other blobs' pixels do not).
+// Whether what a part adds to its surroundings is green: its mean colour less the median
+// colour of the pixels around it that are in no dot, at least `min_green` in green. A green dot over any skin adds
+// mostly green; a white or grey spot, which is as bright in green, adds as much red and
+// blue, and skin beside a darker hole (an eye, the mouth) adds more blue.
+bool adds_green(const DotImage& di, const cv::Mat& labels, int blob, const cv::Mat& parts, int part, const cv::Rect& box, const cv::Rect& part_box,
+                double share, double min_green) {
+  double mean[3] = {0, 0, 0};
+  int n = 0;
+  for (int y = part_box.y; y < part_box.y + part_box.height; ++y)
+    for (int x = part_box.x; x < part_box.x + part_box.width; ++x)
+      if (parts.at<int>(y - box.y, x - box.x) == part) {
+        for (int ch = 0; ch < 3; ++ch) mean[ch] += di.sample(x, y, ch);
+        ++n;
+      }
+  const cv::Rect ring = cv::Rect(part_box.x - 3, part_box.y - 3, part_box.width + 6, part_box.height + 6) & cv::Rect(0, 0, labels.cols, labels.rows);
+  std::vector<float> around[3];
+  for (int y = ring.y; y < ring.y + ring.height; ++y)
+    for (int x = ring.x; x < ring.x + ring.width; ++x) {
+      const int l = labels.at<int>(y, x);
+      const bool in_box = box.contains(cv::Point(x, y));
+      if ((l == 0 || l == blob) && !(in_box && parts.at<int>(y - box.y, x - box.x) != 0))
+        for (int ch = 0; ch < 3; ++ch) around[ch].push_back(di.sample(x, y, ch));
+    }
+  if (n == 0 || around[0].empty()) return false;  // nothing around it to tell it from
+  double d[3];
+  for (int ch = 0; ch < 3; ++ch) {
+    auto mid = around[ch].begin() + around[ch].size() / 2;
+    std::nth_element(around[ch].begin(), mid, around[ch].end());
+    d[ch] = mean[ch] / n - *mid;
+  }
+  return d[1] >= min_green && d[1] - std::max(d[0], d[2]) >= share * d[1];
+}
+
+// The dots in one blob of pixels above the background (a dot with its blurred rim, two dots
+// whose rims touch, or a few noisy pixels): the blob cut at `value_fraction` of its own
+// peak, so that a dim dot is cut at its own level; each part that is green and passes the
+// shape tests, centred on its green over the background (unsmoothed: smoothing pulls near
+// dots together) over its box grown by a pixel (the rim counts too; other dots' pixels do not).
 void blob_dots(const DotImage& di, const cv::Mat& labels, int blob, const cv::Rect& box, const DetectOptions& o,
                std::vector<cv::Point2d>& px, std::vector<int>& areas) {
-  const cv::Mat lab = labels(box), hsv = di.hsv(box);
-  int peak = 0;
+  const cv::Mat lab = labels(box), con = di.contrast(box);
+  float peak = 0;
   for (int y = 0; y < box.height; ++y)
     for (int x = 0; x < box.width; ++x)
-      if (lab.at<int>(y, x) == blob) peak = std::max(peak, int(hsv.at<cv::Vec3b>(y, x)[2]));
-  const int thr = std::max(o.value_floor, static_cast<int>(o.value_fraction * peak));
+      if (lab.at<int>(y, x) == blob) peak = std::max(peak, con.at<float>(y, x));
+  if (peak < o.peak_sigmas * di.sigma) return;
+  const double thr = std::max(o.grow_sigmas * di.sigma, o.value_fraction * peak);
   cv::Mat part(box.size(), CV_8U, cv::Scalar(0));
   for (int y = 0; y < box.height; ++y)
     for (int x = 0; x < box.width; ++x)
-      if (lab.at<int>(y, x) == blob && hsv.at<cv::Vec3b>(y, x)[2] >= thr) part.at<uint8_t>(y, x) = 255;
+      if (lab.at<int>(y, x) == blob && con.at<float>(y, x) >= thr) part.at<uint8_t>(y, x) = 255;
   cv::Mat parts, stats, centroids;
   const int n = cv::connectedComponentsWithStats(part, parts, stats, centroids, 8, CV_32S);
   for (int i = 1; i < n; ++i) {
     const int area = stats.at<int>(i, cv::CC_STAT_AREA), w = stats.at<int>(i, cv::CC_STAT_WIDTH), h = stats.at<int>(i, cv::CC_STAT_HEIGHT);
     if (area < o.min_area || area > o.max_area) continue;
     if (double(area) / (w * h) < o.min_fill || std::max(w, h) > o.max_aspect * std::min(w, h)) continue;
-    const int x0 = std::max(0, box.x + stats.at<int>(i, cv::CC_STAT_LEFT) - 1), y0 = std::max(0, box.y + stats.at<int>(i, cv::CC_STAT_TOP) - 1);
-    const int x1 = std::min(di.bgr.cols - 1, x0 + w + 1), y1 = std::min(di.bgr.rows - 1, y0 + h + 1);
+    const cv::Rect part_box(box.x + stats.at<int>(i, cv::CC_STAT_LEFT), box.y + stats.at<int>(i, cv::CC_STAT_TOP), w, h);
+    if (!adds_green(di, labels, blob, parts, i, box, part_box, o.green_share, o.peak_sigmas * di.sigma)) continue;  // grey, white or skin: not a dot
+    const int x0 = std::max(0, part_box.x - 1), y0 = std::max(0, part_box.y - 1);
+    const int x1 = std::min(di.contrast.cols - 1, part_box.x + w), y1 = std::min(di.contrast.rows - 1, part_box.y + h);
     double sw = 0, sx = 0, sy = 0;
     for (int y = y0; y <= y1; ++y)
       for (int x = x0; x <= x1; ++x) {
         const int l = labels.at<int>(y, x);
         if (l != 0 && l != blob) continue;  // another blob's pixels
-        const double g = di.excess(x, y);
+        if (box.contains(cv::Point(x, y))) {
+          const int q = parts.at<int>(y - box.y, x - box.x);
+          if (q != 0 && q != i) continue;  // another dot of this blob
+        }
+        const double g = std::max(0.0, di.green.at<float>(y, x) - di.bg.at<float>(y, x) - o.weight_sigmas * di.raw_sigma);
         sw += g;
         sx += g * x;  // pixel centres at whole numbers, as OpenCV has them
         sy += g * y;
@@ -98,6 +167,17 @@ void blob_dots(const DotImage& di, const cv::Mat& labels, int blob, const cv::Re
   }
 }
 
+// Pixel centres (distorted image) to undistorted normalised coordinates.
+std::vector<cv::Point2d> undistorted(const std::vector<cv::Point2d>& px, const Camera& cam) {
+  cv::Mat K, D;
+  cv::Mat(3, 3, CV_64F, const_cast<double*>(Eigen::Matrix3d(cam.K.transpose()).data())).copyTo(K);
+  D = (cv::Mat_<double>(1, 5) << cam.dist[0], cam.dist[1], cam.dist[2], cam.dist[3], cam.dist[4]);
+  std::vector<cv::Point2d> und;
+  cv::undistortPoints(px, und, K, D, cv::noArray(), cv::noArray(),
+                      cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 30, 1e-10));
+  return und;
+}
+
 }  // namespace
 
 std::vector<Spot> detect_spots(const Image& img, const Camera& cam, const DetectOptions& o) {
@@ -105,13 +185,21 @@ std::vector<Spot> detect_spots(const Image& img, const Camera& cam, const Detect
   if (img.width <= 0 || img.height <= 0) return out;
   DotImage di;
   di.img = &img;
-  di.bgr = mask_bgr(img, di.scale);
-  cv::cvtColor(di.bgr, di.hsv, cv::COLOR_BGR2HSV);
-  // Green pixels above the noise floor, in blobs; each blob cut at its own brightness.
-  cv::Mat green;
-  cv::inRange(di.hsv, cv::Scalar(o.hue_min, o.saturation_min, o.value_floor), cv::Scalar(o.hue_max, 255, 255), green);
-  cv::Mat labels, stats, centroids;
-  const int n = cv::connectedComponentsWithStats(green, labels, stats, centroids, 8, CV_32S);
+  Workspace& w = workspace();
+  green_channel(img, w.rgb, w.green, di.scale);
+  cv::GaussianBlur(w.green, w.smooth, cv::Size(0, 0), o.smooth_px);
+  background_of(w.smooth, o.background_px, w.bg);
+  cv::subtract(w.smooth, w.bg, w.contrast);
+  di.green = w.green;
+  di.bg = w.bg;
+  di.contrast = w.contrast;
+  di.sigma = noise_sigma(w.smooth, w.bg, o.min_noise);
+  di.raw_sigma = noise_sigma(w.green, w.bg, o.min_noise);
+  // Pixels above the background, in blobs; each blob cut at its own peak.
+  cv::compare(w.contrast, o.grow_sigmas * di.sigma, w.above, cv::CMP_GE);
+  cv::Mat& labels = w.labels;
+  cv::Mat& stats = w.stats;
+  const int n = cv::connectedComponentsWithStats(w.above, labels, stats, w.centroids, 8, CV_32S);
   std::vector<cv::Point2d> px;
   std::vector<int> areas;
   for (int i = 1; i < n; ++i) {
@@ -121,13 +209,7 @@ std::vector<Spot> detect_spots(const Image& img, const Camera& cam, const Detect
     blob_dots(di, labels, i, box, o, px, areas);
   }
   if (px.empty()) return out;
-  // Lens distortion removed: normalised coordinates.
-  cv::Mat K, D;
-  cv::Mat(3, 3, CV_64F, const_cast<double*>(Eigen::Matrix3d(cam.K.transpose()).data())).copyTo(K);
-  D = (cv::Mat_<double>(1, 5) << cam.dist[0], cam.dist[1], cam.dist[2], cam.dist[3], cam.dist[4]);
-  std::vector<cv::Point2d> und;
-  cv::undistortPoints(px, und, K, D, cv::noArray(), cv::noArray(),
-                      cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 30, 1e-10));
+  const std::vector<cv::Point2d> und = undistorted(px, cam);
   for (size_t i = 0; i < px.size(); ++i) out.push_back({{px[i].x, px[i].y}, {und[i].x, und[i].y}, areas[i]});
   return out;
 }
