@@ -162,6 +162,11 @@ TEST_F(CaptureImage, SynthWritesTheExtensionTheRigAndTheImages) {
   const Image img = read_image(session_->path(f.extra["images"][5].get<std::string>()));
   EXPECT_EQ(img.width, 1280);
   EXPECT_EQ(img.height, 1024);
+  // How many cameras see each dot, as the renderer drew them: what a benchmark scores
+  // markers from images against.
+  const std::vector<int> views = cameras_seeing(*session_, f, load_markers(*session_, f).P, rig);
+  EXPECT_EQ(f.extra["synth"]["cameras_seeing"].get<std::vector<int>>(), views);
+  EXPECT_GT(std::count_if(views.begin(), views.end(), [](int v) { return v >= 2; }), 100);
 }
 
 TEST_F(CaptureImages, MarkersFromImagesMatchTheTruthAndRegisterAsTheyDo) {

@@ -242,16 +242,22 @@ MarkerFrame synth_markers(const MatX3& P, const Eigen::Matrix3d& R, const Vec3& 
 }
 
 // The frame's camera images: the face and its dots (session frame) seen by every camera.
-void write_frame_images(Frame& fr, const CameraRig& rig, const MatX3& face_V, const MatX3& dots, const MatX3i& faceF, const SynthOptions& o,
-                        const fs::path& out, const std::string& seq_name, const char* stem, uint64_t fseed) {
+// Returns how many cameras see each dot (the renderer's own visibility).
+std::vector<int> write_frame_images(Frame& fr, const CameraRig& rig, const MatX3& face_V, const MatX3& dots, const MatX3i& faceF,
+                                    const SynthOptions& o, const fs::path& out, const std::string& seq_name, const char* stem,
+                                    uint64_t fseed) {
   nlohmann::json images = nlohmann::json::array();
+  std::vector<int> seen_by(dots.rows(), 0);
   for (size_t c = 0; c < rig.cameras.size(); ++c) {
     const std::string rel = seq_name + "/" + rig.cameras[c].name + "/" + stem + ".png";
     fs::create_directories((out / rel).parent_path());
-    write_png(out / rel, render_marker_image(rig.cameras[c], face_V, faceF, dots, o.image, mix(fseed, 6, c)));
+    std::vector<uint8_t> visible;
+    write_png(out / rel, render_marker_image(rig.cameras[c], face_V, faceF, dots, o.image, mix(fseed, 6, c), &visible));
+    for (size_t m = 0; m < visible.size(); ++m) seen_by[m] += visible[m];
     images.push_back(rel);
   }
   fr.extra["images"] = images;
+  return seen_by;
 }
 
 }  // namespace
@@ -391,9 +397,11 @@ SynthReport synthesize_session(const FaceModel& model, const Layout& layout, con
       write_mesh(out / fr.scan, scan);
       write_markers(out / fr.markers, layout, mf);
       if (o.truth) write_truth(fr, truth_face, faceF, place.R * R, place.apply(T), out, seq.name + "/" + stem + "_truth.ply", exact);
-      if (o.images) write_frame_images(fr, rig, place.apply(MatX3((truth_face * R.transpose()).rowwise() + T.transpose())),
-                                       place.apply(MatX3((P * R.transpose()).rowwise() + T.transpose())), faceF, o, out, seq.name, stem, fseed);
       fr.extra["synth"] = {{"points", st.points}, {"holes", st.holes}, {"outliers", st.outliers}};
+      if (o.images)  // per layout marker, how many cameras see its dot: what markers from images can find
+        fr.extra["synth"]["cameras_seeing"] =
+            write_frame_images(fr, rig, place.apply(MatX3((truth_face * R.transpose()).rowwise() + T.transpose())),
+                               place.apply(MatX3((P * R.transpose()).rowwise() + T.transpose())), faceF, o, out, seq.name, stem, fseed);
       seq.frames.push_back(std::move(fr));
       report.points += st.points;
       ++report.frames;
