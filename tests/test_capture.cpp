@@ -474,7 +474,7 @@ TEST(CaptureMotion, MarkersFollowAMovingHeadWithDimDots) {
   // which the gates let through.
   EXPECT_LE(wrong, 0.005 * (n + wrong));
   EXPECT_LE(off, 0.01 * n);
-  // The 90 % (94 % here): dim dots are found by their contrast with the skin
+  // The 90 % (95 % here): dim dots are found by their contrast with the skin
   // around them (a cut relative to the brightest dots named 79 %).
   EXPECT_GE(named, 0.9 * seen2);
   EXPECT_LE(rms, 0.15);

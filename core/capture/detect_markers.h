@@ -52,8 +52,11 @@ struct TriangulatedPoint {
   double rms_px = 0;        // reprojection error over its views
 };
 struct TriangulateOptions {
-  double epipolar_px = 2.0;  // a pair's match: the spot within this of the epipolar line
-  double support_px = 2.0;   // a further view supports a point when a spot is this close to its projection
+  // Gates: several times a calibrated rig's reprojection error (0.1-0.2 px) and a dim dot's
+  // centre noise (0.2-0.3 px); wider ones let spots of other dots into a point (2 px
+  // named 90 % where 1.25 px names 91.5 % of the markers two of 4 cameras see).
+  double epipolar_px = 1.25;  // a pair's match: the spot within this of the epipolar line
+  double support_px = 1.25;   // a further view supports a point when a spot is this close to its projection
   double max_rms_px = 1.5;   // views farther off are rejected and the point solved again
   // With the frame's scan: of points as well supported that compete for a spot, the one
   // nearer the scan wins (markers sit on the skin; the crossing of two dots' rays does
