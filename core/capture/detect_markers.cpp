@@ -63,7 +63,8 @@ double noise_sigma(const cv::Mat& a, const cv::Mat& b, double floor) {
 }
 
 // Full-image buffers, kept by each thread from one image to the next: a camera's images
-// are all one size, and allocating them anew (tens of MB a frame) cost as much as the search.
+// are all one size, and allocating them anew (tens of MB a frame) spent a fifth of the
+// stage in page faults.
 struct Workspace {
   cv::Mat rgb, green, smooth, bg, contrast, above, labels, stats, centroids;
 };
@@ -87,9 +88,10 @@ struct DotImage {
 };
 
 // Whether what a part adds to its surroundings is green: its mean colour less the median
-// colour of the pixels around it that are in no dot, at least `min_green` in green. A green dot over any skin adds
-// mostly green; a white or grey spot, which is as bright in green, adds as much red and
-// blue, and skin beside a darker hole (an eye, the mouth) adds more blue.
+// colour of the pixels around it that are in no dot, at least `min_green` in green and
+// mostly green. A green dot over any skin adds mostly green; a white or grey spot, as
+// bright in green, adds as much red and blue; skin beside a darker hole (an eye, the
+// mouth) adds more blue.
 bool adds_green(const DotImage& di, const cv::Mat& labels, int blob, const cv::Mat& parts, int part, const cv::Rect& box, const cv::Rect& part_box,
                 double share, double min_green) {
   double mean[3] = {0, 0, 0};
@@ -119,11 +121,36 @@ bool adds_green(const DotImage& di, const cv::Mat& labels, int blob, const cv::M
   return d[1] >= min_green && d[1] - std::max(d[0], d[2]) >= share * d[1];
 }
 
+// A part's centre: its green over the background (unsmoothed: smoothing pulls near dots
+// together), less `weight_sigmas` of noise, over its box grown by a pixel (the rim counts
+// too; other dots' pixels do not). False when nothing is left to weigh.
+bool part_centre(const DotImage& di, const cv::Mat& labels, int blob, const cv::Mat& parts, int part, const cv::Rect& box,
+                 const cv::Rect& part_box, double weight_sigmas, cv::Point2d& centre) {
+  const int x0 = std::max(0, part_box.x - 1), y0 = std::max(0, part_box.y - 1);
+  const int x1 = std::min(labels.cols - 1, part_box.x + part_box.width), y1 = std::min(labels.rows - 1, part_box.y + part_box.height);
+  double sw = 0, sx = 0, sy = 0;
+  for (int y = y0; y <= y1; ++y)
+    for (int x = x0; x <= x1; ++x) {
+      const int l = labels.at<int>(y, x);
+      if (l != 0 && l != blob) continue;  // another blob's pixels
+      if (box.contains(cv::Point(x, y))) {
+        const int q = parts.at<int>(y - box.y, x - box.x);
+        if (q != 0 && q != part) continue;  // another dot of this blob
+      }
+      const double g = std::max(0.0, di.green.at<float>(y, x) - di.bg.at<float>(y, x) - weight_sigmas * di.raw_sigma);
+      sw += g;
+      sx += g * x;  // pixel centres at whole numbers, as OpenCV has them
+      sy += g * y;
+    }
+  if (sw <= 0) return false;
+  centre = {sx / sw, sy / sw};
+  return true;
+}
+
 // The dots in one blob of pixels above the background (a dot with its blurred rim, two dots
 // whose rims touch, or a few noisy pixels): the blob cut at `value_fraction` of its own
 // peak, so that a dim dot is cut at its own level; each part that is green and passes the
-// shape tests, centred on its green over the background (unsmoothed: smoothing pulls near
-// dots together) over its box grown by a pixel (the rim counts too; other dots' pixels do not).
+// shape tests, at its centre (part_centre).
 void blob_dots(const DotImage& di, const cv::Mat& labels, int blob, const cv::Rect& box, const DetectOptions& o,
                std::vector<cv::Point2d>& px, std::vector<int>& areas) {
   const cv::Mat lab = labels(box), con = di.contrast(box);
@@ -145,24 +172,9 @@ void blob_dots(const DotImage& di, const cv::Mat& labels, int blob, const cv::Re
     if (double(area) / (w * h) < o.min_fill || std::max(w, h) > o.max_aspect * std::min(w, h)) continue;
     const cv::Rect part_box(box.x + stats.at<int>(i, cv::CC_STAT_LEFT), box.y + stats.at<int>(i, cv::CC_STAT_TOP), w, h);
     if (!adds_green(di, labels, blob, parts, i, box, part_box, o.green_share, o.peak_sigmas * di.sigma)) continue;  // grey, white or skin: not a dot
-    const int x0 = std::max(0, part_box.x - 1), y0 = std::max(0, part_box.y - 1);
-    const int x1 = std::min(di.contrast.cols - 1, part_box.x + w), y1 = std::min(di.contrast.rows - 1, part_box.y + h);
-    double sw = 0, sx = 0, sy = 0;
-    for (int y = y0; y <= y1; ++y)
-      for (int x = x0; x <= x1; ++x) {
-        const int l = labels.at<int>(y, x);
-        if (l != 0 && l != blob) continue;  // another blob's pixels
-        if (box.contains(cv::Point(x, y))) {
-          const int q = parts.at<int>(y - box.y, x - box.x);
-          if (q != 0 && q != i) continue;  // another dot of this blob
-        }
-        const double g = std::max(0.0, di.green.at<float>(y, x) - di.bg.at<float>(y, x) - o.weight_sigmas * di.raw_sigma);
-        sw += g;
-        sx += g * x;  // pixel centres at whole numbers, as OpenCV has them
-        sy += g * y;
-      }
-    if (sw <= 0) continue;
-    px.emplace_back(sx / sw, sy / sw);
+    cv::Point2d c;
+    if (!part_centre(di, labels, blob, parts, i, box, part_box, o.weight_sigmas, c)) continue;
+    px.push_back(c);
     areas.push_back(area);
   }
 }
