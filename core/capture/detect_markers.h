@@ -21,17 +21,17 @@ struct Spot {
 };
 
 struct DetectOptions {
-  // A dot is green against its surroundings: its green excess (G over the larger of R and B)
-  // stands out from the local background by a multiple of the image's own noise, and what
-  // it adds to its surroundings is green (not grey or white). Nothing is relative to the image's brightest
-  // green, so a dim dot beside a bright one, a darker exposure or a 16-bit sensor's levels
-  // find the same spots.
+  // A dot is green against its surroundings: its green channel stands out from the local
+  // background by a multiple of the image's own noise, and what it adds to its
+  // surroundings is mostly green (not grey or white). Nothing is relative to the image's
+  // brightest green, so a dim dot beside a bright one, a darker exposure or a 16-bit
+  // sensor's levels find the same spots.
   double smooth_px = 0.7;         // σ of the smoothing the dots are found on (pixels; more joins near dots)
-  double background_px = 36;      // wider features are background (the excess's opening at this width)
+  double background_px = 36;      // wider features are background (the green's opening at this width, pixels)
   double peak_sigmas = 6.0;       // a dot's peak over the background, in noise σ
   double grow_sigmas = 3.0;       // a dot's pixels over the background, in noise σ
   double green_share = 0.4;       // of the green a dot adds to its surroundings, at least this share over its red and blue
-  double min_noise = 1.0;         // the noise σ is never taken below this (grey levels; noise-free renders)
+  double min_noise = 1.0;         // the noise σ is never taken below this (levels of the image stretched to 255; noise-free renders)
   double value_fraction = 0.45;   // each dot cut at this share of its own peak (two dots whose rims touch part)
   double weight_sigmas = 3.0;     // a centre weighs each pixel by its green over the background less this many noise σ
   int min_area = 3, max_area = 900;  // pixels of a dot, as cut

@@ -169,8 +169,8 @@ class NeighbourCache {
  public:
   NeighbourCache(Eigen::Index n, int k) : k_(k), at_(n, 3), slack_(Eigen::VectorXd::Constant(n, -1)), idx_(n * k) {}
 
-  // The k nearest of vertex i at x, nearest first in `nearest_d2`'s sense: idx holds them
-  // and nearest_d2 the squared distance of the closest.
+  // The k nearest scan points of vertex i, now at x, into idx (in no particular order when
+  // reused), and the squared distance of the closest into nearest_d2.
   void get(const ScanData& sd, Eigen::Index i, const Vec3& x, std::vector<int>& idx, double& nearest_d2) {
     if (slack_[i] >= 0 && (x - Vec3(at_.row(i))).norm() <= slack_[i]) {
       idx.assign(idx_.begin() + i * k_, idx_.begin() + (i + 1) * k_);
