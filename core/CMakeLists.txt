@@ -24,6 +24,7 @@ add_library(facerig_core_base STATIC
   io/landmarks.cpp
   io/session.cpp
   io/image.cpp
+  io/png.cpp
   io/livelink.cpp
   face/face_model.cpp
   face/default_layout.cpp
@@ -63,6 +64,6 @@ foreach(lib facerig_core_base facerig_core)
   target_compile_definitions(${lib} PRIVATE FACERIG_SOURCE_ASSET_DIR="${FACERIG_ASSET_DIR}")
   target_link_libraries(${lib}
     PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads
-    PRIVATE facerig_warnings facerig::libsvm facerig::opencv facerig::tinygltf facerig::openmesh nanoflann::nanoflann)
+    PRIVATE facerig_warnings facerig::libdeflate facerig::libsvm facerig::opencv facerig::tinygltf facerig::openmesh nanoflann::nanoflann)
 endforeach()
 target_link_libraries(facerig_core PUBLIC facerig_core_base)

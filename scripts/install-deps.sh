@@ -6,7 +6,7 @@ set -euo pipefail
 packages=(
   build-essential cmake ninja-build pkg-config
   libeigen3-dev libglm-dev libopenmesh-dev libsvm-dev libtinygltf-dev nlohmann-json3-dev
-  libnanoflann-dev libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev libopencv-calib3d-dev
+  libnanoflann-dev libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev libopencv-calib3d-dev libdeflate-dev
   libglfw3-dev libimgui-dev libgl-dev libosmesa6-dev libgtk-3-dev
   libgtest-dev libbenchmark-dev
   xvfb xauth libgl1-mesa-dri libglx-mesa0

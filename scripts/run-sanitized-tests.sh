@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The second half of the test command: the readers, writers, session, model, prior and
+# The second half of the test command: the readers (the PNG decoder too), writers, session, model, prior and
 # search tests, the camera rig file and bundle adjustment tests, the Live Link Face
 # reader, and the fuzz corpus replay,
 # rebuilt with AddressSanitizer and
@@ -29,7 +29,7 @@ test -x "$build/tests/facerig_tests" || { echo "sanitizers: the build failed" >&
 [[ $mode == build ]] && exit 0
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1
 export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
-suites="MeshIO BadMesh RealFiles HostileFiles NothingLost TextFiles Session BadSession Landmarks ModelFile Regressor Search Align Parallel Capture Prior LiveLink"
+suites="MeshIO PngFile BadMesh RealFiles HostileFiles NothingLost TextFiles Session BadSession Landmarks ModelFile Regressor Search Align Parallel Capture Prior LiveLink"
 filter=$(printf '%s.*:' $suites)
 filter="${filter%:}:-Search.FramesMissing*:Capture.Calibration*:HostileFiles.DegenerateTrianglesDoNotAbortInfo"
 cd "$build/tests"

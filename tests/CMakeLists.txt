@@ -33,7 +33,7 @@ if(FACERIG_SANITIZE AND NOT FACERIG_FUZZ)
   # Two batches instead of one: the sanitized build's last step runs on both cores.
   set_target_properties(facerig_tests PROPERTIES UNITY_BUILD_BATCH_SIZE 4)
 endif()
-target_link_libraries(facerig_tests PRIVATE ${FACERIG_TEST_CORE} ${FACERIG_TEST_UI} facerig_warnings facerig::opencv GTest::gtest GTest::gtest_main)
+target_link_libraries(facerig_tests PRIVATE ${FACERIG_TEST_CORE} ${FACERIG_TEST_UI} facerig_warnings facerig::opencv facerig::libdeflate GTest::gtest GTest::gtest_main)
 target_include_directories(facerig_tests PRIVATE ${PROJECT_SOURCE_DIR})
 target_compile_definitions(facerig_tests PRIVATE
   FACERIG_TEST_ASSET_DIR="${FACERIG_ASSET_DIR}"
@@ -72,11 +72,11 @@ set_tests_properties(cli.fit_base_bad_landmarks PROPERTIES WILL_FAIL TRUE)
 # compiler), and with FACERIG_FUZZ=ON (clang) also built as libFuzzer binaries
 # fuzz_TARGET: `build/tests/fuzz_ply tests/fuzz/corpus/ply -max_total_time=600`.
 add_library(facerig_fuzz_targets STATIC fuzz/targets.cpp)
-target_link_libraries(facerig_fuzz_targets PUBLIC facerig_core_base PRIVATE facerig_warnings)
+target_link_libraries(facerig_fuzz_targets PUBLIC facerig_core_base PRIVATE facerig_warnings facerig::libdeflate)
 target_include_directories(facerig_fuzz_targets PUBLIC ${PROJECT_SOURCE_DIR})
 add_executable(facerig_fuzz_replay fuzz/replay_main.cpp)
 target_link_libraries(facerig_fuzz_replay PRIVATE facerig_fuzz_targets facerig_warnings)
-set(FACERIG_FUZZ_TARGETS ply obj glb gltf markers layout session model poses)
+set(FACERIG_FUZZ_TARGETS ply obj glb gltf markers layout session model poses png)
 foreach(t ${FACERIG_FUZZ_TARGETS})
   add_test(NAME fuzz.replay_${t} COMMAND facerig_fuzz_replay ${t} ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/${t})
   set_tests_properties(fuzz.replay_${t} PROPERTIES PASS_REGULAR_EXPRESSION " 0 findings")

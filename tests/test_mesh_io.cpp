@@ -2,7 +2,13 @@
 #include <cmath>
 #include <cstring>
 
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "core/io/image.h"
 #include "core/io/mesh_io.h"
+#include "core/io/png.h"
+#include "tests/png_files.h"
 #include "test_util.h"
 
 using namespace facerig;
@@ -437,4 +443,116 @@ TEST(NothingLost, StaleTemporaryCleanupTouchesOnlyItsOwnFiles) {
   EXPECT_TRUE(std::filesystem::exists(t / "notes.tmp"));
   EXPECT_TRUE(std::filesystem::exists(t / ".0003.ply.tmp123"));
   EXPECT_TRUE(std::filesystem::exists(t / ".0004.ply.facerig-tmp-otherhost-999999999"));
+}
+
+// ===== PNG decoding (core/io/png.h)
+
+namespace {
+
+std::vector<uint16_t> random_samples(const PngSpec& p, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_int_distribution<int> v(0, p.depth == 16 ? 65535 : 255);
+  std::vector<uint16_t> s(size_t(p.width) * size_t(p.height) * size_t(png_channels(p.colour)));
+  for (auto& x : s) x = static_cast<uint16_t>(v(rng));
+  return s;
+}
+
+void expect_same_image(const Image& a, const Image& b, const std::string& what) {
+  EXPECT_EQ(a.width, b.width) << what;
+  EXPECT_EQ(a.height, b.height) << what;
+  EXPECT_TRUE(a.rgba == b.rgba) << what;
+  EXPECT_TRUE(a.rgba16 == b.rgba16) << what;
+}
+
+// The Error a decode of `bytes` throws, or "" when it throws none.
+std::string png_refusal(const std::string& bytes) {
+  try {
+    Image img;
+    decode_png(bytes, "cam0/0001.png", img);
+  } catch (const Error& e) {
+    EXPECT_EQ(e.file(), "cam0/0001.png");
+    return e.field() + ": " + e.reason();
+  }
+  return "";
+}
+
+void refresh_crc(std::string& png, size_t chunk_at) {
+  const auto* p = reinterpret_cast<const unsigned char*>(png.data());
+  const uint32_t length = (uint32_t(p[chunk_at]) << 24) | (uint32_t(p[chunk_at + 1]) << 16) | (uint32_t(p[chunk_at + 2]) << 8) | p[chunk_at + 3];
+  const uint32_t crc = libdeflate_crc32(0, p + chunk_at + 4, length + 4);
+  for (int k = 0; k < 4; ++k) png[chunk_at + 8 + length + size_t(k)] = static_cast<char>((crc >> (24 - 8 * k)) & 0xff);
+}
+
+}  // namespace
+
+// Every colour type decode_png takes, at both depths, with every row filter and the data
+// over many IDAT chunks: the same samples as OpenCV's decoding and as were written.
+TEST(PngFile, DecodesEveryFilterDepthAndColourTypeAsOpenCvDoes) {
+  for (int depth : {8, 16})
+    for (int colour : {0, 2, 4, 6}) {
+      const PngSpec p{37, 23, depth, colour, 300, 0};
+      const std::vector<uint16_t> samples = random_samples(p, unsigned(depth * 10 + colour));
+      const std::string bytes = png_file(p, samples);
+      const std::string what = std::to_string(depth) + "-bit colour type " + std::to_string(colour);
+      Image fast;
+      ASSERT_TRUE(decode_png(bytes, "x.png", fast)) << what;
+      expect_same_image(fast, decode_image_opencv(bytes, "x.png"), what);
+      const size_t pixel = 7 * 37 + 5, c = size_t(png_channels(colour));
+      const uint16_t green = samples[pixel * c + (c >= 3 ? 1 : 0)];
+      EXPECT_EQ(depth == 16 ? fast.rgba16[pixel * 4 + 1] : fast.rgba[pixel * 4 + 1], green) << what;
+      const uint16_t alpha = c == 2 || c == 4 ? samples[pixel * c + c - 1] : uint16_t(depth == 16 ? 65535 : 255);
+      EXPECT_EQ(depth == 16 ? fast.rgba16[pixel * 4 + 3] : fast.rgba[pixel * 4 + 3], alpha) << what;
+    }
+  // And OpenCV's own writer, as synth and the tests' cameras write.
+  cv::Mat rgb(40, 50, CV_8UC3), deep(40, 50, CV_16UC4);
+  cv::randu(rgb, 0, 256);
+  cv::randu(deep, 0, 65536);
+  for (const cv::Mat& m : {rgb, deep}) {
+    std::vector<unsigned char> buf;
+    ASSERT_TRUE(cv::imencode(".png", m, buf));
+    const std::string bytes(buf.begin(), buf.end());
+    Image fast;
+    ASSERT_TRUE(decode_png(bytes, "x.png", fast));
+    expect_same_image(fast, decode_image_opencv(bytes, "x.png"), "OpenCV's PNG of " + std::to_string(m.channels()) + " channels");
+  }
+}
+
+// A palette or an interlaced file is not decode_png's: read_image gives it to OpenCV.
+TEST(PngFile, LeavesPalettesAndInterlacedFilesToOpenCv) {
+  const PngSpec p{9, 6, 8, 3, 700, 0};
+  std::vector<uint16_t> index(9 * 6);
+  for (size_t k = 0; k < index.size(); ++k) index[k] = uint16_t(k % 3);
+  const std::vector<uint8_t> palette = {200, 10, 20, 30, 180, 40, 50, 60, 170};
+  const std::string bytes = png_file(p, index, palette);
+  Image img;
+  EXPECT_FALSE(decode_png(bytes, "p.png", img));
+  EXPECT_EQ(img.width, 0);
+  TempDir t;
+  write_text(t / "p.png", bytes);
+  const Image read = read_image(t / "p.png");
+  ASSERT_EQ(read.width, 9);
+  EXPECT_EQ(int(read.rgba[4 * 4 + 0]), 30);   // pixel 4: index 1
+  EXPECT_EQ(int(read.rgba[4 * 4 + 1]), 180);
+  PngSpec interlaced{9, 6, 8, 2, 700, 1};
+  EXPECT_FALSE(decode_png(png_file(interlaced, random_samples(interlaced, 3)), "i.png", img));
+}
+
+// A damaged file is refused with its name and the chunk at fault, never read as pixels.
+TEST(PngFile, ADamagedFileIsRefusedWithTheFileAndTheChunk) {
+  const PngSpec p{31, 17, 8, 6, 400, 0};
+  const std::string good = png_file(p, random_samples(p, 5));
+  EXPECT_EQ(png_refusal(good), "");
+  std::string flipped = good;
+  flipped[8 + 25 + 8 + 100] ^= 0x10;  // inside the first IDAT's data
+  EXPECT_NE(png_refusal(flipped).find("PNG chunk IDAT: its checksum does not match"), std::string::npos) << png_refusal(flipped);
+  EXPECT_NE(png_refusal(good.substr(0, good.size() / 2)).find("is longer than the rest of the file"), std::string::npos);
+  EXPECT_NE(png_refusal(good.substr(0, good.size() - 12)).find("ends before its IEND"), std::string::npos);  // IEND cut off
+  std::string taller = good;  // IHDR says 34 rows; the data hold 17
+  taller[8 + 8 + 7] = 34;
+  refresh_crc(taller, 8);
+  EXPECT_NE(png_refusal(taller).find("end before the image's last row"), std::string::npos) << png_refusal(taller);
+  std::string garbled = flipped;  // the flipped byte with its CRC made to match
+  refresh_crc(garbled, 8 + 25);
+  const std::string why = png_refusal(garbled);
+  EXPECT_TRUE(why.find("damaged") != std::string::npos || why.find("filter type") != std::string::npos) << why;
 }

@@ -13,16 +13,31 @@
 
 namespace facerig {
 
-std::string read_file_bytes(const std::filesystem::path& path) {
+void read_file_bytes(const std::filesystem::path& path, std::string& into) {
   std::error_code ec;
   if (!std::filesystem::exists(path, ec)) throw Error(path.string(), "", "file does not exist");
   if (std::filesystem::is_directory(path, ec)) throw Error(path.string(), "", "is a folder, not a file");
-  std::ifstream in(path, std::ios::binary);
+  std::ifstream in(path, std::ios::binary | std::ios::ate);
   if (!in) throw Error(path.string(), "", "cannot be opened for reading");
-  std::ostringstream ss;
-  ss << in.rdbuf();
+  const std::streamoff size = in.tellg();
+  if (size < 0 || !in.seekg(0)) {  // not a plain file (a pipe): read it to its end
+    std::ifstream again(path, std::ios::binary);
+    std::ostringstream ss;
+    ss << again.rdbuf();
+    if (again.bad()) throw Error(path.string(), "", "read failed");
+    into = std::move(ss).str();
+  } else {
+    into.resize(static_cast<size_t>(size));
+    in.read(into.data(), size);
+    if (in.gcount() != size) throw Error(path.string(), "", "read failed: the file changed size while being read");
+  }
   if (in.bad()) throw Error(path.string(), "", "read failed");
-  return std::move(ss).str();
+}
+
+std::string read_file_bytes(const std::filesystem::path& path) {
+  std::string bytes;
+  read_file_bytes(path, bytes);
+  return bytes;
 }
 
 std::filesystem::path find_data_dir(const char* env_var, const std::string& name, const std::filesystem::path& probe,

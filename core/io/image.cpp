@@ -7,6 +7,7 @@
 
 #include "core/error.h"
 #include "core/io/mesh_io.h"
+#include "core/io/png.h"
 #include "core/strings.h"
 
 namespace facerig {
@@ -62,11 +63,10 @@ std::vector<std::filesystem::path> image_files(const std::filesystem::path& dir)
   return files;
 }
 
-Image read_image(const std::filesystem::path& path) {
-  const std::string bytes = read_file_bytes(path);
+Image decode_image_opencv(const std::string& bytes, const std::string& name) {
   const cv::Mat raw(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data()));
   const cv::Mat m = cv::imdecode(raw, cv::IMREAD_UNCHANGED | cv::IMREAD_ANYDEPTH | cv::IMREAD_ANYCOLOR);
-  if (m.empty()) throw Error(path.string(), "", "not an image this build reads (PNG, JPEG, TIFF, BMP, PNM or WebP)");
+  if (m.empty()) throw Error(name, "", "not an image this build reads (PNG, JPEG, TIFF, BMP, PNM or WebP)");
   const cv::Mat rgba = to_rgba(m);
   Image img{rgba.cols, rgba.rows, {}, {}};
   if (rgba.depth() == CV_16U) {
@@ -77,6 +77,18 @@ Image read_image(const std::filesystem::path& path) {
   } else {
     img.rgba.assign(rgba.data, rgba.data + rgba.total() * 4);
   }
+  return img;
+}
+
+void read_image(const std::filesystem::path& path, Image& into) {
+  thread_local std::string bytes;  // a camera's files, one after another, in one buffer
+  read_file_bytes(path, bytes);
+  if (!decode_png(bytes, path.string(), into)) into = decode_image_opencv(bytes, path.string());
+}
+
+Image read_image(const std::filesystem::path& path) {
+  Image img;
+  read_image(path, img);
   return img;
 }
 

@@ -20,7 +20,14 @@ void write_png(const std::filesystem::path& path, const Image& img);
 // Any image OpenCV decodes, grey, colour or with alpha, 8 or 16 bits a channel (deeper or
 // floating-point samples are scaled to 16 bits). Throws Error naming the file when it is
 // not an image.
+// PNGs of 8 or 16 bits go through decode_png (core/io/png.h); every other file through
+// decode_image_opencv.
 Image read_image(const std::filesystem::path& path);
+// The same into `into`, reusing its buffers (a camera's images one after another, without
+// allocating and faulting in megabytes each time).
+void read_image(const std::filesystem::path& path, Image& into);
+// OpenCV's decoding of a whole image file's bytes; `name` names it in errors.
+Image decode_image_opencv(const std::string& bytes, const std::string& name);
 // Whether the file's extension is one of an image format read_image takes (any case).
 bool is_image_file(const std::filesystem::path& path);
 // The image files of a folder, sorted by name; throws Error naming the folder when it has none.

@@ -59,6 +59,8 @@ std::filesystem::path temporary_path_for(const std::filesystem::path& path);
 // Returns how many it removed.
 int remove_stale_temporaries(const std::filesystem::path& dir);
 std::string read_file_bytes(const std::filesystem::path& path);
+// The same into `into`, whose buffer is reused when large enough (many files in a row).
+void read_file_bytes(const std::filesystem::path& path, std::string& into);
 // A data folder shipped with the program: $ENV_VAR when set, else NAME beside the
 // executable's folder, two up (a build tree), or in ../share/facerig (an install), the
 // first that holds `probe`; else `fallback` (the source tree).

@@ -7,10 +7,12 @@
 #include <stdexcept>
 
 #include "core/error.h"
+#include "core/io/image.h"
 #include "core/io/mesh_io.h"
 #include "core/io/session.h"
 #include "core/model/posing.h"
 #include "core/model/rig.h"
+#include "tests/png_files.h"
 #include "tests/test_mesh.h"
 
 namespace facerig::fuzz {
@@ -65,7 +67,7 @@ const RigModel& tiny_model() {
 
 const fs::path& scratch() {
   static const fs::path d = [] {
-    const fs::path p = fs::temp_directory_path() / ("facerig_fuzz_" + std::to_string(::getpid()));
+    fs::path p = fs::temp_directory_path() / ("facerig_fuzz_" + std::to_string(::getpid()));
     fs::create_directories(p);
     return p;
   }();
@@ -73,15 +75,25 @@ const fs::path& scratch() {
 }
 
 fs::path put(const std::string& name, const uint8_t* data, size_t size) {
-  const fs::path p = scratch() / name;
+  fs::path p = scratch() / name;
   std::ofstream(p, std::ios::binary | std::ios::trunc).write(reinterpret_cast<const char*>(data), static_cast<std::streamsize>(size));
   return p;
+}
+
+// Small PNGs: 8-bit RGBA, 16-bit grey and grey with alpha, each with every row filter.
+void write_png_seeds(const fs::path& dir) {
+  for (const test::PngSpec& p : {test::PngSpec{6, 5, 8, 6, 40, 0}, test::PngSpec{4, 6, 16, 0, 40, 0}, test::PngSpec{5, 5, 16, 4, 64, 0}}) {
+    std::vector<uint16_t> v(size_t(p.width) * size_t(p.height) * size_t(test::png_channels(p.colour)));
+    for (size_t k = 0; k < v.size(); ++k) v[k] = static_cast<uint16_t>((k * 2654435761u) >> (p.depth == 16 ? 8 : 16));
+    std::ofstream(dir / ("depth" + std::to_string(p.depth) + "_colour" + std::to_string(p.colour) + ".png"), std::ios::binary)
+        << test::png_file(p, v);
+  }
 }
 
 }  // namespace
 
 const std::vector<std::string>& target_names() {
-  static const std::vector<std::string> n = {"ply", "obj", "glb", "gltf", "markers", "layout", "session", "model", "poses"};
+  static const std::vector<std::string> n = {"ply", "obj", "glb", "gltf", "markers", "layout", "session", "model", "poses", "png"};
   return n;
 }
 
@@ -100,6 +112,8 @@ void run_target(const std::string& t, const uint8_t* data, size_t size) {
       read_session(scratch() / "session");
     } else if (t == "model") {
       load_model(put("input.facerig", data, size));
+    } else if (t == "png") {
+      read_image(put("input.png", data, size));
     } else if (t == "poses") {
       load_pose_document(put("poses.json", data, size), tiny_model());
     } else {
@@ -154,6 +168,7 @@ void write_seeds(const fs::path& dir) {
   s.sequences.push_back(q);
   write_session(s);
   fs::copy_file(s.dir / "session.json", sub("session") / "session.json", fs::copy_options::overwrite_existing);
+  write_png_seeds(sub("png"));
 }
 
 }  // namespace facerig::fuzz

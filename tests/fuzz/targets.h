@@ -11,7 +11,7 @@
 
 namespace facerig::fuzz {
 
-// The targets' names: ply obj glb gltf markers layout session model poses.
+// The targets' names: ply obj glb gltf markers layout session model poses png.
 const std::vector<std::string>& target_names();
 // Runs one input through a target; throws std::runtime_error("finding: ...") when the
 // reader fails other than by facerig::Error.
