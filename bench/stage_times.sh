@@ -2,7 +2,7 @@
 # Each stage's time on captures made for this and used nowhere else (seeds 616 and 617):
 # registration of 300 frames (4 takes x 75, the default scanner: ~1 mm scans) and
 # train --controls auto over them, both with --jobs 2; markers from 8 cameras' images
-# (1280 x 1024) over 24 frames of another person, one core. Prints a Markdown table for
+# (1280 x 1024) over 24 frames of another person, pinned to one core. Prints a Markdown table for
 # the README. About 4 minutes on 2 cores.
 # usage: bench/stage_times.sh [build/bin/facerig]
 set -euo pipefail
@@ -25,7 +25,9 @@ print('%.2f' % (sum(float(x['seconds']) for x in r) / len(r)))")
 "$exe" train "$work/a" --controls auto --jobs 2 --out "$work/a.facerig" >"$work/train.log" 2>&1
 t2=$(now)
 "$exe" synth --out "$work/b" --seed 617 --sequences 1 --frames 24 --images --calibration-views 0 >/dev/null 2>&1
-marks=$("$exe" markers "$work/b" --jobs 1 2>&1 | sed -n 's/.*(\([0-9.]*\) s a frame.*checking the rig \([0-9.]*\) s.*/\1 \2/p')
+# One core for markers: pinned, so that OpenCV's own threads cannot use a second one.
+one_core=(); command -v taskset >/dev/null && one_core=(taskset -c 0)
+marks=$("${one_core[@]}" "$exe" markers "$work/b" --jobs 1 2>&1 | sed -n 's/.*(\([0-9.]*\) s a frame.*checking the rig \([0-9.]*\) s.*/\1 \2/p')
 echo "| stage | measured | budget |"
 echo "| --- | --- | --- |"
 printf "| markers from images, 8 cameras 1280x1024, one core | %s s a frame (rig check %s s once) | 0.30 s |\n" ${marks}

@@ -20,16 +20,22 @@ namespace {
 // The green channel, stretched so that the image's brightest sample is 255 (on every
 // file's own depth: a 16-bit file of a 10- or 12-bit sensor keeps every level it has, and
 // an 8-bit and a 16-bit copy of one picture give the same values); `scale` says by how much.
-void green_channel(const Image& img, cv::Mat& rgb, cv::Mat& g, float& scale) {
-  const bool deep = !img.rgba16.empty();
-  const cv::Mat rgba(img.height, img.width, deep ? CV_16UC4 : CV_8UC4,
-                     deep ? static_cast<void*>(const_cast<uint16_t*>(img.rgba16.data())) : const_cast<unsigned char*>(img.rgba.data()));
-  cv::cvtColor(rgba, rgb, cv::COLOR_RGBA2RGB);
-  double hi = 0;
-  cv::minMaxLoc(rgb.reshape(1), nullptr, &hi);
-  scale = static_cast<float>(255.0 / std::max(hi, 1.0));
-  cv::extractChannel(rgb, g, 1);
-  g.convertTo(g, CV_32F, scale);
+template <typename T>
+void stretched_green(const T* rgba, int rows, int cols, cv::Mat& g, float& scale) {
+  const size_t n = size_t(rows) * size_t(cols);
+  T hi = 0;
+  for (size_t k = 0; k < n; ++k) hi = std::max({hi, rgba[4 * k], rgba[4 * k + 1], rgba[4 * k + 2]});
+  scale = static_cast<float>(255.0 / std::max(double(hi), 1.0));
+  g.create(rows, cols, CV_32F);
+  float* out = g.ptr<float>();
+  for (size_t k = 0; k < n; ++k) out[k] = float(rgba[4 * k + 1]) * scale;
+}
+
+void green_channel(const Image& img, cv::Mat& g, float& scale) {
+  if (img.rgba16.empty())
+    stretched_green(img.rgba.data(), img.height, img.width, g, scale);
+  else
+    stretched_green(img.rgba16.data(), img.height, img.width, g, scale);
 }
 
 // What the green is without its dots: its opening (erosion, then dilation) by a square of
@@ -66,7 +72,10 @@ double noise_sigma(const cv::Mat& a, const cv::Mat& b, double floor) {
 // are all one size, and allocating them anew (tens of MB a frame) spent a fifth of the
 // stage in page faults.
 struct Workspace {
-  cv::Mat rgb, green, smooth, bg, contrast, above, labels, stats, centroids;
+  cv::Mat green, smooth, bg, contrast;
+  cv::Mat seeds;   // where a blob may start: contrast at its peak level
+  cv::Mat labels;  // the blobs' numbers; 0 everywhere between images (see detect_spots)
+  std::vector<int> stack, visited;
 };
 Workspace& workspace() {
   thread_local Workspace w;
@@ -80,6 +89,14 @@ struct DotImage {
   cv::Mat contrast;  // the green channel smoothed, minus its background: where the dots are found
   cv::Mat green, bg;  // the green channel and its background: the centres are measured on green - bg
   double sigma = 1, raw_sigma = 1;  // noise σ of contrast and of green - bg
+  double grow = 0;                  // a blob's pixels: contrast at or above this
+  const cv::Mat* labels = nullptr;  // the blobs that reach a peak, by number (peaked_blobs)
+  // The blob a pixel is in: its number, -1 for a blob that reaches no peak (never
+  // numbered), 0 outside every blob.
+  int blob_at(int x, int y) const {
+    const int l = labels->at<int>(y, x);
+    return l != 0 ? l : double(contrast.at<float>(y, x)) >= grow ? -1 : 0;
+  }
   // Channel ch (0 R, 1 G, 2 B) at a pixel, stretched as the green, at the file's own depth.
   float sample(int x, int y, int ch) const {
     const size_t k = (static_cast<size_t>(y) * img->width + x) * 4 + ch;
@@ -87,13 +104,93 @@ struct DotImage {
   }
 };
 
+// 8-connected pixels, as one component of a labelling: its box, its area, and its first
+// pixel in raster order (y * width + x).
+struct Component {
+  cv::Rect box;
+  int area = 0;
+  size_t first = 0;
+};
+
+// Labels `id` into `labels` (continuous CV_32S, 0 where nothing is labelled yet) every pixel
+// 8-connected to `seed` through pixels where in(x, y) holds; `visited` (optional) gets each
+// one's index (y * cols + x).
+template <typename In>
+Component flood(cv::Mat& labels, int id, cv::Point seed, const In& in, std::vector<int>& stack, std::vector<int>* visited) {
+  const int cols = labels.cols, rows = labels.rows;
+  int* lab = labels.ptr<int>();
+  Component c;
+  int x0 = seed.x, x1 = seed.x, y0 = seed.y, y1 = seed.y, first = seed.y * cols + seed.x;
+  lab[first] = id;
+  stack.assign(1, first);
+  while (!stack.empty()) {
+    const int p = stack.back(), y = p / cols, x = p - y * cols;
+    stack.pop_back();
+    ++c.area;
+    x0 = std::min(x0, x), x1 = std::max(x1, x), y0 = std::min(y0, y), y1 = std::max(y1, y);
+    first = std::min(first, p);
+    if (visited) visited->push_back(p);
+    for (int ny = std::max(0, y - 1); ny <= std::min(rows - 1, y + 1); ++ny)
+      for (int nx = std::max(0, x - 1); nx <= std::min(cols - 1, x + 1); ++nx) {
+        const int q = ny * cols + nx;
+        if (lab[q] != 0 || !in(nx, ny)) continue;
+        lab[q] = id;
+        stack.push_back(q);
+      }
+  }
+  c.box = cv::Rect(x0, y0, x1 - x0 + 1, y1 - y0 + 1);
+  c.first = static_cast<size_t>(first);
+  return c;
+}
+
+// The least float whose value is at least v: a float compared with it says what the
+// float's value compared with v would.
+float at_least(double v) {
+  float f = static_cast<float>(v);
+  if (double(f) < v) f = std::nextafter(f, std::numeric_limits<float>::infinity());
+  return f;
+}
+
+// The blobs of pixels whose contrast is at least `grow` (8-connected) that reach `peak`,
+// numbered 1, 2, ... into w.labels in the raster order of their first pixels, as OpenCV's
+// connectedComponents numbers them. Only they are visited: the noise's thousands of small
+// blobs that reach no peak are never labelled (a full labelling was most of the time).
+std::vector<Component> peaked_blobs(const cv::Mat& contrast, double grow, double peak, Workspace& w) {
+  std::vector<Component> blobs;
+  const float in_blob = at_least(grow);
+  const auto in = [&](int x, int y) { return contrast.ptr<float>(y)[x] >= in_blob; };
+  cv::compare(contrast, at_least(std::max(grow, peak)), w.seeds, cv::CMP_GE);
+  for (int y = 0; y < contrast.rows; ++y) {
+    const uint8_t* row = w.seeds.ptr<uint8_t>(y);
+    for (int x = 0; x < contrast.cols; ++x) {
+      if (x % 8 == 0 && x + 8 <= contrast.cols && std::all_of(row + x, row + x + 8, [](uint8_t v) { return v == 0; })) {
+        x += 7;  // eight pixels with no seed
+        continue;
+      }
+      if (row[x] != 0 && w.labels.at<int>(y, x) == 0)
+        blobs.push_back(flood(w.labels, static_cast<int>(blobs.size()) + 1, {x, y}, in, w.stack, &w.visited));
+    }
+  }
+  std::vector<int> order(blobs.size()), number(blobs.size() + 1, 0);
+  for (size_t k = 0; k < order.size(); ++k) order[k] = static_cast<int>(k);
+  std::sort(order.begin(), order.end(), [&](int a, int b) { return blobs[a].first < blobs[b].first; });
+  std::vector<Component> sorted;
+  for (size_t k = 0; k < order.size(); ++k) {
+    number[order[k] + 1] = static_cast<int>(k) + 1;
+    sorted.push_back(blobs[order[k]]);
+  }
+  int* lab = w.labels.ptr<int>();
+  for (const int p : w.visited) lab[p] = number[lab[p]];
+  return sorted;
+}
+
 // Whether what a part adds to its surroundings is green: its mean colour less the median
 // colour of the pixels around it that are in no dot, at least `min_green` in green and
 // mostly green. A green dot over any skin adds mostly green; a white or grey spot, as
 // bright in green, adds as much red and blue; skin beside a darker hole (an eye, the
 // mouth) adds more blue.
-bool adds_green(const DotImage& di, const cv::Mat& labels, int blob, const cv::Mat& parts, int part, const cv::Rect& box, const cv::Rect& part_box,
-                double share, double min_green) {
+bool adds_green(const DotImage& di, int blob, const cv::Mat& parts, int part, const cv::Rect& box, const cv::Rect& part_box, double share,
+                double min_green) {
   double mean[3] = {0, 0, 0};
   int n = 0;
   for (int y = part_box.y; y < part_box.y + part_box.height; ++y)
@@ -102,11 +199,12 @@ bool adds_green(const DotImage& di, const cv::Mat& labels, int blob, const cv::M
         for (int ch = 0; ch < 3; ++ch) mean[ch] += di.sample(x, y, ch);
         ++n;
       }
-  const cv::Rect ring = cv::Rect(part_box.x - 3, part_box.y - 3, part_box.width + 6, part_box.height + 6) & cv::Rect(0, 0, labels.cols, labels.rows);
+  const cv::Rect ring =
+      cv::Rect(part_box.x - 3, part_box.y - 3, part_box.width + 6, part_box.height + 6) & cv::Rect(0, 0, di.contrast.cols, di.contrast.rows);
   std::vector<float> around[3];
   for (int y = ring.y; y < ring.y + ring.height; ++y)
     for (int x = ring.x; x < ring.x + ring.width; ++x) {
-      const int l = labels.at<int>(y, x);
+      const int l = di.blob_at(x, y);
       const bool in_box = box.contains(cv::Point(x, y));
       if ((l == 0 || l == blob) && !(in_box && parts.at<int>(y - box.y, x - box.x) != 0))
         for (int ch = 0; ch < 3; ++ch) around[ch].push_back(di.sample(x, y, ch));
@@ -124,14 +222,15 @@ bool adds_green(const DotImage& di, const cv::Mat& labels, int blob, const cv::M
 // A part's centre: its green over the background (unsmoothed: smoothing pulls near dots
 // together), less `weight_sigmas` of noise, over its box grown by a pixel (the rim counts
 // too; other dots' pixels do not). False when nothing is left to weigh.
-bool part_centre(const DotImage& di, const cv::Mat& labels, int blob, const cv::Mat& parts, int part, const cv::Rect& box,
-                 const cv::Rect& part_box, double weight_sigmas, cv::Point2d& centre) {
+bool part_centre(const DotImage& di, int blob, const cv::Mat& parts, int part, const cv::Rect& box, const cv::Rect& part_box,
+                 double weight_sigmas, cv::Point2d& centre) {
   const int x0 = std::max(0, part_box.x - 1), y0 = std::max(0, part_box.y - 1);
-  const int x1 = std::min(labels.cols - 1, part_box.x + part_box.width), y1 = std::min(labels.rows - 1, part_box.y + part_box.height);
+  const int x1 = std::min(di.contrast.cols - 1, part_box.x + part_box.width);
+  const int y1 = std::min(di.contrast.rows - 1, part_box.y + part_box.height);
   double sw = 0, sx = 0, sy = 0;
   for (int y = y0; y <= y1; ++y)
     for (int x = x0; x <= x1; ++x) {
-      const int l = labels.at<int>(y, x);
+      const int l = di.blob_at(x, y);
       if (l != 0 && l != blob) continue;  // another blob's pixels
       if (box.contains(cv::Point(x, y))) {
         const int q = parts.at<int>(y - box.y, x - box.x);
@@ -151,29 +250,30 @@ bool part_centre(const DotImage& di, const cv::Mat& labels, int blob, const cv::
 // whose rims touch, or a few noisy pixels): the blob cut at `value_fraction` of its own
 // peak, so that a dim dot is cut at its own level; each part that is green and passes the
 // shape tests, at its centre (part_centre).
-void blob_dots(const DotImage& di, const cv::Mat& labels, int blob, const cv::Rect& box, const DetectOptions& o,
+void blob_dots(const DotImage& di, int blob, const cv::Rect& box, const DetectOptions& o, std::vector<int>& stack,
                std::vector<cv::Point2d>& px, std::vector<int>& areas) {
-  const cv::Mat lab = labels(box), con = di.contrast(box);
+  const cv::Mat lab = (*di.labels)(box), con = di.contrast(box);
   float peak = 0;
   for (int y = 0; y < box.height; ++y)
     for (int x = 0; x < box.width; ++x)
       if (lab.at<int>(y, x) == blob) peak = std::max(peak, con.at<float>(y, x));
   if (peak < o.peak_sigmas * di.sigma) return;
   const double thr = std::max(o.grow_sigmas * di.sigma, o.value_fraction * peak);
-  cv::Mat part(box.size(), CV_8U, cv::Scalar(0));
+  const auto in_part = [&](int x, int y) { return lab.at<int>(y, x) == blob && con.at<float>(y, x) >= thr; };
+  cv::Mat parts(box.size(), CV_32S, cv::Scalar(0));
+  std::vector<Component> found;
   for (int y = 0; y < box.height; ++y)
     for (int x = 0; x < box.width; ++x)
-      if (lab.at<int>(y, x) == blob && con.at<float>(y, x) >= thr) part.at<uint8_t>(y, x) = 255;
-  cv::Mat parts, stats, centroids;
-  const int n = cv::connectedComponentsWithStats(part, parts, stats, centroids, 8, CV_32S);
-  for (int i = 1; i < n; ++i) {
-    const int area = stats.at<int>(i, cv::CC_STAT_AREA), w = stats.at<int>(i, cv::CC_STAT_WIDTH), h = stats.at<int>(i, cv::CC_STAT_HEIGHT);
+      if (parts.at<int>(y, x) == 0 && in_part(x, y))
+        found.push_back(flood(parts, static_cast<int>(found.size()) + 1, {x, y}, in_part, stack, nullptr));
+  for (size_t k = 0; k < found.size(); ++k) {
+    const int i = static_cast<int>(k) + 1, area = found[k].area, w = found[k].box.width, h = found[k].box.height;
     if (area < o.min_area || area > o.max_area) continue;
     if (double(area) / (w * h) < o.min_fill || std::max(w, h) > o.max_aspect * std::min(w, h)) continue;
-    const cv::Rect part_box(box.x + stats.at<int>(i, cv::CC_STAT_LEFT), box.y + stats.at<int>(i, cv::CC_STAT_TOP), w, h);
-    if (!adds_green(di, labels, blob, parts, i, box, part_box, o.green_share, o.peak_sigmas * di.sigma)) continue;  // grey, white or skin: not a dot
+    const cv::Rect part_box = found[k].box + box.tl();
+    if (!adds_green(di, blob, parts, i, box, part_box, o.green_share, o.peak_sigmas * di.sigma)) continue;  // grey, white or skin: not a dot
     cv::Point2d c;
-    if (!part_centre(di, labels, blob, parts, i, box, part_box, o.weight_sigmas, c)) continue;
+    if (!part_centre(di, blob, parts, i, box, part_box, o.weight_sigmas, c)) continue;
     px.push_back(c);
     areas.push_back(area);
   }
@@ -198,7 +298,7 @@ std::vector<Spot> detect_spots(const Image& img, const Camera& cam, const Detect
   DotImage di;
   di.img = &img;
   Workspace& w = workspace();
-  green_channel(img, w.rgb, w.green, di.scale);
+  green_channel(img, w.green, di.scale);
   cv::GaussianBlur(w.green, w.smooth, cv::Size(0, 0), o.smooth_px);
   background_of(w.smooth, o.background_px, w.bg);
   cv::subtract(w.smooth, w.bg, w.contrast);
@@ -207,19 +307,17 @@ std::vector<Spot> detect_spots(const Image& img, const Camera& cam, const Detect
   di.contrast = w.contrast;
   di.sigma = noise_sigma(w.smooth, w.bg, o.min_noise);
   di.raw_sigma = noise_sigma(w.green, w.bg, o.min_noise);
-  // Pixels above the background, in blobs; each blob cut at its own peak.
-  cv::compare(w.contrast, o.grow_sigmas * di.sigma, w.above, cv::CMP_GE);
-  cv::Mat& labels = w.labels;
-  cv::Mat& stats = w.stats;
-  const int n = cv::connectedComponentsWithStats(w.above, labels, stats, w.centroids, 8, CV_32S);
+  // Pixels above the background, in blobs; each blob that reaches a peak cut at its own.
+  di.grow = o.grow_sigmas * di.sigma;
+  if (w.labels.size() != w.contrast.size() || w.labels.type() != CV_32S) w.labels = cv::Mat::zeros(w.contrast.size(), CV_32S);
+  di.labels = &w.labels;
+  const std::vector<Component> blobs = peaked_blobs(w.contrast, di.grow, o.peak_sigmas * di.sigma, w);
   std::vector<cv::Point2d> px;
   std::vector<int> areas;
-  for (int i = 1; i < n; ++i) {
-    if (stats.at<int>(i, cv::CC_STAT_AREA) < o.min_area) continue;
-    const cv::Rect box(stats.at<int>(i, cv::CC_STAT_LEFT), stats.at<int>(i, cv::CC_STAT_TOP), stats.at<int>(i, cv::CC_STAT_WIDTH),
-                       stats.at<int>(i, cv::CC_STAT_HEIGHT));
-    blob_dots(di, labels, i, box, o, px, areas);
-  }
+  for (size_t i = 0; i < blobs.size(); ++i)
+    if (blobs[i].area >= o.min_area) blob_dots(di, static_cast<int>(i) + 1, blobs[i].box, o, w.stack, px, areas);
+  for (const int p : w.visited) w.labels.ptr<int>()[p] = 0;  // all 0 again, for the next image
+  w.visited.clear();
   if (px.empty()) return out;
   const std::vector<cv::Point2d> und = undistorted(px, cam);
   for (size_t i = 0; i < px.size(); ++i) out.push_back({{px[i].x, px[i].y}, {und[i].x, und[i].y}, areas[i]});

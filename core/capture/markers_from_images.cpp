@@ -155,13 +155,17 @@ std::vector<Image> frame_images(const Session& s, const Sequence& seq, size_t fi
 }
 
 // A frame's images read and searched for spots, cameras on `threads` threads (decoding
-// is most of the work); each image is let go once searched.
+// is most of the work).
 CameraSpots detect_frame(const Session& s, const Sequence& seq, size_t fi, const CameraImages& ci, const CameraRig& rig,
                          const DetectOptions& o, int threads) {
   const std::vector<fs::path> paths = frame_image_paths(s, seq, fi, ci);
   CameraSpots spots(rig.cameras.size());
   parallel_for(static_cast<int>(std::min(paths.size(), rig.cameras.size())), threads,
-               [&](int c) { spots[c] = detect_spots(read_image(paths[c]), rig.cameras[c], o); });
+               [&](int c) {
+                 thread_local Image img;  // one camera's image after another, in the same buffers
+                 read_image(paths[c], img);
+                 spots[c] = detect_spots(img, rig.cameras[c], o);
+               });
   return spots;
 }
 
