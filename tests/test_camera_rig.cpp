@@ -115,6 +115,35 @@ TEST(Capture, AnUnsureNameIsLeftMissingNotGuessed) {
   EXPECT_EQ(far.markers.count_seen(), 0);
 }
 
+// A point two markers could take (two dots 2 mm apart seen as one, or a point made of two
+// dots' spots) gets neither name; nor one beside a marker named already. A point at its
+// own marker stays named beside a marker 2 mm away, and two markers the layout puts on one
+// dot are no rivals.
+TEST(Capture, APointTwoMarkersCouldTakeIsLeftUnnamed) {
+  MatX3 pred(3, 3);
+  pred << 0, 0, 0, 2, 0, 0, 20, 0, 0;
+  const LabelResult between = label_points({Vec3(1.1, 0, 0), Vec3(20.1, 0, 0)}, pred);
+  EXPECT_EQ(between.markers.seen[0] + between.markers.seen[1], 0);
+  EXPECT_EQ(between.markers.seen[2], 1);
+  EXPECT_GE(between.ambiguous, 1);
+  const LabelResult own = label_points({Vec3(0.1, 0, 0), Vec3(2.05, 0, 0)}, pred);
+  EXPECT_EQ(own.markers.count_seen(), 2);
+  EXPECT_EQ(own.point_of_marker[0], 0);
+  EXPECT_EQ(own.point_of_marker[1], 1);
+  // Marker 1 named already (at 2, 0, 0): a point 1.3 mm from it is not given to marker 0,
+  // whose prediction is 0.9 mm away.
+  MatX3 named = MatX3::Constant(1, 3, std::numeric_limits<double>::quiet_NaN());
+  named.row(0) << 2, 0, 0;
+  MatX3 missing(1, 3);
+  missing << 0, 0, 0;
+  EXPECT_EQ(label_points({Vec3(0.9, 0, 0)}, missing, {}, &named).markers.count_seen(), 0);
+  EXPECT_EQ(label_points({Vec3(0.9, 0, 0)}, missing).markers.count_seen(), 1);
+  // One dot under two names (a dense marker on a candidate's spot): named, not unsure.
+  MatX3 twice(2, 3);
+  twice << 0, 0, 0, 0.2, 0, 0;
+  EXPECT_EQ(label_points({Vec3(0.1, 0, 0)}, twice).ambiguous, 0);
+}
+
 // The joint adjustment from a rig and board poses put off by up to 1° and 10 mm (and the
 // intrinsics by 1 %, 4 px and 0.02 in k1): on exact corners, back to the truth; on corners
 // with 0.05 px noise, one of them misdetected by 36 px, where the same corners without it

@@ -552,7 +552,9 @@ std::vector<int> min_cost_assignment(const Eigen::MatrixXd& cost) {
   return col;
 }
 
-LabelResult label_points(const std::vector<Vec3>& points, const MatX3& predicted, const LabelOptions& o) {
+constexpr double kSameDotMm = 0.5;  // two markers predicted this near are one dot
+
+LabelResult label_points(const std::vector<Vec3>& points, const MatX3& predicted, const LabelOptions& o, const MatX3* rivals) {
   const int nm = static_cast<int>(predicted.rows()), np = static_cast<int>(points.size());
   LabelResult r;
   r.markers = MarkerFrame::unseen(nm);
@@ -583,8 +585,19 @@ LabelResult label_points(const std::vector<Vec3>& points, const MatX3& predicted
     // Unsure: another point nearly as near as the one taken.
     const double d = cost(m, k);
     bool unsure = false;
+    const double near = o.ambiguity_ratio * d + 0.5;
     for (int q = 0; q < np && !unsure; ++q)
-      if (q != k && (points[q] - Vec3(predicted.row(m))).norm() < o.ambiguity_ratio * d + 0.5) unsure = true;
+      if (q != k && (points[q] - Vec3(predicted.row(m))).norm() < near) unsure = true;
+    // Or another marker nearly as near the point: two markers could take it (not one the
+    // layout puts on the same dot).
+    const Vec3 own = predicted.row(m);
+    const auto rival = [&](const Eigen::RowVector3d& at) {
+      return at.allFinite() && (Vec3(at) - own).norm() > kSameDotMm && (points[k] - Vec3(at)).norm() < near;
+    };
+    for (int j = 0; j < nm && !unsure; ++j)
+      if (j != m && rival(predicted.row(j))) unsure = true;
+    for (Eigen::Index j = 0; rivals && j < rivals->rows() && !unsure; ++j)
+      if (rival(rivals->row(j))) unsure = true;
     if (unsure) {
       ++r.ambiguous;
       r.unsure[m] = 1;

@@ -87,8 +87,11 @@ struct LabelResult {
   RigidTransform head;               // base markers -> these points
 };
 // predicted: every marker's expected position (the previous frame's, or the base markers
-// aligned rigidly to the points); optimal one-to-one assignment within the gate.
-LabelResult label_points(const std::vector<Vec3>& points, const MatX3& predicted, const LabelOptions& o = {});
+// aligned rigidly to the points); optimal one-to-one assignment within the gate. A name is
+// unsure, and left missing, when another point is nearly as near the prediction, or when
+// another marker (of `predicted`, or of `rivals`: markers already named elsewhere, NaN
+// rows none) is nearly as near the point: two markers could take it.
+LabelResult label_points(const std::vector<Vec3>& points, const MatX3& predicted, const LabelOptions& o = {}, const MatX3* rivals = nullptr);
 
 // The base markers aligned rigidly to unlabelled points, from no prior pose (the points
 // may be in any frame): ICP from 512 rotations spread over SO(3), the best eight refined,

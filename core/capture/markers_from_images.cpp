@@ -350,7 +350,12 @@ void second_chance(FrameMarkers& fm, const MatX3& pred, const MatX3& base, const
     repred.row(i) = pred.row(missing[i]) + neighbour_shift(L.markers, pred, base, missing[i]).transpose();
   std::vector<Vec3> pts;
   for (int k : free_points) pts.push_back(fm.points[k].X);
-  const LabelResult second = label_points(pts, repred, o);
+  // The markers already named, where they were named: a point as near one of them as to
+  // the missing marker's prediction is not given to it.
+  MatX3 named = MatX3::Constant(base.rows(), 3, std::numeric_limits<double>::quiet_NaN());
+  for (Eigen::Index m = 0; m < base.rows(); ++m)
+    if (L.markers.seen[m]) named.row(m) = L.markers.P.row(m);
+  const LabelResult second = label_points(pts, repred, o, &named);
   for (size_t i = 0; i < missing.size(); ++i) {
     if (!second.markers.seen[i]) continue;
     const int m = missing[i];
@@ -471,12 +476,14 @@ FrameMarkers track_frame(const CameraRig& rig, CameraSpots spots, const KdTree* 
   if (tr.have)
     pred = predict_frame(tr.head.apply(MatX3(base + tr.offset + tr.velocity)), point_positions(fm), base, tr.offset, tr.named, &fresh);
   name_points(fm, base, tr.have ? &pred : nullptr, o);
-  // Markers the tight gate left: predicted again from their named neighbours' motion,
-  // with a wider gate each round, so a fast region is named from its edges inwards.
+  // Markers the tight gate left: predicted again from their named neighbours' motion, in
+  // two rounds, so that a fast region is named from its edges inwards. The gate stays
+  // between the tight one and the first frame's: a round at 4 mm named points made of two
+  // dots' spots 2-4 mm from a marker (seen by two of four cameras, where no scan reaches).
   if (tr.have)
-    for (double gate : {0.5 * (kFirstGateMm + o.label.gate_mm), o.label.gate_mm}) {
+    for (int round = 0; round < 2; ++round) {
       LabelOptions lo = o.label;
-      lo.gate_mm = gate;
+      lo.gate_mm = 0.5 * (kFirstGateMm + o.label.gate_mm);
       second_chance(fm, pred, base, lo);
     }
   const MarkerFrame& named = fm.labels.markers;
