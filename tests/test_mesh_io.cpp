@@ -556,3 +556,15 @@ TEST(PngFile, ADamagedFileIsRefusedWithTheFileAndTheChunk) {
   const std::string why = png_refusal(garbled);
   EXPECT_TRUE(why.find("damaged") != std::string::npos || why.find("filter type") != std::string::npos) << why;
 }
+
+// PNGs another tool wrote (the Khronos MorphStressTest sample's textures: 8-bit RGB, one
+// of them 1024 x 1024): decode_png takes them and reads what OpenCV reads.
+TEST(PngFile, TexturesFromAnotherToolDecodeAsOpenCvDoes) {
+  const auto dir = std::filesystem::path(FACERIG_TEST_SOURCE_DIR) / "tests/data/khronos/MorphStressTest/glTF";
+  for (const char* name : {"Base_AO.png", "ColorSwatches.png", "TinyGrid.png"}) {
+    const std::string bytes = read_file_bytes(dir / name);
+    Image fast;
+    ASSERT_TRUE(decode_png(bytes, name, fast)) << name;
+    expect_same_image(fast, decode_image_opencv(bytes, name), name);
+  }
+}
