@@ -89,13 +89,13 @@ struct DotImage {
   cv::Mat contrast;  // the green channel smoothed, minus its background: where the dots are found
   cv::Mat green, bg;  // the green channel and its background: the centres are measured on green - bg
   double sigma = 1, raw_sigma = 1;  // noise σ of contrast and of green - bg
-  double grow = 0;                  // a blob's pixels: contrast at or above this
+  float grow = 0;                   // a blob's pixels: contrast at or above this (see at_least)
   const cv::Mat* labels = nullptr;  // the blobs that reach a peak, by number (peaked_blobs)
   // The blob a pixel is in: its number, -1 for a blob that reaches no peak (never
   // numbered), 0 outside every blob.
   int blob_at(int x, int y) const {
     const int l = labels->at<int>(y, x);
-    return l != 0 ? l : double(contrast.at<float>(y, x)) >= grow ? -1 : 0;
+    return l != 0 ? l : contrast.at<float>(y, x) >= grow ? -1 : 0;
   }
   // Channel ch (0 R, 1 G, 2 B) at a pixel, stretched as the green, at the file's own depth.
   float sample(int x, int y, int ch) const {
@@ -151,15 +151,14 @@ float at_least(double v) {
   return f;
 }
 
-// The blobs of pixels whose contrast is at least `grow` (8-connected) that reach `peak`,
+// The blobs of pixels whose contrast is at least `grow` (8-connected) that reach `seed`,
 // numbered 1, 2, ... into w.labels in the raster order of their first pixels, as OpenCV's
 // connectedComponents numbers them. Only they are visited: the noise's thousands of small
 // blobs that reach no peak are never labelled (a full labelling was most of the time).
-std::vector<Component> peaked_blobs(const cv::Mat& contrast, double grow, double peak, Workspace& w) {
+std::vector<Component> peaked_blobs(const cv::Mat& contrast, float grow, float seed, Workspace& w) {
   std::vector<Component> blobs;
-  const float in_blob = at_least(grow);
-  const auto in = [&](int x, int y) { return contrast.ptr<float>(y)[x] >= in_blob; };
-  cv::compare(contrast, at_least(std::max(grow, peak)), w.seeds, cv::CMP_GE);
+  const auto in = [&](int x, int y) { return contrast.ptr<float>(y)[x] >= grow; };
+  cv::compare(contrast, std::max(grow, seed), w.seeds, cv::CMP_GE);
   for (int y = 0; y < contrast.rows; ++y) {
     const uint8_t* row = w.seeds.ptr<uint8_t>(y);
     for (int x = 0; x < contrast.cols; ++x) {
@@ -308,10 +307,10 @@ std::vector<Spot> detect_spots(const Image& img, const Camera& cam, const Detect
   di.sigma = noise_sigma(w.smooth, w.bg, o.min_noise);
   di.raw_sigma = noise_sigma(w.green, w.bg, o.min_noise);
   // Pixels above the background, in blobs; each blob that reaches a peak cut at its own.
-  di.grow = o.grow_sigmas * di.sigma;
+  di.grow = at_least(o.grow_sigmas * di.sigma);
   if (w.labels.size() != w.contrast.size() || w.labels.type() != CV_32S) w.labels = cv::Mat::zeros(w.contrast.size(), CV_32S);
   di.labels = &w.labels;
-  const std::vector<Component> blobs = peaked_blobs(w.contrast, di.grow, o.peak_sigmas * di.sigma, w);
+  const std::vector<Component> blobs = peaked_blobs(w.contrast, di.grow, at_least(o.peak_sigmas * di.sigma), w);
   std::vector<cv::Point2d> px;
   std::vector<int> areas;
   for (size_t i = 0; i < blobs.size(); ++i)
