@@ -50,11 +50,12 @@ int KdTree::nearest(const Vec3& q, double* dist2) const {
 }
 
 void KdTree::knn(const Vec3& q, int k, std::vector<int>& idx, std::vector<double>& dist2) const {
-  k = std::min(k, size());
-  std::vector<uint32_t> ii(k);
+  k = std::max(0, std::min(k, size()));
+  idx.resize(k);
   dist2.resize(k);
-  const size_t n = k > 0 ? impl_->tree->knnSearch(q.data(), k, ii.data(), dist2.data()) : 0;
-  idx.assign(ii.begin(), ii.begin() + n);
+  // Straight into the caller's buffers (int and uint32_t may alias): no allocation a query.
+  const size_t n = k > 0 ? impl_->tree->knnSearch(q.data(), k, reinterpret_cast<uint32_t*>(idx.data()), dist2.data()) : 0;
+  idx.resize(n);
   dist2.resize(n);
 }
 
@@ -96,8 +97,8 @@ MeshDistance::Hit MeshDistance::closest(const Vec3& q) const {
 }
 
 Vec3 pca_normal(const KdTree& tree, const Vec3& q, int k) {
-  std::vector<int> idx;
-  std::vector<double> d2;
+  thread_local std::vector<int> idx;  // kept from call to call: no allocation a normal
+  thread_local std::vector<double> d2;
   tree.knn(q, k, idx, d2);
   if (idx.size() < 3) return Vec3::Zero();
   const MatX3& P = tree.points();

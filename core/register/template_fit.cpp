@@ -84,24 +84,48 @@ TemplateRegistration::TemplateRegistration(const Mesh& base, const MarkerFrame& 
 
 namespace {
 
+// The scan as the fit uses it: inlier points near the face and a tree over them. A point's
+// unit normal is made when a vertex first looks at it (most points of a dense scan are
+// never among a vertex's nearest): the scan's own face normal where the file has one, else
+// local PCA over its nearest inliers; its sign from the nearest vertex of the guide (the
+// base mesh already moved by the markers), whose outside is known. Nothing here knows
+// where the scanner was.
 struct ScanData {
+  static constexpr int kNormalNeighbours = 10;
   MatX3 P;  // inlier points near the face
-  MatX3 N;  // unit normals, oriented like the guide mesh's surface
   std::unique_ptr<KdTree> tree;
   int outliers = 0;
+  MatX3 file_N;                   // the file's normal of each point, or no rows
+  std::vector<int> guide_vertex;  // the guide vertex nearest each point
+  MatX3 guide_N;                  // the guide's vertex normals
+
+  // Unit normal of point j, oriented like the guide's surface.
+  Vec3 normal(int j) const {
+    if (has_N_[j]) return Vec3(N_.row(j));
+    Vec3 n = file_N.rows() ? Vec3(file_N.row(j)) : Vec3::Zero();
+    if (!(n.squaredNorm() > 0.25)) n = pca_normal(*tree, P.row(j), kNormalNeighbours);  // no usable normal from the file's faces
+    n.normalize();
+    if (n.dot(Vec3(guide_N.row(guide_vertex[j]))) < 0) n = -n;
+    N_.row(j) = n.transpose();
+    has_N_[j] = 1;
+    return n;
+  }
+  void reset_normals() {
+    N_.resize(P.rows(), 3);
+    has_N_.assign(P.rows(), 0);
+  }
+
+ private:
+  mutable MatX3 N_;
+  mutable std::vector<uint8_t> has_N_;
 };
 
-// The scan as the fit uses it: points near the guide mesh (shoulders, hair and the far
-// background cannot be matched and only cost time), outliers dropped, and unit normals.
-// Nothing here knows where the scanner was: the normals come from the scan's own faces
-// where it has them, else from local PCA, and their sign from the nearest vertex of the
-// guide (the base mesh already moved by the markers), whose outside is known.
-ScanData prepare_scan(const MatX3& scan, const MatX3& scan_normals, const MatX3& guide, const MatX3& guide_N, const RegisterOptions& o) {
-  ScanData sd;
+// The scan points within crop_mm of the guide mesh, and the guide vertex nearest each.
+void crop_to_guide(const MatX3& scan, const MatX3& guide, double crop_mm, std::vector<int>& near, std::vector<int>& near_vertex) {
   const KdTree guide_tree(guide);
-  std::vector<int> near, near_vertex;
   near.reserve(scan.rows());
-  const double crop2 = o.crop_mm * o.crop_mm;
+  near_vertex.reserve(scan.rows());
+  const double crop2 = crop_mm * crop_mm;
   for (Eigen::Index i = 0; i < scan.rows(); ++i) {
     double d2;
     const int v = guide_tree.nearest(scan.row(i), &d2);
@@ -110,6 +134,28 @@ ScanData prepare_scan(const MatX3& scan, const MatX3& scan_normals, const MatX3&
       near_vertex.push_back(v);
     }
   }
+}
+
+// The points of C that are not outliers (an outlier has min_neighbours others or fewer
+// within radius of it), in order.
+std::vector<int> inliers(const MatX3& C, const KdTree& tree, double radius, int min_neighbours) {
+  const int need = std::max(1, min_neighbours + 1);  // itself and more than min_neighbours others
+  std::vector<int> keep, idx;
+  std::vector<double> d2;
+  keep.reserve(C.rows());
+  for (Eigen::Index i = 0; i < C.rows(); ++i) {
+    tree.knn(C.row(i), need, idx, d2);
+    if (static_cast<int>(d2.size()) == need && d2[need - 1] < radius * radius) keep.push_back(static_cast<int>(i));
+  }
+  return keep;
+}
+
+// The scan as the fit uses it: points near the guide mesh (shoulders, hair and the far
+// background cannot be matched and only cost time), outliers dropped.
+ScanData prepare_scan(const MatX3& scan, const MatX3& scan_normals, const MatX3& guide, const MatX3& guide_N, const RegisterOptions& o) {
+  ScanData sd;
+  std::vector<int> near, near_vertex;
+  crop_to_guide(scan, guide, o.crop_mm, near, near_vertex);
   MatX3 C(near.size(), 3);
   for (size_t k = 0; k < near.size(); ++k) C.row(k) = scan.row(near[k]);
   const KdTree all(C);
@@ -117,26 +163,21 @@ ScanData prepare_scan(const MatX3& scan, const MatX3& scan_normals, const MatX3&
   // (points 3 mm apart) must not lose every point to a radius tuned for 1 mm spacing.
   const double spacing = C.rows() >= 2 ? median_spacing(all) : 1.0;
   const double radius = std::max(o.outlier_radius_mm, 2.5 * spacing);
-  std::vector<int> keep, nb;
-  keep.reserve(C.rows());
-  for (Eigen::Index i = 0; i < C.rows(); ++i) {
-    all.radius(C.row(i), radius, nb);
-    if (static_cast<int>(nb.size()) > o.outlier_min_neighbours) keep.push_back(static_cast<int>(i));
-  }
-  sd.outliers = static_cast<int>(C.rows() - keep.size());
-  sd.P.resize(keep.size(), 3);
-  for (size_t k = 0; k < keep.size(); ++k) sd.P.row(k) = C.row(keep[k]);
-  sd.tree = std::make_unique<KdTree>(sd.P);
-  sd.N.resize(sd.P.rows(), 3);
+  const std::vector<int> keep = inliers(C, all, radius, o.outlier_min_neighbours);
+  const Eigen::Index n = static_cast<Eigen::Index>(keep.size());
+  sd.outliers = static_cast<int>(C.rows() - n);
+  sd.P.resize(n, 3);
+  sd.guide_vertex.resize(n);
   const bool has_normals = scan_normals.rows() == scan.rows();
-  for (Eigen::Index i = 0; i < sd.P.rows(); ++i) {
-    const int src = near[keep[i]];
-    Vec3 n = has_normals ? Vec3(scan_normals.row(src)) : Vec3::Zero();
-    if (!(n.squaredNorm() > 0.25)) n = pca_normal(*sd.tree, sd.P.row(i));  // no usable normal from the file's faces
-    n.normalize();
-    if (n.dot(Vec3(guide_N.row(near_vertex[keep[i]]))) < 0) n = -n;
-    sd.N.row(i) = n.transpose();
+  if (has_normals) sd.file_N.resize(n, 3);
+  for (Eigen::Index k = 0; k < n; ++k) {
+    sd.P.row(k) = C.row(keep[k]);
+    sd.guide_vertex[k] = near_vertex[keep[k]];
+    if (has_normals) sd.file_N.row(k) = scan_normals.row(near[keep[k]]);
   }
+  sd.guide_N = guide_N;
+  sd.tree = std::make_unique<KdTree>(sd.P);
+  sd.reset_normals();
   return sd;
 }
 
@@ -148,7 +189,7 @@ bool patch_of(const ScanData& sd, const std::vector<int>& idx, Vec3& c, Vec3& nn
   nn.setZero();
   for (int j : idx) {
     c += Vec3(sd.P.row(j));
-    nn += Vec3(sd.N.row(j));
+    nn += sd.normal(j);
   }
   c /= idx.size();
   if (nn.norm() < 1e-9) return false;
