@@ -267,13 +267,17 @@ void find_correspondences(const MatX3& X, const MatX3i& F, const ScanData& sd, c
 }
 
 // The system of one stiffness step, λ C + D(w) + BᵀWB, whose pattern is the same at every
-// iteration: ordered and analysed once a frame.
+// iteration: ordered and analysed once a frame. Within one level the matrix changes only
+// where a vertex gains or loses its correspondence (a few vertices of thousands an
+// iteration), so the factor is kept while under 1 % of the vertices did since it was made:
+// a vertex that lost its correspondence keeps pulling to its last target, one that gained
+// it waits for the next level. Each level starts from a fresh factor.
 class StepSolver {
  public:
   using SpMat = Eigen::SparseMatrix<double>;
   StepSolver(const SpMat& C, const SpMat& B, const Eigen::VectorXd& area, const SpMat& pattern, const Eigen::VectorXd& marker_w,
              const MatX3& marker_targets, const MatX3& guide, double rest_length_mm)
-      : C_(C), area_(area), P_(guide), rest_length_(rest_length_mm) {
+      : C_(C), area_(area), P_(guide), CP_(C * guide), rest_length_(rest_length_mm) {
     BtWB_ = B.transpose() * marker_w.asDiagonal() * B;
     BtWH_ = B.transpose() * marker_w.asDiagonal() * marker_targets;
     ldlt_.analyzePattern(pattern);
@@ -284,25 +288,44 @@ class StepSolver {
     const Eigen::Index n = P_.rows();
     // The decay keeps its length as the stiffness relaxes; it also keeps A definite.
     const double rest = std::max(lambda / (rest_length_ * rest_length_), 1e-9);
-    SpMat D(n, n);
-    D.reserve(Eigen::VectorXi::Constant(n, 1));
-    for (Eigen::Index i = 0; i < n; ++i) D.insert(i, i) = w[i] + rest * area_[i];
-    const SpMat A = lambda * C_ + D + BtWB_;
-    ldlt_.factorize(A);
-    if (ldlt_.info() != Eigen::Success) throw Error("", "registration", "the linear system could not be factorised");
-    MatX3 rhs = lambda * (C_ * P_) + BtWH_;
-    for (Eigen::Index i = 0; i < n; ++i) rhs.row(i) += w[i] * T.row(i) + rest * area_[i] * P_.row(i);
+    if (lambda != lambda_ || changed_since_factor(w) * 100 > n) factorize(lambda, rest, w);
+    for (Eigen::Index i = 0; i < n; ++i)
+      if (w_[i] > 0 && w[i] > 0) T_.row(i) = T.row(i);
+    MatX3 rhs = lambda * CP_ + BtWH_;
+    for (Eigen::Index i = 0; i < n; ++i) rhs.row(i) += w_[i] * T_.row(i) + rest * area_[i] * P_.row(i);
     X = ldlt_.solve(Eigen::MatrixXd(rhs));
   }
 
  private:
+  Eigen::Index changed_since_factor(const Eigen::VectorXd& w) const {
+    Eigen::Index changed = 0;
+    for (Eigen::Index i = 0; i < w.size(); ++i) changed += (w[i] > 0) != (w_[i] > 0);
+    return changed;
+  }
+
+  void factorize(double lambda, double rest, const Eigen::VectorXd& w) {
+    const Eigen::Index n = P_.rows();
+    SpMat D(n, n);
+    D.reserve(Eigen::VectorXi::Constant(n, 1));
+    for (Eigen::Index i = 0; i < n; ++i) D.insert(i, i) = w[i] + rest * area_[i];
+    ldlt_.factorize(SpMat(lambda * C_ + D + BtWB_));
+    if (ldlt_.info() != Eigen::Success) throw Error("", "registration", "the linear system could not be factorised");
+    lambda_ = lambda;
+    w_ = w;
+    T_ = MatX3::Zero(n, 3);  // set row by row by solve(); a row of weight 0 must not be garbage (0 x NaN)
+  }
+
   const SpMat& C_;
   const Eigen::VectorXd& area_;
   const MatX3& P_;
+  MatX3 CP_;  // C P
   double rest_length_;
   SpMat BtWB_;
   MatX3 BtWH_;
   Eigen::SimplicialLDLT<SpMat> ldlt_;
+  double lambda_ = -1;  // of the factor
+  Eigen::VectorXd w_;   // the data weights in the factor
+  MatX3 T_;             // each weighted vertex's target: the latest it had
 };
 
 // RMS point-to-plane distance of the covered vertices to the scan.
