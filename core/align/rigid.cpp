@@ -235,7 +235,9 @@ ScanRefineResult refine_on_scan(const MatX3& base_V, const MatX3& base_N, const 
     tm = dR * tm + t;
     res.residual_mm = std::sqrt(sq / sw);
     res.trusted_fraction = double(trusted) / pairs.size();
-    if (angle < 1e-7 && t.norm() < 1e-5) break;
+    // Converged: the step moves no point of a head (~100 mm out) by 0.1 µm. The steps shrink
+    // geometrically (about 0.4x an iteration), so what is left is of that order.
+    if (angle < 1e-6 && t.norm() < 1e-4) break;
   }
   res.rigid.R = Rm.transpose();
   res.rigid.T = -Rm.transpose() * tm;
