@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Each stage's time on captures made for this and used nowhere else (seeds 616 and 617):
-# registration of 300 frames (4 takes x 75, the default scanner: ~1 mm scans) and
+# registration of 300 frames (4 takes x 75, scans 0.71 mm apart: ~57k points, the density of
+# the captures #29 measured on) and
 # train --controls auto over them, both with --jobs 2; markers from 8 cameras' images
 # (1280 x 1024) over 24 frames of another person, pinned to one core. Prints a Markdown table for
 # the README. About 4 minutes on 2 cores.
@@ -10,10 +11,11 @@ exe=$(realpath "${1:-build/bin/facerig}")
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 now() { date +%s.%N; }
-"$exe" synth --out "$work/a" --seed 616 --sequences 4 --frames 75 >/dev/null 2>&1
+"$exe" synth --out "$work/a" --seed 616 --sequences 4 --frames 75 --spacing 0.71 >/dev/null 2>&1
 points=$(/usr/bin/python3 -c "
 import glob,re
-n=[int(re.search(rb'element vertex (\d+)', open(f,'rb').read(400)).group(1)) for f in sorted(glob.glob('$work/a/*/*.ply'))[:20]]
+scans=[f for f in sorted(glob.glob('$work/a/*/*.ply')) if not f.endswith('_truth.ply')]  # not the truth meshes
+n=[int(re.search(rb'element vertex (\d+)', open(f,'rb').read(400)).group(1)) for f in scans[:20]]
 print(sum(n)//len(n))")
 t0=$(now)
 "$exe" register "$work/a" --jobs 2 >/dev/null 2>&1
