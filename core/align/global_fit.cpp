@@ -161,12 +161,23 @@ Vec3 voted_translation(const std::vector<Vec3>& ps, const std::vector<Vec3>& cs,
                   Vec3::Constant(0.5));
 }
 
+// At most n rows of P, evenly spaced through it.
+MatX3 thinned(const MatX3& P, Eigen::Index n) {
+  if (P.rows() <= n) return P;
+  MatX3 out(n, 3);
+  for (Eigen::Index k = 0; k < n; ++k) out.row(k) = P.row(k * P.rows() / n);
+  return out;
+}
+
 // Coarse: for every sampled rotation, the voted translation, then a few steps of trimmed
-// ICP on the first set; best first by their share of points within 3 mm.
-std::vector<Scored> coarse_poses(const MatX3& P, const KdTree& C) {
-  const int np = std::min<int>(30, static_cast<int>(P.rows())), nc = std::min(800, C.size());
+// ICP on the first set; best first by their share of points within 3 mm. The ICP runs on
+// at most 200 of the points (a frame with stray spots triangulates a thousand or more):
+// enough to rank 512 starts, which the fine stage then refines on all of them.
+std::vector<Scored> coarse_poses(const MatX3& all, const KdTree& C) {
+  const MatX3 P = thinned(all, 200);
+  const int np = std::min<int>(30, static_cast<int>(all.rows())), nc = std::min(800, C.size());
   std::vector<Vec3> ps, cs;
-  for (int k = 0; k < np; ++k) ps.push_back(P.row(static_cast<Eigen::Index>(k) * P.rows() / np));
+  for (int k = 0; k < np; ++k) ps.push_back(all.row(static_cast<Eigen::Index>(k) * all.rows() / np));
   for (int k = 0; k < nc; ++k) cs.push_back(C.points().row(static_cast<Eigen::Index>(k) * C.size() / nc));
   std::vector<Scored> coarse;
   Pairs pr;
