@@ -134,13 +134,13 @@ double inlier_share(const MatX3& P, const KdTree& cloud, const RigidTransform& T
 // The translation most pairs of a few points and a thinned cloud vote for once the points
 // are turned by R0: a Hough transform over 10 mm cells (the clouds need not be alike in
 // extent, a scan holds the neck and shoulders where the markers hold the face).
-Vec3 voted_translation(const std::vector<Vec3>& ps, const std::vector<Vec3>& cs, const Eigen::Matrix3d& R0, std::vector<int64_t>& keys) {
+Vec3 voted_translation(const MatX3& ps, const MatX3& cs, const Eigen::Matrix3d& R0, std::vector<int64_t>& keys) {
   constexpr double kCell = 10.0;
   keys.clear();
-  for (const auto& p : ps) {
-    const Vec3 rp = R0 * p;
-    for (const auto& c : cs) {
-      const Vec3 v = (c - rp) / kCell;
+  for (Eigen::Index i = 0; i < ps.rows(); ++i) {
+    const Vec3 rp = R0 * Vec3(ps.row(i));
+    for (Eigen::Index j = 0; j < cs.rows(); ++j) {
+      const Vec3 v = (Vec3(cs.row(j)) - rp) / kCell;
       const int64_t ix = static_cast<int64_t>(std::floor(v.x())) + (1 << 20), iy = static_cast<int64_t>(std::floor(v.y())) + (1 << 20),
                     iz = static_cast<int64_t>(std::floor(v.z())) + (1 << 20);
       keys.push_back(ix << 42 | iy << 21 | iz);
@@ -174,11 +174,7 @@ MatX3 thinned(const MatX3& P, Eigen::Index n) {
 // at most 200 of the points (a frame with stray spots triangulates a thousand or more):
 // enough to rank 512 starts, which the fine stage then refines on all of them.
 std::vector<Scored> coarse_poses(const MatX3& all, const KdTree& C) {
-  const MatX3 P = thinned(all, 200);
-  const int np = std::min<int>(30, static_cast<int>(all.rows())), nc = std::min(800, C.size());
-  std::vector<Vec3> ps, cs;
-  for (int k = 0; k < np; ++k) ps.push_back(all.row(static_cast<Eigen::Index>(k) * all.rows() / np));
-  for (int k = 0; k < nc; ++k) cs.push_back(C.points().row(static_cast<Eigen::Index>(k) * C.size() / nc));
+  const MatX3 P = thinned(all, 200), ps = thinned(all, 30), cs = thinned(C.points(), 800);
   std::vector<Scored> coarse;
   Pairs pr;
   std::vector<int64_t> keys;
