@@ -14,6 +14,7 @@ add_library(facerig_core_base STATIC
   geom/closest.cpp
   geom/kdtree.cpp
   geom/biharmonic.cpp
+  geom/openmesh.cpp
   io/file_util.cpp
   io/json.cpp
   io/mesh_io.cpp

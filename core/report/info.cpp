@@ -1,10 +1,10 @@
 #include "core/report/info.h"
 
-#include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
 #include <map>
 #include <sstream>
 
 #include "core/error.h"
+#include "core/geom/openmesh.h"
 #include "core/io/mesh_io.h"
 #include "core/io/session.h"
 #include "core/model/rig.h"
@@ -12,26 +12,11 @@
 namespace facerig {
 
 namespace fs = std::filesystem;
-using OMesh = OpenMesh::TriMesh_ArrayKernelT<>;
 
 MeshTopology mesh_topology(const Mesh& mesh) {
   MeshTopology t;
   if (mesh.is_point_cloud()) return t;
-  OMesh om;
-  std::vector<OMesh::VertexHandle> vh(mesh.V.rows());
-  for (Eigen::Index i = 0; i < mesh.V.rows(); ++i) vh[i] = om.add_vertex(OMesh::Point(mesh.V(i, 0), mesh.V(i, 1), mesh.V(i, 2)));
-  // OpenMesh reports non-manifold faces on its error stream; we count them instead.
-  omerr().disable();
-  for (Eigen::Index f = 0; f < mesh.F.rows(); ++f) {
-    const int a = mesh.F(f, 0), b = mesh.F(f, 1), c = mesh.F(f, 2);
-    // A face naming a vertex twice is degenerate; OpenMesh asserts on it, so it never sees one.
-    if (a == b || b == c || a == c) {
-      ++t.faces_rejected;
-      continue;
-    }
-    if (!om.add_face(vh[a], vh[b], vh[c]).is_valid()) ++t.faces_rejected;
-  }
-  omerr().enable();
+  OMesh om = to_openmesh(mesh, &t.faces_rejected);
   OpenMesh::HPropHandleT<bool> seen;
   om.add_property(seen);
   for (auto h : om.halfedges()) om.property(seen, h) = false;

@@ -6,6 +6,22 @@
 
 namespace facerig {
 
+bool ray_triangle(const Vec3& o, const Vec3& dir, const Vec3& a, const Vec3& b, const Vec3& c, double& t, Vec3& bary) {
+  const Vec3 e1 = b - a, e2 = c - a, p = dir.cross(e2);
+  const double det = e1.dot(p);
+  if (std::abs(det) < 1e-14) return false;
+  const double inv = 1.0 / det;
+  const Vec3 s = o - a;
+  const double b1 = s.dot(p) * inv;
+  if (b1 < 0 || b1 > 1) return false;
+  const Vec3 q = s.cross(e1);
+  const double b2 = dir.dot(q) * inv;
+  if (b2 < 0 || b1 + b2 > 1) return false;
+  t = e2.dot(q) * inv;
+  bary = Vec3(1 - b1 - b2, b1, b2);
+  return t > 0;
+}
+
 namespace {
 
 // A z-buffer of ray hits over a regular grid seen from `origin`: angular (perspective,
@@ -32,23 +48,6 @@ struct HitBuffer {
     return true;
   }
 };
-
-// Möller–Trumbore ray/triangle intersection: t along dir, barycentrics (1-b1-b2, b1, b2).
-bool intersect(const Vec3& o, const Vec3& dir, const Vec3& a, const Vec3& b, const Vec3& c, double& t, Vec3& bary) {
-  const Vec3 e1 = b - a, e2 = c - a, p = dir.cross(e2);
-  const double det = e1.dot(p);
-  if (std::abs(det) < 1e-14) return false;
-  const double inv = 1.0 / det;
-  const Vec3 s = o - a;
-  const double b1 = s.dot(p) * inv;
-  if (b1 < 0 || b1 > 1) return false;
-  const Vec3 q = s.cross(e1);
-  const double b2 = dir.dot(q) * inv;
-  if (b2 < 0 || b1 + b2 > 1) return false;
-  t = e2.dot(q) * inv;
-  bary = Vec3(1 - b1 - b2, b1, b2);
-  return t > 0;
-}
 
 HitBuffer rasterize(const MatX3& V, const MatX3i& F, const Vec3& origin, bool ortho, double pitch, double ju, double jv) {
   HitBuffer hb;
@@ -91,7 +90,7 @@ HitBuffer rasterize(const MatX3& V, const MatX3i& F, const Vec3& origin, bool or
       for (int i = i0; i <= i1; ++i) {
         double t;
         Vec3 bary;
-        if (!intersect(hb.ray_origin(i, j), hb.ray(i, j), pa, pb, pc, t, bary)) continue;
+        if (!ray_triangle(hb.ray_origin(i, j), hb.ray(i, j), pa, pb, pc, t, bary)) continue;
         const size_t k = static_cast<size_t>(j) * hb.w + i;
         if (t < hb.t[k]) {
           hb.t[k] = t;

@@ -33,6 +33,10 @@ struct ScanStats {
   int grazing = 0;   // dropped for a grazing angle
 };
 
+// Möller–Trumbore ray/triangle intersection: the hit at o + t dir (t > 0) with barycentrics
+// (1-b1-b2, b1, b2) on (a, b, c).
+bool ray_triangle(const Vec3& o, const Vec3& dir, const Vec3& a, const Vec3& b, const Vec3& c, double& t, Vec3& bary);
+
 // V: #V by 3 surface positions in the scanner frame (mm); F: its triangles. The same seed
 // gives the same scan; noise has its own random stream, so changing noise_mm moves the
 // same samples along their rays and changes nothing else.

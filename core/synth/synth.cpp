@@ -5,10 +5,12 @@
 #include "core/capture/markers_from_images.h"
 
 #include <cmath>
+#include <limits>
 #include <random>
 
 #include "core/error.h"
 #include "core/geom/closest.h"
+#include "core/geom/openmesh.h"
 #include "core/io/mesh_io.h"
 #include "core/synth/expressions.h"
 
@@ -260,6 +262,37 @@ std::vector<int> write_frame_images(Frame& fr, const CameraRig& rig, const MatX3
   return seen_by;
 }
 
+// The first surface of `scan` the camera's ray through p meets, as a multiple of p
+// (the camera at the origin); infinity if none.
+double first_hit(const Mesh& scan, const Vec3& p) {
+  double nearest = std::numeric_limits<double>::infinity();
+  for (Eigen::Index f = 0; f < scan.F.rows(); ++f) {
+    double t;
+    Vec3 bary;
+    if (ray_triangle(Vec3::Zero(), p, scan.V.row(scan.F(f, 0)), scan.V.row(scan.F(f, 1)), scan.V.row(scan.F(f, 2)), t, bary))
+      nearest = std::min(nearest, t);
+  }
+  return nearest;
+}
+
+// A contour point (the jaw line) as a 2D annotator marks it, lifted onto the scan. A point
+// the camera sees stays; one the face hides is marked on the face's outline: walking its
+// image outward from the nose tip's, the last surface seen before the view leaves the face
+// or jumps behind it. Camera frame (the camera at the origin).
+Vec3 annotated_on_outline(const Mesh& scan, const Vec3& p, const Vec3& nose) {
+  const double t0 = first_hit(scan, p);
+  if (!std::isfinite(t0) || t0 > 1 - 2 / p.norm()) return p;  // seen (or nothing to lift it onto)
+  const Vec3 step = 0.004 * (p / p.norm() - nose / nose.norm());  // a few tenths of a mm in the image
+  Vec3 last = t0 * p;
+  for (int k = 1; k < 400; ++k) {
+    const Vec3 ray = p / p.norm() + k * step;
+    const double t = first_hit(scan, ray);
+    if (!std::isfinite(t) || (t * ray - last).norm() > 8) return last;
+    last = t * ray;
+  }
+  return last;
+}
+
 }  // namespace
 
 std::vector<std::vector<std::string>> default_sequence_plan(int sequences) {
@@ -305,21 +338,30 @@ NeutralScan synthesize_neutral_scan(const FaceModel& model, uint64_t seed, const
   for (auto& x : w) x = o.identity_scale * g(rng);
   const MatX3 id = model.identity_shape(w);
   const double deg = M_PI / 180;
-  const Eigen::Matrix3d turn = (Eigen::AngleAxisd(o.yaw_sigma_deg * deg * g(rng), Vec3::UnitY()) *
+  const Eigen::Matrix3d turn = (Eigen::AngleAxisd(o.yaw_deg * deg + o.yaw_sigma_deg * deg * g(rng), Vec3::UnitY()) *
                                 Eigen::AngleAxisd(o.pitch_sigma_deg * deg * g(rng), Vec3::UnitX()))
                                    .toRotationMatrix();
   const Vec3 nose = id.row(model.landmarks[30]);
   // The scanner's frame: the nose tip distance_mm in front of the camera.
   const MatX3 cam = ((id.rowwise() - nose.transpose()) * turn.transpose()).rowwise() + Vec3(0, 0, -o.scanner.distance_mm).transpose();
   NeutralScan out;
-  out.scan = simulate_scan(cam, model.head.F, o.scanner, mix(seed, 12));
+  if (o.whole_head) {
+    out.scan.V = cam;
+    out.scan.F = model.head.F;
+  } else {
+    out.scan = simulate_scan(cam, model.head.F, o.scanner, mix(seed, 12));
+  }
+  if (o.decimate_to > 0) out.scan = decimate(out.scan, o.decimate_to);
+  const Mesh scan_in_camera = out.scan;
   out.scan.V = o.placement.apply(out.scan.V);
   if (out.scan.F.rows() == 0) out.scan.F.resize(0, 3);
   const MatX3 placed = o.placement.apply(cam);
   out.truth = placed.topRows(model.face_vertices);
   for (int k : o.landmarks) {
     if (k < 0 || k >= static_cast<int>(model.landmarks.size())) throw Error("", "landmarks", "no iBUG landmark " + std::to_string(k));
-    const Vec3 p = Vec3(placed.row(model.landmarks[k])) + o.landmark_noise_mm * Vec3(g(rng), g(rng), g(rng));
+    Vec3 at = placed.row(model.landmarks[k]);
+    if (o.jaw_on_outline && k <= 16) at = o.placement.apply(annotated_on_outline(scan_in_camera, cam.row(model.landmarks[k]), cam.row(model.landmarks[30])));
+    const Vec3 p = at + o.landmark_noise_mm * Vec3(g(rng), g(rng), g(rng));
     out.landmarks.push_back({"ibug" + std::to_string(k), p});
   }
   return out;

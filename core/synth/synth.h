@@ -85,9 +85,15 @@ struct NeutralScanOptions {
   double identity_scale = 0.8;  // σ of the identity weights (every mode the model holds)
   double yaw_sigma_deg = 20;    // σ of the head's turn about the vertical
   double pitch_sigma_deg = 8;   // and about the ear-to-ear axis
+  double yaw_deg = 0;           // a turn added to the random one (a head turned on purpose)
   RigidTransform placement = RigidTransform::from((Rigid() << 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0).finished());  // scanner -> output frame
   std::vector<int> landmarks = {39, 42, 30, 48, 54};  // iBUG indices: inner eye corners, nose tip, mouth corners
   double landmark_noise_mm = 1.0;                     // σ per coordinate
+  // The jaw line (ibug0-16) as a 2D annotation of the camera's image lifted onto the scan:
+  // on the surface the camera sees in front of the jaw, not on fixed skin points.
+  bool jaw_on_outline = false;
+  bool whole_head = false;  // the scan is the head's whole surface (a photogrammetry or 360° mesh), not a scanner's view
+  int decimate_to = 0;      // a low-resolution scan: its mesh reduced to this many vertices (a scanner's needs scanner.grid_mesh)
   ScannerOptions scanner;
 };
 struct NeutralScan {
