@@ -41,7 +41,7 @@ const MarkerFrame* FitBase::markers_ = nullptr;
 
 TEST_F(FitBase, ANewPersonPlacedAnyhowIsFittedWithinTheTargets) {
   // People drawn from all 100 identity modes; the 0.5 mm is a mean over people
-  // (bench BM_FitBaseNewPeople: 0.33 mm over 8), a single person may reach 0.6 mm.
+  // (bench BM_FitBaseNewPeople: 0.31 mm over 8), a single person may reach 0.6 mm.
   double covered_sum = 0;
   for (uint64_t seed : {4242u, 77u, 5u}) {
     const NeutralScan c = make_case(seed);
@@ -190,4 +190,47 @@ TEST_F(FitBase, SixtyEightLandmarksWithOutliersAreOutvoted) {
   for (const auto& w : warned) EXPECT_TRUE(w == "ibug8" || w == "ibug33" || w == "ibug57") << w;
   std::printf("the moved ibug33 lies %.1f mm from the fitted face; %zu landmark(s) warned about\n", bad, warned.size());
   if (bad > 5.0) { EXPECT_NE(std::find(warned.begin(), warned.end(), "ibug33"), warned.end()); }
+}
+
+// A low-resolution mesh (the whole head decimated to 6400 vertices, irregular triangles)
+// of a head turned well away from the camera, with a detector's 68 landmarks whose jaw line
+// was marked on the face's outline in the camera's image and lifted onto the mesh (7-50 mm
+// from the jaw's skin points on the hidden side). The fitted face has no triangle turned
+// over against the template (the person's own identity turns 9 slivers over against it,
+// which the fit turns back), and the jaw line is a contour the face passes through, never
+// pulled to as fixed points.
+TEST_F(FitBase, ALowResolutionTurnedScanFitsWithoutFolds) {
+  const MatX3i F = model_->face_faces();
+  const MatX3 T0 = model_->head.V.topRows(model_->face_vertices);
+  for (double yaw : {25.0, -30.0}) {
+    NeutralScanOptions o;
+    o.landmarks.clear();
+    for (int k = 0; k < 68; ++k) o.landmarks.push_back(k);
+    o.yaw_deg = yaw;
+    o.yaw_sigma_deg = 0;
+    o.jaw_on_outline = true;
+    o.whole_head = true;
+    o.decimate_to = 6400;
+    o.placement.T = Vec3(0, 0, 800);
+    const NeutralScan c = synthesize_neutral_scan(*model_, 31, o);
+    ASSERT_EQ(c.scan.num_vertices(), 6400);
+    double jaw_off = 0;  // the case is what it says: the jaw line is not on the jaw's skin points
+    for (int k = 0; k <= 16; ++k) jaw_off = std::max(jaw_off, (c.landmarks[k].p - Vec3(c.truth.row(model_->landmarks[k]))).norm());
+    EXPECT_GT(jaw_off, 15.0);
+
+    const FitBaseResult r = fit_base(c.scan, c.landmarks, *model_, *layout_, *markers_);
+    const MatX3 posed = (T0 * r.rigid.R.transpose()).rowwise() + r.rigid.T.transpose();
+    EXPECT_EQ(r.flipped, 0) << "yaw " << yaw;
+    EXPECT_EQ(flipped_faces(r.base.V, posed, F).size(), 0u);
+    const Eigen::VectorXd err = (r.base.V - c.truth).rowwise().norm();
+    EXPECT_LE(err.mean(), 0.5) << "yaw " << yaw;
+    EXPECT_LE(r.scan_median_mm, 0.5);
+    EXPECT_LE(r.landmark_rms_mm, 3.0);
+    // The jaw line is a contour: not among the landmark errors, each on the fitted surface.
+    for (const auto& [n, e] : r.landmark_error_mm) EXPECT_FALSE(n.size() <= 6 && std::stoi(n.substr(4)) <= 16) << n;
+    EXPECT_GE(r.contour_landmark_mm.size(), 10u);
+    for (const auto& [n, e] : r.contour_landmark_mm) EXPECT_LE(e, 3.0) << n;
+    std::printf("yaw %+.0f: %d scan vertices, jaw line up to %.0f mm off its skin points; mean error %.3f mm, %d vertices untangled\n", yaw,
+                c.scan.num_vertices(), jaw_off, err.mean(), r.untangled);
+  }
 }

@@ -241,7 +241,8 @@ void start_person_fit(EditorState& s) {
     const MarkerFrame markers = read_markers(assets / "sample_markers.csv", layout);
     FitBaseResult r = fit_base(
         scan, lms, model, layout, markers, fo, [&job](const std::string& stage, double f) { job.set_progress(f, stage); }, name);
-    // Heatmap: each fitted vertex's distance to the scan's surface (its points for a cloud), mm.
+    // Heatmap: each fitted vertex's distance to the scan's surface (its points for a cloud),
+    // mm; the corners of a triangle turned over against the template at the scale's top.
     const MatX3 P = scan.V * r.unit_scale;
     Eigen::VectorXd d(r.base.num_vertices());
     if (scan.F.rows()) {
@@ -255,6 +256,8 @@ void start_person_fit(EditorState& s) {
         d[v] = std::sqrt(d2);
       }
     }
+    for (int f : r.flipped_faces)  // a turned triangle's corners at the top of any scale
+      for (int k = 0; k < 3; ++k) d[r.base.F(f, k)] = 1e6;
     return [&s, r = std::move(r), d] {
       s.person.fit = r;
       s.person.distance = d;

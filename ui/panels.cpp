@@ -516,7 +516,8 @@ void person_fit_result(EditorState& s) {
   const FitBaseResult& r = *p.fit;
   ImGui::TextWrapped(
       "units %s%s, scale %.3f; scan to face median %.2f mm (p95 %.2f); landmarks RMS %.2f mm; "
-      "%d triangles turned; %.1f s. The heatmap is each vertex's distance to the scan.",
+      "%d triangles turned over; %.1f s. The heatmap is each vertex's distance to the scan (a turned triangle's corners at "
+      "its top colour).",
       r.units.c_str(), r.units_detected ? " (detected)" : "", r.scale, r.scan_median_mm, r.scan_p95_mm, r.landmark_rms_mm, r.flipped,
       r.seconds);
   for (const auto& n : r.notes)

@@ -193,18 +193,22 @@ void choose_units(const std::vector<Vec3>& tmpl, const LandmarkBinding& lb, cons
 
 // Landmarks far from the scan: most of them means another file (refused); a few (a
 // jaw-line point on the hidden side of a turned head) are left out, and said so.
-void drop_far_landmarks(LandmarkBinding& lb, std::vector<Vec3>& tmpl, const KdTree& scan_tree, const FitBaseOptions& o,
+void drop_far_landmarks(LandmarkBinding& lb, std::vector<Vec3>& tmpl, const Mesh& scan, const KdTree& scan_tree, const FitBaseOptions& o,
                         FitBaseResult& res, const std::string& scan_name) {
   const int nl = static_cast<int>(lb.names.size());
+  // To the surface where the scan is a mesh: a low-resolution mesh's vertices lie 5-10 mm apart.
+  std::unique_ptr<MeshDistance> surface;
+  if (!scan.is_point_cloud()) surface = std::make_unique<MeshDistance>(scan.V, scan.F);
   std::vector<int> far;
   std::string far_names;
   for (int l = 0; l < nl; ++l) {
     double d2;
     scan_tree.nearest(lb.observed[l], &d2);
-    if (std::sqrt(d2) <= o.max_landmark_scan_mm) continue;
+    const double d = surface ? std::min(std::sqrt(d2), surface->closest(lb.observed[l]).distance) : std::sqrt(d2);
+    if (d <= o.max_landmark_scan_mm) continue;
     far.push_back(l);
     char buf[96];
-    std::snprintf(buf, sizeof buf, "%s%s (%.1f mm)", far_names.empty() ? "" : ", ", lb.names[l].c_str(), std::sqrt(d2));
+    std::snprintf(buf, sizeof buf, "%s%s (%.1f mm)", far_names.empty() ? "" : ", ", lb.names[l].c_str(), d);
     far_names += buf;
   }
   if (!far.empty() && (2 * far.size() > static_cast<size_t>(nl) || nl - static_cast<int>(far.size()) < 5)) {
@@ -221,6 +225,37 @@ void drop_far_landmarks(LandmarkBinding& lb, std::vector<Vec3>& tmpl, const KdTr
   if (!far.empty()) res.notes.push_back("left out, too far from the scan: " + far_names);
 }
 
+bool on_jaw_line(const std::string& name) {
+  int k = -1;
+  return name.rfind("ibug", 0) == 0 && parse_int(name.substr(4), k) && k >= 0 && k <= 16;
+}
+
+// The jaw line of a 68-point markup (ibug0-16) follows the outline of the face in the
+// annotated image, not fixed skin points: on a turned head it lies 7-25 mm from the
+// template's jaw points. Pulled to as fixed points it would drag the chin and cheeks, so
+// whenever 5 other landmarks remain it is set aside as a contour (the face passes through
+// it, anywhere along the outline) and measured against the fitted surface; with fewer it
+// stays in as points at a quarter weight.
+std::vector<Landmark> set_aside_contour(LandmarkBinding& lb, std::vector<Vec3>& tmpl, FitBaseResult& res) {
+  std::vector<Landmark> contour;
+  size_t others = 0;
+  for (const auto& n : lb.names) others += on_jaw_line(n) ? 0 : 1;
+  if (others < 5 || others == lb.names.size()) return contour;
+  std::string names;
+  for (size_t l = lb.names.size(); l-- > 0;) {
+    if (!on_jaw_line(lb.names[l])) continue;
+    contour.insert(contour.begin(), {lb.names[l], lb.observed[l]});
+    names = lb.names[l] + (names.empty() ? "" : ", ") + names;
+    lb.names.erase(lb.names.begin() + static_cast<std::ptrdiff_t>(l));
+    lb.points.erase(lb.points.begin() + static_cast<std::ptrdiff_t>(l));
+    lb.observed.erase(lb.observed.begin() + static_cast<std::ptrdiff_t>(l));
+    tmpl.erase(tmpl.begin() + static_cast<std::ptrdiff_t>(l));
+  }
+  res.notes.push_back("jaw line used as a contour, not as fixed points (it follows the image's outline; the face passes through "
+                      "it): " + names);
+  return contour;
+}
+
 // What the identity fit works on: the template, its modes, the scan (mm) and the landmarks.
 struct IdentityProblem {
   const MatX3& T0;  // template face, #face vertices by 3
@@ -231,6 +266,7 @@ struct IdentityProblem {
   const MatX3& SN;  // scan normals
   double spacing;   // how far beyond the scan's edge a foot point may fall
   const LandmarkBinding& lb;
+  std::vector<Vec3> contour;  // jaw-line landmarks (mm, scan frame): on the surface, not at a skin point
   MatX3 shape(const Eigen::VectorXd& w) const {
     MatX3 S = T0;
     for (size_t k = 0; k < modes.size(); ++k) S += w[k] * modes[k]->topRows(T0.rows());
@@ -278,10 +314,8 @@ std::vector<double> landmark_weights(const IdentityProblem& q, const MatX3& S, c
     const double c = 4.685 * std::max(sigma_mm, 1.4826 * median(lres));
     for (int l = 0; l < nl; ++l) lw[l] = lres[l] < c ? std::pow(1 - std::pow(lres[l] / c, 2), 2) : 0.0;
   }
-  for (int l = 0; l < nl; ++l) {
-    int k = -1;
-    if (lb.names[l].rfind("ibug", 0) == 0 && parse_int(lb.names[l].substr(4), k) && k <= 16) lw[l] *= 0.25;
-  }
+  for (int l = 0; l < nl; ++l)
+    if (on_jaw_line(lb.names[l])) lw[l] *= 0.25;
   return lw;
 }
 
@@ -308,27 +342,54 @@ void add_scan_term(const IdentityProblem& q, const std::vector<Correspondence>& 
   }
 }
 
+// How a point bound to the face moves with the pose (turning about c0) and the modes:
+// 3 by (6 + modes).
+Eigen::MatrixXd surface_point_jacobian(const IdentityProblem& q, const Vec3& y, const RigidTransform& R, const Vec3& c0,
+                                       const SurfacePoint& p, int nx) {
+  const int K = static_cast<int>(q.modes.size());
+  Eigen::MatrixXd JL(3, nx);
+  Eigen::Matrix3d X;
+  X << 0, (y - c0).z(), -(y - c0).y(), -(y - c0).z(), 0, (y - c0).x(), (y - c0).y(), -(y - c0).x(), 0;  // d(ω x (y-c))/dω
+  JL.leftCols<3>() = X;
+  JL.block<3, 3>(0, 3).setIdentity();
+  for (int k = 0; k < K; ++k) {
+    Vec3 m = Vec3::Zero();
+    for (int t = 0; t < 3; ++t) m += p.bary[t] * Vec3(q.modes[k]->row(q.F(p.face, t)));
+    JL.col(6 + k) = R.R * m;
+  }
+  return JL;
+}
+
 // The normal equations' landmark term: point-to-point, each landmark by its weight lw.
 void add_landmark_term(const IdentityProblem& q, const MatX3& S, const RigidTransform& R, const Vec3& c0, const std::vector<double>& lw,
                        double beta, Eigen::MatrixXd& A, Eigen::VectorXd& b) {
-  const int K = static_cast<int>(q.modes.size()), nx = static_cast<int>(A.rows());
   for (size_t l = 0; l < lw.size(); ++l) {
     if (lw[l] <= 0) continue;
     const auto& p = q.lb.points[l];
     const Vec3 y = R.R * point_on(S, q.F, p) + R.T;
-    Eigen::MatrixXd JL(3, nx);
-    Eigen::Matrix3d X;
-    X << 0, (y - c0).z(), -(y - c0).y(), -(y - c0).z(), 0, (y - c0).x(), (y - c0).y(), -(y - c0).x(), 0;  // d(ω x (y-c))/dω
-    JL.leftCols<3>() = X;
-    JL.block<3, 3>(0, 3).setIdentity();
-    for (int k = 0; k < K; ++k) {
-      Vec3 m = Vec3::Zero();
-      for (int t = 0; t < 3; ++t) m += p.bary[t] * Vec3(q.modes[k]->row(q.F(p.face, t)));
-      JL.col(6 + k) = R.R * m;
-    }
+    const Eigen::MatrixXd JL = surface_point_jacobian(q, y, R, c0, p, static_cast<int>(A.rows()));
     const Vec3 r0 = y - q.lb.observed[l];
     A.noalias() += lw[l] * beta * JL.transpose() * JL;
     b.noalias() -= lw[l] * beta * JL.transpose() * r0;
+  }
+}
+
+// The contour term: a jaw-line landmark lies on the face's surface, anywhere along it
+// (point-to-plane at its closest point on the posed face Y, within tau). Where the scan
+// does not reach under a turned jaw, it still says where the surface is.
+void add_contour_term(const IdentityProblem& q, const MatX3& Y, const RigidTransform& R, const Vec3& c0, double tau, double beta,
+                      Eigen::MatrixXd& A, Eigen::VectorXd& b) {
+  if (q.contour.empty()) return;
+  const MeshDistance md(Y, q.F);
+  for (const Vec3& obs : q.contour) {
+    const MeshDistance::Hit h = md.closest(obs);
+    if (h.face < 0 || h.distance > tau) continue;
+    const Vec3 a = Y.row(q.F(h.face, 0)), e1 = Vec3(Y.row(q.F(h.face, 1))) - a, e2 = Vec3(Y.row(q.F(h.face, 2))) - a;
+    const Vec3 n = e1.cross(e2).normalized();
+    const Eigen::RowVectorXd J = n.transpose() * surface_point_jacobian(q, h.point, R, c0, {h.face, h.bary}, static_cast<int>(A.rows()));
+    const double r0 = n.dot(h.point - obs);
+    A.noalias() += 0.25 * beta * J.transpose() * J;
+    b.noalias() -= 0.25 * beta * J.transpose() * r0;
   }
 }
 
@@ -359,6 +420,7 @@ void fit_identity(const IdentityProblem& q, const FitBaseOptions& o, Eigen::Vect
     add_scan_term(q, corr, Y, R, c0, A, b);
     const double beta = 1.0 / (o.landmark_fit_sigma_mm * o.landmark_fit_sigma_mm);
     add_landmark_term(q, S, R, c0, landmark_weights(q, S, R, o.landmark_sigma_mm), beta, A, b);
+    add_contour_term(q, Y, R, c0, tau, beta, A, b);
     const Eigen::VectorXd x = A.ldlt().solve(b);
     const Vec3 omega = x.head<3>(), t = x.segment<3>(3);
     const double angle = omega.norm();
@@ -374,8 +436,8 @@ void fit_identity(const IdentityProblem& q, const FitBaseOptions& o, Eigen::Vect
 // and mouth corners lie, which a plane fit cannot see. A landmark is only as exact as its
 // detector or click: residuals up to landmark_sigma_mm are left alone (dead zone), larger
 // ones are pulled back to that distance.
-void refine_face(const Mesh& fitted, const IdentityProblem& q, const FitBaseOptions& o, const Layout& layout, const MarkerFrame& layout_markers,
-                 FitBaseResult& res) {
+void refine_face(const Mesh& fitted, const MatX3& posed_template, const IdentityProblem& q, const FitBaseOptions& o, const Layout& layout,
+                 const MarkerFrame& layout_markers, FitBaseResult& res) {
   const int nl = static_cast<int>(q.lb.names.size());
   const std::vector<SurfacePoint> binding = bind_to_surface(q.T0, q.F, layout_markers.P);
   MarkerFrame on_fitted = MarkerFrame::unseen(static_cast<int>(layout.markers.size()));
@@ -400,8 +462,8 @@ void refine_face(const Mesh& fitted, const IdentityProblem& q, const FitBaseOpti
   const RegisterResult rr = solver.fit(q.scan.V, lm_obs, q.SN);
   res.base.V = rr.V;
   res.base.F = q.F;
+  res.untangled += untangle_faces(res.base.V, posed_template, q.F);  // a sliver the refinement turned over
   res.coverage = rr.coverage;
-  res.flipped = static_cast<int>(flipped_faces(res.base.V, fitted.V, q.F).size());
   res.markers = on_fitted;
   res.markers.P = surface_positions(res.base.V, q.F, binding);
 }
@@ -450,6 +512,13 @@ void measure_fit(const IdentityProblem& q, FitBaseResult& res) {
   }
 }
 
+// Each contour landmark's distance to the fitted face (it may lie anywhere along the outline).
+void measure_contour(const Mesh& base, const std::vector<Landmark>& contour, FitBaseResult& res) {
+  if (contour.empty()) return;
+  const MeshDistance md(base.V, base.F);
+  for (const auto& l : contour) res.contour_landmark_mm.emplace_back(l.name, md.closest(l.p).distance);
+}
+
 }  // namespace
 
 FitBaseResult fit_base(const Mesh& scan_in, const std::vector<Landmark>& lms, const FaceModel& model, const Layout& layout,
@@ -475,9 +544,11 @@ FitBaseResult fit_base(const Mesh& scan_in, const std::vector<Landmark>& lms, co
   scan.V *= res.unit_scale;
   for (auto& p : lb.observed) p *= res.unit_scale;
   const KdTree scan_tree(scan.V);
-  drop_far_landmarks(lb, tmpl, scan_tree, o, res, scan_name);
+  drop_far_landmarks(lb, tmpl, scan, scan_tree, o, res, scan_name);
+  const std::vector<Landmark> contour = set_aside_contour(lb, tmpl, res);
   const MatX3 SN = scan_normals(scan, scan_tree);
-  IdentityProblem q{T0, F, {}, scan, scan_tree, SN, std::max(0.5, median_spacing(scan_tree)), lb};
+  IdentityProblem q{T0, F, {}, scan, scan_tree, SN, std::max(0.5, median_spacing(scan_tree)), lb, {}};
+  for (const auto& l : contour) q.contour.push_back(l.p);
   for (int k = 0; k < K; ++k) q.modes.push_back(&model.identities[k].delta);
 
   // The landmarks' similarity places the template (its scale says how big the person is
@@ -495,11 +566,19 @@ FitBaseResult fit_base(const Mesh& scan_in, const std::vector<Landmark>& lms, co
   Mesh fitted;
   fitted.V = (q.shape(w) * R.R.transpose()).rowwise() + R.T.transpose();
   fitted.F = F;
+  // The modes can turn slivers over at the lid margins and lip corners where the scan pulls
+  // them: turned back against the template here and after the refinement, so that the
+  // count below is what a viewer would see turned over.
+  const MatX3 posed_template = (T0 * R.R.transpose()).rowwise() + R.T.transpose();
+  res.untangled = untangle_faces(fitted.V, posed_template, F);
 
   report("refinement", 0);
-  refine_face(fitted, q, o, layout, layout_markers, res);
+  refine_face(fitted, posed_template, q, o, layout, layout_markers, res);
   report("refinement", 1);
+  res.flipped_faces = flipped_faces(res.base.V, posed_template, F);
+  res.flipped = static_cast<int>(res.flipped_faces.size());
   measure_fit(q, res);
+  measure_contour(res.base, contour, res);
   res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return res;
 }
@@ -542,7 +621,11 @@ void write_base_session(const fs::path& dir, const FitBaseResult& fit, const Lay
     j["scan_to_face_p95_mm"] = fit.scan_p95_mm;
     j["overlap_points"] = fit.overlap_points;
     j["coverage"] = fit.coverage;
-    j["flipped_triangles"] = fit.flipped;
+    j["flipped_triangles"] = fit.flipped;  // against the template as the fit posed it
+    j["flipped_faces"] = fit.flipped_faces;
+    j["untangled_vertices"] = fit.untangled;
+    j["contour_landmarks_to_face_mm"] = json::object();
+    for (const auto& [n, e] : fit.contour_landmark_mm) j["contour_landmarks_to_face_mm"][n] = e;
     j["seconds"] = fit.seconds;
     j["notes"] = fit.notes;
     write_file_atomically(tmp / "fit.json", j.dump(1) + "\n");
