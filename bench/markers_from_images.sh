@@ -9,7 +9,7 @@
 #   3. facerig register from the true markers and from each set of image markers, and the
 #      registered meshes compared vertex by vertex.
 # usage: bench/markers_from_images.sh [build/bin/facerig] [sequences] [frames each]
-# (defaults 2 x 200 = 400 frames: about 25 minutes on 2 cores; needs /usr/bin/python3 with numpy)
+# (defaults 2 x 200 = 400 frames: about 12 minutes on 2 cores; needs /usr/bin/python3 with numpy)
 set -euo pipefail
 exe=$(realpath "${1:-build/bin/facerig}")
 sequences=${2:-2}

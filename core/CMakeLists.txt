@@ -49,6 +49,7 @@ add_library(facerig_core_base STATIC
   capture/marker_images.cpp
   capture/detect_markers.cpp
   capture/checkerboard.cpp
+  capture/sensor_noise.cpp
   capture/bundle_adjust.cpp
 )
 add_library(facerig_core STATIC

@@ -8,6 +8,7 @@
 #include "core/capture/bundle_adjust.h"
 #include "core/capture/calibrate.h"
 #include "core/capture/markers_from_images.h"
+#include "core/capture/sensor_noise.h"
 #include "core/io/mesh_io.h"
 #include "core/register/session_register.h"
 #include "core/synth/synth.h"
@@ -150,6 +151,35 @@ using CaptureImage = CaptureSession<1>;
 // Eight, for the whole step: spots in 8 images, triangulated, named by tracking, against
 // the dots' true positions.
 using CaptureImages = CaptureSession<8>;
+
+// The rendered images' sensor noise: Gaussian of the given sigma (its moments and tails),
+// the same samples for the same seed and others for another.
+TEST(SensorNoise, IsGaussianAndDeterministic) {
+  SensorNoise a(7, 3.f), b(7, 3.f), c(8, 3.f);
+  const int n = 1 << 20;
+  double sum = 0, sq = 0, quad = 0;
+  int beyond2 = 0, same = 0, differ = 0;
+  for (int i = 0; i < n; ++i) {
+    const double x = a(), y = b(), z = c();
+    same += x == y;
+    differ += x != z;
+    sum += x;
+    sq += x * x;
+    quad += x * x * x * x;
+    beyond2 += std::abs(x) > 6.0;
+  }
+  EXPECT_EQ(same, n);
+  EXPECT_GT(differ, n * 9 / 10);
+  const double mean = sum / n, var = sq / n - mean * mean;
+  EXPECT_NEAR(mean, 0.0, 0.01);
+  EXPECT_NEAR(std::sqrt(var), 3.0, 0.01);
+  EXPECT_NEAR(quad / n / (var * var), 3.0, 0.05);         // a normal's kurtosis
+  EXPECT_NEAR(double(beyond2) / n, 0.0455, 0.001);        // 4.55 % beyond 2 sigma
+  EXPECT_EQ(to_8bit(-3.f), 0);
+  EXPECT_EQ(to_8bit(254.5f), 255);
+  EXPECT_EQ(to_8bit(300.f), 255);
+  EXPECT_EQ(to_8bit(17.49f), 17);
+}
 
 TEST_F(CaptureImage, SynthWritesTheExtensionTheRigAndTheImages) {
   const CameraImages ci = camera_images(*session_);

@@ -6,6 +6,8 @@
 #include <opencv2/imgproc.hpp>
 #include <random>
 
+#include "core/capture/sensor_noise.h"
+
 namespace facerig {
 
 std::vector<BoardPose> board_poses(int n, const Vec3& target, const Vec3& toward, const Checkerboard& b, uint64_t seed) {
@@ -91,15 +93,14 @@ Image CheckerboardRenderer::render(const Checkerboard& b, const BoardPose& pose,
       img.at<float>(y, x) = (value(r[0]) + value(r[1]) + value(r[2]) + value(r[3])) / 4;
     }
   cv::GaussianBlur(img, img, cv::Size(0, 0), 0.7);
-  std::mt19937_64 rng(seed);
-  std::normal_distribution<float> noise(0.f, 2.f);
+  SensorNoise noise(seed, 2.f);
   Image out;
   out.width = w;
   out.height = h;
   out.rgba.resize(static_cast<size_t>(w) * h * 4);
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x) {
-      const auto v = static_cast<unsigned char>(std::clamp(std::lround(img.at<float>(y, x) + noise(rng)), 0L, 255L));
+      const uint8_t v = to_8bit(img.at<float>(y, x) + noise());
       unsigned char* q = &out.rgba[(static_cast<size_t>(y) * w + x) * 4];
       q[0] = q[1] = q[2] = v;
       q[3] = 255;

@@ -6,6 +6,8 @@
 #include <opencv2/imgproc.hpp>
 #include <random>
 
+#include "core/capture/sensor_noise.h"
+
 namespace facerig {
 
 namespace {
@@ -89,13 +91,12 @@ double dot_glow(const MarkerImageOptions& o, Eigen::Index m) {
 
 // The light (BGR floats) as a single-sensor camera delivers it: sampled through an RGGB
 // mosaic, noise on the samples, demosaiced (OpenCV's bilinear demosaicing).
-Image bayer_image(const cv::Mat& img, float exposure, std::mt19937_64& rng, std::normal_distribution<float>& noise) {
+Image bayer_image(const cv::Mat& img, float exposure, SensorNoise& noise) {
   cv::Mat raw(img.rows, img.cols, CV_8UC1);
   for (int y = 0; y < img.rows; ++y)
     for (int x = 0; x < img.cols; ++x) {
       const int ch = (y % 2 == 0) ? (x % 2 == 0 ? 2 : 1) : (x % 2 == 0 ? 1 : 0);  // R G / G B, as BGR indices
-      const float val = exposure * img.at<cv::Vec3f>(y, x)[ch] + noise(rng);
-      raw.at<uint8_t>(y, x) = static_cast<uint8_t>(std::clamp(std::lround(val), 0L, 255L));
+      raw.at<uint8_t>(y, x) = to_8bit(exposure * img.at<cv::Vec3f>(y, x)[ch] + noise());
     }
   cv::Mat rgb;
   cv::cvtColor(raw, rgb, cv::COLOR_BayerBG2RGB);  // OpenCV names an RGGB mosaic by its second row's B G
@@ -166,9 +167,8 @@ Image render_marker_image(const Camera& cam, const MatX3& V, const MatX3i& F, co
       }
   }
   if (o.blur_px > 0) cv::GaussianBlur(img, img, cv::Size(0, 0), o.blur_px);
-  std::mt19937_64 rng(seed);
-  std::normal_distribution<float> noise(0.f, static_cast<float>(o.noise));
-  if (o.bayer) return bayer_image(img, static_cast<float>(o.exposure), rng, noise);
+  SensorNoise noise(seed, static_cast<float>(o.noise));
+  if (o.bayer) return bayer_image(img, static_cast<float>(o.exposure), noise);
   Image out;
   out.width = r.w;
   out.height = r.h;
@@ -177,10 +177,7 @@ Image render_marker_image(const Camera& cam, const MatX3& V, const MatX3i& F, co
     for (int x = 0; x < r.w; ++x) {
       const cv::Vec3f v = img.at<cv::Vec3f>(y, x);
       unsigned char* q = &out.rgba[(static_cast<size_t>(y) * r.w + x) * 4];
-      for (int ch = 0; ch < 3; ++ch) {
-        const float val = static_cast<float>(o.exposure) * v[2 - ch] + noise(rng);  // RGBA from BGR
-        q[ch] = static_cast<unsigned char>(std::clamp(std::lround(val), 0L, 255L));
-      }
+      for (int ch = 0; ch < 3; ++ch) q[ch] = to_8bit(static_cast<float>(o.exposure) * v[2 - ch] + noise());  // RGBA from BGR
       q[3] = 255;
     }
   return out;
