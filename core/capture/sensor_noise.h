@@ -4,6 +4,7 @@
 // standard normal's inverse CDF at that quantile from a table of 65536 entries: the normal
 // distribution to 1/65536 in probability, tails cut at 4.3 sigma.
 #pragma once
+#include <cmath>
 #include <cstdint>
 
 namespace facerig {
@@ -35,11 +36,10 @@ class SensorNoise {
   int left_ = 0;
 };
 
-// An 8-bit sample from a light value: rounded to nearest, clamped to 0-255 (std::lround's
-// result for every value a sensor gives, without its call).
+// An 8-bit sample from a light value: clamped to 0-255, rounded to nearest.
 inline uint8_t to_8bit(float v) {
   v = v < 0.f ? 0.f : v > 255.f ? 255.f : v;
-  return static_cast<uint8_t>(v + 0.5f);
+  return static_cast<uint8_t>(std::lround(v));
 }
 
 }  // namespace facerig
