@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <map>
+#include <memory>
 #include <unistd.h>
 
 #include "core/error.h"
@@ -231,7 +232,7 @@ bool on_jaw_line(const std::string& name) {
 }
 
 // The jaw line of a 68-point markup (ibug0-16) follows the outline of the face in the
-// annotated image, not fixed skin points: on a turned head it lies 7-25 mm from the
+// annotated image, not fixed skin points: on a turned head it lies 7-50 mm from the
 // template's jaw points. Pulled to as fixed points it would drag the chin and cheeks, so
 // whenever 5 other landmarks remain it is set aside as a contour (the face passes through
 // it, anywhere along the outline) and measured against the fitted surface; with fewer it
