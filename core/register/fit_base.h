@@ -42,11 +42,11 @@ struct FitBaseResult {
   double landmark_rms_mm = 0;
   double scan_median_mm = 0, scan_p95_mm = 0;  // scan points to the fitted face where they overlap
   int overlap_points = 0;
-  double coverage = 0;  // face vertices the refinement found scan under
-  int flipped = 0;      // triangles turned over against the template (posed as the fit placed it): what a viewer sees as folds
+  double coverage = 0;             // face vertices the refinement found scan under
+  int flipped = 0;                 // triangles turned over against the template (posed as the fit placed it): what a viewer sees as folds
   std::vector<int> flipped_faces;  // which (rows of base.F)
-  int untangled = 0;    // vertices moved to turn folds (against the template) back over, before and after the refinement
-  std::vector<std::pair<std::string, double>> contour_landmark_mm;  // jaw-line landmarks left out of the fit: distance to the fitted surface
+  int untangled = 0;               // vertices moved to turn folds (against the template) back over, before and after the refinement
+  std::vector<std::pair<std::string, double>> contour_landmark_mm;  // jaw-line landmarks used as a contour: distance to the fitted surface
   double seconds = 0;
   std::vector<std::string> notes;   // what was decided (units, ...)
   std::vector<Landmark> landmarks;  // as given (the scan's units)
