@@ -206,8 +206,10 @@ int run_fit_base(const Args& a) {
   for (const auto& [n, e] : r.landmark_error_mm) std::printf(" %s %.2f", n.c_str(), e);
   if (!r.contour_landmark_mm.empty()) std::printf("\njaw line (a contour), to the face's surface:");
   for (const auto& [n, e] : r.contour_landmark_mm) std::printf(" %s %.2f", n.c_str(), e);
-  std::printf("\ntriangles turned over against the template: %d (%d vertices moved to turn folds back)\nwrote %s (base.ply, base_markers.csv, layout.json, fit.json, session.json)\n", r.flipped,
-              r.untangled, a.get("out").c_str());
+  std::printf(
+      "\ntriangles turned over against the template: %d (%d vertices moved to turn folds back)\nwrote %s (base.ply, base_markers.csv, "
+      "layout.json, fit.json, session.json)\n",
+      r.flipped, r.untangled, a.get("out").c_str());
   return 0;
 }
 

@@ -173,8 +173,8 @@ TEST(SensorNoise, IsGaussianAndDeterministic) {
   const double mean = sum / n, var = sq / n - mean * mean;
   EXPECT_NEAR(mean, 0.0, 0.01);
   EXPECT_NEAR(std::sqrt(var), 3.0, 0.01);
-  EXPECT_NEAR(quad / n / (var * var), 3.0, 0.05);         // a normal's kurtosis
-  EXPECT_NEAR(double(beyond2) / n, 0.0455, 0.001);        // 4.55 % beyond 2 sigma
+  EXPECT_NEAR(quad / n / (var * var), 3.0, 0.05);   // a normal's kurtosis
+  EXPECT_NEAR(double(beyond2) / n, 0.0455, 0.001);  // 4.55 % beyond 2 sigma
   EXPECT_EQ(to_8bit(-3.f), 0);
   EXPECT_EQ(to_8bit(254.5f), 255);
   EXPECT_EQ(to_8bit(300.f), 255);

@@ -252,8 +252,8 @@ std::vector<Landmark> set_aside_contour(LandmarkBinding& lb, std::vector<Vec3>& 
     lb.observed.erase(lb.observed.begin() + static_cast<std::ptrdiff_t>(l));
     tmpl.erase(tmpl.begin() + static_cast<std::ptrdiff_t>(l));
   }
-  res.notes.push_back("jaw line used as a contour, not as fixed points (it follows the image's outline; the face passes through "
-                      "it): " + names);
+  const std::string why = "it follows the image's outline; the face passes through it";
+  res.notes.push_back("jaw line used as a contour, not as fixed points (" + why + "): " + names);
   return contour;
 }
 

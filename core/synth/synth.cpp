@@ -281,7 +281,7 @@ double first_hit(const Mesh& scan, const Vec3& p) {
 // or jumps behind it. Camera frame (the camera at the origin).
 Vec3 annotated_on_outline(const Mesh& scan, const Vec3& p, const Vec3& nose) {
   const double t0 = first_hit(scan, p);
-  if (!std::isfinite(t0) || t0 > 1 - 2 / p.norm()) return p;  // seen (or nothing to lift it onto)
+  if (!std::isfinite(t0) || t0 > 1 - 2 / p.norm()) return p;      // seen (or nothing to lift it onto)
   const Vec3 step = 0.004 * (p / p.norm() - nose / nose.norm());  // a few tenths of a mm in the image
   Vec3 last = t0 * p;
   for (int k = 1; k < 400; ++k) {
@@ -360,7 +360,8 @@ NeutralScan synthesize_neutral_scan(const FaceModel& model, uint64_t seed, const
   for (int k : o.landmarks) {
     if (k < 0 || k >= static_cast<int>(model.landmarks.size())) throw Error("", "landmarks", "no iBUG landmark " + std::to_string(k));
     Vec3 at = placed.row(model.landmarks[k]);
-    if (o.jaw_on_outline && k <= 16) at = o.placement.apply(annotated_on_outline(scan_in_camera, cam.row(model.landmarks[k]), cam.row(model.landmarks[30])));
+    if (o.jaw_on_outline && k <= 16)
+      at = o.placement.apply(annotated_on_outline(scan_in_camera, cam.row(model.landmarks[k]), cam.row(model.landmarks[30])));
     const Vec3 p = at + o.landmark_noise_mm * Vec3(g(rng), g(rng), g(rng));
     out.landmarks.push_back({"ibug" + std::to_string(k), p});
   }
