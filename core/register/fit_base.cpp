@@ -192,6 +192,14 @@ void choose_units(const std::vector<Vec3>& tmpl, const LandmarkBinding& lb, cons
   }
 }
 
+// Landmark l out of the binding and the template's points.
+void erase_landmark(LandmarkBinding& lb, std::vector<Vec3>& tmpl, int l) {
+  lb.names.erase(lb.names.begin() + l);
+  lb.points.erase(lb.points.begin() + l);
+  lb.observed.erase(lb.observed.begin() + l);
+  tmpl.erase(tmpl.begin() + l);
+}
+
 // Landmarks far from the scan: most of them means another file (refused); a few (a
 // jaw-line point on the hidden side of a turned head) are left out, and said so.
 void drop_far_landmarks(LandmarkBinding& lb, std::vector<Vec3>& tmpl, const Mesh& scan, const KdTree& scan_tree, const FitBaseOptions& o,
@@ -217,12 +225,7 @@ void drop_far_landmarks(LandmarkBinding& lb, std::vector<Vec3>& tmpl, const Mesh
     std::snprintf(buf, sizeof buf, " from the scan (limit %.0f mm): landmarks of another file, or other units?", o.max_landmark_scan_mm);
     throw Error(scan_name, "landmarks", "landmark " + far_names + buf);
   }
-  for (auto it = far.rbegin(); it != far.rend(); ++it) {
-    lb.names.erase(lb.names.begin() + *it);
-    lb.points.erase(lb.points.begin() + *it);
-    lb.observed.erase(lb.observed.begin() + *it);
-    tmpl.erase(tmpl.begin() + *it);
-  }
+  for (auto it = far.rbegin(); it != far.rend(); ++it) erase_landmark(lb, tmpl, *it);
   if (!far.empty()) res.notes.push_back("left out, too far from the scan: " + far_names);
 }
 
@@ -247,10 +250,7 @@ std::vector<Landmark> set_aside_contour(LandmarkBinding& lb, std::vector<Vec3>& 
     if (!on_jaw_line(lb.names[l])) continue;
     contour.insert(contour.begin(), {lb.names[l], lb.observed[l]});
     names = lb.names[l] + (names.empty() ? "" : ", ") + names;
-    lb.names.erase(lb.names.begin() + static_cast<std::ptrdiff_t>(l));
-    lb.points.erase(lb.points.begin() + static_cast<std::ptrdiff_t>(l));
-    lb.observed.erase(lb.observed.begin() + static_cast<std::ptrdiff_t>(l));
-    tmpl.erase(tmpl.begin() + static_cast<std::ptrdiff_t>(l));
+    erase_landmark(lb, tmpl, static_cast<int>(l));
   }
   const std::string why = "it follows the image's outline; the face passes through it";
   res.notes.push_back("jaw line used as a contour, not as fixed points (" + why + "): " + names);

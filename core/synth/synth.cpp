@@ -352,8 +352,6 @@ NeutralScan synthesize_neutral_scan(const FaceModel& model, uint64_t seed, const
     out.scan = simulate_scan(cam, model.head.F, o.scanner, mix(seed, 12));
   }
   if (o.decimate_to > 0) out.scan = decimate(out.scan, o.decimate_to);
-  const Mesh scan_in_camera = out.scan;
-  out.scan.V = o.placement.apply(out.scan.V);
   if (out.scan.F.rows() == 0) out.scan.F.resize(0, 3);
   const MatX3 placed = o.placement.apply(cam);
   out.truth = placed.topRows(model.face_vertices);
@@ -361,10 +359,11 @@ NeutralScan synthesize_neutral_scan(const FaceModel& model, uint64_t seed, const
     if (k < 0 || k >= static_cast<int>(model.landmarks.size())) throw Error("", "landmarks", "no iBUG landmark " + std::to_string(k));
     Vec3 at = placed.row(model.landmarks[k]);
     if (o.jaw_on_outline && k <= 16)
-      at = o.placement.apply(annotated_on_outline(scan_in_camera, cam.row(model.landmarks[k]), cam.row(model.landmarks[30])));
+      at = o.placement.apply(annotated_on_outline(out.scan, cam.row(model.landmarks[k]), cam.row(model.landmarks[30])));
     const Vec3 p = at + o.landmark_noise_mm * Vec3(g(rng), g(rng), g(rng));
     out.landmarks.push_back({"ibug" + std::to_string(k), p});
   }
+  out.scan.V = o.placement.apply(out.scan.V);  // after the annotation, made in the camera's frame
   return out;
 }
 
