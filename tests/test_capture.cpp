@@ -11,6 +11,7 @@
 #include "core/capture/sensor_noise.h"
 #include "core/io/mesh_io.h"
 #include "core/register/session_register.h"
+#include "core/strings.h"
 #include "core/synth/synth.h"
 #include "test_util.h"
 
@@ -499,10 +500,10 @@ TEST(CaptureMotion, MarkersFollowAMovingHeadWithDimDots) {
   std::printf("moving head (largest move %.1f mm a frame): %ld named of %ld seen by 2+ cameras, %ld wrong, %ld 1-2 mm off, RMS %.3f mm\n",
               largest_move, named, seen2, wrong, off, rms);
   EXPECT_GT(largest_move, 10.0);  // the session does move the head that far
-  // Not yet none: 1 of 925 names (0.1 %, in the first frame) sits on a point 2.9 mm from
-  // its dot: triangulated from spots of two dots (no other marker's dot is that near),
-  // which the gates let through.
-  EXPECT_LE(wrong, 0.005 * (n + wrong));
+  // None. An earlier version named 1 of 925 (in the first frame) on a point 2.9 mm from its
+  // dot that only two views made; such points are now checked against the marker's named
+  // neighbours.
+  EXPECT_EQ(wrong, 0);
   EXPECT_LE(off, 0.01 * n);
   // The 90 % (95 % here): dim dots are found by their contrast with the skin
   // around them (a cut relative to the brightest dots named 79 %).
@@ -539,4 +540,38 @@ TEST_F(CaptureImages, ATrueRigIsKeptOnThePointsThatAgreeAmongStraySpots) {
   for (auto& c : cm.cameras) c.t *= 10;
   write_rig(s.path(camera_images(s).rig), cm);
   EXPECT_TRUE(throws_error([&] { markers_from_images(s, o); }, {"rig.yml", "no rigid motion"}));
+}
+
+// One frame's images listed in the wrong camera order (cables swapped, a capture tool's
+// bug): its spots pair into points that are no dot, and no head pose puts the markers on
+// them. That frame is left unnamed and says why; the frames after it are named from their
+// own points as before, and no name anywhere is wrong (before: it named 3 markers, all on
+// points that were not their dots).
+TEST_F(CaptureImages, AFrameWhoseImagesAreInTheWrongOrderIsLeftUnnamed) {
+  TempDir t;
+  std::filesystem::copy(dir_->path(), t.path(), std::filesystem::copy_options::recursive);
+  Session s = read_session(t.path());
+  const Session truth = read_session(t.path());
+  constexpr size_t kSwapped = 3;
+  auto& images = s.sequences[0].frames[kSwapped].extra["images"];
+  for (size_t c = 0; c + 1 < images.size(); c += 2) std::swap(images[c], images[c + 1]);
+  write_session(s);
+  s = read_session(t.path());
+  const MarkersFromImagesResult res = markers_from_images(s, MarkersFromImagesOptions{});
+  ASSERT_EQ(res.frames.size(), 8u);
+  const Sequence& seq = s.sequences[0];
+  long wrong = 0;
+  for (size_t fi = 0; fi < seq.frames.size(); ++fi) {
+    const MarkerFrame got = read_markers(image_markers_file(s, seq, fi), s.layout);
+    const MarkerFrame dots = load_markers(truth, truth.sequences[0].frames[fi]);
+    for (Eigen::Index m = 0; m < got.P.rows(); ++m) wrong += got.seen[m] && (Vec3(got.P.row(m)) - Vec3(dots.P.row(m))).norm() > 2.0;
+  }
+  const FrameMarkersReport& bad = res.frames[kSwapped];
+  std::printf("swapped images: frame %zu names %d (flags: %s), frame %zu after it %d, frame 0 %d; %ld wrong names\n", kSwapped, bad.found,
+              join(bad.flags, "; ").c_str(), kSwapped + 1, res.frames[kSwapped + 1].found, res.frames[0].found, wrong);
+  EXPECT_EQ(wrong, 0);
+  EXPECT_EQ(bad.found, 0);
+  EXPECT_NE(join(bad.flags, ";").find("no head pose explains the points"), std::string::npos);
+  for (size_t fi = kSwapped + 1; fi < res.frames.size(); ++fi)
+    EXPECT_GE(res.frames[fi].found, 0.95 * res.frames[0].found) << "frame " << fi;
 }

@@ -551,8 +551,6 @@ std::vector<int> min_cost_assignment(const Eigen::MatrixXd& cost) {
   return col;
 }
 
-constexpr double kSameDotMm = 0.5;  // two markers predicted this near are one dot
-
 LabelResult label_points(const std::vector<Vec3>& points, const MatX3& predicted, const LabelOptions& o, const MatX3* rivals) {
   const int nm = static_cast<int>(predicted.rows()), np = static_cast<int>(points.size());
   LabelResult r;

@@ -74,6 +74,7 @@ Vec3 triangulate_views(const CameraRig& rig, const std::vector<std::vector<Spot>
 
 // ---- naming: which layout marker each point is
 
+inline constexpr double kSameDotMm = 0.5;  // two markers predicted this near are one dot
 struct LabelOptions {
   double gate_mm = 4.0;          // a point farther than this from a marker's prediction is not it
   double ambiguity_ratio = 1.6;  // a second point this close (relative) makes the name unsure: missing

@@ -330,10 +330,25 @@ Vec3 neighbour_shift(const MarkerFrame& named, const MatX3& pred, const MatX3& b
   return wsum > 1e-6 ? Vec3(shift / wsum) : Vec3::Zero();
 }
 
+// A point nothing but its own two spots vouches for: two views only, and no scan sample
+// within 1 mm of it (nine in ten true dots lie that close to one where the scan reaches;
+// a wrong name 2.5 mm from its dot lay 1.96 mm from the scan). Any two spots on an
+// epipolar line make such a point, so a dot's spot paired with another dot's makes one on
+// the marker's ray a few mm from its dot.
+constexpr double kOnScanMm = 1.0;
+bool unconfirmed(const TriangulatedPoint& p, const KdTree* scan) {
+  if (p.views.size() > 2) return false;
+  double d2 = 0;
+  return !scan || scan->nearest(p.X, &d2) < 0 || std::sqrt(d2) > kOnScanMm;
+}
+
 // Markers the first assignment left missing while points stay unclaimed (a brow that rose
 // faster than the last frame's offset predicts): predicted again by how their named
-// neighbours moved against their own predictions, and assigned among what is left.
-void second_chance(FrameMarkers& fm, const MatX3& pred, const MatX3& base, const LabelOptions& o) {
+// neighbours moved against their own predictions, and assigned among what is left. An
+// unconfirmed point is named only within the tight gate of the marker's own prediction:
+// farther, it is as likely a point made of two dots' spots (all the wrong names of the
+// 4-camera moving-head benches were such points, 1.8-2.8 mm from the prediction).
+void second_chance(FrameMarkers& fm, const MatX3& pred, const MatX3& base, const KdTree* scan, const LabelOptions& o) {
   LabelResult& L = fm.labels;
   if (L.unassigned_points == 0) return;
   std::vector<uint8_t> taken(fm.points.size(), 0);
@@ -359,14 +374,71 @@ void second_chance(FrameMarkers& fm, const MatX3& pred, const MatX3& base, const
   for (size_t i = 0; i < missing.size(); ++i) {
     if (!second.markers.seen[i]) continue;
     const int m = missing[i];
+    const int k = free_points[second.point_of_marker[i]];
+    if (unconfirmed(fm.points[k], scan) && (fm.points[k].X - Vec3(pred.row(m))).norm() > kFirstGateMm) continue;
     L.markers.P.row(m) = second.markers.P.row(i);
     L.markers.seen[m] = 1;
-    L.point_of_marker[m] = free_points[second.point_of_marker[i]];
+    L.point_of_marker[m] = k;
     --L.unassigned_points;
     if (L.unsure[m]) {
       L.unsure[m] = 0;
       --L.ambiguous;
     }
+  }
+}
+
+// Marker m left unnamed, its point free again.
+void take_back_name(LabelResult& L, int m) {
+  L.markers.seen[m] = 0;
+  L.markers.P.row(m).setConstant(std::numeric_limits<double>::quiet_NaN());
+  L.point_of_marker[m] = -1;
+  ++L.unassigned_points;
+}
+
+// Names on unconfirmed points checked against where the marker's named neighbours put it
+// (its prediction moved as they moved against theirs, itself left out): farther than 1 mm,
+// the name is taken back. A first frame's prediction is the rigid head alone, 4 mm wide;
+// there such points 2.1-2.9 mm from their dots were named, and one 1.45 mm from a tracked
+// prediction was 2.5 mm from its dot.
+constexpr double kUnconfirmedGateMm = 1.0;
+void check_unconfirmed(FrameMarkers& fm, const MatX3& pred, const MatX3& base, const KdTree* scan) {
+  LabelResult& L = fm.labels;
+  MarkerFrame others = L.markers;
+  std::vector<int> drop;
+  for (Eigen::Index m = 0; m < base.rows(); ++m) {
+    const int k = L.point_of_marker[m];
+    if (k < 0 || !unconfirmed(fm.points[k], scan)) continue;
+    others.seen[m] = 0;
+    const Vec3 at = Vec3(pred.row(m)) + neighbour_shift(others, pred, base, static_cast<int>(m));
+    others.seen[m] = 1;
+    if ((fm.points[k].X - at).norm() > kUnconfirmedGateMm) drop.push_back(static_cast<int>(m));
+  }
+  for (int m : drop) take_back_name(L, m);
+}
+
+// Two markers the layout puts under 2.5 mm apart (not on one dot) whose dots a blurred or
+// small image shows as one spot: a point that the unnamed one's prediction is as near
+// belongs to either, so the named one is named only when the other is named too, on a
+// point of its own (a lone eyelid marker took its partner's dot 2.1 mm away on the Bayer
+// rig).
+constexpr double kClosePairMm = 2.5;
+void drop_lone_close_pairs(LabelResult& L, const MatX3& pred, const MatX3& base) {
+  std::vector<int> drop;
+  for (Eigen::Index m = 0; m < base.rows(); ++m) {
+    if (!L.markers.seen[m]) continue;
+    const Vec3 X = L.markers.P.row(m);
+    for (Eigen::Index j = 0; j < base.rows(); ++j) {
+      const double d = (base.row(m) - base.row(j)).norm();
+      if (j != m && d > kSameDotMm && d < kClosePairMm && !L.markers.seen[j] && (X - Vec3(pred.row(j))).norm() < kClosePairMm) {
+        drop.push_back(static_cast<int>(m));
+        break;
+      }
+    }
+  }
+  for (int m : drop) {
+    take_back_name(L, m);
+    L.unsure[m] = 1;
+    ++L.ambiguous;
   }
 }
 
@@ -438,7 +510,13 @@ struct Track {
   int named = 0;           // markers the last frame named
 };
 
-FrameMarkersReport frame_report(const Sequence& seq, size_t fi, const FrameMarkers& fm, Eigen::Index markers, bool fresh) {
+// How a frame's naming went beyond its names: named afresh (tracking unsure), or left
+// unnamed because no head pose explained its points.
+struct FrameNaming {
+  bool fresh = false, unexplained = false;
+};
+
+FrameMarkersReport frame_report(const Sequence& seq, size_t fi, const FrameMarkers& fm, Eigen::Index markers, const FrameNaming& how) {
   FrameMarkersReport r;
   r.sequence = seq.name;
   r.frame = static_cast<int>(fi);
@@ -451,9 +529,10 @@ FrameMarkersReport frame_report(const Sequence& seq, size_t fi, const FrameMarke
   double e = 0;
   for (const auto& p : fm.points) e += p.rms_px;
   r.mean_reprojection_px = fm.points.empty() ? 0 : e / fm.points.size();
-  if (r.found < 3) r.flags.push_back("lost");
+  if (r.found < 3 && !how.unexplained) r.flags.push_back("lost");
   if (r.ambiguous > 0) r.flags.push_back("ambiguous names left missing");
-  if (fresh) r.flags.push_back("named afresh (tracking unsure)");
+  if (how.fresh && !how.unexplained) r.flags.push_back("named afresh (tracking unsure)");
+  if (how.unexplained) r.flags.push_back("left unnamed: no head pose explains the points");
   return r;
 }
 
@@ -467,14 +546,25 @@ std::unique_ptr<KdTree> scan_surface(const Session& s, const Frame& f) {
   return nullptr;
 }
 
+// No names at all, the head's pose kept: every point left unassigned.
+LabelResult unnamed(const LabelResult& was, Eigen::Index markers, size_t points) {
+  LabelResult r;
+  r.markers = MarkerFrame::unseen(static_cast<int>(markers));
+  r.point_of_marker.assign(markers, -1);
+  r.unsure.assign(markers, 0);
+  r.unassigned_points = static_cast<int>(points);
+  r.head = was.head;
+  return r;
+}
+
 // Names one frame's points from the track (or as a first frame), then moves the track on.
 FrameMarkers track_frame(const CameraRig& rig, CameraSpots spots, const KdTree* scan, const MatX3& base, const MarkersFromImagesOptions& o,
-                         Track& tr, bool& fresh) {
+                         Track& tr, FrameNaming& how) {
   FrameMarkers fm = frame_points(rig, std::move(spots), o, scan);
-  fresh = false;
+  how = {};
   MatX3 pred;
   if (tr.have)
-    pred = predict_frame(tr.head.apply(MatX3(base + tr.offset + tr.velocity)), point_positions(fm), base, tr.offset, tr.named, &fresh);
+    pred = predict_frame(tr.head.apply(MatX3(base + tr.offset + tr.velocity)), point_positions(fm), base, tr.offset, tr.named, &how.fresh);
   name_points(fm, base, tr.have ? &pred : nullptr, o);
   // Markers the tight gate left: predicted again from their named neighbours' motion, in
   // two rounds, so that a fast region is named from its edges inwards. The gate stays
@@ -484,8 +574,23 @@ FrameMarkers track_frame(const CameraRig& rig, CameraSpots spots, const KdTree* 
     for (int round = 0; round < 2; ++round) {
       LabelOptions lo = o.label;
       lo.gate_mm = 0.5 * (kFirstGateMm + o.label.gate_mm);
-      second_chance(fm, pred, base, lo);
+      second_chance(fm, pred, base, scan, lo);
     }
+  const MatX3 expected = tr.have ? pred : MatX3(fm.labels.head.apply(base));
+  check_unconfirmed(fm, expected, base, scan);
+  drop_lone_close_pairs(fm.labels, expected, base);
+  // A pose that puts markers on under half of both the points and the last frame's names
+  // (the search settled on a wrong head pose: such a frame gave 15 names, 14 on other
+  // markers' dots) names nothing and leaves the track as the last frame left it: the next
+  // frame is named afresh from its own points, with the markers' last trusted offsets (from
+  // none, as a first frame, a raised brow took its neighbour's dot for 14 frames). A hand or
+  // a turn that hides half the face leaves fewer points as well, and is still named.
+  const int named_now = fm.labels.markers.count_seen();
+  if (tr.have && named_now < 0.5 * tr.named && named_now < 0.5 * fm.points.size()) {
+    how.unexplained = true;
+    fm.labels = unnamed(fm.labels, base.rows(), fm.points.size());
+    return fm;
+  }
   const MarkerFrame& named = fm.labels.markers;
   if (named.count_seen() < 3) {  // lost: the next frame is named afresh, not from this track
     tr.have = false;
@@ -525,8 +630,8 @@ std::vector<FrameMarkersReport> run_sequence(const Session& s, int si, const Cam
     const auto hit = cache.find({si, fi});
     CameraSpots spots = hit != cache.end() ? hit->second : detect_frame(s, seq, fi, ci, rig, o.detect, threads);
     const std::unique_ptr<KdTree> surface = scan_surface(s, seq.frames[fi]);
-    bool fresh = false;
-    const FrameMarkers fm = track_frame(rig, std::move(spots), surface.get(), base, o, tr, fresh);
+    FrameNaming how;
+    const FrameMarkers fm = track_frame(rig, std::move(spots), surface.get(), base, o, tr, how);
     write_markers(image_markers_file(s, seq, fi), s.layout, fm.labels.markers, 1.0 / s.to_mm());
     if (o.overlay_every > 0 && fi % o.overlay_every == 0) {
       const std::vector<Image> images = frame_images(s, seq, fi, ci);
@@ -536,7 +641,7 @@ std::vector<FrameMarkersReport> run_sequence(const Session& s, int si, const Cam
         write_png(p, detection_overlay(images[c], fm.spots[c], fm, static_cast<int>(c), s.layout));
       }
     }
-    reps.push_back(frame_report(seq, fi, fm, base.rows(), fresh));
+    reps.push_back(frame_report(seq, fi, fm, base.rows(), how));
     if (tick) tick();
   }
   // The per-frame report.
