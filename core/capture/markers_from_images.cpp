@@ -346,8 +346,8 @@ bool unconfirmed(const TriangulatedPoint& p, const KdTree* scan) {
 // faster than the last frame's offset predicts): predicted again by how their named
 // neighbours moved against their own predictions, and assigned among what is left. An
 // unconfirmed point is named only within the tight gate of the marker's own prediction:
-// farther, it is as likely a point made of two dots' spots (all the wrong names of the
-// 4-camera moving-head benches were such points, 1.8-2.8 mm from the prediction).
+// farther, it is as likely a point made of two dots' spots (the wrong names this round gave
+// on the 4-camera moving-head benches were such points, 1.8-2.8 mm from the prediction).
 void second_chance(FrameMarkers& fm, const MatX3& pred, const MatX3& base, const KdTree* scan, const LabelOptions& o) {
   LabelResult& L = fm.labels;
   if (L.unassigned_points == 0) return;
@@ -582,9 +582,10 @@ FrameMarkers track_frame(const CameraRig& rig, CameraSpots spots, const KdTree* 
   // A pose that puts markers on under half of both the points and the last frame's names
   // (the search settled on a wrong head pose: such a frame gave 15 names, 14 on other
   // markers' dots) names nothing and leaves the track as the last frame left it: the next
-  // frame is named afresh from its own points, with the markers' last trusted offsets (from
-  // none, as a first frame, a raised brow took its neighbour's dot for 14 frames). A hand or
-  // a turn that hides half the face leaves fewer points as well, and is still named.
+  // frame is named from the last trusted frame's pose and offsets, afresh where they do not
+  // follow (with no offsets, as a first frame, a raised brow took its neighbour's dot for 14
+  // frames). A hand or a turn that hides half the face leaves fewer points as well, and is
+  // still named.
   const int named_now = fm.labels.markers.count_seen();
   if (tr.have && named_now < 0.5 * tr.named && named_now < 0.5 * fm.points.size()) {
     how.unexplained = true;
