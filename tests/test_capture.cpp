@@ -446,20 +446,52 @@ TEST_F(CaptureImage, DetectionReadsSixteenBitImagesAtFullDepth) {
   std::printf("%zu dots in 8 and 16 bits, centres within %.4f px\n", a.size(), worst);
 }
 
-// A seated person's head moving up to ~20 mm between frames, dots glowing between 30 % and
-// all of the brightest, 4 cameras at 800x600 with noise 4: every frame after the first is
-// named by following the head from the points (tracking from the last pose alone named a
-// handful of markers a frame, some wrongly), each dot cut at its own brightness (a cut at
-// the image's brightest green dropped the dim half).
-TEST(CaptureMotion, MarkersFollowAMovingHeadWithDimDots) {
-  TempDir t;
+// The names markers_from_images wrote for every frame of the session's first sequence,
+// against the true marker files: of the markers 2+ cameras see, how many were named on
+// their dot; names more than 2 mm from it (wrong) and 1-2 mm off; the largest true move
+// of a marker between two frames.
+struct ImageNames {
+  long seen2 = 0, named = 0, wrong = 0, off = 0, n = 0;
+  double rms = 0, largest_move = 0;
+};
+ImageNames score_image_names(const Session& s) {
+  const CameraRig rig = read_rig(s.path(camera_images(s).rig));
+  const Sequence& seq = s.sequences[0];
+  ImageNames r;
+  double sq = 0;
+  MatX3 last;
+  for (size_t fi = 0; fi < seq.frames.size(); ++fi) {
+    const MarkerFrame truth = read_markers(s.path(seq.frames[fi].markers), s.layout);
+    const MarkerFrame got = read_markers(image_markers_file(s, seq, fi), s.layout);
+    const std::vector<int> views = cameras_seeing(s, seq.frames[fi], truth.P, rig);
+    if (fi > 0) r.largest_move = std::max(r.largest_move, (truth.P - last).rowwise().norm().maxCoeff());
+    last = truth.P;
+    for (Eigen::Index m = 0; m < truth.P.rows(); ++m) {
+      r.seen2 += views[m] >= 2;
+      if (!got.seen[m]) continue;
+      const double e = (Vec3(got.P.row(m)) - Vec3(truth.P.row(m))).norm();
+      if (e > 2.0) {  // a point that is not its dot
+        std::printf("frame %zu: %s named %.2f mm from its dot\n", fi, s.layout.markers[m].name.c_str(), e);
+        ++r.wrong;
+        continue;
+      }
+      sq += e * e, ++r.n;
+      r.off += e > 1.0;
+      r.named += views[m] >= 2;
+    }
+  }
+  r.rms = std::sqrt(sq / std::max(1L, r.n));
+  return r;
+}
+
+// 4 cameras at 800x600 with noise 4, dots glowing between 30 % and all of the brightest.
+SynthOptions four_small_cameras(int seed, int frames) {
   SynthOptions o;
-  o.seed = 29;
+  o.seed = seed;
   o.sequences = 1;
-  o.frames = 6;
+  o.frames = frames;
   o.marker_noise_mm = 0;
   o.marker_miss_rate = 0;
-  o.head_jerk_mm = 6;
   o.images = true;
   o.image_cameras = 4;
   o.image_width = 800;
@@ -467,49 +499,55 @@ TEST(CaptureMotion, MarkersFollowAMovingHeadWithDimDots) {
   o.image.noise = 4;
   o.image.dot_brightness_min = 0.3;
   o.calibration_views = 0;
+  return o;
+}
+
+// A seated person's head moving up to ~20 mm between frames on the small rig: every frame
+// after the first is named by following the head from the points (tracking from the last
+// pose alone named a handful of markers a frame, some wrongly), each dot cut at its own
+// brightness (a cut at the image's brightest green dropped the dim half).
+TEST(CaptureMotion, MarkersFollowAMovingHeadWithDimDots) {
+  TempDir t;
+  SynthOptions o = four_small_cameras(29, 6);
+  o.head_jerk_mm = 6;
   const auto& a = sample_assets();
   synthesize_session(a.model, a.layout, a.markers, t.path(), o);
   Session s = read_session(t.path());
   const MarkersFromImagesResult res = markers_from_images(s, MarkersFromImagesOptions{});
-  const CameraRig rig = read_rig(s.path(camera_images(s).rig));
-  const Sequence& seq = s.sequences[0];
-  long seen2 = 0, named = 0, wrong = 0, off = 0, n = 0;
-  double sq = 0, largest_move = 0;
-  MatX3 last;
-  for (size_t fi = 0; fi < seq.frames.size(); ++fi) {
-    const MarkerFrame truth = read_markers(s.path(seq.frames[fi].markers), s.layout);
-    const MarkerFrame got = read_markers(image_markers_file(s, seq, fi), s.layout);
-    const std::vector<int> views = cameras_seeing(s, seq.frames[fi], truth.P, rig);
-    if (fi > 0) largest_move = std::max(largest_move, (truth.P - last).rowwise().norm().maxCoeff());
-    last = truth.P;
-    for (Eigen::Index m = 0; m < truth.P.rows(); ++m) {
-      seen2 += views[m] >= 2;
-      if (!got.seen[m]) continue;
-      const double e = (Vec3(got.P.row(m)) - Vec3(truth.P.row(m))).norm();
-      if (e > 2.0) {  // a point that is not its dot
-        std::printf("frame %zu: %s named %.2f mm from its dot\n", fi, s.layout.markers[m].name.c_str(), e);
-        ++wrong;
-        continue;
-      }
-      sq += e * e, ++n;
-      off += e > 1.0;
-      named += views[m] >= 2;
-    }
-  }
-  const double rms = std::sqrt(sq / std::max(1L, n));
+  const ImageNames r = score_image_names(s);
   std::printf("moving head (largest move %.1f mm a frame): %ld named of %ld seen by 2+ cameras, %ld wrong, %ld 1-2 mm off, RMS %.3f mm\n",
-              largest_move, named, seen2, wrong, off, rms);
-  EXPECT_GT(largest_move, 10.0);  // the session does move the head that far
+              r.largest_move, r.named, r.seen2, r.wrong, r.off, r.rms);
+  EXPECT_GT(r.largest_move, 10.0);  // the session does move the head that far
   // None. An earlier version named 1 of 925 (in the first frame) on a point 2.9 mm from its
   // dot that only two views made; such points are now checked against the marker's named
   // neighbours.
-  EXPECT_EQ(wrong, 0);
-  EXPECT_LE(off, 0.01 * n);
+  EXPECT_EQ(r.wrong, 0);
+  EXPECT_LE(r.off, 0.01 * r.n);
   // The 90 % (95 % here): dim dots are found by their contrast with the skin
   // around them (a cut relative to the brightest dots named 79 %).
-  EXPECT_GE(named, 0.9 * seen2);
-  EXPECT_LE(rms, 0.15);
-  for (const auto& r : res.frames) EXPECT_GE(r.found, 0.8 * res.frames[0].found) << "frame " << r.frame;
+  EXPECT_GE(r.named, 0.9 * r.seen2);
+  EXPECT_LE(r.rms, 0.15);
+  for (const auto& f : res.frames) EXPECT_GE(f.found, 0.8 * res.frames[0].found) << "frame " << f.frame;
+}
+
+// A face driven by a real Live Link Face take, 8 frames spread over it: between two frames
+// the mouth opens or closes by more than the layout's spacing, so a mouth marker's last
+// offset carries its prediction onto a neighbour's dot. Markers up to 7 mm apart are then
+// named only as a pair (before: 8 wrong names, jaw and lip markers on their partner's dot).
+TEST(CaptureMotion, AMouthThatMovedFarIsNotNamedOnANeighboursDot) {
+  TempDir t;
+  SynthOptions o = four_small_cameras(29, 8);
+  o.performances = {{std::filesystem::path(FACERIG_TEST_SOURCE_DIR) / "tests/data/livelink/MySlate_3_Jason_Millers_iPhone.csv"}};
+  const auto& a = sample_assets();
+  synthesize_session(a.model, a.layout, a.markers, t.path(), o);
+  Session s = read_session(t.path());
+  markers_from_images(s, MarkersFromImagesOptions{});
+  const ImageNames r = score_image_names(s);
+  std::printf("real performance (largest move %.1f mm a frame): %ld named of %ld seen by 2+ cameras, %ld wrong\n", r.largest_move, r.named,
+              r.seen2, r.wrong);
+  EXPECT_GT(r.largest_move, 8.0);  // the mouth does move farther than the spacing
+  EXPECT_EQ(r.wrong, 0);
+  EXPECT_GE(r.named, 0.6 * r.seen2);
 }
 
 // Stray green spots in every view (another rig's dots, reflections): most points the rig

@@ -416,12 +416,17 @@ void check_unconfirmed(FrameMarkers& fm, const MatX3& pred, const MatX3& base, c
   for (int m : drop) take_back_name(L, m);
 }
 
-// Two markers the layout puts under 2.5 mm apart (not on one dot) whose dots a blurred or
-// small image shows as one spot: a point that the unnamed one's prediction is as near
-// belongs to either, so the named one is named only when the other is named too, on a
-// point of its own (a lone eyelid marker took its partner's dot 2.1 mm away on the Bayer
-// rig).
+// Two markers the layout puts close together (not on one dot): a point that the unnamed
+// one's prediction is as near belongs to either, so the named one is named only when the
+// other is named too, on a point of its own. Under 2.5 mm apart a blurred or small image
+// shows both dots as one spot (a lone eyelid marker took its partner's dot 2.1 mm away on
+// the Bayer rig): the partner's prediction within 2.5 mm of the point makes it unsure. Up
+// to 7 mm apart, a prediction off by the pair's spacing does it (a mouth that opened 12-16
+// mm since the last frame: on a real performance mouth and jaw markers took their
+// partner's dot 3.5-6.7 mm away), so the partner's prediction within the spacing and 2 mm.
 constexpr double kClosePairMm = 2.5;
+constexpr double kPartnerMm = 7.0;
+constexpr double kPartnerSlackMm = 2.0;
 void drop_lone_close_pairs(LabelResult& L, const MatX3& pred, const MatX3& base) {
   std::vector<int> drop;
   for (Eigen::Index m = 0; m < base.rows(); ++m) {
@@ -429,7 +434,8 @@ void drop_lone_close_pairs(LabelResult& L, const MatX3& pred, const MatX3& base)
     const Vec3 X = L.markers.P.row(m);
     for (Eigen::Index j = 0; j < base.rows(); ++j) {
       const double d = (base.row(m) - base.row(j)).norm();
-      if (j != m && d > kSameDotMm && d < kClosePairMm && !L.markers.seen[j] && (X - Vec3(pred.row(j))).norm() < kClosePairMm) {
+      const double reach = d < kClosePairMm ? kClosePairMm : d + kPartnerSlackMm;
+      if (j != m && d > kSameDotMm && d < kPartnerMm && !L.markers.seen[j] && (X - Vec3(pred.row(j))).norm() < reach) {
         drop.push_back(static_cast<int>(m));
         break;
       }
