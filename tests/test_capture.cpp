@@ -532,8 +532,10 @@ TEST(CaptureMotion, MarkersFollowAMovingHeadWithDimDots) {
 
 // A face driven by a real Live Link Face take, 8 frames spread over it: between two frames
 // the mouth opens or closes by more than the layout's spacing, so a mouth marker's last
-// offset carries its prediction onto a neighbour's dot. Markers up to 7 mm apart are then
-// named only as a pair (before: 8 wrong names, jaw and lip markers on their partner's dot).
+// offset carries its prediction onto a neighbour's dot. Markers up to 7 mm apart are named
+// only as a pair (before: 8 wrong names, jaw and lip markers on their partner's dot), and
+// markers lost since such a frame are looked for again from their rest pose (1076 named
+// before that round, 1136 with it).
 TEST(CaptureMotion, AMouthThatMovedFarIsNotNamedOnANeighboursDot) {
   TempDir t;
   SynthOptions o = four_small_cameras(29, 8);
@@ -547,7 +549,7 @@ TEST(CaptureMotion, AMouthThatMovedFarIsNotNamedOnANeighboursDot) {
               r.seen2, r.wrong);
   EXPECT_GT(r.largest_move, 8.0);  // the mouth does move farther than the spacing
   EXPECT_EQ(r.wrong, 0);
-  EXPECT_GE(r.named, 0.6 * r.seen2);
+  EXPECT_GE(r.named, 0.71 * r.seen2);
 }
 
 // Stray green spots in every view (another rig's dots, reflections): most points the rig

@@ -348,7 +348,9 @@ bool unconfirmed(const TriangulatedPoint& p, const KdTree* scan) {
 // unconfirmed point is named only within the tight gate of the marker's own prediction:
 // farther, it is as likely a point made of two dots' spots (the wrong names this round gave
 // on the 4-camera moving-head benches were such points, 1.8-2.8 mm from the prediction).
-void second_chance(FrameMarkers& fm, const MatX3& pred, const MatX3& base, const KdTree* scan, const LabelOptions& o) {
+// Markers `skip` marks are left out of the round.
+void second_chance(FrameMarkers& fm, const MatX3& pred, const MatX3& base, const KdTree* scan, const LabelOptions& o,
+                   const std::vector<uint8_t>* skip = nullptr) {
   LabelResult& L = fm.labels;
   if (L.unassigned_points == 0) return;
   std::vector<uint8_t> taken(fm.points.size(), 0);
@@ -356,7 +358,7 @@ void second_chance(FrameMarkers& fm, const MatX3& pred, const MatX3& base, const
     if (k >= 0) taken[k] = 1;
   std::vector<int> missing, free_points;
   for (Eigen::Index m = 0; m < base.rows(); ++m)
-    if (!L.markers.seen[m]) missing.push_back(static_cast<int>(m));
+    if (!L.markers.seen[m] && !(skip && (*skip)[m])) missing.push_back(static_cast<int>(m));
   for (size_t k = 0; k < taken.size(); ++k)
     if (!taken[k]) free_points.push_back(static_cast<int>(k));
   if (missing.empty()) return;
@@ -416,26 +418,42 @@ void check_unconfirmed(FrameMarkers& fm, const MatX3& pred, const MatX3& base, c
   for (int m : drop) take_back_name(L, m);
 }
 
-// Two markers the layout puts close together (not on one dot): a point that the unnamed
-// one's prediction is as near belongs to either, so the named one is named only when the
-// other is named too, on a point of its own. Under 2.5 mm apart a blurred or small image
-// shows both dots as one spot (a lone eyelid marker took its partner's dot 2.1 mm away on
-// the Bayer rig): the partner's prediction within 2.5 mm of the point makes it unsure. Up
-// to 7 mm apart, a prediction off by the pair's spacing does it (a mouth that opened 12-16
-// mm since the last frame: on a real performance mouth and jaw markers took their
-// partner's dot 3.5-6.7 mm away), so the partner's prediction within the spacing and 2 mm.
-constexpr double kClosePairMm = 2.5;
+// The layout's own spacing: the median distance from a marker to its nearest neighbour on
+// the base (12.7 mm on the bundled layout; a denser rig's is smaller).
+double layout_spacing(const MatX3& base) {
+  std::vector<double> nearest;
+  for (Eigen::Index m = 0; m < base.rows(); ++m) {
+    double best = std::numeric_limits<double>::infinity();
+    for (Eigen::Index j = 0; j < base.rows(); ++j) {
+      const double d = (base.row(m) - base.row(j)).norm();
+      if (j != m && d > kSameDotMm) best = std::min(best, d);
+    }
+    if (std::isfinite(best)) nearest.push_back(best);
+  }
+  if (nearest.empty()) return 0;
+  std::nth_element(nearest.begin(), nearest.begin() + nearest.size() / 2, nearest.end());
+  return nearest[nearest.size() / 2];
+}
+
+// Two markers the layout puts close together (not on one dot) are named together or not
+// at all: a lone point near them is either one's. Under 2.5 mm apart a blurred or small
+// image shows both dots as one spot (a lone eyelid marker took its partner's dot 2.1 mm
+// away on the Bayer rig); up to 7 mm apart a prediction off by the pair's distance puts
+// one on the other's dot (a mouth that opened 12-16 mm since the last frame: on a real
+// performance mouth and jaw markers took their partner's dot 3.5-6.6 mm away, with the
+// partner's prediction 6 mm and more from the point, so no check on predictions caught
+// them). On a layout denser than the bundled one (12.7 mm spacing) the 7 mm shrinks to
+// 0.6 of its spacing: were every marker one of a pair, no lone dot would be named.
 constexpr double kPartnerMm = 7.0;
-constexpr double kPartnerSlackMm = 2.0;
-void drop_lone_close_pairs(LabelResult& L, const MatX3& pred, const MatX3& base) {
+constexpr double kPartnerShare = 0.6;
+void drop_lone_close_pairs(LabelResult& L, const MatX3& base) {
+  const double partner_mm = std::min(kPartnerMm, kPartnerShare * layout_spacing(base));
   std::vector<int> drop;
   for (Eigen::Index m = 0; m < base.rows(); ++m) {
     if (!L.markers.seen[m]) continue;
-    const Vec3 X = L.markers.P.row(m);
     for (Eigen::Index j = 0; j < base.rows(); ++j) {
       const double d = (base.row(m) - base.row(j)).norm();
-      const double reach = d < kClosePairMm ? kClosePairMm : d + kPartnerSlackMm;
-      if (j != m && d > kSameDotMm && d < kPartnerMm && !L.markers.seen[j] && (X - Vec3(pred.row(j))).norm() < reach) {
+      if (j != m && d > kSameDotMm && d < partner_mm && !L.markers.seen[j]) {
         drop.push_back(static_cast<int>(m));
         break;
       }
@@ -514,6 +532,7 @@ struct Track {
   RigidTransform head;
   MatX3 offset, velocity;  // base frame, per marker
   int named = 0;           // markers the last frame named
+  std::vector<uint8_t> named_last;  // per marker: named in the last frame
 };
 
 // How a frame's naming went beyond its names: named afresh (tracking unsure), or left
@@ -576,15 +595,24 @@ FrameMarkers track_frame(const CameraRig& rig, CameraSpots spots, const KdTree* 
   // two rounds, so that a fast region is named from its edges inwards. The gate stays
   // between the tight one and the first frame's: a round at 4 mm named points made of two
   // dots' spots 2-4 mm from a marker (seen by two of four cameras, where no scan reaches).
-  if (tr.have)
-    for (int round = 0; round < 2; ++round) {
-      LabelOptions lo = o.label;
-      lo.gate_mm = 0.5 * (kFirstGateMm + o.label.gate_mm);
-      second_chance(fm, pred, base, scan, lo);
-    }
+  // Then a round from the rest pose for markers the last frame did not name either, whose
+  // offsets may be stale (lost in a frame that moved them farther than the gates): each at
+  // its rest position moved as its named neighbours moved from theirs, within 1 mm (the
+  // check on unconfirmed points' tolerance; at 2.75 mm a mouth marker was named on a dot 8
+  // mm from its own), so that they are named again once the face allows (on a real
+  // performance with the head still, 60 markers stayed lost for the last 30 of 40 frames
+  // after the mouth opened 12 mm in one frame).
+  if (tr.have) {
+    LabelOptions lo = o.label;
+    lo.gate_mm = 0.5 * (kFirstGateMm + o.label.gate_mm);
+    for (int round = 0; round < 2; ++round) second_chance(fm, pred, base, scan, lo);
+    LabelOptions rest = o.label;
+    rest.gate_mm = kUnconfirmedGateMm;
+    second_chance(fm, MatX3(fm.labels.head.apply(base)), base, scan, rest, &tr.named_last);
+  }
   const MatX3 expected = tr.have ? pred : MatX3(fm.labels.head.apply(base));
   check_unconfirmed(fm, expected, base, scan);
-  drop_lone_close_pairs(fm.labels, expected, base);
+  drop_lone_close_pairs(fm.labels, base);
   // A pose that puts markers on under half of both the points and the last frame's names
   // (the search settled on a wrong head pose: such a frame gave 15 names, 14 on other
   // markers' dots) names nothing and leaves the track as the last frame left it: the next
@@ -609,6 +637,7 @@ FrameMarkers track_frame(const CameraRig& rig, CameraSpots spots, const KdTree* 
   tr.have = true;
   tr.head = fm.labels.head;
   tr.named = named.count_seen();
+  tr.named_last = named.seen;
   for (Eigen::Index m = 0; m < base.rows(); ++m) {
     if (named.seen[m]) {
       const Vec3 now = tr.head.to_base(Vec3(named.P.row(m))) - Vec3(base.row(m));
