@@ -523,7 +523,7 @@ TEST(CaptureMotion, MarkersFollowAMovingHeadWithDimDots) {
   // neighbours.
   EXPECT_EQ(r.wrong, 0);
   EXPECT_LE(r.off, 0.01 * r.n);
-  // The 90 % (95 % here): dim dots are found by their contrast with the skin
+  // The 90 % (93 % here): dim dots are found by their contrast with the skin
   // around them (a cut relative to the brightest dots named 79 %).
   EXPECT_GE(r.named, 0.9 * r.seen2);
   EXPECT_LE(r.rms, 0.15);
