@@ -9,8 +9,10 @@
 # real Live Link Face takes (PERFORMANCES, default ../shared/data/performances): trained
 # on S88-001, apfel and the first half of S07-001, held out on the second half of S07-001.
 # Person 1212 was added when the quiet controls were (the rule was set before any figure
-# of it was seen), since 505's one miss had been seen by then.
-# Writes OUT/prior.md. About 20 minutes on 2 cores.
+# of it was seen), since 505's one miss had been seen by then; its one miss in turn led to
+# the face metric and the spread shrink, and 1313 (scripted) and 1414 (real takes, S88-001
+# held out) were added after them, run once with the code before and once after.
+# Writes OUT/prior.md. About 25 minutes on 2 cores.
 # usage: bench/prior_unseen.sh [build/bin/facerig] [OUT] [FRAMES] [PERFORMANCES]
 set -euo pipefail
 exe=${1:-build/bin/facerig}
@@ -27,7 +29,8 @@ row() {  # person, spec, labels.csv
     FNR == 1 { next }
     $1 == "\"(all)\"" { c = $6; r = $11; g = $12; next }
     { if ($6 > $11 + 1e-4) { gsub(/"/, "", $1); worse = worse (worse == "" ? "" : "; ") sprintf("%s %.3f vs %.3f", $1, $6, $11) } }
-    END { gap = (r - g > 1e-3) ? sprintf("%.0f %%", 100 * (r - c) / (r - g)) : "-";
+    END { v = (r - g > 1e-3) ? 100 * (r - c) / (r - g) : 0; if (v > -0.5 && v < 0.5) v = 0;  # no "-0 %"
+          gap = (r - g > 1e-3) ? sprintf("%.0f %%", v) : "-";
           printf "| %s | %s | **%.3f** | %.3f | %.3f | %s | %s |\n", who, spec, c, r, g, gap, worse == "" ? "none" : worse }' "$3"
 }
 
@@ -67,9 +70,14 @@ person "505: defaults" 505 mixed
 person "909: --intensity 1.3, scanner turned 90°" 909 mixed --intensity 1.3 --camera-position 600,0,0 --camera-direction -1,0,0
 person "1212: --intensity 1.2, coarser scans, more head motion (added with the quiet controls)" 1212 mixed --intensity 1.2 --spacing 1.5 \
   --head-rotation 6 --head-translation 6
+person "1313: --intensity 1.3, scanner below and right, denser scans (added after the spread shrink)" 1313 mixed --intensity 1.3 \
+  --camera-position 300,-250,850 --camera-direction -0.35,0.3,-1 --spacing 0.85
 if [[ -f "$takes/S07-001.csv" ]]; then
   person "606: real performances, scanner above and left" 606 take_S07-001_4 --camera-position -300,200,900 --camera-direction 0.3,-0.2,-1 \
     --performance "$takes/S88-001.csv" --performance "$takes/apfel.csv" --performance "$takes/S07-001.csv:0:34" \
     --performance "$takes/S07-001.csv:34:68"
+  person "1414: real performances, S88-001 held out, scanner 45° right (added after the spread shrink)" 1414 take_S88-001_4 \
+    --camera-position 550,100,550 --camera-direction -0.7,-0.1,-0.7 --performance "$takes/S07-001.csv" \
+    --performance "$takes/MySlate_3_Jason_Millers_iPhone.csv" --performance "$takes/apfel.csv" --performance "$takes/S88-001.csv"
 fi
 cat "$out/prior.md"

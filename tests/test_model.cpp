@@ -17,6 +17,8 @@
 #include "core/search/search.h"
 #include "core/synth/synth.h"
 #include <bit>
+#include <cstring>
+#include <libdeflate.h>
 #include <nlohmann/json.hpp>
 #include "test_util.h"
 
@@ -918,6 +920,39 @@ TEST_F(ModelFile, ThePriorRoundTripsAndEveryControlGivenPosesAsToday) {
   for (int k = 0; k < model_->num_controls(); ++k) {
     if (model_->layout.markers[model_->controls[k]].name.rfind("lip_corner", 0) != 0) { EXPECT_EQ(rest.d.segment<3>(3 * k).norm(), 0.0); }
   }
+}
+
+// Format 4 said only whether the guess is shrunk (true: by the share explained); such a
+// file loads with that shrink, and a shrink this facerig does not know is refused.
+TEST_F(ModelFile, APriorsShrinkFromAnOlderFileLoadsAndAnUnknownOneIsRefused) {
+  const ControlPrior kept = model_->prior;
+  PriorParams p = kept.params();
+  p.family = PriorFamily::Local;
+  p.bandwidth_mm = 0.75;
+  p.shrink = PriorShrink::Share;
+  const ControlPrior share(snap_to_rest(model_->train_inputs, model_->control_noise_mm()), p);
+  model_->prior = share;
+  TempDir t;
+  save_model(t / "m.facerig", *model_);
+  model_->prior = kept;
+  const std::string saved = read_text(t / "m.facerig");
+  auto rewrite = [&](const std::string& shrink, uint32_t version, const std::string& name) {
+    std::string b = saved;
+    const size_t at = b.find("\"shrink\":\"share\"");
+    EXPECT_NE(at, std::string::npos);
+    b.replace(at, 16, "\"shrink\":" + shrink);  // the same length: the header's size stays
+    std::memcpy(&b[12], &version, 4);
+    const uint32_t crc = libdeflate_crc32(0, b.data(), b.size() - 4);
+    std::memcpy(&b[b.size() - 4], &crc, 4);
+    write_text(t / name, b);
+    return t / name;
+  };
+  const RigModel old = load_model(rewrite("true   ", 4, "v4.facerig"));
+  EXPECT_EQ(old.prior.params().shrink, PriorShrink::Share);
+  const auto given = parse_given_controls(old, "cheek_L,cheek_R");
+  const VectorXd x = model_->train_inputs.row(7).transpose();
+  EXPECT_TRUE(assert_near(old.complete(given_constraints(given, x)), share.complete(given_constraints(given, x)), 1e-12));
+  EXPECT_TRUE(throws_error([&] { load_model(rewrite("\"shave\"", 5, "bad.facerig")); }, {"bad.facerig", "prior.shrink", "shave"}));
 }
 
 TEST_F(ModelFile, BadGivenControlsAndAModelWithoutAPriorAreRefused) {

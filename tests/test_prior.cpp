@@ -45,7 +45,7 @@ ControlConstraints given_y0(double y) {
 TEST(Prior, GivenCoordinatesStayExactlyAsGivenAndRestCompletesToRest) {
   const MatrixXd X = two_expressions(200, 1, nullptr, nullptr);
   for (PriorFamily f : {PriorFamily::Linear, PriorFamily::Local}) {
-    const ControlPrior prior(X, {f, 1.0, 0.0, 0.01, true, {}, {}});
+    const ControlPrior prior(X, {f, 1.0, 0.0, 0.01, PriorShrink::Share, {}, {}});
     ControlConstraints c;
     c.add_axis(2, 0, 0, 1.5);
     c.add_direction(2, 1, Eigen::Vector3d(1, 1, 0), -2.0);  // a drag's screen axis, not a head axis
@@ -61,8 +61,8 @@ TEST(Prior, TheLocalFamilyLearnsWhatNoStraightLineHoldsAndTheSearchPicksIt) {
   std::vector<int> fold;
   std::vector<std::string> labels;
   const MatrixXd X = two_expressions(300, 2, &fold, &labels);
-  const ControlPrior linear(X, {PriorFamily::Linear, 0, 1, 0.01, false, {}, {}});
-  const ControlPrior local(X, {PriorFamily::Local, 1.0, 0.0, 0.01, false, {}, {}});
+  const ControlPrior linear(X, {PriorFamily::Linear, 0, 1, 0.01, PriorShrink::None, {}, {}});
+  const ControlPrior local(X, {PriorFamily::Local, 1.0, 0.0, 0.01, PriorShrink::None, {}, {}});
   // Smile at 6 mm: control 1 out by 4.8 mm; frown at 6 mm: out by 1.8 mm.
   EXPECT_NEAR(local.complete(given_y0(6))[3], 4.8, 0.3);
   EXPECT_NEAR(local.complete(given_y0(-6))[3], 1.8, 0.3);
@@ -146,4 +146,59 @@ TEST(Prior, AControlThatTellsNothingLeavesTheOthersAtRest) {
   unmarked.quiet_3d.clear();
   unmarked.quiet_plane.clear();
   EXPECT_GT(ControlPrior(X, unmarked).complete(quiet).head(6).norm(), 0.0);
+}
+
+// The cross validation counts an error in the controls as it shows on the face: through
+// the training's own linear map from the controls to the face's motion, eᵀ M e is the mean
+// squared vertex error of e. A coordinate that moves many vertices weighs more than one
+// that moves few.
+TEST(Prior, TheFaceMetricWeighsAControlErrorByTheVerticesItMoves) {
+  std::mt19937 rng(5);
+  std::normal_distribution<double> g(0, 2.0);
+  const int frames = 120, controls = 6, vertices = 40;
+  MatrixXd X(frames, controls), J(3 * vertices, controls);
+  for (Eigen::Index i = 0; i < X.size(); ++i) X.data()[i] = g(rng);
+  for (Eigen::Index i = 0; i < J.size(); ++i) J.data()[i] = g(rng) * 0.1;
+  J.col(2) *= 10;  // coordinate 2 moves the face ten times as much
+  const MatrixXd M = face_metric(X, X * J.transpose(), 1e-6);
+  ASSERT_EQ(M.rows(), controls);
+  VectorXd e(controls);
+  for (int trial = 0; trial < 5; ++trial) {
+    for (int j = 0; j < controls; ++j) e[j] = g(rng);
+    const VectorXd moved = J * e;
+    double mean_sq = 0;
+    for (int v = 0; v < vertices; ++v) mean_sq += moved.segment<3>(3 * v).squaredNorm();
+    mean_sq /= vertices;
+    EXPECT_NEAR(e.dot(M * e), mean_sq, 1e-4 * mean_sq);
+  }
+  EXPECT_GT(M(2, 2), 20 * M(0, 0));
+  EXPECT_THROW(face_metric(X, MatrixXd::Zero(frames - 1, 30), 1e-6), Error);
+}
+
+// Spread: a guess the near poses disagree on (a smile and a squint both lift control 0;
+// only the smile moves control 1 out) is pulled back towards rest; one they agree on (the
+// frown's) is kept.
+TEST(Prior, AGuessTheNearPosesDisagreeOnIsPulledBackTowardsRest) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(0, 10);
+  std::normal_distribution<double> noise(0, 0.05);
+  MatrixXd X = MatrixXd::Zero(300, 6);
+  for (Eigen::Index i = 0; i < X.rows(); ++i) {
+    const int kind = static_cast<int>(i % 3);  // smile, squint, frown
+    const double t = u(rng);
+    X(i, 1) = kind == 2 ? -t : t;
+    X(i, 3) = kind == 0 ? 0.8 * t : kind == 1 ? 0.0 : 0.3 * t;
+    for (int j = 0; j < 6; ++j) X(i, j) += noise(rng);
+  }
+  PriorParams p{PriorFamily::Local, 1.0, 0.0, 0.01, PriorShrink::None, {}, {}};
+  const ControlPrior plain(X, p);
+  p.shrink = PriorShrink::Spread;
+  const ControlPrior spread(X, p);
+  // Lifted by 6 mm: half the near poses say 4.8 mm out, half 0; the plain guess is their mean.
+  EXPECT_NEAR(plain.complete(given_y0(6))[3], 2.4, 0.3);
+  // The guess is as large as the spread about it (2.4 mm either way): kept by half.
+  EXPECT_NEAR(spread.complete(given_y0(6))[3], 1.2, 0.3);
+  // Lowered by 6 mm: every near pose says 1.8 mm out: kept.
+  EXPECT_NEAR(spread.complete(given_y0(-6))[3], 1.8, 0.1);
+  EXPECT_NEAR(spread.complete(given_y0(-6))[3], plain.complete(given_y0(-6))[3], 0.05);
 }

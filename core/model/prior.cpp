@@ -25,6 +25,18 @@ std::string to_string(PriorFamily f) {
   return "?";
 }
 
+std::string to_string(PriorShrink s) {
+  switch (s) {
+    case PriorShrink::None:
+      return "none";
+    case PriorShrink::Share:
+      return "share";
+    case PriorShrink::Spread:
+      return "spread";
+  }
+  return "?";
+}
+
 void ControlConstraints::add_direction(int controls, int k, const Eigen::Vector3d& u, double value) {
   const Eigen::Index r = A.rows();
   if (A.cols() != 3 * controls) A.resize(0, 3 * controls);
@@ -57,15 +69,21 @@ VectorXd kernel_weights(const MatrixXd& Z, const VectorXd& z, double bandwidth_m
 
 }  // namespace
 
-// Per coordinate, the weighted R² of the local regression B over the free part of the
-// samples: 1 where the given coordinates explain the near poses' other motion, 0 where
-// they tell nothing about it.
-VectorXd ControlPrior::explained_share(const MatrixXd& B, const MatrixXd& Z, const VectorXd& w, const MatrixXd& A) const {
+// Per coordinate, how far the local regression B's guess d is kept: its weighted R² over
+// the free part of the near poses (Share: 1 where the given coordinates explain their other
+// motion, 0 where they tell nothing about it), or d² against the near poses' mean squared
+// residual about B (Spread).
+VectorXd ControlPrior::kept_share(const MatrixXd& B, const MatrixXd& Z, const VectorXd& w, const MatrixXd& A, const VectorXd& d) const {
   const MatrixXd P = MatrixXd::Identity(A.cols(), A.cols()) - A.transpose() * A;  // onto the free coordinates
   const MatrixXd U = samples_ * P, R = U - Z * (P * B).transpose();
   const VectorXd total = U.array().square().matrix().transpose() * w, resid = R.array().square().matrix().transpose() * w;
   VectorXd share(total.size());
-  for (Eigen::Index j = 0; j < share.size(); ++j) share[j] = total[j] > 1e-12 ? std::clamp(1 - resid[j] / total[j], 0.0, 1.0) : 0.0;
+  for (Eigen::Index j = 0; j < share.size(); ++j) {
+    if (params_.shrink == PriorShrink::Spread)
+      share[j] = d[j] * d[j] + resid[j] > 1e-12 ? d[j] * d[j] / (d[j] * d[j] + resid[j]) : 0.0;
+    else
+      share[j] = total[j] > 1e-12 ? std::clamp(1 - resid[j] / total[j], 0.0, 1.0) : 0.0;
+  }
   return share;
 }
 
@@ -128,7 +146,7 @@ VectorXd ControlPrior::complete_within(const MatrixXd& A, const MatrixXd& Z, con
   Czz.diagonal().array() += params_.ridge_mm2;
   const MatrixXd B = Czz.ldlt().solve(Cdz.transpose()).transpose();  // 3·controls by constraints
   VectorXd d = B * z;
-  if (params_.shrink) d = d.cwiseProduct(explained_share(B, Z, w, A));
+  if (params_.shrink != PriorShrink::None) d = d.cwiseProduct(kept_share(B, Z, w, A, d));
   return d;
 }
 
@@ -162,19 +180,10 @@ std::vector<std::vector<GivenAxes>> prior_probe_sets(int controls, const std::ve
 
 namespace {
 
-// Which of the 3·controls coordinates the probe gives.
-std::vector<uint8_t> given_mask(const std::vector<GivenAxes>& probe, int controls) {
-  std::vector<uint8_t> given(3 * controls, 0);
-  for (const GivenAxes& g : probe)
-    for (int a = 0; a < 3; ++a)
-      if (g.axes & (1 << a)) given[3 * g.control + a] = 1;
-  return given;
-}
-
 std::vector<PriorParams> prior_candidates(double noise_mm) {
   const double ridge = std::max(0.01, noise_mm * noise_mm);
   std::vector<PriorParams> out;
-  auto add = [&](PriorFamily family, double bandwidth_mm, double local_share, bool shrink) {
+  auto add = [&](PriorFamily family, double bandwidth_mm, double local_share, PriorShrink shrink) {
     out.push_back({.family = family,
                    .bandwidth_mm = bandwidth_mm,
                    .local_share = local_share,
@@ -183,24 +192,26 @@ std::vector<PriorParams> prior_candidates(double noise_mm) {
                    .quiet_3d = {},
                    .quiet_plane = {}});
   };
-  add(PriorFamily::Linear, 0, 1, false);
+  add(PriorFamily::Linear, 0, 1, PriorShrink::None);
   for (double h : {0.4, 0.75, 1.5, 3.0})
     for (double share : {0.0, 0.25})
-      for (bool shrink : {false, true}) add(PriorFamily::Local, h, share, shrink);
-  for (double h : {0.4, 0.75, 1.5}) add(PriorFamily::Nearest, h, 0, false);
+      for (PriorShrink shrink : {PriorShrink::None, PriorShrink::Spread}) add(PriorFamily::Local, h, share, shrink);
+  for (double h : {0.4, 0.75, 1.5}) add(PriorFamily::Nearest, h, 0, PriorShrink::None);
   return out;
 }
 
-// Squared error of the free coordinates per probe and label (probe-major: q * labels + l),
-// summed over the held-out frames, for one candidate; rest gets the same sums with the
-// free coordinates at rest.
+// Squared error on the face per probe and label (probe-major: q * labels + l), summed over
+// the held-out frames, for one candidate: an error e in the controls counts as eᵀ M e
+// (M: the metric, empty for the controls' own squared error). rest gets the same sums
+// with the free coordinates at rest.
 struct ProbeErrors {
   std::vector<double> err, rest;
 };
 
+double face_error(const MatrixXd& metric, const VectorXd& e) { return metric.size() ? e.dot(metric * e) : e.squaredNorm(); }
+
 ProbeErrors probe_errors(const MatrixXd& X, const std::vector<int>& fold, const std::vector<int>& label, int labels, const PriorParams& p,
-                         const std::vector<std::vector<GivenAxes>>& probes) {
-  const int controls = static_cast<int>(X.cols() / 3);
+                         const std::vector<std::vector<GivenAxes>>& probes, const MatrixXd& metric) {
   const int folds = fold.empty() ? 0 : *std::max_element(fold.begin(), fold.end()) + 1;
   ProbeErrors pe{std::vector<double>(probes.size() * labels, 0.0), std::vector<double>(probes.size() * labels, 0.0)};
   for (int f = 0; f < folds; ++f) {
@@ -211,14 +222,9 @@ ProbeErrors probe_errors(const MatrixXd& X, const std::vector<int>& fold, const 
     for (size_t t = 0; t < test.size(); t += 2) {
       const VectorXd x = X.row(test[t]).transpose();
       for (size_t q = 0; q < probes.size(); ++q) {
-        const std::vector<uint8_t> given = given_mask(probes[q], controls);
-        const VectorXd d = prior.complete(given_constraints(probes[q], x));
         const size_t at = q * labels + label[test[t]];
-        for (Eigen::Index j = 0; j < x.size(); ++j) {
-          if (given[j]) continue;
-          pe.err[at] += (d[j] - x[j]) * (d[j] - x[j]);
-          pe.rest[at] += x[j] * x[j];
-        }
+        pe.err[at] += face_error(metric, prior.complete(given_constraints(probes[q], x)) - x);
+        pe.rest[at] += face_error(metric, only_given(probes[q], x) - x);
       }
     }
   }
@@ -270,8 +276,18 @@ void mark_quiet(ControlPrior& prior, int controls, const ProbeErrors& pe, const 
 
 }  // namespace
 
+MatrixXd face_metric(const MatrixXd& X, const MatrixXd& Y, double ridge_mm2) {
+  if (X.rows() == 0 || Y.cols() % 3 != 0 || Y.rows() != X.rows())
+    throw Error("", "prior", "the face metric needs one face motion per control frame");
+  MatrixXd S = X.transpose() * X;
+  S.diagonal().array() += ridge_mm2 * static_cast<double>(X.rows());
+  const MatrixXd J = S.ldlt().solve(X.transpose() * Y);  // 3·controls by 3·vertices: the map's transpose
+  const double vertices = static_cast<double>(Y.cols()) / 3;
+  return J * J.transpose() / vertices;
+}
+
 PriorFit learn_control_prior(const MatrixXd& X, const std::vector<int>& fold, const std::vector<std::string>& labels,
-                             const std::vector<int>& mirror, double noise_mm, int threads) {
+                             const std::vector<int>& mirror, double noise_mm, int threads, const MatrixXd& metric) {
   if (static_cast<Eigen::Index>(fold.size()) != X.rows() || (!labels.empty() && static_cast<Eigen::Index>(labels.size()) != X.rows()))
     throw Error("", "prior", "one fold and one label per training frame are needed");
   std::vector<int> label(X.rows(), 0);
@@ -288,7 +304,7 @@ PriorFit learn_control_prior(const MatrixXd& X, const std::vector<int>& fold, co
   fit.tried.resize(candidates.size());
   std::vector<ProbeErrors> errors(candidates.size());
   parallel_for(static_cast<int>(candidates.size()), threads, [&](int k) {
-    errors[k] = probe_errors(X, fold, label, nl, candidates[k], probes);
+    errors[k] = probe_errors(X, fold, label, nl, candidates[k], probes, metric);
     fit.tried[k] = score_candidate(candidates[k], errors[k], probes.size(), nl);
   });
   for (size_t k = 0; k < fit.tried.size(); ++k)

@@ -3,7 +3,8 @@
 // the most plausible values of all the others. Direct manipulation with a learned prior
 // (Lau, Chai, Xu, Shum 2009, "Face Poser"; Lewis & Anjyo 2010).
 //
-// One family holds the candidates, chosen by cross validation at training: the linear
+// One family holds the candidates, chosen by cross validation at training (errors counted
+// on the face, through the training's own map from controls to motion): the linear
 // conditional through the rest pose (a global ridge regression of every coordinate on the
 // given ones), a local one (the same regression weighted towards the training frames whose
 // given coordinates are near the query, shrunk towards the global one), and the nearest
@@ -22,15 +23,24 @@ namespace facerig {
 enum class PriorFamily { Linear = 0, Local = 1, Nearest = 2 };
 std::string to_string(PriorFamily f);
 
+// Local: how each completed coordinate is pulled back towards rest, so that what the
+// given coordinates do not tell stays at rest instead of taking a guess.
+// - Share: scaled by how much of the near poses' motion there the given coordinates
+//   explain (its weighted R², 0..1).
+// - Spread: scaled by g² / (g² + s²), g the guess and s² the near poses' weighted mean
+//   squared residual about the local regression there (Wiener's shrinkage of a noisy
+//   estimate towards the prior's mean, rest): a guess small beside how much the near poses
+//   disagree (a smile and a squint both raise the cheeks; only the smile moves the lips)
+//   stays near rest, a guess they agree on is kept.
+enum class PriorShrink { None = 0, Share = 1, Spread = 2 };
+std::string to_string(PriorShrink s);
+
 struct PriorParams {
   PriorFamily family = PriorFamily::Linear;
   double bandwidth_mm = 0;  // kernel width over the given coordinates (RMS per coordinate, mm); Local and Nearest
   double local_share = 0;   // Local: weight of the local moments against the global ones (0..1)
   double ridge_mm2 = 0.25;  // added to the given coordinates' second moments (their noise, mm²)
-  // Local: scale each completed coordinate by how much of the near poses' motion there the
-  // given coordinates explain (its weighted R², 0..1), so that what they do not tell
-  // stays at rest instead of taking a guess.
-  bool shrink = false;
+  PriorShrink shrink = PriorShrink::None;  // Local: how a guess is pulled back towards rest
   // Controls that, given alone, tell the others too little: the cross validation found the
   // completion from them closes under kQuietGain of the others' error. Constraints on quiet
   // controls only leave the others at rest (a guess from little is worse than none on a
@@ -78,17 +88,19 @@ class ControlPrior {
   // samples' given coordinates.
   double overshoot(const Eigen::MatrixXd& Z, const Eigen::VectorXd& z) const;
   Eigen::VectorXd complete_within(const Eigen::MatrixXd& A, const Eigen::MatrixXd& Z, const Eigen::VectorXd& z) const;
-  Eigen::VectorXd explained_share(const Eigen::MatrixXd& B, const Eigen::MatrixXd& Z, const Eigen::VectorXd& w,
-                                  const Eigen::MatrixXd& A) const;
+  // Per coordinate, how far a local guess d is kept (0..1), as params_.shrink says.
+  Eigen::VectorXd kept_share(const Eigen::MatrixXd& B, const Eigen::MatrixXd& Z, const Eigen::VectorXd& w, const Eigen::MatrixXd& A,
+                             const Eigen::VectorXd& d) const;
   Eigen::MatrixXd samples_;  // frames by 3·controls
   Eigen::MatrixXd moment_;   // samplesᵀ samples / frames (3·controls square)
   PriorParams params_;
 };
 
 // One candidate of the cross validation, and what it scored: the mean over the probe
-// sets of the free coordinates' squared error, relative to leaving them at rest (1: no
+// sets of the squared error the free coordinates make, relative to leaving them at rest (1: no
 // better than rest, 0: exact), and the share of (probe, expression label) pairs it made
-// worse than rest. It is chosen by relative_error plus how much it loses on those pairs.
+// worse than rest, both on the face (through the metric). It is chosen by relative_error
+// plus how much it loses on those pairs.
 struct PriorCandidate {
   PriorParams params;
   double relative_error = 0, worse_share = 0, score = 0;
@@ -113,9 +125,16 @@ std::vector<std::vector<GivenAxes>> prior_probe_sets(int controls, const std::ve
 // Learns the prior from the training frames X (frames by 3·controls, mm), choosing the
 // family and its parameters by cross validation over fold (one entry per frame), over
 // every other frame of each held-out fold; labels (one per frame, or empty) say which
-// expression each frame shows. noise_mm: the markers' noise (the ridge). The candidates
-// run on `threads` threads (0: all cores); the result does not depend on how many.
+// expression each frame shows. noise_mm: the markers' noise (the ridge). metric: how an
+// error in the controls shows on the face (face_metric; empty: the controls' own squared
+// error). The candidates run on `threads` threads (0: all cores); the result does not
+// depend on how many.
 PriorFit learn_control_prior(const Eigen::MatrixXd& X, const std::vector<int>& fold, const std::vector<std::string>& labels,
-                             const std::vector<int>& mirror, double noise_mm, int threads = 0);
+                             const std::vector<int>& mirror, double noise_mm, int threads = 0, const Eigen::MatrixXd& metric = {});
+
+// How an error in the controls shows on the face: M (3·controls square) with eᵀ M e the
+// mean squared vertex error (mm²) of the linear map from the controls X (frames by
+// 3·controls) to the face's motion Y (frames by 3·vertices) that ridge regression finds.
+Eigen::MatrixXd face_metric(const Eigen::MatrixXd& X, const Eigen::MatrixXd& Y, double ridge_mm2);
 
 }  // namespace facerig

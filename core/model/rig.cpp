@@ -417,20 +417,26 @@ void fit_reach(RigModel& m, MatrixXd& P, const std::function<void(const std::str
   say(buf);
 }
 
-// The prior over the controls, by cross validation over the regressor's folds.
-void fit_prior(RigModel& m, const MatrixXd& X, const std::vector<int>& fold, int threads,
+// The prior over the controls, by cross validation over the regressor's folds, its errors
+// measured on the face (Y: the training frames' motion).
+void fit_prior(RigModel& m, const MatrixXd& X, const MatrixXd& Y, const std::vector<int>& fold, int threads,
                const std::function<void(const std::string&)>& say) {
-  const PriorFit pf = learn_control_prior(X, fold, m.train_labels, mirror_partners(m), m.control_noise_mm(), threads);
+  const double noise = m.control_noise_mm();
+  const PriorFit pf = learn_control_prior(X, fold, m.train_labels, mirror_partners(m), noise, threads, face_metric(X, Y, noise * noise));
   m.prior = pf.prior;
   m.prior_tried = pf.tried;
   const PriorParams& p = pf.prior.params();
-  char buf[320];
-  std::snprintf(buf, sizeof buf,
-                "prior over the controls: %s (bandwidth %.2f mm%s), chosen of %zu candidates by cross validation: a control or pair "
-                "given completes the others with %.0f%% of the squared error of leaving them at rest (linear: %.0f%%), worse than rest "
-                "on %.0f%% of (given, expression) pairs",
-                to_string(p.family).c_str(), p.bandwidth_mm, p.shrink ? ", shrunk where the given tell little" : "", pf.tried.size(),
-                100 * pf.tried[pf.chosen].relative_error, 100 * pf.tried.front().relative_error, 100 * pf.tried[pf.chosen].worse_share);
+  const std::string shrunk = p.shrink == PriorShrink::Share    ? ", shrunk where the given tell little"
+                             : p.shrink == PriorShrink::Spread ? ", shrunk where the near poses disagree"
+                                                               : "";
+  char buf[400];
+  std::snprintf(
+      buf, sizeof buf,
+      "prior over the controls: %s (bandwidth %.2f mm%s), chosen of %zu candidates by cross validation: a control or pair "
+      "given completes the others with %.0f%% of the face's squared error of leaving them at rest (linear: %.0f%%), worse than rest "
+      "on %.0f%% of (given, expression) pairs",
+      to_string(p.family).c_str(), p.bandwidth_mm, shrunk.c_str(), pf.tried.size(), 100 * pf.tried[pf.chosen].relative_error,
+      100 * pf.tried.front().relative_error, 100 * pf.tried[pf.chosen].worse_share);
   say(buf);
   std::vector<std::string> quiet;
   for (size_t k = 0; k < m.controls.size() && k < p.quiet_3d.size(); ++k)
@@ -497,7 +503,7 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
     }
   }
   const int folds = cv_fold.empty() ? 0 : *std::max_element(cv_fold.begin(), cv_fold.end()) + 1;
-  if (o.prior && folds >= 2) fit_prior(m, X, cv_fold, o.threads, say);
+  if (o.prior && folds >= 2) fit_prior(m, X, ts.Y, cv_fold, o.threads, say);
   Hyper h = o.hyper;
   if (o.choose_hyper && folds >= 2) {
     say(o.cv_by_sequence
@@ -561,13 +567,19 @@ uint32_t crc32(const char* data, size_t n) {
 json prior_header(const RigModel& m) {
   if (m.prior.empty()) return nullptr;
   const PriorParams& p = m.prior.params();
-  return {{"family", to_string(p.family)},
-          {"bandwidth_mm", p.bandwidth_mm},
-          {"local_share", p.local_share},
-          {"shrink", p.shrink},
-          {"ridge_mm2", p.ridge_mm2},
-          {"quiet_3d", p.quiet_3d},
+  return {{"family", to_string(p.family)}, {"bandwidth_mm", p.bandwidth_mm}, {"local_share", p.local_share},
+          {"shrink", to_string(p.shrink)}, {"ridge_mm2", p.ridge_mm2},       {"quiet_3d", p.quiet_3d},
           {"quiet_plane", p.quiet_plane}};
+}
+
+// Format 4 says whether the guess is shrunk (true: by the share explained); 5 how.
+PriorShrink read_shrink(const json& h, const std::string& file) {
+  if (!h.contains("shrink")) return PriorShrink::None;
+  if (h["shrink"].is_boolean()) return h["shrink"].get<bool>() ? PriorShrink::Share : PriorShrink::None;
+  const std::string name = h["shrink"].is_string() ? h["shrink"].get<std::string>() : "";
+  for (PriorShrink s : {PriorShrink::None, PriorShrink::Share, PriorShrink::Spread})
+    if (name == to_string(s)) return s;
+  throw Error(file, "prior.shrink", "unknown shrink '" + name + "'");
 }
 
 ControlPrior read_prior(const json& h, const RigModel& m, const std::string& file) {
@@ -585,7 +597,7 @@ ControlPrior read_prior(const json& h, const RigModel& m, const std::string& fil
   p.bandwidth_mm = h.value("bandwidth_mm", 0.0);
   p.local_share = h.value("local_share", 0.0);
   p.ridge_mm2 = h.value("ridge_mm2", 0.0);
-  p.shrink = h.value("shrink", false);
+  p.shrink = read_shrink(h, file);
   // Quiet controls (absent in files written before they were kept: none quiet).
   for (auto [key, quiet] : {std::pair{"quiet_3d", &p.quiet_3d}, std::pair{"quiet_plane", &p.quiet_plane}}) {
     if (!h.contains(key)) continue;
