@@ -86,11 +86,11 @@ TEST(Gui, EditorPosesTheSampleModelByDraggingAHandle) {
                  "quit\n");
   const std::string cmd = env + facerig_exe().string() + " edit --size 1280x800 --script " + out("script.txt");
   ASSERT_EQ(run_shell(cmd), 0) << cmd;
-  ASSERT_TRUE(std::filesystem::exists(t / "cache/facerig/sample-v3.facerig"));  // trained and cached
+  ASSERT_TRUE(std::filesystem::exists(t / "cache/facerig/sample-v4.facerig"));  // trained and cached
 
   const Mesh before = read_mesh(t / "before.ply"), after = read_mesh(t / "after.ply"), undone = read_mesh(t / "undone.ply");
   ASSERT_EQ(before.num_vertices(), after.num_vertices());
-  const RigModel model = load_model(t / "cache/facerig/sample-v3.facerig");
+  const RigModel model = load_model(t / "cache/facerig/sample-v4.facerig");
   int lc = -1;
   for (int k = 0; k < model.num_controls(); ++k)
     if (model.layout.markers[model.controls[k]].name == "lip_corner_L") lc = k;
@@ -314,7 +314,7 @@ TEST(Gui, ADragInTheFrontViewBringsTheWholeExpression) {
                                    "save-poses " + out("toggled.json") + "\nquit\n");
   const std::string cmd = env + facerig_exe().string() + " edit --size 1280x800 --script " + out("script.txt");
   ASSERT_EQ(run_shell(cmd), 0) << cmd;
-  const RigModel model = load_model(t / "cache/facerig/sample-v3.facerig");
+  const RigModel model = load_model(t / "cache/facerig/sample-v4.facerig");
   ASSERT_FALSE(model.prior.empty());
   int lc = -1, rc = -1, cheek = -1;
   for (int k = 0; k < model.num_controls(); ++k) {

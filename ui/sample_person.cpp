@@ -58,7 +58,7 @@ RigModel build_sample_model(const fs::path& assets, const fs::path& path, const 
   return m;
 }
 
-fs::path sample_model_path() { return cache_dir() / "sample-v3.facerig"; }
+fs::path sample_model_path() { return cache_dir() / "sample-v4.facerig"; }
 
 fs::path autosave_path() { return cache_dir() / "autosave.json"; }
 

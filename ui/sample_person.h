@@ -14,7 +14,8 @@ namespace facerig::ui {
 std::filesystem::path cache_dir();
 // $XDG_CONFIG_HOME/facerig, else ~/.config/facerig: what the editor remembers (folders).
 std::filesystem::path config_dir();
-// The cached sample model: cache_dir()/sample-v3.facerig.
+// The cached sample model: cache_dir()/sample-v4.facerig (the number moves when training
+// changes what the model holds, so an older cache is trained anew: v4, the prior on the face).
 std::filesystem::path sample_model_path();
 // Where the editor autosaves the current pose, poses and timeline.
 std::filesystem::path autosave_path();
