@@ -615,3 +615,47 @@ TEST_F(CaptureImages, AFrameWhoseImagesAreInTheWrongOrderIsLeftUnnamed) {
   for (size_t fi = kSwapped + 1; fi < res.frames.size(); ++fi)
     EXPECT_GE(res.frames[fi].found, 0.95 * res.frames[0].found) << "frame " << fi;
 }
+
+// Of two layout markers 5 mm apart, one named while the other is not keeps its name only
+// when a spot no point took lies where the other would be had it moved with it (a partner
+// too dim for a second camera); with no such spot, or with that spot in a point, the lone
+// name is taken back and the marker left unsure.
+TEST(CaptureMotion, ALoneNameOfACloseMarkerNeedsItsPartnersSpot) {
+  CameraRig rig;
+  rig.cameras.resize(2);  // both at the origin looking down +z; camera 1 sees nothing here
+  MatX3 base(6, 3);       // 0 and 1 a close pair; the others 15 mm apart, the layout's spacing
+  base << 0, 0, 500, 5, 0, 500, 30, 0, 500, 45, 0, 500, 60, 0, 500, 75, 0, 500;
+  auto frame = [&](const Vec3& spot_at, bool spot_in_a_point) {
+    FrameMarkers fm;
+    fm.spots.resize(2);
+    Spot own, other;
+    own.xn = Eigen::Vector2d(0.5, 0.2) / 500;  // marker 0's, in its point
+    other.xn = spot_at.head<2>() / spot_at.z();
+    fm.spots[0] = {own, other};
+    TriangulatedPoint p;
+    p.X = Vec3(0.5, 0.2, 500);
+    p.views = {{0, 0}};
+    if (spot_in_a_point) p.views.push_back({0, 1});
+    fm.points = {p};
+    LabelResult& L = fm.labels;
+    L.markers = MarkerFrame::unseen(6);
+    set_marker_by_hand(L.markers, 0, p.X);  // moved 0.5 mm right, 0.2 mm up
+    set_marker_by_hand(L.markers, 2, Vec3(30, 0, 500));
+    L.point_of_marker = {0, -1, -1, -1, -1, -1};
+    L.unsure.assign(6, 0);
+    drop_lone_close_pairs(fm, rig, base);
+    return fm.labels;
+  };
+  const Vec3 partner(5.5, 0.2, 500);  // where marker 1 is had it moved as marker 0 did
+  const LabelResult dim = frame(partner + Vec3(0.3, -0.2, 0), false);
+  EXPECT_TRUE(dim.markers.seen[0]);
+  EXPECT_EQ(dim.unsure[0], 0);
+  EXPECT_TRUE(dim.markers.seen[2]);
+  const LabelResult moved = frame(partner + Vec3(2.5, 0, 0), false);  // no spot within a fifth of 5 mm
+  EXPECT_FALSE(moved.markers.seen[0]);
+  EXPECT_EQ(moved.unsure[0], 1);
+  EXPECT_EQ(moved.point_of_marker[0], -1);
+  EXPECT_TRUE(moved.markers.seen[2]);              // no partner: kept
+  const LabelResult taken = frame(partner, true);  // the spot is in a point: not the partner's alone
+  EXPECT_FALSE(taken.markers.seen[0]);
+}

@@ -444,16 +444,53 @@ double layout_spacing(const MatX3& base) {
 // partner's prediction 6 mm and more from the point, so no check on predictions caught
 // them). On a layout denser than the bundled one (12.7 mm spacing) the 7 mm shrinks to
 // 0.6 of its spacing: were every marker one of a pair, no lone dot would be named.
+// A partner too dim for two cameras is told from one that moved away by its spot: a spot
+// no point took, within kPartnerDotShare of the pair's distance (on the face, across the
+// camera's line of sight) of where the partner would be had it moved as the named marker
+// did, in any camera.
 constexpr double kPartnerMm = 7.0;
 constexpr double kPartnerShare = 0.6;
-void drop_lone_close_pairs(LabelResult& L, const MatX3& base) {
+constexpr double kPartnerDotShare = 0.2;
+
+// Spots no triangulated point took, per camera.
+std::vector<std::vector<uint8_t>> free_spots(const FrameMarkers& fm) {
+  std::vector<std::vector<uint8_t>> free(fm.spots.size());
+  for (size_t c = 0; c < fm.spots.size(); ++c) free[c].assign(fm.spots[c].size(), 1);
+  for (const TriangulatedPoint& p : fm.points)
+    for (const View& v : p.views)
+      if (v.camera >= 0 && static_cast<size_t>(v.camera) < free.size() && v.spot >= 0 &&
+          static_cast<size_t>(v.spot) < free[v.camera].size())
+        free[v.camera][v.spot] = 0;
+  return free;
+}
+
+bool partner_dot_seen(const FrameMarkers& fm, const CameraRig& rig, const std::vector<std::vector<uint8_t>>& free, const MatX3& base,
+                      Eigen::Index m, Eigen::Index j) {
+  const LabelResult& L = fm.labels;
+  const Vec3 at = Vec3(L.markers.P.row(m)) + L.head.R * Vec3(base.row(j) - base.row(m));
+  const double radius_mm = kPartnerDotShare * (base.row(j) - base.row(m)).norm();
+  for (size_t c = 0; c < rig.cameras.size() && c < fm.spots.size(); ++c) {
+    const Vec3 x = rig.cameras[c].to_camera(at);
+    if (x.z() <= 0) continue;
+    const Eigen::Vector2d xn = x.head<2>() / x.z();
+    for (size_t i = 0; i < fm.spots[c].size(); ++i)
+      if (free[c][i] && (fm.spots[c][i].xn - xn).norm() * x.z() < radius_mm) return true;
+  }
+  return false;
+}
+
+}  // namespace
+
+void drop_lone_close_pairs(FrameMarkers& fm, const CameraRig& rig, const MatX3& base) {
+  LabelResult& L = fm.labels;
   const double partner_mm = std::min(kPartnerMm, kPartnerShare * layout_spacing(base));
+  const auto free = free_spots(fm);
   std::vector<int> drop;
   for (Eigen::Index m = 0; m < base.rows(); ++m) {
     if (!L.markers.seen[m]) continue;
     for (Eigen::Index j = 0; j < base.rows(); ++j) {
       const double d = (base.row(m) - base.row(j)).norm();
-      if (j != m && d > kSameDotMm && d < partner_mm && !L.markers.seen[j]) {
+      if (j != m && d > kSameDotMm && d < partner_mm && !L.markers.seen[j] && !partner_dot_seen(fm, rig, free, base, m, j)) {
         drop.push_back(static_cast<int>(m));
         break;
       }
@@ -465,6 +502,8 @@ void drop_lone_close_pairs(LabelResult& L, const MatX3& base) {
     ++L.ambiguous;
   }
 }
+
+namespace {
 
 // How many predicted markers have a point within `gate` that has no nearer prediction (mutual
 // nearest neighbours); with pairs, the pairs themselves.
@@ -612,7 +651,7 @@ FrameMarkers track_frame(const CameraRig& rig, CameraSpots spots, const KdTree* 
   }
   const MatX3 expected = tr.have ? pred : MatX3(fm.labels.head.apply(base));
   check_unconfirmed(fm, expected, base, scan);
-  drop_lone_close_pairs(fm.labels, base);
+  drop_lone_close_pairs(fm, rig, base);
   // A pose that puts markers on under half of both the points and the last frame's names
   // (the search settled on a wrong head pose: such a frame gave 15 names, 14 on other
   // markers' dots) names nothing and leaves the track as the last frame left it: the next

@@ -95,6 +95,12 @@ struct FrameMarkers {
   std::vector<TriangulatedPoint> points;
   LabelResult labels;
 };
+// Two markers of the layout under 7 mm apart (0.6 of its spacing on a denser one) are named
+// together or not at all: a marker named while its partner is not loses its name (left
+// unsure), unless a spot no point took lies where the partner would be had it moved as
+// the named one did (within a fifth of their distance, in any camera): a partner too dim
+// for a second camera, not one whose dot the named marker took.
+void drop_lone_close_pairs(FrameMarkers& fm, const CameraRig& rig, const MatX3& base_markers);
 FrameMarkers frame_markers(const CameraRig& rig, const std::vector<Image>& images, const MatX3& base_markers, const MatX3* predicted,
                            const MarkersFromImagesOptions& o);
 
