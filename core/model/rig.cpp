@@ -422,7 +422,8 @@ void fit_reach(RigModel& m, MatrixXd& P, const std::function<void(const std::str
 void fit_prior(RigModel& m, const MatrixXd& X, const MatrixXd& Y, const std::vector<int>& fold, int threads,
                const std::function<void(const std::string&)>& say) {
   const double noise = m.control_noise_mm();
-  const PriorFit pf = learn_control_prior(X, fold, m.train_labels, mirror_partners(m), noise, threads, face_metric(X, Y, noise * noise));
+  const MatrixXd metric = face_metric(X, Y, std::max(0.01, noise * noise));  // floored: a control that never moved leaves no singular map
+  const PriorFit pf = learn_control_prior(X, fold, m.train_labels, mirror_partners(m), noise, threads, metric);
   m.prior = pf.prior;
   m.prior_tried = pf.tried;
   const PriorParams& p = pf.prior.params();
