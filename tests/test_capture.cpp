@@ -629,6 +629,7 @@ TEST(CaptureMotion, ALoneNameOfACloseMarkerNeedsItsPartnersSpot) {
     FrameMarkers fm;
     fm.spots.resize(2);
     Spot own, other;
+    own.px = other.px = Eigen::Vector2d::Zero();  // pixels: not read here
     own.xn = Eigen::Vector2d(0.5, 0.2) / 500;  // marker 0's, in its point
     other.xn = spot_at.head<2>() / spot_at.z();
     fm.spots[0] = {own, other};

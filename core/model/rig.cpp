@@ -568,9 +568,25 @@ uint32_t crc32(const char* data, size_t n) {
 json prior_header(const RigModel& m) {
   if (m.prior.empty()) return nullptr;
   const PriorParams& p = m.prior.params();
-  return {{"family", to_string(p.family)}, {"bandwidth_mm", p.bandwidth_mm}, {"local_share", p.local_share},
-          {"shrink", to_string(p.shrink)}, {"ridge_mm2", p.ridge_mm2},       {"quiet_3d", p.quiet_3d},
-          {"quiet_plane", p.quiet_plane}};
+  json h;
+  h["family"] = to_string(p.family);
+  h["bandwidth_mm"] = p.bandwidth_mm;
+  h["local_share"] = p.local_share;
+  h["shrink"] = to_string(p.shrink);
+  h["ridge_mm2"] = p.ridge_mm2;
+  h["quiet_3d"] = p.quiet_3d;
+  h["quiet_plane"] = p.quiet_plane;
+  return h;
+}
+
+// The value of `all` whose name (to_string) is `name`; Error naming the file, the key and
+// what it is if none.
+template <class E>
+E named_value(const std::string& name, std::initializer_list<E> all, const std::string& file, const std::string& key,
+              const std::string& what) {
+  for (E e : all)
+    if (name == to_string(e)) return e;
+  throw Error(file, key, "unknown " + what + " '" + name + "'");
 }
 
 // Format 4 says whether the guess is shrunk (true: by the share explained); 5 how.
@@ -578,23 +594,14 @@ PriorShrink read_shrink(const json& h, const std::string& file) {
   if (!h.contains("shrink")) return PriorShrink::None;
   if (h["shrink"].is_boolean()) return h["shrink"].get<bool>() ? PriorShrink::Share : PriorShrink::None;
   const std::string name = h["shrink"].is_string() ? h["shrink"].get<std::string>() : "";
-  for (PriorShrink s : {PriorShrink::None, PriorShrink::Share, PriorShrink::Spread})
-    if (name == to_string(s)) return s;
-  throw Error(file, "prior.shrink", "unknown shrink '" + name + "'");
+  return named_value(name, {PriorShrink::None, PriorShrink::Share, PriorShrink::Spread}, file, "prior.shrink", "shrink");
 }
 
 ControlPrior read_prior(const json& h, const RigModel& m, const std::string& file) {
   if (!h.is_object()) return {};
   PriorParams p;
-  const std::string fam = h.value("family", "");
-  if (fam == to_string(PriorFamily::Linear))
-    p.family = PriorFamily::Linear;
-  else if (fam == to_string(PriorFamily::Local))
-    p.family = PriorFamily::Local;
-  else if (fam == to_string(PriorFamily::Nearest))
-    p.family = PriorFamily::Nearest;
-  else
-    throw Error(file, "prior.family", "unknown prior family '" + fam + "'");
+  p.family = named_value(h.value("family", ""), {PriorFamily::Linear, PriorFamily::Local, PriorFamily::Nearest}, file, "prior.family",
+                         "prior family");
   p.bandwidth_mm = h.value("bandwidth_mm", 0.0);
   p.local_share = h.value("local_share", 0.0);
   p.ridge_mm2 = h.value("ridge_mm2", 0.0);
