@@ -535,7 +535,8 @@ TEST(CaptureMotion, MarkersFollowAMovingHeadWithDimDots) {
 // offset carries its prediction onto a neighbour's dot. Markers up to 7 mm apart are named
 // only as a pair (before: 8 wrong names, jaw and lip markers on their partner's dot), and
 // markers lost since such a frame are looked for again from their rest pose (1076 named
-// before that round, 1136 with it).
+// before that round, 1136 with it). Markers the tight gate leaves are predicted by the
+// field of their neighbours' motion: 1237 (1136 by their named neighbours' mean shift).
 TEST(CaptureMotion, AMouthThatMovedFarIsNotNamedOnANeighboursDot) {
   TempDir t;
   SynthOptions o = four_small_cameras(29, 8);
@@ -549,7 +550,56 @@ TEST(CaptureMotion, AMouthThatMovedFarIsNotNamedOnANeighboursDot) {
               r.seen2, r.wrong);
   EXPECT_GT(r.largest_move, 8.0);  // the mouth does move farther than the spacing
   EXPECT_EQ(r.wrong, 0);
-  EXPECT_GE(r.named, 0.71 * r.seen2);
+  EXPECT_GE(r.named, 0.76 * r.seen2);
+}
+
+// A jaw that dropped farther since the last frame than the layout's spacing (turned 8
+// degrees about its hinge, the chin 14 mm down and back, the cheeks stretching over 30 mm),
+// the face above the mouth named: many of the jaw's markers lie nearer another marker's dot
+// than their own, and the field followed from the named edge inwards puts nearly every
+// marker nearest its own dot (hard nearest-neighbour matches with a closing gate: 25 of 70).
+TEST(CaptureMotion, AJawThatMovedFartherThanTheSpacingIsFollowedFromItsNamedEdge) {
+  const MatX3& base = sample_assets().markers.P;
+  const Vec3 hinge(0, -5, 30);
+  const Eigen::Matrix3d turn = Eigen::AngleAxisd(8 * M_PI / 180, Vec3::UnitX()).toRotationMatrix();
+  MarkerFrame named = MarkerFrame::unseen(static_cast<int>(base.rows()));
+  std::vector<int> missing;
+  std::vector<Vec3> points;
+  for (Eigen::Index m = 0; m < base.rows(); ++m) {
+    const Vec3 b = base.row(m).transpose();
+    const double share = std::clamp((-20 - b.y()) / 30, 0.0, 1.0);
+    const Vec3 at = b + share * (turn * (b - hinge) + hinge - b);
+    if (share == 0) {
+      set_marker_by_hand(named, static_cast<int>(m), at);
+    } else {
+      missing.push_back(static_cast<int>(m));
+      points.push_back(at);  // point i is missing marker i's dot
+    }
+  }
+  points.emplace_back(200, 0, 100);  // a stray point off the face
+  const MatX3 at = follow_face(base, base, named, points, missing);
+  ASSERT_EQ(at.rows(), static_cast<Eigen::Index>(missing.size()));
+  const auto nearest = [&](const Vec3& x) {
+    size_t best = 0;
+    for (size_t k = 1; k < points.size(); ++k)
+      if ((points[k] - x).norm() < (points[best] - x).norm()) best = k;
+    return best;
+  };
+  int nearer_other = 0, own = 0, other = 0;
+  double farthest = 0;
+  for (size_t i = 0; i < missing.size(); ++i) {
+    const Vec3 b = base.row(missing[i]).transpose();
+    farthest = std::max(farthest, (points[i] - b).norm());
+    nearer_other += nearest(b) != i;
+    const size_t k = nearest(at.row(i).transpose());
+    (k == i ? own : other) += (points[k] - Vec3(at.row(i))).norm() < 2.0;
+  }
+  std::printf("jaw: %zu markers moved up to %.1f mm, %d nearer another's dot at rest; followed: %d on their own dot, %d on another's\n",
+              missing.size(), farthest, nearer_other, own, other);
+  EXPECT_GT(farthest, 12.0);
+  EXPECT_GT(nearer_other, static_cast<int>(missing.size()) / 4);  // a prediction left at rest names neighbours
+  EXPECT_GE(own, 0.9 * missing.size());
+  EXPECT_EQ(other, 0);
 }
 
 // Stray green spots in every view (another rig's dots, reflections): most points the rig

@@ -342,15 +342,117 @@ bool unconfirmed(const TriangulatedPoint& p, const KdTree* scan) {
   return !scan || scan->nearest(p.X, &d2) < 0 || std::sqrt(d2) > kOnScanMm;
 }
 
+// The layout's own spacing: the median distance from a marker to its nearest neighbour on
+// the base (12.7 mm on the bundled layout; a denser rig's is smaller).
+double layout_spacing(const MatX3& base) {
+  std::vector<double> nearest;
+  for (Eigen::Index m = 0; m < base.rows(); ++m) {
+    double best = std::numeric_limits<double>::infinity();
+    for (Eigen::Index j = 0; j < base.rows(); ++j) {
+      const double d = (base.row(m) - base.row(j)).norm();
+      if (j != m && d > kSameDotMm) best = std::min(best, d);
+    }
+    if (std::isfinite(best)) nearest.push_back(best);
+  }
+  if (nearest.empty()) return 0;
+  std::nth_element(nearest.begin(), nearest.begin() + nearest.size() / 2, nearest.end());
+  return nearest[nearest.size() / 2];
+}
+
+// How many predicted markers have a point within `gate` that has no nearer prediction (mutual
+// nearest neighbours); with pairs, the pairs themselves.
+int mutual_pairs(const MatX3& pred, const std::vector<Vec3>& pts, double gate, std::vector<std::pair<int, int>>* pairs = nullptr) {
+  const int nm = static_cast<int>(pred.rows()), np = static_cast<int>(pts.size());
+  std::vector<int> near_m(nm, -1), near_p(np, -1);
+  std::vector<double> dm(nm, gate), dp(np, gate);
+  for (int m = 0; m < nm; ++m) {
+    if (!pred.row(m).allFinite()) continue;
+    for (int k = 0; k < np; ++k) {
+      const double d = (pts[k] - Vec3(pred.row(m))).norm();
+      if (d < dm[m]) dm[m] = d, near_m[m] = k;
+      if (d < dp[k]) dp[k] = d, near_p[k] = m;
+    }
+  }
+  int n = 0;
+  for (int m = 0; m < nm; ++m)
+    if (near_m[m] >= 0 && near_p[near_m[m]] == m) {
+      ++n;
+      if (pairs) pairs->emplace_back(m, near_m[m]);
+    }
+  return n;
+}
+
+// A name from follow_face's field: its point within this of the field at the marker (on a
+// real take's jaw that dropped 10 mm in a frame, 2 mm let no neighbour's dot through, 3 mm one).
+constexpr double kFollowGateMm = 2.0;
+// follow_face's soft matches: a Gaussian whose width shrinks from half the spacing to 1 mm
+// (by 0.85 a round), a point no prediction lies within 3 widths of counted as no marker's.
+constexpr double kFollowStartShare = 0.5, kFollowEndMm = 1.0;
+constexpr int kFollowRounds = 30;
+const double kFollowStray = std::exp(-4.5);
+// The field's rounds run where the tight gate named at least this share of what the last
+// frame named, and a name they give needs another named marker within this many spacings.
+constexpr double kFollowAnchorShare = 0.25;
+constexpr double kIsolatedShare = 1.6;
+}  // namespace
+
+MatX3 follow_face(const MatX3& pred, const MatX3& base, const MarkerFrame& named, const std::vector<Vec3>& pts,
+                  const std::vector<int>& missing) {
+  const double spacing = layout_spacing(base), sigma = 0.8 * spacing;
+  const auto nm = static_cast<Eigen::Index>(missing.size()), np = static_cast<Eigen::Index>(pts.size());
+  Eigen::MatrixXd W(nm, base.rows());
+  for (Eigen::Index i = 0; i < nm; ++i)
+    for (Eigen::Index j = 0; j < base.rows(); ++j)
+      W(i, j) = std::exp(-(base.row(j) - base.row(missing[i])).squaredNorm() / (2 * sigma * sigma));
+  MatX3 moved_by = MatX3::Zero(base.rows(), 3);  // each marker's point less its prediction, where known
+  Eigen::VectorXd weight = Eigen::VectorXd::Zero(base.rows());
+  for (Eigen::Index m = 0; m < base.rows(); ++m)
+    if (named.seen[m] && pred.row(m).allFinite()) {
+      moved_by.row(m) = named.P.row(m) - pred.row(m);
+      weight(m) = 1;
+    }
+  MatX3 own(nm, 3), X(np, 3);
+  for (Eigen::Index i = 0; i < nm; ++i) own.row(i) = pred.row(missing[i]);
+  for (Eigen::Index k = 0; k < np; ++k) X.row(k) = pts[k].transpose();
+  const auto field = [&](bool leave_out) {
+    Eigen::MatrixXd w = W * weight.asDiagonal();
+    if (leave_out)
+      for (Eigen::Index i = 0; i < nm; ++i) w(i, missing[i]) = 0;
+    const Eigen::VectorXd sum = w.rowwise().sum();
+    MatX3 f = w * moved_by;
+    for (Eigen::Index i = 0; i < nm; ++i) f.row(i) = sum(i) > 1e-6 ? Eigen::RowVector3d(f.row(i) / sum(i)) : Eigen::RowVector3d::Zero();
+    return MatX3(own + f);
+  };
+  double s = kFollowStartShare * spacing;
+  for (int it = 0; it < kFollowRounds && np > 0; ++it, s = std::max(kFollowEndMm, 0.85 * s)) {
+    const MatX3 at = field(false);
+    Eigen::MatrixXd R(nm, np);  // how much point k is marker i's: Gaussian of s, shared among the markers near it
+    for (Eigen::Index i = 0; i < nm; ++i)
+      for (Eigen::Index k = 0; k < np; ++k)
+        R(i, k) = at.row(i).allFinite() ? std::exp(-(at.row(i) - X.row(k)).squaredNorm() / (2 * s * s)) : 0;
+    const Eigen::RowVectorXd share = R.colwise().sum().array() + kFollowStray;
+    R = R.array().rowwise() / share.array();
+    for (Eigen::Index i = 0; i < nm; ++i) {
+      const double mass = R.row(i).sum();
+      weight(missing[i]) = std::min(1.0, mass);
+      if (mass > 1e-12) moved_by.row(missing[i]) = R.row(i) * X / mass - own.row(i);
+    }
+  }
+  return field(true);
+}
+
+namespace {
+
 // Markers the first assignment left missing while points stay unclaimed (a brow that rose
 // faster than the last frame's offset predicts): predicted again by how their named
 // neighbours moved against their own predictions, and assigned among what is left. An
 // unconfirmed point is named only within the tight gate of the marker's own prediction:
 // farther, it is as likely a point made of two dots' spots (the wrong names this round gave
 // on the 4-camera moving-head benches were such points, 1.8-2.8 mm from the prediction).
-// Markers `skip` marks are left out of the round.
+// Markers `skip` marks are left out of the round. With `follow`, the markers are predicted
+// by the field follow_face finds instead.
 void second_chance(FrameMarkers& fm, const MatX3& pred, const MatX3& base, const KdTree* scan, const LabelOptions& o,
-                   const std::vector<uint8_t>* skip = nullptr) {
+                   const std::vector<uint8_t>* skip = nullptr, bool follow = false) {
   LabelResult& L = fm.labels;
   if (L.unassigned_points == 0) return;
   std::vector<uint8_t> taken(fm.points.size(), 0);
@@ -362,11 +464,14 @@ void second_chance(FrameMarkers& fm, const MatX3& pred, const MatX3& base, const
   for (size_t k = 0; k < taken.size(); ++k)
     if (!taken[k]) free_points.push_back(static_cast<int>(k));
   if (missing.empty()) return;
-  MatX3 repred(missing.size(), 3);
-  for (size_t i = 0; i < missing.size(); ++i)
-    repred.row(i) = pred.row(missing[i]) + neighbour_shift(L.markers, pred, base, missing[i]).transpose();
   std::vector<Vec3> pts;
   for (int k : free_points) pts.push_back(fm.points[k].X);
+  MatX3 repred(missing.size(), 3);
+  if (follow)
+    repred = follow_face(pred, base, L.markers, pts, missing);
+  else
+    for (size_t i = 0; i < missing.size(); ++i)
+      repred.row(i) = pred.row(missing[i]) + neighbour_shift(L.markers, pred, base, missing[i]).transpose();
   // The markers already named, where they were named: a point as near one of them as to
   // the missing marker's prediction is not given to it.
   MatX3 named = MatX3::Constant(base.rows(), 3, std::numeric_limits<double>::quiet_NaN());
@@ -397,6 +502,24 @@ void take_back_name(LabelResult& L, int m) {
   ++L.unassigned_points;
 }
 
+// Names the field gave (markers `before` did not name) with no other named marker within
+// 1.6 spacings on the base (20 mm on the bundled layout) are taken back: the field there was
+// drawn from soft matches alone, and a jaw's patch shifted by a row of dots fits it as well
+// (on a real take, a chin marker on its neighbour's dot 12.6 mm away, named alone, carried
+// into the next frame's prediction; of the field's right names 0.3-1.4 % were so alone).
+void drop_isolated(LabelResult& L, const MatX3& base, const std::vector<uint8_t>& before) {
+  const double reach = kIsolatedShare * layout_spacing(base);
+  std::vector<int> drop;
+  for (Eigen::Index m = 0; m < base.rows(); ++m) {
+    if (!L.markers.seen[m] || before[m]) continue;
+    bool vouched = false;
+    for (Eigen::Index j = 0; j < base.rows() && !vouched; ++j)
+      vouched = j != m && L.markers.seen[j] && (base.row(j) - base.row(m)).norm() < reach;
+    if (!vouched) drop.push_back(static_cast<int>(m));
+  }
+  for (int m : drop) take_back_name(L, m);
+}
+
 // Names on unconfirmed points checked against where the marker's named neighbours put it
 // (its prediction moved as they moved against theirs, itself left out): farther than 1 mm,
 // the name is taken back. A first frame's prediction is the rigid head alone, 4 mm wide;
@@ -416,23 +539,6 @@ void check_unconfirmed(FrameMarkers& fm, const MatX3& pred, const MatX3& base, c
     if ((fm.points[k].X - at).norm() > kUnconfirmedGateMm) drop.push_back(static_cast<int>(m));
   }
   for (int m : drop) take_back_name(L, m);
-}
-
-// The layout's own spacing: the median distance from a marker to its nearest neighbour on
-// the base (12.7 mm on the bundled layout; a denser rig's is smaller).
-double layout_spacing(const MatX3& base) {
-  std::vector<double> nearest;
-  for (Eigen::Index m = 0; m < base.rows(); ++m) {
-    double best = std::numeric_limits<double>::infinity();
-    for (Eigen::Index j = 0; j < base.rows(); ++j) {
-      const double d = (base.row(m) - base.row(j)).norm();
-      if (j != m && d > kSameDotMm) best = std::min(best, d);
-    }
-    if (std::isfinite(best)) nearest.push_back(best);
-  }
-  if (nearest.empty()) return 0;
-  std::nth_element(nearest.begin(), nearest.begin() + nearest.size() / 2, nearest.end());
-  return nearest[nearest.size() / 2];
 }
 
 // Two markers the layout puts close together (not on one dot) are named together or not
@@ -504,29 +610,6 @@ void drop_lone_close_pairs(FrameMarkers& fm, const CameraRig& rig, const MatX3& 
 }
 
 namespace {
-
-// How many predicted markers have a point within `gate` that has no nearer prediction (mutual
-// nearest neighbours); with pairs, the pairs themselves.
-int mutual_pairs(const MatX3& pred, const std::vector<Vec3>& pts, double gate, std::vector<std::pair<int, int>>* pairs = nullptr) {
-  const int nm = static_cast<int>(pred.rows()), np = static_cast<int>(pts.size());
-  std::vector<int> near_m(nm, -1), near_p(np, -1);
-  std::vector<double> dm(nm, gate), dp(np, gate);
-  for (int m = 0; m < nm; ++m) {
-    if (!pred.row(m).allFinite()) continue;
-    for (int k = 0; k < np; ++k) {
-      const double d = (pts[k] - Vec3(pred.row(m))).norm();
-      if (d < dm[m]) dm[m] = d, near_m[m] = k;
-      if (d < dp[k]) dp[k] = d, near_p[k] = m;
-    }
-  }
-  int n = 0;
-  for (int m = 0; m < nm; ++m)
-    if (near_m[m] >= 0 && near_p[near_m[m]] == m) {
-      ++n;
-      if (pairs) pairs->emplace_back(m, near_m[m]);
-    }
-  return n;
-}
 
 // The prediction moved rigidly onto the frame's points (ICP on mutual nearest neighbours,
 // the gate closing from `start_gate` to the tight one), so that a head that moved since
@@ -630,10 +713,13 @@ FrameMarkers track_frame(const CameraRig& rig, CameraSpots spots, const KdTree* 
   if (tr.have)
     pred = predict_frame(tr.head.apply(MatX3(base + tr.offset + tr.velocity)), point_positions(fm), base, tr.offset, tr.named, &how.fresh);
   name_points(fm, base, tr.have ? &pred : nullptr, o);
-  // Markers the tight gate left: predicted again from their named neighbours' motion, in
-  // two rounds, so that a fast region is named from its edges inwards. The gate stays
-  // between the tight one and the first frame's: a round at 4 mm named points made of two
-  // dots' spots 2-4 mm from a marker (seen by two of four cameras, where no scan reaches).
+  // Markers the tight gate left: predicted again by the field of their neighbours' motion
+  // (follow_face), in three rounds, so that a fast region is named from its edges inwards,
+  // within 2 mm of the field. Not where the tight gate named under a quarter of what the last
+  // frame named: a field grown from a handful of names on a doubtful pose locked onto the
+  // next row of dots (6-8 names 12-19 mm off in a frame that named 5-6). Before the field,
+  // rounds predicted each marker by its named neighbours' mean shift within 2.75 mm: on real
+  // takes they put mouth and lid markers on a neighbour's dot 4.7-6.8 mm away.
   // Then a round from the rest pose for markers the last frame did not name either, whose
   // offsets may be stale (lost in a frame that moved them farther than the gates): each at
   // its rest position moved as its named neighbours moved from theirs, within 1 mm (the
@@ -642,9 +728,13 @@ FrameMarkers track_frame(const CameraRig& rig, CameraSpots spots, const KdTree* 
   // performance with the head still, 60 markers stayed lost for the last 30 of 40 frames
   // after the mouth opened 12 mm in one frame).
   if (tr.have) {
-    LabelOptions lo = o.label;
-    lo.gate_mm = 0.5 * (kFirstGateMm + o.label.gate_mm);
-    for (int round = 0; round < 2; ++round) second_chance(fm, pred, base, scan, lo);
+    if (fm.labels.markers.count_seen() >= kFollowAnchorShare * tr.named) {
+      const std::vector<uint8_t> named_first = fm.labels.markers.seen;
+      LabelOptions near = o.label;
+      near.gate_mm = kFollowGateMm;
+      for (int round = 0; round < 3; ++round) second_chance(fm, pred, base, scan, near, nullptr, true);
+      drop_isolated(fm.labels, base, named_first);
+    }
     LabelOptions rest = o.label;
     rest.gate_mm = kUnconfirmedGateMm;
     second_chance(fm, MatX3(fm.labels.head.apply(base)), base, scan, rest, &tr.named_last);

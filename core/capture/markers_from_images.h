@@ -101,6 +101,16 @@ struct FrameMarkers {
 // the named one did (within a fifth of their distance, in any camera): a partner too dim
 // for a second camera, not one whose dot the named marker took.
 void drop_lone_close_pairs(FrameMarkers& fm, const CameraRig& rig, const MatX3& base_markers);
+// Where the `missing` markers (rows of base_markers) are, when a region moved farther since
+// the last frame than the layout's spacing (a jaw that dropped 10-15 mm in one frame, its
+// markers 7 mm apart): each prediction moved by a smooth field (Gaussian over the base) of
+// how the markers near it moved against their own predictions: the `named` ones where they
+// were named, the missing ones towards the free `points` near them, each point shared
+// among the markers it could be (soft matches whose width shrinks from half the spacing to
+// 1 mm, as coherent point drift does), so that the field is followed from the named edges
+// inwards. A marker's own match is left out of the field at it. Rows of `missing`.
+MatX3 follow_face(const MatX3& predicted, const MatX3& base_markers, const MarkerFrame& named, const std::vector<Vec3>& points,
+                  const std::vector<int>& missing);
 FrameMarkers frame_markers(const CameraRig& rig, const std::vector<Image>& images, const MatX3& base_markers, const MatX3* predicted,
                            const MarkersFromImagesOptions& o);
 
