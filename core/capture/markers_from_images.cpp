@@ -633,16 +633,25 @@ MatX3 follow_head(const MatX3& pred, const std::vector<Vec3>& pts, double start_
 // where that leaves many fewer markers on a point than the last frame named (the head
 // moved too far, or tracking went astray), the markers as the first frame names them
 // (the base aligned to the points from any pose, with each marker's last offset) when
-// they explain more. Never a stale prediction.
+// they explain more; where the base's alignment explains few too, the last frame's shape
+// aligned instead (a head that turned 12.8 degrees in a frame with the brows raised: the
+// rest pose's best alignment put 5 markers on a point, the last shape's 169). Never a
+// stale prediction.
 MatX3 predict_frame(const MatX3& tracked, const std::vector<Vec3>& pts, const MatX3& base, const MatX3& offset_in_base, int named_last,
                     bool* fresh) {
   MatX3 pred = follow_head(tracked, pts, 12.0);
   const int score = mutual_pairs(pred, pts, kFirstGateMm);
   *fresh = false;
   if (score >= 0.8 * named_last) return pred;
-  const RigidTransform head = align_base_to_points(base, pts);
-  MatX3 anew = follow_head(head.apply(MatX3(base + offset_in_base)), pts, 4.0);
-  if (mutual_pairs(anew, pts, kFirstGateMm) <= score) return pred;
+  const MatX3 last_shape = base + offset_in_base;
+  MatX3 anew = follow_head(align_base_to_points(base, pts).apply(last_shape), pts, 4.0);
+  int explained = mutual_pairs(anew, pts, kFirstGateMm);
+  if (explained < 0.8 * named_last) {  // the last frame's shape aligned instead of the rest pose's
+    MatX3 other = follow_head(align_base_to_points(last_shape, pts).apply(last_shape), pts, 4.0);
+    const int n = mutual_pairs(other, pts, kFirstGateMm);
+    if (n > explained) anew = std::move(other), explained = n;
+  }
+  if (explained <= score) return pred;
   *fresh = true;
   return anew;
 }
