@@ -400,6 +400,10 @@ MatX3 follow_face(const MatX3& pred, const MatX3& base, const MarkerFrame& named
                   const std::vector<int>& missing) {
   const double spacing = layout_spacing(base), sigma = 0.8 * spacing;
   const auto nm = static_cast<Eigen::Index>(missing.size()), np = static_cast<Eigen::Index>(pts.size());
+  MatX3 own(nm, 3), X(np, 3);
+  for (Eigen::Index i = 0; i < nm; ++i) own.row(i) = pred.row(missing[i]);
+  if (!(spacing > 0)) return own;  // a layout of one marker (or all on one dot): no neighbours
+  for (Eigen::Index k = 0; k < np; ++k) X.row(k) = pts[k].transpose();
   Eigen::MatrixXd W(nm, base.rows());
   for (Eigen::Index i = 0; i < nm; ++i)
     for (Eigen::Index j = 0; j < base.rows(); ++j)
@@ -411,9 +415,6 @@ MatX3 follow_face(const MatX3& pred, const MatX3& base, const MarkerFrame& named
       moved_by.row(m) = named.P.row(m) - pred.row(m);
       weight(m) = 1;
     }
-  MatX3 own(nm, 3), X(np, 3);
-  for (Eigen::Index i = 0; i < nm; ++i) own.row(i) = pred.row(missing[i]);
-  for (Eigen::Index k = 0; k < np; ++k) X.row(k) = pts[k].transpose();
   const auto field = [&](bool leave_out) {
     Eigen::MatrixXd w = W * weight.asDiagonal();
     if (leave_out)
