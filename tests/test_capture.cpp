@@ -310,10 +310,12 @@ TEST_F(CaptureImages, ARigInItsFirstCamerasFrameIsPlacedOnTheScans) {
   EXPECT_LE(pl.median_after_mm, 1.0);
   EXPECT_GE(pl.inlier_fraction, 0.6);  // markers where the scanner sees no skin (grazing) count out
   EXPECT_LT(pl.runner_up_fraction, 0.7 * pl.inlier_fraction);
-  // The placed rig is the true one.
+  // The placed rig is the true one: turned under 0.05 degrees and moved under 0.6 mm (the
+  // placement is held by the scans' noise, 0.037-0.039 degrees here whatever the detection,
+  // and 0.04 degrees moves these cameras, some 740 mm from the face, by 0.5 mm).
   const CameraRig placed = read_rig(t / pl.rig_file);
   for (size_t c = 0; c < truth.cameras.size(); ++c) {
-    EXPECT_LT((placed.cameras[c].center() - truth.cameras[c].center()).norm(), 0.5) << c;
+    EXPECT_LT((placed.cameras[c].center() - truth.cameras[c].center()).norm(), 0.6) << c;
     EXPECT_LT(Eigen::AngleAxisd(placed.cameras[c].R.transpose() * truth.cameras[c].R).angle() * 180 / M_PI, 0.05) << c;
   }
   // And so are the markers.
@@ -403,6 +405,63 @@ TEST_F(CaptureImage, DimDotsAreFoundAndGreySpotsAreNot) {
   EXPECT_GE(found, 0.8 * dots.size());  // 87 %; a cut relative to the brightest dots found 64 %
   EXPECT_EQ(on_flecks, 0);
   EXPECT_LE(elsewhere, 0.02 * dots.size());
+}
+
+// A dim dot beside a bright one (30-45 % of its glow, 5-6.5 px apart, their rims touching):
+// each dot is cut at its own peak, so both are found at their centres; a lone dot under
+// noise stays one spot. (Cut at the pair's brightest peak, every dim dot of a pair was lost.
+// Nearer, at 4.5 px, a dim dot can be a mere shoulder of the bright one's rim, 2 noise σ
+// over the saddle between them: not told from noise on a dot.)
+TEST(CaptureDetect, ADimDotBesideABrightOneIsFoundToo) {
+  Camera cam;
+  cam.width = 480, cam.height = 360;
+  cam.K << 1000, 0, 240, 0, 1000, 180, 0, 0, 1;
+  Image img;
+  img.width = cam.width, img.height = cam.height;
+  std::vector<double> glow[3];  // skin, then each dot's Gaussian glow added (mostly green)
+  for (auto& g : glow) g.assign(size_t(img.width) * img.height, 0);
+  std::vector<Eigen::Vector2d> dots;
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(0, 1);
+  const auto add_dot = [&](const Eigen::Vector2d& c, double amplitude) {
+    dots.push_back(c);
+    for (int y = std::max(0, int(c.y()) - 6); y <= std::min(img.height - 1, int(c.y()) + 6); ++y)
+      for (int x = std::max(0, int(c.x()) - 6); x <= std::min(img.width - 1, int(c.x()) + 6); ++x) {
+        const double v = amplitude * std::exp(-(Eigen::Vector2d(x, y) - c).squaredNorm() / 2.0);
+        glow[1][size_t(y) * img.width + x] += v;
+        glow[0][size_t(y) * img.width + x] += 0.1 * v, glow[2][size_t(y) * img.width + x] += 0.1 * v;
+      }
+  };
+  int pairs = 0;
+  for (int gy = 0; gy < 4; ++gy)
+    for (int gx = 0; gx < 6; ++gx) {
+      const Eigen::Vector2d c(40 + 80 * gx + 10 * u(rng), 45 + 85 * gy + 10 * u(rng));
+      add_dot(c, 120);
+      if (gy == 3) continue;  // a lone dot
+      const double angle = 2 * M_PI * u(rng), gap = 5.0 + 1.5 * u(rng), share = 0.3 + 0.15 * u(rng);
+      add_dot(c + gap * Eigen::Vector2d(std::cos(angle), std::sin(angle)), share * 120);
+      ++pairs;
+    }
+  std::normal_distribution<double> noise(0, 5);
+  img.rgba.resize(size_t(img.width) * img.height * 4);
+  const double skin[3] = {150, 105, 90};
+  for (size_t k = 0; k < size_t(img.width) * img.height; ++k) {
+    for (int ch = 0; ch < 3; ++ch) img.rgba[4 * k + ch] = uint8_t(std::clamp(skin[ch] + glow[ch][k] + noise(rng), 0.0, 255.0));
+    img.rgba[4 * k + 3] = 255;
+  }
+  const std::vector<Spot> spots = detect_spots(img, cam);
+  int found = 0;
+  double worst = 0;
+  for (const auto& d : dots) {
+    double best = 1e9;
+    for (const Spot& s : spots) best = std::min(best, (s.px - d).norm());
+    found += best < 0.5;
+    worst = std::max(worst, best);
+  }
+  std::printf("%d of %zu dots found (%d dim beside a bright one), %zu spots, worst centre %.2f px\n", found, dots.size(), pairs,
+              spots.size(), worst);
+  EXPECT_EQ(found, int(dots.size()));
+  EXPECT_EQ(spots.size(), dots.size());  // no dot split, no spot between two
 }
 
 TEST_F(CaptureImage, DetectionDoesNotDependOnExposure) {

@@ -183,13 +183,31 @@ std::vector<Component> peaked_blobs(const cv::Mat& contrast, float grow, float s
   return sorted;
 }
 
+// One blob split into its dots (see dot_basins and blob_dots), over the blob's box: each
+// pixel's dot (basins, 1-based, 0 outside the blob) and, where it is above its dot's cut,
+// the part it is in (parts, the same numbers, 0 below every cut).
+struct BlobCut {
+  int blob = 0;
+  cv::Rect box;
+  cv::Mat basins, parts;
+  // Whether image pixel (x, y), in the box, belongs to another of the blob's dots than `part`
+  // (its part, or below the cut but in its basin: a bright neighbour's rim).
+  bool other_dot(int x, int y, int part) const {
+    if (!box.contains(cv::Point(x, y))) return false;
+    const int b = basins.at<int>(y - box.y, x - box.x);
+    return b != 0 && b != part;
+  }
+};
+
 // Whether what a part adds to its surroundings is green: its mean colour less the median
-// colour of the pixels around it that are in no dot, at least `min_green` in green and
-// mostly green. A green dot over any skin adds mostly green; a white or grey spot, as
+// colour of the pixels around it that are in no dot's part, at least `min_green` in green
+// and mostly green. A green dot over any skin adds mostly green; a white or grey spot, as
 // bright in green, adds as much red and blue; skin beside a darker hole (an eye, the
-// mouth) adds more blue.
-bool adds_green(const DotImage& di, int blob, const cv::Mat& parts, int part, const cv::Rect& box, const cv::Rect& part_box, double share,
-                double min_green) {
+// mouth) adds more blue. (Leaving a bright neighbour's rim out of the surroundings too
+// named 0.3 % fewer markers on the 4-camera rig.)
+bool adds_green(const DotImage& di, const BlobCut& cut, int part, const cv::Rect& part_box, double share, double min_green) {
+  const cv::Mat& parts = cut.parts;
+  const cv::Rect& box = cut.box;
   double mean[3] = {0, 0, 0};
   int n = 0;
   for (int y = part_box.y; y < part_box.y + part_box.height; ++y)
@@ -205,7 +223,7 @@ bool adds_green(const DotImage& di, int blob, const cv::Mat& parts, int part, co
     for (int x = ring.x; x < ring.x + ring.width; ++x) {
       const int l = di.blob_at(x, y);
       const bool in_box = box.contains(cv::Point(x, y));
-      if ((l == 0 || l == blob) && !(in_box && parts.at<int>(y - box.y, x - box.x) != 0))
+      if ((l == 0 || l == cut.blob) && !(in_box && parts.at<int>(y - box.y, x - box.x) != 0))
         for (int ch = 0; ch < 3; ++ch) around[ch].push_back(di.sample(x, y, ch));
     }
   if (n == 0 || around[0].empty()) return false;  // nothing around it to tell it from
@@ -220,9 +238,9 @@ bool adds_green(const DotImage& di, int blob, const cv::Mat& parts, int part, co
 
 // A part's centre: its green over the background (unsmoothed: smoothing pulls near dots
 // together), less `weight_sigmas` of noise, over its box grown by a pixel (the rim counts
-// too; other dots' pixels do not). False when nothing is left to weigh.
-bool part_centre(const DotImage& di, int blob, const cv::Mat& parts, int part, const cv::Rect& box, const cv::Rect& part_box,
-                 double weight_sigmas, cv::Point2d& centre) {
+// too; other dots' pixels, their rims in their basins included, do not). False when
+// nothing is left to weigh.
+bool part_centre(const DotImage& di, const BlobCut& cut, int part, const cv::Rect& part_box, double weight_sigmas, cv::Point2d& centre) {
   const int x0 = std::max(0, part_box.x - 1), y0 = std::max(0, part_box.y - 1);
   const int x1 = std::min(di.contrast.cols - 1, part_box.x + part_box.width);
   const int y1 = std::min(di.contrast.rows - 1, part_box.y + part_box.height);
@@ -230,11 +248,8 @@ bool part_centre(const DotImage& di, int blob, const cv::Mat& parts, int part, c
   for (int y = y0; y <= y1; ++y)
     for (int x = x0; x <= x1; ++x) {
       const int l = di.blob_at(x, y);
-      if (l != 0 && l != blob) continue;  // another blob's pixels
-      if (box.contains(cv::Point(x, y))) {
-        const int q = parts.at<int>(y - box.y, x - box.x);
-        if (q != 0 && q != part) continue;  // another dot of this blob
-      }
+      if (l != 0 && l != cut.blob) continue;    // another blob's pixels
+      if (cut.other_dot(x, y, part)) continue;  // another dot of this blob
       const double g = std::max(0.0, di.green.at<float>(y, x) - di.bg.at<float>(y, x) - weight_sigmas * di.raw_sigma);
       sw += g;
       sx += g * x;  // pixel centres at whole numbers, as OpenCV has them
@@ -245,34 +260,94 @@ bool part_centre(const DotImage& di, int blob, const cv::Mat& parts, int part, c
   return true;
 }
 
+// The blob's dots: each of its peaks that stands out from the saddle where its flood meets a
+// brighter one (prominence) by `min_prominence` and by `prominence_share` of its own height
+// is a dot; a lower bump (noise on a dot's top, a shoulder) is part of the brighter dot.
+// Pixels are flooded brightest first (a watershed by persistence), each into the brightest
+// dot it touches. Returns each dot's peak; basins (box-sized, 0 outside the blob) gets each
+// pixel's dot, 1-based, in the order of the dots' peaks (brightest first).
+std::vector<float> dot_basins(const cv::Mat& lab, const cv::Mat& con, int blob, float min_prominence, double prominence_share,
+                              cv::Mat& basins) {
+  const int w = con.cols, h = con.rows;
+  std::vector<int> order;
+  for (int k = 0; k < w * h; ++k)
+    if (lab.at<int>(k / w, k % w) == blob) order.push_back(k);
+  const auto value = [&](int k) { return con.at<float>(k / w, k % w); };
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return value(a) > value(b); });
+  std::vector<int> root(w * h, -1);  // a flooded pixel's component (union-find parent), -1 unflooded
+  std::vector<float> peak(w * h, 0);
+  std::vector<uint8_t> dot(w * h, 0);  // a component that outstood its first saddle
+  const auto find = [&](int k) {
+    while (root[k] != k) k = root[k] = root[root[k]];
+    return k;
+  };
+  for (const int k : order) {
+    const int y = k / w, x = k % w;
+    std::vector<int> near;
+    for (int ny = std::max(0, y - 1); ny <= std::min(h - 1, y + 1); ++ny)
+      for (int nx = std::max(0, x - 1); nx <= std::min(w - 1, x + 1); ++nx)
+        if (root[ny * w + nx] >= 0) near.push_back(find(ny * w + nx));
+    std::sort(near.begin(), near.end(), [&](int a, int b) { return peak[a] != peak[b] ? peak[a] > peak[b] : a < b; });
+    near.erase(std::unique(near.begin(), near.end()), near.end());
+    if (near.empty()) {
+      root[k] = k, peak[k] = value(k);
+      continue;
+    }
+    root[k] = near[0];  // into the brightest dot it touches
+    for (size_t i = 1; i < near.size(); ++i) {
+      const int r = near[i];
+      if (dot[r]) continue;
+      const float prominence = peak[r] - value(k);
+      if (prominence >= min_prominence && prominence >= prominence_share * peak[r])
+        dot[r] = 1;
+      else
+        root[r] = near[0];
+    }
+  }
+  std::vector<int> roots;
+  for (const int k : order)
+    if (find(k) == k) roots.push_back(k);  // brightest first: a root is its component's first pixel
+  basins = cv::Mat(con.size(), CV_32S, cv::Scalar(0));
+  std::vector<float> peaks;
+  for (const int r : roots) peaks.push_back(peak[r]);
+  for (const int k : order)
+    basins.at<int>(k / w, k % w) = 1 + static_cast<int>(std::find(roots.begin(), roots.end(), find(k)) - roots.begin());
+  return peaks;
+}
+
 // The dots in one blob of pixels above the background (a dot with its blurred rim, two dots
-// whose rims touch, or a few noisy pixels): the blob cut at `value_fraction` of its own
-// peak, so that a dim dot is cut at its own level; each part that is green and passes the
-// shape tests, at its centre (part_centre).
-void blob_dots(const DotImage& di, int blob, const cv::Rect& box, const DetectOptions& o, std::vector<int>& stack,
-               std::vector<cv::Point2d>& px, std::vector<int>& areas) {
+// whose rims touch, or a few noisy pixels): the blob split into its dots (dot_basins), each
+// cut at `value_fraction` of its own peak, so that a dim dot beside a bright one is cut at
+// its own level (cut at the blob's brightest peak, a dot at a quarter of its neighbour's
+// glow vanished); each part that is green and passes the shape tests, at its centre
+// (part_centre, over its own basin).
+void blob_dots(const DotImage& di, int blob, const cv::Rect& box, const DetectOptions& o, std::vector<cv::Point2d>& px,
+               std::vector<int>& areas) {
   const cv::Mat lab = (*di.labels)(box), con = di.contrast(box);
-  float peak = 0;
+  BlobCut cut;
+  cut.blob = blob, cut.box = box;
+  const std::vector<float> peaks =
+      dot_basins(lab, con, blob, static_cast<float>(o.prominence_sigmas * di.sigma), o.prominence_share, cut.basins);
+  cut.parts = cv::Mat(box.size(), CV_32S, cv::Scalar(0));
+  std::vector<Component> found(peaks.size());
   for (int y = 0; y < box.height; ++y)
-    for (int x = 0; x < box.width; ++x)
-      if (lab.at<int>(y, x) == blob) peak = std::max(peak, con.at<float>(y, x));
-  if (peak < o.peak_sigmas * di.sigma) return;
-  const double thr = std::max(o.grow_sigmas * di.sigma, o.value_fraction * peak);
-  const auto in_part = [&](int x, int y) { return lab.at<int>(y, x) == blob && con.at<float>(y, x) >= thr; };
-  cv::Mat parts(box.size(), CV_32S, cv::Scalar(0));
-  std::vector<Component> found;
-  for (int y = 0; y < box.height; ++y)
-    for (int x = 0; x < box.width; ++x)
-      if (parts.at<int>(y, x) == 0 && in_part(x, y))
-        found.push_back(flood(parts, static_cast<int>(found.size()) + 1, {x, y}, in_part, stack, nullptr));
+    for (int x = 0; x < box.width; ++x) {
+      const int b = cut.basins.at<int>(y, x);
+      if (b == 0 || con.at<float>(y, x) < std::max(o.grow_sigmas * di.sigma, o.value_fraction * peaks[b - 1])) continue;
+      cut.parts.at<int>(y, x) = b;
+      Component& c = found[b - 1];
+      c.box = c.area == 0 ? cv::Rect(x, y, 1, 1) : (c.box | cv::Rect(x, y, 1, 1));
+      ++c.area;
+    }
   for (size_t k = 0; k < found.size(); ++k) {
+    if (peaks[k] < o.peak_sigmas * di.sigma) continue;
     const int i = static_cast<int>(k) + 1, area = found[k].area, w = found[k].box.width, h = found[k].box.height;
     if (area < o.min_area || area > o.max_area) continue;
     if (double(area) / (w * h) < o.min_fill || std::max(w, h) > o.max_aspect * std::min(w, h)) continue;
     const cv::Rect part_box = found[k].box + box.tl();
-    if (!adds_green(di, blob, parts, i, box, part_box, o.green_share, o.peak_sigmas * di.sigma)) continue;  // grey, white or skin: not a dot
+    if (!adds_green(di, cut, i, part_box, o.green_share, o.peak_sigmas * di.sigma)) continue;  // grey, white or skin: not a dot
     cv::Point2d c;
-    if (!part_centre(di, blob, parts, i, box, part_box, o.weight_sigmas, c)) continue;
+    if (!part_centre(di, cut, i, part_box, o.weight_sigmas, c)) continue;
     px.push_back(c);
     areas.push_back(area);
   }
@@ -314,7 +389,7 @@ std::vector<Spot> detect_spots(const Image& img, const Camera& cam, const Detect
   std::vector<cv::Point2d> px;
   std::vector<int> areas;
   for (size_t i = 0; i < blobs.size(); ++i)
-    if (blobs[i].area >= o.min_area) blob_dots(di, static_cast<int>(i) + 1, blobs[i].box, o, w.stack, px, areas);
+    if (blobs[i].area >= o.min_area) blob_dots(di, static_cast<int>(i) + 1, blobs[i].box, o, px, areas);
   for (const int p : w.visited) w.labels.ptr<int>()[p] = 0;  // all 0 again, for the next image
   w.visited.clear();
   if (px.empty()) return out;

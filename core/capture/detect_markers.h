@@ -33,6 +33,8 @@ struct DetectOptions {
   double green_share = 0.4;       // of the green a dot adds to its surroundings, at least this share over its red and blue
   double min_noise = 1.0;         // the noise σ is never taken below this (levels of the image stretched to 255; noise-free renders)
   double value_fraction = 0.45;   // each dot cut at this share of its own peak (two dots whose rims touch part)
+  double prominence_sigmas = 3.0;  // a peak of a blob is a dot of its own when it stands this many noise σ over
+  double prominence_share = 0.2;   // its saddle with a brighter one, and this share of its own height (else a bump of it)
   double weight_sigmas = 3.0;     // a centre weighs each pixel by its green over the background less this many noise σ
   int min_area = 3, max_area = 900;  // pixels of a dot, as cut
   double min_fill = 0.25;   // area / bounding box
