@@ -587,6 +587,22 @@ TEST(CaptureMotion, MarkersFollowAMovingHeadWithDimDots) {
   EXPECT_GE(r.named, 0.9 * r.seen2);
   EXPECT_LE(r.rms, 0.15);
   for (const auto& f : res.frames) EXPECT_GE(f.found, 0.8 * res.frames[0].found) << "frame " << f.frame;
+  // Markers the layout puts on one dot (brow_mid_R and dense_097 on the bundled one) are
+  // named together, on one point: the assignment gave the dot to one, the other was missing.
+  const MatX3& base = a.markers.P;
+  int pairs = 0, together = 0;
+  for (const Sequence& seq : s.sequences)
+    for (size_t fi = 0; fi < seq.frames.size(); ++fi) {
+      const MarkerFrame got = read_markers(image_markers_file(s, seq, fi), s.layout);
+      for (Eigen::Index m = 0; m < base.rows(); ++m)
+        for (Eigen::Index j = m + 1; j < base.rows(); ++j) {
+          if ((base.row(m) - base.row(j)).norm() > kSameDotMm || !(got.seen[m] || got.seen[j])) continue;
+          ++pairs;
+          together += got.seen[m] && got.seen[j] && (got.P.row(m) - got.P.row(j)).norm() < 1e-9;
+        }
+    }
+  EXPECT_GT(pairs, 0);
+  EXPECT_EQ(together, pairs);
 }
 
 // A face driven by a real Live Link Face take, 8 frames spread over it: between two frames

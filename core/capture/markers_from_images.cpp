@@ -612,6 +612,24 @@ void drop_lone_close_pairs(FrameMarkers& fm, const CameraRig& rig, const MatX3& 
 
 namespace {
 
+// Markers the layout puts on one dot (under kSameDotMm apart on the base) are named on one
+// point: the assignment gives a point to one marker, so where it named one of them the other
+// takes that point too (on the bundled layout brow_mid_R and dense_097 share a dot, and one
+// of the two was left missing in every frame).
+void name_shared_dots(LabelResult& L, const MatX3& base) {
+  for (Eigen::Index m = 0; m < base.rows(); ++m) {
+    if (L.markers.seen[m]) continue;
+    for (Eigen::Index j = 0; j < base.rows(); ++j) {
+      if (j == m || !L.markers.seen[j] || (base.row(j) - base.row(m)).norm() > kSameDotMm) continue;
+      L.markers.P.row(m) = L.markers.P.row(j);
+      L.markers.seen[m] = 1;
+      L.point_of_marker[m] = L.point_of_marker[j];
+      if (L.unsure[m]) L.unsure[m] = 0, --L.ambiguous;
+      break;
+    }
+  }
+}
+
 // The prediction moved rigidly onto the frame's points (ICP on mutual nearest neighbours,
 // the gate closing from `start_gate` to the tight one), so that a head that moved since
 // the last frame is followed before any name is given. Left as it is where too few pair.
@@ -752,6 +770,7 @@ FrameMarkers track_frame(const CameraRig& rig, CameraSpots spots, const KdTree* 
   const MatX3 expected = tr.have ? pred : MatX3(fm.labels.head.apply(base));
   check_unconfirmed(fm, expected, base, scan);
   drop_lone_close_pairs(fm, rig, base);
+  name_shared_dots(fm.labels, base);
   // A pose that puts markers on under half of both the points and the last frame's names
   // (the search settled on a wrong head pose: such a frame gave 15 names, 14 on other
   // markers' dots) names nothing and leaves the track as the last frame left it: the next
