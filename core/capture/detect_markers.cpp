@@ -3,6 +3,7 @@
 #include <Eigen/Dense>
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <opencv2/calib3d.hpp>
@@ -273,7 +274,7 @@ std::vector<float> dot_basins(const cv::Mat& lab, const cv::Mat& con, int blob, 
   for (int k = 0; k < w * h; ++k)
     if (lab.at<int>(k / w, k % w) == blob) order.push_back(k);
   const auto value = [&](int k) { return con.at<float>(k / w, k % w); };
-  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return value(a) > value(b); });
+  std::sort(order.begin(), order.end(), [&](int a, int b) { return value(a) != value(b) ? value(a) > value(b) : a < b; });
   std::vector<int> root(w * h, -1);  // a flooded pixel's component (union-find parent), -1 unflooded
   std::vector<float> peak(w * h, 0);
   std::vector<uint8_t> dot(w * h, 0);  // a component that outstood its first saddle
@@ -283,18 +284,21 @@ std::vector<float> dot_basins(const cv::Mat& lab, const cv::Mat& con, int blob, 
   };
   for (const int k : order) {
     const int y = k / w, x = k % w;
-    std::vector<int> near;
+    std::array<int, 8> near;
+    int nn = 0;
     for (int ny = std::max(0, y - 1); ny <= std::min(h - 1, y + 1); ++ny)
       for (int nx = std::max(0, x - 1); nx <= std::min(w - 1, x + 1); ++nx)
-        if (root[ny * w + nx] >= 0) near.push_back(find(ny * w + nx));
-    std::sort(near.begin(), near.end(), [&](int a, int b) { return peak[a] != peak[b] ? peak[a] > peak[b] : a < b; });
-    near.erase(std::unique(near.begin(), near.end()), near.end());
-    if (near.empty()) {
+        if (root[ny * w + nx] >= 0) near[nn++] = find(ny * w + nx);
+    const auto brighter = [&](int a, int b) { return peak[a] != peak[b] ? peak[a] > peak[b] : a < b; };
+    for (int i = 1; i < nn; ++i)  // at most 8: by insertion, brightest first
+      for (int j = i; j > 0 && brighter(near[j], near[j - 1]); --j) std::swap(near[j], near[j - 1]);
+    nn = static_cast<int>(std::unique(near.begin(), near.begin() + nn) - near.begin());
+    if (nn == 0) {
       root[k] = k, peak[k] = value(k);
       continue;
     }
     root[k] = near[0];  // into the brightest dot it touches
-    for (size_t i = 1; i < near.size(); ++i) {
+    for (int i = 1; i < nn; ++i) {
       const int r = near[i];
       if (dot[r]) continue;
       const float prominence = peak[r] - value(k);
@@ -689,6 +693,7 @@ RigidTransform align_base_to_points(const MatX3& base, const std::vector<Vec3>& 
   MatX3 Q(points.size(), 3);
   for (size_t k = 0; k < points.size(); ++k) Q.row(k) = points[k].transpose();
   const Vec3 cb = base.colwise().mean(), cq = Q.colwise().mean();
+  const KdTree tree(Q);  // the ICP's nearest points (searched by brute force, a third of the frames' time)
   struct Start {
     RigidTransform T;
     int inliers = 0;
@@ -699,9 +704,8 @@ RigidTransform align_base_to_points(const MatX3& base, const std::vector<Vec3>& 
     for (double gate : gates) {
       std::vector<int> bi, qi;
       for (Eigen::Index m = 0; m < base.rows(); ++m) {
-        const Vec3 p = st.T.apply(Vec3(base.row(m)));
-        Eigen::Index k;
-        const double d2 = (Q.rowwise() - p.transpose()).rowwise().squaredNorm().minCoeff(&k);
+        double d2 = 0;
+        const int k = tree.nearest(st.T.apply(Vec3(base.row(m))), &d2);
         if (d2 <= gate * gate) {
           bi.push_back(static_cast<int>(m));
           qi.push_back(static_cast<int>(k));
