@@ -310,12 +310,10 @@ TEST_F(CaptureImages, ARigInItsFirstCamerasFrameIsPlacedOnTheScans) {
   EXPECT_LE(pl.median_after_mm, 1.0);
   EXPECT_GE(pl.inlier_fraction, 0.6);  // markers where the scanner sees no skin (grazing) count out
   EXPECT_LT(pl.runner_up_fraction, 0.7 * pl.inlier_fraction);
-  // The placed rig is the true one: turned under 0.05 degrees and moved under 0.6 mm (the
-  // placement is held by the scans' noise, 0.037-0.039 degrees here whatever the detection,
-  // and 0.04 degrees moves these cameras, some 740 mm from the face, by 0.5 mm).
+  // The placed rig is the true one.
   const CameraRig placed = read_rig(t / pl.rig_file);
   for (size_t c = 0; c < truth.cameras.size(); ++c) {
-    EXPECT_LT((placed.cameras[c].center() - truth.cameras[c].center()).norm(), 0.6) << c;
+    EXPECT_LT((placed.cameras[c].center() - truth.cameras[c].center()).norm(), 0.5) << c;
     EXPECT_LT(Eigen::AngleAxisd(placed.cameras[c].R.transpose() * truth.cameras[c].R).angle() * 180 / M_PI, 0.05) << c;
   }
   // And so are the markers.

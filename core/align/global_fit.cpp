@@ -233,6 +233,9 @@ CloudFit fit_points_to_clouds(const std::vector<MatX3>& points, const std::vecto
   const std::vector<Scored> fine = fine_poses(coarse_poses(points[0], *clouds[0]), points, clouds, o);
   if (fine.empty()) return fit;
   fit.T = fine[0].T;
+  // The chosen pose refined on towards convergence: 15 steps, enough to rank the starts,
+  // left a calibrated 8-camera rig's markers 0.47 mm off (0.07 mm after these).
+  plane_refine(points, clouds, 3.0, 30, fit.T);
   fit.inlier_fraction = fine[0].inliers;
   for (size_t k = 1; k < fine.size(); ++k)
     if (apart(fine[k].T, fit.T)) {

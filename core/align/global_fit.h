@@ -19,7 +19,8 @@ std::vector<Eigen::Matrix3d> rotation_samples(int directions = 64, int rolls = 8
 
 struct CloudFitOptions {
   double inlier_mm = 1.5;  // a point this close to the cloud lies on it
-  int keep_best = 6;       // coarse starts refined in full
+  int keep_best = 16;      // coarse starts refined in full (with 6, a calibrated 8-camera rig's true placement, ranked
+                           // 9th-16th by the coarse score on one frame, was missed and the rig refused)
 };
 struct CloudFit {
   bool ok = false;
