@@ -693,7 +693,7 @@ RigidTransform align_base_to_points(const MatX3& base, const std::vector<Vec3>& 
   MatX3 Q(points.size(), 3);
   for (size_t k = 0; k < points.size(); ++k) Q.row(k) = points[k].transpose();
   const Vec3 cb = base.colwise().mean(), cq = Q.colwise().mean();
-  const KdTree tree(Q);  // the ICP's nearest points (searched by brute force, a third of the frames' time)
+  const KdTree tree(Q);  // the ICP's nearest points (a brute-force search was a third of the frames' time)
   struct Start {
     RigidTransform T;
     int inliers = 0;
