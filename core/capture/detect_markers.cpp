@@ -271,9 +271,12 @@ std::vector<float> dot_basins(const cv::Mat& lab, const cv::Mat& con, int blob, 
                               cv::Mat& basins) {
   const int w = con.cols, h = con.rows;
   std::vector<int> order;
-  for (int k = 0; k < w * h; ++k)
+  std::vector<float> val(w * h);  // the box's contrast, row by row (the sort reads it often)
+  for (int k = 0; k < w * h; ++k) {
+    val[k] = con.at<float>(k / w, k % w);
     if (lab.at<int>(k / w, k % w) == blob) order.push_back(k);
-  const auto value = [&](int k) { return con.at<float>(k / w, k % w); };
+  }
+  const auto value = [&](int k) { return val[k]; };
   std::sort(order.begin(), order.end(), [&](int a, int b) { return value(a) != value(b) ? value(a) > value(b) : a < b; });
   std::vector<int> root(w * h, -1);  // a flooded pixel's component (union-find parent), -1 unflooded
   std::vector<float> peak(w * h, 0);
