@@ -217,7 +217,7 @@ TEST(Register, TheScanDecidesWhetherAFrameIsAligned) {
   // Frame 3: a scan of something else, a flat board half a metre off.
   Mesh board;
   board.V.resize(400, 3);
-  for (int i = 0; i < 400; ++i) board.V.row(i) << (i % 20) * 5.0, (i / 20) * 5.0, -500.0 - 0.01 * i;
+  for (int i = 0; i < 400; ++i) board.V.row(i) << (i % 20) * 5.0, static_cast<double>(i - i % 20) / 20 * 5.0, -500.0 - 0.01 * i;
   write_mesh(t / fr[3].scan, board);
   // Frame 4: markers written in cm into a session in mm.
   MarkerFrame cm = load_markers(s, fr[4]);
@@ -479,4 +479,28 @@ TEST(Register, AResumedRunWithOtherOptionsRedoesItsFrames) {
   SessionRegisterOptions refs = stiffer;
   refs.align.mode = AlignMode::References;
   EXPECT_EQ(register_session(s, refs).redone, 3);
+}
+
+// A real performance moves the skin everywhere at once (the kit's sneer and brow shapes
+// slide the scalp too), so the scan's rigid fit, blind to skin sliding along itself, leaves
+// the head frame off and the unseen back of the head and inside of the lips with it. The
+// motion fitted again to the deformed mesh, and the base deformed from there, is closer.
+TEST(Register, TheMotionRefitOnTheDeformedMeshHelpsUnderARealPerformance) {
+  TempDir t;
+  SynthOptions o;
+  o.performances = {{std::filesystem::path(FACERIG_TEST_SOURCE_DIR) / "tests/data/livelink/MySlate_3_Jason_Millers_iPhone.csv", 1.8, 4.0}};
+  make_session(t / "a", 6, {}, 31, o);
+  std::filesystem::copy(t / "a", t / "b", std::filesystem::copy_options::recursive);
+  const Session with = read_session(t / "a"), without = read_session(t / "b");
+  SessionRegisterOptions off;
+  off.refit_on_mesh = false;
+  ASSERT_EQ(register_session(with).done, 6);
+  ASSERT_EQ(register_session(without, off).done, 6);
+  const RegistrationEval a = evaluate_registration(with), b = evaluate_registration(without, off);
+  EXPECT_LT(a.all_mean_mm, b.all_mean_mm - 0.02) << a.all_mean_mm << " vs " << b.all_mean_mm;
+  EXPECT_LT(a.unseen_mean_mm, b.unseen_mean_mm - 0.03) << a.unseen_mean_mm << " vs " << b.unseen_mean_mm;
+  EXPECT_LE(a.covered_mean_mm, b.covered_mean_mm + 0.005);
+  // Each record says how far the re-fit moved the head.
+  const nlohmann::json j = nlohmann::json::parse(read_text(registered_record_path(with, with.sequences[0].name, 2)));
+  EXPECT_GT(j.at("refit_mm").get<double>(), 0.02);
 }

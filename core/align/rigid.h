@@ -19,11 +19,17 @@ struct RigidTransform {
   MatX3 to_base(const MatX3& Q) const;  // #Q by 3
   static RigidTransform from(const Rigid& m);
   Rigid matrix() const;
+  RigidTransform operator*(const RigidTransform& inner) const { return {R * inner.R, R * inner.T + T}; }  // inner first
 };
 
 // Weighted least-squares rotation and translation with obs ≈ R·base + T (Kabsch/Umeyama,
 // reflection case handled). base, obs: #P by 3; w: #P weights or empty for all ones.
 RigidTransform kabsch(const MatX3& base, const MatX3& obs, const Eigen::VectorXd& w = {});
+
+// Robust rigid fit of two point sets in correspondence (obs ≈ R·base + T): Kabsch, then
+// Tukey IRLS with the cut-off at tukey_c robust scales (1.4826 x the median residual of all
+// the points, never under min_scale_mm): what moved on its own is left out.
+RigidTransform robust_kabsch(const MatX3& base, const MatX3& obs, double tukey_c, double min_scale_mm);
 
 // Weighted similarity (Umeyama): dst ≈ s·R·src + T, the reflection case handled.
 void umeyama(const std::vector<Vec3>& src, const std::vector<Vec3>& dst, const std::vector<double>& w, double& s, RigidTransform& r);

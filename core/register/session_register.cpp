@@ -239,6 +239,18 @@ RigidTransform starting_motion(const FrameAlignInput& in, bool refine, FrameRepo
   throw Error(scan_name, "alignment", a.error + ", and no frame of the sequence to start from");
 }
 
+// How far q lies off the scan's surface: from the plane through its 10 nearest scan points
+// (their centroid, local PCA normal), which the scan's noise and spacing hardly move.
+double distance_to_scan_plane(const MatX3& raw, const KdTree& tree, const Vec3& q) {
+  std::vector<int> idx;
+  std::vector<double> d2;
+  tree.knn(q, 10, idx, d2);
+  Vec3 centroid = Vec3::Zero();
+  for (int i : idx) centroid += Vec3(raw.row(i));
+  centroid /= std::max<size_t>(1, idx.size());
+  return std::abs(pca_normal(tree, q, 10).dot(q - centroid));
+}
+
 }  // namespace
 
 RigidTransform FrameRegistrar::refine_motion(const MatX3& raw, const FrameAlignInput& in, RigidTransform rigid, FrameResult& res,
@@ -267,17 +279,22 @@ RigidTransform FrameRegistrar::refine_motion(const MatX3& raw, const FrameAlignI
 void FrameRegistrar::check_one_moment(const MatX3& raw, const MarkerFrame& markers, const RigidTransform& rigid, const std::string& scan_problem,
                                       FrameReport& fr, const std::string& scan_name) const {
   const KdTree scan_tree(raw);
-  std::vector<double> on_scan;
+  std::vector<double> on_scan, off_plane;
   int rigid_markers = 0;
   for (Eigen::Index m = 0; m < markers.P.rows(); ++m) {
     if (!markers.seen[m]) continue;
     double d2;
-    scan_tree.nearest(markers.P.row(m), &d2);
-    if (d2 < 10.0 * 10.0) on_scan.push_back(std::sqrt(d2));
+    const Vec3 q = markers.P.row(m);
+    scan_tree.nearest(q, &d2);
+    if (d2 < 10.0 * 10.0) {
+      on_scan.push_back(std::sqrt(d2));
+      off_plane.push_back(distance_to_scan_plane(raw, scan_tree, q));
+    }
     rigid_markers += (rigid.apply(Vec3(base_markers_.P.row(m))) - Vec3(markers.P.row(m))).norm() < opts_.rigid_marker_mm;
   }
   fr.rigid_markers = rigid_markers;
   fr.marker_scan_mm = median(on_scan);
+  fr.marker_plane_mm = median(off_plane);
   if (on_scan.size() >= 5 && fr.marker_scan_mm > opts_.marker_scan_mm)
     throw Error(scan_name, "alignment",
                 fmt("the scan and the markers disagree on the head's motion: the markers lie %.2f mm "
@@ -310,6 +327,23 @@ void FrameRegistrar::deform(const Mesh& scan_mesh, const MarkerFrame& markers, c
   fr.untangled_vertices = r.untangled;
 }
 
+// The scan's rigid fit is blind to skin sliding along itself, and where no scan point
+// reaches (the back of the head, the inside of the lips) the deformation rests on the
+// base in the frame it was given: the motion is fitted again to the deformed mesh, whose
+// markers carried the sliding, and the base deformed from there.
+void FrameRegistrar::refit_on_mesh(const Mesh& scan_mesh, const MarkerFrame& markers, FrameResult& res) const {
+  // Markers off the skin (a poor triangulation, a jittered set) drag the deformed mesh with
+  // them: what it carried is then no better than they are.
+  if (res.report.marker_plane_mm > opts_.refit_marker_plane_mm) return;
+  const RigidTransform c = robust_kabsch(base_.V, res.V, opts_.refit_tukey_c, opts_.scan_refine.min_scale_mm);
+  const double moved = (c.apply(base_.V) - base_.V).rowwise().norm().mean();
+  res.report.refit_mm = moved;
+  if (moved < opts_.refit_min_mm) return;
+  const int first_iterations = res.report.iterations;
+  deform(scan_mesh, markers, res.rigid * c, res);
+  res.report.iterations += first_iterations;
+}
+
 FrameResult FrameRegistrar::run(const Mesh& scan_mesh, const MarkerFrame& markers, const FrameAlignInput& in,
                                 const std::string& scan_name) const {
   FrameResult res;
@@ -325,6 +359,7 @@ FrameResult FrameRegistrar::run(const Mesh& scan_mesh, const MarkerFrame& marker
     if (refine) rigid = refine_motion(scan_mesh.V, in, rigid, res, scan_problem, scan_name);
     check_one_moment(scan_mesh.V, markers, rigid, scan_problem, fr, scan_name);
     deform(scan_mesh, markers, rigid, res);
+    if (opts_.align.mode == AlignMode::Robust && opts_.refit_on_mesh) refit_on_mesh(scan_mesh, markers, res);
     fr.status = "done";
   } catch (const std::exception& e) {
     fr.status = "failed";
@@ -348,6 +383,7 @@ json result_options(const SessionRegisterOptions& o) {
             a.max_residual_mm, a.seed}},
           {"learn_rigidity", o.learn_rigidity},
           {"refine_on_scan", o.refine_on_scan},
+          {"refit_on_mesh", {o.refit_on_mesh, o.refit_tukey_c, o.refit_min_mm, o.refit_marker_plane_mm}},
           {"scan_refine",
            {r.iterations, r.stride, r.max_points, r.max_distance_mm, r.min_scale_mm, r.tukey_c, r.max_residual_mm, r.min_trusted_fraction}},
           {"fit",
@@ -367,6 +403,7 @@ json frame_record(const Layout& layout, const SessionRegisterOptions& o, const F
   j["align_mode"] = o.align.mode == AlignMode::Robust ? "robust" : "references";
   j["align_residual_mm"] = r.align_residual_mm;
   j["scan_residual_mm"] = r.scan_residual_mm;
+  j["refit_mm"] = r.refit_mm;
   j["trusted_scan_fraction"] = r.trusted_scan;
   if (!fr.trusted_vertices.empty()) {  // which parts of the head carried the alignment, as vertex ranges
     json ranges = json::array();
@@ -383,6 +420,7 @@ json frame_record(const Layout& layout, const SessionRegisterOptions& o, const F
   for (int t : a.trusted) j["trusted"].push_back(layout.markers[t].name);
   j["rigid_markers"] = r.rigid_markers;
   j["marker_scan_mm"] = r.marker_scan_mm;
+  j["marker_plane_mm"] = r.marker_plane_mm;
   j["flags"] = r.flags;
   j["warnings"] = r.warnings;
   j["data_residual_mm"] = r.data_residual_mm;
@@ -412,10 +450,12 @@ void read_frame_record(const fs::path& p, FrameReport& fr) {
   fr.trusted_markers = static_cast<int>(j.value("trusted", json::array()).size());
   fr.rigid_markers = j.value("rigid_markers", 0);
   fr.marker_scan_mm = j.value("marker_scan_mm", 0.0);
+  fr.marker_plane_mm = j.value("marker_plane_mm", 0.0);
   fr.flags = j.value("flags", std::vector<std::string>{});
   fr.warnings = j.value("warnings", std::vector<std::string>{});
   fr.data_residual_mm = j.value("data_residual_mm", 0.0);
   fr.scan_residual_mm = j.value("scan_residual_mm", 0.0);
+  fr.refit_mm = j.value("refit_mm", 0.0);
   fr.trusted_scan = j.value("trusted_scan_fraction", 0.0);
   fr.coverage = j.value("coverage", 0.0);
   fr.iterations = j.value("iterations", 0);
@@ -434,14 +474,14 @@ std::string report_csv(const SessionRegisterReport& rep) {
   std::ostringstream csv;
   csv.imbue(std::locale::classic());
   csv << "sequence,frame,label,status,flags,align_residual_mm,trusted_markers,rigid_markers,marker_scan_mm,scan_residual_mm,"
-         "trusted_scan_fraction,data_residual_mm,coverage,iterations,flipped_triangles,untangled_vertices,seconds,error\n";
+         "trusted_scan_fraction,refit_mm,data_residual_mm,coverage,iterations,flipped_triangles,untangled_vertices,seconds,error\n";
   for (const auto& fr : rep.frames) {
     if (fr.status.empty()) continue;  // cancelled before it started
     std::string flags;
     for (const auto& f : fr.flags) flags += (flags.empty() ? "" : " ") + f;
     char buf[256];
-    std::snprintf(buf, sizeof buf, "%.4f,%d,%d,%.4f,%.4f,%.3f,%.4f,%.4f,%d,%d,%d,%.3f,", fr.align_residual_mm, fr.trusted_markers,
-                  fr.rigid_markers, fr.marker_scan_mm, fr.scan_residual_mm, fr.trusted_scan, fr.data_residual_mm, fr.coverage,
+    std::snprintf(buf, sizeof buf, "%.4f,%d,%d,%.4f,%.4f,%.3f,%.4f,%.4f,%.4f,%d,%d,%d,%.3f,", fr.align_residual_mm, fr.trusted_markers,
+                  fr.rigid_markers, fr.marker_scan_mm, fr.scan_residual_mm, fr.trusted_scan, fr.refit_mm, fr.data_residual_mm, fr.coverage,
                   fr.iterations, fr.flipped_triangles, fr.untangled_vertices, fr.seconds);
     csv << fr.sequence << "," << fr.frame << "," << csv_quoted(fr.label) << "," << fr.status << "," << flags << "," << buf
         << csv_quoted(fr.error) << "\n";

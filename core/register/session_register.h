@@ -21,6 +21,13 @@ struct SessionRegisterOptions {
   bool learn_rigidity = true;     // robust mode: learn which markers are rigid from the session
   bool refine_on_scan = true;     // robust mode: refine on the rigid parts of the scan (ICP)
   ScanRefineOptions scan_refine;  // its limits
+  // robust mode: the head's motion fitted again to the deformed mesh (robustly, over every
+  // vertex: the skin that moved is left out, the sliding the markers carried counted), and
+  // the base deformed once more from there when that moves it by refit_min_mm or more
+  bool refit_on_mesh = true;
+  double refit_tukey_c = 2.0;
+  double refit_min_mm = 0.02;
+  double refit_marker_plane_mm = 0.5;  // and only while the markers lie on the scan (median off its surface)
   RegisterOptions fit;
   double rigid_marker_mm = 1.5;        // a marker within this of its rigid position is rigid in that frame
   double marker_scan_mm = 2.0;         // median distance of the markers to the scan above which the two
@@ -55,7 +62,9 @@ struct FrameReport {
   int trusted_markers = 0;            // markers that fit trusted
   int rigid_markers = 0;              // markers that stayed rigid under the final motion
   double marker_scan_mm = 0;          // median distance of the seen markers to the scan
+  double marker_plane_mm = 0;         // and to its surface (the plane of the nearest scan points)
   double scan_residual_mm = 0;        // robust ICP residual on the rigid parts of the scan
+  double refit_mm = 0;                // how far the re-fit on the deformed mesh moved the base (mean)
   double trusted_scan = 0;            // share of the scan that the rigid refinement trusted
   double data_residual_mm = 0;
   double coverage = 0;
@@ -125,6 +134,8 @@ class FrameRegistrar {
                         FrameReport& fr, const std::string& scan_name) const;
   // The template deformed onto the scan in the base frame.
   void deform(const Mesh& scan_mesh, const MarkerFrame& markers, const RigidTransform& rigid, FrameResult& res) const;
+  // The motion fitted again to the deformed mesh and the base deformed once more from it.
+  void refit_on_mesh(const Mesh& scan_mesh, const MarkerFrame& markers, FrameResult& res) const;
   Mesh base_;
   MarkerFrame base_markers_;
   SessionRegisterOptions opts_;
