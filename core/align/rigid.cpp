@@ -96,9 +96,9 @@ RigidTransform ransac_triples(const MatX3& B, const MatX3& O, const Eigen::Vecto
 // Tukey IRLS from r: the weights w (prior pw times Tukey's) and the motion they give.
 // The scale comes from the points still weighed (scale_from_all: from every point).
 RigidTransform tukey_irls(const MatX3& B, const MatX3& O, const Eigen::VectorXd& pw, const AlignOptions& o, RigidTransform r,
-                          Eigen::VectorXd& w, int iterations = 30, bool scale_from_all = false) {
+                          Eigen::VectorXd& w, bool scale_from_all = false) {
   const Eigen::Index n = B.rows();
-  for (int it = 0; it < iterations; ++it) {
+  for (int it = 0; it < 30; ++it) {
     const Eigen::VectorXd e = marker_residuals(B, O, r);
     std::vector<double> ev;
     for (Eigen::Index k = 0; k < n; ++k)
@@ -123,7 +123,7 @@ RigidTransform robust_kabsch(const MatX3& base, const MatX3& obs, double tukey_c
   o.min_scale_mm = min_scale_mm;
   const Eigen::VectorXd ones = Eigen::VectorXd::Ones(base.rows());
   Eigen::VectorXd w = ones;
-  return tukey_irls(base, obs, ones, o, kabsch(base, obs), w, 30, true);
+  return tukey_irls(base, obs, ones, o, kabsch(base, obs), w, true);
 }
 
 AlignResult align_markers(const Layout& layout, const MarkerFrame& base, const MarkerFrame& frame, const AlignOptions& o,

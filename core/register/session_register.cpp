@@ -311,10 +311,10 @@ void FrameRegistrar::check_one_moment(const MatX3& raw, const MarkerFrame& marke
     add_flag(fr, flag::kFewRigidMarkers, std::to_string(rigid_markers) + " markers stayed rigid in this frame; the scan carried the alignment");
 }
 
-void FrameRegistrar::deform(const Mesh& scan_mesh, const MarkerFrame& markers, const RigidTransform& rigid, FrameResult& res) const {
+void FrameRegistrar::deform(const Mesh& scan_mesh, const MatX3& scan_normals, const MarkerFrame& markers, const RigidTransform& rigid,
+                            FrameResult& res) const {
   MarkerFrame mb = markers;
   mb.P = rigid.to_base(mb.P);
-  const MatX3 scan_normals = scan_mesh.F.rows() ? vertex_normals(scan_mesh.V, scan_mesh.F) : MatX3();
   RegisterResult r = solver_->fit(rigid.to_base(scan_mesh.V), mb, scan_normals.rows() ? MatX3(scan_normals * rigid.R) : MatX3());
   FrameReport& fr = res.report;
   res.rigid = rigid;
@@ -331,7 +331,7 @@ void FrameRegistrar::deform(const Mesh& scan_mesh, const MarkerFrame& markers, c
 // reaches (the back of the head, the inside of the lips) the deformation rests on the
 // base in the frame it was given: the motion is fitted again to the deformed mesh, whose
 // markers carried the sliding, and the base deformed from there.
-void FrameRegistrar::refit_on_mesh(const Mesh& scan_mesh, const MarkerFrame& markers, FrameResult& res) const {
+void FrameRegistrar::refit_on_mesh(const Mesh& scan_mesh, const MatX3& scan_normals, const MarkerFrame& markers, FrameResult& res) const {
   // Markers off the skin (a poor triangulation, a jittered set) drag the deformed mesh with
   // them: what it carried is then no better than they are.
   if (res.report.marker_plane_mm > opts_.refit_marker_plane_mm) return;
@@ -340,7 +340,7 @@ void FrameRegistrar::refit_on_mesh(const Mesh& scan_mesh, const MarkerFrame& mar
   res.report.refit_mm = moved;
   if (moved < opts_.refit_min_mm) return;
   const int first_iterations = res.report.iterations;
-  deform(scan_mesh, markers, res.rigid * c, res);
+  deform(scan_mesh, scan_normals, markers, res.rigid * c, res);
   res.report.iterations += first_iterations;
 }
 
@@ -358,8 +358,9 @@ FrameResult FrameRegistrar::run(const Mesh& scan_mesh, const MarkerFrame& marker
     std::string scan_problem;  // why the scan's rigid fit failed, when the markers' was kept
     if (refine) rigid = refine_motion(scan_mesh.V, in, rigid, res, scan_problem, scan_name);
     check_one_moment(scan_mesh.V, markers, rigid, scan_problem, fr, scan_name);
-    deform(scan_mesh, markers, rigid, res);
-    if (opts_.align.mode == AlignMode::Robust && opts_.refit_on_mesh) refit_on_mesh(scan_mesh, markers, res);
+    const MatX3 scan_normals = scan_mesh.F.rows() ? vertex_normals(scan_mesh.V, scan_mesh.F) : MatX3();  // scanner frame
+    deform(scan_mesh, scan_normals, markers, rigid, res);
+    if (opts_.align.mode == AlignMode::Robust && opts_.refit_on_mesh) refit_on_mesh(scan_mesh, scan_normals, markers, res);
     fr.status = "done";
   } catch (const std::exception& e) {
     fr.status = "failed";

@@ -132,10 +132,12 @@ class FrameRegistrar {
   // lie on the scan's surface wherever it covers them, whatever the expression.
   void check_one_moment(const MatX3& raw, const MarkerFrame& markers, const RigidTransform& rigid, const std::string& scan_problem,
                         FrameReport& fr, const std::string& scan_name) const;
-  // The template deformed onto the scan in the base frame.
-  void deform(const Mesh& scan_mesh, const MarkerFrame& markers, const RigidTransform& rigid, FrameResult& res) const;
+  // The template deformed onto the scan in the base frame; scan_normals: the scan's own
+  // (scanner frame; empty for a bare point cloud), computed once a frame.
+  void deform(const Mesh& scan_mesh, const MatX3& scan_normals, const MarkerFrame& markers, const RigidTransform& rigid,
+              FrameResult& res) const;
   // The motion fitted again to the deformed mesh and the base deformed once more from it.
-  void refit_on_mesh(const Mesh& scan_mesh, const MarkerFrame& markers, FrameResult& res) const;
+  void refit_on_mesh(const Mesh& scan_mesh, const MatX3& scan_normals, const MarkerFrame& markers, FrameResult& res) const;
   Mesh base_;
   MarkerFrame base_markers_;
   SessionRegisterOptions opts_;
