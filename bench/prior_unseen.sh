@@ -12,7 +12,8 @@
 # of it was seen), since 505's one miss had been seen by then; its one miss in turn led to
 # the face metric and the spread shrink, and 1313 (scripted) and 1414 (real takes, S88-001
 # held out) were added after them, run once with the code before and once after.
-# Writes OUT/prior.md. About 25 minutes on 2 cores.
+# The pull-back of a novel query was chosen on this bench among three changes (see the README).
+# Writes OUT/prior.md. About 12 minutes on 2 cores.
 # usage: bench/prior_unseen.sh [build/bin/facerig] [OUT] [FRAMES] [PERFORMANCES]
 set -euo pipefail
 exe=${1:-build/bin/facerig}

@@ -903,6 +903,8 @@ TEST_F(ModelFile, ThePriorRoundTripsAndEveryControlGivenPosesAsToday) {
   ASSERT_FALSE(r.prior.empty());
   EXPECT_EQ(r.prior.params().family, model_->prior.params().family);
   EXPECT_EQ(r.prior.params().shrink, model_->prior.params().shrink);
+  EXPECT_GT(model_->prior.params().novelty_poses, 0.0);  // how a novel query is pulled back, kept
+  EXPECT_EQ(r.prior.params().novelty_poses, model_->prior.params().novelty_poses);
   EXPECT_EQ(r.prior.params().quiet_3d, model_->prior.params().quiet_3d);  // which controls tell too little, kept
   EXPECT_EQ(r.prior.params().quiet_plane, model_->prior.params().quiet_plane);
   EXPECT_EQ(r.prior.params().quiet_3d.size(), model_->controls.size());

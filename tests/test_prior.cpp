@@ -45,7 +45,7 @@ ControlConstraints given_y0(double y) {
 TEST(Prior, GivenCoordinatesStayExactlyAsGivenAndRestCompletesToRest) {
   const MatrixXd X = two_expressions(200, 1, nullptr, nullptr);
   for (PriorFamily f : {PriorFamily::Linear, PriorFamily::Local}) {
-    const ControlPrior prior(X, {f, 1.0, 0.0, 0.01, PriorShrink::Share, {}, {}});
+    const ControlPrior prior(X, {f, 1.0, 0.0, 0.01, PriorShrink::Share, 0, {}, {}});
     ControlConstraints c;
     c.add_axis(2, 0, 0, 1.5);
     c.add_direction(2, 1, Eigen::Vector3d(1, 1, 0), -2.0);  // a drag's screen axis, not a head axis
@@ -61,8 +61,8 @@ TEST(Prior, TheLocalFamilyLearnsWhatNoStraightLineHoldsAndTheSearchPicksIt) {
   std::vector<int> fold;
   std::vector<std::string> labels;
   const MatrixXd X = two_expressions(300, 2, &fold, &labels);
-  const ControlPrior linear(X, {PriorFamily::Linear, 0, 1, 0.01, PriorShrink::None, {}, {}});
-  const ControlPrior local(X, {PriorFamily::Local, 1.0, 0.0, 0.01, PriorShrink::None, {}, {}});
+  const ControlPrior linear(X, {PriorFamily::Linear, 0, 1, 0.01, PriorShrink::None, 0, {}, {}});
+  const ControlPrior local(X, {PriorFamily::Local, 1.0, 0.0, 0.01, PriorShrink::None, 0, {}, {}});
   // Smile at 6 mm: control 1 out by 4.8 mm; frown at 6 mm: out by 1.8 mm.
   EXPECT_NEAR(local.complete(given_y0(6))[3], 4.8, 0.3);
   EXPECT_NEAR(local.complete(given_y0(-6))[3], 1.8, 0.3);
@@ -190,7 +190,7 @@ TEST(Prior, AGuessTheNearPosesDisagreeOnIsPulledBackTowardsRest) {
     X(i, 3) = kind == 0 ? 0.8 * t : kind == 1 ? 0.0 : 0.3 * t;
     for (int j = 0; j < 6; ++j) X(i, j) += noise(rng);
   }
-  PriorParams p{PriorFamily::Local, 1.0, 0.0, 0.01, PriorShrink::None, {}, {}};
+  PriorParams p{PriorFamily::Local, 1.0, 0.0, 0.01, PriorShrink::None, 0, {}, {}};
   const ControlPrior plain(X, p);
   p.shrink = PriorShrink::Spread;
   const ControlPrior spread(X, p);
@@ -201,4 +201,25 @@ TEST(Prior, AGuessTheNearPosesDisagreeOnIsPulledBackTowardsRest) {
   // Lowered by 6 mm: every near pose says 1.8 mm out: kept.
   EXPECT_NEAR(spread.complete(given_y0(-6))[3], 1.8, 0.1);
   EXPECT_NEAR(spread.complete(given_y0(-6))[3], plain.complete(given_y0(-6))[3], 0.05);
+}
+
+// A query unlike every training pose (control 1 moved in, which no frame did, with control 0
+// lifted) stays near rest instead of following the trend of the nearest poses, which the
+// prior without the pull-back does; among the training poses nothing changes.
+TEST(Prior, ANovelQueryIsPulledBackTowardsRest) {
+  MatrixXd X = two_expressions(300, 5, nullptr, nullptr);
+  X.col(5) = 0.6 * X.col(3);  // control 1 also moves forward as it moves out
+  const PriorParams plain{PriorFamily::Local, 0.75, 0.0, 0.01, PriorShrink::None, 0, {}, {}};
+  PriorParams novel = plain;
+  novel.novelty_poses = 0.25;
+  const ControlPrior p(X, plain), n(X, novel);
+  ControlConstraints odd = given_y0(5);
+  odd.add_axis(2, 1, 0, -4.0);  // control 1 in by 4 mm: no frame moved it in
+  const VectorXd dp = p.complete(odd), dn = n.complete(odd);
+  EXPECT_LT(dp[5], -0.25) << dp.transpose();           // without: follows the trend into the face
+  EXPECT_LT(std::abs(dn[5]), 0.03) << dn.transpose();  // with: stays near rest
+  EXPECT_NEAR(dn[3], -4.0, 1e-9);                      // the given stay given
+  EXPECT_NEAR(n.complete(given_y0(6))[3], 4.8, 0.3);   // among the training poses: as without
+  EXPECT_NEAR(n.complete(given_y0(6))[3], p.complete(given_y0(6))[3], 0.05);
+  EXPECT_NEAR(n.complete(given_y0(6))[5], 0.6 * 4.8, 0.3);
 }

@@ -57,11 +57,16 @@ ControlPrior::ControlPrior(MatrixXd samples, PriorParams params) : samples_(std:
 
 namespace {
 
-// Kernel weights of the samples (rows of Z, their given coordinates) around z, summing
-// to 1. Relative to the nearest sample, so that a query far past the training range still
-// weighs its nearest poses instead of underflowing to nothing.
+// Squared distances of the samples (rows of Z, their given coordinates) to z, per coordinate.
+VectorXd query_distances2(const MatrixXd& Z, const VectorXd& z) {
+  return (Z.rowwise() - z.transpose()).rowwise().squaredNorm() / static_cast<double>(std::max<Eigen::Index>(1, z.size()));
+}
+
+// Kernel weights of the samples around z, summing to 1. Relative to the nearest sample, so
+// that a query far past the training range still weighs its nearest poses instead of
+// underflowing to nothing.
 VectorXd kernel_weights(const MatrixXd& Z, const VectorXd& z, double bandwidth_mm) {
-  const VectorXd d2 = (Z.rowwise() - z.transpose()).rowwise().squaredNorm() / std::max<Eigen::Index>(1, z.size());
+  const VectorXd d2 = query_distances2(Z, z);
   const double h2 = 2 * bandwidth_mm * bandwidth_mm;
   VectorXd w = (-(d2.array() - d2.minCoeff()) / h2).exp();
   return w / w.sum();
@@ -117,9 +122,16 @@ VectorXd ControlPrior::complete(const ControlConstraints& c) const {
   // growing with the drag along what was learnt, but slower than the drag, so a handle
   // pulled far out does not drive the others (a lip corner's depth) out of the face.
   const double s = overshoot(Z, c.z);
-  VectorXd d = complete_within(c.A, Z, c.z / s) * std::sqrt(s);
+  VectorXd d = complete_within(c.A, Z, c.z / s) * (std::sqrt(s) * novelty_keep(Z, c.z / s));
   d += c.A.transpose() * (c.z - c.A * d);  // the given coordinates exactly as given
   return d;
+}
+
+double ControlPrior::novelty_keep(const MatrixXd& Z, const VectorXd& z) const {
+  if (!(params_.novelty_poses > 0) || params_.family == PriorFamily::Linear) return 1;
+  const double h = std::max(params_.bandwidth_mm, kNoveltyWidth * std::sqrt(params_.ridge_mm2));
+  const double near = (-query_distances2(Z, z).array() / (2 * h * h)).exp().sum();
+  return near / (near + params_.novelty_poses);
 }
 
 double ControlPrior::overshoot(const MatrixXd& Z, const VectorXd& z) const {
@@ -180,6 +192,9 @@ std::vector<std::vector<GivenAxes>> prior_probe_sets(int controls, const std::ve
 
 namespace {
 
+// A query with a quarter of a training pose near it keeps half its guess.
+constexpr double kNoveltyPoses = 0.25;
+
 std::vector<PriorParams> prior_candidates(double noise_mm) {
   const double ridge = std::max(0.01, noise_mm * noise_mm);
   std::vector<PriorParams> out;
@@ -189,6 +204,7 @@ std::vector<PriorParams> prior_candidates(double noise_mm) {
                    .local_share = local_share,
                    .ridge_mm2 = ridge,
                    .shrink = shrink,
+                   .novelty_poses = kNoveltyPoses,
                    .quiet_3d = {},
                    .quiet_plane = {}});
   };

@@ -41,6 +41,13 @@ struct PriorParams {
   double local_share = 0;   // Local: weight of the local moments against the global ones (0..1)
   double ridge_mm2 = 0.25;  // added to the given coordinates' second moments (their noise, mm²)
   PriorShrink shrink = PriorShrink::None;  // Local: how a guess is pulled back towards rest
+  // Local and Nearest: how a query far from every training pose is pulled back towards rest
+  // (0: not; files before format 6). The guess is scaled by n / (n + novelty_poses), n the
+  // training poses near the query (their Gaussian count over the kernel's width, or
+  // kNoveltyWidth times the markers' noise where that is wider): a query unlike every training
+  // pose (another performer's pucker, its lips 5-6 mm forward as no take showed) stays near
+  // rest instead of copying the one nearest pose (a funnel's open jaw).
+  double novelty_poses = 0;
   // Controls that, given alone, tell the others too little: the cross validation found the
   // completion from them closes under kQuietGain of the others' error. Constraints on quiet
   // controls only leave the others at rest (a guess from little is worse than none on a
@@ -49,6 +56,7 @@ struct PriorParams {
   std::vector<uint8_t> quiet_3d, quiet_plane;
 };
 inline constexpr double kQuietGain = 0.2;
+inline constexpr double kNoveltyWidth = 1.5;
 
 // Constraints on control displacements d (3·controls): A d = z, rows of A orthonormal
 // (unit axes of some controls, or a drag's two screen axes). #A rows by 3·controls.
@@ -88,6 +96,9 @@ class ControlPrior {
   // samples' given coordinates.
   double overshoot(const Eigen::MatrixXd& Z, const Eigen::VectorXd& z) const;
   Eigen::VectorXd complete_within(const Eigen::MatrixXd& A, const Eigen::MatrixXd& Z, const Eigen::VectorXd& z) const;
+  // How much of a guess at z (within the training range) is kept for how few training
+  // poses lie near it (novelty_poses), 0..1.
+  double novelty_keep(const Eigen::MatrixXd& Z, const Eigen::VectorXd& z) const;
   // Per coordinate, how far a local guess d is kept (0..1), as params_.shrink says.
   Eigen::VectorXd kept_share(const Eigen::MatrixXd& B, const Eigen::MatrixXd& Z, const Eigen::VectorXd& w, const Eigen::MatrixXd& A,
                              const Eigen::VectorXd& d) const;

@@ -574,6 +574,7 @@ json prior_header(const RigModel& m) {
   h["local_share"] = p.local_share;
   h["shrink"] = to_string(p.shrink);
   h["ridge_mm2"] = p.ridge_mm2;
+  h["novelty_poses"] = p.novelty_poses;
   h["quiet_3d"] = p.quiet_3d;
   h["quiet_plane"] = p.quiet_plane;
   return h;
@@ -606,6 +607,7 @@ ControlPrior read_prior(const json& h, const RigModel& m, const std::string& fil
   p.local_share = h.value("local_share", 0.0);
   p.ridge_mm2 = h.value("ridge_mm2", 0.0);
   p.shrink = read_shrink(h, file);
+  p.novelty_poses = h.value("novelty_poses", 0.0);  // absent before format 6: no pull-back
   // Quiet controls (absent in files written before they were kept: none quiet).
   for (auto [key, quiet] : {std::pair{"quiet_3d", &p.quiet_3d}, std::pair{"quiet_plane", &p.quiet_plane}}) {
     if (!h.contains(key)) continue;
@@ -613,7 +615,8 @@ ControlPrior read_prior(const json& h, const RigModel& m, const std::string& fil
       throw Error(file, std::string("prior.") + key, "needs one entry a control (" + std::to_string(m.controls.size()) + ")");
     for (const auto& v : h[key]) quiet->push_back(v.is_number() && v.get<double>() != 0 ? 1 : 0);
   }
-  if (!(p.ridge_mm2 > 0) || (p.family != PriorFamily::Linear && !(p.bandwidth_mm > 0)) || !(p.local_share >= 0 && p.local_share <= 1))
+  if (!(p.ridge_mm2 > 0) || (p.family != PriorFamily::Linear && !(p.bandwidth_mm > 0)) || !(p.local_share >= 0 && p.local_share <= 1) ||
+      !(p.novelty_poses >= 0))
     throw Error(file, "prior", "parameters out of range");
   return ControlPrior(snap_to_rest(m.train_inputs, m.control_noise_mm()), p);
 }
