@@ -912,6 +912,8 @@ TEST_F(ModelFile, ThePriorRoundTripsAndEveryControlGivenPosesAsToday) {
   const VectorXd x = model_->train_inputs.row(5).transpose();
   EXPECT_TRUE(assert_near(r.complete(given_constraints(given, x)), model_->complete(given_constraints(given, x)), 1e-12));
   EXPECT_NE(describe_model(t / "m.facerig").find("prior:"), std::string::npos);
+  ASSERT_NE(r.prior.params().family, PriorFamily::Linear);  // a local family, whose pull-back info names
+  EXPECT_NE(describe_model(t / "m.facerig").find("nearer rest far from every training pose"), std::string::npos);
   // Every control given in 3D: exactly what posing from all the markers gives.
   std::vector<GivenAxes> all;
   for (int k = 0; k < model_->num_controls(); ++k) all.push_back({k, 7});

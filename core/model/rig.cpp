@@ -810,9 +810,12 @@ std::string describe_model(const fs::path& path) {
     o << buf;
   }
   if (!m.prior.empty()) {
-    char buf[160];
-    std::snprintf(buf, sizeof buf, "  prior:     %s over the controls (bandwidth %.2f mm): handles not given follow what the face learnt\n",
-                  to_string(m.prior.params().family).c_str(), m.prior.params().bandwidth_mm);
+    const PriorParams& p = m.prior.params();
+    char buf[240];
+    std::snprintf(buf, sizeof buf,
+                  "  prior:     %s over the controls (bandwidth %.2f mm): handles not given follow what the face learnt%s\n",
+                  to_string(p.family).c_str(), p.bandwidth_mm,
+                  p.novelty_poses > 0 && p.family != PriorFamily::Linear ? ", nearer rest far from every training pose" : "");
     o << buf;
   }
   if (m.summary.unconverged > 0)
