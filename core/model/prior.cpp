@@ -62,11 +62,10 @@ VectorXd query_distances2(const MatrixXd& Z, const VectorXd& z) {
   return (Z.rowwise() - z.transpose()).rowwise().squaredNorm() / static_cast<double>(std::max<Eigen::Index>(1, z.size()));
 }
 
-// Kernel weights of the samples around z, summing to 1. Relative to the nearest sample, so
+// Kernel weights of the samples at squared distances d2 (query_distances2), summing to 1. Relative to the nearest sample, so
 // that a query far past the training range still weighs its nearest poses instead of
 // underflowing to nothing.
-VectorXd kernel_weights(const MatrixXd& Z, const VectorXd& z, double bandwidth_mm) {
-  const VectorXd d2 = query_distances2(Z, z);
+VectorXd kernel_weights(const VectorXd& d2, double bandwidth_mm) {
   const double h2 = 2 * bandwidth_mm * bandwidth_mm;
   VectorXd w = (-(d2.array() - d2.minCoeff()) / h2).exp();
   return w / w.sum();
@@ -122,15 +121,15 @@ VectorXd ControlPrior::complete(const ControlConstraints& c) const {
   // growing with the drag along what was learnt, but slower than the drag, so a handle
   // pulled far out does not drive the others (a lip corner's depth) out of the face.
   const double s = overshoot(Z, c.z);
-  VectorXd d = complete_within(c.A, Z, c.z / s) * (std::sqrt(s) * novelty_keep(Z, c.z / s));
+  VectorXd d = complete_within(c.A, Z, c.z / s) * std::sqrt(s);
   d += c.A.transpose() * (c.z - c.A * d);  // the given coordinates exactly as given
   return d;
 }
 
-double ControlPrior::novelty_keep(const MatrixXd& Z, const VectorXd& z) const {
-  if (!(params_.novelty_poses > 0) || params_.family == PriorFamily::Linear) return 1;
+double ControlPrior::novelty_keep(const VectorXd& d2) const {
+  if (!(params_.novelty_poses > 0)) return 1;
   const double h = std::max(params_.bandwidth_mm, kNoveltyWidth * std::sqrt(params_.ridge_mm2));
-  const double near = (-query_distances2(Z, z).array() / (2 * h * h)).exp().sum();
+  const double near = (-d2.array() / (2 * h * h)).exp().sum();
   return near / (near + params_.novelty_poses);
 }
 
@@ -150,8 +149,10 @@ VectorXd ControlPrior::complete_within(const MatrixXd& A, const MatrixXd& Z, con
     Czz.diagonal().array() += params_.ridge_mm2;
     return Cdz * Czz.ldlt().solve(z);
   }
-  const VectorXd w = kernel_weights(Z, z, params_.bandwidth_mm);
-  if (params_.family == PriorFamily::Nearest) return samples_.transpose() * w;
+  const VectorXd d2 = query_distances2(Z, z);
+  const VectorXd w = kernel_weights(d2, params_.bandwidth_mm);
+  const double keep = novelty_keep(d2);
+  if (params_.family == PriorFamily::Nearest) return samples_.transpose() * w * keep;
   const double a = params_.local_share;
   const MatrixXd Cdz = (1 - a) * (samples_.transpose() * (w.asDiagonal() * Z)) + a * (moment_ * A.transpose());
   MatrixXd Czz = (1 - a) * (Z.transpose() * (w.asDiagonal() * Z)) + a * (A * moment_ * A.transpose());
@@ -159,7 +160,7 @@ VectorXd ControlPrior::complete_within(const MatrixXd& A, const MatrixXd& Z, con
   const MatrixXd B = Czz.ldlt().solve(Cdz.transpose()).transpose();  // 3·controls by constraints
   VectorXd d = B * z;
   if (params_.shrink != PriorShrink::None) d = d.cwiseProduct(kept_share(B, Z, w, A, d));
-  return d;
+  return d * keep;
 }
 
 ControlConstraints given_constraints(const std::vector<GivenAxes>& given, const VectorXd& d) {

@@ -96,9 +96,9 @@ class ControlPrior {
   // samples' given coordinates.
   double overshoot(const Eigen::MatrixXd& Z, const Eigen::VectorXd& z) const;
   Eigen::VectorXd complete_within(const Eigen::MatrixXd& A, const Eigen::MatrixXd& Z, const Eigen::VectorXd& z) const;
-  // How much of a guess at z (within the training range) is kept for how few training
-  // poses lie near it (novelty_poses), 0..1.
-  double novelty_keep(const Eigen::MatrixXd& Z, const Eigen::VectorXd& z) const;
+  // Local and Nearest: how much of a guess is kept for how few training poses lie near the
+  // query (novelty_poses), 0..1; d2: the samples' squared distances to it, per coordinate.
+  double novelty_keep(const Eigen::VectorXd& d2) const;
   // Per coordinate, how far a local guess d is kept (0..1), as params_.shrink says.
   Eigen::VectorXd kept_share(const Eigen::MatrixXd& B, const Eigen::MatrixXd& Z, const Eigen::VectorXd& w, const Eigen::MatrixXd& A,
                              const Eigen::VectorXd& d) const;
