@@ -65,13 +65,22 @@ const RigModel& tiny_model() {
   return *m;
 }
 
+// The process's own scratch folder, removed when the process ends (a replay over the corpus
+// runs once per ctest target, and /tmp should not keep one folder per run).
+struct Scratch {
+  fs::path path = fs::temp_directory_path() / ("facerig_fuzz_" + std::to_string(::getpid()));
+  Scratch() { fs::create_directories(path); }
+  ~Scratch() {
+    std::error_code ec;
+    fs::remove_all(path, ec);
+  }
+  Scratch(const Scratch&) = delete;
+  Scratch& operator=(const Scratch&) = delete;
+};
+
 const fs::path& scratch() {
-  static const fs::path d = [] {
-    fs::path p = fs::temp_directory_path() / ("facerig_fuzz_" + std::to_string(::getpid()));
-    fs::create_directories(p);
-    return p;
-  }();
-  return d;
+  static const Scratch d;
+  return d.path;
 }
 
 fs::path put(const std::string& name, const uint8_t* data, size_t size) {
