@@ -583,6 +583,7 @@ int run_evaluate(const Args& a) {
   write_text_file(out / "labels.csv", eval_labels_csv(rep));
   write_text_file(out / "regions.csv", eval_regions_csv(rep));
   write_text_file(out / "labels.svg", eval_chart_svg(rep));
+  if (rep.only) write_text_file(out / "controls.csv", eval_controls_csv(rep));
   std::printf("%-24s %6s  %-28s %-28s %s\n", "label", "frames", "model scan/truth(mean) mm", "biharmonic scan/truth mm",
               "no motion scan/truth mm");
   auto row = [](const EvalSummary& e) {
@@ -614,7 +615,7 @@ int run_evaluate(const Args& a) {
                  rep.flagged.size());
     for (const auto& u : rep.flagged) std::fprintf(stderr, "  %s\n", u.c_str());
   }
-  std::printf("wrote %s/{frames.csv,labels.csv,regions.csv,labels.svg}\n", out.c_str());
+  std::printf("wrote %s/{frames.csv,labels.csv,regions.csv,labels.svg%s}\n", out.c_str(), rep.only ? ",controls.csv" : "");
   return 0;
 }
 
@@ -1129,7 +1130,8 @@ const std::vector<Verb>& verbs() {  // NOLINT(readability-function-size): the ve
        "as measured. --only SPEC (the second form) reads only the named controls off each\n"
        "frame's markers, as facerig pose --only does, lets the model's prior complete the\n"
        "rest, and reports the completion beside the others left at rest and every control\n"
-       "given (labels.csv gains those columns).\n",
+       "given (labels.csv gains those columns), and writes DIR/controls.csv: per frame and\n"
+       "control, the axes given, the completed displacement and what every marker says (mm).\n",
        run_evaluate,
        {"use-truth", "allow-training-data", "without-skin-correction", "without-reach", "raw-controls"}},
       {"pose",

@@ -926,6 +926,57 @@ TEST_F(ModelFile, ThePriorRoundTripsAndEveryControlGivenPosesAsToday) {
   }
 }
 
+// An evaluation given some controls says, per frame and control, what was given, what the
+// prior completed, and what every marker says: the given axes are the markers' own, the
+// others the completion's.
+TEST_F(ModelFile, AnEvaluationGivenSomeControlsWritesWhatTheCompletionGuessed) {
+  const Sequence& q = session_->sequences[1];
+  EvalOptions eo;
+  eo.allow_training_data = true;
+  eo.only = parse_given_controls(*model_, "lip_corner_L:xy,lip_corner_R");
+  const EvalReport r = evaluate_model(*model_, *session_, {q.name}, eo);
+  const int nc = model_->num_controls();
+  ASSERT_EQ(r.control_names.size(), static_cast<size_t>(nc));
+  ASSERT_EQ(r.given_axes.size(), static_cast<size_t>(nc));
+  ASSERT_FALSE(r.frames.empty());
+  int moved_others = 0, given_checked = 0;
+  for (int k = 0; k < nc; ++k) {
+    const std::string& name = r.control_names[k];
+    EXPECT_EQ(name, model_->layout.markers[model_->controls[k]].name);
+    EXPECT_EQ(r.given_axes[k], name == "lip_corner_L" ? 3 : name == "lip_corner_R" ? 7 : 0) << name;
+    for (const EvalFrame& f : r.frames) {
+      ASSERT_EQ(f.completed_d.size(), 3 * nc);
+      ASSERT_EQ(f.markers_d.size(), 3 * nc);
+      // Motions within twice the markers' noise ramp towards rest, by the largest control
+      // of what is read (the given ones, or all): past that both read the markers as they are.
+      double largest_given = 0;
+      for (int g = 0; g < nc; ++g)
+        if (r.given_axes[g]) largest_given = std::max(largest_given, f.markers_d.segment<3>(3 * g).norm());
+      for (int a = 0; a < 3; ++a) {
+        const double c = f.completed_d[3 * k + a], m = f.markers_d[3 * k + a];
+        if (r.given_axes[k] & (1 << a)) {
+          if (largest_given >= 2 * model_->control_noise_mm()) {
+            EXPECT_NEAR(c, m, 1e-9) << name << " axis " << a << " frame " << f.frame;
+            ++given_checked;
+          }
+        } else if (std::abs(c) > 1e-6) {
+          ++moved_others;
+        }
+      }
+    }
+  }
+  EXPECT_GT(given_checked, 0);
+  EXPECT_GT(moved_others, 0);  // the completion moved what was not given
+  const std::string csv = eval_controls_csv(r);
+  EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 1 + static_cast<long>(r.frames.size()) * nc);
+  EXPECT_NE(csv.find(",lip_corner_L,xy,"), std::string::npos);
+  EXPECT_NE(csv.find(",lip_corner_R,xyz,"), std::string::npos);
+  // Without --only there is nothing to say: the header alone.
+  const EvalReport plain = evaluate_model(*model_, *session_, {q.name}, EvalOptions{.allow_training_data = true});
+  const std::string header_only = eval_controls_csv(plain);
+  EXPECT_EQ(std::count(header_only.begin(), header_only.end(), '\n'), 1);
+}
+
 // Format 4 said only whether the guess is shrunk (true: by the share explained); such a
 // file loads with that shrink, and a shrink this facerig does not know is refused.
 TEST_F(ModelFile, APriorsShrinkFromAnOlderFileLoadsAndAnUnknownOneIsRefused) {

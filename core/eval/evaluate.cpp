@@ -336,6 +336,8 @@ FrameOutcome evaluate_frame(const EvalContext& c, const std::string& q, int fi) 
   if (!c.o.only.empty()) {
     ef.at_rest = measure(rest.V, F, c.boundary, scan, t, stride);
     ef.all_given = measure(all.V, F, c.boundary, scan, t, stride);
+    ef.completed_d = p.d;
+    ef.markers_d = all.d;
   }
   if (has_truth) {
     ef.model_region = region_means(p.V, truth, c.hr);
@@ -386,6 +388,12 @@ EvalReport evaluate_model(const RigModel& model, const Session& s, const std::ve
   }
   finish(rep, hr);
   rep.only = !o.only.empty();
+  if (rep.only) {
+    rep.given_axes.assign(model.controls.size(), 0);
+    for (const GivenAxes& g : o.only)
+      if (g.control >= 0 && g.control < model.num_controls()) rep.given_axes[g.control] |= g.axes;
+    for (int c : model.controls) rep.control_names.push_back(model.layout.markers[c].name);
+  }
   return rep;
 }
 
@@ -477,6 +485,27 @@ std::string eval_regions_csv(const EvalReport& r) {
   for (const auto& g : r.per_region)
     o << "\"" << g.name << "\"," << g.vertices << "," << g.model_mm << "," << g.biharmonic_mm << "," << g.no_motion_mm << ","
       << g.registration_mm << "\n";
+  return o.str();
+}
+
+std::string eval_controls_csv(const EvalReport& r) {
+  std::ostringstream o;
+  o.imbue(std::locale::classic());
+  o << "sequence,frame,label,control,given,completed_x_mm,completed_y_mm,completed_z_mm,markers_x_mm,markers_y_mm,markers_z_mm,"
+       "difference_mm\n";
+  for (const auto& f : r.frames) {
+    if (f.completed_d.size() != 3 * static_cast<Eigen::Index>(r.control_names.size()) || f.markers_d.size() != f.completed_d.size())
+      continue;
+    for (size_t k = 0; k < r.control_names.size(); ++k) {
+      std::string axes;
+      for (int a = 0; a < 3; ++a)
+        if (r.given_axes[k] & (1 << a)) axes += "xyz"[a];
+      const Eigen::Vector3d c = f.completed_d.segment<3>(3 * static_cast<Eigen::Index>(k));
+      const Eigen::Vector3d m = f.markers_d.segment<3>(3 * static_cast<Eigen::Index>(k));
+      o << f.sequence << "," << f.frame << ",\"" << f.label << "\"," << r.control_names[k] << "," << axes << "," << c.x() << "," << c.y()
+        << "," << c.z() << "," << m.x() << "," << m.y() << "," << m.z() << "," << (c - m).norm() << "\n";
+    }
+  }
   return o.str();
 }
 

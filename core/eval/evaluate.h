@@ -41,6 +41,9 @@ struct EvalFrame {
   // reference only: posing never reads it.
   double registration_mm = NAN;
   std::vector<double> registration_region;
+  // With EvalOptions::only: every control's displacement (3 per control, head frame, mm) as
+  // the completion has it, and as every marker gives it (pose_markers).
+  Eigen::VectorXd completed_d, markers_d;
 };
 
 // Head regions for per-region figures, from the base mesh and the layout alone: a vertex
@@ -86,6 +89,8 @@ struct EvalReport {
   std::vector<std::string> flagged;    // "sequence frame: why" for frames posed with a warning (MarkerPose::warning)
   std::vector<std::string> folds;      // per trained model: its sequences, controls and hyperparameters
   bool only = false;                   // posed from some controls only (EvalOptions::only)
+  std::vector<std::string> control_names;  // with only: the model's controls, in order
+  std::vector<int> given_axes;             // with only: per control, its given axes (bit 0 x, 1 y, 2 z; 0: completed)
 };
 
 struct EvalOptions {
@@ -117,6 +122,9 @@ EvalReport evaluate_model(const RigModel& model, const Session& s, const std::ve
 std::string eval_csv(const EvalReport& r);
 std::string eval_labels_csv(const EvalReport& r);
 std::string eval_regions_csv(const EvalReport& r);
+// With EvalOptions::only: a row per frame and control, its given axes, the completion and
+// what every marker says; empty (header only) otherwise.
+std::string eval_controls_csv(const EvalReport& r);
 std::string eval_chart_svg(const EvalReport& r);
 
 }  // namespace facerig
