@@ -527,6 +527,16 @@ void print_completion_table(const EvalReport& rep, const std::string& spec) {
   row(rep.overall);
 }
 
+// An evaluation's files in out: frames, labels, regions, the chart, and with --only the controls.
+void write_evaluation(const std::filesystem::path& out, const EvalReport& rep) {
+  std::filesystem::create_directories(out);
+  write_text_file(out / "frames.csv", eval_csv(rep));
+  write_text_file(out / "labels.csv", eval_labels_csv(rep));
+  write_text_file(out / "regions.csv", eval_regions_csv(rep));
+  write_text_file(out / "labels.svg", eval_chart_svg(rep));
+  if (rep.only) write_text_file(out / "controls.csv", eval_controls_csv(rep));
+}
+
 int run_evaluate(const Args& a) {
   a.allow_only({"method", "controls", "out", "sequences", "use-truth", "exclude", "jobs", "C", "epsilon", "gamma", "lambda", "rank",
                 "tolerance", "max-points", "allow-training-data", "without-skin-correction", "without-reach", "raw-controls", "only"});
@@ -578,12 +588,7 @@ int run_evaluate(const Args& a) {
     rep = evaluate_cross_validation(s, eo, log);
     out = a.get("out", (s.dir / "evaluation").string());
   }
-  std::filesystem::create_directories(out);
-  write_text_file(out / "frames.csv", eval_csv(rep));
-  write_text_file(out / "labels.csv", eval_labels_csv(rep));
-  write_text_file(out / "regions.csv", eval_regions_csv(rep));
-  write_text_file(out / "labels.svg", eval_chart_svg(rep));
-  if (rep.only) write_text_file(out / "controls.csv", eval_controls_csv(rep));
+  write_evaluation(out, rep);
   std::printf("%-24s %6s  %-28s %-28s %s\n", "label", "frames", "model scan/truth(mean) mm", "biharmonic scan/truth mm",
               "no motion scan/truth mm");
   auto row = [](const EvalSummary& e) {

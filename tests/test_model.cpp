@@ -908,6 +908,10 @@ TEST_F(ModelFile, ThePriorRoundTripsAndEveryControlGivenPosesAsToday) {
   EXPECT_EQ(r.prior.params().quiet_3d, model_->prior.params().quiet_3d);  // which controls tell too little, kept
   EXPECT_EQ(r.prior.params().quiet_plane, model_->prior.params().quiet_plane);
   EXPECT_EQ(r.prior.params().quiet_3d.size(), model_->controls.size());
+  // What each control does not tell the others across takes (the session has several), kept.
+  EXPECT_EQ(model_->prior.params().untold_3d.size(), model_->controls.size() * model_->controls.size());
+  EXPECT_EQ(r.prior.params().untold_3d, model_->prior.params().untold_3d);
+  EXPECT_EQ(r.prior.params().untold_plane, model_->prior.params().untold_plane);
   const auto given = parse_given_controls(r, "lip_corner_L:xy,lip_corner_R");
   const VectorXd x = model_->train_inputs.row(5).transpose();
   EXPECT_TRUE(assert_near(r.complete(given_constraints(given, x)), model_->complete(given_constraints(given, x)), 1e-12));

@@ -2,6 +2,7 @@
 // completes to rest, a relation the data holds is learnt (a non-linear one by the local
 // family, chosen by the cross validation), and a drag past the data keeps growing, slower
 // than the drag.
+#include <algorithm>
 #include <random>
 
 #include "core/model/prior.h"
@@ -105,6 +106,57 @@ TEST(Prior, GivenAxesParseAndTheProbesCoverEveryControlAndPair) {
   EXPECT_DOUBLE_EQ(c.z[2], 12);
   const VectorXd only = only_given(given, d);
   EXPECT_DOUBLE_EQ(only.sum(), 4 + 5 + 12);
+}
+
+// What the takes' performers did by habit (the brows drop as the lower lip does in two takes
+// and rise in the third) is not what the face does: with whole takes held out, completing that control
+// from the given one leaves more error than rest, so it stays at rest; what every take
+// agrees on (control 1 follows control 0) is still completed, and without takes nothing
+// is marked.
+TEST(Prior, WhatATakesHabitTellsStaysAtRest) {
+  std::mt19937 rng(21);
+  std::uniform_real_distribution<double> strength(0, 6);
+  std::normal_distribution<double> noise(0, 0.05);
+  const int per_take = 100;
+  MatrixXd X = MatrixXd::Zero(3 * per_take, 9);
+  std::vector<int> fold, take;
+  std::vector<std::string> labels;
+  for (Eigen::Index i = 0; i < X.rows(); ++i) {
+    const int t = static_cast<int>(i / per_take);
+    const double s = strength(rng);
+    X(i, 0) = s;
+    X(i, 3) = 0.8 * s;                    // every take: control 1 follows control 0
+    X(i, 6) = (t == 2 ? 0.6 : -0.6) * s;  // each take's habit: control 2 drops with it, or rises
+    for (int j = 0; j < 9; ++j) X(i, j) += noise(rng);
+    fold.push_back(static_cast<int>(i % 5));
+    take.push_back(t);
+    labels.emplace_back("open");
+  }
+  const PriorFit fit = learn_control_prior(X, fold, labels, {-1, -1, -1}, 0.05, 0, {}, take);
+  const PriorParams& p = fit.prior.params();
+  ASSERT_EQ(p.untold_3d.size(), 9u);
+  ASSERT_EQ(p.untold_plane.size(), 9u);
+  EXPECT_TRUE(p.untold_3d[0 * 3 + 2]);  // control 0 given: control 2 untold
+  EXPECT_TRUE(p.untold_plane[0 * 3 + 2]);
+  EXPECT_FALSE(p.untold_3d[0 * 3 + 1]);  // control 1 told
+  EXPECT_FALSE(p.untold_plane[0 * 3 + 1]);
+  ControlConstraints c;
+  for (int a = 0; a < 3; ++a) c.add_axis(3, 0, a, a == 0 ? 4.0 : 0.0);
+  const VectorXd d = fit.prior.complete(c);
+  EXPECT_NEAR(d[3], 3.2, 0.4);             // told: completed
+  EXPECT_EQ(d.segment<3>(6).norm(), 0.0);  // untold: at rest
+  // The same prior without what the takes said guesses the habit.
+  PriorParams told = p;
+  told.untold_3d.clear();
+  told.untold_plane.clear();
+  EXPECT_GT(std::abs(ControlPrior(X, told).complete(c)[6]), 0.3);
+  EXPECT_TRUE(learn_control_prior(X, fold, labels, {-1, -1, -1}, 0.05).prior.params().untold_3d.empty());  // no takes: none
+  // A take per expression (a scripted session): no take shows another's, so holding one out
+  // says only that its expression is unseen, and nothing is marked.
+  std::vector<std::string> own(labels.size());
+  for (size_t i = 0; i < own.size(); ++i) own[i] = "family " + std::to_string(take[i]);
+  const PriorParams q = learn_control_prior(X, fold, own, {-1, -1, -1}, 0.05, 0, {}, take).prior.params();
+  EXPECT_EQ(std::count(q.untold_3d.begin(), q.untold_3d.end(), 1) + std::count(q.untold_plane.begin(), q.untold_plane.end(), 1), 0);
 }
 
 // A control that moves on its own (uncorrelated with the others, as brows in takes that

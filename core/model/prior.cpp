@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <map>
+#include <set>
 #include <utility>
 
 #include "core/error.h"
@@ -96,19 +98,52 @@ void ControlPrior::set_quiet(std::vector<uint8_t> quiet_3d, std::vector<uint8_t>
   params_.quiet_plane = std::move(quiet_plane);
 }
 
+void ControlPrior::set_untold(std::vector<uint8_t> untold_3d, std::vector<uint8_t> untold_plane) {
+  params_.untold_3d = std::move(untold_3d);
+  params_.untold_plane = std::move(untold_plane);
+}
+
+namespace {
+
+// Per control, how the constraints A touch it: 0 not at all, 2 in fewer than three
+// independent directions (a view plane, one axis), 3 in all three.
+std::vector<int> touched_axes(const MatrixXd& A, Eigen::Index controls) {
+  std::vector<int> how(controls, 0);
+  for (Eigen::Index k = 0; k < controls; ++k) {
+    const MatrixXd Ak = A.middleCols(3 * k, 3);
+    if (Ak.norm() < 1e-9) continue;
+    const Eigen::JacobiSVD<MatrixXd> svd(Ak);
+    how[k] = (svd.singularValues().array() > 1e-6).count() >= 3 ? 3 : 2;
+  }
+  return how;
+}
+
+}  // namespace
+
 bool ControlPrior::only_quiet(const ControlConstraints& c) const {
   const Eigen::Index controls = samples_.cols() / 3;
   if (params_.quiet_3d.size() != static_cast<size_t>(controls) || params_.quiet_plane.size() != static_cast<size_t>(controls)) return false;
   bool touched = false;
+  const std::vector<int> how = touched_axes(c.A, controls);
   for (Eigen::Index k = 0; k < controls; ++k) {
-    const MatrixXd Ak = c.A.middleCols(3 * k, 3);
-    if (Ak.norm() < 1e-9) continue;
+    if (!how[k]) continue;
     touched = true;
-    const Eigen::JacobiSVD<MatrixXd> svd(Ak);
-    const bool all_axes = (svd.singularValues().array() > 1e-6).count() >= 3;
-    if (!(all_axes ? params_.quiet_3d[k] : params_.quiet_plane[k])) return false;
+    if (!(how[k] == 3 ? params_.quiet_3d[k] : params_.quiet_plane[k])) return false;
   }
   return touched;
+}
+
+void ControlPrior::leave_untold_at_rest(const MatrixXd& A, VectorXd& d) const {
+  const Eigen::Index n = d.size() / 3;
+  const auto pairs = static_cast<size_t>(n * n);
+  if (params_.untold_3d.size() != pairs || params_.untold_plane.size() != pairs) return;
+  const std::vector<int> how = touched_axes(A, n);
+  for (Eigen::Index j = 0; j < n; ++j) {
+    bool told = false;
+    for (Eigen::Index k = 0; k < n && !told; ++k)
+      if (how[k]) told = !(how[k] == 3 ? params_.untold_3d : params_.untold_plane)[static_cast<size_t>(k * n + j)];
+    if (!told) d.segment<3>(3 * j).setZero();
+  }
 }
 
 VectorXd ControlPrior::complete(const ControlConstraints& c) const {
@@ -122,6 +157,7 @@ VectorXd ControlPrior::complete(const ControlConstraints& c) const {
   // pulled far out does not drive the others (a lip corner's depth) out of the face.
   const double s = overshoot(Z, c.z);
   VectorXd d = complete_within(c.A, Z, c.z / s) * std::sqrt(s);
+  leave_untold_at_rest(c.A, d);
   d += c.A.transpose() * (c.z - c.A * d);  // the given coordinates exactly as given
   return d;
 }
@@ -193,6 +229,12 @@ std::vector<std::vector<GivenAxes>> prior_probe_sets(int controls, const std::ve
 
 namespace {
 
+// A completion tells nothing across takes when, with whole takes held out, it left half as
+// much error again as rest: a clear loss, not the noise of a cross validation over a few
+// takes (on development people a lower lip completing the brows lost 1.5-2x; a chin
+// completing the lip corners, which helped on the held-out take, 1.1-1.5x).
+constexpr double kUntoldLoss = 1.5;
+
 // A query with a quarter of a training pose near it keeps half its guess.
 constexpr double kNoveltyPoses = 0.25;
 
@@ -223,25 +265,42 @@ std::vector<PriorParams> prior_candidates(double noise_mm) {
 // with the free coordinates at rest.
 struct ProbeErrors {
   std::vector<double> err, rest;
+  // Per probe and control (probe-major: q * controls + j), the same sums for control j's
+  // own share of the error (its block of the metric).
+  std::vector<double> control_err, control_rest;
 };
 
 double face_error(const MatrixXd& metric, const VectorXd& e) { return metric.size() ? e.dot(metric * e) : e.squaredNorm(); }
 
 ProbeErrors probe_errors(const MatrixXd& X, const std::vector<int>& fold, const std::vector<int>& label, int labels, const PriorParams& p,
-                         const std::vector<std::vector<GivenAxes>>& probes, const MatrixXd& metric) {
+                         const std::vector<std::vector<GivenAxes>>& probes, const MatrixXd& metric,
+                         const std::vector<uint8_t>& scored = {}) {
   const int folds = fold.empty() ? 0 : *std::max_element(fold.begin(), fold.end()) + 1;
-  ProbeErrors pe{std::vector<double>(probes.size() * labels, 0.0), std::vector<double>(probes.size() * labels, 0.0)};
+  const Eigen::Index nc = X.cols() / 3;
+  const size_t per_control = probes.size() * static_cast<size_t>(nc);
+  ProbeErrors pe{std::vector<double>(probes.size() * labels, 0.0), std::vector<double>(probes.size() * labels, 0.0),
+                 std::vector<double>(per_control, 0.0), std::vector<double>(per_control, 0.0)};
+  std::vector<Eigen::Matrix3d> block(nc, Eigen::Matrix3d::Identity());
+  if (metric.size())
+    for (Eigen::Index j = 0; j < nc; ++j) block[j] = metric.block<3, 3>(3 * j, 3 * j);
   for (int f = 0; f < folds; ++f) {
     std::vector<Eigen::Index> train, test;
     for (Eigen::Index i = 0; i < X.rows(); ++i) (fold[i] == f ? test : train).push_back(i);
     if (train.size() < 5 || test.empty()) continue;
     const ControlPrior prior(X(train, Eigen::all), p);
     for (size_t t = 0; t < test.size(); t += 2) {
+      if (!scored.empty() && !scored[test[t]]) continue;
       const VectorXd x = X.row(test[t]).transpose();
       for (size_t q = 0; q < probes.size(); ++q) {
         const size_t at = q * labels + label[test[t]];
-        pe.err[at] += face_error(metric, prior.complete(given_constraints(probes[q], x)) - x);
-        pe.rest[at] += face_error(metric, only_given(probes[q], x) - x);
+        const VectorXd ec = prior.complete(given_constraints(probes[q], x)) - x, er = only_given(probes[q], x) - x;
+        pe.err[at] += face_error(metric, ec);
+        pe.rest[at] += face_error(metric, er);
+        for (Eigen::Index j = 0; j < nc; ++j) {
+          const size_t cj = q * static_cast<size_t>(nc) + static_cast<size_t>(j);
+          pe.control_err[cj] += ec.segment<3>(3 * j).dot(block[j] * ec.segment<3>(3 * j));
+          pe.control_rest[cj] += er.segment<3>(3 * j).dot(block[j] * er.segment<3>(3 * j));
+        }
       }
     }
   }
@@ -291,6 +350,35 @@ void mark_quiet(ControlPrior& prior, int controls, const ProbeErrors& pe, const 
   prior.set_quiet(std::move(q3), std::move(q2));
 }
 
+// Per frame, whether another take shows its expression (label): held out with its take, only
+// such a frame says whether what the other takes learnt holds in a new take; a frame of an
+// expression only its own take shows (a scripted session's take per expression family)
+// says only that an unseen expression is unseen.
+std::vector<uint8_t> shown_elsewhere(const std::vector<int>& label, const std::vector<int>& take) {
+  std::map<int, std::set<int>> takes_of;
+  for (size_t i = 0; i < label.size(); ++i) takes_of[label[i]].insert(take[i]);
+  std::vector<uint8_t> out(label.size());
+  for (size_t i = 0; i < label.size(); ++i) out[i] = takes_of[label[i]].size() >= 2;
+  return out;
+}
+
+// What each control, given alone, does not tell each other control, from a cross
+// validation with whole takes held out (pe): completing it left more error than rest.
+void mark_untold(ControlPrior& prior, int controls, const ProbeErrors& pe, const std::vector<std::vector<GivenAxes>>& probes) {
+  const auto n = static_cast<size_t>(controls);
+  std::vector<uint8_t> u3(n * n, 0), u2(n * n, 0);
+  for (size_t q = 0; q < probes.size(); ++q) {
+    if (probes[q].size() != 1) continue;
+    const auto k = static_cast<size_t>(probes[q][0].control);
+    std::vector<uint8_t>& u = probes[q][0].axes == 7 ? u3 : u2;
+    for (size_t j = 0; j < n; ++j) {
+      const double e = pe.control_err[q * n + j], r = pe.control_rest[q * n + j];
+      u[k * n + j] = r > 1e-12 && e > kUntoldLoss * r;
+    }
+  }
+  prior.set_untold(std::move(u3), std::move(u2));
+}
+
 }  // namespace
 
 MatrixXd face_metric(const MatrixXd& X, const MatrixXd& Y, double ridge_mm2) {
@@ -304,9 +392,11 @@ MatrixXd face_metric(const MatrixXd& X, const MatrixXd& Y, double ridge_mm2) {
 }
 
 PriorFit learn_control_prior(const MatrixXd& X, const std::vector<int>& fold, const std::vector<std::string>& labels,
-                             const std::vector<int>& mirror, double noise_mm, int threads, const MatrixXd& metric) {
-  if (static_cast<Eigen::Index>(fold.size()) != X.rows() || (!labels.empty() && static_cast<Eigen::Index>(labels.size()) != X.rows()))
-    throw Error("", "prior", "one fold and one label per training frame are needed");
+                             const std::vector<int>& mirror, double noise_mm, int threads, const MatrixXd& metric,
+                             const std::vector<int>& take) {
+  if (static_cast<Eigen::Index>(fold.size()) != X.rows() || (!labels.empty() && static_cast<Eigen::Index>(labels.size()) != X.rows()) ||
+      (!take.empty() && static_cast<Eigen::Index>(take.size()) != X.rows()))
+    throw Error("", "prior", "one fold, one label and one take per training frame are needed");
   std::vector<int> label(X.rows(), 0);
   std::vector<std::string> names;
   for (size_t i = 0; i < labels.size(); ++i) {
@@ -329,6 +419,9 @@ PriorFit learn_control_prior(const MatrixXd& X, const std::vector<int>& fold, co
   const PriorParams chosen = fit.tried[fit.chosen].params;
   fit.prior = ControlPrior(X, chosen);
   mark_quiet(fit.prior, static_cast<int>(X.cols() / 3), errors[fit.chosen], probes, nl);
+  if (std::set<int>(take.begin(), take.end()).size() >= 2)
+    mark_untold(fit.prior, static_cast<int>(X.cols() / 3),
+                probe_errors(X, take, label, nl, chosen, probes, metric, shown_elsewhere(label, take)), probes);
   return fit;
 }
 

@@ -54,6 +54,13 @@ struct PriorParams {
   // face the training never showed). Per control, given in 3D and given in a view plane
   // (fewer axes); empty: none quiet (files from before they were kept).
   std::vector<uint8_t> quiet_3d, quiet_plane;
+  // What a control does not tell across takes: untold_3d[k · controls + j] is 1 when, with
+  // whole takes held out, completing control j from control k alone (given in 3D;
+  // untold_plane: in a view plane) left a larger error on the face than leaving j at rest:
+  // a habit of the takes (a performer who frowns as the lower lip drops), not what the face
+  // does. Such a j stays at rest unless another given control tells it. Empty: every control
+  // told (a single take, or files before format 7).
+  std::vector<uint8_t> untold_3d, untold_plane;
 };
 inline constexpr double kQuietGain = 0.2;
 inline constexpr double kNoveltyWidth = 1.5;
@@ -89,6 +96,7 @@ class ControlPrior {
   // Whether every control the constraints touch is quiet for how it is given.
   bool only_quiet(const ControlConstraints& c) const;
   void set_quiet(std::vector<uint8_t> quiet_3d, std::vector<uint8_t> quiet_plane);
+  void set_untold(std::vector<uint8_t> untold_3d, std::vector<uint8_t> untold_plane);
 
  private:
   static constexpr double kMinRangeMm = 0.5;  // a given coordinate that moved less in training tells no range
@@ -96,6 +104,8 @@ class ControlPrior {
   // samples' given coordinates.
   double overshoot(const Eigen::MatrixXd& Z, const Eigen::VectorXd& z) const;
   Eigen::VectorXd complete_within(const Eigen::MatrixXd& A, const Eigen::MatrixXd& Z, const Eigen::VectorXd& z) const;
+  // Sets to rest every control no control the constraints touch tells (untold_3d, untold_plane).
+  void leave_untold_at_rest(const Eigen::MatrixXd& A, Eigen::VectorXd& d) const;
   // Local and Nearest: how much of a guess is kept for how few training poses lie near the
   // query (novelty_poses), 0..1; d2: the samples' squared distances to it, per coordinate.
   double novelty_keep(const Eigen::VectorXd& d2) const;
@@ -139,9 +149,12 @@ std::vector<std::vector<GivenAxes>> prior_probe_sets(int controls, const std::ve
 // expression each frame shows. noise_mm: the markers' noise (the ridge). metric: how an
 // error in the controls shows on the face (face_metric; empty: the controls' own squared
 // error). The candidates run on `threads` threads (0: all cores); the result does not
-// depend on how many.
+// depend on how many. take (one entry per frame, or empty): which take each frame is from;
+// with two takes or more, the chosen prior is cross validated once more with whole takes
+// held out to learn what each control does not tell the others (PriorParams::untold_3d).
 PriorFit learn_control_prior(const Eigen::MatrixXd& X, const std::vector<int>& fold, const std::vector<std::string>& labels,
-                             const std::vector<int>& mirror, double noise_mm, int threads = 0, const Eigen::MatrixXd& metric = {});
+                             const std::vector<int>& mirror, double noise_mm, int threads = 0, const Eigen::MatrixXd& metric = {},
+                             const std::vector<int>& take = {});
 
 // How an error in the controls shows on the face: M (3·controls square) with eᵀ M e the
 // mean squared vertex error (mm²) of the linear map from the controls X (frames by

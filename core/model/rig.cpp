@@ -417,13 +417,29 @@ void fit_reach(RigModel& m, MatrixXd& P, const std::function<void(const std::str
   say(buf);
 }
 
+// "given -> completed" for every pair of controls untold in 3D or in a view plane, e.g.
+// "lip_lower_R -> brow_inner_R (x, y)"; "" when none.
+std::string untold_pairs(const RigModel& m, const std::vector<uint8_t>& u3, const std::vector<uint8_t>& u2) {
+  const size_t n = m.controls.size();
+  if (u3.size() != n * n || u2.size() != n * n) return "";
+  std::vector<std::string> out;
+  for (size_t k = 0; k < n; ++k)
+    for (size_t j = 0; j < n; ++j)
+      if (u3[k * n + j] || u2[k * n + j])
+        out.push_back(m.layout.markers[m.controls[k]].name + " -> " + m.layout.markers[m.controls[j]].name +
+                      (u3[k * n + j] && u2[k * n + j] ? ""
+                       : u3[k * n + j]                ? " (3D)"
+                                                      : " (x, y)"));
+  return join(out, ", ");
+}
+
 // The prior over the controls, by cross validation over the regressor's folds, its errors
 // measured on the face (Y: the training frames' motion).
-void fit_prior(RigModel& m, const MatrixXd& X, const MatrixXd& Y, const std::vector<int>& fold, int threads,
+void fit_prior(RigModel& m, const MatrixXd& X, const MatrixXd& Y, const std::vector<int>& fold, const std::vector<int>& take, int threads,
                const std::function<void(const std::string&)>& say) {
   const double noise = m.control_noise_mm();
   const MatrixXd metric = face_metric(X, Y, std::max(0.01, noise * noise));  // floored: a control that never moved leaves no singular map
-  const PriorFit pf = learn_control_prior(X, fold, m.train_labels, mirror_partners(m), noise, threads, metric);
+  const PriorFit pf = learn_control_prior(X, fold, m.train_labels, mirror_partners(m), noise, threads, metric, take);
   m.prior = pf.prior;
   m.prior_tried = pf.tried;
   const PriorParams& p = pf.prior.params();
@@ -446,6 +462,11 @@ void fit_prior(RigModel& m, const MatrixXd& X, const MatrixXd& Y, const std::vec
   if (!quiet.empty())
     say("given alone, these tell the others too little (under " + std::to_string(static_cast<int>(100 * kQuietGain)) +
         "% of their error): the others stay at rest when only they are given: " + join(quiet, ", "));
+  const std::string untold = untold_pairs(m, p.untold_3d, p.untold_plane);
+  if (!untold.empty())
+    say("with whole takes held out, completing these from the control given left more error than rest (a habit of the takes): "
+        "they stay at rest unless another given control tells them: " +
+        untold);
 }
 
 }  // namespace
@@ -504,7 +525,7 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
     }
   }
   const int folds = cv_fold.empty() ? 0 : *std::max_element(cv_fold.begin(), cv_fold.end()) + 1;
-  if (o.prior && folds >= 2) fit_prior(m, X, ts.Y, cv_fold, o.threads, say);
+  if (o.prior && folds >= 2) fit_prior(m, X, ts.Y, cv_fold, ts.fold, o.threads, say);
   Hyper h = o.hyper;
   if (o.choose_hyper && folds >= 2) {
     say(o.cv_by_sequence
@@ -577,6 +598,8 @@ json prior_header(const RigModel& m) {
   h["novelty_poses"] = p.novelty_poses;
   h["quiet_3d"] = p.quiet_3d;
   h["quiet_plane"] = p.quiet_plane;
+  if (!p.untold_3d.empty()) h["untold_3d"] = p.untold_3d;
+  if (!p.untold_plane.empty()) h["untold_plane"] = p.untold_plane;
   return h;
 }
 
@@ -598,6 +621,16 @@ PriorShrink read_shrink(const json& h, const std::string& file) {
   return named_value(name, {PriorShrink::None, PriorShrink::Share, PriorShrink::Spread}, file, "prior.shrink", "shrink");
 }
 
+// A 0/1 list of the prior's header, `count` entries (one `what`); absent: empty.
+std::vector<uint8_t> read_flags(const json& h, const std::string& key, size_t count, const std::string& what, const std::string& file) {
+  std::vector<uint8_t> out;
+  if (!h.contains(key)) return out;
+  if (!h[key].is_array() || h[key].size() != count)
+    throw Error(file, "prior." + key, "needs one entry " + what + " (" + std::to_string(count) + ")");
+  for (const auto& v : h[key]) out.push_back(v.is_number() && v.get<double>() != 0 ? 1 : 0);
+  return out;
+}
+
 ControlPrior read_prior(const json& h, const RigModel& m, const std::string& file) {
   if (!h.is_object()) return {};
   PriorParams p;
@@ -608,13 +641,14 @@ ControlPrior read_prior(const json& h, const RigModel& m, const std::string& fil
   p.ridge_mm2 = h.value("ridge_mm2", 0.0);
   p.shrink = read_shrink(h, file);
   p.novelty_poses = h.value("novelty_poses", 0.0);  // absent before format 6: no pull-back
-  // Quiet controls (absent in files written before they were kept: none quiet).
-  for (auto [key, quiet] : {std::pair{"quiet_3d", &p.quiet_3d}, std::pair{"quiet_plane", &p.quiet_plane}}) {
-    if (!h.contains(key)) continue;
-    if (!h[key].is_array() || h[key].size() != m.controls.size())
-      throw Error(file, std::string("prior.") + key, "needs one entry a control (" + std::to_string(m.controls.size()) + ")");
-    for (const auto& v : h[key]) quiet->push_back(v.is_number() && v.get<double>() != 0 ? 1 : 0);
-  }
+  // Quiet controls (absent in files written before they were kept: none quiet); what a
+  // control does not tell another across takes, a control by a control (absent before
+  // format 7, or with a single take: every control told).
+  const size_t n = m.controls.size();
+  p.quiet_3d = read_flags(h, "quiet_3d", n, "a control", file);
+  p.quiet_plane = read_flags(h, "quiet_plane", n, "a control", file);
+  p.untold_3d = read_flags(h, "untold_3d", n * n, "a pair of controls", file);
+  p.untold_plane = read_flags(h, "untold_plane", n * n, "a pair of controls", file);
   if (!(p.ridge_mm2 > 0) || (p.family != PriorFamily::Linear && !(p.bandwidth_mm > 0)) || !(p.local_share >= 0 && p.local_share <= 1) ||
       !(p.novelty_poses >= 0))
     throw Error(file, "prior", "parameters out of range");
@@ -817,6 +851,13 @@ std::string describe_model(const fs::path& path) {
                   to_string(p.family).c_str(), p.bandwidth_mm,
                   p.novelty_poses > 0 && p.family != PriorFamily::Linear ? ", nearer rest far from every training pose" : "");
     o << buf;
+    const auto untold = static_cast<long>(std::count(p.untold_3d.begin(), p.untold_3d.end(), 1) +
+                                          std::count(p.untold_plane.begin(), p.untold_plane.end(), 1));
+    if (untold > 0) {
+      std::snprintf(buf, sizeof buf, "             %ld (given, completed) pairs of controls that told nothing across takes stay at rest\n",
+                    untold);
+      o << buf;
+    }
   }
   if (m.summary.unconverged > 0)
     o << "  warning:   " << m.summary.unconverged << " of " << m.summary.problems << " SVR problems stopped at the iteration cap\n";
