@@ -229,12 +229,6 @@ std::vector<std::vector<GivenAxes>> prior_probe_sets(int controls, const std::ve
 
 namespace {
 
-// A completion tells nothing across takes when, with whole takes held out, it left half as
-// much error again as rest: a clear loss, not the noise of a cross validation over a few
-// takes (on development people a lower lip completing the brows lost 1.5-2x; a chin
-// completing the lip corners, which helped on the held-out take, 1.1-1.5x).
-constexpr double kUntoldLoss = 1.5;
-
 // A query with a quarter of a training pose near it keeps half its guess.
 constexpr double kNoveltyPoses = 0.25;
 

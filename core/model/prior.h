@@ -56,13 +56,17 @@ struct PriorParams {
   std::vector<uint8_t> quiet_3d, quiet_plane;
   // What a control does not tell across takes: untold_3d[k · controls + j] is 1 when, with
   // whole takes held out, completing control j from control k alone (given in 3D;
-  // untold_plane: in a view plane) left a larger error on the face than leaving j at rest:
+  // untold_plane: in a view plane) left kUntoldLoss times the error on the face of leaving j at rest:
   // a habit of the takes (a performer who frowns as the lower lip drops), not what the face
   // does. Such a j stays at rest unless another given control tells it. Empty: every control
   // told (a single take, or files before format 7).
   std::vector<uint8_t> untold_3d, untold_plane;
 };
 inline constexpr double kQuietGain = 0.2;
+// A clear loss, not the noise of a cross validation over a few takes: on development people
+// a lower lip completing the brows lost 1.5-2x, a chin completing the lip corners (which
+// helped on the held-out take) 1.1-1.5x.
+inline constexpr double kUntoldLoss = 1.5;
 inline constexpr double kNoveltyWidth = 1.5;
 
 // Constraints on control displacements d (3·controls): A d = z, rows of A orthonormal

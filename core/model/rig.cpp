@@ -464,9 +464,8 @@ void fit_prior(RigModel& m, const MatrixXd& X, const MatrixXd& Y, const std::vec
         "% of their error): the others stay at rest when only they are given: " + join(quiet, ", "));
   const std::string untold = untold_pairs(m, p.untold_3d, p.untold_plane);
   if (!untold.empty())
-    say("with whole takes held out, completing these from the control given left more error than rest (a habit of the takes): "
-        "they stay at rest unless another given control tells them: " +
-        untold);
+    say("with whole takes held out, completing these from the control given left over " + std::to_string(kUntoldLoss).substr(0, 3) +
+        "x the error of rest (a habit of the takes): they stay at rest unless another given control tells them: " + untold);
 }
 
 }  // namespace
