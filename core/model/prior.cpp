@@ -357,7 +357,7 @@ std::vector<uint8_t> shown_elsewhere(const std::vector<int>& label, const std::v
 }
 
 // What each control, given alone, does not tell each other control, from a cross
-// validation with whole takes held out (pe): completing it left more error than rest.
+// validation with whole takes held out (pe): completing it left kUntoldLoss times the error of rest.
 void mark_untold(ControlPrior& prior, int controls, const ProbeErrors& pe, const std::vector<std::vector<GivenAxes>>& probes) {
   const auto n = static_cast<size_t>(controls);
   std::vector<uint8_t> u3(n * n, 0), u2(n * n, 0);

@@ -463,9 +463,12 @@ void fit_prior(RigModel& m, const MatrixXd& X, const MatrixXd& Y, const std::vec
     say("given alone, these tell the others too little (under " + std::to_string(static_cast<int>(100 * kQuietGain)) +
         "% of their error): the others stay at rest when only they are given: " + join(quiet, ", "));
   const std::string untold = untold_pairs(m, p.untold_3d, p.untold_plane);
-  if (!untold.empty())
-    say("with whole takes held out, completing these from the control given left over " + std::to_string(kUntoldLoss).substr(0, 3) +
-        "x the error of rest (a habit of the takes): they stay at rest unless another given control tells them: " + untold);
+  if (!untold.empty()) {
+    char loss[32];
+    std::snprintf(loss, sizeof loss, "%.1fx", kUntoldLoss);
+    say("with whole takes held out, completing these from the control given left over " + std::string(loss) +
+        " the error of rest (a habit of the takes): they stay at rest unless another given control tells them: " + untold);
+  }
 }
 
 }  // namespace
