@@ -157,6 +157,10 @@ TEST(Prior, WhatATakesHabitTellsStaysAtRest) {
   for (size_t i = 0; i < own.size(); ++i) own[i] = "family " + std::to_string(take[i]);
   const PriorParams q = learn_control_prior(X, fold, own, {-1, -1, -1}, 0.05, 0, {}, take).prior.params();
   EXPECT_EQ(std::count(q.untold_3d.begin(), q.untold_3d.end(), 1) + std::count(q.untold_plane.begin(), q.untold_plane.end(), 1), 0);
+  // Unlabelled frames (the capture format's labels are optional) do not say whether the
+  // takes share their expressions: nothing is marked either.
+  const std::vector<std::string> none(labels.size());
+  EXPECT_TRUE(learn_control_prior(X, fold, none, {-1, -1, -1}, 0.05, 0, {}, take).prior.params().untold_3d.empty());
 }
 
 // A control that moves on its own (uncorrelated with the others, as brows in takes that

@@ -344,15 +344,16 @@ void mark_quiet(ControlPrior& prior, int controls, const ProbeErrors& pe, const 
   prior.set_quiet(std::move(q3), std::move(q2));
 }
 
-// Per frame, whether another take shows its expression (label): held out with its take, only
-// such a frame says whether what the other takes learnt holds in a new take; a frame of an
-// expression only its own take shows (a scripted session's take per expression family)
-// says only that an unseen expression is unseen.
-std::vector<uint8_t> shown_elsewhere(const std::vector<int>& label, const std::vector<int>& take) {
-  std::map<int, std::set<int>> takes_of;
-  for (size_t i = 0; i < label.size(); ++i) takes_of[label[i]].insert(take[i]);
-  std::vector<uint8_t> out(label.size());
-  for (size_t i = 0; i < label.size(); ++i) out[i] = takes_of[label[i]].size() >= 2;
+// Per frame, whether another take shows its expression (a label, not empty): held out with
+// its take, only such a frame says whether what the other takes learnt holds in a new take;
+// a frame of an expression only its own take shows (a scripted session's take per
+// expression family) says only that an unseen expression is unseen, and an unlabelled one
+// does not say which it is.
+std::vector<uint8_t> shown_elsewhere(const std::vector<std::string>& labels, const std::vector<int>& take) {
+  std::map<std::string, std::set<int>> takes_of;
+  for (size_t i = 0; i < labels.size(); ++i) takes_of[labels[i]].insert(take[i]);
+  std::vector<uint8_t> out(take.size(), 0);
+  for (size_t i = 0; i < labels.size(); ++i) out[i] = !labels[i].empty() && takes_of[labels[i]].size() >= 2;
   return out;
 }
 
@@ -413,9 +414,9 @@ PriorFit learn_control_prior(const MatrixXd& X, const std::vector<int>& fold, co
   const PriorParams chosen = fit.tried[fit.chosen].params;
   fit.prior = ControlPrior(X, chosen);
   mark_quiet(fit.prior, static_cast<int>(X.cols() / 3), errors[fit.chosen], probes, nl);
-  if (std::set<int>(take.begin(), take.end()).size() >= 2)
-    mark_untold(fit.prior, static_cast<int>(X.cols() / 3),
-                probe_errors(X, take, label, nl, chosen, probes, metric, shown_elsewhere(label, take)), probes);
+  const std::vector<uint8_t> scored = take.empty() ? std::vector<uint8_t>{} : shown_elsewhere(labels, take);
+  if (std::find(scored.begin(), scored.end(), 1) != scored.end())
+    mark_untold(fit.prior, static_cast<int>(X.cols() / 3), probe_errors(X, take, label, nl, chosen, probes, metric, scored), probes);
   return fit;
 }
 

@@ -154,8 +154,9 @@ std::vector<std::vector<GivenAxes>> prior_probe_sets(int controls, const std::ve
 // error in the controls shows on the face (face_metric; empty: the controls' own squared
 // error). The candidates run on `threads` threads (0: all cores); the result does not
 // depend on how many. take (one entry per frame, or empty): which take each frame is from;
-// with two takes or more, the chosen prior is cross validated once more with whole takes
-// held out to learn what each control does not tell the others (PriorParams::untold_3d).
+// where two takes show an expression of the same label, the chosen prior is cross
+// validated once more with whole takes held out, on the frames of such expressions, to
+// learn what each control does not tell the others (PriorParams::untold_3d).
 PriorFit learn_control_prior(const Eigen::MatrixXd& X, const std::vector<int>& fold, const std::vector<std::string>& labels,
                              const std::vector<int>& mirror, double noise_mm, int threads = 0, const Eigen::MatrixXd& metric = {},
                              const std::vector<int>& take = {});
