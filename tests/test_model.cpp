@@ -1008,6 +1008,9 @@ TEST_F(ModelFile, APriorsShrinkFromAnOlderFileLoadsAndAnUnknownOneIsRefused) {
   };
   const RigModel old = load_model(rewrite("true   ", 4, "v4.facerig"));
   EXPECT_EQ(old.prior.params().shrink, PriorShrink::Share);
+  EXPECT_EQ(old.file_format, 4);  // info says the file's own format, not this facerig's
+  EXPECT_NE(describe_model(t / "v4.facerig").find("(format 4,"), std::string::npos);
+  EXPECT_NE(describe_model(t / "m.facerig").find("(format " + std::to_string(kModelFormatVersion) + ","), std::string::npos);
   const auto given = parse_given_controls(old, "cheek_L,cheek_R");
   const VectorXd x = model_->train_inputs.row(7).transpose();
   EXPECT_TRUE(assert_near(old.complete(given_constraints(given, x)), share.complete(given_constraints(given, x)), 1e-12));

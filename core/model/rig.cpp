@@ -750,6 +750,7 @@ RigModel load_model(const fs::path& path) {
     if (crc32(b.data(), b.size() - 4) != crc) throw Error(file, "checksum", "the file is damaged or truncated (CRC-32 mismatch)");
     ByteReader r(b, sizeof kMagic + 4, b.size() - 4, file);
     RigModel m;
+    m.file_format = static_cast<int>(version);
     const json header = parse_json(r.get_string(), file, "header");
     m.units = header.value("units", "mm");
     m.base.V = r.get_matrix();
@@ -811,7 +812,8 @@ std::string describe_model(const fs::path& path) {
   const RigModel m = load_model(path);
   std::ostringstream o;
   std::error_code ec;
-  o << path.string() << ": facerig model (format " << kModelFormatVersion << ", " << fs::file_size(path, ec) / 1024 << " KiB)\n"
+  o << path.string() << ": facerig model (format " << m.file_format << ", " << fs::file_size(path, ec) / 1024 << " KiB"
+    << (m.file_format < kModelFormatVersion ? ", written by an older facerig: read as that format says" : "") << ")\n"
     << "  method:    " << to_string(m.method()) << " (C " << m.hyper.C << ", epsilon " << m.hyper.epsilon << ", gamma " << m.hyper.gamma
     << ", lambda " << m.hyper.lambda << ")\n"
     << "  base:      " << m.base.num_vertices() << " vertices, " << m.base.num_faces() << " triangles, " << m.units << "\n"

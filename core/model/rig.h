@@ -88,6 +88,7 @@ struct RigModel {
   MarkerFrame base_markers;   // H^b
   std::vector<int> controls;  // layout indices of the control points
   std::string units = "mm";
+  int file_format = 0;  // the format version of the file it was loaded from (0: not loaded)
   Hyper hyper;
   TrainingSummary summary;
   Eigen::MatrixXd train_inputs;              // frames by 3·controls: the training D_H (ranges, imputation)
