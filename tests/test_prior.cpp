@@ -110,7 +110,7 @@ TEST(Prior, GivenAxesParseAndTheProbesCoverEveryControlAndPair) {
 
 // What the takes' performers did by habit (the brows drop as the lower lip does in two takes
 // and rise in the third) is not what the face does: with whole takes held out, completing that control
-// from the given one leaves more error than rest, so it stays at rest; what every take
+// from the given one leaves over kUntoldLoss times the error of rest, so it stays at rest; what every take
 // agrees on (control 1 follows control 0) is still completed, and without takes nothing
 // is marked.
 TEST(Prior, WhatATakesHabitTellsStaysAtRest) {
