@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iterator>
 #include <limits>
 #include <map>
 #include <set>
@@ -120,11 +121,12 @@ std::vector<int> touched_axes(const MatrixXd& A, Eigen::Index controls) {
 
 }  // namespace
 
-bool ControlPrior::only_quiet(const ControlConstraints& c) const {
-  const Eigen::Index controls = samples_.cols() / 3;
+bool ControlPrior::only_quiet(const ControlConstraints& c) const { return only_quiet(touched_axes(c.A, samples_.cols() / 3)); }
+
+bool ControlPrior::only_quiet(const std::vector<int>& how) const {
+  const auto controls = static_cast<Eigen::Index>(how.size());
   if (params_.quiet_3d.size() != static_cast<size_t>(controls) || params_.quiet_plane.size() != static_cast<size_t>(controls)) return false;
   bool touched = false;
-  const std::vector<int> how = touched_axes(c.A, controls);
   for (Eigen::Index k = 0; k < controls; ++k) {
     if (!how[k]) continue;
     touched = true;
@@ -133,11 +135,10 @@ bool ControlPrior::only_quiet(const ControlConstraints& c) const {
   return touched;
 }
 
-void ControlPrior::leave_untold_at_rest(const MatrixXd& A, VectorXd& d) const {
+void ControlPrior::leave_untold_at_rest(const std::vector<int>& how, VectorXd& d) const {
   const Eigen::Index n = d.size() / 3;
   const auto pairs = static_cast<size_t>(n * n);
   if (params_.untold_3d.size() != pairs || params_.untold_plane.size() != pairs) return;
-  const std::vector<int> how = touched_axes(A, n);
   for (Eigen::Index j = 0; j < n; ++j) {
     bool told = false;
     for (Eigen::Index k = 0; k < n && !told; ++k)
@@ -149,7 +150,8 @@ void ControlPrior::leave_untold_at_rest(const MatrixXd& A, VectorXd& d) const {
 VectorXd ControlPrior::complete(const ControlConstraints& c) const {
   const Eigen::Index n = samples_.cols();
   if (c.rows() == 0 || empty()) return VectorXd::Zero(n);
-  if (only_quiet(c)) return c.A.transpose() * c.z;  // the given coordinates, the others at rest
+  const std::vector<int> how = touched_axes(c.A, n / 3);
+  if (only_quiet(how)) return c.A.transpose() * c.z;  // the given coordinates, the others at rest
   const MatrixXd Z = samples_ * c.A.transpose();    // frames by constraints
   // Past the training range the completion is taken at the range's edge along the same
   // ray from rest and grows from there as the square root of the overshoot: it keeps
@@ -157,7 +159,7 @@ VectorXd ControlPrior::complete(const ControlConstraints& c) const {
   // pulled far out does not drive the others (a lip corner's depth) out of the face.
   const double s = overshoot(Z, c.z);
   VectorXd d = complete_within(c.A, Z, c.z / s) * std::sqrt(s);
-  leave_untold_at_rest(c.A, d);
+  leave_untold_at_rest(how, d);
   d += c.A.transpose() * (c.z - c.A * d);  // the given coordinates exactly as given
   return d;
 }
@@ -266,11 +268,12 @@ struct ProbeErrors {
 
 double face_error(const MatrixXd& metric, const VectorXd& e) { return metric.size() ? e.dot(metric * e) : e.squaredNorm(); }
 
+// scored (empty: every frame): the held-out frames that count; with it, the per-control sums too.
 ProbeErrors probe_errors(const MatrixXd& X, const std::vector<int>& fold, const std::vector<int>& label, int labels, const PriorParams& p,
                          const std::vector<std::vector<GivenAxes>>& probes, const MatrixXd& metric,
                          const std::vector<uint8_t>& scored = {}) {
   const int folds = fold.empty() ? 0 : *std::max_element(fold.begin(), fold.end()) + 1;
-  const Eigen::Index nc = X.cols() / 3;
+  const Eigen::Index nc = scored.empty() ? 0 : X.cols() / 3;
   const size_t per_control = probes.size() * static_cast<size_t>(nc);
   ProbeErrors pe{std::vector<double>(probes.size() * labels, 0.0), std::vector<double>(probes.size() * labels, 0.0),
                  std::vector<double>(per_control, 0.0), std::vector<double>(per_control, 0.0)};
@@ -357,13 +360,13 @@ std::vector<uint8_t> shown_elsewhere(const std::vector<std::string>& labels, con
   return out;
 }
 
-// What each control, given alone, does not tell each other control, from a cross
-// validation with whole takes held out (pe): completing it left kUntoldLoss times the error of rest.
+// What each control, given alone (probes: single controls only), does not tell each other
+// control, from a cross validation with whole takes held out (pe): completing it left
+// kUntoldLoss times the error of rest.
 void mark_untold(ControlPrior& prior, int controls, const ProbeErrors& pe, const std::vector<std::vector<GivenAxes>>& probes) {
   const auto n = static_cast<size_t>(controls);
   std::vector<uint8_t> u3(n * n, 0), u2(n * n, 0);
   for (size_t q = 0; q < probes.size(); ++q) {
-    if (probes[q].size() != 1) continue;
     const auto k = static_cast<size_t>(probes[q][0].control);
     std::vector<uint8_t>& u = probes[q][0].axes == 7 ? u3 : u2;
     for (size_t j = 0; j < n; ++j) {
@@ -415,8 +418,11 @@ PriorFit learn_control_prior(const MatrixXd& X, const std::vector<int>& fold, co
   fit.prior = ControlPrior(X, chosen);
   mark_quiet(fit.prior, static_cast<int>(X.cols() / 3), errors[fit.chosen], probes, nl);
   const std::vector<uint8_t> scored = take.empty() ? std::vector<uint8_t>{} : shown_elsewhere(labels, take);
-  if (std::find(scored.begin(), scored.end(), 1) != scored.end())
-    mark_untold(fit.prior, static_cast<int>(X.cols() / 3), probe_errors(X, take, label, nl, chosen, probes, metric, scored), probes);
+  if (std::find(scored.begin(), scored.end(), 1) != scored.end()) {
+    std::vector<std::vector<GivenAxes>> singles;
+    std::copy_if(probes.begin(), probes.end(), std::back_inserter(singles), [](const auto& q) { return q.size() == 1; });
+    mark_untold(fit.prior, static_cast<int>(X.cols() / 3), probe_errors(X, take, label, nl, chosen, singles, metric, scored), singles);
+  }
   return fit;
 }
 

@@ -108,8 +108,10 @@ class ControlPrior {
   // samples' given coordinates.
   double overshoot(const Eigen::MatrixXd& Z, const Eigen::VectorXd& z) const;
   Eigen::VectorXd complete_within(const Eigen::MatrixXd& A, const Eigen::MatrixXd& Z, const Eigen::VectorXd& z) const;
+  // how: per control, how the constraints touch it (0 not, 2 in a plane or fewer axes, 3 in all).
+  bool only_quiet(const std::vector<int>& how) const;
   // Sets to rest every control no control the constraints touch tells (untold_3d, untold_plane).
-  void leave_untold_at_rest(const Eigen::MatrixXd& A, Eigen::VectorXd& d) const;
+  void leave_untold_at_rest(const std::vector<int>& how, Eigen::VectorXd& d) const;
   // Local and Nearest: how much of a guess is kept for how few training poses lie near the
   // query (novelty_poses), 0..1; d2: the samples' squared distances to it, per coordinate.
   double novelty_keep(const Eigen::VectorXd& d2) const;
