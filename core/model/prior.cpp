@@ -245,7 +245,9 @@ std::vector<PriorParams> prior_candidates(double noise_mm) {
                    .shrink = shrink,
                    .novelty_poses = kNoveltyPoses,
                    .quiet_3d = {},
-                   .quiet_plane = {}});
+                   .quiet_plane = {},
+                   .untold_3d = {},
+                   .untold_plane = {}});
   };
   add(PriorFamily::Linear, 0, 1, PriorShrink::None);
   for (double h : {0.4, 0.75, 1.5, 3.0})
