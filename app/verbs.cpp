@@ -903,7 +903,8 @@ const std::vector<Verb>& verbs() {  // NOLINT(readability-function-size): the ve
        "  --jobs N            threads (default: all cores)\n"
        "  --shard K/N         markers and registration of the K-th of N shares of the frames only\n"
        "                      (job arrays); then one run without --shard keeps them and trains\n"
-       "  --controls G,...    the groups to train on (default auto: the search chooses)\n"
+       "  --controls G,...    the groups to train on, or single candidate markers (default auto:\n"
+       "                      the search chooses)\n"
        "  --method M          svr-fast (default), svr, krr or linear\n"
        "  --use-truth         synthetic sessions: search and train on the truth meshes\n"
        "  --sequences A,B     register these sequences only\n"
@@ -1089,14 +1090,16 @@ const std::vector<Verb>& verbs() {  // NOLINT(readability-function-size): the ve
        {"use-truth"}},
       {"train",
        "train the face deformation model from a session",
-       "usage: facerig train SESSION --controls GROUP,...|auto [--method svr|svr-fast|krr|linear]\n"
+       "usage: facerig train SESSION --controls NAME,...|auto [--method svr|svr-fast|krr|linear]\n"
        "                     [--exclude SEQ,...] [--use-truth] --out MODEL\n\n"
        "Learns M: control displacements (eq. 6) to every vertex displacement (eq. 9) from the\n"
        "registered frames (facerig register) or, with --use-truth, the truth meshes. A control\n"
        "whose marker a frame misses is read off that frame's mesh, where the marker sits on the\n"
        "skin, so the frame still trains the model (counted). Hyperparameters are chosen by\n"
        "leave-one-sequence-out cross validation unless given (--C --epsilon --gamma --lambda --rank).\n"
-       "--controls auto runs the control-point search first and takes its recommendation\n"
+       "--controls names layout groups (every candidate marker in one) or single candidate\n"
+       "markers, mixed freely (lip_corners,chin: three points); auto runs the control-point\n"
+       "search first and takes its recommendation\n"
        "(the fewest points within --tolerance PERCENT, default 5, of the lowest E(H), with at\n"
        "most --max-points N, default 8). Posing aligns the head on the markers that training\n"
        "found riding rigidly with it. The search's choice is kept in MODEL.search.json until the\n"

@@ -487,6 +487,30 @@ TEST_F(ModelFile, MirrorPartnersAndSoftLimits) {
 // The timeline passes through its keyframes, follows a steady motion exactly between them
 // and holds the first and last pose outside its span. (Catmull-Rom: between two equal
 // keys it dips by under 1 % when the next key differs; see the README's known limits.)
+// Controls are named by group (every candidate in it) or by one candidate marker, mixed
+// freely, and come out once each in layout order; a marker that is no candidate is refused.
+TEST_F(ModelFile, ControlsAreNamedByGroupOrByOneCandidate) {
+  const Layout& L = session_->layout;
+  const std::vector<int> lips = controls_from_groups(L, {"lip_corners"});
+  ASSERT_EQ(lips.size(), 2u);
+  const std::vector<int> mixed = controls_from_groups(L, {"chin", "lip_corners", "lip_corner_L"});
+  ASSERT_EQ(mixed.size(), 3u);
+  EXPECT_TRUE(std::is_sorted(mixed.begin(), mixed.end()));
+  EXPECT_NE(std::find(mixed.begin(), mixed.end(), L.index_of("chin")), mixed.end());
+  for (int m : lips) EXPECT_NE(std::find(mixed.begin(), mixed.end(), m), mixed.end());
+  EXPECT_EQ(controls_from_groups(L, {"brow_inner_L"}), std::vector<int>{L.index_of("brow_inner_L")});
+  for (const std::string bad : {"dense_000", "ref_nose_tip", "no_such"}) {
+    ASSERT_GE(bad == "no_such" ? 0 : L.index_of(bad), 0) << bad;
+    try {
+      controls_from_groups(L, {"lip_corners", bad});
+      ADD_FAILURE() << bad << " was taken as a control";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(bad), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("candidate"), std::string::npos) << e.what();
+    }
+  }
+}
+
 TEST(Posing, TimelineThroughItsKeysClampedAtTheEnds) {
   const VectorXd v = (VectorXd(6) << 1, -2, 0.5, 0, 3, -1).finished();
   std::vector<Keyframe> keys;

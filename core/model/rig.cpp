@@ -29,12 +29,20 @@ std::vector<int> controls_from_groups(const Layout& layout, const std::vector<st
   std::vector<uint8_t> use(layout.markers.size(), 0);
   for (const auto& g : groups) {
     const int gi = layout.group_index(g);
-    if (gi < 0) {
-      std::string known;
-      for (const auto& lg : layout.groups) known += (known.empty() ? "" : ", ") + lg.name;
-      throw Error("", "controls", "no group named '" + g + "' (groups: " + known + ")");
+    if (gi >= 0) {
+      for (int m : layout.groups[gi].markers) use[m] = 1;
+      continue;
     }
-    for (int m : layout.groups[gi].markers) use[m] = 1;
+    const int mi = layout.index_of(g);  // one candidate of a group, on its own
+    if (mi >= 0 && layout.markers[mi].role == MarkerRole::Candidate) {
+      use[mi] = 1;
+      continue;
+    }
+    std::string known;
+    for (const auto& lg : layout.groups) known += (known.empty() ? "" : ", ") + lg.name;
+    const std::string what = mi >= 0 ? "'" + g + "' is a " + to_string(layout.markers[mi].role) + " marker, not a candidate"
+                                     : "no group or candidate marker named '" + g + "'";
+    throw Error("", "controls", what + " (groups: " + known + "; or one candidate marker of a group)");
   }
   std::vector<int> out;
   for (size_t i = 0; i < use.size(); ++i)

@@ -49,7 +49,8 @@ struct TrainingSet {
 // Cross validation inside training and the control search both fold by it.
 inline int time_block(int f, int n, int blocks) { return std::min(blocks - 1, f * blocks / std::max(1, n)); }
 
-// Control markers of the named groups, in layout order. Throws Error for unknown groups.
+// Control markers of the named groups (every candidate in each) and single candidate
+// markers, once each in layout order. Throws Error for a name that is neither.
 std::vector<int> controls_from_groups(const Layout& layout, const std::vector<std::string>& groups);
 
 // Rigid motion per frame: the registration's when the frame is registered, the recorded
