@@ -6,7 +6,13 @@
 #include <thread>
 #include <vector>
 
+#include "core/error.h"
+
 namespace facerig {
+
+void throw_if_cancelled(const std::atomic<bool>* cancel, const char* what) {
+  if (cancel && cancel->load()) throw Error("", what, "cancelled");
+}
 
 void parallel_for(int n, int threads, const std::function<void(int)>& fn, const std::atomic<bool>* cancel) {
   std::atomic<int> next{0};

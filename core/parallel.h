@@ -9,4 +9,7 @@ namespace facerig {
 
 void parallel_for(int n, int threads, const std::function<void(int)>& fn, const std::atomic<bool>* cancel = nullptr);
 
+// Throws Error("", what, "cancelled") once *cancel is set (a null cancel never is).
+void throw_if_cancelled(const std::atomic<bool>* cancel, const char* what);
+
 }  // namespace facerig

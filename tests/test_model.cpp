@@ -1,6 +1,8 @@
 // The face deformation model: regressors, the model file, the control-point search and
 // the evaluation's error measure.
+#include <atomic>
 #include <csignal>
+#include <functional>
 #include <random>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -165,6 +167,35 @@ TEST(Regressor, SmoReportsItsIterationCap) {
   const SvrSolution capped = solve_epsilon_svr(G, y, 3.0, 0.05, 1e-3, 3);
   EXPECT_FALSE(capped.converged);
   EXPECT_EQ(capped.iterations, 3);
+}
+
+// A set cancel flag stops every SVR training path with Error "cancelled" (the editor's
+// Cancel), and a clear one leaves the result as without it.
+TEST(Regressor, TrainingStopsOnceCancelled) {
+  const MatrixXd X = random_matrix(40, 3, 29);
+  const MatrixXd Y = nonlinear(X);
+  std::vector<int> fold(40);
+  for (int i = 0; i < 40; ++i) fold[i] = i % 4;
+  std::atomic<bool> stop{true};
+  auto cancelled = [](const std::function<void()>& f) {
+    try {
+      f();
+    } catch (const Error& e) { return std::string(e.what()).find("cancelled") != std::string::npos; }
+    return false;
+  };
+  for (Method m : {Method::SvrFast, Method::Svr}) {
+    auto r = make_regressor(m);
+    r->cancel = &stop;
+    EXPECT_TRUE(cancelled([&] { r->fit(X, Y); })) << to_string(m);
+    EXPECT_TRUE(cancelled([&] { choose_hyperparameters(m, X, Y, fold, {}, 1, &stop); })) << to_string(m);
+  }
+  EXPECT_TRUE(cancelled([&] { out_of_fold_predictions(Method::SvrFast, {}, X, Y, fold, 1, &stop); }));
+  std::atomic<bool> go{false};
+  auto a = make_regressor(Method::SvrFast), b = make_regressor(Method::SvrFast);
+  a->cancel = &go;
+  a->fit(X, Y);
+  b->fit(X, Y);
+  EXPECT_EQ(a->predict_all(X), b->predict_all(X));
 }
 
 // ===== a hand-computed E(t)_i
@@ -522,6 +553,29 @@ TEST(Posing, TimelineThroughItsKeysClampedAtTheEnds) {
 }
 
 // The base mesh is the face at rest: controls at rest give it exactly.
+// Training stops at its next step once the flag is set (here as it reports its first),
+// and a model trained beside a flag keeps no pointer to it.
+TEST_F(ModelFile, TrainingStopsAtItsNextStepOnceCancelled) {
+  TrainOptions to;
+  to.method = Method::SvrFast;
+  to.data.use_truth = true;
+  std::atomic<bool> stop{false};
+  to.cancel = &stop;
+  std::vector<std::string> lines;
+  const auto controls = controls_from_groups(session_->layout, {"lip_corners"});
+  try {
+    train_model(*session_, controls, to, [&](const std::string& l) {
+      lines.push_back(l);
+      stop = true;
+    });
+    ADD_FAILURE() << "training ran to the end";
+  } catch (const Error& e) { EXPECT_NE(std::string(e.what()).find("cancelled"), std::string::npos) << e.what(); }
+  EXPECT_EQ(lines.size(), 1u);
+  stop = false;
+  const RigModel m = train_model(*session_, controls, to);
+  EXPECT_EQ(m.regressor->cancel, nullptr);
+}
+
 // A frame that misses a control's marker still trains the model: that control is read off
 // the frame's mesh where the marker sits on the skin, close to what the marker would have said.
 TEST_F(ModelFile, AFrameMissingAControlMarkerStillTrains) {

@@ -355,15 +355,19 @@ class SvrFast : public KernelModel {
     offset_.resize(m);
     zscale_.resize(m);
     std::atomic<int> unconverged_count{0};
-    parallel_for(m, threads, [&](int k) {
-      const VectorXd z = Z.col(k);
-      const double s = problem_scale(z);
-      const SvrSolution sol = solve_epsilon_svr(K, z / s, h.C, h.epsilon);
-      if (!sol.converged) unconverged_count.fetch_add(1);
-      A_.col(k) = sol.beta;
-      offset_[k] = -sol.rho;
-      zscale_[k] = s;
-    });
+    parallel_for(
+        m, threads,
+        [&](int k) {
+          const VectorXd z = Z.col(k);
+          const double s = problem_scale(z);
+          const SvrSolution sol = solve_epsilon_svr(K, z / s, h.C, h.epsilon);
+          if (!sol.converged) unconverged_count.fetch_add(1);
+          A_.col(k) = sol.beta;
+          offset_[k] = -sol.rho;
+          zscale_[k] = s;
+        },
+        cancel);
+    throw_if_cancelled(cancel, "training");
     problems = m;
     unconverged = unconverged_count.load();
   }
@@ -402,29 +406,33 @@ class SvrLibsvm : public KernelModel {
     A_ = MatrixXd::Zero(l, m);
     offset_.resize(m);
     zscale_.resize(m);
-    parallel_for(m, threads, [&](int k) {
-      const VectorXd z = Z.col(k);
-      const double s = problem_scale(z);
-      std::vector<double> yy(l);
-      for (int i = 0; i < l; ++i) yy[i] = z[i] / s;
-      svm_problem prob{l, yy.data(), rows.data()};
-      svm_parameter par{};
-      par.svm_type = EPSILON_SVR;
-      par.kernel_type = RBF;
-      par.gamma = gamma_;
-      par.C = hyper.C;
-      par.p = hyper.epsilon;
-      par.eps = 1e-3;
-      par.cache_size = 50;
-      par.shrinking = 1;
-      libsvm_hit_cap = false;
-      svm_model* model = svm_train(&prob, &par);
-      if (libsvm_hit_cap) unconverged_count.fetch_add(1);
-      for (int t = 0; t < model->l; ++t) A_(model->sv_indices[t] - 1, k) = model->sv_coef[0][t];
-      offset_[k] = -model->rho[0];
-      zscale_[k] = s;
-      svm_free_and_destroy_model(&model);
-    });
+    parallel_for(
+        m, threads,
+        [&](int k) {
+          const VectorXd z = Z.col(k);
+          const double s = problem_scale(z);
+          std::vector<double> yy(l);
+          for (int i = 0; i < l; ++i) yy[i] = z[i] / s;
+          svm_problem prob{l, yy.data(), rows.data()};
+          svm_parameter par{};
+          par.svm_type = EPSILON_SVR;
+          par.kernel_type = RBF;
+          par.gamma = gamma_;
+          par.C = hyper.C;
+          par.p = hyper.epsilon;
+          par.eps = 1e-3;
+          par.cache_size = 50;
+          par.shrinking = 1;
+          libsvm_hit_cap = false;
+          svm_model* model = svm_train(&prob, &par);
+          if (libsvm_hit_cap) unconverged_count.fetch_add(1);
+          for (int t = 0; t < model->l; ++t) A_(model->sv_indices[t] - 1, k) = model->sv_coef[0][t];
+          offset_[k] = -model->rho[0];
+          zscale_[k] = s;
+          svm_free_and_destroy_model(&model);
+        },
+        cancel);
+    throw_if_cancelled(cancel, "training");
     problems = m;
     unconverged = unconverged_count.load();
   }
@@ -518,7 +526,7 @@ static std::vector<Hyper> hyper_grid(Method m, const Hyper& start, double g0) {
 }
 
 CvResult choose_hyperparameters(Method m, const MatrixXd& X, const MatrixXd& Y, const std::vector<int>& fold, const Hyper& start,
-                                int threads) {
+                                int threads, const std::atomic<bool>* cancel) {
   const int nf = fold.empty() ? 0 : *std::max_element(fold.begin(), fold.end()) + 1;
   InputScaler sc;
   sc.fit(X);
@@ -539,6 +547,7 @@ CvResult choose_hyperparameters(Method m, const MatrixXd& X, const MatrixXd& Y, 
       if (!sp.usable) continue;
       folds.push_back(make_regressor(cv_method, grid.front()));
       folds.back()->threads = threads > 0 ? threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+      folds.back()->cancel = cancel;
       static_cast<KernelModel&>(*folds.back()).prepare_fold(sp.Xtr, sp.Ytr, sp.Xte, sp.Yte, grid.front());
     }
     std::vector<double> sq(grid.size(), std::numeric_limits<double>::infinity());
@@ -573,7 +582,7 @@ CvResult choose_hyperparameters(Method m, const MatrixXd& X, const MatrixXd& Y, 
     return best;
   }
   for (const Hyper& h : grid) {
-    const MatrixXd pred = out_of_fold_predictions(cv_method, h, X, Y, fold, threads);
+    const MatrixXd pred = out_of_fold_predictions(cv_method, h, X, Y, fold, threads, cancel);
     const double rms = std::sqrt((pred - Y).squaredNorm() / std::max<Eigen::Index>(1, Y.size()));
     if (rms < best.rms) {
       best.rms = rms;
@@ -583,8 +592,8 @@ CvResult choose_hyperparameters(Method m, const MatrixXd& X, const MatrixXd& Y, 
   return best;
 }
 
-MatrixXd out_of_fold_predictions(Method m, const Hyper& h, const MatrixXd& X, const MatrixXd& Y, const std::vector<int>& fold,
-                                 int threads) {
+MatrixXd out_of_fold_predictions(Method m, const Hyper& h, const MatrixXd& X, const MatrixXd& Y, const std::vector<int>& fold, int threads,
+                                 const std::atomic<bool>* cancel) {
   const int nf = fold.empty() ? 0 : *std::max_element(fold.begin(), fold.end()) + 1;
   // A frame whose fold leaves fewer than 3 training frames is predicted by the mean.
   MatrixXd pred = Y.colwise().mean().replicate(Y.rows(), 1);
@@ -593,6 +602,7 @@ MatrixXd out_of_fold_predictions(Method m, const Hyper& h, const MatrixXd& X, co
     if (!sp.usable) continue;
     auto r = make_regressor(m, h);
     r->threads = threads > 0 ? threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+    r->cancel = cancel;
     r->fit(sp.Xtr, sp.Ytr);
     const MatrixXd P = r->predict_all(sp.Xte);
     for (size_t i = 0; i < sp.test.size(); ++i) pred.row(sp.test[i]) = P.row(i);

@@ -15,6 +15,7 @@
 // problem is standardised by its own standard deviation (C and ε are in those units).
 #pragma once
 #include <Eigen/Core>
+#include <atomic>
 #include <memory>
 #include <string>
 #include <vector>
@@ -73,6 +74,9 @@ class Regressor {
   Method method() const { return method_; }
   Hyper hyper;
   int threads = 1;  // for training
+  // Training (fit, and the cross validation's solves) stops with Error "cancelled" once
+  // *cancel is set; null: runs to the end.
+  const std::atomic<bool>* cancel = nullptr;
   // After fit(): how many SVR problems were solved and how many stopped at the solver's
   // iteration cap before reaching its tolerance (0 for closed-form methods).
   int problems = 0, unconverged = 0;
@@ -92,11 +96,12 @@ struct CvResult {
   double rms = 0;
 };
 CvResult choose_hyperparameters(Method m, const Eigen::MatrixXd& X, const Eigen::MatrixXd& Y, const std::vector<int>& fold,
-                                const Hyper& start = {}, int threads = 0);  // threads: 0 = all cores
+                                const Hyper& start = {}, int threads = 0,  // threads: 0 = all cores
+                                const std::atomic<bool>* cancel = nullptr);
 
 // Each frame predicted by a model (method m, hyperparameters h) trained on the other folds.
 Eigen::MatrixXd out_of_fold_predictions(Method m, const Hyper& h, const Eigen::MatrixXd& X, const Eigen::MatrixXd& Y,
-                                        const std::vector<int>& fold, int threads = 0);
+                                        const std::vector<int>& fold, int threads = 0, const std::atomic<bool>* cancel = nullptr);
 
 // The median heuristic: 1 / median squared distance between the rows of X.
 double median_gamma(const Eigen::MatrixXd& X);

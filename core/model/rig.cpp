@@ -13,6 +13,7 @@
 #include "core/geom/closest.h"
 #include "core/io/mesh_io.h"
 #include "core/model/posing.h"
+#include "core/parallel.h"
 #include "core/register/registered.h"
 #include "core/geom/biharmonic.h"
 #include "core/stats.h"
@@ -481,9 +482,27 @@ void fit_prior(RigModel& m, const MatrixXd& X, const MatrixXd& Y, const std::vec
 
 }  // namespace
 
+namespace {
+
+// The cross validation's fold of each training frame: its sequence, or (the default) its
+// stretch of time within it.
+std::vector<int> training_folds(const Session& s, const TrainingSet& ts, const TrainOptions& o) {
+  std::vector<int> fold = ts.fold;
+  if (o.cv_by_sequence) return fold;
+  const int k = std::max(2, o.cv_blocks);
+  for (size_t i = 0; i < ts.frames.size(); ++i) {
+    const auto [si, fi] = ts.frames[i];
+    fold[i] = time_block(fi, static_cast<int>(s.sequences[si].frames.size()), k);
+  }
+  return fold;
+}
+
+}  // namespace
+
 RigModel train_model(const Session& s, const std::vector<int>& controls, const TrainOptions& o,
                      const std::function<void(const std::string&)>& log) {
   auto say = [&](const std::string& m) {
+    throw_if_cancelled(o.cancel, "training");
     if (log) log(m);
   };
   const auto t0 = std::chrono::steady_clock::now();
@@ -526,14 +545,7 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
     std::snprintf(buf, sizeof buf, "a face whose controls all move within %.2f mm (the markers' noise) is at rest", m.control_noise_mm());
     say(buf);
   }
-  std::vector<int> cv_fold = ts.fold;
-  if (!o.cv_by_sequence) {
-    const int k = std::max(2, o.cv_blocks);
-    for (size_t i = 0; i < ts.frames.size(); ++i) {
-      const auto [si, fi] = ts.frames[i];
-      cv_fold[i] = time_block(fi, static_cast<int>(s.sequences[si].frames.size()), k);
-    }
-  }
+  const std::vector<int> cv_fold = training_folds(s, ts, o);
   const int folds = cv_fold.empty() ? 0 : *std::max_element(cv_fold.begin(), cv_fold.end()) + 1;
   if (o.prior && folds >= 2) fit_prior(m, X, ts.Y, cv_fold, ts.fold, o.threads, say);
   Hyper h = o.hyper;
@@ -541,7 +553,7 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
     say(o.cv_by_sequence
             ? "choosing hyperparameters by leave-one-sequence-out cross validation"
             : "choosing hyperparameters by " + std::to_string(folds) + "-fold cross validation over stretches of every sequence");
-    const CvResult cv = choose_hyperparameters(o.method, X, ts.Y, cv_fold, o.hyper, o.threads);
+    const CvResult cv = choose_hyperparameters(o.method, X, ts.Y, cv_fold, o.hyper, o.threads, o.cancel);
     h = cv.best;
     m.summary.cv_rms_mm = cv.rms;
   } else if (o.choose_hyper) {
@@ -551,7 +563,9 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
   m.regressor = make_regressor(o.method, h);
   m.regressor->threads = o.threads > 0 ? o.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   say(std::string("fitting ") + to_string(o.method));
+  m.regressor->cancel = o.cancel;
   m.regressor->fit(X, ts.Y);
+  m.regressor->cancel = nullptr;  // the model outlives the flag
   m.prepare_posing();
   m.summary.problems = m.regressor->problems;
   m.summary.unconverged = m.regressor->unconverged;

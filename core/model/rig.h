@@ -2,6 +2,7 @@
 // from a session, training, posing, and the model file.
 #pragma once
 #include <algorithm>
+#include <atomic>
 #include <filesystem>
 #include <functional>
 #include <memory>
@@ -207,6 +208,9 @@ struct TrainOptions {
   bool denoise_controls = true;  // RigModel::denoise_controls
   bool reach = true;             // RigModel::reach, for registered targets (false, or the truth: the motion everywhere)
   bool prior = true;             // RigModel::prior, chosen by cross validation over the same folds
+  // Once set, training stops at its next step (each stage, cross-validation solve and SVR
+  // problem) with Error "cancelled"; the model being trained is dropped.
+  const std::atomic<bool>* cancel = nullptr;
 };
 
 RigModel train_model(const Session& s, const std::vector<int>& controls, const TrainOptions& opts = {},

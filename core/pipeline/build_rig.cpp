@@ -4,6 +4,7 @@
 #include <cstdio>
 
 #include "core/error.h"
+#include "core/parallel.h"
 #include "core/strings.h"
 
 namespace facerig {
@@ -116,9 +117,12 @@ BuildStage search_stage(const Session& s, const BuildOptions& o, const Progress&
   return st;
 }
 
-BuildStage training_stage(const Session& s, const BuildOptions& o, const Progress& say, double base, BuildReport& r) {
+BuildStage training_stage(const Session& s, const BuildOptions& o, const Progress& say, double base, const std::atomic<bool>* cancel,
+                          BuildReport& r) {
   const auto t0 = std::chrono::steady_clock::now();
-  const RigModel m = train_model(s, controls_from_groups(s.layout, r.controls), o.train, [&](const std::string& line) {
+  TrainOptions to = o.train;
+  to.cancel = cancel;
+  const RigModel m = train_model(s, controls_from_groups(s.layout, r.controls), to, [&](const std::string& line) {
     if (say) say("training", base, line);
   });
   save_model(o.out, m);
@@ -145,8 +149,8 @@ BuildReport build_rig(const fs::path& session_dir, const BuildOptions& o, const 
   if (o.reg.shards > 1) return r;  // the other shards, then one run over the whole session, go on from here
   const double searched = sh.markers + sh.registration;
   r.stages.push_back(search_stage(s, o, progress, searched, sh.search, cancel, r));
-  if (cancel && cancel->load()) throw Error("", "build", "cancelled");
-  r.stages.push_back(training_stage(s, o, progress, searched + sh.search, r));
+  throw_if_cancelled(cancel, "build");
+  r.stages.push_back(training_stage(s, o, progress, searched + sh.search, cancel, r));
   if (progress) progress("done", 1.0, "");
   return r;
 }

@@ -41,8 +41,8 @@ struct BuildReport {
 
 // The stages run in order: progress(stage, fraction of the whole build, detail). A stage a
 // killed run finished is not redone: markers already in use, frames registered with the
-// same options, a search whose checkpoint matches. cancel stops between frames and
-// combinations (Error "cancelled"). Throws Error when a stage cannot go on (no frame
+// same options, a search whose checkpoint matches. cancel stops between frames,
+// combinations and training's steps (Error "cancelled"). Throws Error when a stage cannot go on (no frame
 // could be registered), naming the session.
 BuildReport build_rig(const std::filesystem::path& session_dir, const BuildOptions& o,
                       const std::function<void(const std::string&, double, const std::string&)>& progress = {},

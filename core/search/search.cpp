@@ -220,7 +220,7 @@ SearchResult search_controls(const Session& s, const SearchOptions& o, const std
         }
       },
       cancel);
-  if (cancel && *cancel) throw Error("", "search", "cancelled");
+  throw_if_cancelled(cancel, "search");
 
   std::map<int, Combination> best;
   for (const auto& c : res.all)
