@@ -576,3 +576,24 @@ TEST(Gui, ATakeImportedIntoTheTimelinePlays) {
   std::filesystem::copy_file(t / "playing.png", std::filesystem::path(FACERIG_TEST_OUTPUT_DIR).parent_path() / "take-playing.png",
                              std::filesystem::copy_options::overwrite_existing);
 }
+
+// Cancel in the Working box while the editor evaluates a model (a training a fold): the
+// job stops, no error box opens (a cancelled job's "cancelled" is no error) and nothing
+// of the run lands in the panel.
+TEST(Gui, AnEvaluationCancelledMidwayLeavesNoErrorAndNoResult) {
+  if (!std::getenv("DISPLAY")) GTEST_FAIL() << "no DISPLAY: run through scripts/run-tests.sh, which starts Xvfb";
+  TempDir t;
+  std::filesystem::create_directories(t / "home");
+  const std::string S = (t / "S").string();
+  ASSERT_EQ(run_shell(facerig_exe().string() + " synth --out " + S + " --seed 23 --sequences 4 --frames 40 --spacing 4 2>/dev/null"), 0);
+  const auto p = [&](const char* n) { return (t / n).string(); };
+  run_editor_script(t, "wait 2\ncapture-open " + S +
+                           "\nwait 3\nclick-at header:Training\nwait 3\n"
+                           "while-busy\nclick-at Evaluate (leave one sequence out)\nwait 3\nclick-at Cancel\nwait 5\n"
+                           "log-panel " +
+                           p("panel.txt") + "\nerror-text " + p("error.txt") + "\nwait 2\n");
+  EXPECT_EQ(read_text(t / "error.txt"), "");
+  const std::string panel = read_text(t / "panel.txt");
+  EXPECT_NE(panel.find("Evaluate (leave one sequence out)"), std::string::npos) << panel;  // the panel was logged
+  EXPECT_EQ(panel.find("leave one sequence out:"), std::string::npos) << panel;            // no evaluation table
+}

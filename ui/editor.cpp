@@ -493,7 +493,8 @@ void viewport_mouse(EditorState& s, const ViewGeometry& g, bool imgui_wants) {
 //   click-at TARGET (a button or browser entry drawn last frame: browse:model, save-as:poses,
 //   OK, Cancel, Up, an entry's name) | browser-name NAME | browser-list FILE |
 //   set-field KIND VALUE (model, scan, landmarks, session, ...) | log-panel FILE | error-text FILE |
-//   person-name PRESET | person-rename ROW NAME
+//   person-name PRESET | person-rename ROW NAME | while-busy (the script goes on through the
+//   next background job, which it otherwise waits out: to press the Working box's Cancel)
 struct Script {
   std::vector<std::string> lines;
   size_t next = 0;
@@ -503,6 +504,7 @@ struct Script {
   bool drag_shift = false, click_ctrl = false;  // modifiers held through a drag or a click
   std::string click_target;                     // click-at: scrolled into view, hovered, then pressed
   int click_phase = 0;
+  bool while_busy = false, saw_busy = false;  // while-busy: set until a job has run and ended
   bool active() const { return next < lines.size() || wait > 0 || drag_steps > 0 || !click_target.empty(); }
 };
 
@@ -740,6 +742,9 @@ bool run_dialog_command(const std::string& cmd, std::istringstream& ls, Script& 
     std::string out = b.folder + "\n" + (b.error.empty() ? "" : "error: " + b.error + "\n");
     for (const auto& e : b.entries) out += e.name + (e.folder ? "/" : "") + (e.session ? " session" : "") + "\n";
     write_file_atomically(arg, out);
+  } else if (cmd == "while-busy") {
+    sc.while_busy = true;
+    sc.saw_busy = false;
   } else if (cmd == "log-panel") {  // FILE: the side panel's text, as the next frame draws it
     ls >> s.log_panel_to;
     std::error_code ec;
@@ -1067,7 +1072,9 @@ int run_editor(const EditorOptions& o) {
       auto take_screenshot = [&](const std::string& path) { write_png(path, Image{fw, fh, read_pixels_rgba(fw, fh), {}}); };
       std::string pending_shot;
       if (script.active()) {  // scripts wait for the model (the sample model may be building)
-        if (s.model && !s.job.busy()) step_script(script, s, g, [&](const std::string& p) { pending_shot = p; });
+        if (script.while_busy && s.job.busy()) script.saw_busy = true;
+        if (script.while_busy && !s.job.busy() && script.saw_busy) script.while_busy = script.saw_busy = false;
+        if (s.model && (!s.job.busy() || script.while_busy)) step_script(script, s, g, [&](const std::string& p) { pending_shot = p; });
       } else {
         read_mouse(win, s);
       }

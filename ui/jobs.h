@@ -47,7 +47,7 @@ class BackgroundJob {
     finished_ = false;
     if (finish_ && !cancel_) finish_();
     finish_ = nullptr;
-    return cancel_ && error_.empty() ? "" : error_;
+    return cancel_ ? "" : error_;  // a cancelled job's "cancelled" is no error to show
   }
   void set_progress(double p, const std::string& what = "") {
     progress_ = p;

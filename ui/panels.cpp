@@ -643,12 +643,17 @@ void training_panel(EditorState& s) {
     return to;
   };
   if (button(s, "Train and load") && !s.job.busy()) {
-    const TrainOptions to = options();
+    TrainOptions to = options();
     const std::string groups = s.train_controls;
-    s.job.start("Training", [&s, ses, to, groups](BackgroundJob& job) -> std::function<void()> {
+    s.job.start("Training", [&s, ses, to, groups](BackgroundJob& job) mutable -> std::function<void()> {
       const std::vector<std::string> names = split_list(groups);
-      job.set_progress(0.1, "cross validation and fit (cannot be interrupted; cancel discards it)");
-      auto m = std::make_shared<RigModel>(train_model(ses, controls_from_groups(ses.layout, names), to));
+      to.cancel = job.cancel_flag();
+      job.set_progress(0.05, "reading the training frames");
+      // Each stage's line as it starts; the share of the bar is a rough guide (the cross
+      // validation and the fit take most of the time).
+      auto m = std::make_shared<RigModel>(train_model(ses, controls_from_groups(ses.layout, names), to, [&job](const std::string& line) {
+        job.set_progress(std::min(0.9, job.progress() + 0.1), line);
+      }));
       return [&s, m] {
         set_model(s, std::make_unique<RigModel>(std::move(*m)), "(trained in the editor)");
         s.show_capture = false;
@@ -662,6 +667,7 @@ void training_panel(EditorState& s) {
     s.job.start("Evaluation", [&s, ses, eo, groups](BackgroundJob& job) mutable -> std::function<void()> {
       const std::vector<std::string> names = split_list(groups);
       eo.controls = controls_from_groups(ses.layout, names);
+      eo.train.cancel = job.cancel_flag();
       auto r = std::make_shared<EvalReport>(
           evaluate_cross_validation(ses, eo, [&job](const std::string& l) { job.set_progress(job.progress() + 0.2, l); }));
       return [&s, r] { s.evaluation = *r; };
@@ -722,8 +728,13 @@ void popups(EditorState& s) {
   if (s.job.busy()) { ImGui::OpenPopup("Working"); }
   if (ImGui::BeginPopupModal("Working", nullptr, ImGuiWindowFlags_AlwaysAutoResize)) {
     ImGui::TextUnformatted(s.job.label().c_str());
-    ImGui::ProgressBar(static_cast<float>(s.job.progress()), ImVec2(360, 0), s.job.detail().c_str());
-    if (ImGui::Button("Cancel")) {
+    // The stage under the bar, wrapped: training's lines are longer than the bar is wide.
+    const float width = 360 * s.ui_scale;
+    ImGui::ProgressBar(static_cast<float>(s.job.progress()), ImVec2(width, 0));
+    ImGui::PushTextWrapPos(ImGui::GetCursorPosX() + width);
+    ImGui::TextUnformatted(s.job.detail().c_str());
+    ImGui::PopTextWrapPos();
+    if (button(s, "Cancel")) {
       s.job.cancel();
       s.status = s.job.label() + " cancelled";
     }
