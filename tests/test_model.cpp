@@ -552,6 +552,28 @@ TEST(Posing, TimelineThroughItsKeysClampedAtTheEnds) {
   EXPECT_TRUE(assert_near(sample_timeline(keys, 9.0), keys.back().d, 1e-12));
 }
 
+// An animator's hold: two equal keys keep the pose between them exactly, whatever comes
+// next, and no segment overshoots its two keys (keys at uneven times, random values).
+TEST(Posing, TimelineHoldsBetweenEqualKeysAndNeverOvershoots) {
+  const VectorXd a = (VectorXd(3) << 0, 0, 0).finished(), b = (VectorXd(3) << 4, -2, 1).finished();
+  const std::vector<Keyframe> hold{{0.0, a}, {1.0, b}, {1.7, b}, {2.0, a}, {4.0, b}};
+  for (double t = 1.0; t <= 1.7; t += 0.05) EXPECT_TRUE(assert_near(sample_timeline(hold, t), b, 1e-12)) << t;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> val(-5, 5), gap(0.1, 2.0);
+  std::vector<Keyframe> keys;
+  double t = 0;
+  for (int k = 0; k < 12; ++k, t += gap(rng)) keys.push_back({t, (VectorXd(2) << val(rng), val(rng)).finished()});
+  keys[5].d = keys[4].d;  // a hold among them
+  for (size_t k = 0; k + 1 < keys.size(); ++k)
+    for (double u = 0; u <= 1.0; u += 0.01) {
+      const VectorXd x = sample_timeline(keys, keys[k].time + u * (keys[k + 1].time - keys[k].time));
+      for (int c = 0; c < 2; ++c) {
+        EXPECT_GE(x[c], std::min(keys[k].d[c], keys[k + 1].d[c]) - 1e-9) << k << " " << u;
+        EXPECT_LE(x[c], std::max(keys[k].d[c], keys[k + 1].d[c]) + 1e-9) << k << " " << u;
+      }
+    }
+}
+
 // The base mesh is the face at rest: controls at rest give it exactly.
 // Training stops at its next step once the flag is set (here as it reports its first),
 // and a model trained beside a flag keeps no pointer to it.

@@ -64,6 +64,25 @@ VectorXd clamp_to_training(const RigModel& m, const VectorXd& d, double margin) 
   return d.array().max(lo.array() - margin).min(hi.array() + margin).matrix();
 }
 
+namespace {
+
+// Per coordinate, the slope of the timeline at key k (units a second): 0 at the ends and
+// where the slopes on either side differ in sign or one is 0; else their weighted harmonic
+// mean (Fritsch and Butland 1984), which keeps every segment monotone.
+VectorXd key_tangent(const std::vector<Keyframe>& keys, size_t k) {
+  VectorXd m = VectorXd::Zero(keys[k].d.size());
+  if (k == 0 || k + 1 >= keys.size()) return m;
+  const double h0 = std::max(1e-9, keys[k].time - keys[k - 1].time), h1 = std::max(1e-9, keys[k + 1].time - keys[k].time);
+  for (Eigen::Index c = 0; c < m.size(); ++c) {
+    const double s0 = (keys[k].d[c] - keys[k - 1].d[c]) / h0, s1 = (keys[k + 1].d[c] - keys[k].d[c]) / h1;
+    if (s0 * s1 <= 0) continue;
+    m[c] = 3 * (h0 + h1) / ((2 * h1 + h0) / s0 + (h1 + 2 * h0) / s1);
+  }
+  return m;
+}
+
+}  // namespace
+
 VectorXd sample_timeline(const std::vector<Keyframe>& keys, double t) {
   if (keys.empty()) return {};
   if (keys.size() == 1 || t <= keys.front().time) return keys.front().d;
@@ -71,11 +90,10 @@ VectorXd sample_timeline(const std::vector<Keyframe>& keys, double t) {
   size_t i = 0;
   while (i + 1 < keys.size() && keys[i + 1].time <= t) ++i;
   const Keyframe &k1 = keys[i], &k2 = keys[i + 1];
-  const VectorXd& p0 = i > 0 ? keys[i - 1].d : k1.d;
-  const VectorXd& p3 = i + 2 < keys.size() ? keys[i + 2].d : k2.d;
-  const double u = (t - k1.time) / std::max(1e-9, k2.time - k1.time);
-  // Uniform Catmull-Rom: passes through every key with a continuous tangent.
-  return 0.5 * ((2 * k1.d) + (-p0 + k2.d) * u + (2 * p0 - 5 * k1.d + 4 * k2.d - p3) * u * u + (-p0 + 3 * k1.d - 3 * k2.d + p3) * u * u * u);
+  const double h = std::max(1e-9, k2.time - k1.time), u = (t - k1.time) / h;
+  const VectorXd m1 = key_tangent(keys, i), m2 = key_tangent(keys, i + 1);
+  const double h00 = (1 + 2 * u) * (1 - u) * (1 - u), h10 = u * (1 - u) * (1 - u), h01 = u * u * (3 - 2 * u), h11 = u * u * (u - 1);
+  return h00 * k1.d + h01 * k2.d + (h * h10) * m1 + (h * h11) * m2;
 }
 
 std::vector<std::string> control_names(const RigModel& m) {

@@ -35,7 +35,12 @@ struct Keyframe {
   Eigen::VectorXd d;  // 3·controls, mm
 };
 
-// Catmull-Rom interpolation through the keyframes (sorted by time), clamped at the ends.
+// A cubic through the keyframes (sorted by time), clamped at the ends, that never
+// overshoots them: each coordinate is a monotone piecewise Hermite curve (Fritsch and
+// Butland's tangents, for keys at any spacing), flat at a key that is a peak, a trough or
+// equal to a neighbour (two equal keys hold), and flat at the first and last key (the
+// motion eases in and out). Between keys on a straight line, away from the ends, it is
+// that line.
 Eigen::VectorXd sample_timeline(const std::vector<Keyframe>& keys, double t);
 
 // Poses and a timeline as JSON, tied to the model's control names (the file refuses to
