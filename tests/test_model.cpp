@@ -172,7 +172,7 @@ TEST(Regressor, SmoReportsItsIterationCap) {
 // A set cancel flag stops every SVR training path with Error "cancelled" (the editor's
 // Cancel), and a clear one leaves the result as without it.
 TEST(Regressor, TrainingStopsOnceCancelled) {
-  const MatrixXd X = random_matrix(40, 3, 29);
+  const MatrixXd X = random_matrix(40, 6, 29);
   const MatrixXd Y = nonlinear(X);
   std::vector<int> fold(40);
   for (int i = 0; i < 40; ++i) fold[i] = i % 4;
@@ -574,7 +574,6 @@ TEST(Posing, TimelineHoldsBetweenEqualKeysAndNeverOvershoots) {
     }
 }
 
-// The base mesh is the face at rest: controls at rest give it exactly.
 // Training stops at its next step once the flag is set (here as it reports its first),
 // and a model trained beside a flag keeps no pointer to it.
 TEST_F(ModelFile, TrainingStopsAtItsNextStepOnceCancelled) {
@@ -627,6 +626,7 @@ TEST_F(ModelFile, AFrameMissingAControlMarkerStillTrains) {
     if (c != k) { EXPECT_TRUE(ts.X.row(f).segment<3>(3 * c) == full.X.row(f).segment<3>(3 * c)) << c; }
 }
 
+// The base mesh is the face at rest: controls at rest give it exactly.
 TEST_F(ModelFile, ControlsAtRestGiveTheBase) {
   ASSERT_TRUE(model_->anchored_at_rest);
   const MatX3 V = model_->pose(VectorXd::Zero(3 * model_->num_controls()));

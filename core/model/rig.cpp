@@ -129,6 +129,7 @@ TrainingSet build_training_set(const Session& s, const std::vector<int>& control
     if (std::find(o.exclude.begin(), o.exclude.end(), seq.name) != o.exclude.end()) continue;
     if (!o.only.empty() && std::find(o.only.begin(), o.only.end(), seq.name) == o.only.end()) continue;
     for (size_t fi = 0; fi < seq.frames.size(); ++fi) {
+      throw_if_cancelled(o.cancel, "training");
       const Frame& f = seq.frames[fi];
       const MarkerFrame mk = load_markers(s, f);
       bool missing = false;
@@ -506,7 +507,9 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
     if (log) log(m);
   };
   const auto t0 = std::chrono::steady_clock::now();
-  const TrainingSet ts = build_training_set(s, controls, o.data);
+  DatasetOptions data = o.data;
+  data.cancel = o.cancel;
+  const TrainingSet ts = build_training_set(s, controls, data);
   if (ts.X.rows() < 5)
     throw Error(s.dir.string(), "frames",
                 "only " + std::to_string(ts.X.rows()) + " usable training frames (" + std::to_string(ts.dropped_unregistered) +

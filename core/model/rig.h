@@ -27,6 +27,7 @@ struct DatasetOptions {
   bool vertices = true;                // build Y (vertex displacements); false: dense markers only
   bool keep_missing_controls = false;  // keep frames with a control unseen (NaN in X) instead of dropping them
   bool fill_dense_from_mesh = false;   // dense_targets: an unseen dense marker read off the frame's registered mesh
+  const std::atomic<bool>* cancel = nullptr;  // once set, reading stops at the next frame (Error "cancelled")
 };
 
 struct TrainingSet {
