@@ -481,10 +481,6 @@ void fit_prior(RigModel& m, const MatrixXd& X, const MatrixXd& Y, const std::vec
   }
 }
 
-}  // namespace
-
-namespace {
-
 // The cross validation's fold of each training frame: its sequence, or (the default) its
 // stretch of time within it.
 std::vector<int> training_folds(const Session& s, const TrainingSet& ts, const TrainOptions& o) {
