@@ -17,7 +17,9 @@ std::vector<std::string> split_list(const std::string& s) {
   size_t pos = 0;
   while (pos <= s.size()) {
     const size_t c = s.find(',', pos);
-    const std::string item = s.substr(pos, c == std::string::npos ? std::string::npos : c - pos);
+    std::string item = s.substr(pos, c == std::string::npos ? std::string::npos : c - pos);
+    const size_t a = item.find_first_not_of(" \t"), b = item.find_last_not_of(" \t");
+    item = a == std::string::npos ? std::string() : item.substr(a, b - a + 1);
     if (!item.empty()) out.push_back(item);
     if (c == std::string::npos) break;
     pos = c + 1;

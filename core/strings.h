@@ -5,7 +5,8 @@
 
 namespace facerig {
 
-// "a,b,,c" -> {"a", "b", "c"}: comma-separated items, empty ones dropped.
+// "a, b,,c " -> {"a", "b", "c"}: comma-separated items, spaces and tabs around each
+// trimmed (one typed "lip_corners, chin"), empty ones dropped.
 std::vector<std::string> split_list(const std::string& s);
 
 // The items with `sep` between them.

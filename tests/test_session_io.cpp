@@ -5,6 +5,7 @@
 #include "core/io/landmarks.h"
 #include "core/io/mesh_io.h"
 #include "core/io/session.h"
+#include "core/strings.h"
 #include "test_util.h"
 
 using namespace facerig;
@@ -257,6 +258,14 @@ std::map<std::string, std::string> text_files(const std::filesystem::path& dir) 
 }  // namespace
 
 // A UTF-8 byte-order mark (what Windows editors put first) is ignored by every text reader.
+// A list option as one types it: the spaces after the commas are not part of the names,
+// the spaces inside a name are.
+TEST(TextFiles, AListTrimsTheSpacesAroundEachItem) {
+  EXPECT_EQ(split_list(" lip_corners, chin ,,\tjaw_chin "), (std::vector<std::string>{"lip_corners", "chin", "jaw_chin"}));
+  EXPECT_EQ(split_list("raise both brows, smile"), (std::vector<std::string>{"raise both brows", "smile"}));
+  EXPECT_TRUE(split_list(" , \t,").empty());
+}
+
 TEST(TextFiles, AByteOrderMarkIsIgnoredByEveryTextReader) {
   TempDir t;
   make_session(t.path(), "cm");
