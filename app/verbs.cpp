@@ -440,6 +440,7 @@ int run_train(const Args& a) {
   if (a.positional().empty()) throw Error("", "SESSION", "name the session folder");
   if (!a.has("out")) throw Error("", "--out", "required: the model file to write (e.g. person.facerig)");
   const Session s = read_session(a.positional()[0]);
+  if (a.has("exclude")) require_sequences(s, split_list(a.get("exclude")), "--exclude");  // before the search, not after it
   const std::filesystem::path checkpoint = a.get("out") + ".search.json";
   const auto controls = parse_controls(a, s, true, checkpoint);
   const RigModel m = train_model(s, controls, train_options(a), [](const std::string& l) { std::fprintf(stderr, "%s\n", l.c_str()); });
@@ -578,6 +579,7 @@ int run_evaluate(const Args& a) {
   } else {
     if (a.has("only")) throw Error("", "--only", "needs a trained model: facerig evaluate MODEL SESSION --sequences S --only SPEC");
     const Session s = read_session(a.positional()[0]);
+    if (a.has("exclude")) require_sequences(s, split_list(a.get("exclude")), "--exclude");
     eo.search = search_options(a);
     if (a.get("controls", "auto") == "auto") {
       eo.choose_controls = true;

@@ -134,6 +134,23 @@ TEST_F(CliModel, TrainChoosesAtMostEightPointsAndRecordsItsTakes) {
   EXPECT_LE(points, 8);
 }
 
+// A held-out take misspelt in --exclude would train the model on it, unsaid: refused
+// before the search runs, naming the session's takes; nothing written. Controls typed with
+// spaces after the commas, groups and single markers mixed, train.
+TEST_F(CliModel, TrainRefusesAMisspeltExcludeAndTakesSingleMarkers) {
+  const std::string out = (dir_->path() / "typo.facerig").string();
+  for (const char* controls : {"auto", "lip_corners"}) {
+    const CliRun r = run("train " + session_ + " --use-truth --controls " + controls + " --exclude mouht --out " + out);
+    EXPECT_NE(r.rc, 0) << controls;
+    EXPECT_NE(r.out.find("--exclude: no sequence named 'mouht' (sequences: brows_eyes, cheeks_nose, mouth)"), std::string::npos) << r.out;
+    EXPECT_EQ(r.out.find("search"), std::string::npos) << r.out;  // refused first
+    EXPECT_FALSE(std::filesystem::exists(out));
+  }
+  const CliRun ok = run("train " + session_ + " --use-truth --controls \"lip_corners, chin\" --exclude mouth --out " + out);
+  ASSERT_EQ(ok.rc, 0) << ok.out;
+  EXPECT_NE(ok.out.find("controls:  3: lip_corner_R lip_corner_L chin"), std::string::npos) << ok.out;
+}
+
 TEST_F(CliModel, EvaluateRefusesTheModelsOwnTakesUnlessAsked) {
   const CliRun r = run("evaluate " + model_ + " " + session_ + " --sequences cheeks_nose --out " + (dir_->path() / "ev_own").string());
   EXPECT_NE(r.rc, 0);

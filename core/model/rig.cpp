@@ -104,7 +104,18 @@ MatrixXd stack_rows(const std::vector<VectorXd>& rows, Eigen::Index cols) {
 
 }  // namespace
 
+void require_sequences(const Session& s, const std::vector<std::string>& names, const char* option) {
+  for (const auto& n : names) {
+    if (s.sequence_index(n) >= 0) continue;
+    std::string known;
+    for (const auto& q : s.sequences) known += (known.empty() ? "" : ", ") + q.name;
+    throw Error(s.path("session.json").string(), option, "no sequence named '" + n + "' (sequences: " + known + ")");
+  }
+}
+
 TrainingSet build_training_set(const Session& s, const std::vector<int>& controls, const DatasetOptions& o) {
+  require_sequences(s, o.exclude, "exclude");
+  require_sequences(s, o.only, "sequences");
   TrainingSet ts;
   ts.controls = controls;
   const Mesh base = load_base_mesh(s);

@@ -55,6 +55,11 @@ inline int time_block(int f, int n, int blocks) { return std::min(blocks - 1, f 
 // markers, once each in layout order. Throws Error for a name that is neither.
 std::vector<int> controls_from_groups(const Layout& layout, const std::vector<std::string>& groups);
 
+// Throws Error naming the session file and `option` for a name in `names` that is no
+// sequence of s: a misspelt held-out take would otherwise train the model on it, unsaid.
+// build_training_set checks its exclude and only lists so.
+void require_sequences(const Session& s, const std::vector<std::string>& names, const char* option);
+
 // Rigid motion per frame: the registration's when the frame is registered, the recorded
 // truth with use_truth, else the robust marker alignment.
 TrainingSet build_training_set(const Session& s, const std::vector<int>& controls, const DatasetOptions& opts = {});
