@@ -668,8 +668,9 @@ void training_panel(EditorState& s) {
       const std::vector<std::string> names = split_list(groups);
       eo.controls = controls_from_groups(ses.layout, names);
       eo.train.cancel = job.cancel_flag();
-      auto r = std::make_shared<EvalReport>(
-          evaluate_cross_validation(ses, eo, [&job](const std::string& l) { job.set_progress(job.progress() + 0.2, l); }));
+      const double step = 0.9 / static_cast<double>(std::max<size_t>(1, ses.sequences.size()));  // a line a fold
+      auto r = std::make_shared<EvalReport>(evaluate_cross_validation(
+          ses, eo, [&job, step](const std::string& l) { job.set_progress(std::min(0.9, job.progress() + step), l); }));
       return [&s, r] { s.evaluation = *r; };
     });
   }
