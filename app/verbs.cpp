@@ -752,8 +752,12 @@ int run_drive(const Args& a) {
   }
   if (a.has("out")) export_timeline_gltf(a.get("out"), m, keys, static_cast<int>(a.get_int("rate", 10)));
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
-  std::printf("drove %s by %zu rows of %s (%.1f s of the take; %d tracking-lost rows skipped; the kit placed at scale %.3f, %.2f mm RMS) in %.1f s\n",
-              a.positional()[0].c_str(), rows.size(), file.c_str(), keys.back().time, take.lost, ac.scale, ac.fit_rms_mm, secs);
+  const std::string rate =
+      take.timecode_fps == 60 ? "" : ", its timecode at " + std::to_string(static_cast<int>(take.timecode_fps)) + " fps";
+  std::printf(
+      "drove %s by %zu rows of %s (%.1f s of the take%s; %d tracking-lost rows skipped; the kit placed at scale %.3f, %.2f mm RMS) in %.1f "
+      "s\n",
+      a.positional()[0].c_str(), rows.size(), file.c_str(), keys.back().time, rate.c_str(), take.lost, ac.scale, ac.fit_rms_mm, secs);
   return 0;
 }
 

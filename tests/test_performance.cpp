@@ -34,6 +34,39 @@ TEST(LiveLink, RealTakesReadByColumnNameWithTheirTimecodes) {
   EXPECT_NEAR(b.seconds.back(), 12.7315, 1e-3);  // ~30 Hz rows, every second frame of the timecode; lost rows take none
 }
 
+// A take on a studio's timecode (synced to cameras at 24, 25 or 30 fps) keeps its time: the
+// rate is told by the frame numbers it shows once it spans two seconds; 60 (the app's own)
+// otherwise, and for the real takes.
+TEST(LiveLink, ATakeOnAStudioTimecodeKeepsItsTime) {
+  TempDir t;
+  const std::string good = read_text(take("MySlate_3_Jason_Millers_iPhone.csv"));
+  const size_t head_end = good.find('\n') + 1, row_end = good.find('\n', head_end) + 1;
+  const std::string values = good.substr(good.find(',', head_end), row_end - good.find(',', head_end));  // ",count,shapes...\n"
+  auto write_take = [&](const char* name, int fps, int rows, int step) {
+    std::string text = good.substr(0, head_end);
+    for (int k = 0; k < rows; ++k) {
+      const int f = k * step;
+      char tc[32];
+      std::snprintf(tc, sizeof tc, "10:20:%02d:%02d.000", 30 + f / fps, f % fps);
+      text += tc + values;
+    }
+    write_text(t / name, text);
+    return read_livelink_take(t / name);
+  };
+  for (int fps : {24, 25, 30}) {
+    const LiveLinkTake a = write_take("studio.csv", fps, 3 * fps, 1);  // every frame for three seconds
+    EXPECT_EQ(a.timecode_fps, fps);
+    EXPECT_NEAR(a.seconds.back(), (3.0 * fps - 1) / fps, 1e-9) << fps;
+    for (size_t r = 1; r < a.seconds.size(); ++r) ASSERT_NEAR(a.seconds[r] - a.seconds[r - 1], 1.0 / fps, 1e-9) << fps << " " << r;
+  }
+  const LiveLinkTake app = write_take("app.csv", 60, 150, 2);  // the app's 60 fps timecode, every second frame
+  EXPECT_EQ(app.timecode_fps, 60);
+  EXPECT_NEAR(app.seconds.back(), 149 * 2 / 60.0, 1e-9);
+  EXPECT_EQ(write_take("short.csv", 30, 40, 1).timecode_fps, 60);  // 1.3 s: too short to tell, the app's rate
+  EXPECT_EQ(read_livelink_take(take("MySlate_3_Jason_Millers_iPhone.csv")).timecode_fps, 60);
+  EXPECT_EQ(read_livelink_take(take("S88-001-first450.csv")).timecode_fps, 60);
+}
+
 TEST(LiveLink, WhatIsNotATakeIsRefusedWithTheFileAndTheRow) {
   TempDir t;
   write_text(t / "layout.csv", "name,x,y,z\nnose,1,2,3\n");

@@ -19,18 +19,27 @@ std::vector<std::string> split_fields(const std::string& line) {
   return f;
 }
 
-// HH:MM:SS:FF.fff, FF a frame of a 60 fps timecode: seconds since midnight.
-bool parse_timecode(const std::string& t, double& sec) {
+// HH:MM:SS:FF.fff: the whole seconds since midnight and the frame FF (with its fraction).
+bool parse_timecode(const std::string& t, int& whole, double& ff) {
   int h, m, s;
-  double ff;
   std::string rest = t;
   for (char& c : rest)
     if (c == ':') c = ' ';
   std::istringstream in(rest);
   in.imbue(std::locale::classic());
   if (!(in >> h >> m >> s >> ff) || h < 0 || m < 0 || m > 59 || s < 0 || s > 60 || ff < 0 || ff >= 61) return false;
-  sec = h * 3600.0 + m * 60.0 + s + ff / 60.0;
+  whole = h * 3600 + m * 60 + s;
   return true;
+}
+
+// The timecode's frame rate: the smallest common rate above every frame number the take
+// shows, once it spans two whole seconds (then every frame number of its rate has come
+// by); 60, Live Link Face's own, for a shorter take or frames up to 60.
+double timecode_rate(double max_frame, int seconds_spanned) {
+  if (seconds_spanned < 2) return 60;
+  for (double r : {24.0, 25.0, 30.0, 48.0, 50.0})
+    if (max_frame < r) return r;
+  return 60;
 }
 
 }  // namespace
@@ -53,13 +62,20 @@ LiveLinkTake read_livelink_take(const std::filesystem::path& path) {
   }
   if (take.shapes.empty()) throw Error(file, "header", "no blendshape columns");
   std::vector<std::vector<double>> rows;
-  double t0 = 0;
+  std::vector<std::pair<int, double>> stamps;  // per tracked row: whole seconds, frame
+  double max_frame = 0;
+  int first_second = -1, last_second = 0;
   for (int row = 2; std::getline(in, line); ++row) {
     if (trim(line).empty()) continue;
     const std::vector<std::string> f = split_fields(line);
     const std::string where = "row " + std::to_string(row);
-    double t = 0;
-    if (!parse_timecode(f[0], t)) throw Error(file, where, "timecode '" + f[0] + "' is not HH:MM:SS:FF.fff");
+    int whole = 0;
+    double ff = 0;
+    if (!parse_timecode(f[0], whole, ff)) throw Error(file, where, "timecode '" + f[0] + "' is not HH:MM:SS:FF.fff");
+    if (first_second < 0) first_second = whole;
+    if (whole < first_second) whole += 24 * 3600;  // the take went past midnight
+    max_frame = std::max(max_frame, ff);
+    last_second = std::max(last_second, whole);
     if (f.size() <= 2) {  // `<timecode>,0`: the face was not tracked
       ++take.lost;
       continue;
@@ -70,12 +86,13 @@ LiveLinkTake read_livelink_take(const std::filesystem::path& path) {
     for (size_t k = 0; k < column.size(); ++k)
       if (!parse_double(f[column[k]], w[k]) || !std::isfinite(w[k]))
         throw Error(file, where, "'" + f[column[k]] + "' is not a number (" + take.shapes[k] + ")");
-    if (rows.empty()) t0 = t;
-    if (t < t0) t += 24 * 3600.0;  // the take went past midnight
-    take.seconds.push_back(t - t0);
+    stamps.emplace_back(whole, ff);
     rows.push_back(std::move(w));
   }
   if (rows.empty()) throw Error(file, "rows", "no tracked row (" + std::to_string(take.lost) + " tracking-lost)");
+  take.timecode_fps = timecode_rate(max_frame, last_second - first_second);
+  for (const auto& [whole, ff] : stamps)
+    take.seconds.push_back(whole - stamps.front().first + (ff - stamps.front().second) / take.timecode_fps);
   take.weights.resize(static_cast<Eigen::Index>(rows.size()), static_cast<Eigen::Index>(column.size()));
   for (size_t r = 0; r < rows.size(); ++r)
     for (size_t k = 0; k < column.size(); ++k) take.weights(r, k) = rows[r][k];

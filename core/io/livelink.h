@@ -1,7 +1,8 @@
 // Live Link Face takes: ARKit blendshape curves as Epic's iPhone app records them (CSV).
 // Columns are read by header name (apps and versions order them differently); Timecode
-// is HH:MM:SS:FF.fff on a 60 fps timecode; a tracking-lost row (`<timecode>,0`) is skipped
-// and counted.
+// is HH:MM:SS:FF.fff, on a 60 fps timecode as the app keeps it, or on a studio's 24, 25,
+// 30, 48 or 50 fps one (a take synced to the cameras), told by the frame numbers it shows
+// once it spans two seconds; a tracking-lost row (`<timecode>,0`) is skipped and counted.
 #pragma once
 #include <filesystem>
 #include <string>
@@ -16,6 +17,7 @@ struct LiveLinkTake {
   std::vector<double> seconds;      // per tracked row, from its timecode, the first at 0
   Eigen::MatrixXd weights;          // tracked rows by shapes, 0..1
   int lost = 0;                     // tracking-lost rows skipped
+  double timecode_fps = 60;         // the timecode's frame rate, as read off its frame numbers
 };
 
 // Throws Error naming the file and the row for what is not a take.
