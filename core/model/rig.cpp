@@ -887,8 +887,8 @@ std::string describe_model(const fs::path& path) {
                   to_string(p.family).c_str(), p.bandwidth_mm,
                   p.novelty_poses > 0 && p.family != PriorFamily::Linear ? ", nearer rest far from every training pose" : "");
     o << buf;
-    const auto untold = static_cast<long>(std::count(p.untold_3d.begin(), p.untold_3d.end(), 1) +
-                                          std::count(p.untold_plane.begin(), p.untold_plane.end(), 1));
+    long untold = 0;  // pairs marked in 3D, in a view plane or both, once each (as train lists them)
+    for (size_t i = 0; i < p.untold_3d.size() && i < p.untold_plane.size(); ++i) untold += p.untold_3d[i] || p.untold_plane[i];
     if (untold > 0) {
       std::snprintf(buf, sizeof buf, "             %ld (given, completed) pairs of controls that told nothing across takes stay at rest\n",
                     untold);
