@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Regenerates the README's pictures with `facerig render`, `select` and `evaluate` (so they
 # stay true); the editor screenshots come from the GUI tests (tests/test_gui.cpp: build/tests/
-# editor.png, new-person.png, camera-images.png).
+# one-drag.png, one-drag-alone.png, new-person.png, camera-images.png).
 set -euo pipefail
 exe=${1:-build/bin/facerig}
 out=docs/images

@@ -156,7 +156,8 @@ TEST(Gui, EditorPosesTheSampleModelByDraggingAHandle) {
   for (int y = 200; y < 600; y += 8)
     for (int x = 650; x < 1000; x += 8) skin += px(x, y)[0] > px(x, y)[2] + 20 && px(x, y)[0] > 90;
   EXPECT_GT(skin, 0.6 * (50 * 44));
-  // Kept for the README (docs/images/editor.png is this picture).
+  // Kept beside the test outputs (the README shows the Follow-on picture of
+  // ADragInTheFrontViewBringsTheWholeExpression instead).
   std::filesystem::copy_file(t / "editor.png", std::filesystem::path(FACERIG_TEST_OUTPUT_DIR).parent_path() / "editor.png",
                              std::filesystem::copy_options::overwrite_existing);
 }
