@@ -597,6 +597,22 @@ TEST_F(ModelFile, TrainingStopsAtItsNextStepOnceCancelled) {
   EXPECT_EQ(m.regressor->cancel, nullptr);
 }
 
+// An evaluation stops between frames once cancelled (the editor's Cancel during a fold's
+// posing), and the same options without the flag set evaluate every frame.
+TEST_F(ModelFile, AnEvaluationStopsBetweenFramesOnceCancelled) {
+  const Sequence& q = session_->sequences[1];
+  std::atomic<bool> stop{true};
+  EvalOptions eo;
+  eo.allow_training_data = true;
+  eo.train.cancel = &stop;
+  try {
+    evaluate_model(*model_, *session_, {q.name}, eo);
+    ADD_FAILURE() << "the evaluation ran to the end";
+  } catch (const Error& e) { EXPECT_NE(std::string(e.what()).find("cancelled"), std::string::npos) << e.what(); }
+  stop = false;
+  EXPECT_EQ(evaluate_model(*model_, *session_, {q.name}, eo).frames.size(), q.frames.size());
+}
+
 // A frame that misses a control's marker still trains the model: that control is read off
 // the frame's mesh where the marker sits on the skin, close to what the marker would have said.
 TEST_F(ModelFile, AFrameMissingAControlMarkerStillTrains) {
@@ -1076,7 +1092,9 @@ TEST_F(ModelFile, AnEvaluationGivenSomeControlsWritesWhatTheCompletionGuessed) {
   EXPECT_NE(csv.find(",lip_corner_L,xy,"), std::string::npos);
   EXPECT_NE(csv.find(",lip_corner_R,xyz,"), std::string::npos);
   // Without --only there is nothing to say: the header alone.
-  const EvalReport plain = evaluate_model(*model_, *session_, {q.name}, EvalOptions{.allow_training_data = true});
+  EvalOptions plain_options;
+  plain_options.allow_training_data = true;
+  const EvalReport plain = evaluate_model(*model_, *session_, {q.name}, plain_options);
   const std::string header_only = eval_controls_csv(plain);
   EXPECT_EQ(std::count(header_only.begin(), header_only.end(), '\n'), 1);
 }

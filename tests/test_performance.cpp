@@ -46,7 +46,7 @@ TEST(LiveLink, ATakeOnAStudioTimecodeKeepsItsTime) {
     std::string text = good.substr(0, head_end);
     for (int k = 0; k < rows; ++k) {
       const int f = k * step;
-      char tc[32];
+      char tc[48];
       std::snprintf(tc, sizeof tc, "10:20:%02d:%02d.000", 30 + f / fps, f % fps);
       text += tc + values;
     }

@@ -46,7 +46,7 @@ ControlConstraints given_y0(double y) {
 TEST(Prior, GivenCoordinatesStayExactlyAsGivenAndRestCompletesToRest) {
   const MatrixXd X = two_expressions(200, 1, nullptr, nullptr);
   for (PriorFamily f : {PriorFamily::Linear, PriorFamily::Local}) {
-    const ControlPrior prior(X, {f, 1.0, 0.0, 0.01, PriorShrink::Share, 0, {}, {}});
+    const ControlPrior prior(X, {f, 1.0, 0.0, 0.01, PriorShrink::Share, 0, {}, {}, {}, {}});
     ControlConstraints c;
     c.add_axis(2, 0, 0, 1.5);
     c.add_direction(2, 1, Eigen::Vector3d(1, 1, 0), -2.0);  // a drag's screen axis, not a head axis
@@ -62,8 +62,8 @@ TEST(Prior, TheLocalFamilyLearnsWhatNoStraightLineHoldsAndTheSearchPicksIt) {
   std::vector<int> fold;
   std::vector<std::string> labels;
   const MatrixXd X = two_expressions(300, 2, &fold, &labels);
-  const ControlPrior linear(X, {PriorFamily::Linear, 0, 1, 0.01, PriorShrink::None, 0, {}, {}});
-  const ControlPrior local(X, {PriorFamily::Local, 1.0, 0.0, 0.01, PriorShrink::None, 0, {}, {}});
+  const ControlPrior linear(X, {PriorFamily::Linear, 0, 1, 0.01, PriorShrink::None, 0, {}, {}, {}, {}});
+  const ControlPrior local(X, {PriorFamily::Local, 1.0, 0.0, 0.01, PriorShrink::None, 0, {}, {}, {}, {}});
   // Smile at 6 mm: control 1 out by 4.8 mm; frown at 6 mm: out by 1.8 mm.
   EXPECT_NEAR(local.complete(given_y0(6))[3], 4.8, 0.3);
   EXPECT_NEAR(local.complete(given_y0(-6))[3], 1.8, 0.3);
@@ -74,6 +74,24 @@ TEST(Prior, TheLocalFamilyLearnsWhatNoStraightLineHoldsAndTheSearchPicksIt) {
   EXPECT_NE(fit.prior.params().family, PriorFamily::Linear);
   EXPECT_LT(fit.tried[fit.chosen].relative_error, 0.5 * fit.tried.front().relative_error);
   EXPECT_NEAR(fit.prior.complete(given_y0(6))[3], 4.8, 0.4);
+}
+
+// Learning stops between candidates once cancelled (the editor's Cancel during training),
+// and learns as before with the flag clear.
+TEST(Prior, LearningStopsOnceCancelled) {
+  std::vector<int> fold;
+  std::vector<std::string> labels;
+  const MatrixXd X = two_expressions(300, 2, &fold, &labels);
+  std::atomic<bool> stop{true};
+  try {
+    learn_control_prior(X, fold, labels, {-1, -1}, 0.05, 0, {}, {}, &stop);
+    ADD_FAILURE() << "the prior was learnt to the end";
+  } catch (const Error& e) { EXPECT_NE(std::string(e.what()).find("cancelled"), std::string::npos) << e.what(); }
+  stop = false;
+  const PriorFit plain = learn_control_prior(X, fold, labels, {-1, -1}, 0.05);
+  const PriorFit flagged = learn_control_prior(X, fold, labels, {-1, -1}, 0.05, 0, {}, {}, &stop);
+  EXPECT_EQ(flagged.chosen, plain.chosen);
+  EXPECT_EQ(flagged.tried.size(), plain.tried.size());
 }
 
 TEST(Prior, ADragPastTheTrainingRangeKeepsGrowingAlongWhatWasLearnt) {
@@ -246,7 +264,7 @@ TEST(Prior, AGuessTheNearPosesDisagreeOnIsPulledBackTowardsRest) {
     X(i, 3) = kind == 0 ? 0.8 * t : kind == 1 ? 0.0 : 0.3 * t;
     for (int j = 0; j < 6; ++j) X(i, j) += noise(rng);
   }
-  PriorParams p{PriorFamily::Local, 1.0, 0.0, 0.01, PriorShrink::None, 0, {}, {}};
+  PriorParams p{PriorFamily::Local, 1.0, 0.0, 0.01, PriorShrink::None, 0, {}, {}, {}, {}};
   const ControlPrior plain(X, p);
   p.shrink = PriorShrink::Spread;
   const ControlPrior spread(X, p);
@@ -265,7 +283,7 @@ TEST(Prior, AGuessTheNearPosesDisagreeOnIsPulledBackTowardsRest) {
 TEST(Prior, ANovelQueryIsPulledBackTowardsRest) {
   MatrixXd X = two_expressions(300, 5, nullptr, nullptr);
   X.col(5) = 0.6 * X.col(3);  // control 1 also moves forward as it moves out
-  const PriorParams plain{PriorFamily::Local, 0.75, 0.0, 0.01, PriorShrink::None, 0, {}, {}};
+  const PriorParams plain{PriorFamily::Local, 0.75, 0.0, 0.01, PriorShrink::None, 0, {}, {}, {}, {}};
   PriorParams novel = plain;
   novel.novelty_poses = 0.25;
   const ControlPrior p(X, plain), n(X, novel);

@@ -378,8 +378,10 @@ EvalReport evaluate_model(const RigModel& model, const Session& s, const std::ve
     for (size_t fi = 0; fi < s.sequences[s.sequence_index(q)].frames.size(); ++fi) todo.emplace_back(q, static_cast<int>(fi));
   // Frames in parallel, kept in order: the same report on any number of threads.
   std::vector<FrameOutcome> outcomes(todo.size());
-  parallel_for(static_cast<int>(todo.size()), o.train.threads,
-               [&](int k) { outcomes[k] = evaluate_frame(ctx, todo[k].first, todo[k].second); });
+  parallel_for(
+      static_cast<int>(todo.size()), o.train.threads, [&](int k) { outcomes[k] = evaluate_frame(ctx, todo[k].first, todo[k].second); },
+      o.train.cancel);
+  throw_if_cancelled(o.train.cancel, "evaluation");
   EvalReport rep;
   for (auto& oc : outcomes) {
     if (!oc.unposable.empty()) rep.unposable.push_back(oc.unposable);
@@ -430,7 +432,7 @@ EvalReport evaluate_cross_validation(const Session& s, const EvalOptions& o, con
       so.sequences.clear();
       for (const auto& other : s.sequences)
         if (other.name != seq.name && !excluded(other.name)) so.sequences.push_back(other.name);
-      const SearchResult sr = search_controls(s, so);
+      const SearchResult sr = search_controls(s, so, {}, o.train.cancel);
       controls = controls_from_groups(s.layout, group_names(s.layout, sr.recommended.groups));
     }
     const RigModel m = train_model(s, controls, to);

@@ -114,9 +114,11 @@ std::vector<std::string> training_overlap(const RigModel& model, const Session& 
 // Leave-one-sequence-out: for each sequence, a model trained on the others reconstructs it.
 // With choose_hyper the hyperparameters are chosen inside each fold (nested), and with
 // choose_controls the control points too: nothing is picked by looking at the test take.
+// opts.train.cancel stops the training, the search and the posing of each fold.
 EvalReport evaluate_cross_validation(const Session& s, const EvalOptions& opts, const std::function<void(const std::string&)>& log = {});
 // A trained model reconstructing the given sequences. Throws Error for sequences the model
-// was trained on unless allow_training_data.
+// was trained on unless allow_training_data, and Error "cancelled" once opts.train.cancel
+// is set (between frames).
 EvalReport evaluate_model(const RigModel& model, const Session& s, const std::vector<std::string>& sequences, const EvalOptions& opts);
 
 std::string eval_csv(const EvalReport& r);

@@ -393,7 +393,7 @@ MatrixXd face_metric(const MatrixXd& X, const MatrixXd& Y, double ridge_mm2) {
 
 PriorFit learn_control_prior(const MatrixXd& X, const std::vector<int>& fold, const std::vector<std::string>& labels,
                              const std::vector<int>& mirror, double noise_mm, int threads, const MatrixXd& metric,
-                             const std::vector<int>& take) {
+                             const std::vector<int>& take, const std::atomic<bool>* cancel) {
   if (static_cast<Eigen::Index>(fold.size()) != X.rows() || (!labels.empty() && static_cast<Eigen::Index>(labels.size()) != X.rows()) ||
       (!take.empty() && static_cast<Eigen::Index>(take.size()) != X.rows()))
     throw Error("", "prior", "one fold, one label and one take per training frame are needed");
@@ -410,10 +410,14 @@ PriorFit learn_control_prior(const MatrixXd& X, const std::vector<int>& fold, co
   const std::vector<PriorParams> candidates = prior_candidates(noise_mm);
   fit.tried.resize(candidates.size());
   std::vector<ProbeErrors> errors(candidates.size());
-  parallel_for(static_cast<int>(candidates.size()), threads, [&](int k) {
-    errors[k] = probe_errors(X, fold, label, nl, candidates[k], probes, metric);
-    fit.tried[k] = score_candidate(candidates[k], errors[k], probes.size(), nl);
-  });
+  parallel_for(
+      static_cast<int>(candidates.size()), threads,
+      [&](int k) {
+        errors[k] = probe_errors(X, fold, label, nl, candidates[k], probes, metric);
+        fit.tried[k] = score_candidate(candidates[k], errors[k], probes.size(), nl);
+      },
+      cancel);
+  throw_if_cancelled(cancel, "training");
   for (size_t k = 0; k < fit.tried.size(); ++k)
     if (fit.tried[k].score < fit.tried[fit.chosen].score) fit.chosen = k;
   const PriorParams chosen = fit.tried[fit.chosen].params;

@@ -13,6 +13,7 @@
 // direction the nearest poses learnt (as the square root of the overshoot), instead of
 // stopping at the last training frame or running away with the drag.
 #pragma once
+#include <atomic>
 #include <string>
 #include <vector>
 
@@ -158,10 +159,11 @@ std::vector<std::vector<GivenAxes>> prior_probe_sets(int controls, const std::ve
 // depend on how many. take (one entry per frame, or empty): which take each frame is from;
 // where two takes show an expression of the same label, the chosen prior is cross
 // validated once more with whole takes held out, on the frames of such expressions, to
-// learn what each control does not tell the others (PriorParams::untold_3d).
+// learn what each control does not tell the others (PriorParams::untold_3d). Stops with
+// Error "cancelled" once *cancel is set (between candidates; null: runs to the end).
 PriorFit learn_control_prior(const Eigen::MatrixXd& X, const std::vector<int>& fold, const std::vector<std::string>& labels,
                              const std::vector<int>& mirror, double noise_mm, int threads = 0, const Eigen::MatrixXd& metric = {},
-                             const std::vector<int>& take = {});
+                             const std::vector<int>& take = {}, const std::atomic<bool>* cancel = nullptr);
 
 // How an error in the controls shows on the face: M (3·controls square) with eᵀ M e the
 // mean squared vertex error (mm²) of the linear map from the controls X (frames by

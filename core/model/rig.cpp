@@ -457,10 +457,11 @@ std::string untold_pairs(const RigModel& m, const std::vector<uint8_t>& u3, cons
 // The prior over the controls, by cross validation over the regressor's folds, its errors
 // measured on the face (Y: the training frames' motion).
 void fit_prior(RigModel& m, const MatrixXd& X, const MatrixXd& Y, const std::vector<int>& fold, const std::vector<int>& take, int threads,
-               const std::function<void(const std::string&)>& say) {
+               const std::atomic<bool>* cancel, const std::function<void(const std::string&)>& say) {
   const double noise = m.control_noise_mm();
+  say("learning the prior over the controls (its candidates by cross validation)");
   const MatrixXd metric = face_metric(X, Y, std::max(0.01, noise * noise));  // floored: a control that never moved leaves no singular map
-  const PriorFit pf = learn_control_prior(X, fold, m.train_labels, mirror_partners(m), noise, threads, metric, take);
+  const PriorFit pf = learn_control_prior(X, fold, m.train_labels, mirror_partners(m), noise, threads, metric, take, cancel);
   m.prior = pf.prior;
   m.prior_tried = pf.tried;
   const PriorParams& p = pf.prior.params();
@@ -557,7 +558,7 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
   }
   const std::vector<int> cv_fold = training_folds(s, ts, o);
   const int folds = cv_fold.empty() ? 0 : *std::max_element(cv_fold.begin(), cv_fold.end()) + 1;
-  if (o.prior && folds >= 2) fit_prior(m, X, ts.Y, cv_fold, ts.fold, o.threads, say);
+  if (o.prior && folds >= 2) fit_prior(m, X, ts.Y, cv_fold, ts.fold, o.threads, o.cancel, say);
   Hyper h = o.hyper;
   if (o.choose_hyper && folds >= 2) {
     say(o.cv_by_sequence
