@@ -260,7 +260,8 @@ TEST_F(CliModel, CrossValidationChoosesInsideEachFold) {
 // The rig in Blender: `facerig export-rig` writes it, Blender (in the background, Debian's
 // 3.4) imports it with tools/blender/facerig_rig.py, the handle empties are moved to a pose
 // and the add-on drives the shape keys; the mesh must match `facerig pose` for the same
-// handles within 0.05 mm, in the training range and at twice it.
+// handles within 0.05 mm, in the training range and at three times it (past the model's
+// input bound, which the add-on applies as docs/rig-format.md says).
 TEST_F(CliModel, TheRigInBlenderPosesAsFacerigPoseDoes) {
   ASSERT_EQ(std::system("command -v blender >/dev/null 2>&1"), 0) << "Blender is missing (scripts/install-deps.sh installs it)";
   const RigModel m = load_model(model_);
@@ -271,7 +272,8 @@ TEST_F(CliModel, TheRigInBlenderPosesAsFacerigPoseDoes) {
   ASSERT_TRUE(std::filesystem::exists(dir_->path() / "rig.rig.json"));
   Eigen::Index far = 0;
   m.train_inputs.rowwise().norm().maxCoeff(&far);
-  for (double k : {1.0, 2.0}) {
+  EXPECT_FALSE((m.bounded_input(3 * m.train_inputs.row(far).transpose()).array() == 3 * m.train_inputs.row(far).transpose().array()).all());
+  for (double k : {1.0, 3.0}) {
     PoseDocument doc;
     doc.controls = control_names(m);
     doc.current = k * m.train_inputs.row(far).transpose();

@@ -162,6 +162,39 @@ TEST(Gui, EditorPosesTheSampleModelByDraggingAHandle) {
                              std::filesystem::copy_options::overwrite_existing);
 }
 
+// The sample person's lip corners pulled 13.8 mm up and out in the front view with every
+// other handle held (Follow off: a combination no training frame came near, its depth at
+// rest). The linear trend ran that out into a muzzle, the mouth and nose 28.6 mm forward;
+// past twice the training range the model's input grows as the square root of the
+// overshoot (RigModel::bounded_input), and the mouth stays a mouth. The skin still
+// follows the handles.
+TEST(SamplePerson, HandlesPulledWhereNoFrameWentMakeNoMuzzle) {
+  RigModel m = load_model(shared_sample_model());
+  Eigen::VectorXd d = Eigen::VectorXd::Zero(3 * m.num_controls());
+  for (int k = 0; k < m.num_controls(); ++k) {
+    const std::string& name = m.layout.markers[m.controls[k]].name;
+    if (name == "lip_corner_L") d.segment<3>(3 * k) << 11.46, 7.64, 0;
+    if (name == "lip_corner_R") d.segment<3>(3 * k) << -11.46, 7.64, 0;
+  }
+  ASSERT_NEAR(d.norm(), std::sqrt(2.0) * 13.77, 0.01);
+  auto forward = [&](const MatX3& V) {  // the farthest a vertex near the midline came forward
+    double f = 0;
+    for (Eigen::Index i = 0; i < V.rows(); ++i)
+      if (std::abs(m.base.V(i, 0)) < 8) f = std::max(f, V(i, 2) - m.base.V(i, 2));
+    return f;
+  };
+  const MatX3 kept = m.pose(d);
+  Eigen::MatrixXd axes;
+  std::swap(axes, m.input_axes);  // the model without the bound, as before it
+  const MatX3 unbounded = m.pose(d);
+  std::swap(axes, m.input_axes);
+  std::printf("midline forward: %.1f mm (%.1f mm without the bound)\n", forward(kept), forward(unbounded));
+  EXPECT_LT(forward(kept), 20.0);
+  EXPECT_LT(forward(kept), 0.75 * forward(unbounded));
+  const MatX3 skin = m.bound_points(kept) - m.bound_points(m.base.V);
+  for (int k = 0; k < m.num_controls(); ++k) EXPECT_LT((skin.row(k).transpose() - d.segment<3>(3 * k)).norm(), 1e-6) << k;
+}
+
 // The New person panel: open a real scan, load its landmarks, take one away and place it
 // again by clicking on the rendered scan, fit, save; the session it writes is whole.
 TEST(Gui, NewPersonFromAScanWithAClickedLandmark) {

@@ -464,13 +464,14 @@ TEST_F(ModelFile, AWriterKilledMidSaveLeavesTheLastGoodFile) {
 }
 
 // The rig for Blender says what the model says: its morph targets and weights rebuild
-// RigModel::pose (tolerance 0, as the editor poses) in range and at twice the range, and
-// the files hold what docs/rig-format.md promises.
+// RigModel::pose (tolerance 0, as the editor poses) in range, at twice the range and past
+// its input bound, and the files hold what docs/rig-format.md promises.
 TEST_F(ModelFile, TheExportedRigPosesAsTheModelDoes) {
   Eigen::Index far = 0;
   model_->train_inputs.rowwise().norm().maxCoeff(&far);
   const VectorXd d = model_->train_inputs.row(far).transpose();
-  for (double k : {0.0, 0.5, 1.0, 2.0})
+  EXPECT_FALSE((model_->bounded_input(3 * d).array() == 3 * d.array()).all());  // 3x: past the bound
+  for (double k : {0.0, 0.5, 1.0, 2.0, 3.0})
     EXPECT_TRUE(assert_near(pose_from_rig_terms(*model_, k * d), model_->pose(k * d), 1e-9)) << k << "x";
   TempDir t;
   const auto data = export_rig(t / "rig.glb", *model_, "m.facerig");
@@ -483,6 +484,10 @@ TEST_F(ModelFile, TheExportedRigPosesAsTheModelDoes) {
   ASSERT_EQ(j["targets"].size(), g.targets.size());
   EXPECT_EQ(g.targets.size(), 1 + j["controls"][0]["bound_weights"].size() + 3 * model_->num_controls());
   for (size_t i = 0; i < g.targets.size(); ++i) { EXPECT_EQ(j["targets"][i]["name"], g.targets[i].name); }
+  const auto& bound = j["weights"]["input_bound"];
+  ASSERT_EQ(bound["axes"].size(), static_cast<size_t>(3 * model_->num_controls()));
+  ASSERT_EQ(bound["edges"].size(), 2u);
+  EXPECT_DOUBLE_EQ(bound["edges"][1][0].get<double>(), model_->input_edges(1, 0));
   // Shape-key values (weight / scale) stay inside Blender's slider range of ±10 at twice the training range.
   const OutputTerms terms = model_->regressor->output_terms();
   const VectorXd w2 = output_weights(terms, 2 * d);
@@ -611,6 +616,40 @@ TEST_F(ModelFile, AnEvaluationStopsBetweenFramesOnceCancelled) {
   } catch (const Error& e) { EXPECT_NE(std::string(e.what()).find("cancelled"), std::string::npos) << e.what(); }
   stop = false;
   EXPECT_EQ(evaluate_model(*model_, *session_, {q.name}, eo).frames.size(), q.frames.size());
+}
+
+// Past twice the training range along a principal direction of the training inputs, the
+// regressor's input grows as the square root of the overshoot; within it, the input is
+// taken as given, to the bit, and the skin follows every handle either way (the sample
+// person's muzzle: SamplePerson.HandlesPulledWhereNoFrameWentMakeNoMuzzle).
+TEST_F(ModelFile, PastTwiceTheTrainingRangeTheModelsInputGrowsAsTheSquareRoot) {
+  const RigModel& m = *model_;
+  const Eigen::Index n = 3 * m.num_controls();
+  ASSERT_EQ(m.input_axes.rows(), n);
+  ASSERT_EQ(m.input_edges.cols(), n);
+  for (Eigen::Index i = 0; i < m.train_inputs.rows(); ++i) {
+    const Eigen::VectorXd d = 1.9 * m.train_inputs.row(i).transpose();
+    EXPECT_TRUE((m.bounded_input(d).array() == d.array()).all()) << "frame " << i;
+  }
+  Eigen::VectorXd d = Eigen::VectorXd::Zero(n);
+  for (int k = 0; k < m.num_controls(); ++k) {
+    const std::string& name = m.layout.markers[m.controls[k]].name;
+    if (name == "lip_corner_L") d.segment<3>(3 * k) << 10, 10, 0;
+    if (name == "lip_corner_R") d.segment<3>(3 * k) << -10, 10, 0;
+  }
+  ASSERT_NEAR(d.norm(), 20, 1e-9);
+  // Along each direction: as given within its edge, past it the edge times the square root.
+  const Eigen::VectorXd p = m.input_axes.transpose() * d, q = m.input_axes.transpose() * m.bounded_input(d);
+  int bounded = 0;
+  for (Eigen::Index k = 0; k < n; ++k) {
+    const double e = m.input_edges(p[k] > 0 ? 0 : 1, k);
+    const double want = std::abs(p[k]) <= e ? p[k] : std::copysign(e * std::sqrt(std::abs(p[k]) / e), p[k]);
+    EXPECT_NEAR(q[k], want, 1e-9) << "direction " << k;
+    bounded += std::abs(p[k]) > e;
+  }
+  EXPECT_GT(bounded, 0);
+  const MatX3 skin = m.bound_points(m.pose(d)) - m.bound_points(m.base.V);
+  for (int k = 0; k < m.num_controls(); ++k) EXPECT_LT((skin.row(k).transpose() - d.segment<3>(3 * k)).norm(), 1e-6) << k;
 }
 
 // A frame that misses a control's marker still trains the model: that control is read off

@@ -205,6 +205,7 @@ void RigModel::prepare_posing() {
   control_binding.clear();
   if (!regressor) return;
   if (anchored_at_rest) regressor->predict(VectorXd::Zero(3 * controls.size()), rest_offset);
+  prepare_input_bound();
   control_binding = bind_to_surface(base.V, base.F, control_base_positions());
   if (skin_follows_handles) skin_basis = BiharmonicInterpolator(base, control_binding, 30.0).exact_basis();
   if (reach.size() == skin_basis.rows()) skin_basis.array().colwise() *= reach.array();  // still beyond the reach, whatever the handles do
@@ -212,9 +213,35 @@ void RigModel::prepare_posing() {
 
 MatX3 RigModel::bound_points(const MatX3& V) const { return surface_positions(V, base.F, control_binding); }
 
+void RigModel::prepare_input_bound() {
+  input_axes.resize(0, 0);
+  input_edges.resize(0, 0);
+  if (train_inputs.rows() < 2) return;
+  const Eigen::SelfAdjointEigenSolver<MatrixXd> es(train_inputs.transpose() * train_inputs / static_cast<double>(train_inputs.rows()));
+  input_axes = es.eigenvectors();
+  const double floor = std::max(control_noise_mm(), kInputEdgeFloorMm);
+  const MatrixXd P = train_inputs * input_axes;
+  input_edges.resize(2, P.cols());
+  input_edges.row(0) = P.colwise().maxCoeff().array().max(floor) * kInputReach;
+  input_edges.row(1) = (-P).colwise().maxCoeff().array().max(floor) * kInputReach;
+}
+
+VectorXd RigModel::bounded_input(const VectorXd& d) const {
+  if (input_axes.rows() != d.size()) return d;
+  VectorXd p = input_axes.transpose() * d;
+  bool bounded = false;
+  for (Eigen::Index k = 0; k < p.size(); ++k) {
+    const double a = std::abs(p[k]), e = input_edges(p[k] > 0 ? 0 : 1, k);
+    if (a <= e) continue;
+    p[k] = std::copysign(e * std::sqrt(a / e), p[k]);
+    bounded = true;
+  }
+  return bounded ? VectorXd(input_axes * p) : d;  // within every edge: d itself, to the bit
+}
+
 MatX3 RigModel::pose(const VectorXd& d, double tolerance_mm) const {
   VectorXd y;
-  regressor->predict(d, y);
+  regressor->predict(bounded_input(d), y);
   if (rest_offset.size() == y.size()) y -= rest_offset;
   MatX3 V = base.V;
   if (reach.size() == V.rows())

@@ -143,6 +143,20 @@ struct RigModel {
   // scan's motion is at its noise level; there the registration the model learnt from is
   // worse than no motion at all, so the model's motion fades out (motion_reach).
   Eigen::VectorXd reach;
+  // Past twice the training range along a direction the training inputs span (their
+  // principal directions about rest, each way its largest projection, at least the
+  // markers' noise), the regressor's input grows as the square root of the overshoot: a
+  // drag along what the training showed, or a stronger expression, continues linearly up
+  // to twice as far as any frame went, while a combination no frame came near (lip corners
+  // pulled with the cheeks held, Follow off) no longer runs the linear trend out into a
+  // muzzle. The skin still follows every handle exactly (skin_basis takes the rest).
+  Eigen::MatrixXd input_axes;   // 3·controls square, columns the directions; set by prepare_posing()
+  Eigen::MatrixXd input_edges;  // 2 by directions: kInputReach times its range each way (+, -; mm)
+  static constexpr double kInputReach = 2.0;
+  static constexpr double kInputEdgeFloorMm = 0.25;  // also with no marker noise (truth training)
+  // d as the regressor takes it (d itself when within every edge).
+  Eigen::VectorXd bounded_input(const Eigen::VectorXd& d) const;
+  void prepare_input_bound();
   std::vector<SurfacePoint> control_binding;  // set by prepare_posing()
   Eigen::MatrixXd skin_basis;                 // #V by #controls; set by prepare_posing()
   // Precomputes what pose() needs (after training or loading).

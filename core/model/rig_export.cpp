@@ -94,7 +94,7 @@ fs::path rig_data_path(const fs::path& glb) {
 MatX3 pose_from_rig_terms(const RigModel& m, const VectorXd& d) {
   const RigTerms r = rig_terms(m);
   const Eigen::Index nv = m.base.V.rows();
-  const VectorXd w = output_weights(r.t, d);
+  const VectorXd w = output_weights(r.t, m.bounded_input(d));  // the file's input_bound
   MatX3 V = m.base.V + as_vertices(r.constant, nv);
   for (Eigen::Index j = 0; j < w.size(); ++j) V += w[j] * as_vertices(r.t.basis.col(j), nv);
   if (r.skin) V += m.skin_basis * residual(m, r, w, d);
@@ -160,6 +160,7 @@ fs::path export_rig(const fs::path& glb, const RigModel& m, const std::string& m
     w["zscale"] = list(r.t.zscale);
     w["trend"] = rows(r.t.trend);
   }
+  if (m.input_axes.size()) w["input_bound"] = {{"axes", rows(m.input_axes)}, {"edges", rows(m.input_edges)}};
   const json rig = {{"format", "facerig-rig"},
                     {"version", 1},
                     {"mesh", glb.filename().string()},

@@ -126,10 +126,25 @@ class Rig:
             self.trend = np.array(w["trend"], float) if w["trend"] else None
         elif self.kind != "linear":
             raise ValueError(f"unknown weight kind {self.kind!r}")
+        b = w.get("input_bound")
+        self.bound_axes = np.array(b["axes"], float) if b else None    # inputs x inputs
+        self.bound_edges = np.array(b["edges"], float) if b else None  # 2 x inputs: + and - edges
         self.targets = data["targets"]
 
+    def bounded(self, d):
+        """d as the model takes it: past each edge along the axes, the square root of the overshoot."""
+        if self.bound_axes is None:
+            return d
+        p = self.bound_axes.T @ d
+        e = np.where(p > 0, self.bound_edges[0], self.bound_edges[1])
+        past = np.abs(p) > e
+        if not past.any():
+            return d
+        p[past] = np.sign(p[past]) * e[past] * np.sqrt(np.abs(p[past]) / e[past])
+        return self.bound_axes @ p
+
     def weights(self, d):
-        xs = (np.asarray(d, float) - self.in_mean) / self.in_scale
+        xs = (self.bounded(np.asarray(d, float)) - self.in_mean) / self.in_scale
         if self.kind == "linear":
             return xs
         k = np.exp(-self.gamma * np.sum((self.support - xs) ** 2, axis=1))
