@@ -350,12 +350,23 @@ TEST_F(ModelFile, TheSkinFollowsEveryHandleInAndPastTheRange) {
   const double at1 = (model_->pose(d) - model_->base.V).rowwise().norm().mean();
   const double at2 = (model_->pose(2 * d) - model_->base.V).rowwise().norm().mean();
   EXPECT_GT(at2, 1.6 * at1);  // it keeps going
-  // A measured marker is known only to its noise: posing from markers pulls the skin by
-  // what the noise cannot explain, so the bound point stays within that of the marker.
-  const MarkerPose p = model_->pose_markers(load_markers(*session_, session_->sequences[1].frames[6]));
+  // A measured marker is known only to its noise and the head frame the markers alone give:
+  // posing from markers pulls the skin by what kMarkerSkinTolerance times the noise cannot
+  // explain, so the bound point stays within that of the marker, and a model that meets
+  // every marker within it poses as without the correction.
+  const MarkerFrame mk = load_markers(*session_, session_->sequences[1].frames[6]);
+  const MarkerPose p = model_->pose_markers(mk);
   const MatX3 got = model_->bound_points(p.V) - rest;
-  for (int c = 0; c < model_->num_controls(); ++c)
-    EXPECT_LE((got.row(c).transpose() - p.d.segment<3>(3 * c)).norm(), model_->marker_noise_mm + 1e-6);
+  const double tolerance = RigModel::kMarkerSkinTolerance * model_->marker_noise_mm;
+  double worst = 0;
+  for (int c = 0; c < model_->num_controls(); ++c) worst = std::max(worst, (got.row(c).transpose() - p.d.segment<3>(3 * c)).norm());
+  std::printf("the skin %.2f mm from its marker at most (tolerance %.2f mm)\n", worst, tolerance);
+  ASSERT_LT(worst, tolerance);
+  model_->skin_follows_handles = false;
+  model_->prepare_posing();
+  EXPECT_TRUE(assert_near(model_->pose_markers(mk).V, p.V, 1e-9));
+  model_->skin_follows_handles = true;
+  model_->prepare_posing();
 }
 
 // Pose documents: a round trip keeps everything; bad keyframe times and values are

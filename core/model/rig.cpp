@@ -357,7 +357,7 @@ MarkerPose RigModel::pose_markers(const MarkerFrame& mk) const {
   MarkerPose p;
   const VectorXd d = measure_controls(mk, &p.rigid, &p.seen, &p.warning);
   p.d = snap_to_rest(impute(d, p.seen), control_noise_mm());
-  p.V = pose(p.d, marker_noise_mm);
+  p.V = pose(p.d, kMarkerSkinTolerance * marker_noise_mm);
   return p;
 }
 
@@ -379,7 +379,7 @@ MarkerPose RigModel::pose_markers_given(const MarkerFrame& mk, const std::vector
   // What the markers give, at rest within their noise as pose_markers has it.
   const VectorXd dg = snap_to_rest(only_given(seen_given, d), control_noise_mm());
   p.d = complete_others ? complete(given_constraints(seen_given, dg)) : dg;
-  p.V = pose(p.d, marker_noise_mm);
+  p.V = pose(p.d, kMarkerSkinTolerance * marker_noise_mm);
   return p;
 }
 

@@ -118,10 +118,14 @@ struct RigModel {
   // rest, so controls at rest give exactly the base (registration's bias at rest, which
   // every training frame shares, cancels too).
   // tolerance_mm: how far the bound skin point may stay from a handle; 0 (the default, a
-  // handle an artist placed) makes it follow exactly. Markers measured in a capture are
-  // known only to their noise: pose_markers passes marker_noise_mm, so that the skin is
-  // pulled only by the part of a residual the noise cannot explain.
+  // handle an artist placed) makes it follow exactly. Markers measured in a capture carry
+  // their noise and the head-frame error of an alignment on markers alone, which the
+  // regressor learnt to look past (its training inputs were measured the same way):
+  // pose_markers passes kMarkerSkinTolerance times marker_noise_mm, so that the skin is
+  // pulled only where the model missed a marker by more than that (at once the noise, on
+  // development person 37 the correction cost 10 % of the held-out error: 0.354 -> 0.389 mm).
   MatX3 pose(const Eigen::VectorXd& d, double tolerance_mm = 0) const;
+  static constexpr double kMarkerSkinTolerance = 4.0;
   double marker_noise_mm = 0;  // twice the median residual of the rigid markers in training
   // A face whose controls all move within the markers' noise is at rest: its control
   // displacements measured from markers become 0 before the regressor sees them
