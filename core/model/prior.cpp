@@ -80,9 +80,42 @@ VectorXd kernel_weights(const VectorXd& d2, double bandwidth_mm) {
 // the free part of the near poses (Share: 1 where the given coordinates explain their other
 // motion, 0 where they tell nothing about it), or d² against the near poses' mean squared
 // residual about B (Spread).
+namespace {
+
+// The coordinate each row of A gives when every row is a unit axis (the constraints
+// given_constraints builds, as the cross validation's probes are); empty otherwise.
+std::vector<Eigen::Index> axis_rows(const MatrixXd& A) {
+  std::vector<Eigen::Index> axes;
+  for (Eigen::Index r = 0; r < A.rows(); ++r) {
+    Eigen::Index j = 0;
+    if (A.row(r).cwiseAbs().maxCoeff(&j) != 1.0 || (A.row(r).array() != 0).count() != 1 || A(r, j) != 1.0) return {};
+    axes.push_back(j);
+  }
+  return axes;
+}
+
+}  // namespace
+
+// S Aᵀ (frames by constraints) and S (I - AᵀA) (the free coordinates), for samples S: for
+// unit-axis constraints the columns themselves, bit for bit what the products give, at
+// a fraction of their cost (they were most of the prior's cross validation).
+MatrixXd ControlPrior::given_part(const MatrixXd& A) const {
+  const std::vector<Eigen::Index> axes = axis_rows(A);
+  if (axes.empty() && A.rows() > 0) return samples_ * A.transpose();
+  return samples_(Eigen::all, axes);
+}
+
+MatrixXd ControlPrior::free_part(const MatrixXd& A) const {
+  const std::vector<Eigen::Index> axes = axis_rows(A);
+  if (axes.empty() && A.rows() > 0) return samples_ * (MatrixXd::Identity(A.cols(), A.cols()) - A.transpose() * A);
+  MatrixXd U = samples_;
+  for (Eigen::Index j : axes) U.col(j).setZero();
+  return U;
+}
+
 VectorXd ControlPrior::kept_share(const MatrixXd& B, const MatrixXd& Z, const VectorXd& w, const MatrixXd& A, const VectorXd& d) const {
   const MatrixXd P = MatrixXd::Identity(A.cols(), A.cols()) - A.transpose() * A;  // onto the free coordinates
-  const MatrixXd U = samples_ * P, R = U - Z * (P * B).transpose();
+  const MatrixXd U = free_part(A), R = U - Z * (P * B).transpose();
   const VectorXd total = U.array().square().matrix().transpose() * w, resid = R.array().square().matrix().transpose() * w;
   VectorXd share(total.size());
   for (Eigen::Index j = 0; j < share.size(); ++j) {
@@ -152,7 +185,7 @@ VectorXd ControlPrior::complete(const ControlConstraints& c) const {
   if (c.rows() == 0 || empty()) return VectorXd::Zero(n);
   const std::vector<int> how = touched_axes(c.A, n / 3);
   if (only_quiet(how)) return c.A.transpose() * c.z;  // the given coordinates, the others at rest
-  const MatrixXd Z = samples_ * c.A.transpose();    // frames by constraints
+  const MatrixXd Z = given_part(c.A);                 // frames by constraints
   // Past the training range the completion is taken at the range's edge along the same
   // ray from rest and grows from there as the square root of the overshoot: it keeps
   // growing with the drag along what was learnt, but slower than the drag, so a handle

@@ -119,6 +119,9 @@ class ControlPrior {
   // Per coordinate, how far a local guess d is kept (0..1), as params_.shrink says.
   Eigen::VectorXd kept_share(const Eigen::MatrixXd& B, const Eigen::MatrixXd& Z, const Eigen::VectorXd& w, const Eigen::MatrixXd& A,
                              const Eigen::VectorXd& d) const;
+  // samples_ Aᵀ and samples_ (I - AᵀA), cheaply where A's rows are unit axes.
+  Eigen::MatrixXd given_part(const Eigen::MatrixXd& A) const;
+  Eigen::MatrixXd free_part(const Eigen::MatrixXd& A) const;
   Eigen::MatrixXd samples_;  // frames by 3·controls
   Eigen::MatrixXd moment_;   // samplesᵀ samples / frames (3·controls square)
   PriorParams params_;
