@@ -88,7 +88,8 @@ std::vector<Eigen::Index> axis_rows(const MatrixXd& A) {
   std::vector<Eigen::Index> axes;
   for (Eigen::Index r = 0; r < A.rows(); ++r) {
     Eigen::Index j = 0;
-    if (A.row(r).cwiseAbs().maxCoeff(&j) != 1.0 || (A.row(r).array() != 0).count() != 1 || A(r, j) != 1.0) return {};
+    A.row(r).maxCoeff(&j);
+    if (A(r, j) != 1.0 || (A.row(r).array() != 0).count() != 1) return {};
     axes.push_back(j);
   }
   return axes;
