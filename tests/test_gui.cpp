@@ -631,3 +631,56 @@ TEST(Gui, AnEvaluationCancelledMidwayLeavesNoErrorAndNoResult) {
   EXPECT_NE(panel.find("Evaluate (leave one sequence out)"), std::string::npos) << panel;  // the panel was logged
   EXPECT_EQ(panel.find("leave one sequence out:"), std::string::npos) << panel;            // no evaluation table
 }
+
+namespace {
+
+// Share of pixels that differ between a and b in the 3D view: right of the side panel
+// (400 px at the test's UI scale) and above the status bar.
+double view_difference(const Image& a, const Image& b) {
+  const auto view = [](const Image& im) {
+    Image v{im.width - 400, im.height - 80, {}, {}};
+    for (int y = 0; y < v.height; ++y) {
+      const auto row = im.rgba.begin() + 4 * (y * im.width + 400);
+      v.rgba.insert(v.rgba.end(), row, row + 4 * v.width);
+    }
+    return v;
+  };
+  return compare_images(view(a), view(b)).differing_fraction;
+}
+
+int brightness(const Image& im, int x, int y) {
+  const unsigned char* p = &im.rgba[4 * (static_cast<size_t>(y) * static_cast<size_t>(im.width) + static_cast<size_t>(x))];
+  return (p[0] + p[1] + p[2]) / 3;
+}
+
+}  // namespace
+
+// The keys an artist presses reach the view through ImGui, scripted as real ones are (1
+// front, 3 side, W wireframe); a key a script cannot press is refused by name. A status too
+// long for one line (a long export path) wraps onto more instead of running off the window.
+TEST(Gui, KeysChangeTheViewAndALongStatusStaysReadable) {
+  if (!std::getenv("DISPLAY")) GTEST_FAIL() << "no DISPLAY: run through scripts/run-tests.sh, which starts Xvfb";
+  TempDir t;
+  const auto p = [&](const std::string& n) { return (t / n).string(); };
+  const std::string long_name = std::string(120, 'x') + ".glb";
+  run_editor_script(t, "wait 3\nscreenshot " + p("front.png") + "\nclick-at header:Export\nwait 2\nset-field export " + p(long_name) +
+                           "\nclick-at Export pose (.glb/.obj/.ply)\nwait 2\nscreenshot " + p("status.png") + "\nkey 3\nscreenshot " +
+                           p("side.png") + "\nkey w\nscreenshot " + p("wire.png") + "\nkey w\nkey 1\nscreenshot " + p("again.png") +
+                           "\nquit\n");
+  ASSERT_TRUE(std::filesystem::exists(t / long_name));  // the export ran, and said so in the status bar
+  const Image front = read_image(t / "front.png"), status = read_image(t / "status.png"), side = read_image(t / "side.png"),
+              wire = read_image(t / "wire.png"), again = read_image(t / "again.png");
+  EXPECT_GT(view_difference(status, side), 0.05);  // 3: the side view
+  EXPECT_GT(view_difference(side, wire), 0.05);    // W: the wireframe
+  EXPECT_LT(view_difference(front, again), 0.02);  // W again, 1: the front view as it started
+  // 40 px above the bottom, past a one-line status bar: the view's background before the
+  // long status, the status bar's darker one with it.
+  const int x = front.width - 12, y = front.height - 40;
+  EXPECT_GT(brightness(front, x, y) - brightness(status, x, y), 10) << brightness(front, x, y) << " vs " << brightness(status, x, y);
+
+  write_text(t / "bad.txt", "wait 2\nkey ctrl+F5\nquit\n");
+  const std::string cmd = cache_with_sample_model(t) + "HOME=" + p("home") + " XDG_CONFIG_HOME=" + p("config") + " " +
+                          facerig_exe().string() + " edit --size 1280x800 --script " + p("bad.txt") + " 2>" + p("bad.err");
+  EXPECT_NE(run_shell(cmd), 0);
+  EXPECT_NE(read_text(t / "bad.err").find("unknown key 'ctrl+F5'"), std::string::npos) << read_text(t / "bad.err");
+}

@@ -7,6 +7,7 @@
 #include <imgui_impl_opengl3.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -484,7 +485,7 @@ void viewport_mouse(EditorState& s, const ViewGeometry& g, bool imgui_wants) {
 
 // ===== scripted input for tests: one command a line
 //   wait N | move X Y | grab HANDLE | drag DX DY | drag-shift DX DY | ctrl-click | follow on|off |
-//   set-axis HANDLE x|y|z MM | key ctrl+z|ctrl+shift+z | dump FILE.ply
+//   set-axis HANDLE x|y|z MM | key KEY (through ImGui: ctrl+z, ctrl+shift+z, 1, 3, f, w) | dump FILE.ply
 //   export FILE | keyframe T | export-timeline FILE | screenshot FILE.png | quit
 //   person-open SCAN | person-landmarks CSV | person-remove NAME | person-place NAME |
 //   move-to X Y Z | click | person-fit | person-save DIR
@@ -577,6 +578,21 @@ int control_named(const EditorState& s, const std::string& name) {
   return -1;
 }
 
+// A key as a script names it (ctrl+shift+z, 3, f: a letter or digit after any of ctrl+
+// and shift+) into the press begin_imgui_frame hands to ImGui.
+void scripted_key(const std::string& spec, Input& in) {
+  std::string rest = spec;
+  in.key_ctrl = in.key_shift = false;
+  for (std::string mod : {"ctrl+", "shift+"})
+    while (rest.rfind(mod, 0) == 0) {
+      (mod == "ctrl+" ? in.key_ctrl : in.key_shift) = true;
+      rest.erase(0, mod.size());
+    }
+  if (rest.size() != 1 || !std::isalnum(static_cast<unsigned char>(rest[0])))
+    throw Error("", "script", "unknown key '" + spec + "' (a letter or digit, after any of ctrl+ and shift+)");
+  in.key = std::toupper(static_cast<unsigned char>(rest[0]));
+}
+
 // The mouse and the keys: wait, move, grab, drag, click, key, move-to. False: not one.
 bool run_input_command(const std::string& cmd, std::istringstream& ls, Script& sc, EditorState& s, const ViewGeometry& g) {
   std::string arg;
@@ -602,10 +618,8 @@ bool run_input_command(const std::string& cmd, std::istringstream& ls, Script& s
     sc.wait = -1;
   } else if (cmd == "key") {
     ls >> arg;
-    if (arg == "ctrl+z")
-      undo(s);
-    else if (arg == "ctrl+shift+z")
-      redo(s);
+    scripted_key(arg, s.input);
+    sc.wait = 2;
   } else if (cmd == "move-to") {  // the mouse over a point (scan units)
     Vec3 p;
     ls >> p.x() >> p.y() >> p.z();
@@ -1001,14 +1015,24 @@ void mark_running(EditorState& s, const EditorOptions& o) {
   std::ofstream(running_marker()) << "facerig editor\n";
 }
 
-// Starts ImGui's frame; scripted input goes to ImGui first, as real input does.
-void begin_imgui_frame(const EditorState& s, bool scripted) {
+// Starts ImGui's frame; scripted input goes to ImGui first, as real input does (a key is
+// down for one frame, its modifiers with it).
+void begin_imgui_frame(EditorState& s, bool scripted) {
   ImGui_ImplOpenGL3_NewFrame();
   ImGui_ImplGlfw_NewFrame();
   if (scripted) {
     ImGuiIO& io = ImGui::GetIO();
     io.MousePos = ImVec2(static_cast<float>(s.input.x), static_cast<float>(s.input.y));
     io.MouseDown[0] = s.input.left;
+    Input& in = s.input;
+    if (in.key_held) io.KeysDown[in.key_held] = io.KeyCtrl = io.KeyShift = false;
+    in.key_held = 0;
+    if (in.key) {
+      io.KeysDown[in.key] = true;
+      io.KeyCtrl = in.key_ctrl;
+      io.KeyShift = in.key_shift;
+      std::swap(in.key_held, in.key);
+    }
   }
   ImGui::NewFrame();
 }

@@ -30,6 +30,10 @@ struct Input {
   double x = 0, y = 0;  // pixels, window coordinates
   bool left = false, right = false, shift = false, ctrl = false;
   double scroll = 0;  // wheel clicks since the viewport last took them
+  // A scripted key press (GLFW's code: 'A'-'Z', '0'-'9'), handed to ImGui for one frame
+  // with its modifiers as a real press is; key_held: the one to release next frame.
+  int key = 0, key_held = 0;
+  bool key_ctrl = false, key_shift = false;
 };
 
 // Input events between frames (ui/input.cpp): a release that arrives in the frame of its

@@ -715,13 +715,19 @@ void heat_legend(EditorState& s) {
   ImGui::End();
 }
 
+// One line, or as many as a long message needs: the whole of it stays readable.
 void status_bar(EditorState& s) {
   const ImGuiViewport* vp = ImGui::GetMainViewport();
-  const float bar = 26 * s.ui_scale;
+  char timing[96];
+  std::snprintf(timing, sizeof timing, "frame %.1f ms | model evaluation %.3f ms | ", s.frame_ms, s.eval_ms);
+  const std::string text = timing + s.status;
+  const float width = vp->Size.x - static_cast<float>(s.panel_width), pad = ImGui::GetStyle().WindowPadding.x;
+  const float lines = ImGui::CalcTextSize(text.c_str(), nullptr, false, width - 2 * pad).y;
+  const float bar = std::max(26 * s.ui_scale, lines + 2 * ImGui::GetStyle().WindowPadding.y);
   ImGui::SetNextWindowPos(ImVec2(static_cast<float>(s.panel_width), vp->Size.y - bar));
-  ImGui::SetNextWindowSize(ImVec2(vp->Size.x - s.panel_width, bar));
+  ImGui::SetNextWindowSize(ImVec2(width, bar));
   ImGui::Begin("status", nullptr, ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_NoInputs);
-  ImGui::Text("frame %.1f ms | model evaluation %.3f ms | %s", s.frame_ms, s.eval_ms, s.status.c_str());
+  ImGui::TextWrapped("%s", text.c_str());
   ImGui::End();
 }
 
