@@ -442,8 +442,10 @@ int run_train(const Args& a) {
   const Session s = read_session(a.positional()[0]);
   if (a.has("exclude")) require_sequences(s, split_list(a.get("exclude")), "--exclude");  // before the search, not after it
   const std::filesystem::path checkpoint = a.get("out") + ".search.json";
+  const TrainOptions to = train_options(a);
+  require_training_frames(s, to.data);  // before the search, not after it
   const auto controls = parse_controls(a, s, true, checkpoint);
-  const RigModel m = train_model(s, controls, train_options(a), [](const std::string& l) { std::fprintf(stderr, "%s\n", l.c_str()); });
+  const RigModel m = train_model(s, controls, to, [](const std::string& l) { std::fprintf(stderr, "%s\n", l.c_str()); });
   save_model(a.get("out"), m);
   std::error_code ec;
   std::filesystem::remove(checkpoint, ec);  // the model holds it all now

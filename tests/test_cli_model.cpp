@@ -151,6 +151,23 @@ TEST_F(CliModel, TrainRefusesAMisspeltExcludeAndTakesSingleMarkers) {
   EXPECT_NE(ok.out.find("controls:  3: lip_corner_R lip_corner_L chin"), std::string::npos) << ok.out;
 }
 
+// A session not yet registered cannot train on its scans: train --controls auto and the
+// leave-one-sequence-out evaluation say so at once, instead of after a search that takes
+// about a minute on 1000 frames; nothing written.
+TEST_F(CliModel, AnUnregisteredSessionIsRefusedBeforeTheSearch) {
+  const std::string out = (dir_->path() / "unregistered.facerig").string();
+  const CliRun t = run("train " + session_ + " --controls auto --out " + out);
+  EXPECT_NE(t.rc, 0);
+  EXPECT_NE(t.out.find("usable training frames"), std::string::npos) << t.out;
+  EXPECT_NE(t.out.find("register the session first, or train on the truth meshes"), std::string::npos) << t.out;
+  EXPECT_EQ(t.out.find("search"), std::string::npos) << t.out;  // refused first
+  EXPECT_FALSE(std::filesystem::exists(out));
+  const CliRun e = run("evaluate " + session_ + " --out " + (dir_->path() / "ev_unregistered").string());
+  EXPECT_NE(e.rc, 0);
+  EXPECT_NE(e.out.find("register the session first"), std::string::npos) << e.out;
+  EXPECT_FALSE(std::filesystem::exists(dir_->path() / "ev_unregistered" / "frames.csv"));
+}
+
 TEST_F(CliModel, EvaluateRefusesTheModelsOwnTakesUnlessAsked) {
   const CliRun r = run("evaluate " + model_ + " " + session_ + " --sequences cheeks_nose --out " + (dir_->path() / "ev_own").string());
   EXPECT_NE(r.rc, 0);

@@ -424,6 +424,7 @@ EvalReport evaluate_cross_validation(const Session& s, const EvalOptions& o, con
     TrainOptions to = o.train;
     to.data.exclude.push_back(seq.name);
     std::vector<int> controls = o.controls;
+    require_training_frames(s, to.data);  // before the fold's search
     if (o.choose_controls) {
       SearchOptions so = o.search;
       so.use_truth = o.train.data.use_truth;

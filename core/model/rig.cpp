@@ -104,6 +104,32 @@ MatrixXd stack_rows(const std::vector<VectorXd>& rows, Eigen::Index cols) {
 
 }  // namespace
 
+namespace {
+
+constexpr int kMinTrainingFrames = 5;
+
+[[noreturn]] void too_few_training_frames(const Session& s, long usable, int unregistered) {
+  throw Error(s.dir.string(), "frames",
+              "only " + std::to_string(usable) + " usable training frames (" + std::to_string(unregistered) +
+                  " not registered: register the session first, or train on the truth meshes)");
+}
+
+}  // namespace
+
+void require_training_frames(const Session& s, const DatasetOptions& o) {
+  int usable = 0, unregistered = 0;
+  for (const Sequence& seq : s.sequences) {
+    if (std::find(o.exclude.begin(), o.exclude.end(), seq.name) != o.exclude.end()) continue;
+    if (!o.only.empty() && std::find(o.only.begin(), o.only.end(), seq.name) == o.only.end()) continue;
+    for (size_t fi = 0; fi < seq.frames.size() && usable < kMinTrainingFrames; ++fi) {
+      const Frame& f = seq.frames[fi];
+      const bool ok = o.use_truth ? !f.truth.empty() && f.rigid.has_value() : has_registered(s, seq.name, static_cast<int>(fi));
+      ok ? ++usable : ++unregistered;
+    }
+  }
+  if (usable < kMinTrainingFrames) too_few_training_frames(s, usable, unregistered);
+}
+
 void require_sequences(const Session& s, const std::vector<std::string>& names, const char* option) {
   for (const auto& n : names) {
     if (s.sequence_index(n) >= 0) continue;
@@ -545,10 +571,7 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
   DatasetOptions data = o.data;
   data.cancel = o.cancel;
   const TrainingSet ts = build_training_set(s, controls, data);
-  if (ts.X.rows() < 5)
-    throw Error(s.dir.string(), "frames",
-                "only " + std::to_string(ts.X.rows()) + " usable training frames (" + std::to_string(ts.dropped_unregistered) +
-                    " not registered: register the session first, or train on the truth meshes)");
+  if (ts.X.rows() < kMinTrainingFrames) too_few_training_frames(s, ts.X.rows(), ts.dropped_unregistered);
   say("training on " + std::to_string(ts.X.rows()) + " frames (" + std::to_string(ts.filled_missing) +
       " missing a control marker, read there off the frame's mesh)");
   RigModel m;

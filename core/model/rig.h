@@ -60,6 +60,12 @@ std::vector<int> controls_from_groups(const Layout& layout, const std::vector<st
 // build_training_set checks its exclude and only lists so.
 void require_sequences(const Session& s, const std::vector<std::string>& names, const char* option);
 
+// Throws the Error training would (fewer than 5 frames it can train on: registered ones,
+// or with use_truth ones with a truth mesh and motion) from which files exist alone, so
+// that a minute's search before training (train --controls auto, a fold of leave-one-out)
+// does not run for nothing.
+void require_training_frames(const Session& s, const DatasetOptions& opts);
+
 // Rigid motion per frame: the registration's when the frame is registered, the recorded
 // truth with use_truth, else the robust marker alignment.
 TrainingSet build_training_set(const Session& s, const std::vector<int>& controls, const DatasetOptions& opts = {});
