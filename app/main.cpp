@@ -6,6 +6,7 @@
 
 #include "app/cli.h"
 #include "core/error.h"
+#include "core/memory.h"
 
 using namespace facerig;
 
@@ -21,6 +22,7 @@ static void print_usage() {
 }
 
 int main(int argc, char** argv) {
+  keep_freed_memory();
   // Numbers in every file are written and read with '.' decimals whatever the user's
   // locale (a library that calls setlocale must not turn 0.5 into 0,5).
   std::setlocale(LC_ALL, "");

@@ -10,6 +10,7 @@ add_library(facerig_core_base STATIC
   strings.cpp
   stats.cpp
   parallel.cpp
+  memory.cpp
   mesh.cpp
   geom/closest.cpp
   geom/kdtree.cpp

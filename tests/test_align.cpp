@@ -1,11 +1,16 @@
 // Rigid alignment on markers (Kabsch, the robust fit, rigidity from the markers' own
 // noise) and the worker pool: the parts of registration that need no scan.
+#include <cstdlib>
+#if defined(__GLIBC__) && !defined(__SANITIZE_ADDRESS__)
+#include <malloc.h>
+#endif
 #include <mutex>
 #include <random>
 #include <thread>
 
 #include "core/align/rigid.h"
 #include "core/error.h"
+#include "core/memory.h"
 #include "core/parallel.h"
 #include "test_util.h"
 
@@ -149,3 +154,21 @@ TEST(Parallel, AnErrorOnAWorkerComesBackAsTheError) {
   });
   EXPECT_EQ(sum, 49 * 50 / 2);
 }
+
+#if defined(__GLIBC__) && !defined(__SANITIZE_ADDRESS__)
+// A block of megabytes, freed, stays in the process for the next one: it comes from the
+// heap (not a mapping of its own, each page faulted in afresh) and its memory is still
+// there once freed (glibc's default hands both back to the system).
+TEST(Memory, AFreedBlockOfMegabytesStaysForTheNext) {
+  keep_freed_memory();
+  const size_t bytes = 16u << 20;
+  const size_t mapped = mallinfo2().hblks;
+  auto* p = static_cast<volatile char*>(std::malloc(bytes));
+  ASSERT_NE(p, nullptr);
+  p[0] = 1;
+  p[bytes - 1] = 1;
+  EXPECT_EQ(mallinfo2().hblks, mapped);  // from the heap
+  std::free(const_cast<char*>(p));
+  EXPECT_GE(mallinfo2().keepcost, bytes);  // kept at the heap's top, not trimmed
+}
+#endif
