@@ -168,7 +168,8 @@ TEST(Memory, AFreedBlockOfMegabytesStaysForTheNext) {
   p[0] = 1;
   p[bytes - 1] = 1;
   EXPECT_EQ(mallinfo2().hblks, mapped);  // from the heap
+  const size_t free_before = mallinfo2().fordblks;
   std::free(const_cast<char*>(p));
-  EXPECT_GE(mallinfo2().keepcost, bytes);  // kept at the heap's top, not trimmed
+  EXPECT_GE(mallinfo2().fordblks, free_before + bytes);  // still the process's, free for the next
 }
 #endif

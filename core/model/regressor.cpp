@@ -337,7 +337,10 @@ class Krr : public KernelModel {
   void solve(const MatrixXd& K, const MatrixXd& Z, const Hyper& h) override {
     MatrixXd Kr = K;
     Kr.diagonal().array() += h.lambda * K.rows();
-    A_ = Kr.ldlt().solve(Z);
+    // K + λnI is positive definite: Cholesky, blocked (a few times the speed of the
+    // unblocked LDLᵀ on the search's 800-frame kernels), LDLᵀ only where rounding says not.
+    const Eigen::LLT<MatrixXd> llt(Kr);
+    A_ = llt.info() == Eigen::Success ? MatrixXd(llt.solve(Z)) : MatrixXd(Kr.ldlt().solve(Z));
     offset_ = VectorXd::Zero(Z.cols());
     zscale_ = VectorXd::Ones(Z.cols());
   }
