@@ -169,6 +169,40 @@ TEST(Regressor, SmoReportsItsIterationCap) {
   EXPECT_EQ(capped.iterations, 3);
 }
 
+// Past a thousand iterations the solver sets aside variables stuck at a bound (shrinking);
+// the solution it returns still meets the optimality conditions on every sample, not just
+// the ones left active: inside the tube beta = 0, on its edge 0 < |beta| < C, outside
+// |beta| = C (to the solver's tolerance), the same as libsvm's to 1 % of sigma.
+TEST(Regressor, SmoMeetsTheConditionsOnEverySampleAfterShrinking) {
+  const MatrixXd X = random_matrix(600, 4, 31);
+  MatrixXd K(600, 600);
+  for (int i = 0; i < 600; ++i)
+    for (int j = 0; j < 600; ++j) K(i, j) = std::exp(-0.5 * (X.row(i) - X.row(j)).squaredNorm());
+  VectorXd y = nonlinear(X.replicate(1, 2)).col(3);
+  y /= std::sqrt((y.array() - y.mean()).square().mean());
+  const double C = 30, eps = 0.05, tol = 1e-3;
+  const SvrSolution sol = solve_epsilon_svr(K, y, C, eps, tol);
+  ASSERT_TRUE(sol.converged);
+  EXPECT_GT(sol.iterations, 600);  // past the first shrinking (every 600 iterations here)
+  const VectorXd f = K * sol.beta - VectorXd::Constant(600, sol.rho);
+  int inside = 0, edge = 0, bound = 0;
+  for (int r = 0; r < 600; ++r) {
+    const double res = y[r] - f[r], b = sol.beta[r];
+    if (b == 0) {
+      EXPECT_LE(std::abs(res), eps + 2 * tol) << r;
+      ++inside;
+    } else if (std::abs(b) < C) {
+      EXPECT_NEAR(res, std::copysign(eps, b), 2 * tol) << r;
+      ++edge;
+    } else {
+      EXPECT_GE(res * std::copysign(1.0, b), eps - 2 * tol) << r;
+      ++bound;
+    }
+  }
+  EXPECT_GT(inside, 0);
+  EXPECT_GT(edge, 0);
+}
+
 // A set cancel flag stops every SVR training path with Error "cancelled" (the editor's
 // Cancel), and a clear one leaves the result as without it.
 TEST(Regressor, TrainingStopsOnceCancelled) {

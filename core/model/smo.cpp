@@ -1,5 +1,6 @@
 #include "core/model/smo.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <vector>
@@ -15,14 +16,54 @@ constexpr double kTau = 1e-12;  // stands in for a non-positive curvature
 class SvrDual {
  public:
   SvrDual(const Eigen::MatrixXd& K, const Eigen::VectorXd& y, double C, double eps)
-      : K_(K), C_(C), l_(static_cast<int>(y.size())), n_(2 * l_), alpha_(n_, 0.0), G_(n_), s_(n_), diag_(K.diagonal()) {
+      : K_(K), C_(C), eps_(eps), y_(y), l_(static_cast<int>(y.size())), n_(2 * l_), alpha_(n_, 0.0), G_(n_), s_(n_), diag_(K.diagonal()) {
     for (int i = 0; i < l_; ++i) {
       s_[i] = 1;
       s_[i + l_] = -1;
-      G_[i] = eps - y[i];  // the gradient of 0.5 αᵀQα + pᵀα at α = 0 is p
-      G_[i + l_] = eps + y[i];
     }
+    unshrink_all();  // the gradient of 0.5 αᵀQα + pᵀα at α = 0: p
   }
+
+  // Shrinking (as libsvm does): a variable at a bound whose gradient says it will stay
+  // there is set aside, so that selection and the gradient update run over the others
+  // only. Once the violation is within 10 tol, or the active ones are optimal, the
+  // gradient is made whole again and every variable is back (the stopping test is always
+  // on all of them).
+  void shrink(double tol) {
+    double gmax1 = -std::numeric_limits<double>::infinity(), gmax2 = gmax1;  // I_up's -sG, I_low's sG
+    for (int t : active_) {
+      if (up(t)) gmax1 = std::max(gmax1, -s_[t] * G_[t]);
+      if (low(t)) gmax2 = std::max(gmax2, s_[t] * G_[t]);
+    }
+    if (!unshrunk_ && gmax1 + gmax2 <= 10 * tol) {
+      unshrunk_ = true;
+      unshrink_all();
+      return;
+    }
+    std::vector<int> keep;
+    keep.reserve(active_.size());
+    for (int t : active_) {                                                         // libsvm's be_shrunk
+      const bool out = upper(t) ? -G_[t] > (s_[t] > 0 ? gmax1 : gmax2)              // cannot leave C
+                                : lower(t) && G_[t] > (s_[t] > 0 ? gmax2 : gmax1);  // cannot leave 0
+      if (!out) keep.push_back(t);
+    }
+    set_active(keep);
+  }
+
+  // Every variable active again, with its gradient recomputed from alpha:
+  // G_t = eps - s_t y_r + s_t (K beta)_r, r = t mod l.
+  void unshrink_all() {
+    if (static_cast<int>(active_.size()) == n_) return;
+    const Eigen::VectorXd Kb = K_ * beta();
+    for (int r = 0; r < l_; ++r) {
+      G_[r] = eps_ - y_[r] + Kb[r];
+      G_[r + l_] = eps_ + y_[r] - Kb[r];
+    }
+    std::vector<int> all(n_);
+    for (int t = 0; t < n_; ++t) all[t] = t;
+    set_active(all);
+  }
+  bool all_active() const { return static_cast<int>(active_.size()) == n_; }
 
   // Working set: i maximises -s G over I_up; j by the second-order gain over I_low. False
   // when the maximal violation is below tol (or nothing is left to move). Each loop runs
@@ -35,36 +76,36 @@ class SvrDual {
     j = -1;
     const double* a = alpha_.data();
     const double* G = G_.data();
-    for (int t = 0; t < l_; ++t)  // s = +1: in I_up below C, -s G = -G
+    for (int t : pos_)  // s = +1: in I_up below C, -s G = -G
       if (a[t] < C_ && -G[t] >= gmax) {
         gmax = -G[t];
         i = t;
       }
-    for (int t = l_; t < n_; ++t)  // s = -1: in I_up above 0, -s G = G
-      if (a[t] > 0 && G[t] >= gmax) {
-        gmax = G[t];
-        i = t;
+    for (int r : neg_)  // s = -1: in I_up above 0, -s G = G
+      if (a[r + l_] > 0 && G[r + l_] >= gmax) {
+        gmax = G[r + l_];
+        i = r + l_;
       }
     if (i < 0) return false;
     double best = std::numeric_limits<double>::infinity();
     const double Qii = Q(i, i);
-    const int ri = i % l_;
+    const double* ki = K_.col(i % l_).data();  // K(i, t) = K(t, i): down a column, not across a row
     // One candidate t with s_t G_t = sg: its gain -b²/a, a = Q_ii + Q_tt - 2 K(i, t).
     auto consider = [&](int t, int r, double sg) {
       gmax2 = std::max(gmax2, sg);
       const double b = gmax + sg;
       if (b <= 0) return;
-      double q = Qii + diag_[r] - 2.0 * K_(ri, r);
+      double q = Qii + diag_[r] - 2.0 * ki[r];
       if (q <= 0) q = kTau;
       if (-(b * b) / q <= best) {
         best = -(b * b) / q;
         j = t;
       }
     };
-    for (int t = 0; t < l_; ++t)  // s = +1: in I_low above 0
+    for (int t : pos_)  // s = +1: in I_low above 0
       if (a[t] > 0) consider(t, t, G[t]);
-    for (int t = l_; t < n_; ++t)  // s = -1: in I_low below C
-      if (a[t] < C_) consider(t, t - l_, -G[t]);
+    for (int r : neg_)  // s = -1: in I_low below C
+      if (a[r + l_] < C_) consider(r + l_, r, -G[r + l_]);
     return !(gmax + gmax2 < tol || j < 0);
   }
 
@@ -85,11 +126,8 @@ class SvrDual {
     const double* kj = K_.col(j % l_).data();
     const double si = s_[i], sj = s_[j];
     double* G = G_.data();
-    for (int t = 0; t < l_; ++t) {
-      const double g = (si * ki[t]) * di + (sj * kj[t]) * dj;
-      G[t] += g;
-      G[t + l_] -= g;
-    }
+    for (int r : pos_) G[r] += (si * ki[r]) * di + (sj * kj[r]) * dj;
+    for (int r : neg_) G[r + l_] -= (si * ki[r]) * di + (sj * kj[r]) * dj;
     return true;
   }
 
@@ -127,6 +165,15 @@ class SvrDual {
   double Q(int a, int b) const { return s_[a] * s_[b] * K_(a % l_, b % l_); }
   bool upper(int t) const { return alpha_[t] >= C_; }
   bool lower(int t) const { return alpha_[t] <= 0; }
+  bool up(int t) const { return s_[t] > 0 ? !upper(t) : !lower(t); }   // in I_up
+  bool low(int t) const { return s_[t] > 0 ? !lower(t) : !upper(t); }  // in I_low
+  // The active variables, in index order, and their rows in each half.
+  void set_active(std::vector<int> act) {
+    active_ = std::move(act);
+    pos_.clear();
+    neg_.clear();
+    for (int t : active_) (t < l_ ? pos_ : neg_).push_back(t < l_ ? t : t - l_);
+  }
 
   // s_i ≠ s_j: α_i - α_j stays fixed.
   void update_opposite(int i, int j, double quad) {
@@ -183,9 +230,12 @@ class SvrDual {
   }
 
   const Eigen::MatrixXd& K_;
-  const double C_;
+  const double C_, eps_;
+  const Eigen::VectorXd y_;
   const int l_, n_;
   std::vector<double> alpha_, G_;
+  std::vector<int> active_, pos_, neg_;
+  bool unshrunk_ = false;
   std::vector<signed char> s_;
   Eigen::VectorXd diag_;  // K's diagonal: Q(t, t) for both halves
 };
@@ -194,9 +244,22 @@ class SvrDual {
 
 SvrSolution solve_epsilon_svr(const Eigen::MatrixXd& K, const Eigen::VectorXd& y, double C, double eps, double tol, int max_iterations) {
   SvrDual dual(K, y, C, eps);
+  const int every = std::min(static_cast<int>(y.size()), 1000);  // iterations between shrinkings
   int it = 0;
-  for (int i, j; it < max_iterations; ++it)
-    if (!dual.select(tol, i, j) || !dual.update(i, j)) break;
+  for (int i, j, next = every; it < max_iterations; ++it) {
+    if (--next == 0) {
+      dual.shrink(tol);
+      next = every;
+    }
+    if (!dual.select(tol, i, j)) {
+      if (dual.all_active()) break;
+      dual.unshrink_all();  // optimal over the active ones: check every variable
+      next = 1;
+      if (!dual.select(tol, i, j)) break;
+    }
+    if (!dual.update(i, j)) break;
+  }
+  dual.unshrink_all();  // rho reads every gradient
   SvrSolution sol;
   sol.iterations = it;
   sol.converged = it < max_iterations;

@@ -1,5 +1,5 @@
 // ε-SVR dual solved by SMO over a precomputed kernel matrix (the formulation libsvm uses:
-// 2l variables, second-order working-set selection), so that many output problems share
+// 2l variables, second-order working-set selection, shrinking), so that many output problems share
 // one kernel matrix.
 #pragma once
 #include <Eigen/Core>
