@@ -1031,7 +1031,8 @@ void begin_imgui_frame(EditorState& s, bool scripted) {
       io.KeysDown[in.key] = true;
       io.KeyCtrl = in.key_ctrl;
       io.KeyShift = in.key_shift;
-      std::swap(in.key_held, in.key);
+      in.key_held = in.key;  // released on the next frame
+      in.key = 0;
     }
   }
   ImGui::NewFrame();

@@ -102,11 +102,13 @@ MatrixXd stack_rows(const std::vector<VectorXd>& rows, Eigen::Index cols) {
   return M;
 }
 
-}  // namespace
-
-namespace {
-
 constexpr int kMinTrainingFrames = 5;
+
+// Whether the options' exclude and only lists leave this sequence in.
+bool uses_sequence(const DatasetOptions& o, const std::string& name) {
+  return std::find(o.exclude.begin(), o.exclude.end(), name) == o.exclude.end() &&
+         (o.only.empty() || std::find(o.only.begin(), o.only.end(), name) != o.only.end());
+}
 
 [[noreturn]] void too_few_training_frames(const Session& s, long usable, int unregistered) {
   throw Error(s.dir.string(), "frames",
@@ -119,8 +121,7 @@ constexpr int kMinTrainingFrames = 5;
 void require_training_frames(const Session& s, const DatasetOptions& o) {
   int usable = 0, unregistered = 0;
   for (const Sequence& seq : s.sequences) {
-    if (std::find(o.exclude.begin(), o.exclude.end(), seq.name) != o.exclude.end()) continue;
-    if (!o.only.empty() && std::find(o.only.begin(), o.only.end(), seq.name) == o.only.end()) continue;
+    if (!uses_sequence(o, seq.name)) continue;
     for (size_t fi = 0; fi < seq.frames.size() && usable < kMinTrainingFrames; ++fi) {
       const Frame& f = seq.frames[fi];
       const bool ok = o.use_truth ? !f.truth.empty() && f.rigid.has_value() : has_registered(s, seq.name, static_cast<int>(fi));
@@ -163,8 +164,7 @@ TrainingSet build_training_set(const Session& s, const std::vector<int>& control
   std::vector<VectorXd> dts;
   for (size_t si = 0; si < s.sequences.size(); ++si) {
     const auto& seq = s.sequences[si];
-    if (std::find(o.exclude.begin(), o.exclude.end(), seq.name) != o.exclude.end()) continue;
-    if (!o.only.empty() && std::find(o.only.begin(), o.only.end(), seq.name) == o.only.end()) continue;
+    if (!uses_sequence(o, seq.name)) continue;
     for (size_t fi = 0; fi < seq.frames.size(); ++fi) {
       throw_if_cancelled(o.cancel, "training");
       const Frame& f = seq.frames[fi];
