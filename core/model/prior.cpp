@@ -74,14 +74,6 @@ VectorXd kernel_weights(const VectorXd& d2, double bandwidth_mm) {
   return w / w.sum();
 }
 
-}  // namespace
-
-// Per coordinate, how far the local regression B's guess d is kept: its weighted R² over
-// the free part of the near poses (Share: 1 where the given coordinates explain their other
-// motion, 0 where they tell nothing about it), or d² against the near poses' mean squared
-// residual about B (Spread).
-namespace {
-
 // The coordinate each row of A gives when every row is a unit axis (the constraints
 // given_constraints builds, as the cross validation's probes are); empty otherwise.
 std::vector<Eigen::Index> axis_rows(const MatrixXd& A) {
@@ -114,6 +106,10 @@ MatrixXd ControlPrior::free_part(const MatrixXd& A) const {
   return U;
 }
 
+// Per coordinate, how far the local regression B's guess d is kept: its weighted R² over
+// the free part of the near poses (Share: 1 where the given coordinates explain their other
+// motion, 0 where they tell nothing about it), or d² against the near poses' mean squared
+// residual about B (Spread).
 VectorXd ControlPrior::kept_share(const MatrixXd& B, const MatrixXd& Z, const VectorXd& w, const MatrixXd& A, const VectorXd& d) const {
   const MatrixXd P = MatrixXd::Identity(A.cols(), A.cols()) - A.transpose() * A;  // onto the free coordinates
   const MatrixXd U = free_part(A), R = U - Z * (P * B).transpose();

@@ -53,7 +53,7 @@ class SvrDual {
   // Every variable active again, with its gradient recomputed from alpha:
   // G_t = eps - s_t y_r + s_t (K beta)_r, r = t mod l.
   void unshrink_all() {
-    if (static_cast<int>(active_.size()) == n_) return;
+    if (all_active()) return;
     const Eigen::VectorXd Kb = K_ * beta();
     for (int r = 0; r < l_; ++r) {
       G_[r] = eps_ - y_[r] + Kb[r];
