@@ -1024,6 +1024,9 @@ void begin_imgui_frame(EditorState& s, bool scripted) {
     ImGuiIO& io = ImGui::GetIO();
     io.MousePos = ImVec2(static_cast<float>(s.input.x), static_cast<float>(s.input.y));
     io.MouseDown[0] = s.input.left;
+    // The script is the window's only input whoever has the X focus: another window opening
+    // on the display (tests run side by side) would otherwise make ImGui drop the key held.
+    io.AppFocusLost = false;
     Input& in = s.input;
     if (in.key_held) io.KeysDown[in.key_held] = io.KeyCtrl = io.KeyShift = false;
     in.key_held = 0;
