@@ -647,18 +647,20 @@ int run_pose(const Args& a) {
     if (!a.has("out")) throw Error("", "--out", "required with --pose");
     const PoseDocument doc = load_pose_document(a.get("pose"), m);
     Eigen::VectorXd d = doc.current;
+    const std::vector<int>* exact = &doc.pins;  // free handles ride the skin, as in the editor
     std::string what = "the current pose of " + std::filesystem::path(a.get("pose")).filename().string();
     if (a.has("name")) {
       const auto it = std::find_if(doc.poses.begin(), doc.poses.end(), [&](const NamedPose& p) { return p.name == a.get("name"); });
       if (it == doc.poses.end()) throw Error(a.get("pose"), "--name", "no pose named '" + a.get("name") + "'");
       d = it->d;
+      exact = nullptr;  // a named pose is every handle where it was saved
       what = "pose '" + it->name + "' of " + std::filesystem::path(a.get("pose")).filename().string();
     } else {
       try {
         d = complete_pins(m, d, doc.pins);  // free handles follow the pinned ones, as in the editor
       } catch (const Error& e) { throw Error(a.get("pose"), "pins", e.reason()); }
     }
-    export_pose(a.get("out"), m, m.pose(d), model_name, what);
+    export_pose(a.get("out"), m, m.pose(d, 0, exact), model_name, what);
     std::fprintf(stderr, "wrote %s\n", a.get("out").c_str());
     return 0;
   }

@@ -104,4 +104,10 @@ Eigen::MatrixXd BiharmonicInterpolator::exact_basis() const {
   return G_.partialPivLu().solve(Z_.transpose()).transpose();
 }
 
+Eigen::MatrixXd BiharmonicInterpolator::exact_energy() const {
+  // D = Z λ, Z = A0⁻¹ Bᵀ, has energy Dᵀ A0 D = λᵀ B A0⁻¹ Bᵀ λ = λᵀ G λ, and B D = R gives
+  // λ = G⁻¹ R: Rᵀ G⁻¹ R.
+  return G_.partialPivLu().inverse();
+}
+
 }  // namespace facerig

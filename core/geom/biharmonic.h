@@ -41,6 +41,10 @@ class BiharmonicInterpolator {
   // With every point seen: G (#V by #points) such that D = G R moves each bound point by
   // exactly its row of R (#points by 3) and the rest of the mesh smoothly, decaying away.
   Eigen::MatrixXd exact_basis() const;
+  // The smoothness energy of that field per coordinate, Rᵀ E R (#points square, E = G⁻¹):
+  // what the points' values cost together, so that values left free can be chosen to cost
+  // the least given the others (a field held only at those others).
+  Eigen::MatrixXd exact_energy() const;
 
  private:
   MatX3 rest_points_;      // B X_b: the bound points on the base

@@ -1,5 +1,6 @@
 #include "core/model/rig.h"
 
+#include <algorithm>
 #include <array>
 #include <chrono>
 #include <cmath>
@@ -228,12 +229,17 @@ MatX3 RigModel::control_base_positions() const {
 void RigModel::prepare_posing() {
   rest_offset.resize(0);
   skin_basis.resize(0, 0);
+  skin_energy.resize(0, 0);
   control_binding.clear();
   if (!regressor) return;
   if (anchored_at_rest) regressor->predict(VectorXd::Zero(3 * controls.size()), rest_offset);
   prepare_input_bound();
   control_binding = bind_to_surface(base.V, base.F, control_base_positions());
-  if (skin_follows_handles) skin_basis = BiharmonicInterpolator(base, control_binding, 30.0).exact_basis();
+  if (skin_follows_handles) {
+    const BiharmonicInterpolator skin(base, control_binding, 30.0);
+    skin_basis = skin.exact_basis();
+    skin_energy = skin.exact_energy();
+  }
   if (reach.size() == skin_basis.rows()) skin_basis.array().colwise() *= reach.array();  // still beyond the reach, whatever the handles do
 }
 
@@ -265,7 +271,30 @@ VectorXd RigModel::bounded_input(const VectorXd& d) const {
   return bounded ? VectorXd(input_axes * p) : d;  // within every edge: d itself, to the bit
 }
 
-MatX3 RigModel::pose(const VectorXd& d, double tolerance_mm) const {
+namespace {
+
+// The residuals (#controls by 3) of the coordinates not in exact replaced, axis by axis, by
+// those of least energy E given the others: R_f = -E_ff⁻¹ E_fe R_e.
+void free_residuals(const MatrixXd& E, const std::vector<int>& exact, MatX3& R) {
+  const auto n = static_cast<Eigen::Index>(exact.size());
+  for (int a = 0; a < 3; ++a) {
+    std::vector<Eigen::Index> held, left;
+    for (Eigen::Index k = 0; k < n; ++k) (exact[static_cast<size_t>(k)] >> a & 1 ? held : left).push_back(k);
+    if (left.empty()) continue;
+    VectorXd r_held(static_cast<Eigen::Index>(held.size()));
+    for (size_t i = 0; i < held.size(); ++i) r_held[static_cast<Eigen::Index>(i)] = R(held[i], a);
+    const VectorXd r_left = -E(left, left).ldlt().solve(E(left, held) * r_held);
+    for (size_t i = 0; i < left.size(); ++i) R(left[i], a) = r_left[static_cast<Eigen::Index>(i)];
+  }
+}
+
+bool every_axis(const std::vector<int>* exact) {
+  return !exact || std::all_of(exact->begin(), exact->end(), [](int m) { return (m & 7) == 7; });
+}
+
+}  // namespace
+
+MatX3 RigModel::pose(const VectorXd& d, double tolerance_mm, const std::vector<int>* exact) const {
   VectorXd y;
   regressor->predict(bounded_input(d), y);
   if (rest_offset.size() == y.size()) y -= rest_offset;
@@ -276,12 +305,18 @@ MatX3 RigModel::pose(const VectorXd& d, double tolerance_mm) const {
     V += Eigen::Map<const MatX3>(y.data(), base.V.rows(), 3);
   if (skin_basis.cols() == num_controls() && skin_basis.rows() == V.rows()) {
     // Residual of each control: how far its bound skin point is from following the handle.
+    const bool some_free =
+        !every_axis(exact) && exact->size() == static_cast<size_t>(num_controls()) && skin_energy.rows() == num_controls();
     MatX3 R = bound_points(V) - bound_points(base.V);
     for (int k = 0; k < num_controls(); ++k) {
       R.row(k) = d.segment<3>(3 * k).transpose() - R.row(k);
+      if (some_free)  // the threshold on the held axes only: a free one has no handle to miss
+        for (int a = 0; a < 3; ++a)
+          if (!((*exact)[static_cast<size_t>(k)] >> a & 1)) R(k, a) = 0;
       const double r = R.row(k).norm();
       R.row(k) *= r > tolerance_mm ? 1 - tolerance_mm / r : 0.0;  // soft threshold
     }
+    if (some_free) free_residuals(skin_energy, *exact, R);
     V.noalias() += skin_basis * R;
   }
   return V;
@@ -404,8 +439,15 @@ MarkerPose RigModel::pose_markers_given(const MarkerFrame& mk, const std::vector
     if (g.control >= 0 && g.control < num_controls() && p.seen[g.control]) seen_given.push_back(g);
   // What the markers give, at rest within their noise as pose_markers has it.
   const VectorXd dg = snap_to_rest(only_given(seen_given, d), control_noise_mm());
-  p.d = complete_others ? complete(given_constraints(seen_given, dg)) : dg;
-  p.V = pose(p.d, kMarkerSkinTolerance * marker_noise_mm);
+  if (!complete_others) {  // the others at rest, held there as the editor holds untouched handles without Follow
+    p.d = dg;
+    p.V = pose(p.d, kMarkerSkinTolerance * marker_noise_mm);
+    return p;
+  }
+  p.d = complete(given_constraints(seen_given, dg));
+  std::vector<int> exact(static_cast<size_t>(num_controls()), 0);  // the completed coordinates follow the prior
+  for (const GivenAxes& g : seen_given) exact[static_cast<size_t>(g.control)] |= g.axes;
+  p.V = pose(p.d, kMarkerSkinTolerance * marker_noise_mm, &exact);
   return p;
 }
 

@@ -130,7 +130,13 @@ struct RigModel {
   // pose_markers passes kMarkerSkinTolerance times marker_noise_mm, so that the skin is
   // pulled only where the model missed a marker by more than that (at once the noise, on
   // development person 37 the correction cost 10 % of the held-out error: 0.354 -> 0.389 mm).
-  MatX3 pose(const Eigen::VectorXd& d, double tolerance_mm = 0) const;
+  // exact (optional, per control an axis mask: 1 x, 2 y, 4 z): the coordinates the skin
+  // follows; the others are handles that follow the prior (the editor's free handles), and
+  // there the skin takes what the followed ones' smooth field gives, as if they were not
+  // there, instead of being held at a guess: a lip corner dragged past the cheek's free
+  // handle then lifts the cheek instead of folding the skin between them. Null, or every
+  // axis of every control: each handle is followed, as always.
+  MatX3 pose(const Eigen::VectorXd& d, double tolerance_mm = 0, const std::vector<int>* exact = nullptr) const;
   static constexpr double kMarkerSkinTolerance = 4.0;
   double marker_noise_mm = 0;  // twice the median residual of the rigid markers in training
   // A face whose controls all move within the markers' noise is at rest: its control
@@ -169,6 +175,7 @@ struct RigModel {
   void prepare_input_bound();
   std::vector<SurfacePoint> control_binding;  // set by prepare_posing()
   Eigen::MatrixXd skin_basis;                 // #V by #controls; set by prepare_posing()
+  Eigen::MatrixXd skin_energy;                // #controls square: the field's energy (BiharmonicInterpolator::exact_energy)
   // Precomputes what pose() needs (after training or loading).
   void prepare_posing();
   // Where each control's bound skin point is on V (#controls by 3).
