@@ -195,6 +195,47 @@ TEST(SamplePerson, HandlesPulledWhereNoFrameWentMakeNoMuzzle) {
   for (int k = 0; k < m.num_controls(); ++k) EXPECT_LT((skin.row(k).transpose() - d.segment<3>(3 * k)).norm(), 1e-6) << k;
 }
 
+// Lip corners dragged in the front view past the sample person's cheek handles (30 mm up
+// and out, mirror on, every other handle free): held at the prior's guesses, the skin
+// between a lip corner and the cheek handle it passed folds (273 triangles turned over
+// against the base); with the free handles riding the dragged ones' field it is a big
+// closed smile (65, about what the regressor alone turns). The dragged axes stay exact.
+TEST(SamplePerson, LipCornersDraggedPastTheCheeksLiftThemInsteadOfFoldingTheSkin) {
+  const RigModel m = load_model(shared_sample_model());
+  const int nc = m.num_controls();
+  Eigen::VectorXd given = Eigen::VectorXd::Zero(3 * nc);
+  std::vector<GivenAxes> drag;
+  std::vector<int> exact(static_cast<size_t>(nc), 0);
+  for (int k = 0; k < nc; ++k) {
+    const std::string& name = m.layout.markers[m.controls[k]].name;
+    if (name != "lip_corner_L" && name != "lip_corner_R") continue;
+    given.segment<3>(3 * k) << (name == "lip_corner_L" ? 25 : -25), 25, 0;
+    drag.push_back({k, 3});
+    exact[static_cast<size_t>(k)] = 3;
+  }
+  ASSERT_EQ(drag.size(), 2u);
+  const Eigen::VectorXd d = m.complete(given_constraints(drag, given));
+  const MatX3 held = m.pose(d), riding = m.pose(d, 0, &exact);
+  const size_t folds_held = flipped_faces(held, m.base.V, m.base.F).size();
+  const size_t folds_riding = flipped_faces(riding, m.base.V, m.base.F).size();
+  std::printf("triangles turned over: %zu held at the guesses, %zu riding\n", folds_held, folds_riding);
+  EXPECT_LT(folds_riding * 2, folds_held);
+  const MatX3 moved = m.bound_points(riding) - m.bound_points(m.base.V);
+  double off_guess = 0;
+  for (int k = 0; k < nc; ++k)
+    for (int a = 0; a < 3; ++a) {
+      const double off = std::abs(moved(k, a) - d[3 * k + a]);
+      if (exact[static_cast<size_t>(k)] >> a & 1)
+        EXPECT_LT(off, 1e-6) << "control " << k << " axis " << a;
+      else
+        off_guess = std::max(off_guess, off);
+    }
+  EXPECT_GT(off_guess, 1.0);  // the free handles are not held where the prior guessed
+  // Every axis followed is the pose as it always was, to the bit.
+  const std::vector<int> all(static_cast<size_t>(nc), 7);
+  EXPECT_TRUE((m.pose(d, 0, &all).array() == held.array()).all());
+}
+
 // The New person panel: open a real scan, load its landmarks, take one away and place it
 // again by clicking on the rendered scan, fit, save; the session it writes is whole.
 TEST(Gui, NewPersonFromAScanWithAClickedLandmark) {
@@ -339,9 +380,10 @@ TEST(Gui, ADragInTheFrontViewBringsTheWholeExpression) {
   TempDir t;
   const std::string env = cache_with_sample_model(t);
   const auto out = [&](const char* n) { return (t / n).string(); };
-  write_text(t / "script.txt", "wait 3\ngrab lip_corner_L\ndrag 30 -20\nwait 2\nsave-poses " + out("follow.json") + "\nscreenshot " +
-                                   out("follow.png") + "\nkey ctrl+z\nwait 2\nfollow off\ngrab lip_corner_L\ndrag 30 -20\nwait 2\n" +
-                                   "save-poses " + out("still.json") + "\nscreenshot " + out("still.png") +
+  write_text(t / "script.txt", "wait 3\ngrab lip_corner_L\ndrag 30 -20\nwait 2\nkeyframe 0\nsave-poses " + out("follow.json") + "\ndump " +
+                                   out("follow.ply") + "\nscreenshot " + out("follow.png") +
+                                   "\nkey ctrl+z\nwait 2\nfollow off\ngrab lip_corner_L\ndrag 30 -20\nwait 2\n" + "save-poses " +
+                                   out("still.json") + "\nscreenshot " + out("still.png") +
                                    "\nkey ctrl+z\nwait 2\nfollow on\ngrab lip_corner_L\ndrag 0 -40\n" + "wait 2\nsave-poses " +
                                    out("plane.json") + "\nkey ctrl+z\nwait 2\ngrab lip_corner_L\n" +
                                    "drag-shift 0 40\nwait 2\nsave-poses " + out("depth.json") + "\ngrab cheek_L\nctrl-click\nwait 2\n" +
@@ -375,10 +417,31 @@ TEST(Gui, ADragInTheFrontViewBringsTheWholeExpression) {
   const double in_plane = plane.current[3 * lc + 1], in_depth = depth.current[3 * lc + 2] - plane.current[3 * lc + 2];
   EXPECT_NEAR(std::abs(in_depth), std::abs(in_plane), 0.2 * std::abs(in_plane)) << in_depth << " vs " << in_plane;
   EXPECT_EQ(depth.pins[lc], 7);  // a drag in depth pins every axis
-  // Ctrl+click on the free cheek pins it; its place is kept.
+  // The editor poses as the model does with the document's pins: the free handles ride the
+  // skin (RigModel::pose's exact), and `pose --pose` gives the same mesh.
+  const MatX3 shown = read_mesh(t / "follow.ply").V;
+  EXPECT_TRUE(assert_near(shown, model.pose(follow.current, 0, &follow.pins), 1e-6));
+  const std::string pose_cmd = facerig_exe().string() + " pose " + (t / "cache/facerig/sample-v4.facerig").string() + " --pose " +
+                               out("follow.json") + " --out " + out("follow-cli.ply");
+  ASSERT_EQ(run_shell(pose_cmd), 0) << pose_cmd;
+  EXPECT_TRUE(assert_near(read_mesh(t / "follow-cli.ply").V, shown, 1e-3));
+  // A keyframe keeps the handles where they are drawn (free ones on the skin), so that the
+  // timeline, which holds every handle, plays what the artist saw.
+  ASSERT_EQ(follow.keys.size(), 1u);
+  const MatX3 on_skin = model.bound_points(shown) - model.bound_points(model.base.V);
+  EXPECT_TRUE(assert_near(Eigen::VectorXd(follow.keys[0].d.segment<3>(3 * cheek)), Eigen::VectorXd(on_skin.row(cheek).transpose()), 1e-6));
+  EXPECT_TRUE(assert_near(Eigen::VectorXd(follow.keys[0].d.segment<2>(3 * lc)), Eigen::VectorXd(dl.head<2>()), 1e-9));
+  // Ctrl+click on the free cheek pins it (its partner too) where it is drawn, on the skin;
+  // nothing else moves.
   const PoseDocument toggled = load_pose_document(t / "toggled.json", model);
   EXPECT_EQ(toggled.pins[cheek], 7);
-  EXPECT_TRUE(assert_near(toggled.current, depth.current, 1e-9));
+  const MatX3 drawn = model.bound_points(model.pose(depth.current, 0, &depth.pins)) - model.bound_points(model.base.V);
+  EXPECT_TRUE(assert_near(Eigen::VectorXd(toggled.current.segment<3>(3 * cheek)), Eigen::VectorXd(drawn.row(cheek).transpose()), 1e-6));
+  EXPECT_GT((depth.current.segment<3>(3 * cheek) - drawn.row(cheek).transpose()).norm(), 1e-3) << "the free cheek should ride the skin";
+  for (int k = 0; k < model.num_controls(); ++k)
+    if (toggled.pins[k] == depth.pins[k])  // not toggled: kept to the bit
+      EXPECT_TRUE(assert_near(Eigen::VectorXd(toggled.current.segment<3>(3 * k)), Eigen::VectorXd(depth.current.segment<3>(3 * k)), 1e-9))
+          << k;
   // Kept for the README (docs/images/one-drag.png and one-drag-alone.png are these pictures).
   for (const char* n : {"follow", "still"})
     std::filesystem::copy_file(t / (std::string(n) + ".png"),

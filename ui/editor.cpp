@@ -103,13 +103,32 @@ void update_pose(EditorState& s) {
   if (!s.model) return;
   if (s.soft_limits) s.d = clamp_to_training(*s.model, s.d, s.soft_margin_mm);
   const auto t0 = std::chrono::steady_clock::now();
-  s.V = s.model->pose(s.d);
+  s.followed = followed_axes(s);
+  s.V = s.model->pose(s.d, 0, s.followed.empty() ? nullptr : &s.followed);
+  s.skin_moved = s.model->bound_points(s.V) - s.model->bound_points(s.model->base.V);
   s.eval_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   ++s.pose_version;
 }
 
+Eigen::VectorXd drawn_pose(const EditorState& s) {
+  Eigen::VectorXd d = s.d;
+  for (int k = 0; s.model && k < s.model->num_controls(); ++k)
+    d.segment<3>(3 * k) = handle_position(s, k) - Vec3(s.model->base_markers.P.row(s.model->controls[k]));
+  return d;
+}
+
+void pose_from_timeline(EditorState& s) {
+  s.d = sample_timeline(s.keys, s.time);
+  std::fill(s.pins.begin(), s.pins.end(), 7);  // each handle where the keys put it
+  update_pose(s);
+}
+
 Vec3 handle_position(const EditorState& s, int k) {
-  return Vec3(s.model->base_markers.P.row(s.model->controls[k])) + s.d.segment<3>(3 * k);
+  Vec3 d = s.d.segment<3>(3 * k);
+  if (k < static_cast<int>(s.followed.size()) && k < s.skin_moved.rows())
+    for (int a = 0; a < 3; ++a)
+      if (!(s.followed[k] >> a & 1)) d[a] = s.skin_moved(k, a);  // a free axis: where the skin took it
+  return Vec3(s.model->base_markers.P.row(s.model->controls[k])) + d;
 }
 
 void set_control(EditorState& s, int k, const Vec3& disp) {
@@ -649,7 +668,7 @@ bool run_pose_command(const std::string& cmd, std::istringstream& ls, EditorStat
   } else if (cmd == "keyframe") {
     double t;
     ls >> t;
-    s.keys.push_back({t, s.d});
+    s.keys.push_back({t, drawn_pose(s)});
     std::sort(s.keys.begin(), s.keys.end(), [](auto& a, auto& b) { return a.time < b.time; });
   } else if (cmd == "export-timeline") {
     ls >> arg;
@@ -657,13 +676,9 @@ bool run_pose_command(const std::string& cmd, std::istringstream& ls, EditorStat
   } else if (cmd == "screenshot") {
     ls >> arg;
     screenshot(arg);
-  } else if (cmd == "save-poses") {  // the current pose as a pose document
+  } else if (cmd == "save-poses") {  // the pose document: current pose, pins, poses, timeline
     ls >> arg;
-    PoseDocument doc;
-    doc.controls = control_names(*s.model);
-    doc.current = s.d;
-    doc.pins = s.pins;
-    save_pose_document(arg, doc);
+    save_pose_document(arg, pose_document(s));
   } else if (cmd == "follow") {  // on | off
     ls >> arg;
     s.follow = arg == "on";
@@ -1046,8 +1061,7 @@ void advance_playback(EditorState& s) {
   if (!s.playing || s.keys.size() < 2) return;
   s.time += ImGui::GetIO().DeltaTime;
   if (s.time > s.keys.back().time) s.time = s.keys.front().time;
-  s.d = sample_timeline(s.keys, s.time);
-  update_pose(s);
+  pose_from_timeline(s);
 }
 
 // The 3D view (the heat map where there is an error to show), then the panels over it.

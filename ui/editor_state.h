@@ -71,6 +71,8 @@ struct EditorState {
   std::vector<int> pins;
   bool follow = true;
   MatX3 V;              // posed vertices
+  std::vector<int> followed;  // per handle the axes V's skin follows exactly (empty: all); see followed_axes
+  MatX3 skin_moved;           // per handle, how far its bound skin point moved in V (mm)
   MatX3 placeholder_V;  // the neutral sample face shown while the sample model is built
   MatX3i placeholder_F;
   std::vector<int> partner;
@@ -191,6 +193,12 @@ void drag_control(EditorState& s, int k, const Vec3& disp, const Vec3& n, bool i
 // After a drag of k: the axes it set are pinned (the screen axes; every axis after a drag
 // in depth), the partner's too.
 void pin_dragged(EditorState& s, int k, const Vec3& n, bool in_depth);
+// The axes a drag in the plane of normal n sets: those the view plane shows (all in depth).
+int dragged_axes(const Vec3& n, bool in_depth);
+// The axes the skin follows exactly (RigModel::pose's exact): the pinned ones and the axes
+// being dragged, mirror partner included; empty (all of them) without following. A free
+// axis rides the skin, and its handle is drawn where the skin took it.
+std::vector<int> followed_axes(const EditorState& s);
 // Axis `axis` of control k set by hand (the number field): set and pinned; the rest follows.
 void set_control_axis(EditorState& s, int k, int axis, double value);
 // Pins every axis of k (nothing moves) or frees them all (k follows the others), the
@@ -201,7 +209,13 @@ void pin_all(EditorState& s, bool pinned);
 void refollow(EditorState& s);
 // "xyz", "xy", "free": what the list shows for a handle.
 std::string pin_label(int pins);
+// Where handle k is drawn: its displacement, a free axis where the skin took it.
 Vec3 handle_position(const EditorState& s, int k);
+// Every handle as drawn (3·controls): what a keyframe or a saved pose keeps, so that posing
+// it with every handle held shows what the artist saw.
+Eigen::VectorXd drawn_pose(const EditorState& s);
+// The timeline's pose at s.time, every handle pinned where the keys put it.
+void pose_from_timeline(EditorState& s);
 PoseDocument pose_document(const EditorState& s);
 
 // ===== New person (fit-base in the editor)

@@ -1,5 +1,6 @@
 // One drag, a whole expression: the handles an artist has not pinned follow the model's
 // prior over its controls (core/model/prior.h) while another is dragged.
+#include <algorithm>
 #include <cmath>
 
 #include "ui/editor_state.h"
@@ -75,16 +76,27 @@ void drag_control(EditorState& s, int k, const Vec3& disp, const Vec3& n, bool i
   update_pose(s);
 }
 
+int dragged_axes(const Vec3& n, bool in_depth) {
+  int mask = 0;
+  for (int a = 0; a < 3; ++a)
+    if (in_depth || std::abs(n[a]) < 0.9) mask |= 1 << a;  // an axis the view plane shows
+  return mask;
+}
+
 void pin_dragged(EditorState& s, int k, const Vec3& n, bool in_depth) {
-  auto pin = [&](int j, const Vec3& nj) {
-    if (j < 0) return;
-    int mask = 0;
-    for (int a = 0; a < 3; ++a)
-      if (in_depth || std::abs(nj[a]) < 0.9) mask |= 1 << a;  // an axis the view plane shows
-    s.pins[j] |= mask;
-  };
-  pin(k, n);
-  pin(partner_of(s, k), mirrored(n));
+  s.pins[k] |= dragged_axes(n, in_depth);
+  if (const int p = partner_of(s, k); p >= 0) s.pins[p] |= dragged_axes(mirrored(n), in_depth);
+  update_pose(s);  // the depth of a drag in the view plane now rides the skin, as it did during the drag
+}
+
+std::vector<int> followed_axes(const EditorState& s) {
+  if (!following(s) || s.pins.size() != static_cast<size_t>(s.model->num_controls())) return {};
+  std::vector<int> exact = s.pins;
+  if (const int k = s.drag.handle; k >= 0 && k < static_cast<int>(exact.size())) {
+    exact[k] |= dragged_axes(s.drag.plane_normal, s.drag.depth);
+    if (const int p = partner_of(s, k); p >= 0) exact[p] |= dragged_axes(mirrored(s.drag.plane_normal), s.drag.depth);
+  }
+  return exact;
 }
 
 void set_control_axis(EditorState& s, int k, int axis, double value) {
@@ -103,18 +115,42 @@ void refollow(EditorState& s) {
   update_pose(s);
 }
 
+namespace {
+
+// Pins every axis of k where the handle is drawn: a free axis rode the skin, and pinning it
+// keeps it there instead of sending it back to the prior's guess.
+void pin_where_drawn(EditorState& s, int k) {
+  const Vec3 drawn = handle_position(s, k) - Vec3(s.model->base_markers.P.row(s.model->controls[k]));
+  for (int a = 0; a < 3; ++a)
+    if (!(s.pins[k] >> a & 1)) s.d[3 * k + a] = drawn[a];
+  s.pins[k] = 7;
+}
+
+}  // namespace
+
 void toggle_pin(EditorState& s, int k) {
   push_undo(s);
-  const int to = s.pins[k] ? 0 : 7;
-  s.pins[k] = to;
-  if (const int p = partner_of(s, k); p >= 0) s.pins[p] = to;
-  if (to == 0) refollow(s);  // pinning moves nothing; a freed handle follows the others
+  const int p = partner_of(s, k);
+  if (s.pins[k]) {  // freed: it follows the others
+    s.pins[k] = 0;
+    if (p >= 0) s.pins[p] = 0;
+    refollow(s);
+    return;
+  }
+  pin_where_drawn(s, k);  // pinning moves nothing
+  if (p >= 0) pin_where_drawn(s, p);
+  update_pose(s);
 }
 
 void pin_all(EditorState& s, bool pinned) {
   push_undo(s);
-  for (int& p : s.pins) p = pinned ? 7 : 0;
-  if (!pinned) refollow(s);
+  if (!pinned) {
+    std::fill(s.pins.begin(), s.pins.end(), 0);
+    refollow(s);
+    return;
+  }
+  for (int k = 0; k < static_cast<int>(s.pins.size()); ++k) pin_where_drawn(s, k);
+  update_pose(s);
 }
 
 std::string pin_label(int pins) {

@@ -175,7 +175,9 @@ void pose_panel(EditorState& s) {
   controls_table(s, ex);
   if (s.selected >= 0 && s.selected < m.num_controls()) {
     const int k = s.selected;
-    float v[3] = {float(s.d[3 * k]), float(s.d[3 * k + 1]), float(s.d[3 * k + 2])};
+    // Where the handle is drawn: a free axis shows where the skin took it.
+    const Vec3 shown = handle_position(s, k) - Vec3(m.base_markers.P.row(m.controls[k]));
+    float v[3] = {float(shown.x()), float(shown.y()), float(shown.z())};
     const float before[3] = {v[0], v[1], v[2]};
     if (ImGui::InputFloat3("x y z (mm)", v, "%.2f"))  // typed straight in, no Ctrl+click first
       for (int a = 0; a < 3; ++a)
@@ -200,7 +202,7 @@ void pose_panel(EditorState& s) {
 void poses_panel(EditorState& s) {
   if (!s.model || !panel_header(s, "Pose library")) return;
   ImGui::InputText("name", &s.pose_name);
-  if (ImGui::Button("Save current pose")) s.poses.push_back({s.pose_name, s.d});
+  if (ImGui::Button("Save current pose")) s.poses.push_back({s.pose_name, drawn_pose(s)});
   for (size_t i = 0; i < s.poses.size(); ++i) {
     ImGui::PushID(static_cast<int>(i));
     if (ImGui::Button("load")) {
@@ -272,10 +274,7 @@ void timeline_panel(EditorState& s) {
   const float end = s.keys.empty() ? 5.0f : std::max(1.0f, float(s.keys.back().time));
   if (ImGui::SliderFloat("time (s)", &t, 0.0f, end)) {
     s.time = t;
-    if (s.keys.size() >= 2) {
-      s.d = sample_timeline(s.keys, s.time);
-      update_pose(s);
-    }
+    if (s.keys.size() >= 2) pose_from_timeline(s);
   }
   // A mark under the slider at every keyframe.
   const ImVec2 lo = ImGui::GetItemRectMin(), hi = ImGui::GetItemRectMax();
@@ -287,7 +286,7 @@ void timeline_panel(EditorState& s) {
   }
   if (ImGui::Button("Set keyframe")) {
     std::erase_if(s.keys, [&](const Keyframe& k) { return std::abs(k.time - s.time) < 1e-3; });
-    s.keys.push_back({s.time, s.d});
+    s.keys.push_back({s.time, drawn_pose(s)});
     std::sort(s.keys.begin(), s.keys.end(), [](const Keyframe& a, const Keyframe& b) { return a.time < b.time; });
   }
   ImGui::SameLine();
