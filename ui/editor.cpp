@@ -112,8 +112,7 @@ void update_pose(EditorState& s) {
 
 Eigen::VectorXd drawn_pose(const EditorState& s) {
   Eigen::VectorXd d = s.d;
-  for (int k = 0; s.model && k < s.model->num_controls(); ++k)
-    d.segment<3>(3 * k) = handle_position(s, k) - Vec3(s.model->base_markers.P.row(s.model->controls[k]));
+  for (int k = 0; s.model && k < s.model->num_controls(); ++k) d.segment<3>(3 * k) = drawn_displacement(s, k);
   return d;
 }
 
@@ -123,12 +122,16 @@ void pose_from_timeline(EditorState& s) {
   update_pose(s);
 }
 
-Vec3 handle_position(const EditorState& s, int k) {
+Vec3 drawn_displacement(const EditorState& s, int k) {
   Vec3 d = s.d.segment<3>(3 * k);
   if (k < static_cast<int>(s.followed.size()) && k < s.skin_moved.rows())
     for (int a = 0; a < 3; ++a)
       if (!(s.followed[k] >> a & 1)) d[a] = s.skin_moved(k, a);  // a free axis: where the skin took it
-  return Vec3(s.model->base_markers.P.row(s.model->controls[k])) + d;
+  return d;
+}
+
+Vec3 handle_position(const EditorState& s, int k) {
+  return Vec3(s.model->base_markers.P.row(s.model->controls[k])) + drawn_displacement(s, k);
 }
 
 void set_control(EditorState& s, int k, const Vec3& disp) {

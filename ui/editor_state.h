@@ -209,7 +209,9 @@ void pin_all(EditorState& s, bool pinned);
 void refollow(EditorState& s);
 // "xyz", "xy", "free": what the list shows for a handle.
 std::string pin_label(int pins);
-// Where handle k is drawn: its displacement, a free axis where the skin took it.
+// Handle k's displacement as drawn: its own, a free axis where the skin took it.
+Vec3 drawn_displacement(const EditorState& s, int k);
+// Where handle k is drawn: its base position plus drawn_displacement.
 Vec3 handle_position(const EditorState& s, int k);
 // Every handle as drawn (3·controls): what a keyframe or a saved pose keeps, so that posing
 // it with every handle held shows what the artist saw.

@@ -86,7 +86,6 @@ int dragged_axes(const Vec3& n, bool in_depth) {
 void pin_dragged(EditorState& s, int k, const Vec3& n, bool in_depth) {
   s.pins[k] |= dragged_axes(n, in_depth);
   if (const int p = partner_of(s, k); p >= 0) s.pins[p] |= dragged_axes(mirrored(n), in_depth);
-  update_pose(s);  // the depth of a drag in the view plane now rides the skin, as it did during the drag
 }
 
 std::vector<int> followed_axes(const EditorState& s) {
@@ -120,7 +119,7 @@ namespace {
 // Pins every axis of k where the handle is drawn: a free axis rode the skin, and pinning it
 // keeps it there instead of sending it back to the prior's guess.
 void pin_where_drawn(EditorState& s, int k) {
-  const Vec3 drawn = handle_position(s, k) - Vec3(s.model->base_markers.P.row(s.model->controls[k]));
+  const Vec3 drawn = drawn_displacement(s, k);
   for (int a = 0; a < 3; ++a)
     if (!(s.pins[k] >> a & 1)) s.d[3 * k + a] = drawn[a];
   s.pins[k] = 7;

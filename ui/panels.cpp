@@ -176,7 +176,7 @@ void pose_panel(EditorState& s) {
   if (s.selected >= 0 && s.selected < m.num_controls()) {
     const int k = s.selected;
     // Where the handle is drawn: a free axis shows where the skin took it.
-    const Vec3 shown = handle_position(s, k) - Vec3(m.base_markers.P.row(m.controls[k]));
+    const Vec3 shown = drawn_displacement(s, k);
     float v[3] = {float(shown.x()), float(shown.y()), float(shown.z())};
     const float before[3] = {v[0], v[1], v[2]};
     if (ImGui::InputFloat3("x y z (mm)", v, "%.2f"))  // typed straight in, no Ctrl+click first
