@@ -1094,6 +1094,22 @@ TEST(Search, RegisteredFramesMissingDenseMarkersStillTrain) {
 
 // ===== the prior over the controls, in the model and its files
 
+// The saved model file `saved` with its first `from` replaced by `to` (of the same length:
+// the header's size stays), as format `version`, its CRC made good, written to `out`.
+static std::filesystem::path rewritten_model(const std::string& saved, const std::string& from, const std::string& to, uint32_t version,
+                                             const std::filesystem::path& out) {
+  std::string b = saved;
+  const size_t at = b.find(from);
+  EXPECT_NE(at, std::string::npos) << from;
+  EXPECT_EQ(from.size(), to.size());
+  if (at != std::string::npos) b.replace(at, from.size(), to);
+  std::memcpy(&b[12], &version, 4);
+  const uint32_t crc = libdeflate_crc32(0, b.data(), b.size() - 4);
+  std::memcpy(&b[b.size() - 4], &crc, 4);
+  write_text(out, b);
+  return out;
+}
+
 TEST_F(ModelFile, ThePriorRoundTripsAndEveryControlGivenPosesAsToday) {
   ASSERT_FALSE(model_->prior.empty());
   ASSERT_FALSE(model_->prior_tried.empty());
@@ -1112,6 +1128,27 @@ TEST_F(ModelFile, ThePriorRoundTripsAndEveryControlGivenPosesAsToday) {
   EXPECT_EQ(model_->prior.params().untold_3d.size(), model_->controls.size() * model_->controls.size());
   EXPECT_EQ(r.prior.params().untold_3d, model_->prior.params().untold_3d);
   EXPECT_EQ(r.prior.params().untold_plane, model_->prior.params().untold_plane);
+  EXPECT_EQ(model_->prior.params().untold_pair_3d.size(), model_->controls.size() * model_->controls.size());  // and the pairs'
+  EXPECT_EQ(r.prior.params().untold_pair_3d, model_->prior.params().untold_pair_3d);
+  EXPECT_EQ(r.prior.params().untold_pair_plane, model_->prior.params().untold_pair_plane);
+  EXPECT_EQ(r.prior.params().mirror, model_->prior.params().mirror);
+  {  // a format-7 file has no pair flags (its keys renamed to ones no facerig reads): a pair
+     // given together is told where either of it tells, as then
+    const auto v7 = rewritten_model(
+        read_text(rewritten_model(read_text(t / "m.facerig"), "\"untold_pair_3d\"", "\"untold_pair_xx\"", 7, t / "v7.facerig")),
+        "\"untold_pair_plane\"", "\"untold_pair_xxxxx\"", 7, t / "v7.facerig");
+    const RigModel old = load_model(v7);
+    EXPECT_EQ(old.file_format, 7);
+    EXPECT_TRUE(old.prior.params().untold_pair_3d.empty());
+    EXPECT_TRUE(old.prior.params().untold_pair_plane.empty());
+    PriorParams either = model_->prior.params();
+    either.untold_pair_3d.clear();
+    either.untold_pair_plane.clear();
+    const ControlPrior as_then(snap_to_rest(model_->train_inputs, model_->control_noise_mm()), either);
+    const auto pair = parse_given_controls(old, "lip_corner_L,lip_corner_R");
+    const VectorXd x = model_->train_inputs.row(9).transpose();
+    EXPECT_TRUE(assert_near(old.complete(given_constraints(pair, x)), as_then.complete(given_constraints(pair, x)), 1e-12));
+  }
   const auto given = parse_given_controls(r, "lip_corner_L:xy,lip_corner_R");
   const VectorXd x = model_->train_inputs.row(5).transpose();
   EXPECT_TRUE(assert_near(r.complete(given_constraints(given, x)), model_->complete(given_constraints(given, x)), 1e-12));
@@ -1198,15 +1235,7 @@ TEST_F(ModelFile, APriorsShrinkFromAnOlderFileLoadsAndAnUnknownOneIsRefused) {
   model_->prior = kept;
   const std::string saved = read_text(t / "m.facerig");
   auto rewrite = [&](const std::string& shrink, uint32_t version, const std::string& name) {
-    std::string b = saved;
-    const size_t at = b.find("\"shrink\":\"share\"");
-    EXPECT_NE(at, std::string::npos);
-    b.replace(at, 16, "\"shrink\":" + shrink);  // the same length: the header's size stays
-    std::memcpy(&b[12], &version, 4);
-    const uint32_t crc = libdeflate_crc32(0, b.data(), b.size() - 4);
-    std::memcpy(&b[b.size() - 4], &crc, 4);
-    write_text(t / name, b);
-    return t / name;
+    return rewritten_model(saved, "\"shrink\":\"share\"", "\"shrink\":" + shrink, version, t / name);
   };
   const RigModel old = load_model(rewrite("true   ", 4, "v4.facerig"));
   EXPECT_EQ(old.prior.params().shrink, PriorShrink::Share);

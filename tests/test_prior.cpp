@@ -46,7 +46,7 @@ ControlConstraints given_y0(double y) {
 TEST(Prior, GivenCoordinatesStayExactlyAsGivenAndRestCompletesToRest) {
   const MatrixXd X = two_expressions(200, 1, nullptr, nullptr);
   for (PriorFamily f : {PriorFamily::Linear, PriorFamily::Local}) {
-    const ControlPrior prior(X, {f, 1.0, 0.0, 0.01, PriorShrink::Share, 0, {}, {}, {}, {}});
+    const ControlPrior prior(X, {f, 1.0, 0.0, 0.01, PriorShrink::Share, 0, {}, {}, {}, {}, {}, {}, {}});
     ControlConstraints c;
     c.add_axis(2, 0, 0, 1.5);
     c.add_direction(2, 1, Eigen::Vector3d(1, 1, 0), -2.0);  // a drag's screen axis, not a head axis
@@ -62,8 +62,8 @@ TEST(Prior, TheLocalFamilyLearnsWhatNoStraightLineHoldsAndTheSearchPicksIt) {
   std::vector<int> fold;
   std::vector<std::string> labels;
   const MatrixXd X = two_expressions(300, 2, &fold, &labels);
-  const ControlPrior linear(X, {PriorFamily::Linear, 0, 1, 0.01, PriorShrink::None, 0, {}, {}, {}, {}});
-  const ControlPrior local(X, {PriorFamily::Local, 1.0, 0.0, 0.01, PriorShrink::None, 0, {}, {}, {}, {}});
+  const ControlPrior linear(X, {PriorFamily::Linear, 0, 1, 0.01, PriorShrink::None, 0, {}, {}, {}, {}, {}, {}, {}});
+  const ControlPrior local(X, {PriorFamily::Local, 1.0, 0.0, 0.01, PriorShrink::None, 0, {}, {}, {}, {}, {}, {}, {}});
   // Smile at 6 mm: control 1 out by 4.8 mm; frown at 6 mm: out by 1.8 mm.
   EXPECT_NEAR(local.complete(given_y0(6))[3], 4.8, 0.3);
   EXPECT_NEAR(local.complete(given_y0(-6))[3], 1.8, 0.3);
@@ -181,6 +181,54 @@ TEST(Prior, WhatATakesHabitTellsStaysAtRest) {
   EXPECT_TRUE(learn_control_prior(X, fold, none, {-1, -1, -1}, 0.05, 0, {}, take).prior.params().untold_3d.empty());
 }
 
+// Each of a mirrored pair alone can tell a control that the pair together does not: here
+// only control 0 carries the takes' habit (control 2 drops with it, or rises), and its
+// partner 1 moves on its own, so 1 alone leaves 2 near rest and is not marked. Given
+// together, the pair completes 2 from 0's habit: the pair's own probes mark it, and it stays
+// at rest, where "told when either tells" guessed the habit. A pair given unalike (one in
+// 3D, one in x, y) is counted control by control.
+TEST(Prior, WhatAMirroredPairGivenTogetherDoesNotTellStaysAtRest) {
+  std::mt19937 rng(22);
+  std::uniform_real_distribution<double> strength(-6, 6);  // either way: what 1 alone says of 2 averages out
+  std::normal_distribution<double> noise(0, 0.05);
+  const int per_take = 100;
+  MatrixXd X = MatrixXd::Zero(3 * per_take, 12);
+  std::vector<int> fold, take;
+  std::vector<std::string> labels;
+  for (Eigen::Index i = 0; i < X.rows(); ++i) {
+    const int t = static_cast<int>(i / per_take);
+    const double s = strength(rng);
+    X(i, 0) = s;
+    X(i, 3) = strength(rng);              // the partner: on its own
+    X(i, 6) = (t == 2 ? 0.6 : -0.6) * s;  // each take's habit, with control 0
+    X(i, 9) = 0.8 * s;                    // every take: control 3 follows control 0
+    for (int j = 0; j < 12; ++j) X(i, j) += noise(rng);
+    fold.push_back(static_cast<int>(i % 5));
+    take.push_back(t);
+    labels.emplace_back("open");
+  }
+  const PriorFit fit = learn_control_prior(X, fold, labels, {1, 0, -1, -1}, 0.05, 0, {}, take);
+  const PriorParams& p = fit.prior.params();
+  ASSERT_EQ(p.untold_pair_3d.size(), 16u);
+  ASSERT_EQ(p.mirror, (std::vector<int>{1, 0, -1, -1}));
+  EXPECT_TRUE(p.untold_3d[0 * 4 + 2]);
+  EXPECT_FALSE(p.untold_3d[1 * 4 + 2]);  // the partner alone: told (it tells nothing wrong)
+  EXPECT_TRUE(p.untold_pair_3d[0 * 4 + 2]);
+  const auto pair = [](int mask1) {
+    ControlConstraints c;
+    for (int a = 0; a < 3; ++a) c.add_axis(4, 0, a, a == 0 ? 4.0 : 0.0);
+    for (int a = 0; a < 3; ++a)
+      if (mask1 & (1 << a)) c.add_axis(4, 1, a, a == 0 ? 2.0 : 0.0);
+    return c;
+  };
+  EXPECT_EQ(fit.prior.complete(pair(7)).segment<3>(6).norm(), 0.0);  // together: at rest
+  PriorParams either = p;                                            // as files before format 8 read: told where either tells
+  either.untold_pair_3d.clear();
+  either.untold_pair_plane.clear();
+  EXPECT_GT(std::abs(ControlPrior(X, either).complete(pair(7))[6]), 0.3);
+  EXPECT_GT(std::abs(fit.prior.complete(pair(3))[6]), 0.3);  // unalike: control by control, 1 in x, y tells it
+}
+
 // A control that moves on its own (uncorrelated with the others, as brows in takes that
 // never raise them with the mouth) tells the others nothing: the cross validation marks it
 // quiet, and given alone it leaves them at rest instead of a guess; given with one that
@@ -264,7 +312,7 @@ TEST(Prior, AGuessTheNearPosesDisagreeOnIsPulledBackTowardsRest) {
     X(i, 3) = kind == 0 ? 0.8 * t : kind == 1 ? 0.0 : 0.3 * t;
     for (int j = 0; j < 6; ++j) X(i, j) += noise(rng);
   }
-  PriorParams p{PriorFamily::Local, 1.0, 0.0, 0.01, PriorShrink::None, 0, {}, {}, {}, {}};
+  PriorParams p{PriorFamily::Local, 1.0, 0.0, 0.01, PriorShrink::None, 0, {}, {}, {}, {}, {}, {}, {}};
   const ControlPrior plain(X, p);
   p.shrink = PriorShrink::Spread;
   const ControlPrior spread(X, p);
@@ -283,7 +331,7 @@ TEST(Prior, AGuessTheNearPosesDisagreeOnIsPulledBackTowardsRest) {
 TEST(Prior, ANovelQueryIsPulledBackTowardsRest) {
   MatrixXd X = two_expressions(300, 5, nullptr, nullptr);
   X.col(5) = 0.6 * X.col(3);  // control 1 also moves forward as it moves out
-  const PriorParams plain{PriorFamily::Local, 0.75, 0.0, 0.01, PriorShrink::None, 0, {}, {}, {}, {}};
+  const PriorParams plain{PriorFamily::Local, 0.75, 0.0, 0.01, PriorShrink::None, 0, {}, {}, {}, {}, {}, {}, {}};
   PriorParams novel = plain;
   novel.novelty_poses = 0.25;
   const ControlPrior p(X, plain), n(X, novel);

@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <iterator>
 #include <limits>
 #include <map>
 #include <set>
@@ -165,14 +164,33 @@ bool ControlPrior::only_quiet(const std::vector<int>& how) const {
   return touched;
 }
 
+void ControlPrior::set_untold_pairs(std::vector<int> mirror, std::vector<uint8_t> untold_pair_3d, std::vector<uint8_t> untold_pair_plane) {
+  params_.mirror = std::move(mirror);
+  params_.untold_pair_3d = std::move(untold_pair_3d);
+  params_.untold_pair_plane = std::move(untold_pair_plane);
+}
+
+const std::vector<uint8_t>* ControlPrior::told_by(const std::vector<int>& how, int k) const {
+  const auto n = how.size();
+  const int m = static_cast<size_t>(k) < params_.mirror.size() ? params_.mirror[k] : -1;
+  const bool pairs = params_.untold_pair_3d.size() == n * n && params_.untold_pair_plane.size() == n * n;
+  if (pairs && m >= 0 && static_cast<size_t>(m) < n && how[m] == how[k]) {
+    if (m < k) return nullptr;  // counted with its partner
+    return how[k] == 3 ? &params_.untold_pair_3d : &params_.untold_pair_plane;
+  }
+  return how[k] == 3 ? &params_.untold_3d : &params_.untold_plane;
+}
+
 void ControlPrior::leave_untold_at_rest(const std::vector<int>& how, VectorXd& d) const {
   const Eigen::Index n = d.size() / 3;
   const auto pairs = static_cast<size_t>(n * n);
   if (params_.untold_3d.size() != pairs || params_.untold_plane.size() != pairs) return;
   for (Eigen::Index j = 0; j < n; ++j) {
     bool told = false;
-    for (Eigen::Index k = 0; k < n && !told; ++k)
-      if (how[k]) told = !(how[k] == 3 ? params_.untold_3d : params_.untold_plane)[static_cast<size_t>(k * n + j)];
+    for (Eigen::Index k = 0; k < n && !told; ++k) {
+      const std::vector<uint8_t>* u = how[k] ? told_by(how, static_cast<int>(k)) : nullptr;
+      told = u && !(*u)[static_cast<size_t>(k * n + j)];
+    }
     if (!told) d.segment<3>(3 * j).setZero();
   }
 }
@@ -277,7 +295,10 @@ std::vector<PriorParams> prior_candidates(double noise_mm) {
                    .quiet_3d = {},
                    .quiet_plane = {},
                    .untold_3d = {},
-                   .untold_plane = {}});
+                   .untold_plane = {},
+                   .mirror = {},
+                   .untold_pair_3d = {},
+                   .untold_pair_plane = {}});
   };
   add(PriorFamily::Linear, 0, 1, PriorShrink::None);
   for (double h : {0.4, 0.75, 1.5, 3.0})
@@ -392,21 +413,24 @@ std::vector<uint8_t> shown_elsewhere(const std::vector<std::string>& labels, con
   return out;
 }
 
-// What each control, given alone (probes: single controls only), does not tell each other
-// control, from a cross validation with whole takes held out (pe): completing it left
-// kUntoldLoss times the error of rest.
-void mark_untold(ControlPrior& prior, int controls, const ProbeErrors& pe, const std::vector<std::vector<GivenAxes>>& probes) {
+// What each control given alone, and each mirrored pair given together (probes, as
+// prior_probe_sets makes them), does not tell each other control, from a cross validation
+// with whole takes held out (pe): completing it left kUntoldLoss times the error of rest.
+void mark_untold(ControlPrior& prior, int controls, const ProbeErrors& pe, const std::vector<std::vector<GivenAxes>>& probes,
+                 const std::vector<int>& mirror) {
   const auto n = static_cast<size_t>(controls);
-  std::vector<uint8_t> u3(n * n, 0), u2(n * n, 0);
+  std::vector<uint8_t> u3(n * n, 0), u2(n * n, 0), p3(n * n, 0), p2(n * n, 0);
   for (size_t q = 0; q < probes.size(); ++q) {
-    const auto k = static_cast<size_t>(probes[q][0].control);
-    std::vector<uint8_t>& u = probes[q][0].axes == 7 ? u3 : u2;
+    const auto k = static_cast<size_t>(probes[q][0].control);  // a pair's first control
+    const bool in_3d = probes[q][0].axes == 7;
+    std::vector<uint8_t>& u = probes[q].size() == 1 ? (in_3d ? u3 : u2) : (in_3d ? p3 : p2);
     for (size_t j = 0; j < n; ++j) {
       const double e = pe.control_err[q * n + j], r = pe.control_rest[q * n + j];
       u[k * n + j] = r > 1e-12 && e > kUntoldLoss * r;
     }
   }
   prior.set_untold(std::move(u3), std::move(u2));
+  prior.set_untold_pairs(mirror, std::move(p3), std::move(p2));
 }
 
 }  // namespace
@@ -454,11 +478,9 @@ PriorFit learn_control_prior(const MatrixXd& X, const std::vector<int>& fold, co
   fit.prior = ControlPrior(X, chosen);
   mark_quiet(fit.prior, static_cast<int>(X.cols() / 3), errors[fit.chosen], probes, nl);
   const std::vector<uint8_t> scored = take.empty() ? std::vector<uint8_t>{} : shown_elsewhere(labels, take);
-  if (std::find(scored.begin(), scored.end(), 1) != scored.end()) {
-    std::vector<std::vector<GivenAxes>> singles;
-    std::copy_if(probes.begin(), probes.end(), std::back_inserter(singles), [](const auto& q) { return q.size() == 1; });
-    mark_untold(fit.prior, static_cast<int>(X.cols() / 3), probe_errors(X, take, label, nl, chosen, singles, metric, scored), singles);
-  }
+  if (std::find(scored.begin(), scored.end(), 1) != scored.end())
+    mark_untold(fit.prior, static_cast<int>(X.cols() / 3), probe_errors(X, take, label, nl, chosen, probes, metric, scored), probes,
+                mirror);
   return fit;
 }
 

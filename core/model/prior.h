@@ -62,6 +62,14 @@ struct PriorParams {
   // does. Such a j stays at rest unless another given control tells it. Empty: every control
   // told (a single take, or files before format 7).
   std::vector<uint8_t> untold_3d, untold_plane;
+  // The same for a mirrored pair given together (as a drag with mirror on gives it), learnt
+  // from the pair's own probes: untold_pair_3d[k · controls + j] for the pair (k, mirror[k]),
+  // k < mirror[k]. Each of a pair alone may tell j a little where together they do not
+  // (development person 31's lower lip corners: the right one alone left the nose wings at
+  // rest in x, y, the left one completed them, and a held-out take's eyes went 0.07 mm
+  // worse). Empty (files before format 8): a pair given together tells j when either does.
+  std::vector<int> mirror;  // each control's mirror partner or -1
+  std::vector<uint8_t> untold_pair_3d, untold_pair_plane;
 };
 inline constexpr double kQuietGain = 0.2;
 // A clear loss, not the noise of a cross validation over a few takes: on development people
@@ -102,6 +110,7 @@ class ControlPrior {
   bool only_quiet(const ControlConstraints& c) const;
   void set_quiet(std::vector<uint8_t> quiet_3d, std::vector<uint8_t> quiet_plane);
   void set_untold(std::vector<uint8_t> untold_3d, std::vector<uint8_t> untold_plane);
+  void set_untold_pairs(std::vector<int> mirror, std::vector<uint8_t> untold_pair_3d, std::vector<uint8_t> untold_pair_plane);
 
  private:
   static constexpr double kMinRangeMm = 0.5;  // a given coordinate that moved less in training tells no range
@@ -111,8 +120,13 @@ class ControlPrior {
   Eigen::VectorXd complete_within(const Eigen::MatrixXd& A, const Eigen::MatrixXd& Z, const Eigen::VectorXd& z) const;
   // how: per control, how the constraints touch it (0 not, 2 in a plane or fewer axes, 3 in all).
   bool only_quiet(const std::vector<int>& how) const;
-  // Sets to rest every control no control the constraints touch tells (untold_3d, untold_plane).
+  // Sets to rest every control no control the constraints touch tells (untold_3d,
+  // untold_plane; a mirrored pair touched alike counts as one, by its pair flags).
   void leave_untold_at_rest(const std::vector<int>& how, Eigen::VectorXd& d) const;
+  // The flags by which control k, touched as how says, tells the others (their row k): the
+  // pair's where k and its partner are touched alike and k comes first, the single
+  // control's where the partner is not; null where k is counted with its partner.
+  const std::vector<uint8_t>* told_by(const std::vector<int>& how, int k) const;
   // Local and Nearest: how much of a guess is kept for how few training poses lie near the
   // query (novelty_poses), 0..1; d2: the samples' squared distances to it, per coordinate.
   double novelty_keep(const Eigen::VectorXd& d2) const;

@@ -534,15 +534,18 @@ void fit_reach(RigModel& m, MatrixXd& P, const std::function<void(const std::str
 }
 
 // "given -> completed" for every pair of controls untold in 3D or in a view plane, e.g.
-// "lip_lower_R -> brow_inner_R (x, y)"; "" when none.
-std::string untold_pairs(const RigModel& m, const std::vector<uint8_t>& u3, const std::vector<uint8_t>& u2) {
+// "lip_lower_R -> brow_inner_R (x, y)"; with mirror (pair flags, row k for the pair k and
+// mirror[k]) "lip_lower_R+lip_lower_L -> nose_wing_R"; "" when none.
+std::string untold_pairs(const RigModel& m, const std::vector<uint8_t>& u3, const std::vector<uint8_t>& u2,
+                         const std::vector<int>& mirror = {}) {
   const size_t n = m.controls.size();
   if (u3.size() != n * n || u2.size() != n * n) return "";
+  const auto name = [&](size_t k) { return m.layout.markers[m.controls[k]].name; };
   std::vector<std::string> out;
   for (size_t k = 0; k < n; ++k)
     for (size_t j = 0; j < n; ++j)
       if (u3[k * n + j] || u2[k * n + j])
-        out.push_back(m.layout.markers[m.controls[k]].name + " -> " + m.layout.markers[m.controls[j]].name +
+        out.push_back(name(k) + (mirror.empty() ? "" : "+" + name(static_cast<size_t>(mirror[k]))) + " -> " + name(j) +
                       (u3[k * n + j] && u2[k * n + j] ? ""
                        : u3[k * n + j]                ? " (3D)"
                                                       : " (x, y)"));
@@ -586,6 +589,8 @@ void fit_prior(RigModel& m, const MatrixXd& X, const MatrixXd& Y, const std::vec
     say("with whole takes held out, completing these from the control given left over " + std::string(loss) +
         " the error of rest (a habit of the takes): they stay at rest unless another given control tells them: " + untold);
   }
+  const std::string untold_together = untold_pairs(m, p.untold_pair_3d, p.untold_pair_plane, p.mirror);
+  if (!untold_together.empty()) say("the same for mirrored pairs given together (as a drag with mirror on gives them): " + untold_together);
 }
 
 // The cross validation's fold of each training frame: its sequence, or (the default) its
@@ -727,6 +732,8 @@ json prior_header(const RigModel& m) {
   h["quiet_plane"] = p.quiet_plane;
   if (!p.untold_3d.empty()) h["untold_3d"] = p.untold_3d;
   if (!p.untold_plane.empty()) h["untold_plane"] = p.untold_plane;
+  if (!p.untold_pair_3d.empty()) h["untold_pair_3d"] = p.untold_pair_3d;
+  if (!p.untold_pair_plane.empty()) h["untold_pair_plane"] = p.untold_pair_plane;
   return h;
 }
 
@@ -776,6 +783,10 @@ ControlPrior read_prior(const json& h, const RigModel& m, const std::string& fil
   p.quiet_plane = read_flags(h, "quiet_plane", n, "a control", file);
   p.untold_3d = read_flags(h, "untold_3d", n * n, "a pair of controls", file);
   p.untold_plane = read_flags(h, "untold_plane", n * n, "a pair of controls", file);
+  // The same for mirrored pairs given together (absent before format 8: told where either is).
+  p.untold_pair_3d = read_flags(h, "untold_pair_3d", n * n, "a pair of controls", file);
+  p.untold_pair_plane = read_flags(h, "untold_pair_plane", n * n, "a pair of controls", file);
+  if (!p.untold_pair_3d.empty()) p.mirror = mirror_partners(m);
   if (!(p.ridge_mm2 > 0) || (p.family != PriorFamily::Linear && !(p.bandwidth_mm > 0)) || !(p.local_share >= 0 && p.local_share <= 1) ||
       !(p.novelty_poses >= 0))
     throw Error(file, "prior", "parameters out of range");
@@ -982,6 +993,8 @@ std::string describe_model(const fs::path& path) {
     o << buf;
     long untold = 0;  // pairs marked in 3D, in a view plane or both, once each (as train lists them)
     for (size_t i = 0; i < p.untold_3d.size() && i < p.untold_plane.size(); ++i) untold += p.untold_3d[i] || p.untold_plane[i];
+    for (size_t i = 0; i < p.untold_pair_3d.size() && i < p.untold_pair_plane.size(); ++i)
+      untold += p.untold_pair_3d[i] || p.untold_pair_plane[i];
     if (untold > 0) {
       std::snprintf(buf, sizeof buf, "             %ld (given, completed) pairs of controls that told nothing across takes stay at rest\n",
                     untold);
