@@ -544,7 +544,7 @@ std::string untold_pairs(const RigModel& m, const std::vector<uint8_t>& u3, cons
   std::vector<std::string> out;
   for (size_t k = 0; k < n; ++k)
     for (size_t j = 0; j < n; ++j)
-      if (u3[k * n + j] || u2[k * n + j])
+      if ((u3[k * n + j] || u2[k * n + j]) && (mirror.empty() || (k < mirror.size() && mirror[k] >= 0)))
         out.push_back(name(k) + (mirror.empty() ? "" : "+" + name(static_cast<size_t>(mirror[k]))) + " -> " + name(j) +
                       (u3[k * n + j] && u2[k * n + j] ? ""
                        : u3[k * n + j]                ? " (3D)"
