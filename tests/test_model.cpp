@@ -1125,30 +1125,13 @@ TEST_F(ModelFile, ThePriorRoundTripsAndEveryControlGivenPosesAsToday) {
   EXPECT_EQ(r.prior.params().quiet_plane, model_->prior.params().quiet_plane);
   EXPECT_EQ(r.prior.params().quiet_3d.size(), model_->controls.size());
   // What each control does not tell the others across takes (the session has several), kept.
-  EXPECT_EQ(model_->prior.params().untold_3d.size(), model_->controls.size() * model_->controls.size());
+  EXPECT_EQ(model_->prior.params().untold_3d.size(), 3 * model_->controls.size() * model_->controls.size());  // a coordinate each
   EXPECT_EQ(r.prior.params().untold_3d, model_->prior.params().untold_3d);
   EXPECT_EQ(r.prior.params().untold_plane, model_->prior.params().untold_plane);
-  EXPECT_EQ(model_->prior.params().untold_pair_3d.size(), model_->controls.size() * model_->controls.size());  // and the pairs'
+  EXPECT_EQ(model_->prior.params().untold_pair_3d.size(), 3 * model_->controls.size() * model_->controls.size());  // and the pairs'
   EXPECT_EQ(r.prior.params().untold_pair_3d, model_->prior.params().untold_pair_3d);
   EXPECT_EQ(r.prior.params().untold_pair_plane, model_->prior.params().untold_pair_plane);
   EXPECT_EQ(r.prior.params().mirror, model_->prior.params().mirror);
-  {  // a format-7 file has no pair flags (its keys renamed to ones no facerig reads): a pair
-     // given together is told where either of it tells, as then
-    const auto v7 = rewritten_model(
-        read_text(rewritten_model(read_text(t / "m.facerig"), "\"untold_pair_3d\"", "\"untold_pair_xx\"", 7, t / "v7.facerig")),
-        "\"untold_pair_plane\"", "\"untold_pair_xxxxx\"", 7, t / "v7.facerig");
-    const RigModel old = load_model(v7);
-    EXPECT_EQ(old.file_format, 7);
-    EXPECT_TRUE(old.prior.params().untold_pair_3d.empty());
-    EXPECT_TRUE(old.prior.params().untold_pair_plane.empty());
-    PriorParams either = model_->prior.params();
-    either.untold_pair_3d.clear();
-    either.untold_pair_plane.clear();
-    const ControlPrior as_then(snap_to_rest(model_->train_inputs, model_->control_noise_mm()), either);
-    const auto pair = parse_given_controls(old, "lip_corner_L,lip_corner_R");
-    const VectorXd x = model_->train_inputs.row(9).transpose();
-    EXPECT_TRUE(assert_near(old.complete(given_constraints(pair, x)), as_then.complete(given_constraints(pair, x)), 1e-12));
-  }
   const auto given = parse_given_controls(r, "lip_corner_L:xy,lip_corner_R");
   const VectorXd x = model_->train_inputs.row(5).transpose();
   EXPECT_TRUE(assert_near(r.complete(given_constraints(given, x)), model_->complete(given_constraints(given, x)), 1e-12));
@@ -1220,6 +1203,49 @@ TEST_F(ModelFile, AnEvaluationGivenSomeControlsWritesWhatTheCompletionGuessed) {
   EXPECT_EQ(std::count(header_only.begin(), header_only.end(), '\n'), 1);
 }
 
+// Format 7 kept what a control does not tell the others a control by a control, and nothing
+// for pairs given together: such a file loads with each flag on every coordinate of its
+// control and no pair flags (a pair given together told what either of it told). Format 8
+// with flags a control by a control is refused, naming them.
+TEST_F(ModelFile, AFormat7PriorLoadsItsFlagsOnEveryCoordinateAndNoPairFlags) {
+  const ControlPrior kept = model_->prior;
+  const size_t n = model_->controls.size();
+  const MatrixXd samples = snap_to_rest(model_->train_inputs, model_->control_noise_mm());
+  PriorParams none = kept.params();
+  none.untold_3d.clear();
+  none.untold_plane.clear();
+  none.untold_pair_3d.clear();
+  none.untold_pair_plane.clear();
+  none.mirror.clear();
+  // A control that tells another something: given in 3D at a training frame, it completes it.
+  const VectorXd x = model_->train_inputs.row(9).transpose();
+  size_t k0 = n, j0 = n;
+  for (size_t k = 0; k < n && k0 == n; ++k)
+    for (size_t j = 0; j < n && k0 == n; ++j)
+      if (j != k && ControlPrior(samples, none).complete(given_constraints({{static_cast<int>(k), 7}}, x)).segment<3>(3 * j).norm() > 0.05)
+        k0 = k, j0 = j;
+  ASSERT_LT(k0, n);
+  PriorParams p7 = none;
+  p7.untold_3d.assign(n * n, 0);
+  p7.untold_3d[k0 * n + j0] = 1;
+  p7.untold_plane = p7.untold_3d;
+  model_->prior = ControlPrior(samples, p7);
+  TempDir t;
+  save_model(t / "m8.facerig", *model_);
+  model_->prior = kept;
+  const std::string saved = read_text(t / "m8.facerig");
+  const RigModel old = load_model(rewritten_model(saved, "\"untold_3d\"", "\"untold_3d\"", 7, t / "v7.facerig"));
+  EXPECT_EQ(old.file_format, 7);
+  const PriorParams& q = old.prior.params();
+  ASSERT_EQ(q.untold_3d.size(), 3 * n * n);
+  for (size_t k = 0; k < n; ++k)
+    for (size_t c = 0; c < 3 * n; ++c) EXPECT_EQ(q.untold_3d[k * 3 * n + c], k == k0 && c / 3 == j0) << k << " " << c;
+  EXPECT_EQ(q.untold_plane, q.untold_3d);
+  EXPECT_TRUE(q.untold_pair_3d.empty());
+  EXPECT_EQ(old.complete(given_constraints({{static_cast<int>(k0), 7}}, x)).segment<3>(3 * j0).norm(), 0.0);
+  EXPECT_TRUE(throws_error([&] { load_model(t / "m8.facerig"); }, {"m8.facerig", "prior.untold_3d"}));
+}
+
 // Format 4 said only whether the guess is shrunk (true: by the share explained); such a
 // file loads with that shrink, and a shrink this facerig does not know is refused.
 TEST_F(ModelFile, APriorsShrinkFromAnOlderFileLoadsAndAnUnknownOneIsRefused) {
@@ -1228,6 +1254,10 @@ TEST_F(ModelFile, APriorsShrinkFromAnOlderFileLoadsAndAnUnknownOneIsRefused) {
   p.family = PriorFamily::Local;
   p.bandwidth_mm = 0.75;
   p.shrink = PriorShrink::Share;
+  p.untold_3d.clear();  // formats 4 and 5 had no word of what a control does not tell
+  p.untold_plane.clear();
+  p.untold_pair_3d.clear();
+  p.untold_pair_plane.clear();
   const ControlPrior share(snap_to_rest(model_->train_inputs, model_->control_noise_mm()), p);
   model_->prior = share;
   TempDir t;

@@ -152,17 +152,17 @@ TEST(Prior, WhatATakesHabitTellsStaysAtRest) {
   }
   const PriorFit fit = learn_control_prior(X, fold, labels, {-1, -1, -1}, 0.05, 0, {}, take);
   const PriorParams& p = fit.prior.params();
-  ASSERT_EQ(p.untold_3d.size(), 9u);
-  ASSERT_EQ(p.untold_plane.size(), 9u);
-  EXPECT_TRUE(p.untold_3d[0 * 3 + 2]);  // control 0 given: control 2 untold
-  EXPECT_TRUE(p.untold_plane[0 * 3 + 2]);
-  EXPECT_FALSE(p.untold_3d[0 * 3 + 1]);  // control 1 told
-  EXPECT_FALSE(p.untold_plane[0 * 3 + 1]);
+  ASSERT_EQ(p.untold_3d.size(), 27u);  // a control by a coordinate
+  ASSERT_EQ(p.untold_plane.size(), 27u);
+  EXPECT_TRUE(p.untold_3d[0 * 9 + 6]);  // control 0 given: control 2's x untold
+  EXPECT_TRUE(p.untold_plane[0 * 9 + 6]);
+  EXPECT_FALSE(p.untold_3d[0 * 9 + 3]);  // control 1's x told
+  EXPECT_FALSE(p.untold_plane[0 * 9 + 3]);
   ControlConstraints c;
   for (int a = 0; a < 3; ++a) c.add_axis(3, 0, a, a == 0 ? 4.0 : 0.0);
   const VectorXd d = fit.prior.complete(c);
-  EXPECT_NEAR(d[3], 3.2, 0.4);             // told: completed
-  EXPECT_EQ(d.segment<3>(6).norm(), 0.0);  // untold: at rest
+  EXPECT_NEAR(d[3], 3.2, 0.4);  // told: completed
+  EXPECT_EQ(d[6], 0.0);         // untold: at rest
   // The same prior without what the takes said guesses the habit.
   PriorParams told = p;
   told.untold_3d.clear();
@@ -209,11 +209,11 @@ TEST(Prior, WhatAMirroredPairGivenTogetherDoesNotTellStaysAtRest) {
   }
   const PriorFit fit = learn_control_prior(X, fold, labels, {1, 0, -1, -1}, 0.05, 0, {}, take);
   const PriorParams& p = fit.prior.params();
-  ASSERT_EQ(p.untold_pair_3d.size(), 16u);
+  ASSERT_EQ(p.untold_pair_3d.size(), 48u);
   ASSERT_EQ(p.mirror, (std::vector<int>{1, 0, -1, -1}));
-  EXPECT_TRUE(p.untold_3d[0 * 4 + 2]);
-  EXPECT_FALSE(p.untold_3d[1 * 4 + 2]);  // the partner alone: told (it tells nothing wrong)
-  EXPECT_TRUE(p.untold_pair_3d[0 * 4 + 2]);
+  EXPECT_TRUE(p.untold_3d[0 * 12 + 6]);   // control 2's x
+  EXPECT_FALSE(p.untold_3d[1 * 12 + 6]);  // the partner alone: told (it tells nothing wrong)
+  EXPECT_TRUE(p.untold_pair_3d[0 * 12 + 6]);
   const auto pair = [](int mask1) {
     ControlConstraints c;
     for (int a = 0; a < 3; ++a) c.add_axis(4, 0, a, a == 0 ? 4.0 : 0.0);
@@ -221,7 +221,7 @@ TEST(Prior, WhatAMirroredPairGivenTogetherDoesNotTellStaysAtRest) {
       if (mask1 & (1 << a)) c.add_axis(4, 1, a, a == 0 ? 2.0 : 0.0);
     return c;
   };
-  EXPECT_EQ(fit.prior.complete(pair(7)).segment<3>(6).norm(), 0.0);  // together: at rest
+  EXPECT_EQ(fit.prior.complete(pair(7))[6], 0.0);                    // together: at rest
   PriorParams either = p;                                            // as files before format 8 read: told where either tells
   either.untold_pair_3d.clear();
   either.untold_pair_plane.clear();

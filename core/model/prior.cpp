@@ -173,7 +173,7 @@ void ControlPrior::set_untold_pairs(std::vector<int> mirror, std::vector<uint8_t
 const std::vector<uint8_t>* ControlPrior::told_by(const std::vector<int>& how, int k) const {
   const auto n = how.size();
   const int m = static_cast<size_t>(k) < params_.mirror.size() ? params_.mirror[k] : -1;
-  const bool pairs = params_.untold_pair_3d.size() == n * n && params_.untold_pair_plane.size() == n * n;
+  const bool pairs = params_.untold_pair_3d.size() == 3 * n * n && params_.untold_pair_plane.size() == 3 * n * n;
   if (pairs && m >= 0 && static_cast<size_t>(m) < n && how[m] == how[k]) {
     if (m < k) return nullptr;  // counted with its partner
     return how[k] == 3 ? &params_.untold_pair_3d : &params_.untold_pair_plane;
@@ -182,16 +182,16 @@ const std::vector<uint8_t>* ControlPrior::told_by(const std::vector<int>& how, i
 }
 
 void ControlPrior::leave_untold_at_rest(const std::vector<int>& how, VectorXd& d) const {
-  const Eigen::Index n = d.size() / 3;
-  const auto pairs = static_cast<size_t>(n * n);
-  if (params_.untold_3d.size() != pairs || params_.untold_plane.size() != pairs) return;
-  for (Eigen::Index j = 0; j < n; ++j) {
+  const Eigen::Index n = d.size() / 3, m = d.size();
+  const auto flags = static_cast<size_t>(n * m);
+  if (params_.untold_3d.size() != flags || params_.untold_plane.size() != flags) return;
+  for (Eigen::Index c = 0; c < m; ++c) {
     bool told = false;
     for (Eigen::Index k = 0; k < n && !told; ++k) {
       const std::vector<uint8_t>* u = how[k] ? told_by(how, static_cast<int>(k)) : nullptr;
-      told = u && !(*u)[static_cast<size_t>(k * n + j)];
+      told = u && !(*u)[static_cast<size_t>(k * m + c)];
     }
-    if (!told) d.segment<3>(3 * j).setZero();
+    if (!told) d[c] = 0;
   }
 }
 
@@ -314,25 +314,24 @@ std::vector<PriorParams> prior_candidates(double noise_mm) {
 // with the free coordinates at rest.
 struct ProbeErrors {
   std::vector<double> err, rest;
-  // Per probe and control (probe-major: q * controls + j), the same sums for control j's
-  // own share of the error (its block of the metric).
-  std::vector<double> control_err, control_rest;
+  // Per probe and coordinate (probe-major: q * 3·controls + c), the same sums for
+  // coordinate c's own share of the error (its diagonal entry of the metric).
+  std::vector<double> coord_err, coord_rest;
 };
 
 double face_error(const MatrixXd& metric, const VectorXd& e) { return metric.size() ? e.dot(metric * e) : e.squaredNorm(); }
 
-// scored (empty: every frame): the held-out frames that count; with it, the per-control sums too.
+// scored (empty: every frame): the held-out frames that count; with it, the per-coordinate sums too.
 ProbeErrors probe_errors(const MatrixXd& X, const std::vector<int>& fold, const std::vector<int>& label, int labels, const PriorParams& p,
                          const std::vector<std::vector<GivenAxes>>& probes, const MatrixXd& metric,
                          const std::vector<uint8_t>& scored = {}) {
   const int folds = fold.empty() ? 0 : *std::max_element(fold.begin(), fold.end()) + 1;
-  const Eigen::Index nc = scored.empty() ? 0 : X.cols() / 3;
-  const size_t per_control = probes.size() * static_cast<size_t>(nc);
+  const Eigen::Index nc = scored.empty() ? 0 : X.cols();  // coordinates summed one by one
+  const size_t per_coord = probes.size() * static_cast<size_t>(nc);
   ProbeErrors pe{std::vector<double>(probes.size() * labels, 0.0), std::vector<double>(probes.size() * labels, 0.0),
-                 std::vector<double>(per_control, 0.0), std::vector<double>(per_control, 0.0)};
-  std::vector<Eigen::Matrix3d> block(nc, Eigen::Matrix3d::Identity());
-  if (metric.size())
-    for (Eigen::Index j = 0; j < nc; ++j) block[j] = metric.block<3, 3>(3 * j, 3 * j);
+                 std::vector<double>(per_coord, 0.0), std::vector<double>(per_coord, 0.0)};
+  VectorXd weight = VectorXd::Ones(nc);
+  if (metric.size() && nc) weight = metric.diagonal();
   for (int f = 0; f < folds; ++f) {
     std::vector<Eigen::Index> train, test;
     for (Eigen::Index i = 0; i < X.rows(); ++i) (fold[i] == f ? test : train).push_back(i);
@@ -346,10 +345,10 @@ ProbeErrors probe_errors(const MatrixXd& X, const std::vector<int>& fold, const 
         const VectorXd ec = prior.complete(given_constraints(probes[q], x)) - x, er = only_given(probes[q], x) - x;
         pe.err[at] += face_error(metric, ec);
         pe.rest[at] += face_error(metric, er);
-        for (Eigen::Index j = 0; j < nc; ++j) {
-          const size_t cj = q * static_cast<size_t>(nc) + static_cast<size_t>(j);
-          pe.control_err[cj] += ec.segment<3>(3 * j).dot(block[j] * ec.segment<3>(3 * j));
-          pe.control_rest[cj] += er.segment<3>(3 * j).dot(block[j] * er.segment<3>(3 * j));
+        for (Eigen::Index c = 0; c < nc; ++c) {
+          const size_t qc = q * static_cast<size_t>(nc) + static_cast<size_t>(c);
+          pe.coord_err[qc] += weight[c] * ec[c] * ec[c];
+          pe.coord_rest[qc] += weight[c] * er[c] * er[c];
         }
       }
     }
@@ -414,19 +413,20 @@ std::vector<uint8_t> shown_elsewhere(const std::vector<std::string>& labels, con
 }
 
 // What each control given alone, and each mirrored pair given together (probes, as
-// prior_probe_sets makes them), does not tell each other control, from a cross validation
-// with whole takes held out (pe): completing it left kUntoldLoss times the error of rest.
+// prior_probe_sets makes them), does not tell each coordinate of the others, from a cross
+// validation with whole takes held out (pe): completing it left kUntoldLoss times the error
+// of rest.
 void mark_untold(ControlPrior& prior, int controls, const ProbeErrors& pe, const std::vector<std::vector<GivenAxes>>& probes,
                  const std::vector<int>& mirror) {
-  const auto n = static_cast<size_t>(controls);
-  std::vector<uint8_t> u3(n * n, 0), u2(n * n, 0), p3(n * n, 0), p2(n * n, 0);
+  const auto n = static_cast<size_t>(controls), m = 3 * n;
+  std::vector<uint8_t> u3(n * m, 0), u2(n * m, 0), p3(n * m, 0), p2(n * m, 0);
   for (size_t q = 0; q < probes.size(); ++q) {
     const auto k = static_cast<size_t>(probes[q][0].control);  // a pair's first control
     const bool in_3d = probes[q][0].axes == 7;
     std::vector<uint8_t>& u = probes[q].size() == 1 ? (in_3d ? u3 : u2) : (in_3d ? p3 : p2);
-    for (size_t j = 0; j < n; ++j) {
-      const double e = pe.control_err[q * n + j], r = pe.control_rest[q * n + j];
-      u[k * n + j] = r > 1e-12 && e > kUntoldLoss * r;
+    for (size_t c = 0; c < m; ++c) {
+      const double e = pe.coord_err[q * m + c], r = pe.coord_rest[q * m + c];
+      u[k * m + c] = r > 1e-12 && e > kUntoldLoss * r;
     }
   }
   prior.set_untold(std::move(u3), std::move(u2));

@@ -55,19 +55,24 @@ struct PriorParams {
   // face the training never showed). Per control, given in 3D and given in a view plane
   // (fewer axes); empty: none quiet (files from before they were kept).
   std::vector<uint8_t> quiet_3d, quiet_plane;
-  // What a control does not tell across takes: untold_3d[k · controls + j] is 1 when, with
-  // whole takes held out, completing control j from control k alone (given in 3D;
-  // untold_plane: in a view plane) left kUntoldLoss times the error on the face of leaving j at rest:
-  // a habit of the takes (a performer who frowns as the lower lip drops), not what the face
-  // does. Such a j stays at rest unless another given control tells it. Empty: every control
-  // told (a single take, or files before format 7).
+  // What a control does not tell across takes, coordinate by coordinate:
+  // untold_3d[k · 3·controls + c] is 1 when, with whole takes held out, completing
+  // coordinate c (3j + axis) from control k alone (given in 3D; untold_plane: in a view
+  // plane) left kUntoldLoss times the error on the face of leaving it at rest: a habit of
+  // the takes (a performer who frowns as the lower lip drops), not what the face does. Such
+  // a coordinate stays at rest unless another given control tells it. Per coordinate, not
+  // per control: on development person 31 the lower lip told nothing of the nose wings' rise
+  // (the takes' performers sneered by habit) but told their depth, which a gate per control
+  // left at rest too (the lower lip pair in 3D: 81 -> 91 % of the gap). Empty: every control
+  // told (a single take, or files before format 7; format-7 files, per control, are read as
+  // every coordinate of the control).
   std::vector<uint8_t> untold_3d, untold_plane;
   // The same for a mirrored pair given together (as a drag with mirror on gives it), learnt
-  // from the pair's own probes: untold_pair_3d[k · controls + j] for the pair (k, mirror[k]),
-  // k < mirror[k]. Each of a pair alone may tell j a little where together they do not
-  // (development person 31's lower lip corners: the right one alone left the nose wings at
-  // rest in x, y, the left one completed them, and a held-out take's eyes went 0.07 mm
-  // worse). Empty (files before format 8): a pair given together tells j when either does.
+  // from the pair's own probes: untold_pair_3d[k · 3·controls + c] for the pair (k,
+  // mirror[k]), k < mirror[k]. Each of a pair alone may tell a coordinate where together
+  // they do not (development person 31's lower lip corners: the right one alone left the
+  // nose wings at rest in x, y, the left one completed them, and a held-out take's eyes went
+  // 0.07 mm worse). Empty (files before format 8): a pair given together tells what either does.
   std::vector<int> mirror;  // each control's mirror partner or -1
   std::vector<uint8_t> untold_pair_3d, untold_pair_plane;
 };
@@ -120,10 +125,10 @@ class ControlPrior {
   Eigen::VectorXd complete_within(const Eigen::MatrixXd& A, const Eigen::MatrixXd& Z, const Eigen::VectorXd& z) const;
   // how: per control, how the constraints touch it (0 not, 2 in a plane or fewer axes, 3 in all).
   bool only_quiet(const std::vector<int>& how) const;
-  // Sets to rest every control no control the constraints touch tells (untold_3d,
+  // Sets to rest every coordinate no control the constraints touch tells (untold_3d,
   // untold_plane; a mirrored pair touched alike counts as one, by its pair flags).
   void leave_untold_at_rest(const std::vector<int>& how, Eigen::VectorXd& d) const;
-  // The flags by which control k, touched as how says, tells the others (their row k): the
+  // The flags by which control k, touched as how says, tells the coordinates (their row k): the
   // pair's where k and its partner are touched alike and k comes first, the single
   // control's where the partner is not; null where k is counted with its partner.
   const std::vector<uint8_t>* told_by(const std::vector<int>& how, int k) const;

@@ -533,22 +533,36 @@ void fit_reach(RigModel& m, MatrixXd& P, const std::function<void(const std::str
   say(buf);
 }
 
-// "given -> completed" for every pair of controls untold in 3D or in a view plane, e.g.
-// "lip_lower_R -> brow_inner_R (x, y)"; with mirror (pair flags, row k for the pair k and
-// mirror[k]) "lip_lower_R+lip_lower_L -> nose_wing_R"; "" when none.
+// The axes ("xz") of control j that row k of the flags u (k · 3·controls + 3j + axis) marks.
+std::string marked_axes(const std::vector<uint8_t>& u, size_t k, size_t j, size_t n) {
+  std::string axes;
+  for (size_t a = 0; a < 3; ++a)
+    if (u[k * 3 * n + 3 * j + a]) axes += "xyz"[a];
+  return axes;
+}
+
+// "given -> completed.axes" for every control with coordinates untold in 3D or in a view
+// plane, e.g. "lip_lower_R -> nose_wing_R.y" (the same both ways), "lip_lower_R ->
+// nose_wing_L.xz (3D), .y (x, y)"; with mirror (pair flags, row k for the pair k and
+// mirror[k]) "lip_lower_R+lip_lower_L -> nose_wing_R.y"; "" when none.
 std::string untold_pairs(const RigModel& m, const std::vector<uint8_t>& u3, const std::vector<uint8_t>& u2,
                          const std::vector<int>& mirror = {}) {
   const size_t n = m.controls.size();
-  if (u3.size() != n * n || u2.size() != n * n) return "";
+  if (u3.size() != 3 * n * n || u2.size() != 3 * n * n) return "";
   const auto name = [&](size_t k) { return m.layout.markers[m.controls[k]].name; };
   std::vector<std::string> out;
-  for (size_t k = 0; k < n; ++k)
-    for (size_t j = 0; j < n; ++j)
-      if ((u3[k * n + j] || u2[k * n + j]) && (mirror.empty() || (k < mirror.size() && mirror[k] >= 0)))
-        out.push_back(name(k) + (mirror.empty() ? "" : "+" + name(static_cast<size_t>(mirror[k]))) + " -> " + name(j) +
-                      (u3[k * n + j] && u2[k * n + j] ? ""
-                       : u3[k * n + j]                ? " (3D)"
-                                                      : " (x, y)"));
+  for (size_t k = 0; k < n; ++k) {
+    if (!mirror.empty() && (k >= mirror.size() || mirror[k] < 0)) continue;
+    const std::string given = name(k) + (mirror.empty() ? "" : "+" + name(static_cast<size_t>(mirror[k])));
+    for (size_t j = 0; j < n; ++j) {
+      const std::string a3 = marked_axes(u3, k, j, n), a2 = marked_axes(u2, k, j, n);
+      if (a3.empty() && a2.empty()) continue;
+      const std::string both = a3 == a2 ? "." + a3 : "";
+      const std::string in_3d = both.empty() && !a3.empty() ? "." + a3 + " (3D)" : "";
+      const std::string in_plane = both.empty() && !a2.empty() ? (in_3d.empty() ? "." : ", .") + a2 + " (x, y)" : "";
+      out.push_back(given + " -> " + name(j) + both + in_3d + in_plane);
+    }
+  }
   return join(out, ", ");
 }
 
@@ -765,6 +779,16 @@ std::vector<uint8_t> read_flags(const json& h, const std::string& key, size_t co
   return out;
 }
 
+// Flags a control by a control (k · controls + j, format 7) as the same flag on each of
+// control j's coordinates (k · 3·controls + 3j + axis).
+std::vector<uint8_t> every_coordinate(const std::vector<uint8_t>& per_control) {
+  const auto n = static_cast<size_t>(std::lround(std::sqrt(static_cast<double>(per_control.size()))));
+  std::vector<uint8_t> out(3 * per_control.size(), 0);
+  for (size_t i = 0; i < per_control.size(); ++i)
+    for (size_t a = 0; a < 3; ++a) out[(i / n) * 3 * n + 3 * (i % n) + a] = per_control[i];
+  return out;
+}
+
 ControlPrior read_prior(const json& h, const RigModel& m, const std::string& file) {
   if (!h.is_object()) return {};
   PriorParams p;
@@ -776,16 +800,23 @@ ControlPrior read_prior(const json& h, const RigModel& m, const std::string& fil
   p.shrink = read_shrink(h, file);
   p.novelty_poses = h.value("novelty_poses", 0.0);  // absent before format 6: no pull-back
   // Quiet controls (absent in files written before they were kept: none quiet); what a
-  // control does not tell another across takes, a control by a control (absent before
-  // format 7, or with a single take: every control told).
+  // control does not tell the others' coordinates across takes (absent before format 7, or
+  // with a single take: every control told; format 7 says it a control by a control).
   const size_t n = m.controls.size();
   p.quiet_3d = read_flags(h, "quiet_3d", n, "a control", file);
   p.quiet_plane = read_flags(h, "quiet_plane", n, "a control", file);
-  p.untold_3d = read_flags(h, "untold_3d", n * n, "a pair of controls", file);
-  p.untold_plane = read_flags(h, "untold_plane", n * n, "a pair of controls", file);
+  const bool per_control = m.file_format < 8;
+  const size_t count = per_control ? n * n : 3 * n * n;
+  const std::string what = per_control ? "a pair of controls" : "a control and a coordinate";
+  p.untold_3d = read_flags(h, "untold_3d", count, what, file);
+  p.untold_plane = read_flags(h, "untold_plane", count, what, file);
+  if (per_control) {
+    p.untold_3d = every_coordinate(p.untold_3d);
+    p.untold_plane = every_coordinate(p.untold_plane);
+  }
   // The same for mirrored pairs given together (absent before format 8: told where either is).
-  p.untold_pair_3d = read_flags(h, "untold_pair_3d", n * n, "a pair of controls", file);
-  p.untold_pair_plane = read_flags(h, "untold_pair_plane", n * n, "a pair of controls", file);
+  p.untold_pair_3d = read_flags(h, "untold_pair_3d", 3 * n * n, what, file);
+  p.untold_pair_plane = read_flags(h, "untold_pair_plane", 3 * n * n, what, file);
   if (!p.untold_pair_3d.empty()) p.mirror = mirror_partners(m);
   if (!(p.ridge_mm2 > 0) || (p.family != PriorFamily::Linear && !(p.bandwidth_mm > 0)) || !(p.local_share >= 0 && p.local_share <= 1) ||
       !(p.novelty_poses >= 0))
@@ -991,13 +1022,19 @@ std::string describe_model(const fs::path& path) {
                   to_string(p.family).c_str(), p.bandwidth_mm,
                   p.novelty_poses > 0 && p.family != PriorFamily::Linear ? ", nearer rest far from every training pose" : "");
     o << buf;
-    long untold = 0;  // pairs marked in 3D, in a view plane or both, once each (as train lists them)
-    for (size_t i = 0; i < p.untold_3d.size() && i < p.untold_plane.size(); ++i) untold += p.untold_3d[i] || p.untold_plane[i];
-    for (size_t i = 0; i < p.untold_pair_3d.size() && i < p.untold_pair_plane.size(); ++i)
-      untold += p.untold_pair_3d[i] || p.untold_pair_plane[i];
+    // (given, completed) pairs with a coordinate marked in 3D, in a view plane or both, once each (as train lists them)
+    const auto marked = [](const std::vector<uint8_t>& u3, const std::vector<uint8_t>& u2) {
+      long count = 0;
+      for (size_t i = 0; i + 2 < u3.size() && i + 2 < u2.size(); i += 3)
+        count += (u3[i] | u3[i + 1] | u3[i + 2] | u2[i] | u2[i + 1] | u2[i + 2]) != 0;
+      return count;
+    };
+    const long untold = marked(p.untold_3d, p.untold_plane) + marked(p.untold_pair_3d, p.untold_pair_plane);
     if (untold > 0) {
-      std::snprintf(buf, sizeof buf, "             %ld (given, completed) pairs of controls that told nothing across takes stay at rest\n",
-                    untold);
+      std::snprintf(
+          buf, sizeof buf,
+          "             %ld (given, completed) pairs of controls with coordinates that told nothing across takes: they stay at rest\n",
+          untold);
       o << buf;
     }
   }
