@@ -257,7 +257,7 @@ RigModel train_model(const Session& s, const std::vector<int>& controls, const T
 // want to read), a binary payload and a CRC-32 of it all; written atomically.
 // 2: linear trend, marker rigidity, training sequences; 3: reach; 4: prior; 5: the prior's shrink by name;
 // 6: the prior's pull-back of a novel query; 7: what each control does not tell the others across takes;
-// 8: the same for mirrored pairs given together
+// 8: the same coordinate by coordinate, and for mirrored pairs given together
 inline constexpr int kModelFormatVersion = 8;
 void save_model(const std::filesystem::path& path, const RigModel& model);
 bool is_model_file(const std::filesystem::path& path);   // starts with the model magic
