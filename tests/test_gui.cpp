@@ -438,10 +438,12 @@ TEST(Gui, ADragInTheFrontViewBringsTheWholeExpression) {
   const MatX3 drawn = model.bound_points(model.pose(depth.current, 0, &depth.pins)) - model.bound_points(model.base.V);
   EXPECT_TRUE(assert_near(Eigen::VectorXd(toggled.current.segment<3>(3 * cheek)), Eigen::VectorXd(drawn.row(cheek).transpose()), 1e-6));
   EXPECT_GT((depth.current.segment<3>(3 * cheek) - drawn.row(cheek).transpose()).norm(), 1e-3) << "the free cheek should ride the skin";
-  for (int k = 0; k < model.num_controls(); ++k)
-    if (toggled.pins[k] == depth.pins[k])  // not toggled: kept to the bit
+  for (int k = 0; k < model.num_controls(); ++k) {
+    if (toggled.pins[k] == depth.pins[k]) {  // not toggled: kept to the bit
       EXPECT_TRUE(assert_near(Eigen::VectorXd(toggled.current.segment<3>(3 * k)), Eigen::VectorXd(depth.current.segment<3>(3 * k)), 1e-9))
           << k;
+    }
+  }
   // Kept for the README (docs/images/one-drag.png and one-drag-alone.png are these pictures).
   for (const char* n : {"follow", "still"})
     std::filesystem::copy_file(t / (std::string(n) + ".png"),

@@ -41,6 +41,35 @@ ControlConstraints given_y0(double y) {
   return c;
 }
 
+// Three takes of 100 frames, one label ("open") and five folds across them, as the whole-take
+// cross validation sees a session whose takes share an expression. Each frame draws a
+// strength s uniformly in [lo, hi); fill(X, frame, take, s, draw) sets its coordinates (draw()
+// gives another such strength), and every coordinate then gets 0.05 mm of noise.
+struct ThreeTakes {
+  MatrixXd X;
+  std::vector<int> fold, take;
+  std::vector<std::string> labels;
+};
+
+template <class Fill>
+ThreeTakes three_takes(unsigned seed, int coordinates, double lo, double hi, Fill fill) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> strength(lo, hi);
+  std::normal_distribution<double> noise(0, 0.05);
+  const int per_take = 100;
+  ThreeTakes out{MatrixXd::Zero(3 * per_take, coordinates), {}, {}, {}};
+  for (Eigen::Index i = 0; i < out.X.rows(); ++i) {
+    const int t = static_cast<int>(i / per_take);
+    const double s = strength(rng);
+    fill(out.X, i, t, s, [&] { return strength(rng); });
+    for (int j = 0; j < coordinates; ++j) out.X(i, j) += noise(rng);
+    out.fold.push_back(static_cast<int>(i % 5));
+    out.take.push_back(t);
+    out.labels.emplace_back("open");
+  }
+  return out;
+}
+
 }  // namespace
 
 TEST(Prior, GivenCoordinatesStayExactlyAsGivenAndRestCompletesToRest) {
@@ -132,24 +161,11 @@ TEST(Prior, GivenAxesParseAndTheProbesCoverEveryControlAndPair) {
 // agrees on (control 1 follows control 0) is still completed, and without takes nothing
 // is marked.
 TEST(Prior, WhatATakesHabitTellsStaysAtRest) {
-  std::mt19937 rng(21);
-  std::uniform_real_distribution<double> strength(0, 6);
-  std::normal_distribution<double> noise(0, 0.05);
-  const int per_take = 100;
-  MatrixXd X = MatrixXd::Zero(3 * per_take, 9);
-  std::vector<int> fold, take;
-  std::vector<std::string> labels;
-  for (Eigen::Index i = 0; i < X.rows(); ++i) {
-    const int t = static_cast<int>(i / per_take);
-    const double s = strength(rng);
+  const auto [X, fold, take, labels] = three_takes(21, 9, 0, 6, [](MatrixXd& X, Eigen::Index i, int t, double s, auto&&) {
     X(i, 0) = s;
     X(i, 3) = 0.8 * s;                    // every take: control 1 follows control 0
     X(i, 6) = (t == 2 ? 0.6 : -0.6) * s;  // each take's habit: control 2 drops with it, or rises
-    for (int j = 0; j < 9; ++j) X(i, j) += noise(rng);
-    fold.push_back(static_cast<int>(i % 5));
-    take.push_back(t);
-    labels.emplace_back("open");
-  }
+  });
   const PriorFit fit = learn_control_prior(X, fold, labels, {-1, -1, -1}, 0.05, 0, {}, take);
   const PriorParams& p = fit.prior.params();
   ASSERT_EQ(p.untold_3d.size(), 27u);  // a control by a coordinate
@@ -188,25 +204,13 @@ TEST(Prior, WhatATakesHabitTellsStaysAtRest) {
 // at rest, where "told when either tells" guessed the habit. A pair given unalike (one in
 // 3D, one in x, y) is counted control by control.
 TEST(Prior, WhatAMirroredPairGivenTogetherDoesNotTellStaysAtRest) {
-  std::mt19937 rng(22);
-  std::uniform_real_distribution<double> strength(-6, 6);  // either way: what 1 alone says of 2 averages out
-  std::normal_distribution<double> noise(0, 0.05);
-  const int per_take = 100;
-  MatrixXd X = MatrixXd::Zero(3 * per_take, 12);
-  std::vector<int> fold, take;
-  std::vector<std::string> labels;
-  for (Eigen::Index i = 0; i < X.rows(); ++i) {
-    const int t = static_cast<int>(i / per_take);
-    const double s = strength(rng);
+  // Strengths either way: what 1 alone says of 2 averages out.
+  const auto [X, fold, take, labels] = three_takes(22, 12, -6, 6, [](MatrixXd& X, Eigen::Index i, int t, double s, auto&& draw) {
     X(i, 0) = s;
-    X(i, 3) = strength(rng);              // the partner: on its own
+    X(i, 3) = draw();                     // the partner: on its own
     X(i, 6) = (t == 2 ? 0.6 : -0.6) * s;  // each take's habit, with control 0
     X(i, 9) = 0.8 * s;                    // every take: control 3 follows control 0
-    for (int j = 0; j < 12; ++j) X(i, j) += noise(rng);
-    fold.push_back(static_cast<int>(i % 5));
-    take.push_back(t);
-    labels.emplace_back("open");
-  }
+  });
   const PriorFit fit = learn_control_prior(X, fold, labels, {1, 0, -1, -1}, 0.05, 0, {}, take);
   const PriorParams& p = fit.prior.params();
   ASSERT_EQ(p.untold_pair_3d.size(), 48u);

@@ -779,10 +779,9 @@ std::vector<uint8_t> read_flags(const json& h, const std::string& key, size_t co
   return out;
 }
 
-// Flags a control by a control (k · controls + j, format 7) as the same flag on each of
-// control j's coordinates (k · 3·controls + 3j + axis).
-std::vector<uint8_t> every_coordinate(const std::vector<uint8_t>& per_control) {
-  const auto n = static_cast<size_t>(std::lround(std::sqrt(static_cast<double>(per_control.size()))));
+// Flags a control by a control (k · n + j over n controls, format 7) as the same flag on
+// each of control j's coordinates (k · 3n + 3j + axis).
+std::vector<uint8_t> every_coordinate(const std::vector<uint8_t>& per_control, size_t n) {
   std::vector<uint8_t> out(3 * per_control.size(), 0);
   for (size_t i = 0; i < per_control.size(); ++i)
     for (size_t a = 0; a < 3; ++a) out[(i / n) * 3 * n + 3 * (i % n) + a] = per_control[i];
@@ -811,8 +810,8 @@ ControlPrior read_prior(const json& h, const RigModel& m, const std::string& fil
   p.untold_3d = read_flags(h, "untold_3d", count, what, file);
   p.untold_plane = read_flags(h, "untold_plane", count, what, file);
   if (per_control) {
-    p.untold_3d = every_coordinate(p.untold_3d);
-    p.untold_plane = every_coordinate(p.untold_plane);
+    p.untold_3d = every_coordinate(p.untold_3d, n);
+    p.untold_plane = every_coordinate(p.untold_plane, n);
   }
   // The same for mirrored pairs given together (absent before format 8: told where either is).
   p.untold_pair_3d = read_flags(h, "untold_pair_3d", 3 * n * n, what, file);
