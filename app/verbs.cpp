@@ -540,10 +540,63 @@ void write_evaluation(const std::filesystem::path& out, const EvalReport& rep) {
   if (rep.only) write_text_file(out / "controls.csv", eval_controls_csv(rep));
 }
 
+// evaluate MODEL SESSION: the trained model on the named sequences (out: where the tables go).
+EvalReport evaluate_trained_model(const Args& a, EvalOptions& eo, std::filesystem::path& out) {
+  RigModel m = load_model(a.positional()[0]);
+  if (a.has("without-skin-correction")) {  // the model alone: what the correction costs or gains
+    m.skin_basis.resize(0, 0);
+    m.skin_follows_handles = false;
+  }
+  if (a.has("without-reach")) {  // the motion everywhere: what the reach costs or gains
+    m.reach.resize(0);
+    m.prepare_posing();
+  }
+  const Session s = read_session(a.positional()[1]);
+  if (!a.has("sequences")) throw Error("", "--sequences", "name the sequences to reconstruct");
+  if (a.has("only")) {
+    eo.only = parse_given_controls(m, a.get("only"));
+    m.complete(ControlConstraints{});  // a model without a prior says so before any work
+  }
+  eo.own_take_prior = a.has("own-take-prior");
+  const auto seqs = split_list(a.get("sequences"));
+  const auto overlap = training_overlap(m, s, seqs);
+  if (!overlap.empty() && !eo.allow_training_data) {
+    std::string names;
+    for (const auto& q : overlap) names += (names.empty() ? "" : ", ") + q;
+    throw Error(
+        a.positional()[0], "--sequences",
+        "the model was trained on " + names +
+            ": a figure there says how well it remembers, not how it holds on a new take (--allow-training-data to measure it anyway)");
+  }
+  out = a.get("out", (s.dir / "evaluation").string());
+  return evaluate_model(m, s, seqs, eo);
+}
+
 int run_evaluate(const Args& a) {
-  a.allow_only({"method", "controls", "out", "sequences", "use-truth", "exclude", "jobs", "C", "epsilon", "gamma", "lambda", "rank",
-                "tolerance", "max-points", "allow-training-data", "without-skin-correction", "without-reach", "raw-controls", "only"});
+  a.allow_only({"method",
+                "controls",
+                "out",
+                "sequences",
+                "use-truth",
+                "exclude",
+                "jobs",
+                "C",
+                "epsilon",
+                "gamma",
+                "lambda",
+                "rank",
+                "tolerance",
+                "max-points",
+                "allow-training-data",
+                "without-skin-correction",
+                "without-reach",
+                "raw-controls",
+                "only",
+                "own-take-prior"});
   if (a.positional().empty()) throw Error("", "SESSION", "name the session folder (or MODEL SESSION)");
+  if (a.has("own-take-prior") && !a.has("only"))
+    throw Error("", "--own-take-prior",
+                "completes what --only leaves out: facerig evaluate MODEL SESSION --sequences S --only SPEC --own-take-prior");
   EvalOptions eo;
   eo.train = train_options(a);
   eo.allow_training_data = a.has("allow-training-data");
@@ -551,33 +604,7 @@ int run_evaluate(const Args& a) {
   std::filesystem::path out;
   auto log = [](const std::string& l) { std::fprintf(stderr, "%s\n", l.c_str()); };
   if (a.positional().size() >= 2) {
-    RigModel m = load_model(a.positional()[0]);
-    if (a.has("without-skin-correction")) {  // the model alone: what the correction costs or gains
-      m.skin_basis.resize(0, 0);
-      m.skin_follows_handles = false;
-    }
-    if (a.has("without-reach")) {  // the motion everywhere: what the reach costs or gains
-      m.reach.resize(0);
-      m.prepare_posing();
-    }
-    const Session s = read_session(a.positional()[1]);
-    if (!a.has("sequences")) throw Error("", "--sequences", "name the sequences to reconstruct");
-    if (a.has("only")) {
-      eo.only = parse_given_controls(m, a.get("only"));
-      m.complete(ControlConstraints{});  // a model without a prior says so before any work
-    }
-    const auto seqs = split_list(a.get("sequences"));
-    const auto overlap = training_overlap(m, s, seqs);
-    if (!overlap.empty() && !eo.allow_training_data) {
-      std::string names;
-      for (const auto& q : overlap) names += (names.empty() ? "" : ", ") + q;
-      throw Error(
-          a.positional()[0], "--sequences",
-          "the model was trained on " + names +
-              ": a figure there says how well it remembers, not how it holds on a new take (--allow-training-data to measure it anyway)");
-    }
-    rep = evaluate_model(m, s, seqs, eo);
-    out = a.get("out", (s.dir / "evaluation").string());
+    rep = evaluate_trained_model(a, eo, out);
   } else {
     if (a.has("only")) throw Error("", "--only", "needs a trained model: facerig evaluate MODEL SESSION --sequences S --only SPEC");
     const Session s = read_session(a.positional()[0]);
@@ -1127,7 +1154,7 @@ const std::vector<Verb>& verbs() {  // NOLINT(readability-function-size): the ve
       {"evaluate",
        "leave-one-sequence-out evaluation beside two baselines",
        "usage: facerig evaluate SESSION [--method M] [--controls G,...|auto] [--out DIR]\n"
-       "       facerig evaluate MODEL SESSION --sequences SEQ,... [--only SPEC] [--allow-training-data] [--out DIR]\n\n"
+       "       facerig evaluate MODEL SESSION --sequences SEQ,... [--only SPEC [--own-take-prior]] [--allow-training-data] [--out DIR]\n\n"
        "Every test frame is reconstructed exactly as facerig pose does it: head motion from its\n"
        "markers alone, never from the registration of the test scan. Measures E(t)_i (eq. 10:\n"
        "each scan point's distance to the nearest point of the reconstruction), its median per\n"
@@ -1149,9 +1176,12 @@ const std::vector<Verb>& verbs() {  // NOLINT(readability-function-size): the ve
        "frame's markers, as facerig pose --only does, lets the model's prior complete the\n"
        "rest, and reports the completion beside the others left at rest and every control\n"
        "given (labels.csv gains those columns), and writes DIR/controls.csv: per frame and\n"
-       "control, the axes given, the completed displacement and what every marker says (mm).\n",
+       "control, the axes given, the completed displacement and what every marker says (mm).\n"
+       "--own-take-prior (with --only) completes each frame instead by the model's prior family\n"
+       "learnt on the other frames of its own take: a reference for what a prior that knew\n"
+       "this performer's habits would give, not a way to pose (bench/prior_bound.sh).\n",
        run_evaluate,
-       {"use-truth", "allow-training-data", "without-skin-correction", "without-reach", "raw-controls"}},
+       {"use-truth", "allow-training-data", "without-skin-correction", "without-reach", "raw-controls", "own-take-prior"}},
       {"pose",
        "reconstruct meshes from marker positions with a trained model",
        "usage: facerig pose MODEL --markers FRAME.csv [--only SPEC] --out MESH\n"

@@ -58,6 +58,9 @@ add_test(NAME cli.info_face COMMAND facerig info ${FACERIG_ASSET_DIR}/ict-face/f
 set_tests_properties(cli.info_face PROPERTIES PASS_REGULAR_EXPRESSION "vertices:  11248.*triangles: 22288.*morph targets: 153")
 add_test(NAME cli.info_missing_file COMMAND facerig info /nonexistent/scan.ply)
 set_tests_properties(cli.info_missing_file PROPERTIES WILL_FAIL TRUE)
+# The own take's prior completes what --only leaves out: without --only it is refused, named.
+add_test(NAME cli.evaluate_own_take_prior_needs_only COMMAND facerig evaluate model.facerig session --sequences a --own-take-prior)
+set_tests_properties(cli.evaluate_own_take_prior_needs_only PROPERTIES PASS_REGULAR_EXPRESSION "--own-take-prior: completes what --only leaves out")
 add_test(NAME cli.unknown_verb COMMAND facerig frobnicate)
 set_tests_properties(cli.unknown_verb PROPERTIES WILL_FAIL TRUE)
 

@@ -297,6 +297,15 @@ class ModelFile : public ::testing::Test {
     to.choose_hyper = false;
     model_ = new RigModel(train_model(*session_, controls_from_groups(session_->layout, {"inner_brows", "cheeks", "lip_corners"}), to));
   }
+  // The model on the second take with only spec read off its markers, the rest completed
+  // (own: by the prior learnt on the take's other frames).
+  static EvalReport evaluate_given(const std::string& spec, bool own = false) {
+    EvalOptions eo;
+    eo.allow_training_data = true;
+    eo.only = parse_given_controls(*model_, spec);
+    eo.own_take_prior = own;
+    return evaluate_model(*model_, *session_, {session_->sequences[1].name}, eo);
+  }
   static void TearDownTestSuite() {
     delete model_;
     delete session_;
@@ -1155,10 +1164,7 @@ TEST_F(ModelFile, ThePriorRoundTripsAndEveryControlGivenPosesAsToday) {
 // others the completion's.
 TEST_F(ModelFile, AnEvaluationGivenSomeControlsWritesWhatTheCompletionGuessed) {
   const Sequence& q = session_->sequences[1];
-  EvalOptions eo;
-  eo.allow_training_data = true;
-  eo.only = parse_given_controls(*model_, "lip_corner_L:xy,lip_corner_R");
-  const EvalReport r = evaluate_model(*model_, *session_, {q.name}, eo);
+  const EvalReport r = evaluate_given("lip_corner_L:xy,lip_corner_R");
   const int nc = model_->num_controls();
   ASSERT_EQ(r.control_names.size(), static_cast<size_t>(nc));
   ASSERT_EQ(r.given_axes.size(), static_cast<size_t>(nc));
@@ -1201,6 +1207,36 @@ TEST_F(ModelFile, AnEvaluationGivenSomeControlsWritesWhatTheCompletionGuessed) {
   const EvalReport plain = evaluate_model(*model_, *session_, {q.name}, plain_options);
   const std::string header_only = eval_controls_csv(plain);
   EXPECT_EQ(std::count(header_only.begin(), header_only.end(), '\n'), 1);
+}
+
+// The own take's prior (a reference, bench/prior_bound.sh) completes each frame by the
+// model's prior family learnt on every other frame of the evaluated take, from what every
+// marker gives, without the training takes' flags; the frame itself is not among them.
+TEST_F(ModelFile, AnOwnTakePriorCompletesEachFrameFromTheTakesOtherFrames) {
+  const Sequence& q = session_->sequences[1];
+  const std::string spec = "lip_corner_L:xy,lip_corner_R:xy";
+  const EvalReport model_prior = evaluate_given(spec), own = evaluate_given(spec, true);
+  ASSERT_EQ(own.frames.size(), q.frames.size());
+  ASSERT_EQ(model_prior.frames.size(), q.frames.size());
+  PriorParams params = model_->prior.params();
+  params.quiet_3d = params.quiet_plane = params.untold_3d = params.untold_plane = {};
+  params.untold_pair_3d = params.untold_pair_plane = {};
+  double apart = 0;
+  for (size_t k = 0; k < own.frames.size(); ++k) {
+    MatrixXd others(static_cast<Eigen::Index>(own.frames.size() - 1), 3 * model_->num_controls());
+    for (size_t j = 0, r = 0; j < own.frames.size(); ++j)
+      if (j != k) others.row(static_cast<Eigen::Index>(r++)) = own.frames[j].markers_d.transpose();
+    const ControlPrior prior(others, params);
+    const MarkerFrame mk = load_markers(*session_, q.frames[own.frames[k].frame]);
+    EXPECT_TRUE(
+        assert_near(own.frames[k].completed_d, model_->pose_markers_given(mk, parse_given_controls(*model_, spec), true, &prior).d, 1e-9))
+        << "frame " << k;
+    apart = std::max(apart, (own.frames[k].completed_d - model_prior.frames[k].completed_d).cwiseAbs().maxCoeff());
+  }
+  EXPECT_GT(apart, 0.01);  // not the model's own prior
+  // The references beside it are the model's: the others at rest and every control given.
+  EXPECT_DOUBLE_EQ(own.overall.at_rest.scan_median_mm, model_prior.overall.at_rest.scan_median_mm);
+  EXPECT_DOUBLE_EQ(own.overall.all_given.scan_median_mm, model_prior.overall.all_given.scan_median_mm);
 }
 
 // Format 7 kept what a control does not tell the others a control by a control, and nothing

@@ -295,14 +295,15 @@ struct EvalContext {
   const std::vector<uint8_t>& boundary;
 };
 
-FrameOutcome evaluate_frame(const EvalContext& c, const std::string& q, int fi) {
+// prior: completes the controls not given instead of the model's (EvalOptions::own_take_prior).
+FrameOutcome evaluate_frame(const EvalContext& c, const std::string& q, int fi, const ControlPrior* prior) {
   const RigModel& model = c.model;
   const Frame& f = c.s.sequences[c.s.sequence_index(q)].frames[fi];
   FrameOutcome out;
   MarkerPose p, rest, all;
   const MarkerFrame mk = load_markers(c.s, f);
   try {
-    p = c.o.only.empty() ? model.pose_markers(mk) : model.pose_markers_given(mk, c.o.only);
+    p = c.o.only.empty() ? model.pose_markers(mk) : model.pose_markers_given(mk, c.o.only, true, prior);
     if (!c.o.only.empty()) {
       rest = model.pose_markers_given(mk, c.o.only, false);
       all = model.pose_markers(mk);
@@ -356,6 +357,42 @@ FrameOutcome evaluate_frame(const EvalContext& c, const std::string& q, int fi) 
   return out;
 }
 
+using FrameList = std::vector<std::pair<std::string, int>>;
+
+// EvalOptions::own_take_prior: per frame of todo, the model's prior family learnt on the
+// other frames of its take, from the controls every marker gives (as posing reads them).
+// A frame that cannot be posed is left out of its take's samples.
+std::vector<ControlPrior> own_take_priors(const RigModel& model, const Session& s, const FrameList& todo, const EvalOptions& o) {
+  if (model.prior.empty()) model.complete(ControlConstraints{});  // the model's error: no family to learn
+  std::vector<VectorXd> d(todo.size());
+  parallel_for(
+      static_cast<int>(todo.size()), o.train.threads,
+      [&](int k) {
+        const auto& [q, fi] = todo[k];
+        try {
+          d[k] = model.pose_markers(load_markers(s, s.sequences[s.sequence_index(q)].frames[fi])).d;
+        } catch (const Error&) {
+          d[k].resize(0);  // not posable: evaluate_frame says why
+        }
+      },
+      o.train.cancel);
+  throw_if_cancelled(o.train.cancel, "evaluation");
+  PriorParams params = model.prior.params();
+  params.quiet_3d = params.quiet_plane = params.untold_3d = params.untold_plane = {};  // what the training takes said
+  params.untold_pair_3d = params.untold_pair_plane = {};
+  std::vector<ControlPrior> out(todo.size());
+  for (size_t k = 0; k < todo.size(); ++k) {
+    std::vector<size_t> rows;
+    for (size_t j = 0; j < todo.size(); ++j)
+      if (j != k && todo[j].first == todo[k].first && d[j].size() > 0) rows.push_back(j);
+    if (rows.empty()) continue;  // a take of one frame: nothing to learn, the model's prior
+    MatrixXd X(static_cast<Eigen::Index>(rows.size()), d[rows[0]].size());
+    for (size_t r = 0; r < rows.size(); ++r) X.row(static_cast<Eigen::Index>(r)) = d[rows[r]].transpose();
+    out[k] = ControlPrior(std::move(X), params);
+  }
+  return out;
+}
+
 }  // namespace
 
 EvalReport evaluate_model(const RigModel& model, const Session& s, const std::vector<std::string>& sequences, const EvalOptions& o) {
@@ -373,13 +410,19 @@ EvalReport evaluate_model(const RigModel& model, const Session& s, const std::ve
   const BiharmonicInterpolator bih(model.base, binding);
   const std::vector<uint8_t> boundary = boundary_faces(model.base.F);
   const EvalContext ctx{model, s, o, hr, bih, boundary};
-  std::vector<std::pair<std::string, int>> todo;
+  FrameList todo;
   for (const auto& q : sequences)
     for (size_t fi = 0; fi < s.sequences[s.sequence_index(q)].frames.size(); ++fi) todo.emplace_back(q, static_cast<int>(fi));
+  const std::vector<ControlPrior> own =
+      o.own_take_prior && !o.only.empty() ? own_take_priors(model, s, todo, o) : std::vector<ControlPrior>{};
   // Frames in parallel, kept in order: the same report on any number of threads.
   std::vector<FrameOutcome> outcomes(todo.size());
   parallel_for(
-      static_cast<int>(todo.size()), o.train.threads, [&](int k) { outcomes[k] = evaluate_frame(ctx, todo[k].first, todo[k].second); },
+      static_cast<int>(todo.size()), o.train.threads,
+      [&](int k) {
+        const ControlPrior* prior = own.empty() || own[k].empty() ? nullptr : &own[k];
+        outcomes[k] = evaluate_frame(ctx, todo[k].first, todo[k].second, prior);
+      },
       o.train.cancel);
   throw_if_cancelled(o.train.cancel, "evaluation");
   EvalReport rep;

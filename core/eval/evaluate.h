@@ -105,6 +105,11 @@ struct EvalOptions {
   // Non-empty: only these coordinates are read off the markers and the model's prior
   // completes the rest (evaluate_model only).
   std::vector<GivenAxes> only;
+  // With only: complete each frame by the model's prior family learnt on its own take's
+  // other frames (every marker's controls) instead of the training takes, and without what
+  // those said of quiet or untold controls. A reference, not a way to pose: what a prior
+  // that knew the evaluated performer's habits would give.
+  bool own_take_prior = false;
 };
 
 // The sequences of `sequences` the model was trained on, when the session is the model's

@@ -430,8 +430,9 @@ VectorXd RigModel::complete(const ControlConstraints& c) const {
   return prior.complete(c);
 }
 
-MarkerPose RigModel::pose_markers_given(const MarkerFrame& mk, const std::vector<GivenAxes>& given, bool complete_others) const {
-  if (complete_others && prior.empty()) complete(ControlConstraints{});  // the model's error, before any work
+MarkerPose RigModel::pose_markers_given(const MarkerFrame& mk, const std::vector<GivenAxes>& given, bool complete_others,
+                                        const ControlPrior* other) const {
+  if (complete_others && !other && prior.empty()) complete(ControlConstraints{});  // the model's error, before any work
   MarkerPose p;
   const VectorXd d = measure_controls(mk, &p.rigid, &p.seen, &p.warning);
   std::vector<GivenAxes> seen_given;
@@ -444,7 +445,7 @@ MarkerPose RigModel::pose_markers_given(const MarkerFrame& mk, const std::vector
     p.V = pose(p.d, kMarkerSkinTolerance * marker_noise_mm);
     return p;
   }
-  p.d = complete(given_constraints(seen_given, dg));
+  p.d = other ? other->complete(given_constraints(seen_given, dg)) : complete(given_constraints(seen_given, dg));
   std::vector<int> exact(static_cast<size_t>(num_controls()), 0);  // the completed coordinates follow the prior
   for (const GivenAxes& g : seen_given) exact[static_cast<size_t>(g.control)] |= g.axes;
   p.V = pose(p.d, kMarkerSkinTolerance * marker_noise_mm, &exact);

@@ -203,8 +203,10 @@ struct RigModel {
   Eigen::VectorXd complete(const ControlConstraints& c) const;
   // Posing from markers where only the given coordinates are read off them (those of a
   // control the frame does not see count as not given); the others are completed by the
-  // prior, or with complete = false left at rest (the baseline).
-  MarkerPose pose_markers_given(const MarkerFrame& scanner_markers, const std::vector<GivenAxes>& given, bool complete = true) const;
+  // prior, or with complete = false left at rest (the baseline). A non-null prior completes
+  // them instead of the model's (evaluate's reference of a prior learnt elsewhere).
+  MarkerPose pose_markers_given(const MarkerFrame& scanner_markers, const std::vector<GivenAxes>& given, bool complete = true,
+                                const ControlPrior* prior = nullptr) const;
   MatX3 pose_from_markers(const MarkerFrame& scanner_markers) const { return pose_markers(scanner_markers).V; }
   // Per control coordinate, min and max of the training displacements.
   void control_ranges(Eigen::VectorXd& lo, Eigen::VectorXd& hi) const;
