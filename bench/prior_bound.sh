@@ -12,6 +12,7 @@ work=${1:?usage: bench/prior_bound.sh WORK [build/bin/facerig] [OUT]}
 exe=${2:-build/bin/facerig}
 out=${3:-prior-bound}
 mkdir -p "$out"
+# shellcheck source=bench/prior_row.sh
 source "$(dirname "$0")/prior_row.sh"
 
 # gap closed and the count of labels worse than at rest (each says "all given") from a row

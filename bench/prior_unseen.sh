@@ -30,6 +30,7 @@ else
   trap 'rm -rf "$work"' EXIT
 fi
 
+# shellcheck source=bench/prior_row.sh
 source "$(dirname "$0")/prior_row.sh"
 
 person() {  # label, seed, held-out sequence, synth options...
