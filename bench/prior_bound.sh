@@ -5,7 +5,7 @@
 # other frames of the held-out take itself, without the training takes' quiet and untold
 # flags), beside the model's own prior. Each row: the share of the gap between "others at
 # rest" and "every control given" closed, and the labels worse than at rest, for both.
-# Writes OUT/bound.md. About 5 minutes on 2 cores after prior_unseen.sh.
+# Writes OUT/bound.md. About 3 minutes on 2 cores after prior_unseen.sh.
 # usage: bench/prior_bound.sh WORK [build/bin/facerig] [OUT]
 set -euo pipefail
 work=${1:?usage: bench/prior_bound.sh WORK [build/bin/facerig] [OUT]}
